@@ -1,0 +1,234 @@
+"""Wasserstein distance between 0-dimensional persistence diagrams (W2B0).
+
+The paper's ``W2B0(t)`` (section II.B) is the order-2 Wasserstein distance,
+with the L-infinity ground metric, between the persistence diagrams PD0(t) and
+PD0(t + delta t) of consecutive force networks.  Diagrams follow the
+superlevel convention of the paper: each point is ``(birth, death)`` with
+``birth >= death``; essential classes are represented as points ``(b, 0)``
+(they "die at 0"), so every point is finite.
+
+Definition
+----------
+For diagrams ``A`` (``n`` points) and ``B`` (``m`` points), a partial
+matching pairs some points of ``A`` with points of ``B``; the others go to the
+diagonal.  With ground metric ``||.||_q`` (``q = internal_p``) and order
+``p``,
+
+.. math::
+
+    W_p(A, B) = \\Big( \\min_{\\sigma} \\sum_{(a, b) \\in \\sigma}
+        \\|a - b\\|_q^p + \\sum_{a \\text{ unmatched}} \\delta(a)^p
+        + \\sum_{b \\text{ unmatched}} \\delta(b)^p \\Big)^{1/p},
+
+where ``delta((b, d)) = |b - d| 2^{1/q - 1}`` is the ``L_q`` distance of a
+point to the diagonal (``|b - d| / 2`` for ``q = inf``).  This is exactly what
+``gudhi.wasserstein.wasserstein_distance(order=p, internal_p=q)`` computes on
+``(death, birth)``-flipped diagrams.  Identical points are never cancelled
+before matching (that biases W2 upwards).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["wasserstein", "wasserstein_consecutive"]
+
+
+def _as_diagram(dgm: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Validate a persistence diagram and return it as a C-contiguous float64 array.
+
+    Parameters
+    ----------
+    dgm : array_like
+        ``(k, 2)`` array of ``(birth, death)`` with ``birth >= death``;
+        ``k`` may be 0 (an empty list or a ``(0,)`` array is accepted too).
+    name : str
+        Name of the argument, used in error messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(k, 2)`` float64 array.
+
+    Raises
+    ------
+    TypeError
+        If the diagram is not numeric.
+    ValueError
+        If the shape is not ``(k, 2)``, a coordinate is NaN or infinite, or a
+        point has ``birth < death``.
+    """
+    arr = np.asarray(dgm)
+    if arr.size == 0 and arr.dtype == object:
+        arr = arr.astype(np.float64)
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise TypeError(
+            f"{name}: a persistence diagram must be a real-valued (k, 2) array, "
+            f"got dtype {arr.dtype}"
+        )
+    if arr.size == 0 and arr.ndim <= 2 and (arr.ndim < 2 or arr.shape[1] in (0, 2)):
+        return np.empty((0, 2), dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(
+            f"{name}: a persistence diagram must have shape (k, 2) of (birth, death), "
+            f"got shape {arr.shape}"
+        )
+    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    finite = np.isfinite(arr)
+    if not finite.all():
+        row = int(np.flatnonzero(~finite.all(axis=1))[0])
+        raise ValueError(
+            f"{name}: point {row} is {tuple(arr[row])}; coordinates must be finite "
+            "(essential classes die at 0: give them as (b, 0))"
+        )
+    bad = arr[:, 0] < arr[:, 1]
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"{name}: point {row} has birth {arr[row, 0]!r} < death {arr[row, 1]!r}; "
+            f"superlevel diagrams need birth >= death ({int(bad.sum())} such points)"
+        )
+    return arr
+
+
+def _check_params(order: float, internal_p: float) -> tuple[float, float]:
+    """Validate ``order`` and ``internal_p`` and return them as floats."""
+    try:
+        order_f = float(order)
+        p_f = float(internal_p)
+    except (TypeError, ValueError):
+        raise TypeError(
+            f"order and internal_p must be real numbers, got {order!r} and {internal_p!r}"
+        ) from None
+    if not (np.isfinite(order_f) and order_f >= 1.0):
+        raise ValueError(f"order must be a finite number >= 1, got {order!r}")
+    if np.isnan(p_f) or p_f < 1.0:
+        raise ValueError(f"internal_p must be >= 1 (or numpy.inf), got {internal_p!r}")
+    return order_f, p_f
+
+
+def _diag_cost(dgm: NDArray[np.float64], order: float, internal_p: float) -> NDArray[np.float64]:
+    """Cost ``delta(x)^order`` of matching each point to the diagonal."""
+    return ((dgm[:, 0] - dgm[:, 1]) * 2.0 ** (1.0 / internal_p - 1.0)) ** order
+
+
+def _pair_cost(
+    a: NDArray[np.float64], b: NDArray[np.float64], order: float, internal_p: float
+) -> NDArray[np.float64]:
+    """Dense ``(n, m)`` matrix of ``||a_i - b_j||_q^order``."""
+    diff = np.abs(a[:, None, :] - b[None, :, :])
+    if np.isinf(internal_p):
+        dist = diff.max(axis=2)
+    elif internal_p == 1.0:
+        dist = diff.sum(axis=2)
+    elif internal_p == 2.0:
+        dist = np.sqrt((diff * diff).sum(axis=2))
+    else:
+        dist = (diff**internal_p).sum(axis=2) ** (1.0 / internal_p)
+    return dist**order
+
+
+def _wasserstein_power_dense(
+    a: NDArray[np.float64], b: NDArray[np.float64], order: float, internal_p: float
+) -> float:
+    """``W_p^p`` by a dense assignment on the augmented ``(n + m)`` square matrix.
+
+    Rows are the points of ``a`` then one diagonal copy per point of ``b``;
+    columns are the points of ``b`` then one diagonal copy per point of ``a``.
+    Solved by :func:`scipy.optimize.linear_sum_assignment` (exact).
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    n, m = len(a), len(b)
+    da = _diag_cost(a, order, internal_p)
+    db = _diag_cost(b, order, internal_p)
+    if n == 0 or m == 0:
+        return float(da.sum() + db.sum())
+    big = np.inf
+    cost = np.zeros((n + m, m + n))
+    cost[:n, :m] = _pair_cost(a, b, order, internal_p)
+    cost[:n, m:] = big
+    cost[np.arange(n), m + np.arange(n)] = da
+    cost[n:, :m] = big
+    cost[n + np.arange(m), np.arange(m)] = db
+    rows, cols = linear_sum_assignment(cost)
+    return float(cost[rows, cols].sum())
+
+
+def wasserstein(
+    dgm_a: ArrayLike,
+    dgm_b: ArrayLike,
+    order: float = 2.0,
+    internal_p: float = np.inf,
+) -> float:
+    """Exact Wasserstein distance between two superlevel persistence diagrams.
+
+    Parameters
+    ----------
+    dgm_a, dgm_b : array_like
+        ``(k, 2)`` arrays of ``(birth, death)`` with ``birth >= death`` and
+        finite coordinates (essential classes as ``(b, 0)``); ``k`` may be 0.
+    order : float, default 2.0
+        Wasserstein order ``p >= 1`` (2 for the paper's W2B0).
+    internal_p : float, default numpy.inf
+        Ground metric ``L_q`` on the plane, ``q >= 1`` or ``inf`` (the paper's
+        choice).
+
+    Returns
+    -------
+    float
+        ``W_p(dgm_a, dgm_b)``, equal to
+        ``gudhi.wasserstein.wasserstein_distance(a[:, ::-1], b[:, ::-1],
+        order=p, internal_p=q)``.
+
+    Raises
+    ------
+    TypeError
+        If a diagram is not numeric.
+    ValueError
+        If a diagram has a wrong shape, a NaN/infinite coordinate or a point
+        with ``birth < death``; if ``order`` or ``internal_p`` is out of range.
+    """
+    order_f, p_f = _check_params(order, internal_p)
+    a = _as_diagram(dgm_a, "dgm_a")
+    b = _as_diagram(dgm_b, "dgm_b")
+    return _wasserstein_power_dense(a, b, order_f, p_f) ** (1.0 / order_f)
+
+
+def wasserstein_consecutive(
+    dgms: Sequence[ArrayLike],
+    order: float = 2.0,
+    internal_p: float = np.inf,
+) -> NDArray[np.float64]:
+    """Wasserstein distances between consecutive diagrams of a sequence.
+
+    Parameters
+    ----------
+    dgms : sequence of array_like
+        Persistence diagrams ``PD0(t)`` in time order, each as in
+        :func:`wasserstein`.
+    order : float, default 2.0
+        Wasserstein order ``p >= 1``.
+    internal_p : float, default numpy.inf
+        Ground metric ``L_q``, ``q >= 1`` or ``inf``.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 array of length ``len(dgms) - 1`` (empty for fewer than two
+        diagrams): element ``t`` is ``W_p(dgms[t], dgms[t + 1])``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`wasserstein`; the message names the offending diagram index.
+    """
+    order_f, p_f = _check_params(order, internal_p)
+    arrs = [_as_diagram(d, f"dgms[{t}]") for t, d in enumerate(dgms)]
+    out = np.empty(max(len(arrs) - 1, 0), dtype=np.float64)
+    for t in range(len(out)):
+        out[t] = _wasserstein_power_dense(arrs[t], arrs[t + 1], order_f, p_f) ** (1.0 / order_f)
+    return out
