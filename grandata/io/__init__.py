@@ -1,1 +1,13 @@
-"""grandata.io."""
+"""Reading and writing grandata datasets.
+
+* :func:`open_run` — open a run (or any grandata file) lazily, chunked along ``time``;
+* :class:`RunWriter` — stream frames of a run to netCDF, crash-safe (see its module);
+* :func:`write_dataset` — atomic write of any Dataset (dask computed chunk by chunk);
+* :mod:`grandata.io.lammps_dump` — read LAMMPS text dumps into the raw schema.
+"""
+from __future__ import annotations
+
+from grandata.io.writer import RunWriter, parts_dir
+from grandata.io.netcdf import open_run, write_dataset, default_encoding
+
+__all__ = ["RunWriter", "parts_dir", "open_run", "write_dataset", "default_encoding"]
