@@ -1,0 +1,107 @@
+"""A self-contained HTML report: sections of text, tables and figures saved as PNG.
+
+The report is a folder: ``report.html`` plus ``figures/*.png``; it opens from disk in any
+browser, without a server. Nothing in it is typed in by hand except the paper's own numbers,
+which are labelled as such next to ours.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import html
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import pandas as pd
+
+__all__ = ["Section", "write_report"]
+
+
+@dataclass
+class Section:
+    """One section of the report.
+
+    Parameters
+    ----------
+    title
+        Heading.
+    text
+        Paragraphs (plain text; escaped).
+    figures
+        ``{file stem: matplotlib Figure}``, saved as ``figures/<stem>.png``, in order.
+    captions
+        ``{file stem: caption}``.
+    tables
+        ``{caption: DataFrame}``.
+    notes
+        Highlighted remarks (e.g. where our numbers differ from the paper's).
+    """
+
+    title: str
+    text: Sequence[str] = ()
+    figures: Mapping[str, Any] = field(default_factory=dict)
+    captions: Mapping[str, str] = field(default_factory=dict)
+    tables: Mapping[str, pd.DataFrame] = field(default_factory=dict)
+    notes: Sequence[str] = ()
+
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;
+margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
+h1{font-size:1.7em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:1em 0;font-size:.92em}
+th,td{border:1px solid #ccc;padding:.3em .6em;text-align:right}th{background:#f3f3f3}
+td:first-child,th:first-child{text-align:left}
+figure{display:inline-block;margin:.8em;vertical-align:top;max-width:100%}
+figure img{max-width:520px;width:100%;border:1px solid #eee}
+figcaption{font-size:.85em;color:#555;max-width:520px}
+.note{background:#fff6db;border-left:4px solid #e0a800;padding:.5em .8em;margin:.6em 0}
+caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
+"""
+
+
+def _table_html(caption: str, df: pd.DataFrame) -> str:
+    body = df.to_html(index=True, escape=True, na_rep="—", float_format=lambda v: f"{v:.4g}",
+                      border=0)
+    return f"<div class='table'><p><b>{html.escape(caption)}</b></p>{body}</div>"
+
+
+def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Section], *,
+                 subtitle: str = "", dpi: int = 110) -> Path:
+    """Write ``out_dir/report.html`` and its figures; return the HTML path.
+
+    The HTML is written to a temporary name and renamed, so a report on disk is complete.
+    Figures are closed after saving.
+    """
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+             f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
+             f"<h1>{html.escape(title)}</h1>"]
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    parts.append(f"<p>{html.escape(subtitle)} <i>Generated {stamp} by grandata.</i></p>")
+    parts.append("<ul>" + "".join(f"<li><a href='#s{k}'>{html.escape(s.title)}</a></li>"
+                                  for k, s in enumerate(sections)) + "</ul>")
+    for k, sec in enumerate(sections):
+        parts.append(f"<h2 id='s{k}'>{html.escape(sec.title)}</h2>")
+        parts += [f"<p>{html.escape(t)}</p>" for t in sec.text]
+        parts += [f"<div class='note'>{html.escape(n)}</div>" for n in sec.notes]
+        for cap, df in sec.tables.items():
+            parts.append(_table_html(cap, df))
+        for stem, fig in sec.figures.items():
+            png = figdir / f"{stem}.png"
+            fig.savefig(png, dpi=dpi, bbox_inches="tight")
+            plt.close(fig)
+            cap = sec.captions.get(stem, stem)
+            parts.append(f"<figure><img src='figures/{png.name}' alt='{html.escape(stem)}'>"
+                         f"<figcaption>{html.escape(cap)}</figcaption></figure>")
+    parts.append("</body></html>")
+    path = out / "report.html"
+    tmp = out / "report.html.tmp"
+    tmp.write_text("\n".join(parts), encoding="utf-8")
+    os.replace(tmp, path)
+    return path
