@@ -1,0 +1,149 @@
+"""``grandata events NME.nc -o EVENTS.nc``: offline slips, online events and the analysis.
+
+Parameters come from, in increasing priority: the defaults (the paper's values), the
+``[events]`` table of ``--scene`` (keys ``v_l``, ``v_s``, ``window``, ``m``, ``burn_in``,
+``T_e``, ``Te_c``, ``keys``), and the command-line options.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_GRID_HELP = (
+    "T_e grid: 'auto' (per NME, 200 values from its 25th percentile to its max), "
+    "'START:STOP:NUM' (linear) or 'geom:START:STOP:NUM' (geometric)"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the options of ``grandata events``."""
+    parser.description = (
+        "Detect slip events: offline slips from v_x (paper sec. II.C.1), online events of "
+        "every NME variable over a grid of thresholds, and the analysis of sec. III "
+        "(T_e^c, aftershock-adjusted counts, r_tp/r_fp, T_e^m, advance notice, classes). "
+        "Writes the input dataset plus the event tables and analysis arrays."
+    )
+    parser.add_argument("input", metavar="NME.nc", help="NME dataset (measures + model outputs)")
+    parser.add_argument("-o", "--output", metavar="EVENTS.nc", required=True, help="output file (never the input)")
+    parser.add_argument("--scene", metavar="SCENE.toml", help="read defaults from the scene's [events] table")
+    parser.add_argument("--keys", help="comma-separated NME keys to analyse (e.g. v_x,f_plr,uc_w2b0); default all nme_*")
+    parser.add_argument("--v-l", type=float, dest="v_l", help="offline slip threshold v_l (default 2e-3)")
+    parser.add_argument("--v-s", type=float, dest="v_s", help="offline start threshold v_s (default 2.5e-4)")
+    parser.add_argument("--window", type=int, help="offline end-rule window in outputs (default 50)")
+    parser.add_argument("-m", type=int, dest="m", help="online end rule: m + 1 samples below T_e (default 25)")
+    parser.add_argument("--burn-in", type=int, dest="burn_in", help="samples ignored at the start (default 100)")
+    parser.add_argument("--te-grid", dest="T_e", help=_GRID_HELP)
+    parser.add_argument(
+        "--te-c",
+        dest="Te_c",
+        help="baseline threshold: 'scan' (default, the peak of each NME's scan) or 'paper' "
+        "(0.1 v_x and f_plr, 0.4 w2b0; discount path only)",
+    )
+    parser.add_argument("--tables", metavar="DIR", help="also write the tidy tables as CSV files into DIR")
+    parser.add_argument("--force", action="store_true", help="replace OUTPUT if it exists")
+
+
+def _parse_grid(value: Any) -> Any:
+    if value is None or (isinstance(value, str) and value == "auto"):
+        return None
+    if isinstance(value, (list, tuple)):
+        return np.asarray(value, dtype=float)
+    if isinstance(value, dict):
+        try:
+            start, stop, num = float(value["start"]), float(value["stop"]), int(value["num"])
+        except KeyError as exc:
+            raise ValueError(f"T_e: grid table needs start, stop, num (missing {exc})") from None
+        spacing = value.get("spacing", "linear")
+        if spacing not in ("linear", "geom"):
+            raise ValueError(f"T_e: spacing must be 'linear' or 'geom', got {spacing!r}")
+        return np.geomspace(start, stop, num) if spacing == "geom" else np.linspace(start, stop, num)
+    if isinstance(value, str):
+        parts = value.split(":")
+        geom = parts[0] == "geom"
+        if geom:
+            parts = parts[1:]
+        if len(parts) != 3:
+            raise ValueError(f"T_e: expected 'START:STOP:NUM' or 'geom:START:STOP:NUM', got {value!r}")
+        start, stop, num = float(parts[0]), float(parts[1]), int(parts[2])
+        return np.geomspace(start, stop, num) if geom else np.linspace(start, stop, num)
+    raise ValueError(f"T_e: cannot read a grid from {value!r}")
+
+
+def _scene_events(path: str) -> dict[str, Any]:
+    with open(path, "rb") as fh:
+        scene = tomllib.load(fh)
+    table = scene.get("events", {})
+    if not isinstance(table, dict):
+        raise ValueError(f"{path}: [events] must be a table")
+    known = {"v_l", "v_s", "window", "m", "burn_in", "T_e", "Te_c", "keys"}
+    unknown = set(table) - known
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) in [events]: {', '.join(sorted(unknown))} (known: {', '.join(sorted(known))})")
+    return dict(table)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``grandata events``; return the exit code (0 ok, 1 bad input)."""
+    import xarray as xr
+
+    from .analysis import analyze
+
+    src = Path(args.input)
+    dst = Path(args.output)
+    try:
+        if not src.is_file():
+            raise ValueError(f"{src}: no such file")
+        if dst.exists() and dst.resolve() == src.resolve():
+            raise ValueError(f"{dst}: the output must not be the input file")
+        if dst.exists() and not args.force:
+            raise ValueError(f"{dst}: exists (use --force to replace it)")
+        opts: dict[str, Any] = _scene_events(args.scene) if args.scene else {}
+        for name in ("v_l", "v_s", "window", "m", "burn_in", "T_e", "Te_c", "keys"):
+            val = getattr(args, name, None)
+            if val is not None:
+                opts[name] = val
+        keys = opts.pop("keys", None)
+        if isinstance(keys, str):
+            keys = [k.strip() for k in keys.split(",") if k.strip()]
+        opts["T_e"] = _parse_grid(opts.get("T_e"))
+        with xr.open_dataset(src) as ds_in:
+            ds = ds_in.load()
+        result = analyze(ds, keys, **opts)
+        out = result.to_dataset(ds)
+    except (ValueError, TypeError, KeyError, OSError) as exc:
+        print(f"grandata events: error: {exc}", file=sys.stderr)
+        return 1
+
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    cmd = "grandata events " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"grandata events {src} -o {dst}"
+    out.attrs["history"] = (str(out.attrs.get("history", "")) + f"\n{stamp} {cmd}").strip()
+    encoding = {v: {"zlib": True, "complevel": 4} for v in out.data_vars if out[v].ndim >= 1 and v not in ds.data_vars}
+    tmp = dst.with_name(dst.name + ".tmp")
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        out.to_netcdf(tmp, encoding=encoding)
+        os.replace(tmp, dst)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    if args.tables:
+        tdir = Path(args.tables)
+        tdir.mkdir(parents=True, exist_ok=True)
+        result.slips.to_csv(tdir / "slips.csv")
+        result.summary().to_csv(tdir / "summary.csv")
+        for k in result.keys:
+            result.events[k].to_csv(tdir / f"events_{k}.csv")
+            result.rates[k].to_csv(tdir / f"rates_{k}.csv")
+    summary = result.summary()
+    print(f"{len(result.slips)} offline slips; online events at T_e^c per NME:")
+    cols = ["Te_c", "n_events", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a"]
+    print(summary[cols].to_string(float_format=lambda x: f"{x:.3g}"))
+    print(f"wrote {dst}")
+    return 0
