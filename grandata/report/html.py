@@ -61,6 +61,25 @@ caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
 """
 
 
+#: on load, count the figures that really loaded; a missing one is shown as a warning and the
+#: counts are left on <body data-images-total/-loaded> for automated checks (headless Chromium)
+_IMAGE_CHECK = """<script>
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.filter(function (im) { return im.complete && im.naturalWidth > 0; });
+  document.body.dataset.imagesTotal = imgs.length;
+  document.body.dataset.imagesLoaded = ok.length;
+  imgs.forEach(function (im) {
+    if (!(im.complete && im.naturalWidth > 0)) {
+      var w = document.createElement('div'); w.className = 'note';
+      w.textContent = 'figure failed to load: ' + im.getAttribute('src');
+      im.parentNode.insertBefore(w, im);
+    }
+  });
+});
+</script>"""
+
+
 def _table_html(caption: str, df: pd.DataFrame) -> str:
     body = df.to_html(index=True, escape=True, na_rep="—", float_format=lambda v: f"{v:.4g}",
                       border=0)
@@ -99,6 +118,7 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
             cap = sec.captions.get(stem, stem)
             parts.append(f"<figure><img src='figures/{png.name}' alt='{html.escape(stem)}'>"
                          f"<figcaption>{html.escape(cap)}</figcaption></figure>")
+    parts.append(_IMAGE_CHECK)
     parts.append("</body></html>")
     path = out / "report.html"
     tmp = out / "report.html.tmp"
