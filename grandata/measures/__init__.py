@@ -1,1 +1,52 @@
-"""grandata.measures."""
+"""Force-network measures of a run (paper, section II.B; DESIGN.md, "Measures").
+
+Lazy, dataset-level entry point:
+
+* :func:`compute` -- ``compute(ds, names=None)``: the measures dataset of a raw run, lazy
+  (one dask task per time chunk, numba kernels inside).
+
+Building blocks on single frames or diagrams, for notebooks:
+
+* :func:`force_network`, :func:`differential_force_network` -- FN(t), DFN(t) edge lists;
+* :func:`persistence_diagram` -- PD0 of a weighted graph, ``(k, 2)`` of (birth, death);
+* :func:`persistence_diagrams` -- PD0(t) for a range of frames, as a ragged table;
+* :func:`wasserstein`, :func:`wasserstein_consecutive` -- exact W2 (L-inf ground metric);
+* :func:`f_plr`, :func:`percolation_force` -- percolation force of a DFN;
+* :func:`broken_contact_force` -- f_bc of two force networks.
+
+Measure metadata: :data:`REGISTRY` (name -> :class:`Measure`), :data:`DEFAULT_MEASURES`.
+"""
+from __future__ import annotations
+
+from grandata.measures.contacts import broken_contact_force
+from grandata.measures.core import MEASURES_SCHEMA, compute, default_chunk_frames
+from grandata.measures.network import (
+    ContactValidationError,
+    differential_force_network,
+    force_network,
+    validate_contacts,
+)
+from grandata.measures.percolation import f_plr, percolation_force
+from grandata.measures.persistence import persistence_diagram, persistence_diagrams
+from grandata.measures.registry import DEFAULT_MEASURES, REGISTRY, Measure
+from grandata.measures.wasserstein import wasserstein, wasserstein_consecutive
+
+__all__ = [
+    "compute",
+    "persistence_diagram",
+    "persistence_diagrams",
+    "wasserstein",
+    "wasserstein_consecutive",
+    "force_network",
+    "differential_force_network",
+    "validate_contacts",
+    "ContactValidationError",
+    "f_plr",
+    "percolation_force",
+    "broken_contact_force",
+    "REGISTRY",
+    "DEFAULT_MEASURES",
+    "Measure",
+    "MEASURES_SCHEMA",
+    "default_chunk_frames",
+]

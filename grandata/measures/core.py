@@ -1,0 +1,308 @@
+"""Lazy computation of the measures of a run: :func:`compute`.
+
+Every measure is one :func:`dask.array.blockwise` task per time chunk of the run, calling
+the measure's numba-backed ``*_frames`` kernel on that chunk. Pair measures (frames ``t``
+and ``t + 1``) see their chunk extended by the first frame of the next chunk
+(:func:`dask.array.overlap.overlap` with depth ``(0, 1)`` along ``time``, no boundary), so
+chunk boundaries change nothing, and the last chunk ends with NaN. Only the raw variables
+a requested measure needs enter the graph; building it reads no data.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import functools
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import dask.array as da
+import numpy as np
+import xarray as xr
+from dask.base import tokenize
+from numpy.typing import NDArray
+
+from grandata.measures.network import as_contact_block
+from grandata.measures.registry import PARAM_ATTRS, Measure, get, resolve_names
+
+__all__ = ["compute", "MEASURES_SCHEMA", "default_chunk_frames"]
+
+MEASURES_SCHEMA = "grandata-measures 1.0"
+
+#: target size in bytes of one time chunk of the variables a measure reads
+_TARGET_CHUNK_BYTES = 32 * 2**20
+
+#: dimension name -> index letter for dask.array.blockwise
+_DIM_LETTERS = {"time": "t", "contact": "c", "particle": "p"}
+
+
+def _frame_error(name: str, frame: int, time: float, fault: str) -> ValueError:
+    return ValueError(f"{name} of frame {frame} (time = {time:g}) {fault}")
+
+
+def _run_block(
+    name: str,
+    last_start: int,
+    n_particles: int,
+    params: Mapping[str, Any],
+    *blocks: NDArray[Any],
+) -> NDArray[np.float64]:
+    """Compute measure ``name`` on one time block (called by dask for every chunk).
+
+    ``blocks`` are the measure's frame variables, then the frame positions and time values
+    of the block, then its particle variables, in registry order. For a pair measure the
+    block holds one extra frame (the first of the next chunk) except for the last chunk
+    (the one starting at frame ``last_start``), which gets NaN appended instead.
+    """
+    m = get(name)
+    nf = len(m.frame_vars)
+    vals = dict(zip(m.frame_vars, blocks[:nf]))
+    frame = np.asarray(blocks[nf])
+    time = np.asarray(blocks[nf + 1], dtype=float)
+    vals.update(zip(m.particle_vars, blocks[nf + 2 :]))
+    kw: dict[str, Any] = dict(params)
+    if "role" in vals:
+        role = np.asarray(vals.pop("role"))
+        if role.dtype.kind not in "iu" or np.any((role < 0) | (role > 2)):
+            raise ValueError("role must hold the integers 0 (system), 1 (bottom wall), 2 (top wall)")
+        kw["role"] = np.ascontiguousarray(role, dtype=np.int64)
+    if "radius" in vals:
+        r = np.asarray(vals.pop("radius"), dtype=np.float64)
+        if not np.all(np.isfinite(r) & (r > 0)):
+            raise ValueError("radius must be finite and > 0 for every particle")
+        kw["radius"] = r
+    if "contact_i" in vals:
+        ci, cj, fn, nc = as_contact_block(
+            vals.pop("contact_i"), vals.pop("contact_j"), vals.pop("fn", None),
+            vals.pop("n_contacts"), n_particles, frame, time,
+        )
+        kw.update(ci=ci, cj=cj, nc=nc)
+        if "fn" in m.frame_vars:
+            kw["fn"] = fn
+    for var, arr in vals.items():
+        a = np.asarray(arr, dtype=np.float64)
+        finite = np.isfinite(a).reshape(a.shape[0], -1).all(axis=1)
+        if not finite.all():
+            k = int(np.flatnonzero(~finite)[0])
+            raise _frame_error(var, int(frame[k]), float(time[k]), "is NaN or infinite")
+        kw[var] = a
+    out = np.asarray(m.kernel(**kw), dtype=np.float64)
+    if m.pair and frame.size and frame[0] == last_start:
+        out = np.append(out, np.nan)
+    return out
+
+
+def default_chunk_frames(ds: xr.Dataset, names: Iterable[str] | None = None) -> int:
+    """Frames per time chunk such that the per-frame variables read weigh ~32 MiB.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The raw run.
+    names : iterable of str, optional
+        Measures to compute (default: the default measures).
+
+    Returns
+    -------
+    int
+        Between 1 and the number of frames.
+    """
+    per_frame = 0
+    for n in resolve_names(names if names is None or isinstance(names, str) else list(names)):
+        for v in get(n).frame_vars:
+            if v in ds.variables:
+                var = ds[v]
+                per_frame += var.dtype.itemsize * int(np.prod([ds.sizes[d] for d in var.dims if d != "time"]))
+    nt = max(int(ds.sizes.get("time", 1)), 1)
+    return int(min(nt, max(1, _TARGET_CHUNK_BYTES // max(per_frame, 1))))
+
+
+def _time_chunks(ds: xr.Dataset, needed: list[str], chunks: int | None,
+                 names: tuple[str, ...]) -> tuple[int, ...]:
+    """Time chunking of the graph: ``chunks`` frames, else the input's, else ~32 MiB."""
+    nt = ds.sizes["time"]
+    if chunks is not None:
+        if isinstance(chunks, bool) or not isinstance(chunks, (int, np.integer)) or chunks < 1:
+            raise ValueError(f"chunks must be a positive number of frames, got {chunks!r}")
+        n = int(chunks)
+        return tuple([n] * (nt // n) + ([nt % n] if nt % n else []))
+    for v in needed:
+        var = ds[v]
+        if "time" in var.dims and var.chunks is not None:
+            return tuple(var.chunks[var.dims.index("time")])
+    n = default_chunk_frames(ds, names)
+    return tuple([n] * (nt // n) + ([nt % n] if nt % n else []))
+
+
+def _dask_var(ds: xr.Dataset, name: str, tchunks: tuple[int, ...]) -> da.Array:
+    """The variable as a dask array, chunked ``tchunks`` along time, whole along the rest.
+
+    ``xarray.DataArray.chunk`` wraps lazily-indexed backend arrays without loading them.
+    """
+    var = ds[name].variable
+    spec = {d: (tchunks if d == "time" else -1) for d in var.dims}
+    return var.chunk(spec).data
+
+
+def _indices(dims: tuple[str, ...]) -> str:
+    letters = []
+    for d in dims:
+        if d not in _DIM_LETTERS:
+            raise ValueError(f"unexpected dimension {d!r} in a raw variable")
+        letters.append(_DIM_LETTERS[d])
+    return "".join(letters)
+
+
+def _check_dims(ds: xr.Dataset, m: Measure) -> None:
+    """Raise a clear error if a variable the measure reads is missing or misshaped."""
+    expected = {"contact_i": ("time", "contact"), "contact_j": ("time", "contact"),
+                "fn": ("time", "contact"), "n_contacts": ("time",), "x": ("time", "particle"),
+                "wall_vx": ("time",), "wall_x": ("time",), "radius": ("particle",),
+                "role": ("particle",)}
+    for v in m.reads:
+        if v not in ds.variables:
+            raise ValueError(f"measure {m.name!r} needs the raw variable '{v}', which the run lacks")
+        want = expected.get(v)
+        if want is not None and tuple(ds[v].dims) != want:
+            raise ValueError(f"variable '{v}' must have dims {want}, got {tuple(ds[v].dims)}")
+
+
+def _params(ds: xr.Dataset, m: Measure) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key in m.params:
+        attr, typ = PARAM_ATTRS[key]
+        if attr not in ds.attrs:
+            raise ValueError(f"measure {m.name!r} needs the global attribute '{attr}', which the run lacks")
+        val = ds.attrs[attr]
+        try:
+            val = typ(np.asarray(val).item())
+        except (TypeError, ValueError):
+            raise ValueError(f"global attribute '{attr}' = {val!r} is not a {typ.__name__}") from None
+        if typ is float and not (np.isfinite(val) and val > 0):
+            raise ValueError(f"global attribute '{attr}' must be finite and > 0, got {val!r}")
+        out[key] = val
+    return out
+
+
+def _measure_array(ds: xr.Dataset, m: Measure, tchunks: tuple[int, ...], frame: da.Array,
+                   time: da.Array) -> da.Array:
+    """Lazy dask array of measure ``m`` along time."""
+    _check_dims(ds, m)
+    params = _params(ds, m)
+    nt = ds.sizes["time"]
+    n_particles = int(ds.sizes.get("particle", 0))
+    args: list[Any] = []
+    time_arrays = [(_dask_var(ds, v, tchunks), _indices(ds[v].dims)) for v in m.frame_vars]
+    time_arrays += [(frame, "t"), (time, "t")]
+    for arr, ind in time_arrays:
+        if m.pair:
+            depth = {ax: ((0, 1) if ax == 0 else 0) for ax in range(arr.ndim)}
+            arr = da.overlap.overlap(arr, depth=depth, boundary="none")
+        args += [arr, ind]
+    for v in m.particle_vars:
+        args += [da.asarray(ds[v].variable.chunk({"particle": -1}).data), "p"]
+    last_start = nt - tchunks[-1]
+    func = functools.partial(_run_block, m.name, last_start, n_particles, params)
+    token = tokenize(m.name, last_start, n_particles, params, *args[::2])
+    return da.blockwise(
+        func, "t", *args,
+        dtype=np.float64, concatenate=True, meta=np.empty((0,), np.float64),
+        adjust_chunks={"t": tchunks} if m.pair else None,
+        name=f"grandata-measure-{m.name}-{token}",
+    )
+
+
+def _attrs(ds: xr.Dataset, m: Measure) -> dict[str, str]:
+    units = m.units
+    if m.units_from and m.units_from in ds.variables:
+        units = str(ds[m.units_from].attrs.get("units", units))
+    return {
+        "units": units,
+        "long_name": m.long_name,
+        "method": m.method,
+        "references": m.reference,
+        "grandata_pair_measure": int(m.pair),
+    }
+
+
+def compute(
+    ds: xr.Dataset,
+    names: str | Iterable[str] | None = None,
+    *,
+    chunks: int | None = None,
+) -> xr.Dataset:
+    """The measures of a run, as a lazy dataset (paper, section II.B).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A raw run (``grandata-raw`` schema), lazy (``grandata.io.open_run``) or in memory.
+    names : str or iterable of str, optional
+        Measures to compute: a list or a comma-separated string among ``v_x``,
+        ``wall_x``, ``f_plr``, ``f_ptb``, ``w2b0``, ``f_bc``, ``n_contacts`` (see
+        :data:`grandata.measures.REGISTRY`). Default: all but the optional ``f_ptb``.
+    chunks : int, optional
+        Frames per time chunk. Default: the run's own dask chunks along time, else chunks
+        of ~32 MiB of the variables read.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dim ``time`` (the run's coordinate); one float64, dask-backed variable per
+        measure, with ``units``, ``long_name``, ``method`` attributes; the run's global
+        attributes, with ``grandata_schema = "grandata-measures 1.0"`` and a ``history``
+        line. Nothing is computed until you call ``.compute()``, ``.load()`` or write the
+        dataset (``grandata.io.write_dataset``); then each time chunk is read once and
+        every requested measure computed from it.
+
+    Raises
+    ------
+    ValueError
+        On an unknown measure name, a missing variable or attribute, or a run without
+        frames. Frame-level faults (contacts failing validation, NaN positions) raise
+        :class:`~grandata.measures.network.ContactValidationError` / ``ValueError`` naming
+        the frame, when the measures are computed.
+
+    Notes
+    -----
+    Defined values for degenerate frames: a frame without system-system contacts has
+    ``n_contacts = 0``, ``f_bc = 0`` (nothing breaks), an empty PD0 (``w2b0`` is the
+    distance of the other diagram to the diagonal, 0 if both are empty) and ``f_plr`` NaN
+    unless DFN(t) percolates (NaN means "does not percolate at any force"). Pair measures
+    are NaN at the last frame.
+
+    Examples
+    --------
+    >>> run = grandata.io.open_run("RUN.nc")                    # doctest: +SKIP
+    >>> m = grandata.measures.compute(run, ["v_x", "f_plr"])    # lazy, instant
+    >>> m.f_plr.sel(time=slice(0, 100)).values                  # computes those chunks
+    """
+    if not isinstance(ds, xr.Dataset):
+        raise TypeError(f"compute expects an xarray.Dataset (a raw run), got {type(ds).__name__}")
+    sel = resolve_names(names)
+    if "time" not in ds.dims or ds.sizes["time"] == 0:
+        raise ValueError("the run has no frames (dimension 'time' missing or of length 0)")
+    measures = [get(n) for n in sel]
+    needed = sorted({v for m in measures for v in m.frame_vars if v in ds.variables})
+    tchunks = _time_chunks(ds, needed, chunks, sel)
+    nt = ds.sizes["time"]
+    tvals = np.asarray(ds["time"].values, dtype=np.float64)
+    frame = da.from_array(np.arange(nt, dtype=np.int64), chunks=(tchunks,))
+    time = da.from_array(tvals, chunks=(tchunks,))
+    data_vars = {}
+    for m in measures:
+        arr = _measure_array(ds, m, tchunks, frame, time)
+        data_vars[m.name] = xr.Variable(("time",), arr, attrs=_attrs(ds, m))
+    attrs = dict(ds.attrs)
+    attrs.pop("grandata_partial", None)
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    line = f"{stamp}: grandata.measures.compute(names={list(sel)})"
+    attrs["history"] = (str(attrs["history"]).rstrip("\n") + "\n" + line) if attrs.get("history") else line
+    attrs["Conventions"] = attrs.get("Conventions", "CF-1.11")
+    attrs["grandata_schema"] = MEASURES_SCHEMA
+    attrs["grandata_measures"] = ",".join(sel)
+    if ds.attrs.get("grandata_partial"):
+        attrs["grandata_source_partial"] = 1
+    out = xr.Dataset(data_vars, coords={"time": ds["time"].variable.copy(deep=False)}, attrs=attrs)
+    src = ds.encoding.get("source")
+    if src:
+        out.encoding["source"] = src
+    return out

@@ -1,0 +1,255 @@
+"""The registry of measures: what each one reads, whether it pairs frames, its metadata.
+
+The functions that do the work live in :mod:`.wall`, :mod:`.percolation`,
+:mod:`.persistence` and :mod:`.contacts`; this module only says, per measure name,
+
+* which raw variables it reads per frame (``frame_vars``), per particle
+  (``particle_vars``) and which global attributes (``params``, by keyword name of the
+  kernel) -- :func:`grandata.measures.compute` reads nothing else;
+* whether it is a *pair* measure (frames ``t`` and ``t + 1``; NaN at the last frame);
+* its CF metadata: ``long_name``, ``units`` (or the raw variable whose units it takes)
+  and ``method`` (how it was computed, including the defined value of degenerate frames).
+
+Adding a measure = writing its ``*_frames`` kernel and one :class:`Measure` entry.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from grandata.measures import contacts, percolation, persistence, wall
+
+__all__ = ["Measure", "REGISTRY", "DEFAULT_MEASURES", "CONTACT_VARS", "get", "resolve_names"]
+
+#: raw variables that carry the padded contacts
+CONTACT_VARS = ("contact_i", "contact_j", "fn", "n_contacts")
+
+#: global attributes of the run a kernel may need: kernel keyword -> (attribute, type)
+PARAM_ATTRS: dict[str, tuple[str, type]] = {
+    "box_width": ("box_width", float),
+    "periodic": ("periodic_x", bool),
+}
+
+
+@dataclass(frozen=True)
+class Measure:
+    """Metadata of one measure.
+
+    Attributes
+    ----------
+    name : str
+        Variable name in the measures dataset.
+    long_name : str
+        CF ``long_name``.
+    units : str
+        CF ``units``; used when ``units_from`` is None or that variable has no units.
+    method : str
+        How the measure is computed (the ``method`` attribute of the output variable).
+    kernel : callable
+        ``*_frames`` function: keyword arrays of one time block -> float64 values.
+    frame_vars : tuple of str
+        Raw ``(time, ...)`` variables read.
+    particle_vars : tuple of str
+        Raw ``(particle,)`` variables read.
+    params : tuple of str
+        Kernel keywords filled from global attributes (see ``PARAM_ATTRS``).
+    pair : bool
+        True if the value at ``t`` needs frames ``t`` and ``t + 1`` (NaN at the last frame).
+    units_from : str or None
+        Raw variable whose ``units`` attribute the measure takes (e.g. forces: ``fn``).
+    default : bool
+        Computed when ``names`` is not given.
+    reference : str
+        Where the measure is defined.
+    """
+
+    name: str
+    long_name: str
+    units: str
+    method: str
+    kernel: Callable[..., np.ndarray]
+    frame_vars: tuple[str, ...]
+    particle_vars: tuple[str, ...] = ()
+    params: tuple[str, ...] = ()
+    pair: bool = False
+    units_from: str | None = None
+    default: bool = True
+    reference: str = "Bretz, Kondic & Kramar, sec. II.B"
+
+    @property
+    def reads(self) -> tuple[str, ...]:
+        """All raw variables read (frame and particle variables)."""
+        return self.frame_vars + self.particle_vars
+
+    @property
+    def reads_contacts(self) -> bool:
+        """True if the measure reads the padded contacts (validated frame by frame)."""
+        return "contact_i" in self.frame_vars
+
+
+_FORCE = "m d tau_c-2"
+_FN_NOTE = ("FN(t): contacts between system particles only (role 0), weight fn; contacts "
+            "of each frame validated (ids in range, i < j, sorted, fn finite >= 0)")
+
+REGISTRY: dict[str, Measure] = {
+    m.name: m
+    for m in (
+        Measure(
+            name="v_x",
+            long_name="top-wall x velocity",
+            units="d tau_c-1",
+            units_from="wall_vx",
+            method="raw wall_vx (top-wall centre-of-mass x velocity) at the output times",
+            kernel=wall.v_x_frames,
+            frame_vars=("wall_vx",),
+        ),
+        Measure(
+            name="wall_x",
+            long_name="top-wall x position, unwrapped",
+            units="d",
+            units_from="wall_x",
+            method="raw wall_x (top-wall centre-of-mass x position, unwrapped)",
+            kernel=wall.wall_x_frames,
+            frame_vars=("wall_x",),
+            reference="DESIGN.md, measures dataset (for slip sizes)",
+        ),
+        Measure(
+            name="f_plr",
+            long_name="left-right percolation force of the differential force network",
+            units=_FORCE,
+            units_from="fn",
+            method=(
+                "largest f such that the edges of DFN(t) (union of FN(t) and FN(t+1), weight "
+                "|fn(t+1) - fn(t)|, missing edge = 0) with weight >= f connect a system "
+                "particle with x < r to one with x > L - r (positions at t); periodic x: "
+                "edges whose minimal image crosses x = 0 dropped; union-find over edges by "
+                "decreasing weight; NaN where DFN(t) does not percolate and at the last "
+                "frame. " + _FN_NOTE
+            ),
+            kernel=percolation.f_plr_frames,
+            frame_vars=CONTACT_VARS + ("x",),
+            particle_vars=("radius", "role"),
+            params=("box_width", "periodic"),
+            pair=True,
+        ),
+        Measure(
+            name="f_ptb",
+            long_name="top-bottom percolation force of the differential force network",
+            units=_FORCE,
+            units_from="fn",
+            method=(
+                "largest f such that the edges of DFN(t) with weight >= f connect a system "
+                "particle touching the bottom wall to one touching the top wall (contacts "
+                "at t); union-find over edges by decreasing weight; NaN where DFN(t) does "
+                "not percolate and at the last frame; +inf if one particle touches both "
+                "walls. " + _FN_NOTE
+            ),
+            kernel=percolation.f_ptb_frames,
+            frame_vars=CONTACT_VARS,
+            particle_vars=("role",),
+            pair=True,
+            default=False,
+            reference="Kramar et al. 2022 (predecessor of the paper), via sec. II.B",
+        ),
+        Measure(
+            name="w2b0",
+            long_name="order-2 Wasserstein distance between consecutive PD0 diagrams",
+            units=_FORCE,
+            units_from="fn",
+            method=(
+                "W2(PD0(t), PD0(t+1)), L-infinity ground metric, points matched to the "
+                "diagonal allowed, exact (grandata.measures.wasserstein); PD0: superlevel "
+                "filtration of FN(t) by edge weight, vertex enters with its largest incident "
+                "edge, elder rule, essential classes die at 0, points with birth == death "
+                "dropped; empty diagrams allowed (distance to the diagonal); NaN at the last "
+                "frame. " + _FN_NOTE
+            ),
+            kernel=persistence.w2b0_frames,
+            frame_vars=CONTACT_VARS,
+            particle_vars=("role",),
+            pair=True,
+        ),
+        Measure(
+            name="f_bc",
+            long_name="broken-contact force",
+            units=_FORCE,
+            units_from="fn",
+            method=(
+                "sum of fn(t) over the edges of FN(t) absent from FN(t+1) (0 when none "
+                "breaks, including frames without contacts); NaN at the last frame. "
+                + _FN_NOTE
+            ),
+            kernel=contacts.f_bc_frames,
+            frame_vars=CONTACT_VARS,
+            particle_vars=("role",),
+            pair=True,
+            reference="DESIGN.md, Measures",
+        ),
+        Measure(
+            name="n_contacts",
+            long_name="number of contacts in the force network",
+            units="1",
+            method=(
+                "number of edges of FN(t): contacts between two system particles (role 0); "
+                "system-wall contacts, counted by the raw n_contacts, are excluded"
+            ),
+            kernel=contacts.n_contacts_frames,
+            frame_vars=("contact_i", "contact_j", "n_contacts"),
+            particle_vars=("role",),
+            reference="DESIGN.md, measures dataset",
+        ),
+    )
+}
+
+#: measures computed when no names are given (all but the optional f_ptb)
+DEFAULT_MEASURES: tuple[str, ...] = tuple(n for n, m in REGISTRY.items() if m.default)
+
+
+def get(name: str) -> Measure:
+    """The :class:`Measure` registered under ``name``.
+
+    Raises
+    ------
+    ValueError
+        If no measure has that name (the message lists the known ones).
+    """
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown measure {name!r}; known measures: {', '.join(REGISTRY)}"
+        ) from None
+
+
+def resolve_names(names: str | Iterable[str] | None) -> tuple[str, ...]:
+    """Normalize a measure selection: None -> defaults; ``"a,b"`` or a list -> tuple.
+
+    Raises
+    ------
+    ValueError
+        On an unknown or empty selection.
+    TypeError
+        If ``names`` is neither a string nor an iterable of strings.
+    """
+    if names is None:
+        return DEFAULT_MEASURES
+    if isinstance(names, str):
+        items = [s.strip() for s in names.split(",") if s.strip()]
+    else:
+        try:
+            items = list(names)
+        except TypeError:
+            raise TypeError(f"names must be a string or a list of strings, got {names!r}") from None
+        for s in items:
+            if not isinstance(s, str):
+                raise TypeError(f"measure names must be strings, got {s!r}")
+    if not items:
+        raise ValueError("no measure requested (empty names)")
+    out: list[str] = []
+    for s in items:
+        get(s)
+        if s not in out:
+            out.append(s)
+    return tuple(out)
