@@ -1,0 +1,469 @@
+"""Running a scene: preparation (cached), recording, streaming to netCDF, resuming.
+
+:func:`simulate` is ``grandata simulate SCENE.toml -o RUN.nc`` as a function:
+
+1. **Prepared state** (:func:`prepare_state`): place the particles, compress under the
+   pressure (with a viscous drag), relax without drag until kinetic / elastic energy
+   < ``relax_ratio``, start the spring (time 0), simulate and drop ``transient`` tau_c.
+   The resulting LAMMPS state is saved as a restart file in the state cache (see
+   :func:`state_cache_dir`) under a key that hashes everything it depends on
+   (:meth:`Scene.preparation_key`: geometry, material, loading, dt, seed, preparation
+   protocol, LAMMPS version). Any later run of a scene with the same key starts from it
+   at once; that is how the demo shows many slips in a short run.
+2. **Recording**: a fresh LAMMPS instance reads the prepared state (always, even right
+   after preparing it, so that a cached and a fresh preparation give the same run), runs
+   ``output_every`` steps at a time, pulls each frame out through numpy
+   (:meth:`Layer.frame`), checks it and appends it to a :class:`grandata.io.RunWriter`.
+   A tqdm bar shows frames done, frames/s and the time left.
+3. **Checkpoints**: every ``chunk_frames`` frames (one time chunk of the file), the state is
+   written to ``RUN.nc.lammps/checkpoint-<frame>.restart`` beside the output, and the next
+   segment starts with LAMMPS' set-up phase (``run N pre yes``). ``resume=True`` reopens
+   the writer's part files (``RUN.nc.parts/``), reads the newest checkpoint at or before
+   the last frame safely written, re-simulates up to it (dropping the frames already on
+   disk) and continues. On success the output file is finalized and ``RUN.nc.lammps/`` is
+   removed.
+
+Why resumed runs are bitwise equal to uninterrupted ones
+--------------------------------------------------------
+LAMMPS restarts of granular pair styles are not exact in general (read_restart docs):
+the contact damping uses the *half-step* velocity during a run, but the set-up phase after
+``read_restart`` evaluates forces with the *full-step* velocity, so the first force after a
+restart differs in the last bits and the chaotic dynamics amplifies the difference. grandata
+makes the uninterrupted run do the same: at every checkpoint it runs the set-up phase too
+(``pre yes``: neighbour lists rebuilt, forces recomputed from the full-step velocities), and
+a resumed run restarts only at checkpoints. Both runs then execute the same floating-point
+operations in the same order, and the frames are equal bit for bit (measured in
+tests/test_sim_resume.py and benchmarks/bench_sim.py). The price is one set-up phase per
+``chunk_frames`` frames (a few ms).
+
+Failure modes: a LAMMPS error (e.g. lost atoms), a non-finite position, velocity or force,
+or a particle moving more than ``MAX_STEP_DISPLACEMENT`` d per time step (exploding kinetic
+energy) stops the run with :class:`SimulationError` naming the step; every frame appended
+before it is kept in the part files (``grandata.io.open_run`` opens them).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import shutil
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from grandata.sim.engine import lammps_version
+from grandata.sim.layer import Frame, Layer
+from grandata.sim.scene import Scene, load_scene
+from grandata.sim.setup import initial_packing
+
+__all__ = ["SimulationError", "PreparedState", "prepare_state", "simulate", "state_cache_dir",
+           "checkpoint_dir", "MAX_STEP_DISPLACEMENT", "RELAX_CHECK_TIME"]
+
+#: a particle faster than this many d per time step means the integration exploded
+MAX_STEP_DISPLACEMENT = 0.1
+#: preparation checks the energy ratio (and the stability) every this many tau_c
+RELAX_CHECK_TIME = 10.0
+
+
+class SimulationError(RuntimeError):
+    """The simulation stopped: the message says why and at which step."""
+
+
+@dataclass(frozen=True)
+class PreparedState:
+    """A prepared (compressed, relaxed, pre-sheared) state on disk.
+
+    Attributes
+    ----------
+    restart
+        LAMMPS restart file of the state.
+    meta
+        What :func:`simulate` needs to continue from it (``anchor0``: spring anchor at
+        time 0, ``step``: time step of the state) and how it was made (timings, energies).
+    cached
+        True if it was found in the cache rather than computed now.
+    """
+
+    restart: Path
+    meta: dict[str, Any]
+    cached: bool
+
+
+def state_cache_dir(cache_dir: str | os.PathLike | None = None) -> Path:
+    """Folder of the prepared-state cache.
+
+    ``cache_dir`` if given, else ``$GRANDATA_CACHE``, else ``$XDG_CACHE_HOME/grandata``, else
+    ``~/.cache/grandata``; states live in its ``states/`` subfolder as
+    ``<scene>-<key>.restart`` + ``.json``. Deleting the folder is always safe.
+    """
+    if cache_dir is None:
+        env = os.environ.get("GRANDATA_CACHE")
+        if env:
+            base = Path(env)
+        else:
+            xdg = os.environ.get("XDG_CACHE_HOME")
+            base = Path(xdg) / "grandata" if xdg else Path.home() / ".cache" / "grandata"
+    else:
+        base = Path(cache_dir)
+    return base / "states"
+
+
+def checkpoint_dir(out: str | os.PathLike) -> Path:
+    """Folder beside ``RUN.nc`` holding the LAMMPS checkpoints of an unfinished run."""
+    p = Path(out)
+    return p.with_name(p.name + ".lammps")
+
+
+def _bar(progress: bool, **kw: Any) -> Any:
+    from tqdm.auto import tqdm  # noqa: PLC0415
+
+    return tqdm(disable=not progress, dynamic_ncols=True, smoothing=0.05, mininterval=0.5, **kw)
+
+
+def _check_state(layer: Layer, what: str) -> None:
+    """Raise SimulationError if velocities are not finite or too large (explosion)."""
+    dt = layer.scene.protocol.dt
+    vmax = layer.max_speed()
+    if not math.isfinite(vmax):
+        raise SimulationError(f"{what}: non-finite velocity at step {layer.step} "
+                              f"(t = {layer.step * dt:g} tau_c): the integration diverged")
+    if vmax * dt > MAX_STEP_DISPLACEMENT:
+        raise SimulationError(
+            f"{what}: exploding kinetic energy at step {layer.step} (t = {layer.step * dt:g} "
+            f"tau_c): a particle moves {vmax * dt:.3g} d per step (speed {vmax:.3g} d/tau_c, "
+            f"limit {MAX_STEP_DISPLACEMENT} d per step); lower dt or check the scene")
+
+
+def _check_frame(fr: Frame, layer: Layer, what: str) -> None:
+    for name in ("x", "y", "vx", "vy", "fn", "ft"):
+        arr = getattr(fr, name)
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+            raise SimulationError(f"{what}: non-finite {name} (entry {bad}) at step {fr.step} "
+                                  f"(t = {fr.step * layer.scene.protocol.dt:g} tau_c)")
+    if not (math.isfinite(fr.wall_x) and math.isfinite(fr.wall_y)):
+        raise SimulationError(f"{what}: non-finite top-wall position at step {fr.step}")
+    _check_state(layer, what)
+
+
+def _run_checked(layer: Layer, steps: int, what: str, *, setup_: bool = False) -> None:
+    try:
+        layer.run(steps, setup_=setup_)
+    except Exception as exc:  # LAMMPS raises plain Exception("ERROR: ...")
+        if isinstance(exc, (SimulationError, KeyboardInterrupt)):
+            raise
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else repr(exc)
+        hint = ""
+        if "lost" in msg.lower():
+            hint = " (atoms left the box: the layer blew apart or the top wall escaped)"
+        raise SimulationError(f"{what}: LAMMPS stopped near step {layer.step}: {msg}{hint}") from exc
+
+
+# ---------------------------------------------------------------------- preparation
+def _relax(layer: Layer, ratio: float, max_time: float, what: str,
+           report: Callable[[str], None]) -> dict[str, float]:
+    """Run until kinetic / elastic energy < ratio; return the energies reached."""
+    dt = layer.scene.protocol.dt
+    chunk = max(1, int(round(RELAX_CHECK_TIME / dt)))
+    max_steps = int(math.ceil(max_time / dt))
+    done = 0
+    ke = pe = math.nan
+    while True:
+        _run_checked(layer, chunk, what, setup_=(done == 0))
+        done += chunk
+        _check_state(layer, what)
+        ke, pe = layer.kinetic_energy(), layer.elastic_energy()
+        report(f"{what}: t = {done * dt:.0f} tau_c, KE/PE = {ke / pe if pe > 0 else math.inf:.2e}")
+        if pe > 0 and ke < ratio * pe:
+            return {"time": done * dt, "kinetic": ke, "elastic": pe}
+        if done >= max_steps:
+            raise SimulationError(
+                f"{what}: not relaxed after {done * dt:g} tau_c (max_relax_time): kinetic / "
+                f"elastic energy = {ke:.3g} / {pe:.3g}, wanted < relax_ratio = {ratio:g}; "
+                f"raise [protocol] max_relax_time or relax_ratio")
+
+
+def _prepare(scene: Scene, restart: Path, *, progress: bool, log: str | None) -> dict[str, Any]:
+    pr, ld = scene.protocol, scene.loading
+    if ld.preload > 0 and ld.k_spring <= 0:
+        raise SimulationError("[loading] preload > 0 needs k_spring > 0")
+    timings: dict[str, float] = {}
+    t0 = _time.perf_counter()
+    bar = _bar(progress, total=None, desc=f"prepare {scene.name}", unit="phase",
+               bar_format="{desc}: {postfix} [{elapsed}]")
+    report = (lambda s: bar.set_postfix_str(s, refresh=False)) if progress else (lambda s: None)
+    with bar, Layer.from_packing(scene, initial_packing(scene), log=log) as layer:
+        if pr.compress_drag > 0:
+            layer.set_drag(pr.compress_drag)
+        comp = _relax(layer, pr.relax_ratio, pr.max_relax_time, "compression", report)
+        if pr.compress_drag > 0:
+            layer.set_drag(0.0)
+        relax = _relax(layer, pr.relax_ratio, pr.max_relax_time, "relaxation", report)
+        timings["compress_relax_s"] = _time.perf_counter() - t0
+        wall_x, wall_y = layer.wall_position()
+        anchor0 = wall_x + (ld.preload * scene.normal_load / ld.k_spring if ld.preload > 0 else 0.0)
+        layer.start_spring(anchor0)
+        n_tr = int(round(pr.transient / pr.dt))
+        t1 = _time.perf_counter()
+        chunk = max(1, int(round(100.0 / pr.dt)))
+        done = 0
+        while done < n_tr:
+            k = min(chunk, n_tr - done)
+            _run_checked(layer, k, "transient", setup_=(done == 0))
+            done += k
+            _check_state(layer, "transient")
+            report(f"transient: t = {done * pr.dt:.0f} / {n_tr * pr.dt:.0f} tau_c")
+        timings["transient_s"] = _time.perf_counter() - t1
+        if n_tr == 0:
+            layer.lmp.command("run 0 post no")
+        layer.write_restart(restart)
+        end_x, end_y = layer.wall_position()
+        step = layer.step
+    return {
+        "scene": scene.name, "anchor0": anchor0, "step": step, "transient_steps": n_tr,
+        "compression": comp, "relaxation": relax, "wall_y_relaxed": wall_y,
+        "wall_x_end": end_x, "wall_y_end": end_y, "timings": timings,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "engine": lammps_version(),
+    }
+
+
+def prepare_state(scene: Scene | str | os.PathLike, *, cache_dir: str | os.PathLike | None = None,
+                  use_cache: bool = True, progress: bool = False,
+                  log: str | None = None) -> PreparedState:
+    """The prepared (compressed, relaxed, pre-sheared) state of a scene, cached.
+
+    Parameters
+    ----------
+    scene
+        Scene or path of a scene file.
+    cache_dir
+        Cache root (see :func:`state_cache_dir`).
+    use_cache
+        If False, prepare from scratch and overwrite any cached state of the same key.
+    progress
+        Show a progress line.
+    log
+        LAMMPS log file of the preparation (None: no log).
+
+    Returns
+    -------
+    PreparedState
+    """
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    folder = state_cache_dir(cache_dir)
+    key = scene.preparation_key(lammps_version())
+    stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in scene.name)
+    restart = folder / f"{stem}-{key}.restart"
+    meta_path = restart.with_suffix(".json")
+    if use_cache and restart.exists() and meta_path.exists():
+        try:
+            meta = json.loads(meta_path.read_text())
+            return PreparedState(restart=restart, meta=meta, cached=True)
+        except (OSError, ValueError):
+            pass  # unreadable metadata: prepare again
+    folder.mkdir(parents=True, exist_ok=True)
+    meta = _prepare(scene, restart, progress=progress, log=log)
+    meta["key"] = key
+    meta["preparation"] = json.loads(json.dumps(scene.sim_dict(), default=str))
+    tmp = meta_path.with_name(meta_path.name + ".tmp")
+    tmp.write_text(json.dumps(meta, indent=1, default=str))
+    os.replace(tmp, meta_path)
+    return PreparedState(restart=restart, meta=meta, cached=False)
+
+
+# ---------------------------------------------------------------------- recording
+def _ckpt_name(frame: int) -> str:
+    return f"checkpoint-{frame:09d}.restart"
+
+
+def _checkpoints(ck: Path) -> list[int]:
+    out = []
+    for p in ck.glob("checkpoint-*.restart"):
+        try:
+            out.append(int(p.stem.split("-")[1]))
+        except ValueError:
+            continue
+    return sorted(out)
+
+
+def _prune(ck: Path, frames_done: int) -> None:
+    """Delete checkpoints older than the newest one at or before ``frames_done``."""
+    cks = _checkpoints(ck)
+    safe = [c for c in cks if c <= frames_done]
+    if not safe:
+        return
+    for c in cks:
+        if c < safe[-1]:
+            (ck / _ckpt_name(c)).unlink(missing_ok=True)
+
+
+def _same_simulation(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    """Keys (table.key) whose values differ between two scene dicts, ignoring frames."""
+    diff = []
+    for table in ("geometry", "material", "loading", "protocol", "store"):
+        ta, tb = a.get(table, {}), b.get(table, {})
+        for key in sorted(set(ta) | set(tb)):
+            if table == "protocol" and key == "frames":
+                continue
+            if json.dumps(ta.get(key), default=str) != json.dumps(tb.get(key), default=str):
+                diff.append(f"[{table}] {key}: {ta.get(key)!r} != {tb.get(key)!r}")
+    return diff
+
+
+def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
+             frames: int | None = None, resume: bool = False,
+             cache_dir: str | os.PathLike | None = None, use_cache: bool = True,
+             progress: bool = True, log: str | None = None) -> Path:
+    """Simulate a scene on LAMMPS and stream its frames into a raw netCDF run.
+
+    Parameters
+    ----------
+    scene
+        Scene, or path of a scene TOML file (or ``"demo"`` / ``"paper"``).
+    out
+        Output file ``RUN.nc``; it appears only when complete. It must not exist.
+    frames
+        Number of frames to record (default: the scene's ``[protocol] frames``).
+    resume
+        Continue the interrupted run of ``out`` (its ``RUN.nc.parts/`` and
+        ``RUN.nc.lammps/`` folders) instead of starting a new one.
+    cache_dir, use_cache
+        Prepared-state cache (see :func:`prepare_state`).
+    progress
+        Show progress bars.
+    log
+        LAMMPS log file of the recording (None: no log).
+
+    Returns
+    -------
+    Path
+        The finished file.
+
+    Raises
+    ------
+    SimulationError
+        If the run stops (LAMMPS error, lost atoms, NaN, exploding kinetic energy); the
+        frames written before are kept and ``resume=True`` can continue after a fix.
+    FileExistsError
+        If ``out`` exists, or an unfinished run is there and ``resume`` is False.
+    grandata.sim.SceneError
+        If the scene is invalid (e.g. dt above the stability limit).
+    """
+    from grandata.io import RunWriter  # noqa: PLC0415 - lazy: the writer imports netCDF4
+    import grandata  # noqa: PLC0415
+
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    out = Path(out)
+    ck = checkpoint_dir(out)
+    n_frames = int(frames if frames is not None else scene.protocol.frames)
+    if n_frames < 1:
+        raise ValueError(f"frames: must be >= 1, got {n_frames}")
+    pr, st = scene.protocol, scene.store
+    oe, cf = pr.output_every, st.chunk_frames
+
+    if resume:
+        meta_path = ck / "meta.json"
+        if not meta_path.exists():
+            if out.exists():
+                raise FileExistsError(f"{out}: the run is already complete; nothing to resume")
+            raise FileNotFoundError(f"{ck}: no LAMMPS checkpoints of an unfinished run of "
+                                    f"{out} to resume")
+        meta = json.loads(meta_path.read_text())
+        diff = _same_simulation(meta["scene"], scene.sim_dict())
+        if diff:
+            raise ValueError(f"{out}: --resume with a scene that differs from the one the run "
+                             f"was started with: " + "; ".join(diff))
+        writer = RunWriter.resume(out)
+        done = int(writer.frames_done)
+        cks = [c for c in _checkpoints(ck) if c <= done]
+        if not cks:
+            raise SimulationError(f"{ck}: no checkpoint at or before frame {done}; cannot resume")
+        start = cks[-1]
+        anchor0 = float(meta["anchor0"])
+        step0 = int(meta["step0"])
+        layer = Layer.from_restart(scene, ck / _ckpt_name(start), anchor0=anchor0, log=log)
+    else:
+        if out.exists():
+            raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
+        if ck.exists():
+            raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
+                                  f"--resume (resume=True) or remove {ck} and {out}.parts")
+        state = prepare_state(scene, cache_dir=cache_dir, use_cache=use_cache,
+                              progress=progress, log=None)
+        anchor0 = float(state.meta["anchor0"])
+        step0 = int(state.meta["step"])
+        ck.mkdir(parents=True)
+        shutil.copyfile(state.restart, ck / _ckpt_name(0))
+        meta = {"scene": json.loads(json.dumps(scene.sim_dict(), default=str)),
+                "anchor0": anchor0, "step0": step0, "output_every": oe, "chunk_frames": cf,
+                "preparation_key": state.meta.get("key"), "engine": lammps_version()}
+        tmp = ck / "meta.json.tmp"
+        tmp.write_text(json.dumps(meta, indent=1))
+        os.replace(tmp, ck / "meta.json")
+        layer = Layer.from_restart(scene, ck / _ckpt_name(0), anchor0=anchor0, log=log)
+        start = done = 0
+        attrs = scene.attrs()
+        attrs.update({
+            "source": f"grandata {grandata.__version__} grandata.sim on {lammps_version()} "
+                      f"(pair_style granular, Python module, numpy extraction)",
+            "history": f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%dT%H:%M:%SZ}: grandata "
+                       f"simulate {scene.path or scene.name} -o {out.name}",
+            "spring_anchor0": anchor0, "first_frame_step": step0 + oe,
+            "prepared_state_key": str(state.meta.get("key")),
+        })
+        try:
+            writer = RunWriter(out, radius=layer.radius, mass=layer.mass,
+                               role=_roles(layer), attrs=attrs,
+                               max_contacts=_max_contacts(scene), optional=st.optional,
+                               chunk_frames=cf)
+        except Exception:
+            layer.close()
+            raise
+
+    omega = st.rotations
+    bar = _bar(progress, total=n_frames, initial=done, unit="frame", desc=f"simulate {scene.name}")
+    what = f"scene {scene.name!r}"
+    try:
+        with layer, bar, writer:
+            for f in range(start, n_frames):
+                if f % cf == 0 and f != start:
+                    layer.write_restart(ck / _ckpt_name(f))
+                    _prune(ck, writer.frames_done)
+                _run_checked(layer, oe, what, setup_=(f % cf == 0))
+                fr = layer.frame(omega=omega)
+                expected = step0 + (f + 1) * oe
+                if fr.step != expected:  # pragma: no cover - guards the bookkeeping
+                    raise SimulationError(f"{what}: frame {f} at step {fr.step}, expected {expected}")
+                _check_frame(fr, layer, what)
+                if f < done:
+                    continue  # re-simulated after a resume: already on disk
+                writer.append(time=fr.step * pr.dt, x=fr.x, y=fr.y, wall_x=fr.wall_x,
+                              wall_y=fr.wall_y, wall_vx=fr.wall_vx, wall_vy=fr.wall_vy,
+                              spring_x=fr.spring_x, contact_i=fr.contact_i,
+                              contact_j=fr.contact_j, fn=fr.fn, ft=fr.ft, vx=fr.vx, vy=fr.vy,
+                              omega=fr.omega)
+                bar.update(1)
+    except SimulationError as exc:
+        raise SimulationError(f"{exc}; the {writer.frames_done} frames written before are kept "
+                              f"in {writer.parts} (open them with grandata.io.open_run; "
+                              f"continue with --resume once fixed)") from exc.__cause__
+    shutil.rmtree(ck, ignore_errors=True)
+    return out
+
+
+def _roles(layer: Layer) -> np.ndarray:
+    from grandata.sim.setup import roles  # noqa: PLC0415
+
+    return roles(layer.atom_type)
+
+
+def _max_contacts(scene: Scene) -> int:
+    """Contact slots per frame: 3 per particle bounds the (planar) contact graph of disks."""
+    return 3 * scene.n_total

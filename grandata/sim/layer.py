@@ -1,0 +1,307 @@
+"""One scene's granular layer inside a LAMMPS instance, and frame extraction through numpy.
+
+:class:`Layer` wraps the LAMMPS Python module for everything grandata does with it: build
+the layer from an initial packing or a restart file, run steps, pull a frame out as numpy
+arrays indexed by particle (``index = LAMMPS id - 1``), measure energies, write restarts.
+No text dump is ever written: positions, velocities and contact forces come from
+``extract_atom`` / ``extract_compute`` (views of LAMMPS memory, sliced to the ``nlocal``
+owned atoms and reordered by id).
+
+Contacts are the pairs closer than ``r_i + r_j`` (``compute pair/local ... cutoff
+radius``), each once, wall-wall pairs excluded; ``fn`` is LAMMPS' normal force (``force``
+of ``compute pair/local``, never negative with ``limit_damping``) and ``ft`` the magnitude of
+the tangential force (``p4`` of ``pair_style granular``'s ``single()``). The particle ids of
+the same pairs, in the same order, come from ``compute property/local patom1 patom2 cutoff
+radius`` (checked in tests/test_sim_layer.py against distances recomputed from positions).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grandata.sim import setup
+from grandata.sim.engine import new_instance
+from grandata.sim.scene import Scene
+
+__all__ = ["Layer", "Frame"]
+
+
+@dataclass
+class Frame:
+    """One output frame, every array indexed by particle (or by contact).
+
+    ``x`` is wrapped into ``[0, width)``; ``wall_x`` and ``spring_x`` are unwrapped.
+    Optional arrays are None when not extracted.
+    """
+
+    step: int
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    omega: np.ndarray | None
+    wall_x: float
+    wall_y: float
+    wall_vx: float
+    wall_vy: float
+    spring_x: float
+    contact_i: np.ndarray
+    contact_j: np.ndarray
+    fn: np.ndarray
+    ft: np.ndarray
+
+
+class Layer:
+    """A scene's layer in a LAMMPS instance.
+
+    Build it with :meth:`from_packing` (fresh, spring not started) or :meth:`from_restart`
+    (a state written by :meth:`write_restart`, optionally with the spring running).
+
+    Parameters
+    ----------
+    scene
+        The scene (its geometry must match the atoms).
+    lmp
+        The LAMMPS instance (owned by the Layer: :meth:`close` closes it).
+    """
+
+    def __init__(self, scene: Scene, lmp: Any) -> None:
+        self.scene = scene
+        self.lmp = lmp
+        g = scene.geometry
+        self.n = scene.n_total
+        self.width = float(g.width)
+        self.top = slice(g.n_particles + g.n_wall, self.n)
+        self.spring_on = False
+        mod = type(lmp).__module__.split(".")[0]
+        import importlib  # noqa: PLC0415
+
+        consts = importlib.import_module(mod)
+        self._LOCAL = consts.LMP_STYLE_LOCAL
+        self._ARRAY = consts.LMP_TYPE_ARRAY
+        self._VECTOR = consts.LMP_TYPE_VECTOR
+        self._imgmask = int(lmp.extract_setting("IMGMASK"))
+        self._imgmax = int(lmp.extract_setting("IMGMAX"))
+        self._nlocal_ptr = None
+        natoms = int(lmp.get_natoms())
+        if natoms != self.n:
+            raise ValueError(f"LAMMPS holds {natoms} atoms but scene {scene.name!r} has "
+                             f"{self.n} particles (system + 2 walls)")
+        self.radius, self.mass, self.atom_type = self._static()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_packing(cls, scene: Scene, packing: setup.Packing, *, log: str | None = None) -> "Layer":
+        """Create the layer from an initial placement (no spring, x load zero)."""
+        lmp = new_instance(log=log)
+        try:
+            with tempfile.TemporaryDirectory(prefix="grandata-") as tmp:
+                data = setup.write_data_file(packing, Path(tmp) / "packing.data")
+                lmp.commands_list(setup.base_commands() + [f"read_data {data}"])
+            lmp.commands_list(setup.interaction_commands(scene) + setup.integration_commands(scene))
+            layer = cls(scene, lmp)
+            layer._define_computes()
+            return layer
+        except Exception:
+            lmp.close()
+            raise
+
+    @classmethod
+    def from_restart(cls, scene: Scene, path: str | os.PathLike, *, anchor0: float | None = None,
+                     log: str | None = None) -> "Layer":
+        """Create the layer from a restart file; start the spring if ``anchor0`` is given."""
+        lmp = new_instance(log=log)
+        try:
+            lmp.commands_list(["atom_modify map array", f"read_restart {os.fspath(path)}"])
+            lmp.commands_list(setup.interaction_commands(scene) + setup.integration_commands(scene))
+            layer = cls(scene, lmp)
+            layer._define_computes()
+            if anchor0 is not None:
+                layer.start_spring(anchor0, reset=False)
+            return layer
+        except Exception:
+            lmp.close()
+            raise
+
+    def _define_computes(self) -> None:
+        self.lmp.commands_list([
+            "compute contacts all pair/local force p4 cutoff radius",
+            "compute overlaps all pair/local dist cutoff radius",
+            "compute pairs all property/local patom1 patom2 cutoff radius",
+        ])
+
+    def _static(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        nl = self.nlocal
+        idx = self._ids(nl)
+        out = []
+        for name in ("radius", "rmass", "type"):
+            a = self.lmp.numpy.extract_atom(name)[:nl]
+            b = np.empty(self.n, dtype=a.dtype)
+            b[idx] = a
+            out.append(b)
+        return out[0].astype(np.float64), out[1].astype(np.float64), out[2].astype(np.int32)
+
+    # ------------------------------------------------------------------ running
+    @property
+    def nlocal(self) -> int:
+        """Number of atoms owned by this (single) process."""
+        return int(self.lmp.extract_global("nlocal"))
+
+    @property
+    def step(self) -> int:
+        """Current LAMMPS time step."""
+        return int(self.lmp.extract_global("ntimestep"))
+
+    def run(self, steps: int, *, setup_: bool = False) -> None:
+        """Run ``steps`` steps; ``setup_`` forces LAMMPS' set-up phase (``pre yes``).
+
+        Without set-up the run continues seamlessly from the previous one (``pre no``),
+        as one long run would. The set-up rebuilds neighbour lists and recomputes forces
+        with full-step velocities: see :mod:`grandata.sim.driver` for where it happens.
+        """
+        self.lmp.command(f"run {int(steps)} pre {'yes' if setup_ else 'no'} post no")
+
+    def start_spring(self, anchor0: float, *, reset: bool = True) -> None:
+        """Start pulling: anchor at ``anchor0 + v_spring step dt``; ``reset`` sets step 0."""
+        cmds = ["reset_timestep 0"] if reset else []
+        self.lmp.commands_list(cmds + setup.spring_commands(self.scene, anchor0))
+        self.spring_on = True
+
+    def set_drag(self, gamma: float) -> None:
+        """Add (gamma > 0) or remove (0) a viscous drag on the mobile particles.
+
+        The drag is ``-gamma v`` on translation and ``-gamma omega`` on the rotation of the
+        system particles (``fix viscous`` + ``fix viscous/sphere``): without the latter,
+        rattlers (particles without contacts) would spin forever.
+        """
+        if gamma > 0:
+            self.lmp.commands_list([f"fix drag mobile viscous {gamma!r}",
+                                    f"fix spindrag system viscous/sphere {gamma!r}"])
+        else:
+            # 'run 0' between unfix and the next 'run N pre no' (crash otherwise, DESIGN.md)
+            self.lmp.commands_list(["unfix drag", "unfix spindrag", "run 0 post no"])
+
+    def write_restart(self, path: str | os.PathLike) -> Path:
+        """Write the full state (atoms, velocities, contact history) to ``path`` atomically."""
+        p = Path(path)
+        tmp = p.with_name(p.name + ".tmp")
+        self.lmp.command(f"write_restart {os.fspath(tmp)}")
+        os.replace(tmp, p)
+        return p
+
+    def close(self) -> None:
+        """Close the LAMMPS instance."""
+        if self.lmp is not None:
+            self.lmp.close()
+            self.lmp = None
+
+    def __enter__(self) -> "Layer":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ extraction
+    def _ids(self, nl: int) -> np.ndarray:
+        return self.lmp.numpy.extract_atom("id")[:nl] - 1
+
+    def _by_index(self, name: str, idx: np.ndarray, nl: int) -> np.ndarray:
+        a = self.lmp.numpy.extract_atom(name)[:nl]
+        out = np.empty((self.n,) + a.shape[1:], dtype=np.float64)
+        out[idx] = a
+        return out
+
+    def contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Current contacts: particle indices ``i, j`` and forces ``fn``, ``ft`` (unsorted)."""
+        forces = self.lmp.numpy.extract_compute("contacts", self._LOCAL, self._ARRAY)
+        pairs = self.lmp.numpy.extract_compute("pairs", self._LOCAL, self._ARRAY)
+        if forces is None or pairs is None or len(forces) == 0:
+            e = np.empty(0, dtype=np.int64)
+            return e, e, np.empty(0), np.empty(0)
+        if pairs.shape[0] != forces.shape[0]:  # pragma: no cover - LAMMPS guarantees it
+            raise RuntimeError(f"LAMMPS listed {forces.shape[0]} contact forces but "
+                               f"{pairs.shape[0]} contact pairs")
+        ij = pairs.astype(np.int64) - 1
+        return ij[:, 0], ij[:, 1], forces[:, 0].copy(), forces[:, 1].copy()
+
+    def frame(self, *, omega: bool = False) -> Frame:
+        """Extract the current state as a :class:`Frame` (positions wrapped in x)."""
+        lmp = self.lmp
+        nl = self.nlocal
+        if nl != self.n:
+            raise RuntimeError(f"LAMMPS owns {nl} atoms, expected {self.n} (lost atoms?)")
+        idx = self._ids(nl)
+        xa = lmp.numpy.extract_atom("x")[:nl]
+        va = lmp.numpy.extract_atom("v")[:nl]
+        img = lmp.numpy.extract_atom("image")[:nl]
+        x = np.empty(self.n)
+        y = np.empty(self.n)
+        vx = np.empty(self.n)
+        vy = np.empty(self.n)
+        x[idx] = xa[:, 0]
+        y[idx] = xa[:, 1]
+        vx[idx] = va[:, 0]
+        vy[idx] = va[:, 1]
+        ix = np.empty(self.n, dtype=np.int64)
+        ix[idx] = (img.astype(np.int64) & self._imgmask) - self._imgmax
+        top = self.top
+        wall_x = float(np.mean(x[top] + ix[top] * self.width))
+        xw = np.mod(x, self.width)
+        xw[xw >= self.width] = 0.0  # np.mod(-1e-17, L) == L
+        om = None
+        if omega:
+            om = self._by_index("omega", idx, nl)[:, 2]
+        ci, cj, fn, ft = self.contacts()
+        spring_x = float(lmp.extract_variable("anchor")) if self.spring_on else float("nan")
+        return Frame(step=self.step, x=xw, y=y, vx=vx, vy=vy, omega=om, wall_x=wall_x,
+                     wall_y=float(np.mean(y[top])), wall_vx=float(np.mean(vx[top])),
+                     wall_vy=float(np.mean(vy[top])), spring_x=spring_x, contact_i=ci,
+                     contact_j=cj, fn=fn, ft=ft)
+
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy of the moving particles (m d^2/tau_c^2)."""
+        nl = self.nlocal
+        v = self.lmp.numpy.extract_atom("v")[:nl]
+        om = self.lmp.numpy.extract_atom("omega")[:nl]
+        m = self.lmp.numpy.extract_atom("rmass")[:nl]
+        r = self.lmp.numpy.extract_atom("radius")[:nl]
+        trans = 0.5 * np.sum(m * (v[:, 0] ** 2 + v[:, 1] ** 2))
+        rot = 0.5 * np.sum(0.5 * m * r * r * om[:, 2] ** 2)
+        return float(trans + rot)
+
+    def elastic_energy(self) -> float:
+        """Normal-spring energy ``sum k_n delta^2 / 2`` over the current contacts."""
+        dist = self.lmp.numpy.extract_compute("overlaps", self._LOCAL, self._VECTOR)
+        pairs = self.lmp.numpy.extract_compute("pairs", self._LOCAL, self._ARRAY)
+        if dist is None or pairs is None or len(pairs) == 0:
+            return 0.0
+        dist = np.asarray(dist).reshape(-1)
+        ij = pairs.astype(np.int64) - 1
+        delta = self.radius[ij[:, 0]] + self.radius[ij[:, 1]] - dist
+        return float(0.5 * self.scene.material.k_n * np.sum(np.clip(delta, 0, None) ** 2))
+
+    def max_speed(self) -> float:
+        """Largest particle speed (d/tau_c); NaN if any velocity is not finite."""
+        v = self.lmp.numpy.extract_atom("v")[: self.nlocal]
+        s2 = v[:, 0] ** 2 + v[:, 1] ** 2
+        return float(np.sqrt(np.max(s2))) if np.all(np.isfinite(s2)) else float("nan")
+
+    def wall_position(self) -> tuple[float, float]:
+        """Unwrapped centre of mass ``(x, y)`` of the top wall."""
+        nl = self.nlocal
+        idx = self._ids(nl)
+        xa = self.lmp.numpy.extract_atom("x")[:nl]
+        img = self.lmp.numpy.extract_atom("image")[:nl]
+        x = np.empty(self.n)
+        y = np.empty(self.n)
+        ix = np.empty(self.n, dtype=np.int64)
+        x[idx] = xa[:, 0]
+        y[idx] = xa[:, 1]
+        ix[idx] = (img.astype(np.int64) & self._imgmask) - self._imgmax
+        top = self.top
+        return float(np.mean(x[top] + ix[top] * self.width)), float(np.mean(y[top]))
