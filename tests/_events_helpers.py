@@ -109,9 +109,9 @@ def synthetic_dataset(n: int = 6000, seed: int = 0, n_slips: int = 6) -> xr.Data
 
     for i, c in enumerate(centres):
         bump(c, 25, 1e-2, vx)
-        bump(c, 8, 2.0, nme["v_x"])
-        bump(c, 8, 1.5, nme["f_plr"], lead=4)
-        bump(c, 8, 3.0, nme["w2b0"], lead=12)
+        bump(c, 8, 2.0, nme["v_x"], lead=55)
+        bump(c, 8, 1.5, nme["f_plr"], lead=62)
+        bump(c, 8, 3.0, nme["w2b0"], lead=75)
         if i % 2 == 0:  # aftershock after the slip's end, detected separately at high T
             bump(c + 200, 6, 1.5e-3, vx)
             bump(c + 200, 4, 0.8, nme["v_x"])

@@ -1,0 +1,644 @@
+"""The paper's figures, one function each, from an event analysis (and a raw run for 1a).
+
+Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (so it
+never opens a window, never calls ``plt.show()`` and displays once in Jupyter); save it
+with ``fig.savefig(...)``. Time axes are in samples (units of the output interval
+:math:`\\delta t`), as in the paper.
+
+The *source* argument of figs. 1b-13 is either an
+:class:`grandata.events.EventAnalysis` (from :func:`grandata.events.analyze`) or an
+EVENTS dataset (written by ``grandata events``), which is turned into one with
+:meth:`~grandata.events.EventAnalysis.from_dataset`. ``path`` selects the model path
+(``"dlm"``: discount filter / EKF, ``"uc"``: statsmodels); each path uses its own
+thresholds :math:`T_e^c`.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+from matplotlib.collections import EllipseCollection, LineCollection
+from matplotlib.figure import Figure
+
+from grandata.events.analysis import EventAnalysis, first_overlap, match_events
+from grandata.events.online import online_events
+
+__all__ = [
+    "fig1a_snapshot",
+    "fig1b_wall_position",
+    "fig2_measures",
+    "fig3_vx_samples",
+    "fig4_fplr_samples",
+    "fig5_w2b0_samples",
+    "fig6_detection_examples",
+    "fig7_detection_counts",
+    "fig8_local_change",
+    "fig9_rates",
+    "fig10_Te_m_scatter",
+    "fig11_displacement",
+    "fig12_advance_notice",
+    "fig13_velocity_at_detection",
+    "all_figures",
+]
+
+MEASURES = ("v_x", "f_plr", "w2b0")
+LABEL = {"v_x": r"$|v_x|$", "f_plr": r"$f_{plr}$", "w2b0": "W2B0", "f_bc": r"$f_{bc}$"}
+COLOR = {"v_x": "tab:blue", "f_plr": "tab:orange", "w2b0": "tab:purple"}
+CLASS_COLOR = {"slip": "tab:blue", "micro-slip": "tab:green", "local change": "tab:red", "other": "tab:gray"}
+#: the paper's detection thresholds of fig. 6 (discount path), with their line styles
+FIG6_STYLES = (("tab:green", "-"), ("tab:orange", "--"), ("tab:red", ":"))
+
+
+def _analysis(source: Any) -> EventAnalysis:
+    if isinstance(source, EventAnalysis):
+        return source
+    if isinstance(source, xr.Dataset):
+        return EventAnalysis.from_dataset(source)
+    raise TypeError(f"source: expected an EventAnalysis or an EVENTS xarray.Dataset, got {type(source).__name__}")
+
+
+def _ds(an: EventAnalysis) -> xr.Dataset:
+    if an.source is None:
+        raise ValueError("source: this analysis holds no dataset; the figure needs the measure series")
+    return an.source
+
+
+def _series(an: EventAnalysis, name: str) -> np.ndarray:
+    ds = _ds(an)
+    if name not in ds:
+        raise ValueError(f"source: the dataset has no variable {name!r}, needed by this figure")
+    v = np.asarray(ds[name].values, dtype=float)
+    return np.abs(v) if name == "v_x" else v
+
+
+def _keys(an: EventAnalysis, path: str, measures: Sequence[str] = MEASURES, need: bool = True) -> dict[str, str]:
+    out = {}
+    for m in measures:
+        k = m if path == "dlm" else f"uc_{m}"
+        if k in an.scans:
+            out[m] = k
+    if need and not out:
+        raise ValueError(f"source: no NME of {list(measures)} on path {path!r} was analysed (have {an.keys})")
+    return out
+
+
+def _xscale(ax, thresholds: np.ndarray, xscale: str) -> None:
+    if xscale == "auto":
+        th = thresholds[thresholds > 0]
+        xscale = "log" if th.size > 2 and th.max() / th.min() > 30 else "linear"
+    ax.set_xscale(xscale)
+
+
+def _dots(ax, y: np.ndarray, idx: np.ndarray, lo: int, hi: int, color: str, label: str | None = None) -> None:
+    idx = np.asarray(idx, dtype=np.int64)
+    idx = idx[(idx >= lo) & (idx < hi)]
+    if idx.size:
+        ax.plot(idx, y[idx], "o", color=color, ms=4, zorder=5, label=label)
+
+
+# ------------------------------------------------------------------------------ fig. 1
+
+
+def fig1a_snapshot(run: xr.Dataset, frame: int = 0, *, force_lines: bool = True, cmap: str = "viridis") -> Figure:
+    """Fig. 1a: the particles of one frame of a raw run, coloured by contact force.
+
+    Each system particle is coloured by the sum of the normal forces at its contacts; wall
+    particles are grey. With ``force_lines``, system-system contacts are drawn as
+    segments of width proportional to their force (the force network FN; contacts whose
+    minimal image crosses the periodic boundary are omitted).
+
+    Parameters
+    ----------
+    run
+        Raw run dataset (contracts: ``x``, ``y``, ``radius``, ``role``, ``contact_i``,
+        ``contact_j``, ``fn``, ``n_contacts``; attr ``box_width``).
+    frame
+        Index along ``time``.
+    """
+    for v in ("x", "y", "radius", "role", "contact_i", "contact_j", "fn", "n_contacts"):
+        if v not in run:
+            raise ValueError(f"run: missing variable {v!r} (fig. 1a needs a raw run dataset)")
+    nt = run.sizes["time"]
+    if not -nt <= frame < nt:
+        raise ValueError(f"frame: {frame} out of range for {nt} frames")
+    fr = run.isel(time=frame)
+    x = np.asarray(fr["x"].values, float)
+    y = np.asarray(fr["y"].values, float)
+    r = np.asarray(run["radius"].values, float)
+    role = np.asarray(run["role"].values)
+    nc = int(fr["n_contacts"].values)
+    ci = np.asarray(fr["contact_i"].values[:nc], np.int64)
+    cj = np.asarray(fr["contact_j"].values[:nc], np.int64)
+    fn = np.asarray(fr["fn"].values[:nc], float)
+    load = np.zeros(x.size)
+    np.add.at(load, ci, fn)
+    np.add.at(load, cj, fn)
+    sysm = role == 0
+    fig = Figure(figsize=(8, 4), layout="constrained")
+    ax = fig.subplots()
+    norm_max = float(load[sysm].max()) if sysm.any() and load[sysm].max() > 0 else 1.0
+    col = EllipseCollection(2 * r[sysm], 2 * r[sysm], 0, units="xy", offsets=np.c_[x[sysm], y[sysm]],
+                            offset_transform=ax.transData, cmap=cmap, edgecolors="none")
+    col.set_array(load[sysm])
+    col.set_clim(0, norm_max)
+    ax.add_collection(col)
+    if (~sysm).any():
+        walls = EllipseCollection(2 * r[~sysm], 2 * r[~sysm], 0, units="xy", offsets=np.c_[x[~sysm], y[~sysm]],
+                                  offset_transform=ax.transData, facecolors="0.6", edgecolors="none")
+        ax.add_collection(walls)
+    if force_lines and nc:
+        box = float(run.attrs.get("box_width", np.inf))
+        ok = sysm[ci] & sysm[cj] & (np.abs(x[ci] - x[cj]) < box / 2)
+        if ok.any():
+            segs = np.stack([np.c_[x[ci[ok]], y[ci[ok]]], np.c_[x[cj[ok]], y[cj[ok]]]], axis=1)
+            mean_f = fn[ok].mean() if fn[ok].mean() > 0 else 1.0
+            ax.add_collection(LineCollection(segs, linewidths=1.5 * fn[ok] / mean_f, colors="k", alpha=0.6))
+    ax.set_xlim(x.min() - r.max(), x.max() + r.max())
+    ax.set_ylim(y.min() - r.max(), y.max() + r.max())
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (d)")
+    ax.set_ylabel("y (d)")
+    t = run["time"].values[frame] if "time" in run.coords else frame
+    ax.set_title(f"(a) frame {frame} (t = {t:g}); {nc} contacts")
+    fig.colorbar(col, ax=ax, shrink=0.8, label="sum of contact normal forces")
+    return fig
+
+
+def fig1b_wall_position(source: Any, n: int = 10_000) -> Figure:
+    """Fig. 1b: top-wall position over the first ``n`` outputs, red dots at the starts of
+    the offline slips."""
+    an = _analysis(source)
+    x = _series(an, "wall_x")
+    hi = min(n, x.size)
+    fig = Figure(figsize=(7, 3), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(np.arange(hi), x[:hi], "k-", lw=0.8)
+    _dots(ax, x, an.slips["start"].to_numpy(), 0, hi, "red", "slip start (offline)")
+    ax.set_xlabel(r"t ($\delta t$)")
+    ax.set_ylabel("top-wall x (d)")
+    ax.set_title("(b) wall position")
+    ax.legend(loc="upper left", fontsize="small")
+    return fig
+
+
+def fig2_measures(source: Any, n: int = 10_000, measures: Sequence[str] = MEASURES) -> Figure:
+    """Fig. 2: samples of the measures over the first ``n`` outputs, with the offline slip
+    starts in red."""
+    an = _analysis(source)
+    ds = _ds(an)
+    measures = [m for m in measures if m in ds]
+    if not measures:
+        raise ValueError("source: none of the measures is in the dataset")
+    fig = Figure(figsize=(7, 2.2 * len(measures)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(measures), 1, sharex=True))
+    starts = an.slips["start"].to_numpy()
+    for i, (ax, m) in enumerate(zip(axes, measures)):
+        y = _series(an, m)
+        hi = min(n, y.size)
+        ax.plot(np.arange(hi), y[:hi], color=COLOR.get(m, "k"), lw=0.6)
+        _dots(ax, y, starts, 0, hi, "red")
+        ax.set_ylabel(LABEL.get(m, m))
+        ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
+    axes[-1].set_xlabel(r"t ($\delta t$)")
+    return fig
+
+
+# -------------------------------------------------------------------------- figs. 3-5
+
+
+def _pick_slips(an: EventAnalysis, which: Sequence[int] | None, k: int = 3) -> list[int]:
+    n = len(an.slips)
+    if n == 0:
+        raise ValueError("source: no offline slip to show")
+    if which is not None:
+        bad = [w for w in which if not 0 <= w < n]
+        if bad:
+            raise ValueError(f"which: slip indices {bad} out of range (0..{n - 1})")
+        return list(which)
+    comp = np.flatnonzero(an.slips["complete"].to_numpy())
+    pool = comp if comp.size else np.arange(n)
+    return sorted(set(pool[np.linspace(0, pool.size - 1, min(k, pool.size)).round().astype(int)].tolist()))
+
+
+def _window(an: EventAnalysis, i: int, n: int) -> tuple[int, int, int | None]:
+    s, e = int(an.slips["start"].iloc[i]), int(an.slips["end"].iloc[i])
+    L = max(e - s, 1)
+    lo = max(0, s - max(100, L))
+    nxt = int(an.slips["start"].iloc[i + 1]) if i + 1 < len(an.slips) else None
+    if nxt is not None and nxt - e < 3000:
+        hi = min(n, nxt + 40)
+    else:
+        hi = min(n, e + max(300, 2 * L))
+        nxt = None
+    return lo, hi, nxt
+
+
+def _samples(an: EventAnalysis, measure: str, which: Sequence[int] | None, title: str) -> Figure:
+    y = _series(an, measure)
+    idx = _pick_slips(an, which)
+    fig = Figure(figsize=(7, 2.3 * len(idx)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(idx), 1))
+    starts = an.slips["start"].to_numpy()
+    ends = an.slips["end"].to_numpy()
+    for j, (ax, i) in enumerate(zip(axes, idx)):
+        lo, hi, nxt = _window(an, i, y.size)
+        t = np.arange(lo, hi)
+        ax.plot(t, y[lo:hi], color=COLOR.get(measure, "k"), lw=0.7)
+        _dots(ax, y, starts, lo, hi, "red", "start" if j == 0 else None)
+        _dots(ax, y, ends, lo, hi, "green", "end" if j == 0 else None)
+        ax.set_ylabel(LABEL.get(measure, measure))
+        ax.set_title(f"({chr(97 + j)}) slip {i}", loc="left", fontsize="small")
+        if nxt is not None and nxt - 150 > lo:
+            ins = ax.inset_axes([0.6, 0.5, 0.37, 0.45])
+            zl, zh = max(lo, nxt - 150), min(hi, nxt + 5)
+            ins.plot(np.arange(zl, zh), y[zl:zh], color=COLOR.get(measure, "k"), lw=0.7)
+            _dots(ins, y, starts, zl, zh, "red")
+            ins.tick_params(labelsize=6)
+    axes[0].legend(loc="upper left", fontsize="small")
+    axes[-1].set_xlabel(r"t ($\delta t$)")
+    fig.suptitle(title, fontsize="medium")
+    return fig
+
+
+def fig3_vx_samples(source: Any, which: Sequence[int] | None = None) -> Figure:
+    """Fig. 3: three slips seen in :math:`|v_x|`, offline starts (red) and ends (green);
+    insets zoom into the time just before the next slip. ``which``: slip indices
+    (default three complete slips spread over the run)."""
+    return _samples(_analysis(source), "v_x", which, "wall velocity around slip events")
+
+
+def fig4_fplr_samples(source: Any, which: Sequence[int] | None = None) -> Figure:
+    """Fig. 4: the same slips as fig. 3 seen in :math:`f_{plr}`."""
+    return _samples(_analysis(source), "f_plr", which, "left-right percolation force around slip events")
+
+
+def fig5_w2b0_samples(source: Any, which: Sequence[int] | None = None) -> Figure:
+    """Fig. 5: the same slips as fig. 3 seen in W2B0."""
+    return _samples(_analysis(source), "w2b0", which, "W2B0 around slip events")
+
+
+# ------------------------------------------------------------------------------ fig. 6
+
+
+def _default_thresholds(an: EventAnalysis, path: str) -> tuple[float, ...]:
+    if path == "dlm":
+        return (0.1, 0.4, 1.5)  # the paper's fig. 6 (discount path)
+    k = _keys(an, path, ("v_x",), need=False).get("v_x") or next(iter(_keys(an, path).values()))
+    c = an.Te_c[k]
+    return (c, 4 * c, 15 * c)
+
+
+def _detections(an: EventAnalysis, key: str, target: pd.DataFrame, thresholds: Sequence[float]) -> list[int | None]:
+    """Start of the earliest event at each threshold that matches ``target`` (one row)."""
+    nme = _ds(an)[f"nme_{key}"].values
+    out: list[int | None] = []
+    for T in thresholds:
+        evs = online_events(nme, T, m=an.params["m"], burn_in=an.params["burn_in"])
+        j = first_overlap(target[["start", "end"]].reset_index(drop=True), evs)[0] if len(evs) else -1
+        out.append(int(evs["start"].iloc[j]) if j >= 0 else None)
+    return out
+
+
+def _panel_with_nme(ax, an, measure, key, lo, hi, marks, thresholds=None, dets=None, mark_color="red"):
+    y = _series(an, measure)
+    t = np.arange(lo, hi)
+    ax.plot(t, y[lo:hi], color=COLOR.get(measure, "k"), lw=0.7)
+    _dots(ax, y, np.asarray(marks, np.int64), lo, hi, mark_color)
+    ax.set_ylabel(LABEL.get(measure, measure))
+    if key is None:
+        return
+    e = np.abs(_ds(an)[f"nme_{key}"].values[lo:hi])
+    ins = ax.inset_axes([0.62, 0.52, 0.35, 0.43])
+    ins.plot(t, e, "k-", lw=0.6)
+    ins.set_yscale("log")
+    ins.tick_params(labelsize=6)
+    ins.set_title("|NME|", fontsize=6, pad=1)
+    if thresholds is not None and dets is not None:
+        for (c, ls), T, d in zip(FIG6_STYLES, thresholds, dets):
+            ins.axhline(T, color=c, ls=ls, lw=0.6)
+            if d is not None and lo <= d < hi:
+                ins.axvline(d, color=c, ls=ls, lw=1)
+                ax.axvline(d, color=c, ls=ls, lw=0.8)
+
+
+def fig6_detection_examples(
+    source: Any,
+    slip: int | None = None,
+    micro: int | None = None,
+    thresholds: Sequence[float] | None = None,
+    path: str = "dlm",
+) -> Figure:
+    """Fig. 6: detection of (a-c) a slip and (d-f) a micro-slip by each measure's model,
+    with insets of the NME and vertical lines at the detection times at three thresholds
+    (paper: :math:`T_e` = 0.1 solid green, 0.4 dashed orange, 1.5 dotted red).
+
+    Parameters
+    ----------
+    slip
+        Offline slip index (default: the complete slip of median duration).
+    micro
+        Row of the ``v_x`` events at :math:`T_e^c` classed micro-slip (default: the one
+        with the largest NME peak).
+    thresholds
+        Three thresholds; default the paper's on the discount path, and
+        :math:`T_e^c (1, 4, 15)` of the ``v_x`` model on the statsmodels path (the
+        paper's values never carry over to it).
+    """
+    an = _analysis(source)
+    keys = _keys(an, path)
+    thresholds = tuple(thresholds) if thresholds is not None else _default_thresholds(an, path)
+    if len(thresholds) > len(FIG6_STYLES):
+        raise ValueError(f"thresholds: at most {len(FIG6_STYLES)} values")
+    n = _ds(an).sizes["time"]
+    cols = []
+    if len(an.slips):
+        if slip is None:
+            comp = an.slips[an.slips["complete"]]
+            pool = comp if len(comp) else an.slips
+            dur = (pool["end"] - pool["start"]).to_numpy()
+            slip = int(pool.index[np.argsort(dur)[len(dur) // 2]])
+        cols.append(("slip", an.slips.loc[[slip]]))
+    kv = keys.get("v_x")
+    if kv is not None:
+        evs = an.events[kv]
+        ms = evs[evs["class"] == "micro-slip"]
+        if len(ms):
+            if micro is None:
+                micro = int(ms.index[np.argmax(ms["nme_peak"].to_numpy())])
+            cols.append(("micro-slip", evs.loc[[micro]]))
+    if not cols:
+        raise ValueError("source: no slip and no micro-slip to show")
+    measures = [m for m in MEASURES if m in _ds(an)]
+    fig = Figure(figsize=(5 * len(cols), 2.4 * len(measures)), layout="constrained")
+    axes = np.asarray(fig.subplots(len(measures), len(cols), squeeze=False))
+    letter = 0
+    for c, (kind, target) in enumerate(cols):
+        s, e = int(target["start"].iloc[0]), int(target["end"].iloc[0])
+        lo, hi = max(0, s - 150), min(n, max(e, s + 60) + 60)
+        for r, m in enumerate(measures):
+            key = keys.get(m)
+            dets = _detections(an, key, target, thresholds) if key else None
+            marks = [s] if kind == "slip" else []
+            _panel_with_nme(axes[r, c], an, m, key, lo, hi, marks, thresholds, dets)
+            axes[r, c].set_title(f"({chr(97 + letter)}) {kind}, {LABEL.get(m, m)}", loc="left", fontsize="small")
+            letter += 1
+        axes[-1, c].set_xlabel(r"t ($\delta t$)")
+    lab = ", ".join(f"{T:.3g}" for T in thresholds)
+    fig.suptitle(f"detection times at $T_e$ = {lab} (green solid, orange dashed, red dotted); path {path}", fontsize="small")
+    return fig
+
+
+# ------------------------------------------------------------------------------ fig. 7
+
+
+def fig7_detection_counts(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
+    """Fig. 7: (a) number of events against :math:`T_e` per measure, :math:`T_e^c` marked;
+    (b) aftershock-adjusted counts for :math:`T_e \\ge T_e^c`. The dashed line is the
+    number of offline slips."""
+    an = _analysis(source)
+    keys = _keys(an, path)
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    ax_a, ax_b = fig.subplots(1, 2)
+    for m, k in keys.items():
+        r = an.rates[k]
+        th = r.index.to_numpy()
+        ax_a.plot(th, r["count"], color=COLOR.get(m), label=f"{LABEL.get(m, m)} ($T_e^c$={an.Te_c[k]:.3g})")
+        kc = int(np.argmin(np.abs(th - an.Te_c[k])))
+        ax_a.plot(th[kc], r["count"].iloc[kc], "o", color=COLOR.get(m))
+        ax_b.plot(th, r["count_adj"], color=COLOR.get(m), label=LABEL.get(m, m))
+        _xscale(ax_a, th, xscale)
+        _xscale(ax_b, th, xscale)
+    for ax, t in ((ax_a, "(a) events detected"), (ax_b, "(b) aftershocks removed")):
+        ax.axhline(len(an.slips), color="k", ls="--", lw=0.8, label="offline slips")
+        ax.set_xlabel("$T_e$")
+        ax.set_ylabel("number of events")
+        ax.set_title(t, loc="left", fontsize="small")
+        ax.set_yscale("symlog", linthresh=1)
+    ax_a.legend(fontsize="x-small")
+    ax_b.legend(fontsize="x-small")
+    return fig
+
+
+# ------------------------------------------------------------------------------ fig. 8
+
+
+def fig8_local_change(source: Any, event: int | None = None, path: str = "dlm") -> Figure:
+    """Fig. 8: a local change (W2B0 event at its :math:`T_e^c` matching no :math:`f_{plr}`
+    event), seen in (a) :math:`v_x`, (b) :math:`f_{plr}`, (c) W2B0 with NME insets, and
+    (d) the broken-contact force :math:`f_{bc}`. The red dot marks the W2B0 detection.
+
+    ``event``: row of the W2B0 events at :math:`T_e^c` classed local change (default the
+    one with the largest :math:`T_e^m`).
+    """
+    an = _analysis(source)
+    keys = _keys(an, path, need=False)
+    if "w2b0" not in keys:
+        raise ValueError(f"source: fig. 8 needs the W2B0 model on path {path!r}")
+    evs = an.events[keys["w2b0"]]
+    lc = evs[evs["class"] == "local change"]
+    if event is None:
+        if not len(lc):
+            raise ValueError("source: no local-change event to show")
+        event = int(lc.index[np.nanargmax(lc["Te_m"].to_numpy())])
+    s, e = int(evs.loc[event, "start"]), int(evs.loc[event, "end"])
+    n = _ds(an).sizes["time"]
+    lo, hi = max(0, s - 150), min(n, e + 100)
+    rows = [m for m in MEASURES if m in _ds(an)] + (["f_bc"] if "f_bc" in _ds(an) else [])
+    fig = Figure(figsize=(6, 2.0 * len(rows)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(rows), 1, sharex=True))
+    for i, (ax, m) in enumerate(zip(axes, rows)):
+        _panel_with_nme(ax, an, m, keys.get(m) if m != "f_bc" else None, lo, hi, [s] if m == "w2b0" else [])
+        ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
+        if m == "f_bc":
+            ax.axvline(s, color="red", lw=0.6, ls=":")
+    axes[-1].set_xlabel(r"t ($\delta t$)")
+    fig.suptitle(f"local change at t = {s} (W2B0 at $T_e^c$ = {an.Te_c[keys['w2b0']]:.3g}, path {path})", fontsize="small")
+    return fig
+
+
+# ------------------------------------------------------------------------------ fig. 9
+
+
+def _above_c(an: EventAnalysis, k: str) -> pd.DataFrame:
+    r = an.rates[k]
+    return r[r.index >= an.Te_c[k]]
+
+
+def fig9_rates(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
+    """Fig. 9: (a) true positive rate :math:`r_{tp}(T_e)`; (b) false positive rate
+    :math:`r_{fp}` (dashed) and aftershock-adjusted :math:`r_{fp}` (solid), for
+    :math:`T_e \\ge T_e^c`."""
+    an = _analysis(source)
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    ax_a, ax_b = fig.subplots(1, 2)
+    for m, k in _keys(an, path).items():
+        r = _above_c(an, k)
+        th = r.index.to_numpy()
+        ax_a.plot(th, r["r_tp"], color=COLOR.get(m), label=LABEL.get(m, m))
+        ax_b.plot(th, r["r_fp"], color=COLOR.get(m), ls="--")
+        ax_b.plot(th, r["r_fp_adj"], color=COLOR.get(m), label=LABEL.get(m, m))
+        _xscale(ax_a, th, xscale)
+        _xscale(ax_b, th, xscale)
+    ax_a.set_ylabel("$r_{tp}$")
+    ax_b.set_ylabel("$r_{fp}$ (dashed), adjusted (solid)")
+    for ax, t in ((ax_a, "(a)"), (ax_b, "(b)")):
+        ax.set_xlabel("$T_e$")
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_title(t, loc="left", fontsize="small")
+        ax.legend(fontsize="x-small")
+    return fig
+
+
+# ------------------------------------------------------------------------ figs. 10-11
+
+
+def fig10_Te_m_scatter(source: Any, path: str = "dlm") -> Figure:
+    r"""Fig. 10: :math:`T_e^m` of events detected at :math:`T_e^c` by two measures (matched
+    pairs): (a) :math:`v_x`–:math:`f_{plr}`, (b) W2B0–:math:`v_x`, (c)
+    W2B0–:math:`f_{plr}`; blue: slip (either event matches an offline slip), green:
+    micro-slip."""
+    an = _analysis(source)
+    keys = _keys(an, path, need=False)
+    pairs = [("v_x", "f_plr"), ("w2b0", "v_x"), ("w2b0", "f_plr")]
+    pairs = [(a, b) for a, b in pairs if a in keys and b in keys]
+    if not pairs:
+        raise ValueError(f"source: fig. 10 needs at least two of {MEASURES} on path {path!r}")
+    fig = Figure(figsize=(3.6 * len(pairs), 3.4), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(pairs)))
+    for i, (ax, (a, b)) in enumerate(zip(axes, pairs)):
+        ea, eb = an.events[keys[a]], an.events[keys[b]]
+        mt = match_events(ea, eb)
+        slip = (ea["slip"].to_numpy()[mt["a"]] >= 0) | (eb["slip"].to_numpy()[mt["b"]] >= 0)
+        x = eb["Te_m"].to_numpy()[mt["b"]]
+        y = ea["Te_m"].to_numpy()[mt["a"]]
+        for cls, sel in (("micro-slip", ~slip), ("slip", slip)):
+            ax.scatter(x[sel], y[sel], s=10, color=CLASS_COLOR[cls], label=f"{cls} ({int(sel.sum())})")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(f"$T_e^m$ of {LABEL.get(b, b)}")
+        ax.set_ylabel(f"$T_e^m$ of {LABEL.get(a, a)}")
+        ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
+        ax.legend(fontsize="x-small")
+    return fig
+
+
+def fig11_displacement(source: Any, path: str = "dlm") -> Figure:
+    """Fig. 11: wall displacement during each event detected at :math:`T_e^c` against its
+    :math:`T_e^m`, for (a) :math:`v_x`, (b) :math:`f_{plr}`, (c) W2B0; blue slip, green
+    micro-slip, red local change, grey other."""
+    an = _analysis(source)
+    keys = _keys(an, path)
+    fig = Figure(figsize=(3.6 * len(keys), 3.4), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(keys)))
+    for i, (ax, (m, k)) in enumerate(zip(axes, keys.items())):
+        ev = an.events[k]
+        if "displacement" not in ev:
+            raise ValueError("source: no wall displacement (the dataset had no wall_x)")
+        for cls in ("other", "local change", "micro-slip", "slip"):
+            sel = (ev["class"] == cls).to_numpy()
+            if sel.any():
+                ax.scatter(ev["Te_m"].to_numpy()[sel], np.abs(ev["displacement"].to_numpy()[sel]), s=10,
+                           color=CLASS_COLOR[cls], label=f"{cls} ({int(sel.sum())})")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(f"$T_e^m$ of {LABEL.get(m, m)}")
+        ax.set_ylabel("wall displacement (d)")
+        ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
+        ax.legend(fontsize="x-small")
+    return fig
+
+
+# ------------------------------------------------------------------------ figs. 12-13
+
+
+def fig12_advance_notice(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
+    r"""Fig. 12: (a) median advance notice :math:`\langle t_a\rangle` over the slips detected
+    at :math:`T_e`; (b) share :math:`r_a` of slips detected in advance; :math:`T_e \ge
+    T_e^c`."""
+    an = _analysis(source)
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    ax_a, ax_b = fig.subplots(1, 2)
+    for m, k in _keys(an, path).items():
+        r = _above_c(an, k)
+        th = r.index.to_numpy()
+        ax_a.plot(th, r["ta_median"], color=COLOR.get(m), label=LABEL.get(m, m))
+        ax_b.plot(th, r["r_a"], color=COLOR.get(m), label=LABEL.get(m, m))
+        _xscale(ax_a, th, xscale)
+        _xscale(ax_b, th, xscale)
+    ax_a.axhline(0, color="k", lw=0.6)
+    ax_a.set_ylabel(r"$\langle t_a \rangle$ ($\delta t$)")
+    ax_b.set_ylabel("$r_a$")
+    ax_b.set_ylim(-0.03, 1.03)
+    for ax, t in ((ax_a, "(a)"), (ax_b, "(b)")):
+        ax.set_xlabel("$T_e$")
+        ax.set_title(t, loc="left", fontsize="small")
+        ax.legend(fontsize="x-small")
+    return fig
+
+
+def fig13_velocity_at_detection(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
+    r"""Fig. 13: median :math:`|v_x|` at the detection of slips against :math:`T_e \ge
+    T_e^c` (lines) with one standard deviation (shaded); dashed: :math:`v_l` (black) and
+    :math:`v_s` (red) of the offline method."""
+    an = _analysis(source)
+    fig = Figure(figsize=(5.5, 3.8), layout="constrained")
+    ax = fig.subplots()
+    for m, k in _keys(an, path).items():
+        r = _above_c(an, k)
+        th = r.index.to_numpy()
+        med, sd = r["vx_median"].to_numpy(), r["vx_std"].to_numpy()
+        ax.plot(th, med, color=COLOR.get(m), label=LABEL.get(m, m))
+        ax.fill_between(th, np.maximum(med - sd, 0), med + sd, color=COLOR.get(m), alpha=0.2, lw=0)
+        _xscale(ax, th, xscale)
+    ax.axhline(an.params["v_l"], color="k", ls="--", lw=0.8, label="$v_l$")
+    ax.axhline(an.params["v_s"], color="red", ls="--", lw=0.8, label="$v_s$")
+    ax.set_xlabel("$T_e$")
+    ax.set_ylabel(r"$|v_x|$ at detection (d/$\tau_c$)")
+    ax.set_yscale("symlog", linthresh=an.params["v_s"] / 10)
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize="x-small")
+    return fig
+
+
+# ------------------------------------------------------------------------------- all
+
+
+def all_figures(
+    source: Any, run: xr.Dataset | None = None, path: str = "dlm", frame: int = 0
+) -> tuple[dict[str, Figure], dict[str, str]]:
+    """Every figure that the data allows: ``({stem: Figure}, {stem: reason skipped})``.
+
+    Stems are ``fig01a_snapshot`` ... ``fig13_velocity_at_detection``; fig. 1a needs the
+    raw ``run``. A figure whose inputs are missing (e.g. no local change for fig. 8) is
+    skipped with its reason, never drawn empty.
+    """
+    an = _analysis(source)
+    makers: list[tuple[str, Any]] = []
+    if run is not None:
+        makers.append(("fig01a_snapshot", lambda: fig1a_snapshot(run, frame)))
+    makers += [
+        ("fig01b_wall_position", lambda: fig1b_wall_position(an)),
+        ("fig02_measures", lambda: fig2_measures(an)),
+        ("fig03_vx_samples", lambda: fig3_vx_samples(an)),
+        ("fig04_fplr_samples", lambda: fig4_fplr_samples(an)),
+        ("fig05_w2b0_samples", lambda: fig5_w2b0_samples(an)),
+        ("fig06_detection_examples", lambda: fig6_detection_examples(an, path=path)),
+        ("fig07_detection_counts", lambda: fig7_detection_counts(an, path)),
+        ("fig08_local_change", lambda: fig8_local_change(an, path=path)),
+        ("fig09_rates", lambda: fig9_rates(an, path)),
+        ("fig10_Te_m_scatter", lambda: fig10_Te_m_scatter(an, path)),
+        ("fig11_displacement", lambda: fig11_displacement(an, path)),
+        ("fig12_advance_notice", lambda: fig12_advance_notice(an, path)),
+        ("fig13_velocity_at_detection", lambda: fig13_velocity_at_detection(an, path)),
+    ]
+    figs: dict[str, Figure] = {}
+    skipped: dict[str, str] = {}
+    for stem, make in makers:
+        try:
+            figs[stem] = make()
+        except ValueError as exc:
+            skipped[stem] = str(exc)
+    return figs, skipped

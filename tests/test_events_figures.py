@@ -1,0 +1,94 @@
+"""Every paper figure renders (Agg) on a small synthetic dataset and never touches pyplot."""
+from __future__ import annotations
+
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import xarray as xr  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from _events_helpers import synthetic_dataset  # noqa: E402
+import grandata.events as ev  # noqa: E402
+from grandata.report import figures as F  # noqa: E402
+
+
+#: thresholds above the synthetic noise (std 0.02 on the discount path, 1 on the statsmodels
+#: path), so that the classes of sec. III.A (micro-slips, local changes) all occur
+TE_C = {"v_x": 0.1, "f_plr": 0.1, "w2b0": 0.4, "uc_v_x": 5.0, "uc_f_plr": 5.0, "uc_w2b0": 20.0}
+
+
+@pytest.fixture(scope="module")
+def analysis():
+    return ev.analyze(synthetic_dataset(n=3000, n_slips=3, seed=1), Te_c=TE_C)
+
+
+def tiny_run():
+    """A raw-run frame by hand: 4 system disks in a square, 2 wall disks, 5 contacts."""
+    x = np.array([[1.0, 2.0, 1.0, 2.0, 1.0, 2.0]])
+    y = np.array([[1.0, 1.0, 2.0, 2.0, 0.0, 0.0]])
+    ci = np.array([[0, 0, 1, 2, 0, 1, -1]], np.int32)
+    cj = np.array([[1, 2, 3, 3, 4, 5, -1]], np.int32)
+    fn = np.array([[1.0, 2.0, 0.5, 1.5, 3.0, 3.0, np.nan]])
+    return xr.Dataset(
+        {
+            "x": (("time", "particle"), x), "y": (("time", "particle"), y),
+            "radius": ("particle", np.full(6, 0.5)), "role": ("particle", np.array([0, 0, 0, 0, 1, 1], np.int8)),
+            "contact_i": (("time", "contact"), ci), "contact_j": (("time", "contact"), cj),
+            "fn": (("time", "contact"), fn), "n_contacts": ("time", np.array([6], np.int32)),
+        },
+        coords={"time": [0.0], "particle": np.arange(6, dtype=np.int32)},
+        attrs={"box_width": 3.0},
+    )
+
+
+def render(fig):
+    assert isinstance(fig, Figure) and fig.axes
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=40)
+    assert buf.getvalue()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_all_figures_render_without_pyplot(analysis):
+    before = plt.get_fignums()
+    figs, skipped = F.all_figures(analysis, run=tiny_run())
+    expected = {
+        "fig01a_snapshot", "fig01b_wall_position", "fig02_measures", "fig03_vx_samples", "fig04_fplr_samples",
+        "fig05_w2b0_samples", "fig06_detection_examples", "fig07_detection_counts", "fig08_local_change",
+        "fig09_rates", "fig10_Te_m_scatter", "fig11_displacement", "fig12_advance_notice",
+        "fig13_velocity_at_detection",
+    }
+    assert skipped == {} and set(figs) == expected
+    for fig in figs.values():
+        render(fig)
+    assert plt.get_fignums() == before  # nothing registered with pyplot, nothing to show
+
+
+def test_snapshot_colours_by_contact_force():
+    fig = F.fig1a_snapshot(tiny_run())
+    coll = fig.axes[0].collections[0]
+    # particle 0 carries contacts of force 1 + 2 + 3 (with the wall disk 4) = 6, particle 3 carries 0.5 + 1.5
+    assert coll.get_array().tolist() == [6.0, 4.5, 3.5, 2.0]
+    with pytest.raises(ValueError, match="frame"):
+        F.fig1a_snapshot(tiny_run(), frame=3)
+
+
+def test_figures_from_events_dataset_and_uc_path(analysis):
+    ds = analysis.to_dataset(analysis.source)
+    render(F.fig7_detection_counts(ds, path="uc"))
+    render(F.fig6_detection_examples(ds, path="uc"))
+    render(F.fig9_rates(ds))
+
+
+def test_missing_inputs_are_reported(analysis):
+    only_vx = ev.analyze(analysis.source, ["v_x"])
+    figs, skipped = F.all_figures(only_vx)
+    assert "fig08_local_change" in skipped and "W2B0" in skipped["fig08_local_change"]
+    assert "fig10_Te_m_scatter" in skipped
+    with pytest.raises(TypeError, match="source"):
+        F.fig7_detection_counts(42)
