@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", metavar="SCENE.toml",
                         help="take the selection from the scene's [measures] names")
     parser.add_argument("--chunk-frames", type=int, metavar="N",
-                        help="frames per time chunk (default: the file's own chunks)")
+                        help="frames per time chunk of the computation (default: the file's own chunks)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="dask threads (default: one per core)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if dst.exists() and src.exists() and dst.resolve() == src.resolve():
             raise ValueError(f"{dst}: the output must not be the input file")
-        ds = open_run(src, chunks=args.chunk_frames)
-        measures = compute(ds, names)
+        ds = open_run(src)  # the file's own chunks; --chunk-frames rechunks in dask
+        measures = compute(ds, names, chunks=args.chunk_frames)
         dst.parent.mkdir(parents=True, exist_ok=True)
         config = {"scheduler": "threads"}
         if args.workers:
