@@ -1,0 +1,168 @@
+"""``run_dataset``: add the models' outputs to a measures dataset (NME.nc = measures + models).
+
+For each measure ``M`` with a spec, the discount path (``"dlm"``) adds ``nme_M``, ``f_M``,
+``q_M``, ``s_M`` and ``reinit_M``; the statsmodels path (``"uc"``) adds ``nme_uc_M``,
+``f_uc_M`` and ``q_uc_M``. Every variable carries ``units``, ``long_name``, a ``method``
+and the model spec (trend, harmonics, omega, delta, prior, path, ...) in its attrs.
+
+Stick windows (for the UC fit) come from ``stick`` if given, else from the offline rule
+on ``v_x`` (``grandata.events.offline_slips``: stick = not inside a slip), else the UC
+path falls back to its documented default (first samples) with a warning. The filters are
+sequential, so the measures needed are loaded into memory (one float64 per sample each).
+"""
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from .dlm import as_spec, run
+from .spec import ModelSpec, ResolvedSpec, preset
+from .uc import run_uc
+
+__all__ = ["run_dataset", "stick_mask_from_windows", "stick_from_offline_slips", "default_specs"]
+
+_PATHS = ("dlm", "uc")
+
+
+def stick_mask_from_windows(n: int, starts: Any, ends: Any, *, inside: bool = False) -> np.ndarray:
+    """Boolean mask of length n from inclusive windows ``[start, end]``.
+
+    ``inside=False`` (default) treats the windows as *slips* and returns True outside
+    them (the stick samples); ``inside=True`` returns True inside them.
+    """
+    s = np.asarray(starts, dtype=np.int64).ravel()
+    e = np.asarray(ends, dtype=np.int64).ravel()
+    if s.shape != e.shape:
+        raise ValueError(f"starts and ends differ in length: {s.size} vs {e.size}")
+    if np.any(e < s) or (s.size and (s.min() < 0 or e.max() >= n)):
+        raise ValueError(f"windows must satisfy 0 <= start <= end < {n}")
+    d = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(d, s, 1)
+    np.add.at(d, e + 1, -1)
+    inwin = np.cumsum(d[:-1]) > 0
+    return inwin if inside else ~inwin
+
+
+def stick_from_offline_slips(ds: xr.Dataset, **kwargs: Any) -> np.ndarray | None:
+    """Stick mask = not inside an offline slip of ``ds.v_x`` (None, with a warning, if unavailable)."""
+    if "v_x" not in ds:
+        warnings.warn("run_dataset: no v_x in the dataset, so no offline slips for the UC fit; "
+                      "the UC path uses its default fit window (see grandata.models.uc)", stacklevel=3)
+        return None
+    try:
+        from grandata.events import offline_slips  # type: ignore[attr-defined]
+    except ImportError:
+        warnings.warn("run_dataset: grandata.events.offline_slips is not available; the UC path uses its default "
+                      "fit window (the first samples, slips included). Pass stick=... to fit on stick windows.",
+                      stacklevel=3)
+        return None
+    table = offline_slips(ds["v_x"], **kwargs)
+    starts = np.asarray(table["start"]).astype(np.int64)
+    ends = np.asarray(table["end"]).astype(np.int64)
+    return stick_mask_from_windows(ds.sizes[ds["v_x"].dims[0]], starts, ends)
+
+
+def default_specs(ds: xr.Dataset) -> dict[str, ModelSpec]:
+    """The paper's models for the measures present: v_x, f_plr, w2b0 (presets)."""
+    return {m: preset(m) for m in ("v_x", "f_plr", "w2b0") if m in ds}
+
+
+def _var_attrs(base: Mapping[str, Any], spec_attrs: Mapping[str, Any], path: str) -> dict[str, Any]:
+    a = dict(base)
+    for k in ("trend", "harmonics", "omega", "delta", "prior", "transform", "c0", "omega_method",
+              "prior_method", "name"):
+        if k in spec_attrs:
+            a[f"model_{k}" if k == "name" else k] = spec_attrs[k]
+    a["path"] = path
+    if "method" in spec_attrs:
+        a.setdefault("method", spec_attrs["method"])
+    return a
+
+
+def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None, paths: Iterable[str] = _PATHS,
+                stick: Any = None, *, uc_max_fit_samples: int = 5000) -> xr.Dataset:
+    """Run the models on the measures of a dataset and return it with the outputs added.
+
+    Parameters
+    ----------
+    measures : xarray.Dataset
+        A measures dataset (dim ``time``).
+    specs : mapping, optional
+        ``{measure: spec}`` with spec a ModelSpec, a preset name or a mapping of ModelSpec
+        keys (a scene's ``[models.<measure>]`` table; its ``paths`` key, if any,
+        overrides ``paths`` for that measure). Default: the paper's models for the
+        measures present (:func:`default_specs`).
+    paths : iterable of {"dlm", "uc"}
+        Which paths to run.
+    stick : boolean array_like, optional
+        Stick mask for the UC fit (default: from offline slips of v_x, see the module
+        docstring).
+    uc_max_fit_samples : int
+        Stick samples used by the UC fit.
+
+    Returns
+    -------
+    xarray.Dataset
+        A copy of ``measures`` with the model variables added (input untouched).
+    """
+    if not isinstance(measures, xr.Dataset):
+        raise TypeError(f"measures must be an xarray.Dataset, got {type(measures).__name__}")
+    specs = default_specs(measures) if specs is None else dict(specs)
+    if not specs:
+        raise ValueError("run_dataset: no measure to model (specs is empty and none of v_x, f_plr, w2b0 is present)")
+    paths = tuple(paths)
+    for p in paths:
+        if p not in _PATHS:
+            raise ValueError(f"run_dataset: unknown path {p!r}; known: {_PATHS}")
+    out = measures.copy()
+    need_uc = any("uc" in (tuple(v.get("paths", paths)) if isinstance(v, Mapping) else paths) for v in specs.values())
+    mask = None
+    if need_uc:
+        if stick is not None:
+            m = np.asarray(stick.values if isinstance(stick, xr.DataArray) else stick)
+            if m.dtype != bool:
+                raise TypeError(f"stick must be a boolean mask, got dtype {m.dtype}")
+            mask = m
+        else:
+            mask = stick_from_offline_slips(measures)
+    history = []
+    for name, raw in specs.items():
+        if name not in measures:
+            raise ValueError(f"run_dataset: measure {name!r} is not in the dataset (variables: {list(measures.data_vars)})")
+        mpaths = tuple(raw.get("paths", paths)) if isinstance(raw, Mapping) else paths
+        for p in mpaths:
+            if p not in _PATHS:
+                raise ValueError(f"run_dataset: [models.{name}] unknown path {p!r}; known: {_PATHS}")
+        spec = as_spec({k: v for k, v in raw.items() if k != "paths"} if isinstance(raw, Mapping) else raw)
+        da = measures[name]
+        if da.ndim != 1:
+            raise ValueError(f"run_dataset: {name} must be one-dimensional (time), got dims {da.dims}")
+        da = da.load() if hasattr(da, "load") else da
+        if "dlm" in mpaths:
+            r = run(da, spec, name=name)
+            sa = r.attrs
+            for v, new in (("nme", f"nme_{name}"), ("f", f"f_{name}"), ("q", f"q_{name}"), ("s", f"s_{name}"),
+                           ("reinit", f"reinit_{name}")):
+                out[new] = (da.dims, r[v].values, _var_attrs(r[v].attrs, sa, "dlm"))
+            out[f"reinit_{name}"].attrs["n_reinit"] = int(sa["n_reinit"])
+            history.append(f"{name}: dlm ({sa['trend']}, h={sa['harmonics']}, delta={sa['delta']:g}, "
+                           f"omega={sa['omega']:.5g})")
+        if "uc" in mpaths:
+            base = spec.spec if isinstance(spec, ResolvedSpec) else spec
+            r = run_uc(da, base, mask, max_fit_samples=uc_max_fit_samples, name=name)
+            sa = r.attrs
+            for v in ("nme_uc", "f_uc", "q_uc"):
+                attrs = _var_attrs(r[v].attrs, sa, "uc")
+                for k in ("uc_level", "uc_log", "uc_params", "uc_param_names", "uc_n_fit", "uc_converged",
+                          "uc_burn_in"):
+                    attrs[k] = sa[k]
+                out[f"{v}_{name}"] = (da.dims, r[v].values, attrs)
+            history.append(f"{name}: uc ({sa['uc_level']}, n_fit={sa['uc_n_fit']})")
+    line = "grandata.models.run_dataset: " + "; ".join(history)
+    prev = out.attrs.get("history", "")
+    out.attrs["history"] = f"{prev}\n{line}" if prev else line
+    return out

@@ -1,0 +1,425 @@
+"""Discount-factor DLM with unknown observation variance, and its extended Kalman filter.
+
+The recursion (West & Harrison 1997, ch. 4; Petris et al. 2009, sec. 4.3), in units scaled
+by the unknown observation variance sigma^2 ~ IG(alpha, beta), theta_0 | sigma^2 ~
+N(m_0, sigma^2 C_0):
+
+==========================  ================================================================
+prediction (eq. 3)          ``a_t = G m_{t-1}``                (EKF: ``a_t = g(m_{t-1})``)
+discount (eq. 5)            ``R_t = G C_{t-1} G' / delta``, i.e. ``W_t = (1-delta)/delta G C G'``
+                            (EKF: G is the Jacobian of g at m_{t-1})
+forecast (eq. 4)            ``f_t = F a_t``, ``Qs_t = F R_t F' + 1``, ``Q_t = S_{t-1} Qs_t``;
+                            ``y_t | D_{t-1} ~ Student-t(2 alpha_{t-1}, f_t, Q_t)``
+NME (eq. 6)                 ``e_t = (y_t - f_t) / sqrt(Q_t)``
+update                      ``A = R_t F' / Qs_t``, ``m_t = a_t + A (y_t - f_t)``,
+                            ``C_t = R_t - A A' Qs_t`` (computed on the upper triangle and
+                            mirrored: exactly symmetric),
+                            ``alpha_t = alpha_{t-1} + 1/2``,
+                            ``beta_t = beta_{t-1} + (y_t - f_t)^2 / (2 Qs_t)``,
+                            ``S_t = beta_t / alpha_t``
+==========================  ================================================================
+
+``S_t`` is the variance estimate written as ``s`` (the paper's "estimated from the data
+at each time t"); the paper's prior IG(2, 1e-3) gives ``S_0 = 5e-4`` and, in units where
+the data's noise is small, an NME far below 1 in the stick regime (prior-dominated
+``S_t ~ 2 beta_0 / t``). That is the paper's method and its T_e values assume it; the
+``prior="scale-free"`` option removes the unit dependence.
+
+Numerical choices (the pitfalls measured in DESIGN.md):
+
+* the textbook update ``C = R - A A' Q`` drifts from symmetry by ~1/delta a step and hits
+  NaN after ~1,460 steps at delta = 0.6 when computed on the full matrix; here C and R are
+  computed on the upper triangle and mirrored, so they are symmetric to the bit, and the
+  test-suite checks positive definiteness after 5e6 samples at delta in {0.5, 0.6, 0.93, 1};
+* the discount is whole-matrix (``R = G C G' / delta``), as in the paper; per-block
+  discounting (pybats' default) diverges for these models at delta = 0.6;
+* G has at most two non-zeros per row, which the kernel exploits (``G C G'`` in 4 n^2
+  flops): the filter runs at several million samples per second.
+
+Missing samples (NaN) skip the update (``m_t = a_t``, ``C_t = R_t``, alpha and beta
+unchanged): f and q are still the forecast, the NME is NaN. Because the discount inflates R
+by 1/delta each missing step, a long gap (at delta = 0.6, ~45 samples: the filter's memory
+``delta^k`` is then below 1e-10) triggers the divergence guard below.
+
+Divergence guard and re-initialization (the paper: "we re-initialize the filter upon
+encountering filter divergence"): before each forecast the kernel checks that the prior
+mean ``a_t`` is finite, every ``R_t[i, i]`` is positive, finite and at most ``cov_cap``
+times ``C_0[i, i]``, ``Qs_t > 0`` and, for the exponential model, that
+``|level| >= ekf_floor * |level at the last (re-)initialization|``. When one fails, the
+state restarts from the prior (``m_0`` with the level at the last finite sample,
+``C_0``), the variance posterior (alpha, beta) is kept, the forecast for that sample
+is made from the restarted state and ``reinit`` is 1 there. For the EKF this is the
+blow-up described in DESIGN.md: once ``level`` decays to ~0, the log-rate is unobservable
+and its variance grows like ``delta^-t``.
+
+The same kernel runs a fixed-parameter Kalman filter (known W and V, no discount, no
+variance learning): :func:`kalman_filter`, the form tested against statsmodels.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .components import KIND_EXPONENTIAL, StateSpace, from_matrices
+
+__all__ = ["FilterOutput", "discount_filter", "kalman_filter", "new_state"]
+
+# integer parameters (ip)
+_IP_N, _IP_KIND, _IP_IMU, _IP_ILVL, _IP_DENSE, _IP_FIXEDW, _IP_UNKNOWN, _IP_NF = range(8)
+# float parameters (fp)
+_FP_DELTA, _FP_V, _FP_FLOOR = range(3)
+# scalar state (st)
+_ST_ALPHA, _ST_BETA, _ST_STARTED, _ST_LASTY, _ST_REF, _ST_NREINIT, _ST_NOBS = range(7)
+_N_ST = 7
+
+
+@numba.njit(cache=True)
+def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, s, dof, flag):
+    """The filter over y[0..N-1], from the state (m, C, st), which is updated in place.
+
+    One flat loop with every parameter in a local: the streaming filter calls this same
+    function on one-sample arrays, so batch and streaming share their arithmetic.
+    """
+    n = ip[_IP_N]
+    exp_kind = ip[_IP_KIND] == KIND_EXPONENTIAL
+    i_mu = ip[_IP_IMU]
+    i_lv = ip[_IP_ILVL]
+    dense = ip[_IP_DENSE] == 1
+    fixed_w = ip[_IP_FIXEDW] == 1
+    unknown = ip[_IP_UNKNOWN] == 1
+    nf = ip[_IP_NF]
+    inv_delta = 1.0 / fp[_FP_DELTA]
+    v_obs = fp[_FP_V]
+    floor = fp[_FP_FLOOR]
+    alpha = st[_ST_ALPHA]
+    beta = st[_ST_BETA]
+    started = st[_ST_STARTED] != 0.0
+    last_y = st[_ST_LASTY]
+    ref = st[_ST_REF]
+    n_reinit = st[_ST_NREINIT]
+    n_obs = st[_ST_NOBS]
+    nan = np.nan
+    a = np.empty(n)
+    A = np.empty(n)
+    R = np.empty((n, n))
+    T = np.empty((n, n))
+    for t in range(y.size):
+        yt = y[t]
+        flag[t] = 0
+        if not started:
+            # the first finite sample only sets the prior mean of the level
+            f[t] = nan
+            q[t] = nan
+            e[t] = nan
+            dof[t] = nan
+            s[t] = beta / alpha if unknown else v_obs
+            if math.isfinite(yt):
+                for i in range(n):
+                    m[i] = m0[i]
+                    for j in range(n):
+                        C[i, j] = C0[i, j]
+                m[i_lv] = yt
+                ref = abs(yt)
+                last_y = yt
+                started = True
+            continue
+        for attempt in range(2):
+            # ---- prediction: a = g(m) (eq. 3), R = G C G' / delta (eq. 5) ----
+            if dense:
+                for i in range(n):
+                    acc = 0.0
+                    for k in range(n):
+                        acc += Gd[i, k] * m[k]
+                    a[i] = acc
+                    for j in range(n):
+                        acc = 0.0
+                        for k in range(n):
+                            acc += Gd[i, k] * C[k, j]
+                        T[i, j] = acc
+                for j in range(n):
+                    for i in range(j + 1):
+                        acc = 0.0
+                        for k in range(n):
+                            acc += T[i, k] * Gd[j, k]
+                        R[i, j] = acc
+            else:
+                # at most two non-zeros per row of G: columns gc[i, :], values gv[i, :]
+                if exp_kind:
+                    ex = math.exp(m[i_mu])
+                    gv[i_lv, 0] = m[i_lv] * ex  # Jacobian of eq. (10b): d level'/d mu
+                    gv[i_lv, 1] = ex  # d level'/d level
+                for i in range(n):
+                    c0 = gc[i, 0]
+                    c1 = gc[i, 1]
+                    g0 = gv[i, 0]
+                    g1 = gv[i, 1]
+                    a[i] = g0 * m[c0] + g1 * m[c1]
+                    for j in range(n):
+                        T[i, j] = g0 * C[c0, j] + g1 * C[c1, j]
+                if exp_kind:
+                    a[i_lv] = m[i_lv] * ex  # eq. (10b) itself
+                for j in range(n):
+                    c0 = gc[j, 0]
+                    c1 = gc[j, 1]
+                    g0 = gv[j, 0]
+                    g1 = gv[j, 1]
+                    for i in range(j + 1):
+                        R[i, j] = T[i, c0] * g0 + T[i, c1] * g1
+            for j in range(n):
+                for i in range(j + 1):
+                    r = R[i, j] + W[i, j] if fixed_w else R[i, j] * inv_delta
+                    R[i, j] = r
+                    R[j, i] = r
+            if fixed_w or attempt == 1:
+                break
+            # ---- divergence guard ----
+            sa = 0.0
+            ok = True
+            for i in range(n):
+                sa += a[i]
+                d = R[i, i]
+                ok = ok and d > 0.0 and d <= capv[i]
+            ok = ok and math.isfinite(sa)
+            if exp_kind:
+                ok = ok and abs(a[i_lv]) >= floor * ref
+            if ok:
+                break
+            # re-initialize from the prior, level at the last finite sample
+            for i in range(n):
+                m[i] = m0[i]
+                for j in range(n):
+                    C[i, j] = C0[i, j]
+            m[i_lv] = last_y
+            ref = abs(last_y)
+            n_reinit += 1.0
+            flag[t] = 1
+        # ---- one-step forecast (eq. 4) ----
+        ft = 0.0
+        for l in range(nf):
+            ft += fval[l] * a[fidx[l]]
+        for i in range(n):
+            acc = 0.0
+            for l in range(nf):
+                acc += R[i, fidx[l]] * fval[l]
+            A[i] = acc
+        qs = v_obs
+        for l in range(nf):
+            qs += fval[l] * A[fidx[l]]
+        S = beta / alpha if unknown else 1.0
+        qt = S * qs
+        f[t] = ft
+        q[t] = qt
+        dof[t] = 2.0 * alpha if unknown else np.inf
+        if not math.isfinite(yt):
+            # missing: posterior = prior
+            for i in range(n):
+                m[i] = a[i]
+                for j in range(n):
+                    C[i, j] = R[i, j]
+            e[t] = nan
+            s[t] = S if unknown else v_obs
+            continue
+        # ---- NME (eq. 6) and update ----
+        err = yt - ft
+        e[t] = err / math.sqrt(qt)
+        inv_qs = 1.0 / qs
+        g = err * inv_qs
+        for i in range(n):
+            m[i] = a[i] + A[i] * g
+        for j in range(n):
+            Aj = A[j] * inv_qs
+            for i in range(j + 1):
+                c = R[i, j] - A[i] * Aj
+                C[i, j] = c
+                C[j, i] = c
+        if unknown:
+            alpha += 0.5
+            beta += 0.5 * err * err * inv_qs
+            s[t] = beta / alpha
+        else:
+            s[t] = v_obs
+        last_y = yt
+        n_obs += 1.0
+    st[_ST_ALPHA] = alpha
+    st[_ST_BETA] = beta
+    st[_ST_STARTED] = 1.0 if started else 0.0
+    st[_ST_LASTY] = last_y
+    st[_ST_REF] = ref
+    st[_ST_NREINIT] = n_reinit
+    st[_ST_NOBS] = n_obs
+
+
+@dataclass
+class FilterState:
+    """Mutable state of a running filter (posterior at the last processed sample).
+
+    ``C`` is the *scaled* covariance for the unknown-variance filter (multiply by
+    ``S = beta / alpha`` for the covariance of theta) and the plain covariance for the
+    fixed-parameter filter.
+    """
+
+    m: np.ndarray
+    C: np.ndarray
+    st: np.ndarray
+    ss: StateSpace
+    ip: np.ndarray
+    fp: np.ndarray
+    capv: np.ndarray
+    W: np.ndarray
+    G: np.ndarray
+    gv: np.ndarray
+
+    @property
+    def alpha(self) -> float:
+        return float(self.st[_ST_ALPHA])
+
+    @property
+    def beta(self) -> float:
+        return float(self.st[_ST_BETA])
+
+    @property
+    def S(self) -> float:
+        """Current point estimate ``beta / alpha`` of the observation variance."""
+        return float(self.st[_ST_BETA] / self.st[_ST_ALPHA])
+
+    @property
+    def n_reinit(self) -> int:
+        return int(self.st[_ST_NREINIT])
+
+    @property
+    def n_obs(self) -> int:
+        return int(self.st[_ST_NOBS])
+
+
+def new_state(ss: StateSpace, *, delta: float = 1.0, alpha0: float = 1.0, beta0: float = 1.0,
+              W: np.ndarray | None = None, V: float | None = None, cov_cap: float = 1e10,
+              ekf_floor: float = 1e-12, started: bool = False) -> FilterState:
+    """Allocate the state of a filter on ``ss``.
+
+    Unknown-variance discount filter when ``W`` and ``V`` are None; fixed-parameter
+    Kalman filter (known evolution covariance W and observation variance V) otherwise.
+    ``started=True`` uses ``ss.m0`` as it is instead of taking the level from the first
+    finite sample.
+    """
+    n = ss.n
+    fixed = W is not None or V is not None
+    if fixed and (W is None or V is None):
+        raise ValueError("a fixed-parameter filter needs both W and V")
+    if not started and ss.i_level < 0:
+        raise ValueError("a state space without a level state needs started=True (m0 used as given)")
+    ip = np.array([n, ss.kind, ss.i_mu, ss.i_level, int(ss.dense), int(fixed), int(not fixed), ss.fidx.size],
+                  dtype=np.int64)
+    if fixed:
+        Vf = float(V)
+        if not (math.isfinite(Vf) and Vf >= 0):
+            raise ValueError(f"V must be finite and >= 0, got {V!r}")
+        Wm = np.ascontiguousarray(W, dtype=float)
+        if Wm.shape != (n, n):
+            raise ValueError(f"W must be ({n}, {n}), got {Wm.shape}")
+        fp = np.array([1.0, Vf, ekf_floor])
+    else:
+        Wm = np.zeros((1, 1))
+        fp = np.array([float(delta), 1.0, ekf_floor])
+    st = np.zeros(_N_ST)
+    st[_ST_ALPHA] = alpha0
+    st[_ST_BETA] = beta0
+    m = ss.m0.copy()
+    C = ss.C0.copy()
+    if started:
+        st[_ST_STARTED] = 1.0
+        st[_ST_LASTY] = ss.m0[ss.i_level] if ss.i_level >= 0 else 0.0
+        st[_ST_REF] = abs(st[_ST_LASTY])
+    capv = np.diag(ss.C0) * cov_cap
+    if fixed:
+        capv = np.full(n, np.inf)
+    return FilterState(m=m, C=C, st=st, ss=ss, ip=ip, fp=fp, capv=capv, W=Wm, G=ss.G.copy(), gv=ss.gv.copy())
+
+
+@dataclass
+class FilterOutput:
+    """Arrays from one filter run (all of the length of y) and the final state."""
+
+    f: np.ndarray
+    q: np.ndarray
+    nme: np.ndarray
+    s: np.ndarray
+    dof: np.ndarray
+    reinit: np.ndarray
+    state: FilterState
+
+
+def run_state(y: np.ndarray, state: FilterState) -> FilterOutput:
+    """Run the kernel over ``y`` from ``state`` (which is advanced in place)."""
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    if y.ndim != 1:
+        raise ValueError(f"y must be one-dimensional, got shape {y.shape}")
+    N = y.size
+    f = np.empty(N)
+    q = np.empty(N)
+    e = np.empty(N)
+    s = np.empty(N)
+    dof = np.empty(N)
+    flag = np.empty(N, dtype=np.int8)
+    ss = state.ss
+    _run(y, state.m, state.C, ss.m0, ss.C0, state.capv, state.G, ss.gc, state.gv, state.W,
+         ss.fidx, ss.fval, state.ip, state.fp, state.st, f, q, e, s, dof, flag)
+    return FilterOutput(f=f, q=q, nme=e, s=s, dof=dof, reinit=flag, state=state)
+
+
+def discount_filter(y: np.ndarray, ss: StateSpace, *, delta: float, alpha0: float, beta0: float,
+                    cov_cap: float = 1e10, ekf_floor: float = 1e-12, started: bool = False) -> FilterOutput:
+    """Discount-factor filter with unknown variance on a state space (numpy in, numpy out).
+
+    Most users want :func:`grandata.models.run`, which builds ``ss`` from a
+    :class:`~grandata.models.ModelSpec` and returns an xarray Dataset.
+
+    Parameters
+    ----------
+    y : ndarray (N,)
+        Observations; NaN = missing.
+    ss : StateSpace
+        Model matrices (:func:`grandata.models.components.build_state_space`).
+    delta : float
+        Whole-matrix discount factor in (0, 1] (paper eq. 5).
+    alpha0, beta0 : float
+        Inverse-gamma prior (shape, rate) of the observation variance.
+    cov_cap, ekf_floor : float
+        Divergence guard (see the module docstring).
+    started : bool
+        If True, ``ss.m0`` is the prior as is and sample 0 gets a forecast; otherwise
+        the first finite sample sets the level's prior mean and gets NaN f, q, nme.
+
+    Returns
+    -------
+    FilterOutput
+    """
+    if not (0.0 < delta <= 1.0):
+        raise ValueError(f"delta must be in (0, 1], got {delta!r}")
+    if not (alpha0 > 0 and beta0 > 0):
+        raise ValueError(f"the variance prior needs shape > 0 and rate > 0, got ({alpha0!r}, {beta0!r})")
+    state = new_state(ss, delta=delta, alpha0=alpha0, beta0=beta0, cov_cap=cov_cap, ekf_floor=ekf_floor,
+                      started=started)
+    return run_state(y, state)
+
+
+def kalman_filter(y: np.ndarray, G: np.ndarray, F: np.ndarray, W: np.ndarray, V: float,
+                  m0: np.ndarray, C0: np.ndarray) -> FilterOutput:
+    """Kalman filter with known evolution covariance W and observation variance V.
+
+    Model: ``theta_t = G theta_{t-1} + w_t``, ``w_t ~ N(0, W)``; ``y_t = F theta_t + v_t``,
+    ``v_t ~ N(0, V)``; ``theta_0 ~ N(m0, C0)`` (paper eqs. 1-2). Sample 0 is forecast from
+    ``a_0 = G m0``, ``R_0 = G C0 G' + W``. This is the same numba kernel as the discount
+    filter with the discount and the variance learning switched off.
+
+    Returns
+    -------
+    FilterOutput
+        ``f`` one-step forecasts, ``q = F R F' + V`` their variances, ``nme``
+        standardized errors; ``s`` is V and ``dof`` is inf.
+    """
+    ss = from_matrices(G, F, m0, C0)
+    state = new_state(ss, W=W, V=V, started=True)
+    return run_state(y, state)

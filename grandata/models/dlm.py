@@ -1,0 +1,199 @@
+"""``grandata.models.run``: one measure through the discount-factor DLM (or its EKF).
+
+The NME of the paper (eq. 6) is ``e_t = (y_t - f_t) / sqrt(Q_t)`` with ``f_t`` and ``Q_t``
+the mean and scale of the one-step Student-t forecast; see :mod:`grandata.models.discount`
+for the recursion and its numerical safeguards.
+
+Edge cases (all tested):
+
+* the first finite sample sets the prior mean of the level and gets no forecast
+  (``f``, ``q``, ``nme`` NaN there) unless ``ModelSpec.level0`` is given;
+* NaN samples are missing: no update, NaN NME, the forecast is still reported;
+  ``inf`` is an error;
+* a series of one value: everything NaN but ``s`` (the prior variance estimate);
+* a constant series: ``nme == 0`` exactly after the first sample (omega falls back to
+  pi/2 with a warning if it was "auto": the harmonic states stay exactly 0);
+* the EKF driven to divergence re-initializes (``reinit == 1``) and goes on.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from .components import StateSpace, build_state_space
+from .discount import FilterOutput, discount_filter
+from .spec import ModelSpec, ResolvedSpec, preset
+
+__all__ = ["run", "resolve", "as_spec", "as_series", "model_input"]
+
+
+def as_spec(spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any]) -> ModelSpec | ResolvedSpec:
+    """Accept a ModelSpec, a ResolvedSpec, a preset name or a mapping of ModelSpec keys."""
+    if isinstance(spec, (ModelSpec, ResolvedSpec)):
+        return spec
+    if isinstance(spec, str):
+        return preset(spec)
+    if isinstance(spec, Mapping):
+        return ModelSpec.from_mapping(spec)
+    raise TypeError(f"spec must be a ModelSpec, a preset name or a mapping, got {type(spec).__name__}")
+
+
+def as_series(y: Any, name: str = "y") -> tuple[np.ndarray, xr.DataArray | None]:
+    """Validate a 1-D series; returns (float64 array, the DataArray or None)."""
+    da = y if isinstance(y, xr.DataArray) else None
+    try:
+        arr = np.asarray(da.values if da is not None else y)
+    except Exception as exc:  # pragma: no cover - exotic inputs
+        raise TypeError(f"{name} must be array-like, got {type(y).__name__}") from exc
+    if arr.dtype == bool or not (np.issubdtype(arr.dtype, np.number)):
+        raise TypeError(f"{name} must be a real numeric series, got dtype {arr.dtype}")
+    if np.iscomplexobj(arr):
+        raise TypeError(f"{name} must be real, got a complex series")
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be one-dimensional (time), got shape {arr.shape}")
+    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    bad = np.isinf(arr)
+    if bad.any():
+        raise ValueError(f"{name} contains inf at sample(s) {np.flatnonzero(bad)[:5].tolist()}"
+                         " (NaN marks a missing sample; inf is not data)")
+    return arr, da
+
+
+def model_input(y: np.ndarray, spec: ModelSpec) -> tuple[np.ndarray, int]:
+    """The series the filter sees: ``log(y)`` for ``transform="log"`` (y <= 0 -> NaN).
+
+    Returns the array and the number of non-positive samples made missing.
+    """
+    if spec.transform == "log":
+        out = np.full_like(y, np.nan)
+        pos = y > 0
+        out[pos] = np.log(y[pos])
+        return out, int(np.count_nonzero(np.isfinite(y) & ~pos))
+    return y, 0
+
+
+def resolve(y: Any, spec: ModelSpec | str | Mapping[str, Any]) -> ResolvedSpec:
+    """Resolve ``omega="auto"`` and a scale-free prior on a series (after its transform).
+
+    The result can start a :class:`~grandata.models.StreamingFilter` that reproduces
+    :func:`run` on the same series.
+    """
+    s = as_spec(spec)
+    if isinstance(s, ResolvedSpec):
+        return s
+    arr, _ = as_series(y)
+    x, _ = model_input(arr, s)
+    return s.resolve(x)
+
+
+def _filter(x: np.ndarray, rs: ResolvedSpec) -> tuple[FilterOutput, StateSpace]:
+    spec = rs.spec
+    ss = build_state_space(rs)
+    out = discount_filter(x, ss, delta=spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=spec.cov_cap,
+                          ekf_floor=spec.ekf_floor, started=spec.level0 is not None)
+    return out, ss
+
+
+def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x", *,
+        name: str | None = None) -> xr.Dataset:
+    """Filter one measure with the discount-factor DLM (EKF for the exponential trend).
+
+    Parameters
+    ----------
+    y : array_like or xarray.DataArray, shape (N,)
+        The measure; NaN = missing sample. A DataArray keeps its dimension, coordinates
+        and ``units``.
+    spec : ModelSpec, ResolvedSpec, str or mapping
+        The model (a preset name such as ``"v_x"``, ``"f_plr"``, ``"w2b0"``,
+        ``"w2b0_loglinear"``, or a mapping of ModelSpec keys).
+    name : str, optional
+        Name of the measure, for attributes (default: the DataArray's name).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``f`` (one-step forecast mean), ``q`` (forecast scale ``Q_t``), ``nme``
+        (eq. 6), ``s`` (posterior estimate ``S_t`` of the observation variance),
+        ``dof`` (degrees of freedom of the Student-t forecast), ``reinit`` (int8, 1
+        where the filter was re-initialized before forecasting that sample), all along
+        the input's dimension, plus ``state_mean`` / ``state_cov`` (posterior of theta
+        after the last sample). The resolved spec (trend, harmonics, omega, delta,
+        prior, ...) is in the attrs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from grandata.models import run, preset
+    >>> t = np.arange(5000)
+    >>> y = 1e-3 + 2e-4 * np.sin(0.25 * t) + 3e-5 * np.random.default_rng(0).standard_normal(5000)
+    >>> ds = run(y, preset("v_x"))
+    >>> round(ds.attrs["omega"], 2)
+    0.25
+    """
+    s = as_spec(spec)
+    arr, da = as_series(y)
+    rs = s if isinstance(s, ResolvedSpec) else None
+    base = rs.spec if rs is not None else s
+    x, n_nonpos = model_input(arr, base)
+    if rs is None:
+        rs = base.resolve(x)
+    out, ss = _filter(x, rs)
+    return _to_dataset(out, ss, rs, da, arr.size, name=name, n_nonpos=n_nonpos)
+
+
+def _units(da: xr.DataArray | None) -> str:
+    if da is None:
+        return "1"
+    return str(da.attrs.get("units", "1"))
+
+
+def _to_dataset(out: FilterOutput, ss: StateSpace, rs: ResolvedSpec, da: xr.DataArray | None, N: int, *,
+                name: str | None, n_nonpos: int) -> xr.Dataset:
+    spec = rs.spec
+    dim = da.dims[0] if da is not None else "time"
+    measure = name or (str(da.name) if da is not None and da.name is not None else "y")
+    u = _units(da)
+    log = spec.transform == "log"
+    yu = "1" if log else u
+    yname = f"log({measure})" if log else measure
+    u2 = "1" if yu == "1" else f"({yu})^2"
+    kind = "extended Kalman filter" if spec.trend == "exponential" else "discount-factor DLM"
+    method = (f"{kind} ({spec.trend} + {spec.harmonics} harmonics, whole-matrix discount delta={spec.delta:g}, "
+              f"unknown observation variance, {rs.prior_method}); grandata.models.run")
+    data_vars = {
+        "f": ((dim,), out.f, {"units": yu, "long_name": f"one-step forecast mean of {yname}",
+                              "description": "f_t = F a_t (paper eq. 4); NaN where no forecast exists"}),
+        "q": ((dim,), out.q, {"units": u2, "long_name": f"one-step forecast scale of {yname}",
+                              "description": "Q_t = S_{t-1} (F R_t F' + 1), scale of the Student-t forecast"}),
+        "nme": ((dim,), out.nme, {"units": "1", "long_name": f"normalized model error of {yname}",
+                                  "description": "e_t = (y_t - f_t)/sqrt(Q_t), paper eq. 6; NaN at missing samples "
+                                                 "and at the sample that sets the prior"}),
+        "s": ((dim,), out.s, {"units": u2, "long_name": f"observation variance estimate of {yname}",
+                              "description": "S_t = beta_t/alpha_t, posterior point estimate after sample t"}),
+        "dof": ((dim,), out.dof, {"units": "1", "long_name": "degrees of freedom of the one-step forecast",
+                                  "description": "2 alpha_{t-1} (Student-t)"}),
+        "reinit": ((dim,), out.reinit, {"units": "1", "long_name": "filter re-initialization flag",
+                                        "description": "1 where the filter restarted from the prior before "
+                                                       "forecasting this sample (divergence guard)",
+                                        "flag_values": np.array([0, 1], dtype=np.int8),
+                                        "flag_meanings": "none reinitialized"}),
+    }
+    st = out.state
+    S = st.S
+    data_vars["state_mean"] = (("state",), st.m.copy(), {"units": yu, "long_name": "posterior mean of the state "
+                                                          "after the last sample"})
+    data_vars["state_cov"] = (("state", "state_"), S * st.C, {"units": u2, "long_name": "posterior covariance of "
+                                                               "the state after the last sample (S_T C_T)"})
+    coords: dict[str, Any] = {"state": list(ss.names), "state_": list(ss.names)}
+    if da is not None:
+        for k, c in da.coords.items():
+            if dim in c.dims:
+                coords[k] = c
+    attrs = rs.to_attrs()
+    attrs.update({"path": "dlm", "measure": measure, "method": method, "n_reinit": st.n_reinit,
+                  "n_observed": st.n_obs, "n_nonpositive_as_missing": n_nonpos})
+    ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    return ds

@@ -1,0 +1,389 @@
+"""Model specifications: what a scene file (or a notebook) says about a measure's model.
+
+A :class:`ModelSpec` names the structure of the paper's models (section II.C.3):
+``harmonics`` harmonic pairs at ``i * omega`` (paper eqs. 7a-b), plus a local level
+(eq. 7c), a linear trend (eqs. 9a-b, typo fixed) or an exponential level (eqs. 10a-b,
+extended Kalman filter), a whole-matrix discount factor ``delta`` (eq. 5) and the
+inverse-gamma prior of the unknown observation variance.
+
+The three models of the paper are :data:`PRESETS` ``"v_x"``, ``"f_plr"`` and ``"w2b0"``;
+``"w2b0_loglinear"`` is the exact linear alternative for W2B0 (log y, linear trend).
+
+A spec is *unresolved* while ``omega == "auto"`` or ``prior == "scale-free"``: those
+are computed from the calibration window of the data (the first ``calibration`` fraction
+of the series) by :meth:`ModelSpec.resolve`, which returns a :class:`ResolvedSpec`
+holding plain numbers that a streaming filter can use before the data exist.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Literal
+
+import numpy as np
+
+__all__ = [
+    "ModelSpec",
+    "ResolvedSpec",
+    "PRESETS",
+    "preset",
+    "PAPER_PRIOR",
+    "scale_free_variance",
+]
+
+#: The paper's prior of the observation variance, sigma^2 ~ IG(shape 2, rate 1e-3).
+PAPER_PRIOR: tuple[float, float] = (2.0, 1e-3)
+
+Trend = Literal["level", "linear", "exponential"]
+_TRENDS = ("level", "linear", "exponential")
+_TRANSFORMS = ("none", "log")
+
+
+def _check_positive(name: str, value: float, *, strict: bool = True) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"ModelSpec.{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v) or (v <= 0 if strict else v < 0):
+        raise ValueError(f"ModelSpec.{name} must be a finite number {'>' if strict else '>='} 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Structure and settings of one measure's model (the paper's section II.C.3).
+
+    Parameters
+    ----------
+    trend : {"level", "linear", "exponential"}
+        The non-oscillating part of the signal: a local level (paper eq. 7c),
+        a linear trend (eqs. 9a-b with the typo fixed:
+        ``theta6_t = theta6_{t-1} + theta5_{t-1}``) or an exponential level
+        (eqs. 10a-b, ``theta6_t = theta6_{t-1} exp(theta5_{t-1})``, filtered by an
+        extended Kalman filter).
+    harmonics : int
+        Number of harmonic pairs, at frequencies ``i * omega``, ``i = 1..harmonics``
+        (eqs. 7a-b). 0 is allowed.
+    omega : float or "auto"
+        Fundamental angular frequency in radians per sample. ``"auto"`` takes the
+        dominant FFT frequency of the first ``calibration`` fraction of the series
+        (:func:`grandata.models.dominant_frequency`).
+    delta : float
+        Discount factor in (0, 1]; the evolution covariance is the whole-matrix
+        discount ``W_t = (1 - delta)/delta G C_{t-1} G'`` (eq. 5). 1 means no
+        evolution noise.
+    prior : (float, float) or "scale-free"
+        ``(shape, rate)`` of the inverse-gamma prior of the observation variance,
+        default the paper's IG(2, 1e-3). This prior is *not* scale-free: in raw
+        units the NME's spread depends on the data's units (the paper's T_e values
+        assume it). ``"scale-free"`` uses IG(2, 2 s^2) with ``s^2`` a robust
+        variance of the first differences of the calibration window
+        (:func:`scale_free_variance`), which makes the NME invariant under
+        ``y -> c y``.
+    transform : {"none", "log"}
+        ``"log"`` models ``log(y)`` (non-positive samples become missing). With
+        ``trend="linear"`` this is the exact linear alternative to the exponential
+        model.
+    c0 : float
+        Prior scaled covariance ``C0 = c0 * I`` (paper: ``C0 = I``), in units of the
+        observation variance.
+    mu_prior_var : float
+        Exponential trend, scale-free prior only: prior variance of the (dimensionless)
+        log-rate theta5. With a scale-free prior ``c0`` would make that variance scale
+        with the data; this keeps it fixed. Default 5e-4 (= what ``c0 = 1`` gives
+        under the paper's prior, whose prior mean variance estimate is 1e-3/2).
+    level0 : float or None
+        Prior mean of the level (theta5 of the level model, theta6 of the trend
+        models). None: the first finite sample, which then only sets the prior and
+        gets no forecast (f, q, nme are NaN there).
+    calibration : float
+        Fraction of the series (from its start) used for ``omega="auto"`` and for the
+        scale-free prior. Paper: 0.1.
+    max_period : float or None
+        ``omega="auto"`` only: longest period (samples) the FFT search considers, so
+        that slips and trends in the calibration window do not pass for the dominant
+        oscillation (see :func:`grandata.models.dominant_frequency`). None: no limit.
+    omega_search : {"prominence", "power"}
+        ``omega="auto"`` only: the periodogram bin with the largest peak over the local
+        background (default) or the largest power.
+    cov_cap : float
+        Divergence guard: the filter re-initializes when a diagonal entry of the
+        scaled prior covariance R exceeds ``cov_cap`` times the same entry of the
+        initial covariance (also when R is non-finite or not positive on its
+        diagonal). Long NaN gaps trigger it too,
+        since the discount inflates R by 1/delta per missing step.
+    ekf_floor : float
+        Exponential trend: re-initialize when ``|theta6|`` falls below
+        ``ekf_floor * |theta6|`` at the last (re-)initialization (the paper's
+        "rounded to zero").
+    name : str
+        Free label (the preset name, or "").
+    """
+
+    trend: Trend = "level"
+    harmonics: int = 2
+    omega: float | str = "auto"
+    delta: float = 0.6
+    prior: tuple[float, float] | str = PAPER_PRIOR
+    transform: str = "none"
+    c0: float = 1.0
+    mu_prior_var: float = 5e-4
+    level0: float | None = None
+    calibration: float = 0.1
+    max_period: float | None = 200.0
+    omega_search: str = "prominence"
+    cov_cap: float = 1e10
+    ekf_floor: float = 1e-12
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.trend not in _TRENDS:
+            raise ValueError(f"ModelSpec.trend must be one of {_TRENDS}, got {self.trend!r}")
+        if isinstance(self.harmonics, bool) or not isinstance(self.harmonics, (int, np.integer)):
+            raise TypeError(f"ModelSpec.harmonics must be an int, got {self.harmonics!r}")
+        if self.harmonics < 0:
+            raise ValueError(f"ModelSpec.harmonics must be >= 0, got {self.harmonics}")
+        object.__setattr__(self, "harmonics", int(self.harmonics))
+        if isinstance(self.omega, str):
+            if self.omega != "auto":
+                raise ValueError(f"ModelSpec.omega must be a float (rad/sample) or 'auto', got {self.omega!r}")
+        else:
+            w = _check_positive("omega", self.omega)
+            if w > math.pi:
+                raise ValueError(f"ModelSpec.omega must be in (0, pi] rad/sample (Nyquist), got {w}")
+            object.__setattr__(self, "omega", w)
+        d = _check_positive("delta", self.delta)
+        if d > 1.0:
+            raise ValueError(f"ModelSpec.delta must be in (0, 1], got {d}")
+        object.__setattr__(self, "delta", d)
+        if isinstance(self.prior, str):
+            if self.prior != "scale-free":
+                raise ValueError(f"ModelSpec.prior must be (shape, rate) or 'scale-free', got {self.prior!r}")
+        else:
+            try:
+                a, b = self.prior
+            except (TypeError, ValueError):
+                raise TypeError(f"ModelSpec.prior must be a (shape, rate) pair or 'scale-free', got {self.prior!r}") from None
+            object.__setattr__(self, "prior", (_check_positive("prior[0] (shape)", a),
+                                               _check_positive("prior[1] (rate)", b)))
+        if self.transform not in _TRANSFORMS:
+            raise ValueError(f"ModelSpec.transform must be one of {_TRANSFORMS}, got {self.transform!r}")
+        if self.transform == "log" and self.trend == "exponential":
+            raise ValueError("ModelSpec: transform='log' with trend='exponential' models log(y) as an exponential; "
+                             "use trend='linear' for the log-linear model")
+        for name in ("c0", "mu_prior_var", "cov_cap"):
+            object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
+        object.__setattr__(self, "ekf_floor", _check_positive("ekf_floor", self.ekf_floor, strict=False))
+        if self.max_period is not None:
+            mp = _check_positive("max_period", self.max_period)
+            if mp <= 2:
+                raise ValueError(f"ModelSpec.max_period must be > 2 samples or None, got {mp}")
+            object.__setattr__(self, "max_period", mp)
+        if self.omega_search not in ("prominence", "power"):
+            raise ValueError(f"ModelSpec.omega_search must be 'prominence' or 'power', got {self.omega_search!r}")
+        cal = _check_positive("calibration", self.calibration)
+        if cal > 1.0:
+            raise ValueError(f"ModelSpec.calibration must be in (0, 1], got {cal}")
+        object.__setattr__(self, "calibration", cal)
+        if self.level0 is not None:
+            lv = float(self.level0)
+            if not math.isfinite(lv):
+                raise ValueError(f"ModelSpec.level0 must be finite or None, got {self.level0!r}")
+            object.__setattr__(self, "level0", lv)
+        if not isinstance(self.omega, str) and self.harmonics * self.omega > math.pi:
+            warnings.warn(
+                f"ModelSpec: harmonic {self.harmonics} at {self.harmonics * self.omega:.4g} rad/sample is above "
+                "Nyquist (pi) and aliases onto a lower frequency", stacklevel=3)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def n_state(self) -> int:
+        """Dimension of the state vector."""
+        return 2 * self.harmonics + (1 if self.trend == "level" else 2)
+
+    @property
+    def is_resolved(self) -> bool:
+        """True when omega and the prior are plain numbers."""
+        return not isinstance(self.omega, str) and not isinstance(self.prior, str)
+
+    def replace(self, **changes: Any) -> ModelSpec:
+        """Return a copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any], *, where: str = "models") -> ModelSpec:
+        """Build a spec from a scene-file table (``[models.<measure>]``).
+
+        Keys are the fields of :class:`ModelSpec`; ``preset = "v_x"`` starts from a
+        preset, and ``paths`` (read by the pipeline, not the spec) is ignored.
+        Unknown keys raise a ValueError naming them and the table.
+        """
+        data = dict(mapping)
+        data.pop("paths", None)
+        base = cls()
+        if "preset" in data:
+            base = preset(str(data.pop("preset")))
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"[{where}]: unknown key(s) {unknown}; allowed: {sorted(known | {'preset', 'paths'})}")
+        if "prior" in data and not isinstance(data["prior"], str):
+            data["prior"] = tuple(data["prior"])
+        return replace(base, **data)
+
+    def to_attrs(self) -> dict[str, Any]:
+        """netCDF-safe attributes (strings and numbers) describing the spec."""
+        out: dict[str, Any] = {}
+        for k, v in asdict(self).items():
+            if v is None:
+                out[k] = {"level0": "first finite sample", "max_period": "none"}.get(k, "none")
+            elif isinstance(v, tuple):
+                out[k] = np.asarray(v, dtype=float)
+            else:
+                out[k] = v
+        out["state_dimension"] = self.n_state
+        return out
+
+    def resolve(self, y: np.ndarray) -> ResolvedSpec:
+        """Compute ``omega="auto"`` and the scale-free prior from the calibration window.
+
+        Parameters
+        ----------
+        y : ndarray
+            The series as the filter sees it (already log-transformed if
+            ``transform="log"``); NaNs allowed.
+        """
+        from .frequency import dominant_frequency
+
+        y = np.asarray(y, dtype=float)
+        omega_method = "given"
+        resolution = float("nan")
+        if isinstance(self.omega, str):
+            if self.harmonics == 0:
+                omega, omega_method = 1.0, "unused (no harmonics)"
+            elif np.count_nonzero(np.isfinite(y)) <= 1:
+                # no forecast is ever made: any finite value will do
+                omega, omega_method = 1.0, "unused (fewer than 2 finite samples)"
+            else:
+                est = dominant_frequency(y, fraction=self.calibration, max_period=self.max_period,
+                                         search=self.omega_search)
+                omega, resolution = est.omega, est.resolution
+                omega_method = est.method
+        else:
+            omega = float(self.omega)
+        if isinstance(self.prior, str):
+            s2 = scale_free_variance(y, fraction=self.calibration)
+            shape = PAPER_PRIOR[0]
+            prior = (shape, shape * s2)
+            prior_method = (f"scale-free: IG({shape:g}, {shape:g} s^2), s^2 = {s2:.6g} from the first "
+                            f"{self.calibration:g} of the series")
+        else:
+            prior = tuple(self.prior)  # type: ignore[assignment]
+            s2 = float("nan")
+            prior_method = f"IG({prior[0]:g}, {prior[1]:g}) on the series' own units"
+        return ResolvedSpec(spec=self, omega=omega, alpha0=prior[0], beta0=prior[1],
+                            omega_method=omega_method, omega_resolution=resolution,
+                            prior_method=prior_method, scale_variance=s2)
+
+
+@dataclass(frozen=True)
+class ResolvedSpec:
+    """A :class:`ModelSpec` with every data-dependent choice turned into numbers.
+
+    Attributes
+    ----------
+    spec : ModelSpec
+        The spec as given.
+    omega : float
+        Fundamental frequency (rad/sample).
+    alpha0, beta0 : float
+        Inverse-gamma prior of the observation variance (shape, rate).
+    omega_method, prior_method : str
+        How they were obtained (written into the output attrs).
+    omega_resolution : float
+        FFT bin width 2 pi / L of the calibration window (NaN if omega was given).
+    scale_variance : float
+        ``s^2`` of the scale-free prior (NaN for a fixed prior).
+    """
+
+    spec: ModelSpec
+    omega: float
+    alpha0: float
+    beta0: float
+    omega_method: str = "given"
+    omega_resolution: float = float("nan")
+    prior_method: str = ""
+    scale_variance: float = float("nan")
+    extra: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def scale_free(self) -> bool:
+        return isinstance(self.spec.prior, str)
+
+    def to_attrs(self) -> dict[str, Any]:
+        """Spec attributes plus the resolved numbers (netCDF-safe)."""
+        a = self.spec.to_attrs()
+        a["omega"] = self.omega
+        a["omega_method"] = self.omega_method
+        a["omega_resolution"] = self.omega_resolution
+        a["prior"] = np.asarray([self.alpha0, self.beta0])
+        a["prior_method"] = self.prior_method
+        a["prior_spec"] = self.spec.prior if isinstance(self.spec.prior, str) else "shape, rate"
+        return a
+
+
+def scale_free_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) -> float:
+    """Data scale ``s^2`` of the scale-free prior (a variance, in the data's units squared).
+
+    ``s = 1.4826 MAD(diff(y_w)) / sqrt(2)`` over the calibration window ``y_w`` (the first
+    ``max(ceil(fraction n), min(n, min_samples))`` samples, NaNs dropped): the robust
+    standard deviation of the sample-to-sample noise. Falls back to the standard
+    deviation of the differences, then to ``1e-6 * max|y_w|``, then to 1 (an all-zero
+    window), so ``s^2`` scales exactly as ``c^2`` under ``y -> c y``.
+    """
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    if n == 0:
+        return 1.0
+    L = max(int(math.ceil(fraction * n)), min(n, min_samples))
+    w = y[:L]
+    w = w[np.isfinite(w)]
+    if w.size >= 3:
+        d = np.diff(w)
+        mad = float(np.median(np.abs(d - np.median(d))))
+        s = 1.4826 * mad / math.sqrt(2.0)
+        if s > 0:
+            return s * s
+        sd = float(np.std(d)) / math.sqrt(2.0)
+        if sd > 0:
+            return sd * sd
+    if w.size:
+        m = float(np.max(np.abs(w)))
+        if m > 0:
+            return (1e-6 * m) ** 2
+    return 1.0
+
+
+PRESETS: dict[str, ModelSpec] = {
+    "v_x": ModelSpec(trend="level", harmonics=2, omega="auto", delta=0.6, name="v_x"),
+    "f_plr": ModelSpec(trend="linear", harmonics=2, omega="auto", delta=0.93, name="f_plr"),
+    "w2b0": ModelSpec(trend="exponential", harmonics=2, omega="auto", delta=0.67, name="w2b0"),
+    "w2b0_loglinear": ModelSpec(trend="linear", harmonics=2, omega="auto", delta=0.67, transform="log",
+                                name="w2b0_loglinear"),
+}
+"""The paper's models (section II.C.3) and the log-linear alternative for W2B0.
+
+The paper's omegas (0.2476, 0.5401, 0.5387 rad/sample) were measured on its own run;
+the presets use ``omega="auto"`` as the paper's method does.
+"""
+
+
+def preset(name: str, **changes: Any) -> ModelSpec:
+    """A copy of ``PRESETS[name]`` with optional changes, e.g. ``preset("v_x", delta=0.7)``."""
+    try:
+        base = PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown model preset {name!r}; known: {sorted(PRESETS)}") from None
+    return replace(base, **changes) if changes else base
