@@ -12,7 +12,10 @@ Building blocks on single frames or diagrams, for notebooks:
 * :func:`persistence_diagrams` -- PD0(t) for a range of frames, as a ragged table;
 * :func:`wasserstein`, :func:`wasserstein_consecutive` -- exact W2 (L-inf ground metric);
 * :func:`f_plr`, :func:`percolation_force` -- percolation force of a DFN;
-* :func:`broken_contact_force` -- f_bc of two force networks.
+* :func:`broken_contact_force` -- f_bc of two force networks;
+* :func:`persim_w1`, :func:`persim_bottleneck`, :func:`plot_persistence_diagram` -- persim
+  on superlevel diagrams (fed as (death, birth)): the optional ``w1b0`` / ``bottleneck_b0``
+  variants and the drawing of diagrams.
 
 Measure metadata: :data:`REGISTRY` (name -> :class:`Measure`), :data:`DEFAULT_MEASURES`.
 """
@@ -27,7 +30,13 @@ from grandata.measures.network import (
     validate_contacts,
 )
 from grandata.measures.percolation import f_plr, percolation_force
-from grandata.measures.persistence import persistence_diagram, persistence_diagrams
+from grandata.measures.persistence import (
+    persim_bottleneck,
+    persim_w1,
+    persistence_diagram,
+    persistence_diagrams,
+    plot_persistence_diagram,
+)
 from grandata.measures.registry import DEFAULT_MEASURES, REGISTRY, Measure
 from grandata.measures.wasserstein import wasserstein, wasserstein_consecutive
 
@@ -44,6 +53,9 @@ __all__ = [
     "f_plr",
     "percolation_force",
     "broken_contact_force",
+    "persim_w1",
+    "persim_bottleneck",
+    "plot_persistence_diagram",
     "REGISTRY",
     "DEFAULT_MEASURES",
     "Measure",

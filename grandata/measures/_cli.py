@@ -35,7 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", metavar="SCENE.toml",
                         help="take the selection from the scene's [measures] names")
     parser.add_argument("--chunk-frames", type=int, metavar="N",
-                        help="frames per time chunk of the computation (default: the file's own chunks)")
+                        help="frames per time chunk of the computation (default: the file's chunks, "
+                        "merged up to ~32 MiB of input per chunk)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="dask threads (default: one per core)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -62,6 +63,25 @@ def _scene_names(path: str) -> list[str] | None:
     return names
 
 
+def _auto_chunks(ds, names) -> int | None:
+    """Frames per computation chunk: whole file chunks, merged up to ~32 MiB of input.
+
+    Files are written in small time chunks (100 frames by default); merging them keeps the
+    dask graph small on long runs while memory stays bounded by a few such chunks.
+    """
+    from grandata.measures.core import default_chunk_frames
+
+    file_chunk = None
+    for v in ("n_contacts", "wall_vx", "contact_i"):
+        if v in ds.variables and ds[v].chunks is not None:
+            file_chunk = int(ds[v].chunks[0][0])
+            break
+    if not file_chunk:
+        return None
+    target = default_chunk_frames(ds, names)
+    return max(file_chunk, (target // file_chunk) * file_chunk)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata measures``; return the exit code (0 ok, 1 bad input or failure)."""
     import dask
@@ -84,8 +104,9 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if dst.exists() and src.exists() and dst.resolve() == src.resolve():
             raise ValueError(f"{dst}: the output must not be the input file")
-        ds = open_run(src)  # the file's own chunks; --chunk-frames rechunks in dask
-        measures = compute(ds, names, chunks=args.chunk_frames)
+        ds = open_run(src)  # the file's own chunks; the computation may merge them
+        chunks = args.chunk_frames if args.chunk_frames else _auto_chunks(ds, names)
+        measures = compute(ds, names, chunks=chunks)
         dst.parent.mkdir(parents=True, exist_ok=True)
         config = {"scheduler": "threads"}
         if args.workers:

@@ -237,8 +237,10 @@ def compute(
         A raw run (``grandata-raw`` schema), lazy (``grandata.io.open_run``) or in memory.
     names : str or iterable of str, optional
         Measures to compute: a list or a comma-separated string among ``v_x``,
-        ``wall_x``, ``f_plr``, ``f_ptb``, ``w2b0``, ``f_bc``, ``n_contacts`` (see
-        :data:`grandata.measures.REGISTRY`). Default: all but the optional ``f_ptb``.
+        ``wall_x``, ``f_plr``, ``f_ptb``, ``w2b0``, ``w1b0``, ``bottleneck_b0``, ``f_bc``,
+        ``n_contacts`` (see :data:`grandata.measures.REGISTRY`). Default:
+        :data:`~grandata.measures.DEFAULT_MEASURES`, i.e. all but the optional ``f_ptb``,
+        ``w1b0`` and ``bottleneck_b0``.
     chunks : int, optional
         Frames per time chunk. Default: the run's own dask chunks along time, else chunks
         of ~32 MiB of the variables read.

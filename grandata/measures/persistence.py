@@ -33,7 +33,17 @@ from grandata.measures.network import (
     as_contact_block,
 )
 
-__all__ = ["persistence_diagram", "pd0_frames", "w2b0_frames", "persistence_diagrams"]
+__all__ = [
+    "persistence_diagram",
+    "pd0_frames",
+    "w2b0_frames",
+    "persistence_diagrams",
+    "persim_w1",
+    "persim_bottleneck",
+    "w1b0_frames",
+    "bottleneck_b0_frames",
+    "plot_persistence_diagram",
+]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -180,6 +190,130 @@ def w2b0_frames(
 
     dgms = pd0_frames(ci, cj, fn, nc, role)
     return np.asarray(wasserstein_consecutive(dgms, order=2.0, internal_p=np.inf), np.float64)
+
+
+def _flip(dgm: ArrayLike, name: str) -> NDArray[np.float64]:
+    """A superlevel diagram (birth >= death) as the (death, birth) array persim expects."""
+    d = np.asarray(dgm, dtype=np.float64)
+    if d.size == 0:
+        return np.empty((0, 2))
+    if d.ndim != 2 or d.shape[1] != 2:
+        raise ValueError(f"{name}: a persistence diagram must have shape (k, 2), got {d.shape}")
+    if not np.all(np.isfinite(d)):
+        raise ValueError(f"{name}: diagram coordinates must be finite (essential classes die at 0)")
+    if np.any(d[:, 0] < d[:, 1]):
+        raise ValueError(f"{name}: superlevel diagrams need birth >= death on every point")
+    return np.ascontiguousarray(d[:, ::-1])
+
+
+def persim_w1(dgm_a: ArrayLike, dgm_b: ArrayLike) -> float:
+    """Order-1 Wasserstein distance by persim, Euclidean (L2) ground metric.
+
+    An optional variant of W2B0 (section II.B) for users of persim. persim assumes points
+    above the diagonal (birth < death) -- on superlevel diagrams it returns negative
+    distances -- so the diagrams are handed to it as ``(death, birth)``. Its ground metric
+    is L2 (``sklearn`` pairwise distances), the diagonal cost ``(b - d) / sqrt(2)``.
+
+    Parameters
+    ----------
+    dgm_a, dgm_b : array_like, shape (k, 2)
+        Superlevel diagrams ``(birth, death)``, ``birth >= death``.
+
+    Returns
+    -------
+    float
+        ``W_1`` with the L2 ground metric (equal to
+        ``gudhi.wasserstein.wasserstein_distance(order=1, internal_p=2)`` on flipped
+        diagrams).
+    """
+    import persim
+
+    return float(persim.wasserstein(_flip(dgm_a, "dgm_a"), _flip(dgm_b, "dgm_b")))
+
+
+def persim_bottleneck(dgm_a: ArrayLike, dgm_b: ArrayLike) -> float:
+    """Bottleneck distance by persim, L-infinity ground metric (diagrams fed as (d, b)).
+
+    Parameters
+    ----------
+    dgm_a, dgm_b : array_like, shape (k, 2)
+        Superlevel diagrams ``(birth, death)``, ``birth >= death``.
+
+    Returns
+    -------
+    float
+        ``W_inf`` (equal to ``gudhi.bottleneck_distance`` on flipped diagrams).
+    """
+    import persim
+
+    return float(persim.bottleneck(_flip(dgm_a, "dgm_a"), _flip(dgm_b, "dgm_b")))
+
+
+def w1b0_frames(ci, cj, fn, nc, role) -> NDArray[np.float64]:
+    """``W1(PD0(t), PD0(t + 1))`` (persim, L2 ground metric) for a validated block.
+
+    Returns
+    -------
+    numpy.ndarray, shape (nt - 1,)
+    """
+    d = pd0_frames(ci, cj, fn, nc, role)
+    return np.array([persim_w1(d[t], d[t + 1]) for t in range(len(d) - 1)], dtype=np.float64)
+
+
+def bottleneck_b0_frames(ci, cj, fn, nc, role) -> NDArray[np.float64]:
+    """Bottleneck distance between PD0(t) and PD0(t + 1) (persim) for a validated block.
+
+    Returns
+    -------
+    numpy.ndarray, shape (nt - 1,)
+    """
+    d = pd0_frames(ci, cj, fn, nc, role)
+    return np.array([persim_bottleneck(d[t], d[t + 1]) for t in range(len(d) - 1)],
+                    dtype=np.float64)
+
+
+def plot_persistence_diagram(
+    dgms: ArrayLike | Sequence[ArrayLike],
+    ax=None,
+    labels: str | Sequence[str] | None = None,
+    **kwargs,
+):
+    """Draw superlevel PD0 diagrams with persim (points above the diagonal).
+
+    persim draws ``(birth, death)`` with ``birth < death``; a superlevel point
+    ``(b, d)``, ``b > d``, is drawn at ``x = d`` (death), ``y = b`` (birth) and the axes are
+    labelled so.
+
+    Parameters
+    ----------
+    dgms : array_like or sequence of array_like
+        One ``(k, 2)`` diagram or a list of them (one colour each).
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: the current axes).
+    labels : str or sequence of str, optional
+        Legend labels (default ``"PD0"``, or ``"PD0 #k"``).
+    **kwargs
+        Passed to :func:`persim.plot_diagrams` (``size``, ``xy_range``, ``title`` ...).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+    import persim
+
+    single = isinstance(dgms, np.ndarray) and dgms.ndim == 2
+    items = [dgms] if single else list(dgms)
+    flipped = [_flip(d, f"dgms[{k}]") for k, d in enumerate(items)]
+    if labels is None:
+        labels = ["PD0"] if len(items) == 1 else [f"PD0 #{k}" for k in range(len(items))]
+    elif isinstance(labels, str):
+        labels = [labels]
+    ax = plt.gca() if ax is None else ax
+    persim.plot_diagrams(flipped, ax=ax, labels=list(labels), **kwargs)
+    ax.set_xlabel("death (force)")
+    ax.set_ylabel("birth (force)")
+    return ax
 
 
 def persistence_diagrams(

@@ -172,6 +172,40 @@ REGISTRY: dict[str, Measure] = {
             pair=True,
         ),
         Measure(
+            name="w1b0",
+            long_name="order-1 Wasserstein distance (L2 ground metric) between consecutive PD0 diagrams",
+            units=_FORCE,
+            units_from="fn",
+            method=(
+                "W1(PD0(t), PD0(t+1)) by persim.wasserstein on (death, birth)-flipped "
+                "diagrams (L2 ground metric, diagonal cost (b - d)/sqrt(2)); optional variant "
+                "of w2b0; NaN at the last frame. " + _FN_NOTE
+            ),
+            kernel=persistence.w1b0_frames,
+            frame_vars=CONTACT_VARS,
+            particle_vars=("role",),
+            pair=True,
+            default=False,
+            reference="variant of W2B0, sec. II.B (persim)",
+        ),
+        Measure(
+            name="bottleneck_b0",
+            long_name="bottleneck distance between consecutive PD0 diagrams",
+            units=_FORCE,
+            units_from="fn",
+            method=(
+                "bottleneck distance (L-infinity ground metric) between PD0(t) and PD0(t+1) "
+                "by persim.bottleneck on (death, birth)-flipped diagrams; optional variant of "
+                "w2b0; NaN at the last frame. " + _FN_NOTE
+            ),
+            kernel=persistence.bottleneck_b0_frames,
+            frame_vars=CONTACT_VARS,
+            particle_vars=("role",),
+            pair=True,
+            default=False,
+            reference="variant of W2B0, sec. II.B (persim)",
+        ),
+        Measure(
             name="f_bc",
             long_name="broken-contact force",
             units=_FORCE,
@@ -203,7 +237,7 @@ REGISTRY: dict[str, Measure] = {
     )
 }
 
-#: measures computed when no names are given (all but the optional f_ptb)
+#: measures computed when no names are given (all but the optional f_ptb, w1b0, bottleneck_b0)
 DEFAULT_MEASURES: tuple[str, ...] = tuple(n for n, m in REGISTRY.items() if m.default)
 
 
