@@ -97,3 +97,16 @@ def test_bad_input_exit_1(run_file, tmp_path, capsys) -> None:
     assert rc == 1 and ("time index 6" in err or "frame 6" in err), err
     assert not (tmp_path / "c.nc").exists() and not (tmp_path / "c.nc.tmp").exists()
     assert _cli  # the module is importable on its own
+
+
+def test_open_run_then_compute_is_lazy(run_file) -> None:
+    import dask
+
+    from grandata.io import open_run
+    from test_measures_compute import CountingScheduler
+
+    _, path = run_file
+    with dask.config.set(scheduler=CountingScheduler(0)):
+        ds = open_run(path, chunks=4)
+        out = M.compute(ds)
+    assert out["w2b0"].data.chunks == ((4, 4, 1),)
