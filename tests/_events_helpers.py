@@ -104,8 +104,11 @@ def synthetic_dataset(n: int = 6000, seed: int = 0, n_slips: int = 6) -> xr.Data
     centres = np.linspace(0.12 * n, 0.92 * n, n_slips).astype(int)
 
     def bump(c, width, height, arr, lead=0):
-        k = np.arange(n)
-        arr += height * np.exp(-0.5 * ((k - c + lead) / width) ** 2)
+        # Gaussian bump centred at c - lead, evaluated over +-8 widths only
+        mu = c - lead
+        lo, hi = max(0, int(mu - 8 * width)), min(n, int(mu + 8 * width) + 1)
+        k = np.arange(lo, hi)
+        arr[lo:hi] += height * np.exp(-0.5 * ((k - mu) / width) ** 2)
 
     for i, c in enumerate(centres):
         bump(c, 25, 1e-2, vx)

@@ -174,6 +174,24 @@ def test_scan_against_definition():
         assert list(zip(got["start"], got["end"], got["complete"])) == want
 
 
+def test_scan_equals_batch_at_every_threshold():
+    # the scan filters the exceedances of one threshold to get the next one's; each of its
+    # tables must equal the single-threshold detector's (itself checked against the
+    # streaming detector and the definition in test_events_online.py)
+    rng = np.random.default_rng(11)
+    e = rng.standard_t(3, size=100_000) * 0.3
+    for b in rng.integers(0, e.size, size=300):
+        e[b : b + 30] *= 10
+    e[rng.random(e.size) < 0.003] = np.nan
+    grid = ev.threshold_grid(e, num=60, burn_in=100)
+    sc = ev.scan_thresholds(e, grid, m=25, burn_in=100)
+    assert sc.counts.max() > 100
+    for k, T in enumerate(grid):
+        want = ev.online_events(e, T, m=25, burn_in=100)
+        got = sc.events_at(k)
+        np.testing.assert_array_equal(got[["start", "end", "complete"]].to_numpy(), want[["start", "end", "complete"]].to_numpy())
+
+
 def test_threshold_grid():
     e = np.r_[np.full(100, 50.0), np.linspace(0.1, 2.0, 1000)]
     g = ev.threshold_grid(e, num=200, burn_in=100)
@@ -230,6 +248,19 @@ def test_te_c_found_per_path(ds, result):
     r = ev.analyze(ds, ["v_x", "f_plr", "w2b0"], Te_c="paper")
     assert r.Te_c == {"v_x": 0.1, "f_plr": 0.1, "w2b0": 0.4}
     assert r.events["w2b0"].attrs["T_e"] == 0.4
+
+
+def test_grids_per_path_and_edge_warning(ds):
+    grids = {"dlm": {"start": 0.01, "stop": 3.0, "num": 40}, "uc_v_x": [1.0, 2.0, 4.0, 8.0]}
+    r = ev.analyze(ds, ["v_x", "uc_v_x", "uc_f_plr"], T_e=grids)
+    np.testing.assert_allclose(r.scans["v_x"].thresholds, np.geomspace(0.01, 3.0, 40))
+    assert r.scans["uc_v_x"].thresholds.tolist() == [1.0, 2.0, 4.0, 8.0]
+    assert r.scans["uc_f_plr"].thresholds.size == 200  # not listed: the auto grid
+    # one discount-path grid forced on the statsmodels path: the unit-variance NME exceeds
+    # every threshold of it so often that all events merge into one; the flat count's
+    # first maximum is the grid's lowest value -> warned
+    with pytest.warns(RuntimeWarning, match="nme_uc_v_x.*outside"):
+        ev.analyze(ds, ["uc_v_x"], T_e=np.linspace(0.01, 0.5, 30))
 
 
 def test_dataset_round_trip(ds, result, tmp_path):

@@ -2,13 +2,15 @@
 
 Parameters come from, in increasing priority: the defaults (the paper's values), the
 ``[events]`` table of ``--scene`` (keys ``v_l``, ``v_s``, ``window``, ``m``, ``burn_in``,
-``T_e``, ``Te_c``, ``keys``), and the command-line options.
+``T_e``, ``Te_c``, ``keys``), and the command-line options. In a scene, ``T_e`` may be
+``"auto"``, a list, ``{start, stop, num}`` (geometric) or per path, e.g.
+``T_e = {dlm = {start = 0.02, stop = 5.0, num = 200}, uc = "auto"}``; ``Te_c`` may be
+``"scan"``, ``"paper"`` or a table key -> value.
 """
 from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import os
 import sys
 import tomllib
 from pathlib import Path
@@ -51,29 +53,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _parse_grid(value: Any) -> Any:
-    if value is None or (isinstance(value, str) and value == "auto"):
-        return None
-    if isinstance(value, (list, tuple)):
-        return np.asarray(value, dtype=float)
-    if isinstance(value, dict):
-        try:
-            start, stop, num = float(value["start"]), float(value["stop"]), int(value["num"])
-        except KeyError as exc:
-            raise ValueError(f"T_e: grid table needs start, stop, num (missing {exc})") from None
-        spacing = value.get("spacing", "linear")
-        if spacing not in ("linear", "geom"):
-            raise ValueError(f"T_e: spacing must be 'linear' or 'geom', got {spacing!r}")
-        return np.geomspace(start, stop, num) if spacing == "geom" else np.linspace(start, stop, num)
-    if isinstance(value, str):
-        parts = value.split(":")
-        geom = parts[0] == "geom"
-        if geom:
-            parts = parts[1:]
-        if len(parts) != 3:
-            raise ValueError(f"T_e: expected 'START:STOP:NUM' or 'geom:START:STOP:NUM', got {value!r}")
-        start, stop, num = float(parts[0]), float(parts[1]), int(parts[2])
-        return np.geomspace(start, stop, num) if geom else np.linspace(start, stop, num)
-    raise ValueError(f"T_e: cannot read a grid from {value!r}")
+    """Command-line grid string -> array; scene values (lists, tables) pass through to
+    :func:`grandata.events.analyze`, which reads them."""
+    if not isinstance(value, str) or value == "auto":
+        return value
+    parts = value.split(":")
+    geom = parts[0] == "geom"
+    if geom:
+        parts = parts[1:]
+    if len(parts) != 3:
+        raise ValueError(f"T_e: expected 'auto', 'START:STOP:NUM' or 'geom:START:STOP:NUM', got {value!r}")
+    start, stop, num = float(parts[0]), float(parts[1]), int(parts[2])
+    return np.geomspace(start, stop, num) if geom else np.linspace(start, stop, num)
 
 
 def _scene_events(path: str) -> dict[str, Any]:
@@ -91,7 +82,7 @@ def _scene_events(path: str) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata events``; return the exit code (0 ok, 1 bad input)."""
-    import xarray as xr
+    from grandata.io import open_run, write_dataset
 
     from .analysis import analyze
 
@@ -113,8 +104,7 @@ def run(args: argparse.Namespace) -> int:
         if isinstance(keys, str):
             keys = [k.strip() for k in keys.split(",") if k.strip()]
         opts["T_e"] = _parse_grid(opts.get("T_e"))
-        with xr.open_dataset(src) as ds_in:
-            ds = ds_in.load()
+        ds = open_run(src, validate=False).load()
         result = analyze(ds, keys, **opts)
         out = result.to_dataset(ds)
     except (ValueError, TypeError, KeyError, OSError) as exc:
@@ -124,15 +114,12 @@ def run(args: argparse.Namespace) -> int:
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     cmd = "grandata events " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"grandata events {src} -o {dst}"
     out.attrs["history"] = (str(out.attrs.get("history", "")) + f"\n{stamp} {cmd}").strip()
-    encoding = {v: {"zlib": True, "complevel": 4} for v in out.data_vars if out[v].ndim >= 1 and v not in ds.data_vars}
-    tmp = dst.with_name(dst.name + ".tmp")
     dst.parent.mkdir(parents=True, exist_ok=True)
     try:
-        out.to_netcdf(tmp, encoding=encoding)
-        os.replace(tmp, dst)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+        write_dataset(out, dst, overwrite=args.force)  # atomic: DST.tmp, fsync, rename
+    except (OSError, ValueError) as exc:
+        print(f"grandata events: error: {exc}", file=sys.stderr)
+        return 1
     if args.tables:
         tdir = Path(args.tables)
         tdir.mkdir(parents=True, exist_ok=True)

@@ -31,7 +31,7 @@ import xarray as xr
 
 from ._common import as_series, check_nonneg_int, check_positive, check_table, make_table
 from .offline import offline_slips
-from .online import DEFAULT_BURN_IN, DEFAULT_M, _detect_core
+from .online import DEFAULT_BURN_IN, DEFAULT_M, _events_from_exceedances, _exceedances, _nan_cumsum
 
 __all__ = [
     "PAPER_TE_C",
@@ -127,20 +127,53 @@ def _check_grid(T_e: Any) -> np.ndarray:
 
 @numba.njit(cache=True)
 def _scan_kernel(abs_e: np.ndarray, thresholds: np.ndarray, m: int, burn_in: int):
-    """Events at every threshold, as CSR arrays: events of threshold k are ptr[k]:ptr[k+1]."""
+    """Events at every threshold of an increasing grid, as CSR arrays: the events of
+    threshold k are rows ptr[k]:ptr[k+1].
+
+    The exceedances of T_k+1 are a subset of those of T_k, so the list of exceedance
+    samples is computed once and filtered in place from one threshold to the next: the
+    cost is the total number of exceedances over the grid, not K times the series length.
+    """
     K = thresholds.shape[0]
+    n = abs_e.shape[0]
+    nan_cum = _nan_cumsum(abs_e)
+    idx = np.empty(max(n - burn_in, 0), np.int64)
+    c = _exceedances(abs_e, thresholds[0], burn_in, idx)
+    buf_s = np.empty(c + 1, np.int64)
+    buf_e = np.empty(c + 1, np.int64)
+    buf_c = np.empty(c + 1, np.bool_)
+    cap = 1024
+    starts = np.empty(cap, np.int64)
+    ends = np.empty(cap, np.int64)
+    complete = np.empty(cap, np.bool_)
     ptr = np.zeros(K + 1, np.int64)
-    dummy_i = np.empty(0, np.int64)
-    dummy_b = np.empty(0, np.bool_)
+    total = 0
     for k in range(K):
-        ptr[k + 1] = ptr[k] + _detect_core(abs_e, thresholds[k], m, burn_in, dummy_i, dummy_i, dummy_b, 0, False)
-    total = ptr[K]
-    starts = np.empty(total, np.int64)
-    ends = np.empty(total, np.int64)
-    complete = np.empty(total, np.bool_)
-    for k in range(K):
-        _detect_core(abs_e, thresholds[k], m, burn_in, starts, ends, complete, ptr[k], True)
-    return ptr, starts, ends, complete
+        T = thresholds[k]
+        if k > 0:  # keep the exceedances of the previous threshold that still exceed
+            cc = 0
+            for i in range(c):
+                j = idx[i]
+                idx[cc] = j
+                cc += abs_e[j] >= T
+            c = cc
+        nk = _events_from_exceedances(abs_e, nan_cum, idx, c, T, m, burn_in, buf_s, buf_e, buf_c)
+        if total + nk > cap:
+            while total + nk > cap:
+                cap *= 2
+            s2 = np.empty(cap, np.int64)
+            e2 = np.empty(cap, np.int64)
+            c2 = np.empty(cap, np.bool_)
+            s2[:total] = starts[:total]
+            e2[:total] = ends[:total]
+            c2[:total] = complete[:total]
+            starts, ends, complete = s2, e2, c2
+        starts[total : total + nk] = buf_s[:nk]
+        ends[total : total + nk] = buf_e[:nk]
+        complete[total : total + nk] = buf_c[:nk]
+        total += nk
+        ptr[k + 1] = total
+    return ptr, starts[:total].copy(), ends[:total].copy(), complete[:total].copy()
 
 
 @dataclass
@@ -875,6 +908,28 @@ class EventAnalysis:
         return cls(sl, scans, Te_c, rates, events, ta, vx, tem, params, ds)
 
 
+def _grid_for(T_e: Any, key: str) -> np.ndarray | None:
+    """Resolve the ``T_e`` argument of :func:`analyze` for one key (None: the auto grid)."""
+    if T_e is None or (isinstance(T_e, str) and T_e == "auto"):
+        return None
+    if isinstance(T_e, str):
+        raise ValueError(f"T_e: expected 'auto', a grid, a {{start, stop, num}} table or a mapping, got {T_e!r}")
+    if isinstance(T_e, Mapping):
+        if {"start", "stop", "num"} <= set(T_e):
+            start, stop, num = float(T_e["start"]), float(T_e["stop"]), int(T_e["num"])
+            spacing = T_e.get("spacing", "geom")
+            if spacing not in ("geom", "linear"):
+                raise ValueError(f"T_e: spacing must be 'geom' or 'linear', got {spacing!r}")
+            return np.geomspace(start, stop, num) if spacing == "geom" else np.linspace(start, stop, num)
+        _, path = _key_info(key)
+        if key in T_e:
+            return _grid_for(T_e[key], key)
+        if path in T_e:
+            return _grid_for(T_e[path], key)
+        return None
+    return _check_grid(T_e)
+
+
 def strip_events(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` without the variables, coordinates and attributes an analysis added
     (so that EVENTS.nc can be analysed again, e.g. with other parameters)."""
@@ -948,8 +1003,14 @@ def analyze(
         NME keys to analyse (variable names without ``nme_``, e.g. ``"v_x"``,
         ``"uc_w2b0"``); default all ``nme_*`` variables.
     T_e
-        Threshold grid: None for each key's :func:`threshold_grid`, an increasing array
-        for all keys, or a mapping key -> array.
+        Threshold grid: None or ``"auto"`` for each key's :func:`threshold_grid` (the
+        default, adapted to each NME's scale); an increasing array, or a table
+        ``{start, stop, num[, spacing="geom"|"linear"]}`` (geometric by default: the scan
+        cares about ratios), for all keys; or a mapping from a key (``"uc_v_x"``) or a path
+        (``"dlm"``, ``"uc"``) to any of these (keys not listed use the auto grid). One
+        grid for both paths is allowed but rarely right: the statsmodels NME has unit
+        variance, the discount-path NME is far below 1 in the stick regime. A warning is
+        raised when a key's count peaks at an end of its grid.
     Te_c
         Baseline threshold per key: ``"scan"`` (default: each key's peak, as DESIGN.md
         asks), ``"paper"`` (:data:`PAPER_TE_C`, discount path only; raises for the
@@ -994,8 +1055,16 @@ def analyze(
         nme = ds[f"nme_{k}"]
         if nme.size != n:
             raise ValueError(f"nme_{k}: length {nme.size} differs from v_x's {n}")
-        grid = T_e.get(k) if isinstance(T_e, Mapping) else T_e
-        scans[k] = scan_thresholds(nme, grid, m=m, burn_in=burn_in)
+        scans[k] = sc = scan_thresholds(nme, _grid_for(T_e, k), m=m, burn_in=burn_in)
+        K = sc.thresholds.size
+        if K > 2 and sc.k_c in (0, K - 1):
+            warnings.warn(
+                f"nme_{k}: the event count peaks at the {'lowest' if sc.k_c == 0 else 'highest'} threshold "
+                f"of the grid (T_e = {sc.Te_c:.4g}); T_e^c probably lies outside it. Use T_e='auto' or a "
+                f"grid that covers this NME's scale (the two model paths live on different scales).",
+                RuntimeWarning,
+                stacklevel=2,
+            )
     Te_c_map, src = _resolve_Te_c(Te_c, keys, scans)
 
     # baseline events per key at its Te_c (the scan's own peak, or a given value)

@@ -51,72 +51,113 @@ DEFAULT_M: int = 25
 
 
 @numba.njit(cache=True)
-def _detect_core(
+def _exceedances(abs_e: np.ndarray, T: float, burn_in: int, idx: np.ndarray) -> int:
+    """Write the samples t >= burn_in with |e_t| >= T (NaN never is) into ``idx``, in
+    order; return their number. Branch-free compaction."""
+    c = 0
+    for t in range(burn_in, abs_e.shape[0]):
+        idx[c] = t
+        c += abs_e[t] >= T
+    return c
+
+
+@numba.njit(cache=True)
+def _closing_sample(abs_e: np.ndarray, nan_cum: np.ndarray, lo: int, hi: int, m: int) -> int:
+    """First sample of ``lo..hi-1`` (all below threshold or NaN) that completes a run of
+    ``m + 1`` finite samples counted from ``lo``, or -1 if there is none."""
+    if nan_cum[hi] - nan_cum[lo] == 0:  # no NaN in the gap: only its length matters
+        return lo + m if hi - lo >= m + 1 else -1
+    run = 0
+    for t in range(lo, hi):
+        if np.isnan(abs_e[t]):
+            run = 0
+        else:
+            run += 1
+            if run == m + 1:
+                return t
+    return -1
+
+
+@numba.njit(cache=True)
+def _events_from_exceedances(
     abs_e: np.ndarray,
+    nan_cum: np.ndarray,
+    idx: np.ndarray,
+    c: int,
     T: float,
     m: int,
     burn_in: int,
     starts: np.ndarray,
     ends: np.ndarray,
     complete: np.ndarray,
-    offset: int,
-    write: bool,
 ) -> int:
-    """One pass of the threshold detector; writes events at ``offset`` if ``write``.
+    """The detector of this module, run over the exceedances only.
 
-    Returns the number of events. ``abs_e`` holds |e_t| with NaN for unknown samples.
-    This is the single implementation of the rule used by the batch detector and by the
-    threshold scan (the streaming detector re-implements it in Python, for testing).
+    ``idx[:c]`` are the samples (>= burn_in) with |e| >= T, in order; ``nan_cum[t]`` is the
+    number of NaN in ``abs_e[:t]``. Between two exceedances every sample is below T or NaN,
+    so an event running at exceedance ``p`` ends at the first sample after ``p`` that
+    completes ``m + 1`` finite samples in a row before the next exceedance; otherwise it
+    goes on. Outside an event, an exceedance ``x`` starts one iff ``x - 1`` is after the
+    burn-in, finite and below T. This is the state machine of :class:`StreamingDetector`,
+    in O(number of exceedances) (plus the length of gaps that contain NaN). Writes at most
+    ``c + 1`` events; returns their number.
     """
     n = abs_e.shape[0]
     k = 0
     in_event = False
-    armed = False  # previous sample finite, after burn-in, and < T
-    below_run = 0  # finite samples < T in a row, counted inside an event
     t0 = 0
-    for t in range(n):
-        x = abs_e[t]
-        if t < burn_in or np.isnan(x):
-            armed = False
-            below_run = 0
-            continue
-        above = x >= T
+    last = 0
+    for i in range(c):
+        x = idx[i]
         if in_event:
-            if above:
-                below_run = 0
-            else:
-                below_run += 1
-                if below_run >= m + 1:
-                    if write:
-                        starts[offset + k] = t0
-                        ends[offset + k] = t
-                        complete[offset + k] = True
-                    k += 1
-                    in_event = False
-        elif above and armed:
+            end = _closing_sample(abs_e, nan_cum, last + 1, x, m)
+            if end < 0:
+                last = x
+                continue
+            starts[k] = t0
+            ends[k] = end
+            complete[k] = True
+            k += 1
+            in_event = False
+        p = x - 1
+        if p >= burn_in and abs_e[p] < T:  # NaN compares False: an unknown predecessor never arms
             in_event = True
-            t0 = t
-            below_run = 0
-        armed = not above
+            t0 = x
+            last = x
     if in_event:
-        if write:
-            starts[offset + k] = t0
-            ends[offset + k] = n - 1
-            complete[offset + k] = False
+        end = _closing_sample(abs_e, nan_cum, last + 1, n, m)
+        starts[k] = t0
+        if end < 0:
+            ends[k] = n - 1
+            complete[k] = False
+        else:
+            ends[k] = end
+            complete[k] = True
         k += 1
     return k
 
 
 @numba.njit(cache=True)
+def _nan_cumsum(abs_e: np.ndarray) -> np.ndarray:
+    n = abs_e.shape[0]
+    out = np.zeros(n + 1, np.int64)
+    for t in range(n):
+        out[t + 1] = out[t] + (1 if np.isnan(abs_e[t]) else 0)
+    return out
+
+
+@numba.njit(cache=True)
 def _detect(abs_e: np.ndarray, T: float, m: int, burn_in: int):
-    dummy_i = np.empty(0, np.int64)
-    dummy_b = np.empty(0, np.bool_)
-    k = _detect_core(abs_e, T, m, burn_in, dummy_i, dummy_i, dummy_b, 0, False)
-    starts = np.empty(k, np.int64)
-    ends = np.empty(k, np.int64)
-    complete = np.empty(k, np.bool_)
-    _detect_core(abs_e, T, m, burn_in, starts, ends, complete, 0, True)
-    return starts, ends, complete
+    """Events of one threshold: (starts, ends, complete)."""
+    n = abs_e.shape[0]
+    idx = np.empty(max(n - burn_in, 0), np.int64)
+    c = _exceedances(abs_e, T, burn_in, idx)
+    nan_cum = _nan_cumsum(abs_e)
+    starts = np.empty(c + 1, np.int64)
+    ends = np.empty(c + 1, np.int64)
+    complete = np.empty(c + 1, np.bool_)
+    k = _events_from_exceedances(abs_e, nan_cum, idx, c, T, m, burn_in, starts, ends, complete)
+    return starts[:k].copy(), ends[:k].copy(), complete[:k].copy()
 
 
 def online_events(
