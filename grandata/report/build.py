@@ -1,0 +1,289 @@
+"""Build the report of an analysed run: the paper's figures, its headline numbers beside
+ours, the model diagnostics and the timings of each stage.
+
+Everything in the tables is computed from the run's files; the paper's own numbers come
+from :mod:`grandata.report.paper` and are labelled as the paper's. Where our numbers differ
+from the paper's, a note says so plainly (with the reason when it is known, e.g. the size
+of the system).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from grandata.report import paper
+from grandata.report.html import Section, write_report
+
+__all__ = ["build_report", "headline_table", "diagnostics_table", "differences"]
+
+MEASURES = ("v_x", "f_plr", "w2b0")
+LABEL = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "W2B0"}
+
+
+def _pct(x: float) -> str:
+    return "—" if x is None or not np.isfinite(x) else f"{100 * x:.0f} %"
+
+
+def _num(x: Any, fmt: str = "{:.3g}") -> str:
+    if x is None:
+        return "—"
+    try:
+        xf = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    return "—" if not np.isfinite(xf) else fmt.format(xf)
+
+
+def headline_table(an: Any, ds: xr.Dataset) -> pd.DataFrame:
+    """The paper's headline numbers side by side with ours (both model paths).
+
+    Rows: quantities; columns: ``paper`` and, per measure and path, ``ours``. Every "ours"
+    cell is computed from the analysis; "—" where a quantity does not apply or could not be
+    computed (e.g. no slip was detected).
+    """
+    summ = an.summary()
+    rows: list[dict[str, Any]] = []
+
+    def add(quantity: str, paper_value: str, values: Mapping[str, str]) -> None:
+        row = {"quantity": quantity, "paper (DLM)": paper_value}
+        row.update(values)
+        rows.append(row)
+
+    keys = [k for k in summ.index]
+    cols = {k: f"{LABEL.get(summ.loc[k, 'measure'], summ.loc[k, 'measure'])} "
+               f"({'DLM' if summ.loc[k, 'path'] == 'dlm' else 'UC'})" for k in keys}
+    add("offline slip events", paper.OFFLINE_SLIPS,
+        {cols[k]: str(int(summ.loc[k, "n_slips"])) for k in keys})
+    for q, col, fmt in (("T_e^c (peak of the event count)", "Te_c", "{:.3g}"),
+                        ("events at T_e^c", "n_events", "{:.0f}")):
+        pv = ", ".join(f"{LABEL[m]} {v}" for m, v in paper.TE_C.items()) if col == "Te_c" else "—"
+        add(q, pv, {cols[k]: _num(summ.loc[k, col], fmt) for k in keys})
+    add("r_tp at T_e^c (slips detected)", "1 over a range of T_e",
+        {cols[k]: _pct(summ.loc[k, "r_tp"]) for k in keys})
+    add("r_fp at T_e^c (events matching no slip)", "large (micro-slips, local changes)",
+        {cols[k]: _pct(summ.loc[k, "r_fp"]) for k in keys})
+    add("median advance notice at T_e^c (outputs)",
+        ", ".join(f"{LABEL[m]} {v}" for m, v in paper.MEDIAN_ADVANCE.items()),
+        {cols[k]: _num(summ.loc[k, "ta_median"], "{:.1f}") for k in keys})
+    add("r_a at T_e^c (slips detected in advance)", "W2B0 close to 1",
+        {cols[k]: _pct(summ.loc[k, "r_a"]) for k in keys})
+    # cross detection, per path
+    for (a, b), pv in paper.CROSS_DETECTION.items():
+        vals = {}
+        for path in ("dlm", "uc"):
+            try:
+                cd = an.cross_detection(path)
+                ka, kb = an.key(a, path), an.key(b, path)
+            except KeyError:
+                continue
+            names = list(cd.index)
+            ia = a if a in names else ka
+            ib = b if b in names else kb
+            if ia in cd.index and ib in cd.columns:
+                vals[cols[ka]] = _pct(cd.loc[ia, ib])
+        add(f"share of {LABEL[a]} events also detected by {LABEL[b]}", _pct(pv), vals)
+    for other, pv in paper.W2B0_ONLY.items():
+        vals = {}
+        for path in ("dlm", "uc"):
+            try:
+                cd = an.cross_detection(path)
+                kw = an.key("w2b0", path)
+            except KeyError:
+                continue
+            ia = "w2b0" if "w2b0" in cd.index else kw
+            io = other if other in cd.columns else an.key(other, path)
+            if ia in cd.index and io in cd.columns:
+                vals[cols[kw]] = _pct(1 - cd.loc[ia, io])
+        add(f"share of W2B0 events not detected by {LABEL[other]}", _pct(pv), vals)
+    # model facts
+    vals = {}
+    for m in MEASURES:
+        var = f"nme_{m}"
+        if var in ds and m in summ["measure"].values:
+            om = ds[var].attrs.get("omega")
+            k = an.key(m, "dlm") if m in [summ.loc[x, "measure"] for x in keys] else None
+            if k in cols and om is not None:
+                vals[cols[k]] = _num(om, "{:.4f}")
+    add("dominant frequency omega (rad / output)",
+        ", ".join(f"{LABEL[m]} {v}" for m, v in paper.OMEGA.items()), vals)
+    if "reinit_w2b0" in ds:
+        k = an.key("w2b0", "dlm")
+        add("EKF re-initializations (W2B0)", str(paper.EKF_REINITS),
+            {cols[k]: str(int(np.asarray(ds["reinit_w2b0"]).astype(bool).sum()))})
+    df = pd.DataFrame(rows).set_index("quantity")
+    return df.fillna("—")
+
+
+def differences(an: Any, ds: xr.Dataset) -> list[str]:
+    """Plain sentences where our numbers differ from the paper's."""
+    notes: list[str] = []
+    summ = an.summary()
+    n_frames = ds.sizes.get("time", 0)
+    notes.append(
+        f"Scale: this run has {n_frames} outputs and {int(summ['n_slips'].iloc[0])} offline "
+        f"slip events; the paper's has 5e5 outputs of a 2,500-particle layer and hundreds of "
+        f"slips. Counts, rates and medians below come from far fewer events than the "
+        f"paper's, and slip statistics depend on system size (DESIGN.md).")
+    for k in summ.index:
+        m, path = summ.loc[k, "measure"], summ.loc[k, "path"]
+        tec = float(summ.loc[k, "Te_c"])
+        if path == "dlm" and m in paper.TE_C:
+            pt = paper.TE_C[m]
+            if not (0.5 * pt <= tec <= 2 * pt):
+                notes.append(f"{LABEL[m]} (DLM): T_e^c = {tec:.3g}, the paper's is {pt}; "
+                             f"the NME scale of the discount filter depends on the data's "
+                             f"units through the IG(2, 1e-3) prior, and this layer is not "
+                             f"the paper's.")
+        if path == "uc":
+            notes.append(f"{LABEL[m]} (UC): T_e^c = {tec:.3g}; statsmodels' standardized "
+                         f"errors have unit variance, so their T_e^c is not comparable with "
+                         f"the paper's DLM thresholds (never carry one to the other).")
+    for (a, b), pv in paper.CROSS_DETECTION.items():
+        try:
+            cd = an.cross_detection("dlm")
+        except KeyError:
+            break
+        if a in cd.index and b in cd.columns and np.isfinite(cd.loc[a, b]):
+            ours = float(cd.loc[a, b])
+            if abs(ours - pv) > 0.10:
+                notes.append(f"{_pct(ours)} of the {LABEL[a]} events are also detected by "
+                             f"{LABEL[b]} (DLM), against {_pct(pv)} in the paper.")
+    med = {summ.loc[k, "measure"]: float(summ.loc[k, "ta_median"]) for k in summ.index
+           if summ.loc[k, "path"] == "dlm"}
+    if all(m in med and np.isfinite(med[m]) for m in MEASURES):
+        if not (med["w2b0"] >= med["f_plr"] >= med["v_x"]):
+            notes.append("The paper finds the advance notice ordered W2B0 > f_plr > v_x; this "
+                         f"run gives W2B0 {med['w2b0']:.1f}, f_plr {med['f_plr']:.1f}, "
+                         f"v_x {med['v_x']:.1f} outputs (DLM, at each T_e^c).")
+    return notes
+
+
+def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int = 100
+                      ) -> pd.DataFrame:
+    """Ljung-Box and Shapiro-Wilk of every NME over the stick windows."""
+    from grandata.models import diagnostics
+
+    rows = []
+    for var in sorted(v for v in ds.data_vars if str(v).startswith("nme_")):
+        d = diagnostics(ds[var].values, stick, burn_in=burn_in)
+        d = {k: v for k, v in d.items() if np.isscalar(v)}
+        rows.append({"NME": var, **d})
+    return pd.DataFrame(rows).set_index("NME") if rows else pd.DataFrame()
+
+
+def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.PathLike,
+                 out_dir: str | os.PathLike, *, timings: Sequence[Any] = (),
+                 options: Mapping[str, Any] | None = None,
+                 scene_path: str | os.PathLike | None = None) -> Path:
+    """Write ``out_dir/report.html`` for an analysed run (EVENTS.nc, or NME.nc).
+
+    Parameters
+    ----------
+    run_path
+        The raw run (for fig. 1a); None to skip that figure.
+    analysed_path
+        The file of the events stage (measures + models + event analysis).
+    out_dir
+        Report folder.
+    timings
+        :class:`grandata.pipeline.StageResult` of each stage, shown as a table.
+    options
+        The scene's ``[report]`` table (``frame``: snapshot frame for fig. 1a).
+    """
+    from grandata.events import EventAnalysis
+    from grandata.models import plot_diagnostics
+    from grandata.models.dataset import stick_from_offline_slips
+    from grandata.report import figures
+
+    options = dict(options or {})
+    with xr.open_dataset(analysed_path) as src:
+        ds = src.load()
+    an = EventAnalysis.from_dataset(ds)
+    raw = None
+    if run_path is not None and Path(run_path).exists():
+        from grandata.io import open_run
+
+        raw = open_run(run_path)
+    sections: list[Section] = []
+
+    head = headline_table(an, ds)
+    sections.append(Section(
+        "Headline numbers: the paper and this run",
+        text=["Each 'ours' column is computed from this run by the model path named in its "
+              "header (DLM: discount-factor dynamic linear model / EKF; UC: statsmodels "
+              "UnobservedComponents). The paper's column is its discount-filter path."],
+        tables={"Paper vs this run": head}, notes=differences(an, ds)))
+
+    frame = int(options.get("frame", 0))
+    figs, skipped = figures.all_figures(an, run=raw, path="dlm", frame=frame)
+    caps = {stem: _caption(stem) for stem in figs}
+    sections.append(Section(
+        "The paper's figures (discount-filter path)",
+        text=["Figures 1–13 of the paper, drawn from this run. Time in outputs (delta t)."],
+        figures=figs, captions=caps,
+        notes=[f"{stem} not drawn: {why}" for stem, why in skipped.items()]))
+    if any(k.startswith("uc_") for k in an.keys):
+        uc = {}
+        uc_skip = {}
+        for stem, make in (("uc_fig07_detection_counts", figures.fig7_detection_counts),
+                           ("uc_fig09_rates", figures.fig9_rates),
+                           ("uc_fig12_advance_notice", figures.fig12_advance_notice)):
+            try:
+                uc[stem] = make(an, "uc")
+            except (ValueError, KeyError) as exc:
+                uc_skip[stem] = str(exc)
+        sections.append(Section(
+            "The statsmodels path (UnobservedComponents)",
+            text=["The same analysis with the NME of statsmodels' UnobservedComponents "
+                  "(variances fitted on stick windows, then filtered over the whole run)."],
+            figures=uc, captions={s: _caption(s[3:]) + " (UC path)" for s in uc},
+            notes=[f"{s} not drawn: {w}" for s, w in uc_skip.items()]))
+
+    stick = stick_from_offline_slips(ds)
+    diag = diagnostics_table(ds, stick)
+    dfigs = {}
+    for var in sorted(v for v in ds.data_vars if str(v).startswith("nme_")):
+        dfigs[f"diag_{var}"] = plot_diagnostics(ds[var].values, stick, burn_in=100,
+                                                title=var)
+    sections.append(Section(
+        "Model diagnostics (stick windows)",
+        text=["Ljung-Box (no autocorrelation) and Shapiro-Wilk (normality) of the NME over "
+              "the stick windows (outside offline slips, after a burn-in of 100 outputs)."],
+        tables={"Diagnostics": diag} if len(diag) else {}, figures=dfigs))
+
+    if timings:
+        tt = pd.DataFrame([{"stage": r.name, "seconds": r.seconds,
+                            "reused": "yes" if r.reused else "no", "detail": r.detail}
+                           for r in timings]).set_index("stage")
+        sections.append(Section("Timings", tables={"Wall time of each stage": tt}))
+    title = "grandata report"
+    sub = f"Scene {scene_path}." if scene_path else ""
+    return write_report(out_dir, title, sections, subtitle=sub)
+
+
+_CAPTIONS = {
+    "fig01a_snapshot": "Fig. 1a: particles coloured by the normal force (log scale).",
+    "fig01b_wall_position": "Fig. 1b: top-wall x position; red dots: offline slip starts.",
+    "fig02_measures": "Fig. 2: v_x, f_plr and W2B0 with offline slip starts.",
+    "fig03_vx_samples": "Fig. 3: three slip events in |v_x|; red/green: offline start/end.",
+    "fig04_fplr_samples": "Fig. 4: f_plr over the same windows.",
+    "fig05_w2b0_samples": "Fig. 5: W2B0 over the same windows.",
+    "fig06_detection_examples": "Fig. 6: a slip and a micro-slip with each model's NME and "
+                                "detection times.",
+    "fig07_detection_counts": "Fig. 7: events against T_e (a) and aftershock-adjusted (b).",
+    "fig08_local_change": "Fig. 8: a W2B0-only event (local change) with f_bc.",
+    "fig09_rates": "Fig. 9: true and false positive rates against T_e.",
+    "fig10_Te_m_scatter": "Fig. 10: T_e^m of events detected by two measures.",
+    "fig11_displacement": "Fig. 11: wall displacement during an event against T_e^m.",
+    "fig12_advance_notice": "Fig. 12: median advance notice and r_a against T_e.",
+    "fig13_velocity_at_detection": "Fig. 13: median |v_x| at detection against T_e.",
+}
+
+
+def _caption(stem: str) -> str:
+    return _CAPTIONS.get(stem, stem)
