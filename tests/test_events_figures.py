@@ -54,6 +54,7 @@ def render(fig):
     assert buf.getvalue()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.filterwarnings("error")
 def test_all_figures_render_without_pyplot(analysis):
     before = plt.get_fignums()
     figs, skipped = F.all_figures(analysis, run=tiny_run())
@@ -82,7 +83,23 @@ def test_figures_from_events_dataset_and_uc_path(analysis):
     ds = analysis.to_dataset(analysis.source)
     render(F.fig7_detection_counts(ds, path="uc"))
     render(F.fig6_detection_examples(ds, path="uc"))
-    render(F.fig9_rates(ds))
+    assert isinstance(F.fig6_detection_examples(ds, thresholds="paper"), Figure)  # built, not drawn
+    with pytest.raises(ValueError, match="discount filter"):
+        F.fig6_detection_examples(ds, thresholds="paper", path="uc")
+
+
+@pytest.mark.filterwarnings("error")
+def test_no_slips(analysis):
+    # a quiet run (no offline slip): figures that need slips are skipped, the others draw
+    ds = analysis.source.copy()
+    ds["v_x"] = ds["v_x"].clip(max=1e-3)
+    quiet = ev.analyze(ds, Te_c=TE_C)
+    assert len(quiet.slips) == 0
+    for fig in (F.fig3_vx_samples, F.fig4_fplr_samples, F.fig5_w2b0_samples):
+        with pytest.raises(ValueError, match="no offline slip"):
+            fig(quiet)
+    render(F.fig1b_wall_position(quiet))
+    render(F.fig6_detection_examples(quiet))  # the micro-slip column only
 
 
 def test_missing_inputs_are_reported(analysis):

@@ -179,8 +179,9 @@ def fig1b_wall_position(source: Any, n: int = 10_000) -> Figure:
     _dots(ax, x, an.slips["start"].to_numpy(), 0, hi, "red", "slip start (offline)")
     ax.set_xlabel(r"t ($\delta t$)")
     ax.set_ylabel("top-wall x (d)")
-    ax.set_title("(b) wall position")
-    ax.legend(loc="upper left", fontsize="small")
+    ax.set_title(f"(b) wall position; {int((an.slips['start'] < hi).sum())} offline slip starts")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", fontsize="small")
     return fig
 
 
@@ -283,12 +284,24 @@ def fig5_w2b0_samples(source: Any, which: Sequence[int] | None = None) -> Figure
 # ------------------------------------------------------------------------------ fig. 6
 
 
-def _default_thresholds(an: EventAnalysis, path: str) -> tuple[float, ...]:
-    if path == "dlm":
-        return (0.1, 0.4, 1.5)  # the paper's fig. 6 (discount path)
-    k = _keys(an, path, ("v_x",), need=False).get("v_x") or next(iter(_keys(an, path).values()))
-    c = an.Te_c[k]
-    return (c, 4 * c, 15 * c)
+#: the paper's fig. 6 thresholds (discount path, T_e^c = 0.1 for v_x) and their ratios
+PAPER_FIG6_TE = (0.1, 0.4, 1.5)
+FIG6_RATIOS = (1.0, 4.0, 15.0)
+
+
+def _fig6_thresholds(an: EventAnalysis, key: str, path: str, thresholds: Any) -> tuple[float, ...]:
+    if thresholds is None:
+        return tuple(an.Te_c[key] * r for r in FIG6_RATIOS)
+    if isinstance(thresholds, str):
+        if thresholds != "paper":
+            raise ValueError(f"thresholds: expected None, 'paper' or numbers, got {thresholds!r}")
+        if path != "dlm":
+            raise ValueError("thresholds='paper': the paper's values belong to its discount filter, not to path 'uc'")
+        return PAPER_FIG6_TE
+    out = tuple(float(t) for t in thresholds)
+    if not 1 <= len(out) <= len(FIG6_STYLES):
+        raise ValueError(f"thresholds: give 1 to {len(FIG6_STYLES)} values")
+    return out
 
 
 def _detections(an: EventAnalysis, key: str, target: pd.DataFrame, thresholds: Sequence[float]) -> list[int | None]:
@@ -315,7 +328,8 @@ def _panel_with_nme(ax, an, measure, key, lo, hi, marks, thresholds=None, dets=N
     ins.plot(t, e, "k-", lw=0.6)
     ins.set_yscale("log")
     ins.tick_params(labelsize=6)
-    ins.set_title("|NME|", fontsize=6, pad=1)
+    ins.set_title("|NME|" if thresholds is None else "|NME|; $T_e$ = " + ", ".join(f"{T:.2g}" for T in thresholds),
+                  fontsize=6, pad=1)
     if thresholds is not None and dets is not None:
         for (c, ls), T, d in zip(FIG6_STYLES, thresholds, dets):
             ins.axhline(T, color=c, ls=ls, lw=0.6)
@@ -328,12 +342,12 @@ def fig6_detection_examples(
     source: Any,
     slip: int | None = None,
     micro: int | None = None,
-    thresholds: Sequence[float] | None = None,
+    thresholds: Sequence[float] | str | None = None,
     path: str = "dlm",
 ) -> Figure:
     """Fig. 6: detection of (a-c) a slip and (d-f) a micro-slip by each measure's model,
     with insets of the NME and vertical lines at the detection times at three thresholds
-    (paper: :math:`T_e` = 0.1 solid green, 0.4 dashed orange, 1.5 dotted red).
+    (solid green, dashed orange, dotted red; paper: :math:`T_e` = 0.1, 0.4, 1.5).
 
     Parameters
     ----------
@@ -343,15 +357,14 @@ def fig6_detection_examples(
         Row of the ``v_x`` events at :math:`T_e^c` classed micro-slip (default: the one
         with the largest NME peak).
     thresholds
-        Three thresholds; default the paper's on the discount path, and
-        :math:`T_e^c (1, 4, 15)` of the ``v_x`` model on the statsmodels path (the
-        paper's values never carry over to it).
+        None (default): each model's own :math:`T_e^c` times (1, 4, 15), the ratios of the
+        paper's 0.1, 0.4, 1.5 to its :math:`T_e^c` = 0.1 (an NME's scale depends on the
+        measure and the path, so one set of values rarely fits all); ``"paper"``: 0.1, 0.4,
+        1.5 for every measure (discount path only); or up to three values for all.
     """
     an = _analysis(source)
     keys = _keys(an, path)
-    thresholds = tuple(thresholds) if thresholds is not None else _default_thresholds(an, path)
-    if len(thresholds) > len(FIG6_STYLES):
-        raise ValueError(f"thresholds: at most {len(FIG6_STYLES)} values")
+    per_key = {m: _fig6_thresholds(an, k, path, thresholds) for m, k in keys.items()}
     n = _ds(an).sizes["time"]
     cols = []
     if len(an.slips):
@@ -380,14 +393,16 @@ def fig6_detection_examples(
         lo, hi = max(0, s - 150), min(n, max(e, s + 60) + 60)
         for r, m in enumerate(measures):
             key = keys.get(m)
-            dets = _detections(an, key, target, thresholds) if key else None
+            ths = per_key.get(m)
+            dets = _detections(an, key, target, ths) if key else None
             marks = [s] if kind == "slip" else []
-            _panel_with_nme(axes[r, c], an, m, key, lo, hi, marks, thresholds, dets)
+            _panel_with_nme(axes[r, c], an, m, key, lo, hi, marks, ths, dets)
             axes[r, c].set_title(f"({chr(97 + letter)}) {kind}, {LABEL.get(m, m)}", loc="left", fontsize="small")
             letter += 1
         axes[-1, c].set_xlabel(r"t ($\delta t$)")
-    lab = ", ".join(f"{T:.3g}" for T in thresholds)
-    fig.suptitle(f"detection times at $T_e$ = {lab} (green solid, orange dashed, red dotted); path {path}", fontsize="small")
+    how = "each model's $T_e^c$ x (1, 4, 15)" if thresholds is None else "given $T_e$"
+    fig.suptitle(f"detection times at three thresholds ({how}; green solid, orange dashed, red dotted); path {path}",
+                 fontsize="small")
     return fig
 
 
