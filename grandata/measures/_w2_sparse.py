@@ -1,0 +1,990 @@
+"""Exact Wasserstein matching of persistence diagrams on a certified sparse graph.
+
+Private kernels of :mod:`grandata.measures.wasserstein`.
+
+Problem
+-------
+Diagram ``A`` has ``n`` points, ``B`` has ``m``.  With ``c_ij`` the cost of
+matching ``a_i`` to ``b_j`` and ``D_i``, ``E_j`` the costs of sending them
+to the diagonal, the optimal partial matching is the rectangular assignment
+problem with rows ``i = 0..n-1`` and columns ``0..m-1`` (points of ``B``)
+plus ``m..m+n-1`` (one private diagonal slot per row):
+
+.. math::
+
+    \\min \\sum_i c'_{i\\sigma(i)}, \\qquad c'_{ij} = c_{ij} - E_j,
+    \\quad c'_{i, m+i} = D_i,
+
+every row assigned, every column used at most once; then
+``W_p^p = \\sum_j E_j + \\min``.  Its LP dual is ``u_i + v_j <= c'_ij`` with
+``v_j <= 0`` and ``v_j = 0`` on unused columns.
+
+Algorithm
+---------
+1. Candidate graph: the ``k`` nearest points of ``B`` of each point of ``A``
+   and vice versa (ground metric, by a sweep over points sorted by birth),
+   plus each row's diagonal slot.
+2. Shortest augmenting paths (Dijkstra with a binary heap on reduced costs,
+   Jonker-Volgenant style column potentials) from a greedy start solve the
+   assignment on that graph exactly, with dual potentials.
+3. Certificate: the duals are checked on *all* ``n m`` pairs (a blocked
+   sweep that skips blocks of ``B`` whose L-infinity distance bound already
+   proves ``c_ij - E_j - u_i - v_j >= 0``).  If every pair passes, the
+   sparse optimum is the optimum of the full problem (LP duality).  Else the
+   violating pairs are added to the graph and the solve repeats, so the
+   result is always exact; a dense fallback is never needed for
+   correctness.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+# ---------------------------------------------------------------------------
+# ground costs
+
+
+@nb.njit(cache=True, inline="always")
+def _ground(dx: float, dy: float, q: float) -> float:
+    """``L_q`` norm of ``(dx, dy)``; ``q = inf`` for L-infinity."""
+    dx = abs(dx)
+    dy = abs(dy)
+    if q == np.inf:
+        return dx if dx > dy else dy
+    if q == 1.0:
+        return dx + dy
+    if q == 2.0:
+        return np.sqrt(dx * dx + dy * dy)
+    return (dx**q + dy**q) ** (1.0 / q)
+
+
+@nb.njit(cache=True, inline="always")
+def _powp(x: float, p: float) -> float:
+    """``x ** p`` with exact fast paths for ``p`` in {1, 2}."""
+    if p == 2.0:
+        return x * x
+    if p == 1.0:
+        return x
+    return x**p
+
+
+@nb.njit(cache=True)
+def _diag_costs(dgm: NDArray[np.float64], p: float, q: float) -> NDArray[np.float64]:
+    """``(|b - d| 2^{1/q - 1})^p`` for each point ``(b, d)``."""
+    f = 2.0 ** (1.0 / q - 1.0)
+    out = np.empty(dgm.shape[0])
+    for i in range(dgm.shape[0]):
+        out[i] = _powp(abs(dgm[i, 0] - dgm[i, 1]) * f, p)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# candidate graph: k nearest neighbours by a sweep over births
+
+
+@nb.njit(cache=True)
+def _knn_sweep(
+    a: NDArray[np.float64],
+    bx: NDArray[np.float64],
+    by: NDArray[np.float64],
+    b_order: NDArray[np.int64],
+    k: int,
+    q: float,
+    out: NDArray[np.int64],
+    kth: NDArray[np.float64],
+) -> None:
+    """The ``k`` nearest points of ``B`` to each ``a_i``, by a sweep over births.
+
+    ``bx, by`` are the births and deaths of ``B`` sorted by birth and
+    ``b_order`` the permutation (``bx[t] = B[b_order[t], 0]``).  Writes the
+    neighbours' indices (into ``B``) to ``out[i, :k]`` and the ``k``-th
+    smallest ``L_q`` distance to ``kth[i]``: every point of ``B`` not in
+    ``out[i]`` is at least that far from ``a_i``.  The sweep starts from the
+    ``k`` points nearest in birth and scans outwards while the birth gap is
+    below the current ``k``-th distance (``||x||_q >= |x_0|``).  When
+    ``m < k`` the row is padded with -1 and ``kth[i] = inf``.
+    """
+    m = bx.shape[0]
+    kk = min(k, m)
+    bd = np.empty(max(kk, 1))
+    bi = np.empty(max(kk, 1), dtype=np.int64)
+    for i in range(a.shape[0]):
+        x = a[i, 0]
+        y = a[i, 1]
+        lo = 0
+        hi = m
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if bx[mid] < x:
+                lo = mid + 1
+            else:
+                hi = mid
+        l0 = min(max(lo - kk // 2, 0), m - kk)
+        # seed with kk consecutive points, insertion-sorted by distance
+        for s in range(kk):
+            t = l0 + s
+            dist = _ground(bx[t] - x, by[t] - y, q)
+            u = s
+            while u > 0 and bd[u - 1] > dist:
+                bd[u] = bd[u - 1]
+                bi[u] = bi[u - 1]
+                u -= 1
+            bd[u] = dist
+            bi[u] = t
+        worst = bd[kk - 1] if kk > 0 else np.inf
+        t = l0 + kk
+        while t < m and bx[t] - x < worst:
+            dist = _ground(bx[t] - x, by[t] - y, q)
+            if dist < worst:
+                u = kk - 1
+                while u > 0 and bd[u - 1] > dist:
+                    bd[u] = bd[u - 1]
+                    bi[u] = bi[u - 1]
+                    u -= 1
+                bd[u] = dist
+                bi[u] = t
+                worst = bd[kk - 1]
+            t += 1
+        t = l0 - 1
+        while t >= 0 and x - bx[t] < worst:
+            dist = _ground(bx[t] - x, by[t] - y, q)
+            if dist < worst:
+                u = kk - 1
+                while u > 0 and bd[u - 1] > dist:
+                    bd[u] = bd[u - 1]
+                    bi[u] = bi[u - 1]
+                    u -= 1
+                bd[u] = dist
+                bi[u] = t
+                worst = bd[kk - 1]
+            t -= 1
+        for s in range(k):
+            out[i, s] = b_order[bi[s]] if s < kk else -1
+        kth[i] = worst if kk == k else np.inf
+
+
+@nb.njit(cache=True)
+def _build_csr(
+    n: int,
+    m: int,
+    knn_ab: NDArray[np.int64],
+    knn_ba: NDArray[np.int64],
+    extra_i: NDArray[np.int64],
+    extra_j: NDArray[np.int64],
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Row-wise adjacency (CSR) of the union of A->B and B->A neighbours and extra edges.
+
+    Returns ``indptr`` (``n + 1``) and ``indices`` (columns in ``0..m-1``),
+    without duplicates.  Diagonal slots are implicit.
+    """
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        for s in range(knn_ab.shape[1]):
+            if knn_ab[i, s] >= 0:
+                counts[i + 1] += 1
+    for j in range(m):
+        for s in range(knn_ba.shape[1]):
+            i = knn_ba[j, s]
+            if i >= 0:
+                counts[i + 1] += 1
+    for e in range(extra_i.shape[0]):
+        counts[extra_i[e] + 1] += 1
+    indptr = np.cumsum(counts)
+    fill = indptr[:-1].copy()
+    raw = np.empty(indptr[n], dtype=np.int64)
+    for i in range(n):
+        for s in range(knn_ab.shape[1]):
+            j = knn_ab[i, s]
+            if j >= 0:
+                raw[fill[i]] = j
+                fill[i] += 1
+    for j in range(m):
+        for s in range(knn_ba.shape[1]):
+            i = knn_ba[j, s]
+            if i >= 0:
+                raw[fill[i]] = j
+                fill[i] += 1
+    for e in range(extra_i.shape[0]):
+        i = extra_i[e]
+        raw[fill[i]] = extra_j[e]
+        fill[i] += 1
+    # deduplicate per row with a stamp array
+    stamp = np.full(m, -1, dtype=np.int64)
+    out_ptr = np.zeros(n + 1, dtype=np.int64)
+    out = np.empty(indptr[n], dtype=np.int64)
+    w = 0
+    for i in range(n):
+        for t in range(indptr[i], indptr[i + 1]):
+            j = raw[t]
+            if stamp[j] != i:
+                stamp[j] = i
+                out[w] = j
+                w += 1
+        out_ptr[i + 1] = w
+    return out_ptr, out[:w]
+
+
+# ---------------------------------------------------------------------------
+# binary heap on (key, column)
+
+
+@nb.njit(cache=True, inline="always")
+def _heap_push(hk: NDArray[np.float64], hv: NDArray[np.int64], size: int, key: float, val: int) -> int:
+    s = size
+    while s > 0:
+        parent = (s - 1) >> 1
+        if hk[parent] <= key:
+            break
+        hk[s] = hk[parent]
+        hv[s] = hv[parent]
+        s = parent
+    hk[s] = key
+    hv[s] = val
+    return size + 1
+
+
+@nb.njit(cache=True, inline="always")
+def _heap_pop(hk: NDArray[np.float64], hv: NDArray[np.int64], size: int) -> int:
+    """Remove the root (caller reads ``hk[0], hv[0]`` first); return the new size."""
+    size -= 1
+    key = hk[size]
+    val = hv[size]
+    s = 0
+    while True:
+        c = 2 * s + 1
+        if c >= size:
+            break
+        if c + 1 < size and hk[c + 1] < hk[c]:
+            c += 1
+        if hk[c] >= key:
+            break
+        hk[s] = hk[c]
+        hv[s] = hv[c]
+        s = c
+    if size > 0:
+        hk[s] = key
+        hv[s] = val
+    return size
+
+
+# ---------------------------------------------------------------------------
+# successive shortest paths on the transshipment network with one diagonal hub
+
+_FREE = -1
+_DIAG = -2
+
+
+@nb.njit(cache=True)
+def _edge_costs(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    indptr: NDArray[np.int64],
+    indices: NDArray[np.int64],
+    p: float,
+    q: float,
+) -> NDArray[np.float64]:
+    """``c_ij = ||a_i - b_j||_q^p`` on the edges of the CSR graph."""
+    out = np.empty(indices.shape[0])
+    for i in range(a.shape[0]):
+        for t in range(indptr[i], indptr[i + 1]):
+            j = indices[t]
+            out[t] = _powp(_ground(a[i, 0] - b[j, 0], a[i, 1] - b[j, 1], q), p)
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def _row_pot(
+    i: int,
+    row2col: NDArray[np.int64],
+    row2edge: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    pa: NDArray[np.float64],
+    pb: NDArray[np.float64],
+    phub: float,
+    da: NDArray[np.float64],
+) -> float:
+    """Potential of row ``i``: implicit (tight arc) when assigned, stored when free."""
+    j = row2col[i]
+    if j >= 0:
+        return pb[j] - cost[row2edge[i]]
+    if j == _DIAG:
+        return phub - da[i]
+    return pa[i]
+
+
+@nb.njit(cache=True)
+def _ssp(
+    indptr: NDArray[np.int64],
+    indices: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    da: NDArray[np.float64],
+    db: NDArray[np.float64],
+    row2col: NDArray[np.int64],
+    row2edge: NDArray[np.int64],
+    col2row: NDArray[np.int64],
+    pa: NDArray[np.float64],
+    pb: NDArray[np.float64],
+    hub: NDArray[np.float64],
+    hub_excess: NDArray[np.int64],
+    counters: NDArray[np.int64],
+) -> int:
+    """Route every excess to a deficit along shortest paths; return the number of paths.
+
+    Network: rows ``a_i`` (supply 1), columns ``b_j`` (demand 1) and the
+    diagonal hub (supply ``m - n``), arcs ``a_i -> b_j`` (cost ``c_ij``, the
+    CSR edges), ``a_i -> hub`` (``D_i``) and ``hub -> b_j`` (``E_j``).
+    ``row2col[i]`` is the column of row ``i``, ``_DIAG`` or ``_FREE``;
+    ``col2row[j]`` the row feeding column ``j``, ``_DIAG`` or ``_FREE``.
+    Node potentials ``pb`` (columns), ``hub[0]`` and implicit row potentials
+    (``pa`` for free rows) keep every residual arc at a non-negative reduced
+    cost ``c(x, y) + p(x) - p(y)``; they must do so on entry, and do on exit.
+    Dijkstra runs on columns and the hub only (a row is reached through its
+    tight arc, at the distance of its column or of the hub), with a binary
+    heap, pruning at the best sink distance found so far.
+    """
+    n = da.shape[0]
+    m = db.shape[0]
+    hubn = m  # node index of the hub in dist / done / heap
+    dist = np.full(m + 1, np.inf)
+    done = np.zeros(m + 1, dtype=np.bool_)
+    pred_col = np.empty(m, dtype=np.int64)  # row index, or _DIAG for the hub
+    pred_edge = np.empty(m, dtype=np.int64)
+    touched = np.empty(m + 1, dtype=np.int64)
+    scanned = np.empty(m + 1, dtype=np.int64)
+    hcap = indices.shape[0] + 2 * (n + m) + 8
+    hk = np.empty(hcap)
+    hv = np.empty(hcap, dtype=np.int64)
+    n_paths = 0
+    src = 0
+    while True:
+        # next source: a free row, else the hub if it has excess
+        while src < n and row2col[src] != _FREE:
+            src += 1
+        if src >= n and hub_excess[0] <= 0:
+            break
+        from_hub = src >= n
+        phub = hub[0]
+        n_t = 0
+        n_s = 0
+        size = 0
+        bound = np.inf
+        pred_hub = 0  # row index >= 0, or -(k + 1) for column k
+        hub_is_sink = (not from_hub) and hub_excess[0] < 0
+        # stack of rows to relax: (row, base distance)
+        sink = -1
+        if from_hub:
+            dist[hubn] = 0.0
+            touched[n_t] = hubn
+            n_t += 1
+            size = _heap_push(hk, hv, size, 0.0, hubn)
+        else:
+            # relax the out-arcs of the source row at distance 0
+            i = src
+            pot = pa[i]
+            for t in range(indptr[i], indptr[i + 1]):
+                j = indices[t]
+                nd = cost[t] + pot - pb[j]
+                if nd < dist[j] and nd < bound:
+                    if dist[j] == np.inf:
+                        touched[n_t] = j
+                        n_t += 1
+                    dist[j] = nd
+                    pred_col[j] = i
+                    pred_edge[j] = t
+                    size = _heap_push(hk, hv, size, nd, j)
+                    if col2row[j] == _FREE:
+                        bound = nd
+            nd = da[i] + pot - phub
+            if nd < dist[hubn] and nd < bound:
+                if dist[hubn] == np.inf:
+                    touched[n_t] = hubn
+                    n_t += 1
+                dist[hubn] = nd
+                pred_hub = i
+                size = _heap_push(hk, hv, size, nd, hubn)
+                if hub_is_sink:
+                    bound = nd
+        while True:
+            x = -1
+            key = 0.0
+            while size > 0:
+                key = hk[0]
+                xx = hv[0]
+                size = _heap_pop(hk, hv, size)
+                if not done[xx] and key == dist[xx]:
+                    x = xx
+                    break
+            if x < 0:
+                raise RuntimeError("W2 sparse solver: no augmenting path")
+            if x < m:
+                if col2row[x] == _FREE:
+                    sink = x
+                    break
+            elif hub_is_sink:
+                sink = x
+                break
+            done[x] = True
+            scanned[n_s] = x
+            n_s += 1
+            counters[0] += 1
+            if x == hubn:
+                counters[1] += 1
+            # rows reached at distance `key`, and the hub's own arcs
+            if x < m:
+                r = col2row[x]
+                if r == _DIAG:
+                    # reverse arc b_x -> hub (cancel the diagonal feed)
+                    if not done[hubn]:
+                        nd = key - db[x] + pb[x] - phub
+                        if nd < dist[hubn] and nd < bound:
+                            if dist[hubn] == np.inf:
+                                touched[n_t] = hubn
+                                n_t += 1
+                            dist[hubn] = nd
+                            pred_hub = -(x + 1)
+                            size = _heap_push(hk, hv, size, nd, hubn)
+                            if hub_is_sink:
+                                bound = nd
+                    r_lo = 0
+                    r_hi = 0
+                else:
+                    r_lo = r
+                    r_hi = r + 1
+            else:
+                # forward arcs hub -> b_k
+                for k in range(m):
+                    if done[k] or col2row[k] == _DIAG:
+                        continue
+                    nd = key + db[k] + phub - pb[k]
+                    if nd < dist[k] and nd < bound:
+                        if dist[k] == np.inf:
+                            touched[n_t] = k
+                            n_t += 1
+                        dist[k] = nd
+                        pred_col[k] = _DIAG
+                        pred_edge[k] = -1
+                        size = _heap_push(hk, hv, size, nd, k)
+                        if col2row[k] == _FREE:
+                            bound = nd
+                # diagonal rows are reached from the hub by tight reverse arcs
+                r_lo = 0
+                r_hi = n
+            for i in range(r_lo, r_hi):
+                if x == hubn and row2col[i] != _DIAG:
+                    continue
+                pot = _row_pot(i, row2col, row2edge, cost, pa, pb, phub, da)
+                own = row2edge[i]
+                for t in range(indptr[i], indptr[i + 1]):
+                    if t == own:
+                        continue
+                    j = indices[t]
+                    if done[j]:
+                        continue
+                    nd = key + cost[t] + pot - pb[j]
+                    if nd < dist[j] and nd < bound:
+                        if dist[j] == np.inf:
+                            touched[n_t] = j
+                            n_t += 1
+                        dist[j] = nd
+                        pred_col[j] = i
+                        pred_edge[j] = t
+                        size = _heap_push(hk, hv, size, nd, j)
+                        if col2row[j] == _FREE:
+                            bound = nd
+                if row2col[i] != _DIAG and not done[hubn]:
+                    nd = key + da[i] + pot - phub
+                    if nd < dist[hubn] and nd < bound:
+                        if dist[hubn] == np.inf:
+                            touched[n_t] = hubn
+                            n_t += 1
+                        dist[hubn] = nd
+                        pred_hub = i
+                        size = _heap_push(hk, hv, size, nd, hubn)
+                        if hub_is_sink:
+                            bound = nd
+        dsink = dist[sink]
+        # potentials of the finished nodes (rows follow implicitly)
+        for s in range(n_s):
+            x = scanned[s]
+            if x < m:
+                pb[x] += dist[x] - dsink
+            else:
+                hub[0] += dist[x] - dsink
+        if not from_hub:
+            pa[src] -= dsink
+        # flip the path, walking back from the sink
+        node = sink
+        if sink == hubn:
+            hub_excess[0] += 1
+        while True:
+            if node < m:
+                j = node
+                pr = pred_col[j]
+                if pr == _DIAG:
+                    col2row[j] = _DIAG
+                    node = hubn
+                    continue
+                i = pr
+                old = row2col[i]
+                col2row[j] = i
+                row2col[i] = j
+                row2edge[i] = pred_edge[j]
+                if i == src:
+                    break
+                node = old if old >= 0 else hubn
+            else:
+                if from_hub:
+                    hub_excess[0] -= 1
+                    break
+                ph = pred_hub
+                if ph >= 0:
+                    i = ph
+                    old = row2col[i]
+                    row2col[i] = _DIAG
+                    row2edge[i] = -1
+                    if i == src:
+                        break
+                    node = old
+                else:
+                    node = -ph - 1
+        for s in range(n_t):
+            x = touched[s]
+            dist[x] = np.inf
+            done[x] = False
+        n_paths += 1
+    return n_paths
+
+
+@nb.njit(cache=True)
+def _greedy_start(
+    indptr: NDArray[np.int64],
+    indices: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    da: NDArray[np.float64],
+    db: NDArray[np.float64],
+    row2col: NDArray[np.int64],
+    row2edge: NDArray[np.int64],
+    col2row: NDArray[np.int64],
+    pa: NDArray[np.float64],
+    pb: NDArray[np.float64],
+    hub_excess: NDArray[np.int64],
+) -> None:
+    """Initial pseudo-flow and potentials (hub potential 0).
+
+    A column whose diagonal cost ``E_j`` is below all its candidate arcs is
+    fed by the hub (``pb_j = E_j``, which keeps every arc into it feasible);
+    then each row takes its cheapest arc (reduced by ``pb``): the hub, or a
+    column that is still free.  Rows left free get ``pa = -min`` reduced
+    cost, so all their arcs are feasible.
+    """
+    n = da.shape[0]
+    m = db.shape[0]
+    cmin = np.full(m, np.inf)
+    for t in range(indices.shape[0]):
+        j = indices[t]
+        if cost[t] < cmin[j]:
+            cmin[j] = cost[t]
+    for j in range(m):
+        if db[j] < cmin[j]:
+            col2row[j] = _DIAG
+            pb[j] = db[j]
+            hub_excess[0] -= 1
+    for i in range(n):
+        best = da[i]
+        bt = -1
+        for t in range(indptr[i], indptr[i + 1]):
+            h = cost[t] - pb[indices[t]]
+            if h < best:
+                best = h
+                bt = t
+        if bt < 0:
+            row2col[i] = _DIAG
+            hub_excess[0] += 1
+            continue
+        j = indices[bt]
+        if col2row[j] == _FREE:
+            col2row[j] = i
+            row2col[i] = j
+            row2edge[i] = bt
+        else:
+            pa[i] = -best
+
+
+@nb.njit(cache=True)
+def _row_reduction(
+    indptr: NDArray[np.int64],
+    indices: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    da: NDArray[np.float64],
+    row2col: NDArray[np.int64],
+    row2edge: NDArray[np.int64],
+    col2row: NDArray[np.int64],
+    pa: NDArray[np.float64],
+    pb: NDArray[np.float64],
+    hub: NDArray[np.float64],
+    max_steps: int,
+) -> None:
+    """Augmenting row reduction (Jonker & Volgenant 1987) for the free rows.
+
+    A free row takes the column of its smallest reduced cost ``u1``; that
+    column's potential drops by ``u2 - u1`` (``u2``: second smallest), so
+    the row's other arcs stay feasible, and the row that held the column
+    is freed and goes on the same way.  Column potentials only decrease;
+    rows whose best arc is the diagonal hub, or a column fed by the hub,
+    are left to the shortest-path phase.  At most ``max_steps`` steps.
+    """
+    n = da.shape[0]
+    phub = hub[0]
+    steps = 0
+    for r in range(n):
+        i = r
+        while row2col[i] == _FREE and steps < max_steps:
+            steps += 1
+            u1 = da[i] - phub
+            u2 = np.inf
+            t1 = -1
+            t2 = -1
+            for t in range(indptr[i], indptr[i + 1]):
+                h = cost[t] - pb[indices[t]]
+                if h < u2:
+                    if h < u1:
+                        u2 = u1
+                        t2 = t1
+                        u1 = h
+                        t1 = t
+                    else:
+                        u2 = h
+                        t2 = t
+            if t1 < 0:
+                break  # the hub is the best arc
+            j1 = indices[t1]
+            i0 = col2row[j1]
+            if i0 == _DIAG:
+                break
+            if u1 < u2:
+                pb[j1] -= u2 - u1
+            elif i0 >= 0 and t2 >= 0 and col2row[indices[t2]] == _FREE:
+                # tie: take the free second column instead
+                t1 = t2
+                j1 = indices[t1]
+                i0 = _FREE
+            if i0 >= 0:
+                # the displaced row keeps its current (implicit) potential, stored explicitly
+                pa[i0] = pb[j1] + (u2 - u1 if u1 < u2 else 0.0) - cost[row2edge[i0]]
+                row2col[i0] = _FREE
+                row2edge[i0] = -1
+            col2row[j1] = i
+            row2col[i] = j1
+            row2edge[i] = t1
+            if i0 >= 0 and u1 < u2:
+                i = i0
+            else:
+                break
+
+
+# ---------------------------------------------------------------------------
+# certificate
+
+
+@nb.njit(cache=True)
+def _row_potentials(
+    row2col: NDArray[np.int64],
+    row2edge: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    pa: NDArray[np.float64],
+    pb: NDArray[np.float64],
+    phub: float,
+    da: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Potentials of all rows."""
+    n = da.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _row_pot(i, row2col, row2edge, cost, pa, pb, phub, da)
+    return out
+
+
+@nb.njit(cache=True)
+def _certify(
+    rows: NDArray[np.int64],
+    a: NDArray[np.float64],
+    bx: NDArray[np.float64],
+    by: NDArray[np.float64],
+    b_order: NDArray[np.int64],
+    kth: NDArray[np.float64],
+    pot_a: NDArray[np.float64],
+    pb: NDArray[np.float64],
+    p: float,
+    q: float,
+    tol: float,
+    out_i: NDArray[np.int64],
+    out_j: NDArray[np.int64],
+) -> int:
+    """Check ``c_ij + pot_a[i] - pb[j] >= -tol`` for rows ``i`` in ``rows`` and all columns ``j``.
+
+    Returns the number of violating pairs; up to ``len(out_i)`` of them are
+    written to ``out_i``, ``out_j``.  A violation needs ``c_ij < R_i =
+    max(pb) - pot_a[i] - tol``.  Non-candidate columns of row ``i`` have
+    ``c_ij >= kth[i]^p`` (they are not among its nearest neighbours), so a
+    row with ``kth[i]^p >= R_i`` passes at once; otherwise the columns
+    whose birth is within ``R_i^{1/p}`` of ``a_i``'s (``c_ij >= |birth
+    gap|^p`` for any ``L_q``) are checked one by one.
+    """
+    m = bx.shape[0]
+    max_out = out_i.shape[0]
+    gmax = -np.inf
+    for j in range(m):
+        if pb[j] > gmax:
+            gmax = pb[j]
+    inv_p = 1.0 / p
+    nviol = 0
+    for s in range(rows.shape[0]):
+        i = rows[s]
+        pi = pot_a[i] + tol
+        room = gmax - pi
+        if room <= 0.0 or _powp(kth[i], p) >= room:
+            continue
+        x = a[i, 0]
+        y = a[i, 1]
+        r = room**inv_p
+        lo = 0
+        hi = m
+        xlo = x - r
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if bx[mid] < xlo:
+                lo = mid + 1
+            else:
+                hi = mid
+        xhi = x + r
+        for t in range(lo, m):
+            if bx[t] > xhi:
+                break
+            if abs(by[t] - y) >= r:
+                continue
+            j = b_order[t]
+            c = _powp(_ground(bx[t] - x, by[t] - y, q), p)
+            if c + pi < pb[j]:
+                if nviol < max_out:
+                    out_i[nviol] = i
+                    out_j[nviol] = j
+                nviol += 1
+    return nviol
+
+
+@nb.njit(cache=True)
+def _reopen_rows(
+    rows: NDArray[np.int64],
+    indptr: NDArray[np.int64],
+    indices: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    da: NDArray[np.float64],
+    row2col: NDArray[np.int64],
+    row2edge: NDArray[np.int64],
+    col2row: NDArray[np.int64],
+    pa: NDArray[np.float64],
+    pb: NDArray[np.float64],
+    hub: NDArray[np.float64],
+    hub_excess: NDArray[np.int64],
+) -> None:
+    """Free the given rows and give them potentials that make all their arcs feasible.
+
+    Used after new arcs were added: a free row has no incoming residual
+    arc, so its potential only has to satisfy ``pa >= p(y) - c(a, y)`` on
+    its out-arcs.  Its former column becomes a deficit (or the hub loses
+    one unit of inflow).
+    """
+    phub = hub[0]
+    for s in range(rows.shape[0]):
+        i = rows[s]
+        j = row2col[i]
+        if j == _FREE:
+            continue
+        if j >= 0:
+            col2row[j] = _FREE
+        else:
+            hub_excess[0] -= 1
+        row2col[i] = _FREE
+        row2edge[i] = -1
+        best = phub - da[i]
+        for t in range(indptr[i], indptr[i + 1]):
+            val = pb[indices[t]] - cost[t]
+            if val > best:
+                best = val
+        pa[i] = best
+
+
+@nb.njit(cache=True)
+def _remap_edges(
+    indptr: NDArray[np.int64],
+    indices: NDArray[np.int64],
+    row2col: NDArray[np.int64],
+    row2edge: NDArray[np.int64],
+) -> None:
+    """Recompute ``row2edge`` (edge index of each matched arc) for a new CSR graph."""
+    for i in range(row2col.shape[0]):
+        j = row2col[i]
+        row2edge[i] = -1
+        if j >= 0:
+            for t in range(indptr[i], indptr[i + 1]):
+                if indices[t] == j:
+                    row2edge[i] = t
+                    break
+
+
+@nb.njit(cache=True)
+def _matching_cost(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    da: NDArray[np.float64],
+    db: NDArray[np.float64],
+    row2col: NDArray[np.int64],
+    p: float,
+    q: float,
+) -> float:
+    """Total original cost of a complete matching (``row2col`` with ``_DIAG`` for the diagonal)."""
+    m = b.shape[0]
+    used = np.zeros(m, dtype=np.bool_)
+    total = 0.0
+    for i in range(a.shape[0]):
+        j = row2col[i]
+        if j >= 0:
+            used[j] = True
+            total += _powp(_ground(a[i, 0] - b[j, 0], a[i, 1] - b[j, 1], q), p)
+        else:
+            total += da[i]
+    for j in range(m):
+        if not used[j]:
+            total += db[j]
+    return total
+
+
+# ---------------------------------------------------------------------------
+# driver
+
+
+class _NotCertified(RuntimeError):
+    """The sparse solve could not be certified within the round limit (caller falls back)."""
+
+
+def wasserstein_power_sparse(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    order: float,
+    internal_p: float,
+    k: int = 8,
+    k_back: int | None = 0,
+    arr_steps: int = 2,
+    max_rounds: int = 50,
+    stats: dict | None = None,
+) -> float:
+    """``W_p^p(A, B)`` exactly, by a certified sparse transshipment.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        Validated ``(n, 2)`` and ``(m, 2)`` float64 diagrams.
+    order, internal_p : float
+        Wasserstein order ``p`` and ground metric ``L_q``.
+    k : int, default 8
+        Nearest points of ``B`` per point of ``A`` in the first candidate graph.
+    k_back : int or None, default 0
+        Nearest points of ``A`` per point of ``B`` added to it (``None``: ``k``).
+    arr_steps : int, default 2
+        Budget of augmenting-row-reduction steps, per row, before the
+        shortest paths.
+    max_rounds : int, default 50
+        Solve / certificate rounds before giving up (``_NotCertified``).
+    stats : dict, optional
+        If given, filled with ``rounds`` (solve + certificate rounds),
+        ``edges``, ``violations`` (pairs added by failed certificates) and
+        ``paths`` (augmenting paths).
+
+    Returns
+    -------
+    float
+        The optimal total cost ``W_p^p``, summed from the original costs of
+        the optimal matching.
+    """
+    n, m = a.shape[0], b.shape[0]
+    da = _diag_costs(a, order, internal_p)
+    db = _diag_costs(b, order, internal_p)
+    if n == 0 or m == 0:
+        return float(da.sum() + db.sum())
+    if k_back is None:
+        k_back = k
+    ob = np.argsort(b[:, 0], kind="stable")
+    bx = np.ascontiguousarray(b[ob, 0])
+    by = np.ascontiguousarray(b[ob, 1])
+    knn_ab = np.empty((n, k), dtype=np.int64)
+    kth = np.empty(n)
+    _knn_sweep(a, bx, by, ob, k, internal_p, knn_ab, kth)
+    knn_ba = np.empty((m, k_back), dtype=np.int64)
+    if k_back > 0:
+        oa = np.argsort(a[:, 0], kind="stable")
+        _knn_sweep(b, np.ascontiguousarray(a[oa, 0]), np.ascontiguousarray(a[oa, 1]), oa,
+                   k_back, internal_p, knn_ba, np.empty(m))
+    extra_i = np.empty(0, dtype=np.int64)
+    extra_j = np.empty(0, dtype=np.int64)
+    row2col = np.full(n, _FREE, dtype=np.int64)
+    row2edge = np.full(n, -1, dtype=np.int64)
+    col2row = np.full(m, _FREE, dtype=np.int64)
+    pa = np.zeros(n)
+    pb = np.zeros(m)
+    hub = np.zeros(1)
+    hub_excess = np.array([m - n], dtype=np.int64)
+    max_out = 4 * (n + m)
+    out_i = np.empty(max_out, dtype=np.int64)
+    out_j = np.empty(max_out, dtype=np.int64)
+    rows = np.arange(n, dtype=np.int64)
+    rounds = 0
+    total_viol = 0
+    paths = 0
+    nviol = 0
+    overflow = False
+    pot_prev = None
+    counters = np.zeros(2, dtype=np.int64)
+    while True:
+        rounds += 1
+        if rounds > max_rounds:
+            raise _NotCertified(f"no certificate after {max_rounds} rounds")
+        indptr, indices = _build_csr(n, m, knn_ab, knn_ba, extra_i, extra_j)
+        cost = _edge_costs(a, b, indptr, indices, order, internal_p)
+        if rounds == 1:
+            _greedy_start(indptr, indices, cost, da, db, row2col, row2edge, col2row, pa, pb,
+                          hub_excess)
+            if arr_steps > 0:
+                _row_reduction(indptr, indices, cost, da, row2col, row2edge, col2row, pa, pb,
+                               hub, arr_steps * n)
+        else:
+            _remap_edges(indptr, indices, row2col, row2edge)
+            _reopen_rows(np.unique(out_i[: min(nviol, max_out)]), indptr, indices, cost, da,
+                         row2col, row2edge, col2row, pa, pb, hub, hub_excess)
+        paths += _ssp(indptr, indices, cost, da, db, row2col, row2edge, col2row,
+                      pa, pb, hub, hub_excess, counters)
+        pot_a = _row_potentials(row2col, row2edge, cost, pa, pb, hub[0], da)
+        if pot_prev is not None:
+            # column potentials never increase: only rows whose potential went down can
+            # fail, besides rows whose violations did not fit in out_i last time
+            rows = np.flatnonzero(pot_a < pot_prev).astype(np.int64)
+            if overflow:
+                rows = np.arange(n, dtype=np.int64)
+        scale = max(float(da.max()), float(db.max()), float(np.abs(pb).max()),
+                    float(np.abs(pot_a).max()), abs(float(hub[0])), np.finfo(float).tiny)
+        tol = 64.0 * np.finfo(float).eps * scale
+        nviol = _certify(rows, a, bx, by, ob, kth, pot_a, pb, order, internal_p, tol,
+                         out_i, out_j)
+        if nviol == 0:
+            break
+        pot_prev = pot_a
+        overflow = nviol > max_out
+        total_viol += nviol
+        nv = min(nviol, max_out)
+        extra_i = np.concatenate([extra_i, out_i[:nv]])
+        extra_j = np.concatenate([extra_j, out_j[:nv]])
+    if stats is not None:
+        stats.update(rounds=rounds, edges=int(indices.shape[0]), violations=total_viol,
+                     paths=paths, scanned=int(counters[0]), hub_scans=int(counters[1]))
+    return float(_matching_cost(a, b, da, db, row2col, order, internal_p))
