@@ -83,8 +83,9 @@ def _var_attrs(base: Mapping[str, Any], spec_attrs: Mapping[str, Any], path: str
     return a
 
 
-def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None, paths: Iterable[str] = _PATHS,
-                stick: Any = None, *, uc_max_fit_samples: int = 5000) -> xr.Dataset:
+def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
+                paths: Iterable[str] | Mapping[str, Iterable[str]] = _PATHS, stick: Any = None, *,
+                uc_max_fit_samples: int = 5000) -> xr.Dataset:
     """Run the models on the measures of a dataset and return it with the outputs added.
 
     Parameters
@@ -96,8 +97,9 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None, pa
         keys (a scene's ``[models.<measure>]`` table; its ``paths`` key, if any,
         overrides ``paths`` for that measure). Default: the paper's models for the
         measures present (:func:`default_specs`).
-    paths : iterable of {"dlm", "uc"}
-        Which paths to run.
+    paths : iterable of {"dlm", "uc"}, or mapping measure -> iterable
+        Which paths to run (for every measure, or per measure; a measure missing from
+        the mapping gets both).
     stick : boolean array_like, optional
         Stick mask for the UC fit (default: from offline slips of v_x, see the module
         docstring).
@@ -114,12 +116,28 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None, pa
     specs = default_specs(measures) if specs is None else dict(specs)
     if not specs:
         raise ValueError("run_dataset: no measure to model (specs is empty and none of v_x, f_plr, w2b0 is present)")
-    paths = tuple(paths)
-    for p in paths:
-        if p not in _PATHS:
-            raise ValueError(f"run_dataset: unknown path {p!r}; known: {_PATHS}")
+    def _tuple(v: Any) -> tuple[str, ...]:
+        return (v,) if isinstance(v, str) else tuple(v)
+
+    if isinstance(paths, Mapping):
+        per = {k: _tuple(v) for k, v in paths.items()}
+        unknown = sorted(set(per) - set(specs))
+        if unknown:
+            raise ValueError(f"run_dataset: paths given for measure(s) {unknown} without a spec")
+    else:
+        per = {k: _tuple(paths) for k in specs}
+    for k, v in specs.items():
+        if isinstance(v, Mapping) and "paths" in v:
+            per[k] = _tuple(v["paths"])
+        per.setdefault(k, _PATHS)
+    for k, ps in per.items():
+        if not ps:
+            raise ValueError(f"run_dataset: paths for {k!r} must be a non-empty list of 'dlm'/'uc', got {ps!r}")
+        for p in ps:
+            if p not in _PATHS:
+                raise ValueError(f"run_dataset: unknown path {p!r} for {k!r}; known: {_PATHS}")
     out = measures.copy()
-    need_uc = any("uc" in (tuple(v.get("paths", paths)) if isinstance(v, Mapping) else paths) for v in specs.values())
+    need_uc = any("uc" in ps for ps in per.values())
     mask = None
     if need_uc:
         if stick is not None:
@@ -133,10 +151,7 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None, pa
     for name, raw in specs.items():
         if name not in measures:
             raise ValueError(f"run_dataset: measure {name!r} is not in the dataset (variables: {list(measures.data_vars)})")
-        mpaths = tuple(raw.get("paths", paths)) if isinstance(raw, Mapping) else paths
-        for p in mpaths:
-            if p not in _PATHS:
-                raise ValueError(f"run_dataset: [models.{name}] unknown path {p!r}; known: {_PATHS}")
+        mpaths = per[name]
         spec = as_spec({k: v for k, v in raw.items() if k != "paths"} if isinstance(raw, Mapping) else raw)
         da = measures[name]
         if da.ndim != 1:

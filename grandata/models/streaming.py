@@ -103,9 +103,9 @@ class StreamingFilter:
             raise TypeError(f"StreamingFilter.update: y_t must be a real number, got {y_t!r}") from None
         if math.isinf(v):
             raise ValueError(f"StreamingFilter.update: y_t is {v} at sample {self.t} (NaN marks a missing sample)")
-        if self._log:
-            v = math.log(v) if v > 0 else math.nan
         self._y[0] = v
+        if self._log:  # the batch path's own transform, so that both see the same bits
+            self._y[:] = model_input(self._y, self.spec)[0]
         st = self._state
         ss = st.ss
         _run(self._y, st.m, st.C, ss.m0, ss.C0, st.capv, st.G, ss.gc, st.gv, st.W, ss.fidx, ss.fval,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SyntheticSeries", "stick_slip_series"]
+__all__ = ["SyntheticSeries", "stick_slip_series", "synthetic_measures"]
 
 #: dominant frequencies reported by the paper (rad/sample)
 PAPER_OMEGA = {"v_x": 0.2476, "f_plr": 0.5401, "w2b0": 0.5387}
@@ -64,7 +64,9 @@ def stick_slip_series(n: int, kind: str = "v_x", *, seed: int = 0, stick_length:
         raise ValueError(f"kind must be one of {sorted(PAPER_OMEGA)}, got {kind!r}")
     if n < 1:
         raise ValueError(f"n must be >= 1, got {n}")
-    rng = np.random.default_rng(seed)
+    # the schedule of windows depends on the seed only, so the three kinds share their slips
+    sched = np.random.default_rng(seed)
+    rng = np.random.default_rng([seed, 1 + sorted(PAPER_OMEGA).index(kind)])
     w = PAPER_OMEGA[kind]
     y = np.empty(n)
     stick = np.zeros(n, dtype=bool)
@@ -72,7 +74,8 @@ def stick_slip_series(n: int, kind: str = "v_x", *, seed: int = 0, stick_length:
     t = 0
     level = {"v_x": 1e-4, "f_plr": 0.5, "w2b0": 0.05}[kind]
     while t < n:
-        Ls = int(rng.integers(*stick_length))
+        Ls = int(sched.integers(*stick_length))
+        Lp = int(sched.integers(*slip_length))
         s = np.arange(min(Ls, n - t), dtype=float)
         phase1, phase2 = rng.uniform(0, 2 * np.pi, 2)
         if kind == "v_x":
@@ -98,7 +101,7 @@ def stick_slip_series(n: int, kind: str = "v_x", *, seed: int = 0, stick_length:
         t += s.size
         if t >= n:
             break
-        Lp = min(int(rng.integers(*slip_length)), n - t)
+        Lp = min(Lp, n - t)
         p = np.arange(Lp, dtype=float)
         bump = np.sin(np.pi * (p + 1) / (Lp + 1)) ** 2
         if kind == "v_x":
@@ -112,3 +115,28 @@ def stick_slip_series(n: int, kind: str = "v_x", *, seed: int = 0, stick_length:
         t += Lp
     return SyntheticSeries(y=y, stick=stick, slips=np.asarray(slips, dtype=np.int64).reshape(-1, 2), omega=w,
                            kind=kind)
+
+
+def synthetic_measures(n: int, *, seed: int = 0, dt: float = 0.2, **kwargs) -> "xr.Dataset":
+    """A measures-like Dataset (``v_x``, ``f_plr``, ``w2b0`` sharing their slips) of n samples.
+
+    ``time`` is in tau_c with ``dt`` between samples (the paper's delta t = 10 * 0.02).
+    The boolean ``stick`` variable holds the ground-truth regimes. ``kwargs`` go to
+    :func:`stick_slip_series`.
+    """
+    import xarray as xr
+
+    out = {}
+    truth = None
+    for kind, units, long in (("v_x", "d/tau_c", "top-wall x velocity"),
+                              ("f_plr", "m d/tau_c^2", "left-right percolation force of the DFN"),
+                              ("w2b0", "m d/tau_c^2", "W2 distance between consecutive PD0 diagrams")):
+        s = stick_slip_series(n, kind, seed=seed, **kwargs)
+        truth = s.stick
+        out[kind] = (("time",), s.y, {"units": units, "long_name": long,
+                                      "method": f"synthetic ({__name__}.stick_slip_series, seed {seed})"})
+    out["stick"] = (("time",), truth, {"long_name": "ground-truth stick regime", "units": "1"})
+    ds = xr.Dataset(out, coords={"time": ("time", np.arange(n) * dt, {"units": "tau_c", "long_name": "time"})})
+    ds.attrs = {"Conventions": "CF-1.11", "grandata_schema": "grandata-measures 1.0",
+                "source": "grandata.models.synthetic", "history": "synthetic stick-slip measures"}
+    return ds
