@@ -239,12 +239,39 @@ def test_analyze_against_references(ds, result):
     assert set(result.events["v_x"]["class"]) <= {"slip", "micro-slip"}
 
 
+def test_adjusted_counts_and_rates_brute_force(result):
+    # sec. III.A-B by brute force on the synthetic run: for each T >= T_e^c, count the T_e^c
+    # events overlapped by some event at T, and the false-positive groups, with Python loops
+    sl = list(zip(result.slips["start"], result.slips["end"]))
+
+    def hit(a, b):
+        return a[0] <= b[1] and b[0] <= a[1]
+
+    for k in ("v_x", "w2b0"):
+        sc, r = result.scans[k], result.rates[k]
+        base = list(zip(sc.critical_events()["start"], sc.critical_events()["end"]))
+        assert np.array_equal(ev.aftershock_adjusted_counts(sc), r["count_adj"].to_numpy(), equal_nan=True)
+        for i in range(sc.k_c, sc.thresholds.size, 7):
+            evs = list(zip(sc.events_at(i)["start"], sc.events_at(i)["end"]))
+            groups = {}
+            for e in evs:
+                owner = next((j for j, b in enumerate(base) if hit(e, b)), None)
+                groups.setdefault(owner if owner is not None else ("orphan", e), []).append(e)
+            assert r["count_adj"].iloc[i] == len(groups)
+            false = sum(not any(hit(e, s) for e in g for s in sl) for g in groups.values())
+            assert r["r_fp_adj"].iloc[i] == pytest.approx(false / len(groups))
+            assert r["r_fp"].iloc[i] == pytest.approx(sum(not any(hit(e, s) for s in sl) for e in evs) / len(evs))
+            assert r["r_tp"].iloc[i] == pytest.approx(sum(any(hit(e, s) for e in evs) for s in sl) / len(sl))
+
+
 def test_te_c_found_per_path(ds, result):
     # the two paths live on different scales: their T_e^c differ by the NME scale (50x)
     assert result.Te_c["uc_v_x"] / result.Te_c["v_x"] == pytest.approx(50, rel=0.05)
     # the paper's thresholds apply to the discount path only
     with pytest.raises(ValueError, match="statsmodels path"):
         ev.analyze(ds, ["uc_v_x"], Te_c="paper")
+    with pytest.raises(ValueError, match="unknown NME key"):
+        ev.analyze(ds, ["v_x"], Te_c={"v_X": 0.1})
     r = ev.analyze(ds, ["v_x", "f_plr", "w2b0"], Te_c="paper")
     assert r.Te_c == {"v_x": 0.1, "f_plr": 0.1, "w2b0": 0.4}
     assert r.events["w2b0"].attrs["T_e"] == 0.4

@@ -404,14 +404,29 @@ def _baseline(scan: ThresholdScan, baseline: pd.DataFrame | None) -> tuple[pd.Da
     return baseline, float(Te)
 
 
+def _groups(scan: ThresholdScan, ev_grp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Aftershock groups: consecutive events of one threshold that share their first
+    overlapping baseline event (sorted tables make a group's members contiguous); an
+    event overlapping no baseline event is a group of its own. Returns (group id of each
+    scan event, threshold index of each group)."""
+    ti = scan.te_index
+    n = ti.size
+    if n == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    new = np.ones(n, bool)
+    new[1:] = (ti[1:] != ti[:-1]) | (ev_grp[1:] != ev_grp[:-1]) | (ev_grp[1:] < 0)
+    return np.cumsum(new) - 1, ti[new]
+
+
 def aftershock_adjusted_counts(scan: ThresholdScan, baseline: pd.DataFrame | None = None) -> np.ndarray:
     r"""Aftershock-adjusted event counts (paper, sec. III.A, fig. 7b).
 
     At each :math:`T_e \ge T_e^c`, events that fall in one event detected at
-    :math:`T_e^c` are counted once: the count is the number of :math:`T_e^c` events still
-    matched by some event at :math:`T_e`, plus (for completeness; zero unless NaN gaps
-    break the nesting of events) the events at :math:`T_e` that match no
-    :math:`T_e^c` event.
+    :math:`T_e^c` are counted once ("the number of events detected at :math:`T_e^c` that
+    are still detectable at :math:`T_e`"). Each event at :math:`T_e` is assigned to the
+    first :math:`T_e^c` event it overlaps; the count is the number of distinct assigned
+    :math:`T_e^c` events, plus the events at :math:`T_e` that overlap none (for
+    completeness: zero unless NaN gaps break the nesting of events across thresholds).
 
     Parameters
     ----------
@@ -427,11 +442,9 @@ def aftershock_adjusted_counts(scan: ThresholdScan, baseline: pd.DataFrame | Non
         Per threshold; NaN for :math:`T_e < T_e^c`, where the adjustment is undefined.
     """
     base, Te_c = _baseline(scan, baseline)
-    ev_grp, base_det = _scan_vs(scan, base, "baseline")
-    K = scan.thresholds.size
-    detected = (base_det >= 0).sum(axis=0).astype(float)
-    orphans = np.bincount(scan.te_index[ev_grp < 0], minlength=K).astype(float)
-    out = detected + orphans
+    ev_grp, _ = _scan_vs(scan, base, "baseline")
+    _, g_k = _groups(scan, ev_grp)
+    out = np.bincount(g_k, minlength=scan.thresholds.size).astype(float)
     out[scan.thresholds < Te_c] = np.nan
     return out
 
@@ -446,9 +459,10 @@ def detection_rates(
     * :math:`r_{tp}(T_e)` = (slips matched by some event at :math:`T_e`) / (all slips);
     * :math:`r_{fp}(T_e)` = (events at :math:`T_e` matching no slip) / (events at
       :math:`T_e`);
-    * adjusted :math:`r_{fp}` (aftershocks removed): events at :math:`T_e` that fall in
-      one :math:`T_e^c` event form one group; a group is a false positive when none of
-      its events matches a slip; the rate is false groups / groups (NaN for
+    * adjusted :math:`r_{fp}` (aftershocks removed): the events at :math:`T_e` that fall
+      in one :math:`T_e^c` event form one group (as in
+      :func:`aftershock_adjusted_counts`); a group is a false positive when none of its
+      events matches a slip; the rate is false groups / groups (NaN for
       :math:`T_e < T_e^c`).
 
     Returns
@@ -460,38 +474,27 @@ def detection_rates(
     K = scan.thresholds.size
     ti = scan.te_index
     ev_slip, slip_det = _scan_vs(scan, slips, "slips")
-    ev_grp, base_det = _scan_vs(scan, base, "baseline")
+    ev_grp, _ = _scan_vs(scan, base, "baseline")
     counts = scan.counts.astype(float)
     n_slips = len(slips)
     with np.errstate(invalid="ignore", divide="ignore"):
         r_tp = (slip_det >= 0).sum(axis=0) / n_slips if n_slips else np.full(K, np.nan)
         fp = np.bincount(ti, weights=(ev_slip < 0).astype(float), minlength=K)
         r_fp = np.where(counts > 0, fp / np.where(counts > 0, counts, 1), np.nan)
-    # groups: consecutive events of one threshold with the same baseline event (events are
-    # sorted, so a group's members are contiguous); an orphan (-1) is its own group.
-    n = ti.size
-    if n:
-        new = np.ones(n, bool)
-        new[1:] = (ti[1:] != ti[:-1]) | (ev_grp[1:] != ev_grp[:-1]) | (ev_grp[1:] < 0)
-        gid = np.cumsum(new) - 1
-        g_tp = np.zeros(gid[-1] + 1, bool)
-        np.logical_or.at(g_tp, gid, ev_slip >= 0)
-        g_k = ti[new]
-        groups = np.bincount(g_k, minlength=K).astype(float)
-        g_fp = np.bincount(g_k, weights=(~g_tp).astype(float), minlength=K)
-    else:
-        groups = np.zeros(K)
-        g_fp = np.zeros(K)
+    gid, g_k = _groups(scan, ev_grp)
+    g_tp = np.zeros(g_k.size, bool)
+    np.logical_or.at(g_tp, gid, ev_slip >= 0)
+    groups = np.bincount(g_k, minlength=K).astype(float)
+    g_fp = np.bincount(g_k, weights=(~g_tp).astype(float), minlength=K)
     with np.errstate(invalid="ignore", divide="ignore"):
         r_fp_adj = np.where(groups > 0, g_fp / np.where(groups > 0, groups, 1), np.nan)
     below = scan.thresholds < Te_c
     r_fp_adj[below] = np.nan
     groups[below] = np.nan
-    df = pd.DataFrame(
+    return pd.DataFrame(
         {"count": scan.counts, "count_adj": groups, "r_tp": r_tp, "r_fp": r_fp, "r_fp_adj": r_fp_adj},
         index=pd.Index(scan.thresholds, name="T_e"),
     )
-    return df
 
 
 def max_detection_threshold(events: pd.DataFrame, scan: ThresholdScan) -> np.ndarray:
@@ -963,6 +966,9 @@ def _resolve_Te_c(
                 raise ValueError(f"Te_c='paper': the paper gives no T_e^c for measure {measure!r}")
             out[k], src[k] = PAPER_TE_C[measure], "paper"
         elif isinstance(Te_c, Mapping):
+            unknown = set(Te_c) - set(keys)
+            if unknown:
+                raise ValueError(f"Te_c: unknown NME key(s) {sorted(unknown)} (analysed: {list(keys)})")
             if k in Te_c:
                 out[k], src[k] = check_positive(Te_c[k], f"Te_c[{k!r}]"), "given"
             else:

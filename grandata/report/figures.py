@@ -385,7 +385,7 @@ def fig6_detection_examples(
     if not cols:
         raise ValueError("source: no slip and no micro-slip to show")
     measures = [m for m in MEASURES if m in _ds(an)]
-    fig = Figure(figsize=(5 * len(cols), 2.4 * len(measures)), layout="constrained")
+    fig = Figure(figsize=(max(6.0, 5 * len(cols)), 2.4 * len(measures)), layout="constrained")
     axes = np.asarray(fig.subplots(len(measures), len(cols), squeeze=False))
     letter = 0
     for c, (kind, target) in enumerate(cols):
@@ -400,9 +400,8 @@ def fig6_detection_examples(
             axes[r, c].set_title(f"({chr(97 + letter)}) {kind}, {LABEL.get(m, m)}", loc="left", fontsize="small")
             letter += 1
         axes[-1, c].set_xlabel(r"t ($\delta t$)")
-    how = "each model's $T_e^c$ x (1, 4, 15)" if thresholds is None else "given $T_e$"
-    fig.suptitle(f"detection times at three thresholds ({how}; green solid, orange dashed, red dotted); path {path}",
-                 fontsize="small")
+    how = r"$T_e^c \times$ (1, 4, 15)" if thresholds is None else "given $T_e$"
+    fig.suptitle(f"detection at {how}: green, orange dashed, red dotted (path {path})", fontsize="small")
     return fig
 
 
