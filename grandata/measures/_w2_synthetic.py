@@ -212,6 +212,7 @@ def pd0_superlevel(
 def diagram_sequence(
     n_frames: int,
     n_side: int = 50,
+    contacts_per_disk: float = 1.76,
     noise: float = 0.02,
     n_break: int = 3,
     n_make: int = 3,
@@ -225,6 +226,9 @@ def diagram_sequence(
         Number of frames.
     n_side : int, default 50
         ``n_side**2`` disks (2,500 gives ~700 finite points per diagram).
+    contacts_per_disk : float, default 1.76
+        See :func:`synthetic_network`; lower values fragment the network
+        (more essential classes, which then vary from frame to frame).
     noise, n_break, n_make
         Per-step perturbation, see :func:`perturb_network`.
     rng : numpy.random.Generator or int or None
@@ -236,7 +240,7 @@ def diagram_sequence(
         One ``(k, 2)`` diagram per frame.
     """
     rng = np.random.default_rng(rng)
-    net = synthetic_network(n_side=n_side, rng=rng)
+    net = synthetic_network(n_side=n_side, contacts_per_disk=contacts_per_disk, rng=rng)
     out = []
     for t in range(n_frames):
         if t:

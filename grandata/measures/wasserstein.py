@@ -84,14 +84,15 @@ def _as_diagram(dgm: ArrayLike, name: str) -> NDArray[np.float64]:
     if not finite.all():
         row = int(np.flatnonzero(~finite.all(axis=1))[0])
         raise ValueError(
-            f"{name}: point {row} is {tuple(arr[row])}; coordinates must be finite "
+            f"{name}: point {row} is {tuple(arr[row].tolist())}; coordinates must be finite "
             "(essential classes die at 0: give them as (b, 0))"
         )
     bad = arr[:, 0] < arr[:, 1]
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         raise ValueError(
-            f"{name}: point {row} has birth {arr[row, 0]!r} < death {arr[row, 1]!r}; "
+            f"{name}: point {row} has birth {float(arr[row, 0])!r} < death "
+            f"{float(arr[row, 1])!r}; "
             f"superlevel diagrams need birth >= death ({int(bad.sum())} such points)"
         )
     return arr
