@@ -319,7 +319,8 @@ def _same_simulation(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
 def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
              frames: int | None = None, resume: bool = False,
              cache_dir: str | os.PathLike | None = None, use_cache: bool = True,
-             progress: bool = True, log: str | None = None) -> Path:
+             progress: bool = True, log: str | None = None,
+             extra_attrs: dict[str, Any] | None = None) -> Path:
     """Simulate a scene on LAMMPS and stream its frames into a raw netCDF run.
 
     Parameters
@@ -339,6 +340,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         Show progress bars.
     log
         LAMMPS log file of the recording (None: no log).
+    extra_attrs
+        More global attributes for the run (e.g. the pipeline's fingerprint).
 
     Returns
     -------
@@ -418,6 +421,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
             "spring_anchor0": anchor0, "first_frame_step": step0 + oe,
             "prepared_state_key": str(state.meta.get("key")),
         })
+        attrs.update(extra_attrs or {})
         try:
             writer = RunWriter(out, radius=layer.radius, mass=layer.mass,
                                role=_roles(layer), attrs=attrs,

@@ -311,6 +311,21 @@ class Scene:
         """Number of particles, system and both walls."""
         return self.geometry.n_particles + 2 * self.geometry.n_wall
 
+    @property
+    def extra(self) -> dict[str, Any]:
+        """The pipeline tables present in the scene: ``measures``, ``models``, ``events``,
+        ``report`` (raw dicts, as written)."""
+        out: dict[str, Any] = {}
+        for tname in PIPELINE_TABLES:
+            val = getattr(self, tname)
+            if val is not None and (tname != "models" or val):
+                out[tname] = val
+        return out
+
+    def fingerprint_params(self) -> dict[str, dict[str, Any]]:
+        """The simulation parameters (resolved), for fingerprinting a run's inputs."""
+        return self.sim_dict()
+
     # ------------------------------------------------------------------ conversions
     def sim_dict(self) -> dict[str, dict[str, Any]]:
         """The simulation tables as plain dicts (resolved values)."""

@@ -1,0 +1,80 @@
+"""``grandata ingest lammps ATOMS.dump CONTACTS.dump -o RUN.nc``: LAMMPS text dumps -> raw run."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _pairs(text: str, what: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        if "=" not in item and ":" not in item:
+            raise ValueError(f"{what}: expected KEY=VALUE items separated by commas, got {item!r}")
+        k, v = item.replace(":", "=", 1).split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``grandata ingest``."""
+    parser.description = (
+        "Convert LAMMPS text dumps into a raw grandata run: an atoms 'dump custom' (id type "
+        "radius x y vx vy [omegaz] [xu|ix] [mass]) and a contacts 'dump local' of compute "
+        "property/local patom1 patom2 + pair/local force p4 (columns i j fn [ft]), written at "
+        "the same steps. See grandata.io.lammps_dump for the LAMMPS commands.")
+    parser.add_argument("format", choices=["lammps"], help="dump format (only 'lammps')")
+    parser.add_argument("atoms", help="atoms dump (dump custom), .gz accepted")
+    parser.add_argument("contacts", help="contacts dump (dump local), .gz accepted")
+    parser.add_argument("-o", "--output", required=True, help="output RUN.nc (must not exist)")
+    parser.add_argument("--scene", help="scene TOML with the run's parameters (global attributes)")
+    parser.add_argument("--spring-x0", type=float, required=True,
+                        help="spring anchor at step 0 (d): spring_x = x0 + v_spring * step * dt")
+    parser.add_argument("--dt", type=float, help="time step (default: the scene's)")
+    parser.add_argument("--attr", action="append", default=[], metavar="KEY=VALUE",
+                        help="set a global attribute (numbers are parsed), repeatable")
+    parser.add_argument("--types", default=None,
+                        help="atom type -> role, e.g. '1:0,2:0,3:1,4:2' (the default; roles: "
+                             "0 system, 1 bottom wall, 2 top wall)")
+    parser.add_argument("--contact-columns", default=None,
+                        help="dump-local columns for i, j, fn, ft, e.g. "
+                             "'i=c_pairs[1],j=c_pairs[2],fn=c_forces[1],ft=c_forces[2]' "
+                             "(default: the first four columns in that order)")
+    parser.add_argument("--clip-attractive", action="store_true",
+                        help="store max(fn, 0) instead of refusing negative normal forces")
+    parser.add_argument("--chunk-frames", type=int, default=100, help="frames per time chunk")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def _number(v: str):
+    for kind in (int, float):
+        try:
+            return kind(v)
+        except ValueError:
+            pass
+    return v
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``grandata ingest``; 0 on success, 1 on bad input."""
+    from grandata.io.lammps_dump import DumpError, ingest_lammps
+
+    try:
+        attrs = {k: _number(v) for a in args.attr for k, v in _pairs(a, "--attr").items()}
+        types = None
+        if args.types:
+            types = {int(k): int(v) for k, v in _pairs(args.types, "--types").items()}
+        cols = _pairs(args.contact_columns, "--contact-columns") if args.contact_columns else None
+        scene = None
+        if args.scene:
+            from grandata.sim.scene import load_scene
+
+            scene = load_scene(args.scene)
+        out = ingest_lammps(args.atoms, args.contacts, args.output, scene=scene, attrs=attrs,
+                            spring_x0=args.spring_x0, dt=args.dt, types=types,
+                            contact_columns=cols, clip_attractive=args.clip_attractive,
+                            chunk_frames=args.chunk_frames, progress=not args.quiet)
+    except (DumpError, ValueError, FileNotFoundError, FileExistsError) as exc:
+        print(f"grandata ingest: {exc}", file=sys.stderr)
+        return 1
+    print(f"wrote {out}", file=sys.stderr)
+    return 0

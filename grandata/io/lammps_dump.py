@@ -1,0 +1,453 @@
+"""Read LAMMPS text dumps (atoms + contacts) into a raw grandata run.
+
+Users who run LAMMPS themselves bring two files written at the same time steps::
+
+    compute forces all pair/local force p4 cutoff radius
+    compute pairs  all property/local patom1 patom2 cutoff radius
+    dump atoms    all custom 10 atoms.dump id type radius x y vx vy omegaz
+    dump contacts all local  10 contacts.dump c_pairs[1] c_pairs[2] c_forces[1] c_forces[2]
+    dump_modify atoms    format float %.17g     # optional: exact values
+    dump_modify contacts format float %.17g
+
+and ``grandata ingest lammps atoms.dump contacts.dump -o RUN.nc --scene SCENE.toml
+--spring-x0 X0`` (or :func:`ingest_lammps`) streams them, frame by frame, into a
+:class:`grandata.io.RunWriter` (the dumps are never held whole in memory; ``.gz`` files are
+read transparently).
+
+What is read
+------------
+* atoms (``dump custom``): ``id``, ``type``, ``x``, ``y`` are required; ``radius`` (or
+  ``diameter``), ``mass`` (default: disks of uniform areal density, ``m = (r / r_small)^2``
+  with ``r_small`` the smallest radius), ``vx``, ``vy``, ``omegaz`` (stored as ``omega``)
+  if present; ``xu`` or ``ix`` for the unwrapped top-wall position. Particle index
+  = rank of the LAMMPS id (ids 1..N give indices 0..N-1). Positions are shifted so that the
+  box starts at 0 and x is wrapped into ``[0, L)``.
+* roles from atom types (``types`` mapping; grandata's convention by default: 1, 2 system,
+  3 bottom wall, 4 top wall).
+* contacts (``dump local``): particle ids ``i``, ``j``, normal force ``fn`` and optionally
+  the tangential force magnitude ``ft``; by default the first four columns in that order,
+  or named with ``contact_columns={"i": "c_pairs[1]", ...}``. LAMMPS' ``force`` of
+  ``compute pair/local`` is signed: a negative (attractive) normal force, which only
+  appears without ``limit_damping``, is an error unless ``clip_attractive=True``.
+* top wall: centre of mass of the role-2 particles (``wall_x`` unwrapped through ``xu`` /
+  ``ix``, else by continuity between frames: the wall must move less than L/2 per frame),
+  velocities from their mean ``vx``, ``vy`` (required).
+* spring anchor: not in the dumps: ``spring_x(t) = spring_x0 + v_spring t`` with
+  ``t = step dt``; ``spring_x0`` must be given.
+* time: ``step * dt``; ``output_every`` from the step spacing (must be constant).
+* global attributes: from a scene (``scene=``: :meth:`grandata.sim.Scene.attrs`, its width
+  checked against the dump box) and/or ``attrs=`` (which wins).
+"""
+from __future__ import annotations
+
+import gzip
+import io
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any, Iterator, Mapping
+
+import numpy as np
+
+__all__ = ["DumpError", "AtomsFrame", "LocalFrame", "read_atoms_dump", "read_local_dump",
+           "ingest_lammps", "DEFAULT_TYPES"]
+
+#: grandata's atom-type convention: type -> role (0 system, 1 bottom wall, 2 top wall)
+DEFAULT_TYPES: dict[int, int] = {1: 0, 2: 0, 3: 1, 4: 2}
+
+
+class DumpError(ValueError):
+    """A dump file is malformed or inconsistent; the message names file, step and fault."""
+
+
+@dataclass
+class AtomsFrame:
+    """One ``dump custom`` snapshot: time step, box and columns (sorted by atom id)."""
+
+    step: int
+    box: np.ndarray  # (3, 2) lo, hi
+    periodic: tuple[bool, bool, bool]
+    columns: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass
+class LocalFrame:
+    """One ``dump local`` snapshot: time step and its columns (one entry per row)."""
+
+    step: int
+    columns: dict[str, np.ndarray] = field(default_factory=dict)
+    names: list[str] = field(default_factory=list)
+
+
+def _open(path: str | os.PathLike) -> IO[str]:
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"{p}: no such dump file")
+    if p.suffix == ".gz":
+        return io.TextIOWrapper(gzip.open(p, "rb"))
+    return open(p, "r")
+
+
+def _expect(fh: IO[str], prefix: str, path: Any, step: Any) -> str:
+    line = fh.readline()
+    if not line.startswith(prefix):
+        got = line.strip() or "end of file"
+        raise DumpError(f"{path}: step {step}: expected '{prefix}', got '{got[:60]}' "
+                        f"(truncated or not a LAMMPS text dump?)")
+    return line
+
+
+def _rows(fh: IO[str], n: int, ncol: int, path: Any, step: int) -> np.ndarray:
+    if n == 0:
+        return np.empty((0, ncol))
+    lines = [fh.readline() for _ in range(n)]
+    if not lines[-1]:
+        raise DumpError(f"{path}: step {step}: file ends inside the snapshot "
+                        f"({sum(1 for ln in lines if ln)} of {n} rows)")
+    try:
+        data = np.array(" ".join(lines).split(), dtype=np.float64)
+    except ValueError as exc:
+        raise DumpError(f"{path}: step {step}: non-numeric value in the rows ({exc})") from None
+    if data.size != n * ncol:
+        raise DumpError(f"{path}: step {step}: {data.size} values for {n} rows of {ncol} columns")
+    return data.reshape(n, ncol)
+
+
+def read_atoms_dump(path: str | os.PathLike) -> Iterator[AtomsFrame]:
+    """Iterate over the snapshots of a ``dump custom`` text file, one at a time.
+
+    Rows are sorted by atom id. Raises :class:`DumpError` on a malformed snapshot.
+    """
+    with _open(path) as fh:
+        while True:
+            line = fh.readline()
+            if not line:
+                return
+            if not line.strip():
+                continue
+            if not line.startswith("ITEM: TIMESTEP"):
+                raise DumpError(f"{path}: expected 'ITEM: TIMESTEP', got '{line.strip()[:60]}'")
+            step = int(fh.readline())
+            _expect(fh, "ITEM: NUMBER OF ATOMS", path, step)
+            n = int(fh.readline())
+            head = _expect(fh, "ITEM: BOX BOUNDS", path, step).split()[3:]
+            flags = tuple(f.startswith("p") for f in head[-3:]) if len(head) >= 3 else (True,) * 3
+            box = np.array([[float(v) for v in fh.readline().split()[:2]] for _ in range(3)])
+            cols = _expect(fh, "ITEM: ATOMS", path, step).split()[2:]
+            if not cols:
+                raise DumpError(f"{path}: step {step}: 'ITEM: ATOMS' names no columns")
+            data = _rows(fh, n, len(cols), path, step)
+            frame = AtomsFrame(step=step, box=box, periodic=flags)  # type: ignore[arg-type]
+            if "id" in cols:
+                order = np.argsort(data[:, cols.index("id")], kind="stable")
+                data = data[order]
+            for k, name in enumerate(cols):
+                frame.columns[name] = data[:, k]
+            yield frame
+
+
+def read_local_dump(path: str | os.PathLike) -> Iterator[LocalFrame]:
+    """Iterate over the snapshots of a ``dump local`` text file, one at a time."""
+    with _open(path) as fh:
+        while True:
+            line = fh.readline()
+            if not line:
+                return
+            if not line.strip():
+                continue
+            if not line.startswith("ITEM: TIMESTEP"):
+                raise DumpError(f"{path}: expected 'ITEM: TIMESTEP', got '{line.strip()[:60]}'")
+            step = int(fh.readline())
+            _expect(fh, "ITEM: NUMBER OF ENTRIES", path, step)
+            n = int(fh.readline())
+            _expect(fh, "ITEM: BOX BOUNDS", path, step)
+            for _ in range(3):
+                fh.readline()
+            names = _expect(fh, "ITEM: ENTRIES", path, step).split()[2:]
+            if n == 0:
+                ncol = len(names)
+                data = np.empty((0, ncol))
+            else:
+                first = fh.readline()
+                ncol = len(first.split())
+                if names and len(names) != ncol:
+                    raise DumpError(f"{path}: step {step}: header names {len(names)} columns, "
+                                    f"rows have {ncol}")
+                rest = _rows(fh, n - 1, ncol, path, step) if n > 1 else np.empty((0, ncol))
+                data = np.vstack([np.array(first.split(), dtype=np.float64)[None, :], rest])
+            if not names:
+                names = [f"col{k + 1}" for k in range(data.shape[1])]
+            frame = LocalFrame(step=step, names=names)
+            for k, name in enumerate(names):
+                frame.columns[name] = data[:, k]
+            yield frame
+
+
+def _contact_map(names: list[str], contact_columns: Mapping[str, str] | None,
+                 path: Any) -> dict[str, str]:
+    if contact_columns:
+        cmap = dict(contact_columns)
+        for key in cmap:
+            if key not in ("i", "j", "fn", "ft"):
+                raise DumpError(f"contact_columns: unknown key {key!r} (use i, j, fn, ft)")
+        for key in ("i", "j", "fn"):
+            if key not in cmap:
+                raise DumpError(f"contact_columns: {key!r} is required")
+        for key, col in cmap.items():
+            if col not in names:
+                raise DumpError(f"{path}: contact column {col!r} (for {key}) not in the dump's "
+                                f"columns {names}")
+        return cmap
+    if len(names) < 3:
+        raise DumpError(f"{path}: a contacts dump needs at least 3 columns (i, j, fn), got "
+                        f"{names}")
+    keys = ["i", "j", "fn", "ft"][: min(4, len(names))]
+    return dict(zip(keys, names))
+
+
+def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
+                  out: str | os.PathLike, *, scene: Any = None,
+                  attrs: Mapping[str, Any] | None = None, spring_x0: float | None = None,
+                  dt: float | None = None, types: Mapping[int, int] | None = None,
+                  contact_columns: Mapping[str, str] | None = None,
+                  clip_attractive: bool = False, chunk_frames: int = 100,
+                  max_contacts: int | None = None, progress: bool = False) -> Path:
+    """Convert a LAMMPS atoms dump + contacts dump into a raw grandata run.
+
+    Parameters
+    ----------
+    atoms, contacts
+        The ``dump custom`` and ``dump local`` text files (``.gz`` accepted), written at the
+        same time steps.
+    out
+        Output ``RUN.nc`` (must not exist; written through :class:`RunWriter`).
+    scene
+        A :class:`grandata.sim.Scene` or scene path giving the run's parameters (global
+        attributes, ``dt``, ``v_spring``); its width must match the dump box.
+    attrs
+        Global attributes to set or override (every attribute the raw schema requires must
+        come from ``scene`` or ``attrs``).
+    spring_x0
+        Spring anchor at step 0 (d); required: the dumps do not contain it.
+    dt
+        Time step (default: ``attrs["dt"]`` or the scene's).
+    types
+        Atom type -> role (default :data:`DEFAULT_TYPES`).
+    contact_columns
+        Which dump-local columns hold ``i``, ``j``, ``fn`` (and ``ft``); default: the first
+        four, in that order.
+    clip_attractive
+        Set negative normal forces to 0 instead of refusing the file.
+    chunk_frames
+        Frames per time chunk of the output.
+    max_contacts
+        Contact slots per frame (default ``3 N``).
+    progress
+        Show a progress bar.
+
+    Returns
+    -------
+    Path
+        The finished file.
+
+    Raises
+    ------
+    DumpError
+        Malformed dumps, mismatched steps, unknown atoms or types, negative forces.
+    ValueError
+        Missing parameters (``spring_x0``, ``dt``, required attributes).
+    """
+    from grandata.io.writer import RunWriter  # noqa: PLC0415
+
+    meta: dict[str, Any] = {}
+    width_scene = None
+    if scene is not None:
+        from grandata.sim.scene import Scene, load_scene  # noqa: PLC0415
+
+        sc = scene if isinstance(scene, Scene) else load_scene(scene)
+        meta.update(sc.attrs())
+        meta.pop("transient", None)
+        width_scene = sc.geometry.width
+    if attrs:
+        meta.update(dict(attrs))
+    if dt is None:
+        dt = meta.get("dt")
+    if dt is None:
+        raise ValueError("dt: the time step is needed (give dt=, a scene, or attrs['dt'])")
+    dt = float(dt)
+    meta["dt"] = dt
+    if spring_x0 is None:
+        raise ValueError("spring_x0: the spring anchor at step 0 is not in the dumps; give it "
+                         "(--spring-x0): spring_x(t) = spring_x0 + v_spring t")
+    if "v_spring" not in meta:
+        raise ValueError("v_spring: needed for spring_x(t); give a scene or attrs['v_spring']")
+    v_spring = float(meta["v_spring"])
+    tmap = dict(DEFAULT_TYPES if types is None else types)
+
+    a_iter = read_atoms_dump(atoms)
+    c_iter = read_local_dump(contacts)
+    writer = None
+    bar = None
+    prev_step = None
+    every = None
+    prev_wall = None
+    try:
+        for af in a_iter:
+            try:
+                cf = next(c_iter)
+            except StopIteration:
+                raise DumpError(f"{contacts}: ends before step {af.step} of {atoms}") from None
+            if cf.step != af.step:
+                raise DumpError(f"step mismatch: {atoms} has step {af.step} where {contacts} "
+                                f"has step {cf.step} (dump both every the same N steps)")
+            cols = af.columns
+            for need in ("id", "type", "x", "y"):
+                if need not in cols:
+                    raise DumpError(f"{atoms}: step {af.step}: column {need!r} missing (have "
+                                    f"{list(cols)})")
+            for need in ("vx", "vy"):
+                if need not in cols:
+                    raise DumpError(f"{atoms}: column {need!r} missing: the top-wall velocity "
+                                    f"needs vx and vy")
+            ids = cols["id"].astype(np.int64)
+            lo, hi = af.box[0]
+            width = hi - lo
+            if writer is None:
+                if width_scene is not None and not np.isclose(width, width_scene, rtol=1e-9):
+                    raise DumpError(f"{atoms}: box width {width} differs from the scene's "
+                                    f"width {width_scene}")
+                meta.setdefault("box_width", width)
+                meta.setdefault("periodic_x", int(af.periodic[0]))
+                ids0 = ids
+                n = ids.size
+                atype = cols["type"].astype(np.int64)
+                unknown = sorted(set(atype.tolist()) - set(tmap))
+                if unknown:
+                    raise DumpError(f"{atoms}: atom type(s) {unknown} have no role in types="
+                                    f"{tmap}")
+                role = np.array([tmap[t] for t in atype], dtype=np.int8)
+                if not np.any(role == 2):
+                    raise DumpError(f"{atoms}: no top-wall particle (role 2) with types={tmap}")
+                if "radius" in cols:
+                    radius = cols["radius"].copy()
+                elif "diameter" in cols:
+                    radius = 0.5 * cols["diameter"]
+                else:
+                    raise DumpError(f"{atoms}: column 'radius' (or 'diameter') missing")
+                mass = cols["mass"].copy() if "mass" in cols else (radius / radius.min()) ** 2
+                optional = ["vx", "vy"]
+                if "omegaz" in cols:
+                    optional.append("omega")
+                cmap = _contact_map(cf.names, contact_columns, contacts)
+                if "ft" in cmap:
+                    optional.append("ft")
+                meta.setdefault("source", "LAMMPS text dumps ingested by grandata.io.lammps_dump")
+                hist = (f"ingested from {Path(atoms).name} + {Path(contacts).name} "
+                        f"(grandata ingest lammps)")
+                meta["history"] = (str(meta["history"]) + "\n" + hist) if meta.get("history") else hist
+                meta.setdefault("output_every", 0)  # fixed below once the spacing is known
+                meta["spring_x0"] = float(spring_x0)
+                mc = int(max_contacts) if max_contacts else 3 * n
+                lookup = np.full(int(ids0.max()) + 1, -1, dtype=np.int64)
+                lookup[ids0] = np.arange(n)
+                pending_meta = meta
+                top = role == 2
+            else:
+                if ids.size != n or not np.array_equal(ids, ids0):
+                    raise DumpError(f"{atoms}: step {af.step}: the set of atom ids changed "
+                                    f"({ids.size} atoms, first frame had {n}): lost atoms?")
+            if prev_step is not None:
+                gap = af.step - prev_step
+                if gap <= 0:
+                    raise DumpError(f"{atoms}: step {af.step} follows step {prev_step}: steps "
+                                    f"must increase (duplicated snapshot?)")
+                if every is None:
+                    every = gap
+                elif gap != every:
+                    raise DumpError(f"{atoms}: step {af.step}: spacing {gap} differs from "
+                                    f"{every} (output_every must be constant)")
+            x = cols["x"] - lo
+            xw = np.mod(x, width)
+            xw[xw >= width] = 0.0
+            if "xu" in cols:
+                xu_top = cols["xu"][top] - lo
+                wall_x = float(np.mean(xu_top))
+            elif "ix" in cols:
+                wall_x = float(np.mean(x[top] + cols["ix"][top] * width))
+            else:
+                # unwrap the wall by continuity (every wall particle, then the mean)
+                xt = x[top]
+                if prev_wall is not None:
+                    xt = xt + width * np.round((prev_wall - xt) / width)
+                prev_wall = xt
+                wall_x = float(np.mean(xt))
+            ci_raw = cf.columns[cmap["i"]].astype(np.int64)
+            cj_raw = cf.columns[cmap["j"]].astype(np.int64)
+            if ci_raw.size and (ci_raw.max() >= lookup.size or cj_raw.max() >= lookup.size
+                                or ci_raw.min() < 0 or cj_raw.min() < 0):
+                raise DumpError(f"{contacts}: step {cf.step}: contact atom id out of range")
+            ci, cj = lookup[ci_raw], lookup[cj_raw]
+            if np.any(ci < 0) or np.any(cj < 0):
+                raise DumpError(f"{contacts}: step {cf.step}: contact with an atom id that is "
+                                f"not in {atoms}")
+            fn = cf.columns[cmap["fn"]].copy()
+            if np.any(fn < 0):
+                if not clip_attractive:
+                    k = int(np.argmin(fn))
+                    raise DumpError(
+                        f"{contacts}: step {cf.step}: negative normal force {fn[k]:.4g} between "
+                        f"atoms {ci_raw[k]} and {cj_raw[k]} (an attractive damping force: the "
+                        f"run did not use limit_damping). Pass clip_attractive=True "
+                        f"(--clip-attractive) to store max(fn, 0)")
+                fn = np.maximum(fn, 0.0)
+            ft = cf.columns[cmap["ft"]].copy() if "ft" in cmap else None
+            if ft is not None:
+                ft = np.abs(ft)
+            frame = dict(time=af.step * dt, x=xw, y=cols["y"].copy(), wall_x=wall_x,
+                         wall_y=float(np.mean(cols["y"][top])),
+                         wall_vx=float(np.mean(cols["vx"][top])),
+                         wall_vy=float(np.mean(cols["vy"][top])),
+                         spring_x=float(spring_x0) + v_spring * af.step * dt,
+                         contact_i=ci, contact_j=cj, fn=fn, ft=ft, vx=cols["vx"].copy(),
+                         vy=cols["vy"].copy(),
+                         omega=cols["omegaz"].copy() if "omegaz" in cols else None)
+            if writer is None:
+                if every is None:
+                    # output_every needs the second frame: buffer the first one
+                    first_frame = frame
+                    prev_step = af.step
+                    continue
+            if writer is None:
+                pending_meta["output_every"] = int(every)
+                writer = RunWriter(out, radius=radius, mass=mass, role=role, attrs=pending_meta,
+                                   max_contacts=mc, optional=optional, chunk_frames=chunk_frames)
+                if progress:
+                    from tqdm.auto import tqdm  # noqa: PLC0415
+
+                    bar = tqdm(unit="frame", desc="ingest")
+                writer.append(**first_frame)
+            writer.append(**frame)
+            if bar is not None:
+                bar.update(1)
+            prev_step = af.step
+        try:
+            extra = next(c_iter)
+            raise DumpError(f"{contacts}: has step {extra.step} after the last step of {atoms}")
+        except StopIteration:
+            pass
+        if writer is None:
+            if prev_step is None:
+                raise DumpError(f"{atoms}: no snapshot")
+            # a single snapshot: output_every is unknown, use 1 and say so
+            pending_meta["output_every"] = int(pending_meta.get("output_every") or 1)
+            writer = RunWriter(out, radius=radius, mass=mass, role=role, attrs=pending_meta,
+                               max_contacts=mc, optional=optional, chunk_frames=chunk_frames)
+            writer.append(**first_frame)
+        return writer.close()
+    except BaseException:
+        if writer is not None:
+            writer.flush()
+        raise
+    finally:
+        if bar is not None:
+            bar.close()

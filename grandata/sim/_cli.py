@@ -1,0 +1,60 @@
+"""``grandata simulate SCENE.toml -o RUN.nc [--resume] [--frames N]``."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``grandata simulate``."""
+    parser.description = (
+        "Run a scene on LAMMPS and stream its frames into a raw netCDF run. The prepared "
+        "(compressed, relaxed, pre-sheared) state is cached by scene hash in "
+        "$GRANDATA_CACHE or ~/.cache/grandata/states and reused; checkpoints for --resume "
+        "are kept beside the output in RUN.nc.lammps/ until the run is complete.")
+    parser.add_argument("scene", help="scene file (TOML), or a shipped scene: demo, paper")
+    parser.add_argument("-o", "--output", required=True, help="output RUN.nc (must not exist)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the interrupted run of RUN.nc from its last checkpoint")
+    parser.add_argument("--frames", type=int, default=None,
+                        help="number of frames to record (default: the scene's [protocol] frames)")
+    parser.add_argument("--cache-dir", default=None,
+                        help="prepared-state cache root (default $GRANDATA_CACHE or "
+                             "~/.cache/grandata)")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="prepare the state from scratch (and refresh the cached one)")
+    parser.add_argument("--log", default=None, help="LAMMPS log file of the recording")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``grandata simulate``; 0 on success, 1 on a bad scene or a failed run."""
+    from grandata.sim.engine import LammpsNotAvailable
+    from grandata.sim.scene import SceneError, load_scene
+
+    try:
+        scene = load_scene(args.scene)
+    except (SceneError, FileNotFoundError) as exc:
+        print(f"grandata simulate: {exc}", file=sys.stderr)
+        return 1
+    from grandata.sim.driver import SimulationError, simulate
+
+    t0 = time.perf_counter()
+    try:
+        out = simulate(scene, args.output, frames=args.frames, resume=args.resume,
+                       cache_dir=args.cache_dir, use_cache=not args.no_cache,
+                       progress=not args.quiet, log=args.log)
+    except LammpsNotAvailable as exc:
+        print(f"grandata simulate: {exc}", file=sys.stderr)
+        return 1
+    except (SimulationError, SceneError, FileExistsError, FileNotFoundError, ValueError) as exc:
+        print(f"grandata simulate: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"grandata simulate: interrupted; the frames written so far are kept; continue "
+              f"with: grandata simulate {args.scene} -o {args.output} --resume", file=sys.stderr)
+        return 130
+    if not args.quiet:
+        print(f"wrote {out} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return 0
