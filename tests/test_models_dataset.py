@@ -1,0 +1,136 @@
+"""run_dataset (NME.nc = measures + model outputs) and the ``grandata models`` verb."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from grandata.models import preset, run, run_dataset, stick_mask_from_windows
+from grandata.models import _cli
+from grandata.models.synthetic import synthetic_measures
+
+SPEC_ATTRS = ("trend", "harmonics", "omega", "delta", "prior", "path")
+
+
+@pytest.fixture(scope="module")
+def measures():
+    return synthetic_measures(8000, seed=3)
+
+
+def test_dlm_outputs_added_with_attrs(measures):
+    ds = measures.drop_vars("stick")
+    out = run_dataset(ds, paths=("dlm",))
+    assert set(ds.data_vars) <= set(out.data_vars)
+    assert "nme_v_x" not in ds  # the input is untouched
+    for m in ("v_x", "f_plr", "w2b0"):
+        for v in (f"nme_{m}", f"f_{m}", f"q_{m}", f"s_{m}", f"reinit_{m}"):
+            a = out[v].attrs
+            assert a["units"] and a["long_name"], v
+            for k in SPEC_ATTRS:
+                assert k in a, (v, k)
+            assert out[v].dims == ("time",)
+        assert out[f"reinit_{m}"].dtype == np.int8
+        # the same numbers as run() on the measure alone
+        np.testing.assert_array_equal(out[f"nme_{m}"].values, run(ds[m], preset(m)).nme.values)
+    assert out.f_v_x.attrs["units"] == "d/tau_c"
+    assert out.nme_w2b0.attrs["trend"] == "exponential" and out.nme_w2b0.attrs["path"] == "dlm"
+    assert "run_dataset" in out.attrs["history"]
+    assert np.array_equal(out.time.values, ds.time.values)
+
+
+def test_uc_path_with_given_stick_and_per_measure_paths(measures):
+    ds = measures.drop_vars("stick")
+    out = run_dataset(ds, {"v_x": "v_x", "f_plr": {"preset": "f_plr", "delta": 0.9}},
+                      paths={"v_x": ["uc"], "f_plr": ["dlm"]}, stick=measures.stick.values, uc_max_fit_samples=1500)
+    assert "nme_uc_v_x" in out and "f_uc_v_x" in out and "q_uc_v_x" in out and "nme_v_x" not in out
+    assert "nme_f_plr" in out and "nme_uc_f_plr" not in out
+    assert out.nme_f_plr.attrs["delta"] == 0.9
+    a = out.nme_uc_v_x.attrs
+    assert a["path"] == "uc" and a["uc_n_fit"] == 1500 and a["units"] == "1"
+    e = out.nme_uc_v_x.values
+    assert np.nanstd(e[measures.stick.values]) == pytest.approx(1.0, abs=0.3)
+
+
+def test_uc_stick_defaults_to_offline_slips(measures, monkeypatch):
+    ds = measures.drop_vars("stick")
+    import grandata.events as ev
+
+    calls = []
+    real = ev.offline_slips
+
+    def spy(v, **kw):
+        calls.append(v.name)
+        return real(v, **kw)
+
+    monkeypatch.setattr(ev, "offline_slips", spy)
+    out = run_dataset(ds, {"v_x": "v_x"}, paths=["uc"], uc_max_fit_samples=1000)
+    assert calls == ["v_x"] and "nme_uc_v_x" in out
+
+
+def test_uc_without_events_module_warns(measures, monkeypatch):
+    monkeypatch.setitem(sys.modules, "grandata.events", None)
+    with pytest.warns(UserWarning, match="offline_slips is not available"):
+        out = run_dataset(measures.drop_vars("stick"), {"v_x": "v_x"}, paths=["uc"], uc_max_fit_samples=800)
+    assert "nme_uc_v_x" in out
+
+
+def test_run_dataset_errors(measures):
+    ds = measures.drop_vars("stick")
+    with pytest.raises(ValueError, match="'f_bc' is not in the dataset"):
+        run_dataset(ds, {"f_bc": "v_x"}, paths=["dlm"])
+    with pytest.raises(ValueError, match="unknown path"):
+        run_dataset(ds, {"v_x": "v_x"}, paths=["kalman"])
+    with pytest.raises(TypeError, match="Dataset"):
+        run_dataset(ds.v_x)
+    with pytest.raises(ValueError, match="unknown key"):
+        run_dataset(ds, {"v_x": {"trend": "level", "deltaa": 0.5}}, paths=["dlm"])
+
+
+def test_stick_mask_from_windows():
+    m = stick_mask_from_windows(10, [2, 6], [3, 6])
+    assert m.tolist() == [True, True, False, False, True, True, False, True, True, True]
+    assert stick_mask_from_windows(10, [2], [3], inside=True).sum() == 2
+    with pytest.raises(ValueError):
+        stick_mask_from_windows(10, [5], [12])
+
+
+def _args(**kw):
+    p = argparse.ArgumentParser()
+    _cli.add_arguments(p)
+    argv = [kw.pop("input"), "-o", kw.pop("output")]
+    for k, v in kw.items():
+        flag = "--" + k.replace("_", "-")
+        argv += [flag] if v is True else [flag, str(v)]
+    return p.parse_args(argv)
+
+
+def test_cli_writes_nme_file(measures, tmp_path, capsys):
+    src = tmp_path / "measures.nc"
+    measures.drop_vars("stick").to_netcdf(src)
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[models.v_x]\ntrend = "level"\nharmonics = 2\nomega = "auto"\ndelta = 0.6\n'
+                     'prior = [2.0, 1e-3]\npaths = ["dlm"]\n\n[models.f_plr]\npreset = "f_plr"\npaths = ["dlm"]\n')
+    dst = tmp_path / "nme.nc"
+    assert _cli.run(_args(input=str(src), output=str(dst), scene=str(scene))) == 0
+    with xr.open_dataset(dst) as out:
+        assert "nme_v_x" in out and "nme_f_plr" in out and "nme_w2b0" not in out
+        assert out.nme_v_x.attrs["trend"] == "level"
+        np.testing.assert_allclose(out.nme_v_x.values, run(measures.v_x, "v_x").nme.values, rtol=0, atol=0)
+    assert "wrote" in capsys.readouterr().out
+    # existing output without --force, and a bad --only
+    assert _cli.run(_args(input=str(src), output=str(dst), scene=str(scene))) == 1
+    assert _cli.run(_args(input=str(src), output=str(tmp_path / "x.nc"), only="f_bc", paths="dlm")) == 1
+    err = capsys.readouterr().err
+    assert "exists" in err and "f_bc" in err
+
+
+def test_cli_rejects_bad_scene_table(measures, tmp_path, capsys):
+    src = tmp_path / "measures.nc"
+    measures.drop_vars("stick").to_netcdf(src)
+    scene = tmp_path / "bad.toml"
+    scene.write_text('[models.v_x]\ntrend = "level"\ndiscount = 0.6\n')
+    assert _cli.run(_args(input=str(src), output=str(tmp_path / "o.nc"), scene=str(scene))) == 1
+    assert "discount" in capsys.readouterr().err

@@ -1,0 +1,109 @@
+"""Model specs, presets, scene tables and the dominant-frequency estimate."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from grandata.models import PRESETS, ModelSpec, dominant_frequency, preset, run, scale_free_variance
+from grandata.models.components import build_state_space, harmonic_block
+
+
+def test_presets_are_the_papers_models():
+    assert (PRESETS["v_x"].trend, PRESETS["v_x"].harmonics, PRESETS["v_x"].delta) == ("level", 2, 0.6)
+    assert (PRESETS["f_plr"].trend, PRESETS["f_plr"].harmonics, PRESETS["f_plr"].delta) == ("linear", 2, 0.93)
+    assert (PRESETS["w2b0"].trend, PRESETS["w2b0"].harmonics, PRESETS["w2b0"].delta) == ("exponential", 2, 0.67)
+    for p in ("v_x", "f_plr", "w2b0"):
+        assert PRESETS[p].prior == (2.0, 1e-3) and PRESETS[p].c0 == 1.0 and PRESETS[p].omega == "auto"
+    lg = PRESETS["w2b0_loglinear"]
+    assert (lg.trend, lg.transform, lg.delta) == ("linear", "log", 0.67)
+    with pytest.raises(ValueError, match="unknown model preset"):
+        preset("v_y")
+
+
+def test_state_space_matches_paper_equations():
+    rs = preset("f_plr", omega=0.54).resolve(np.zeros(10))
+    ss = build_state_space(rs)
+    w = 0.54
+    # eqs. 7a-b: theta1' = theta2 sin w + theta1 cos w ; theta2' = theta2 cos w - theta1 sin w
+    theta = np.array([0.3, -0.7, 0.2, 0.1, 0.01, 5.0])
+    new = ss.G @ theta
+    assert new[0] == pytest.approx(theta[1] * math.sin(w) + theta[0] * math.cos(w))
+    assert new[1] == pytest.approx(theta[1] * math.cos(w) - theta[0] * math.sin(w))
+    assert new[2] == pytest.approx(theta[3] * math.sin(2 * w) + theta[2] * math.cos(2 * w))
+    # eqs. 9a-b (typo fixed)
+    assert new[4] == theta[4] and new[5] == theta[5] + theta[4]
+    # eq. 8: F sums theta1, theta3 and the level
+    assert ss.F.tolist() == [1, 0, 1, 0, 0, 1]
+    assert np.array_equal(harmonic_block(w), ss.G[:2, :2])
+    assert np.array_equal(ss.C0, np.eye(6))
+
+
+def test_from_mapping_reads_a_scene_table():
+    table = {"trend": "linear", "harmonics": 2, "omega": "auto", "delta": 0.93, "prior": [2.0, 1e-3],
+             "paths": ["dlm", "uc"]}
+    s = ModelSpec.from_mapping(table)
+    assert s.prior == (2.0, 1e-3) and s.delta == 0.93
+    assert ModelSpec.from_mapping({"preset": "w2b0", "delta": 0.7}).trend == "exponential"
+    with pytest.raises(ValueError, match="unknown key.*'discount'"):
+        ModelSpec.from_mapping({"discount": 0.6}, where="models.v_x")
+
+
+def test_spec_attrs_are_netcdf_safe(tmp_path):
+    ds = run(np.sin(0.3 * np.arange(400)) + 2.0, preset("v_x"))
+    ds.to_netcdf(tmp_path / "x.nc")
+    back = xr.open_dataset(tmp_path / "x.nc")
+    assert back.attrs["trend"] == "level" and back.attrs["path"] == "dlm"
+    assert list(back.attrs["prior"]) == [2.0, 1e-3]
+
+
+def test_dominant_frequency_on_a_bin_frequency_is_exact():
+    L = 1000
+    k = 40
+    y = 3.0 + np.sin(2 * np.pi * k / L * np.arange(10 * L))
+    est = dominant_frequency(y, fraction=0.1)
+    assert est.n_window == L
+    assert est.omega == pytest.approx(2 * np.pi * k / L, rel=1e-12)
+    assert est.resolution == pytest.approx(2 * np.pi / L)
+
+
+@pytest.mark.parametrize("omega", [0.2476, 0.5401, 1.3])
+def test_dominant_frequency_within_half_a_bin(omega):
+    rng = np.random.default_rng(0)
+    y = np.sin(omega * np.arange(20_000) + 0.4) + 0.3 * rng.standard_normal(20_000)
+    for search in ("prominence", "power"):
+        est = dominant_frequency(y, search=search)
+        assert abs(est.omega - omega) <= est.resolution / 2 + 1e-12
+
+
+def test_dominant_frequency_ignores_a_slip_in_the_window():
+    t = np.arange(5000, dtype=float)
+    y = 4e-4 * np.sin(0.25 * t)
+    y[2000:2300] += 1e-2 * np.sin(np.pi * np.arange(300) / 300) ** 2  # a velocity pulse
+    est = dominant_frequency(y, fraction=1.0)
+    assert abs(est.omega - 0.25) <= est.resolution
+    plain = dominant_frequency(y, fraction=1.0, search="power", max_period=None)
+    assert plain.omega < 0.05  # the literal argmax is the slip, not the oscillation
+
+
+def test_dominant_frequency_nan_and_errors():
+    y = np.sin(0.5 * np.arange(2000))
+    y[[3, 50, 51]] = np.nan
+    assert abs(dominant_frequency(y).omega - 0.5) < 0.02
+    with pytest.raises(ValueError, match="finite"):
+        dominant_frequency(np.array([1.0, np.nan, np.nan, 2.0]))
+    with pytest.raises(ValueError, match="fraction"):
+        dominant_frequency(y, fraction=0)
+
+
+def test_scale_free_variance_scales_as_c_squared():
+    rng = np.random.default_rng(2)
+    y = rng.standard_normal(5000) * 0.1
+    s2 = scale_free_variance(y)
+    # robust sigma of white noise: MAD(diff)/sqrt(2) ~ sigma
+    assert s2 == pytest.approx(0.01, rel=0.15)
+    assert scale_free_variance(y * 1e6) == pytest.approx(s2 * 1e12, rel=1e-12)
+    assert scale_free_variance(np.full(100, 3.0)) == pytest.approx((3e-6) ** 2)
+    assert scale_free_variance(np.zeros(100)) == 1.0
