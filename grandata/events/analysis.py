@@ -176,7 +176,7 @@ def _scan_kernel(abs_e: np.ndarray, thresholds: np.ndarray, m: int, burn_in: int
     return ptr, starts[:total].copy(), ends[:total].copy(), complete[:total].copy()
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class ThresholdScan:
     """Result of :func:`scan_thresholds`: the events at every threshold of a grid.
 
@@ -219,6 +219,13 @@ class ThresholdScan:
     def __post_init__(self) -> None:
         self.counts = np.diff(self.ptr)
         self.k_c, self.Te_c = critical_threshold(self.thresholds, self.counts)
+
+    def __repr__(self) -> str:
+        th = self.thresholds
+        return (
+            f"ThresholdScan({th.size} thresholds {th[0]:.3g}..{th[-1]:.3g}, {self.start.size} events, "
+            f"T_e^c={self.Te_c:.4g} with {int(self.counts[self.k_c])} events, m={self.m}, burn_in={self.burn_in})"
+        )
 
     @property
     def te_index(self) -> np.ndarray:
@@ -657,7 +664,7 @@ def _key(measure: str, path: Path) -> str:
     return measure if path == "dlm" else f"uc_{measure}"
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class EventAnalysis:
     """Everything :func:`analyze` computes, as tidy tables; :meth:`to_dataset` for netCDF.
 
@@ -698,6 +705,10 @@ class EventAnalysis:
     slip_Te_m: dict[str, np.ndarray]
     params: dict[str, Any]
     source: xr.Dataset | None = None
+
+    def __repr__(self) -> str:
+        parts = [f"{k}: T_e^c={self.Te_c[k]:.4g}, {len(self.events[k])} events" for k in self.keys]
+        return f"EventAnalysis({len(self.slips)} offline slips; " + "; ".join(parts) + ")"
 
     @property
     def keys(self) -> list[str]:
