@@ -441,6 +441,9 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                     layer.write_restart(ck / _ckpt_name(f))
                     _prune(ck, writer.frames_done)
                 _run_checked(layer, oe, what, setup_=(f % cf == 0))
+                if layer.nlocal != layer.n:
+                    raise SimulationError(f"{what}: lost atoms at step {layer.step}: LAMMPS owns "
+                                          f"{layer.nlocal} of {layer.n} particles")
                 fr = layer.frame(omega=omega)
                 expected = step0 + (f + 1) * oe
                 if fr.step != expected:  # pragma: no cover - guards the bookkeeping
