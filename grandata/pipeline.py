@@ -13,7 +13,7 @@ compute from it::
     paths = ["dlm", "uc"]        # discount filter / EKF, and statsmodels UnobservedComponents
 
     [events]                     # offline rule, online detector and the T_e scan
-    T_e = {start = 0.02, stop = 3.0, num = 150}
+    T_e = "auto"                 # per NME: 200 geometric thresholds over its own scale
 
     [report]
     figures = true
@@ -154,6 +154,8 @@ def plan(scene_path: str | os.PathLike) -> Plan:
     report = extra.get("report")
     if report is None and events is not None:
         report = {}
+    if report is not None and report.get("enabled", True) is False:
+        report = None
     return Plan(scene_path=Path(scene_path), simulation=scene.fingerprint_params(),
                 measures=order, models=models, events=events, report=report)
 
@@ -318,21 +320,6 @@ def _events(p: Plan, in_path: Path, out: Path, fp: str) -> str:
 
     with xr.open_dataset(in_path) as src:
         ds = src.load()
-    result = analyze(ds, **_events_kwargs(p.events or {}))
+    result = analyze(ds, **(p.events or {}))
     write_dataset(_tag(result.to_dataset(ds), fp, p.events or {}, "events"), out)
     return f"{len(result.slips)} offline slips; NME keys {', '.join(result.keys)}"
-
-
-def _events_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
-    """Scene ``[events]`` table -> :func:`grandata.events.analyze` keywords.
-
-    ``T_e`` may be a list of thresholds or ``{start, stop, num}`` (geometric spacing: the
-    scan cares about ratios of thresholds).
-    """
-    kw = dict(cfg)
-    grid = kw.get("T_e")
-    if isinstance(grid, Mapping):
-        kw["T_e"] = np.geomspace(float(grid["start"]), float(grid["stop"]), int(grid["num"]))
-    elif grid is not None:
-        kw["T_e"] = np.asarray(grid, dtype=float)
-    return kw

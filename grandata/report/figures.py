@@ -481,11 +481,19 @@ def _above_c(an: EventAnalysis, k: str) -> pd.DataFrame:
     return r[r.index >= an.Te_c[k]]
 
 
+def _need_slips(an: EventAnalysis, what: str) -> None:
+    """Refuse (ValueError, so :func:`all_figures` skips with the reason) a figure defined
+    over the offline slips when the run has none: it would be drawn empty."""
+    if len(an.slips) == 0:
+        raise ValueError(f"source: no offline slip in this run, so {what} is undefined")
+
+
 def fig9_rates(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
     """Fig. 9: (a) true positive rate :math:`r_{tp}(T_e)`; (b) false positive rate
     :math:`r_{fp}` (dashed) and aftershock-adjusted :math:`r_{fp}` (solid), for
     :math:`T_e \\ge T_e^c`."""
     an = _analysis(source)
+    _need_slips(an, "r_tp (fig. 9)")
     fig = Figure(figsize=(10, 3.6), layout="constrained")
     ax_a, ax_b = fig.subplots(1, 2)
     for m, k in _keys(an, path).items():
@@ -520,6 +528,10 @@ def fig10_Te_m_scatter(source: Any, path: str = "dlm") -> Figure:
     pairs = [(a, b) for a, b in pairs if a in keys and b in keys]
     if not pairs:
         raise ValueError(f"source: fig. 10 needs at least two of {MEASURES} on path {path!r}")
+    pairs = [(a, b) for a, b in pairs
+             if len(match_events(an.events[keys[a]], an.events[keys[b]]))]
+    if not pairs:
+        raise ValueError("source: no event detected at T_e^c by two measures (fig. 10)")
     fig = Figure(figsize=(3.6 * len(pairs), 3.4), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(pairs)))
     for i, (ax, (a, b)) in enumerate(zip(axes, pairs)):
@@ -573,6 +585,7 @@ def fig12_advance_notice(source: Any, path: str = "dlm", xscale: str = "auto") -
     at :math:`T_e`; (b) share :math:`r_a` of slips detected in advance; :math:`T_e \ge
     T_e^c`."""
     an = _analysis(source)
+    _need_slips(an, "the advance notice (fig. 12)")
     fig = Figure(figsize=(10, 3.6), layout="constrained")
     ax_a, ax_b = fig.subplots(1, 2)
     for m, k in _keys(an, path).items():
@@ -598,6 +611,7 @@ def fig13_velocity_at_detection(source: Any, path: str = "dlm", xscale: str = "a
     T_e^c` (lines) with one standard deviation (shaded); dashed: :math:`v_l` (black) and
     :math:`v_s` (red) of the offline method."""
     an = _analysis(source)
+    _need_slips(an, "|v_x| at the detection of slips (fig. 13)")
     fig = Figure(figsize=(5.5, 3.8), layout="constrained")
     ax = fig.subplots()
     for m, k in _keys(an, path).items():
