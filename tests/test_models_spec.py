@@ -73,9 +73,20 @@ def test_dominant_frequency_on_a_bin_frequency_is_exact():
 def test_dominant_frequency_within_half_a_bin(omega):
     rng = np.random.default_rng(0)
     y = np.sin(omega * np.arange(20_000) + 0.4) + 0.3 * rng.standard_normal(20_000)
-    for search in ("prominence", "power"):
+    for search in ("robust", "power"):
         est = dominant_frequency(y, search=search)
         assert abs(est.omega - omega) <= est.resolution / 2 + 1e-12
+
+
+@pytest.mark.parametrize("kind", ["v_x", "f_plr", "w2b0"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_dominant_frequency_of_stick_slip_series(kind, seed):
+    from grandata.models.synthetic import stick_slip_series
+
+    s = stick_slip_series(50_000, kind, seed=seed)
+    assert abs(dominant_frequency(s.y).omega - s.omega) < 0.005
+    if kind == "w2b0":
+        assert abs(dominant_frequency(np.log(s.y)).omega - s.omega) < 0.005
 
 
 def test_dominant_frequency_ignores_a_slip_in_the_window():

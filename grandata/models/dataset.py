@@ -60,7 +60,12 @@ def stick_from_offline_slips(ds: xr.Dataset, **kwargs: Any) -> np.ndarray | None
                       "fit window (the first samples, slips included). Pass stick=... to fit on stick windows.",
                       stacklevel=3)
         return None
-    table = offline_slips(ds["v_x"], **kwargs)
+    try:
+        table = offline_slips(ds["v_x"], **kwargs)
+    except ValueError as exc:  # e.g. NaN in v_x: the offline rule needs a complete series
+        warnings.warn(f"run_dataset: offline slips of v_x failed ({exc}); the UC path uses its default fit window",
+                      stacklevel=3)
+        return None
     starts = np.asarray(table["start"]).astype(np.int64)
     ends = np.asarray(table["end"]).astype(np.int64)
     return stick_mask_from_windows(ds.sizes[ds["v_x"].dims[0]], starts, ends)

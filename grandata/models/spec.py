@@ -105,9 +105,10 @@ class ModelSpec:
         ``omega="auto"`` only: longest period (samples) the FFT search considers, so
         that slips and trends in the calibration window do not pass for the dominant
         oscillation (see :func:`grandata.models.dominant_frequency`). None: no limit.
-    omega_search : {"prominence", "power"}
-        ``omega="auto"`` only: the periodogram bin with the largest peak over the local
-        background (default) or the largest power.
+    omega_search : {"robust", "power"}
+        ``omega="auto"`` only: the median-of-segments periodogram peak refined at full
+        resolution (default, robust to slips in the window) or the plain largest power
+        (see :func:`grandata.models.dominant_frequency`).
     cov_cap : float
         Divergence guard: the filter re-initializes when a diagonal entry of the
         scaled prior covariance R exceeds ``cov_cap`` times the same entry of the
@@ -133,7 +134,7 @@ class ModelSpec:
     level0: float | None = None
     calibration: float = 0.1
     max_period: float | None = 200.0
-    omega_search: str = "prominence"
+    omega_search: str = "robust"
     cov_cap: float = 1e10
     ekf_floor: float = 1e-12
     name: str = ""
@@ -181,8 +182,8 @@ class ModelSpec:
             if mp <= 2:
                 raise ValueError(f"ModelSpec.max_period must be > 2 samples or None, got {mp}")
             object.__setattr__(self, "max_period", mp)
-        if self.omega_search not in ("prominence", "power"):
-            raise ValueError(f"ModelSpec.omega_search must be 'prominence' or 'power', got {self.omega_search!r}")
+        if self.omega_search not in ("robust", "power"):
+            raise ValueError(f"ModelSpec.omega_search must be 'robust' or 'power', got {self.omega_search!r}")
         cal = _check_positive("calibration", self.calibration)
         if cal > 1.0:
             raise ValueError(f"ModelSpec.calibration must be in (0, 1], got {cal}")

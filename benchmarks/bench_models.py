@@ -1,0 +1,267 @@
+"""Benchmark of grandata.models on a 5e5-sample series, and the two measured model choices.
+
+Run: ``/work/main/.venv/bin/python benchmarks/bench_models.py [--repeat 5] [--quick]``.
+Prints the tables and writes ``benchmarks/results/models.json``.
+
+Throughput (samples/s, median of ``--repeat`` runs for grandata, fewer for slow peers):
+
+* grandata's discount filter, v_x model (level + 2 harmonics, n = 5, delta 0.6) and f_plr
+  model (linear trend + 2 harmonics, n = 6), the EKF (exponential, W2B0) and the log-linear
+  alternative, and the streaming filter (one Python call per sample);
+* statsmodels ``UnobservedComponents`` filtering with fixed parameters (the same
+  structure: local level + freq_seasonal with 2 harmonics; ``mod.filter(params)`` as
+  grandata's UC path calls it), on the whole series;
+* pybats' normal DLM with ``Discount = full(delta)`` (the same model and numbers: its
+  forecasts are checked equal to grandata's to 1e-8 before its time is reported);
+* pydlm: it has no harmonic component, so a model of the same state size (level +
+  4-state seasonality, delta 0.6), timed on the first 5e4 samples; its textbook covariance
+  update loses symmetry (DESIGN.md) and the number of finite forecasts is reported.
+
+Measured choices (synthetic stick-slip series of :mod:`grandata.models.synthetic`, 5e5
+samples, ground-truth stick windows; diagnostics skip the first 50 samples of each window):
+
+* W2B0: the paper's EKF (exponential level) beside the log-linear model (log y, linear
+  trend, delta 0.67);
+* the paper's prior IG(2, 1e-3) beside ``prior="scale-free"`` for v_x, f_plr, W2B0, in raw
+  units and with the data multiplied by 1e3.
+
+Metrics: re-initializations, std of the stick NME, pooled Ljung-Box ratio Q/df (lags 20),
+Shapiro-Wilk W, median |NME| in slips over median |NME| in sticks ("contrast"), and the
+AUC of |NME| separating slip from stick samples.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from grandata.models import (  # noqa: E402
+    StreamingFilter,
+    diagnostics,
+    preset,
+    resolve,
+    run,
+)
+from grandata.models.components import build_state_space  # noqa: E402
+from grandata.models.discount import discount_filter  # noqa: E402
+from grandata.models.synthetic import stick_slip_series  # noqa: E402
+
+N = 500_000
+
+
+def _median_time(fn, repeat: int) -> float:
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def ours_throughput(y: np.ndarray, spec, repeat: int) -> tuple[float, object]:
+    rs = resolve(y, spec)
+    ss = build_state_space(rs)
+    x = np.log(np.where(y > 0, y, np.nan)) if rs.spec.transform == "log" else y
+    kw = dict(delta=rs.spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=rs.spec.cov_cap,
+              ekf_floor=rs.spec.ekf_floor)
+    discount_filter(x[:1000], ss, **kw)  # compile / load cache
+    out = {}
+
+    def go():
+        out["r"] = discount_filter(x, ss, **kw)
+
+    t = _median_time(go, repeat)
+    return y.size / t, out["r"]
+
+
+def streaming_throughput(y: np.ndarray, spec, n: int = 100_000) -> float:
+    sf = StreamingFilter(resolve(y, spec))
+    sf.update(y[0])
+    t0 = time.perf_counter()
+    for v in y[1:n]:
+        sf.update(v)
+    return (n - 1) / (time.perf_counter() - t0)
+
+
+def uc_throughput(y: np.ndarray, omega: float, repeat: int) -> float:
+    from statsmodels.tsa.statespace.kalman_filter import (
+        MEMORY_NO_FILTERED,
+        MEMORY_NO_GAIN,
+        MEMORY_NO_LIKELIHOOD,
+        MEMORY_NO_PREDICTED,
+        MEMORY_NO_SMOOTHING,
+    )
+    from statsmodels.tsa.statespace.structural import UnobservedComponents
+
+    z = (y - y[0]) / np.std(y[:5000])
+    mod = UnobservedComponents(z, level="llevel", freq_seasonal=[{"period": 2 * math.pi / omega, "harmonics": 2}])
+    mod.ssm.conserve_memory = (MEMORY_NO_FILTERED | MEMORY_NO_PREDICTED | MEMORY_NO_GAIN | MEMORY_NO_LIKELIHOOD
+                               | MEMORY_NO_SMOOTHING)
+    params = np.array([1.0, 1e-3, 1e-3])
+    mod.filter(params)  # warm-up
+    t = _median_time(lambda: mod.filter(params).standardized_forecasts_error, repeat)
+    return y.size / t
+
+
+def uc_fit_time(y: np.ndarray, stick: np.ndarray, spec) -> float:
+    from grandata.models import fit_uc
+
+    t0 = time.perf_counter()
+    fit_uc(y, spec, stick, max_fit_samples=5000)
+    return time.perf_counter() - t0
+
+
+def pybats_throughput(y: np.ndarray, ours_f: np.ndarray, spec, n: int) -> tuple[float, float]:
+    from pybats.dglm import dlm
+
+    rs = resolve(y, spec)
+    ss = build_state_space(rs)
+    nst = ss.n
+    S0 = rs.beta0 / rs.alpha0
+    m0 = ss.m0.copy()
+    m0[ss.i_level] = y[0]
+    a1 = ss.G @ m0
+    R1 = S0 * ss.G @ ss.C0 @ ss.G.T / spec.delta
+    perm = [4, 0, 1, 2, 3]
+    P = np.zeros((nst, nst))
+    for i, j in enumerate(perm):
+        P[i, j] = 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mod = dlm(P @ a1, P @ R1 @ P.T, ntrend=1, seasPeriods=[25], seasHarmComponents=[[1, 2]],
+                  deltrend=spec.delta, delseas=spec.delta, n0=2 * rs.alpha0, s0=S0)
+        mod.G = P @ ss.G @ P.T  # our omega (pybats' seasonal needs an integer period)
+        mod.Discount = np.full((nst, nst), spec.delta)
+        f = np.empty(n)
+        t0 = time.perf_counter()
+        for t in range(1, n + 1):
+            mod.update(y[t])
+            f[t - 1] = np.ravel(mod.param1)[0]
+        dt = time.perf_counter() - t0
+    err = float(np.max(np.abs(f - ours_f[1 : n + 1]) / np.abs(ours_f[1 : n + 1])))
+    return n / dt, err
+
+
+def pydlm_throughput(y: np.ndarray, n: int) -> tuple[float, int]:
+    from pydlm import dlm, seasonality, trend
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = dlm(list(y[:n])) + trend(degree=0, discount=0.6, name="level") + seasonality(period=4, discount=0.6,
+                                                                                         name="s4")
+        m.printInfo = False
+        t0 = time.perf_counter()
+        m.fitForwardFilter()
+        dt = time.perf_counter() - t0
+        pm = np.asarray(m.getMean(filterType="forwardFilter"), dtype=float)
+    return n / dt, int(np.count_nonzero(np.isfinite(pm)))
+
+
+def _auc(pos: np.ndarray, neg: np.ndarray) -> float:
+    from scipy.stats import mannwhitneyu
+
+    return float(mannwhitneyu(pos, neg).statistic / (pos.size * neg.size))
+
+
+def metrics(e: np.ndarray, stick: np.ndarray, n_reinit: int) -> dict:
+    d = diagnostics(e, stick, lags=20, burn_in=50)
+    a = np.abs(e)
+    st = a[stick & np.isfinite(a)]
+    sl = a[~stick & np.isfinite(a)]
+    return {"n_reinit": int(n_reinit), "stick_std": float(np.nanstd(e[stick])), "lb_ratio": d["lb_ratio"],
+            "sw_W": d["sw_stat"], "contrast": float(np.median(sl) / np.median(st)), "auc": _auc(sl, st)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="smaller peers (pybats 2e4, pydlm 1e4 samples)")
+    args = ap.parse_args()
+    series = {k: stick_slip_series(N, k, seed=11) for k in ("v_x", "f_plr", "w2b0")}
+    vx = series["v_x"]
+    res: dict = {"n": N, "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                                      "platform": platform.platform()}}
+
+    # ------------------------------------------------------------------ throughput
+    thr = {}
+    thr["grandata v_x (level+2h, n=5)"], out_vx = ours_throughput(vx.y, preset("v_x"), args.repeat)
+    thr["grandata f_plr (trend+2h, n=6)"], _ = ours_throughput(series["f_plr"].y, preset("f_plr"), args.repeat)
+    thr["grandata w2b0 EKF (exp+2h, n=6)"], _ = ours_throughput(series["w2b0"].y, preset("w2b0"), args.repeat)
+    thr["grandata w2b0 log-linear (n=6)"], _ = ours_throughput(series["w2b0"].y, preset("w2b0_loglinear"),
+                                                              args.repeat)
+    thr["grandata streaming v_x (per call)"] = streaming_throughput(vx.y, preset("v_x"))
+    omega = resolve(vx.y, "v_x").omega
+    thr["statsmodels UC filter (fixed params)"] = uc_throughput(vx.y, omega, max(1, min(3, args.repeat)))
+    n_pyb = 20_000 if args.quick else N - 1
+    thr["pybats dlm (whole-matrix discount)"], pyb_err = pybats_throughput(vx.y, out_vx.f, preset("v_x"), n_pyb)
+    n_pydlm = 10_000 if args.quick else 50_000
+    thr["pydlm (level + 4-state seasonal)"], pydlm_finite = pydlm_throughput(vx.y, n_pydlm)
+    res["throughput_samples_per_s"] = thr
+    ours = thr["grandata v_x (level+2h, n=5)"]
+    res["ratios"] = {
+        "vs statsmodels UC": ours / thr["statsmodels UC filter (fixed params)"],
+        "vs pybats": ours / thr["pybats dlm (whole-matrix discount)"],
+        "vs pydlm": ours / thr["pydlm (level + 4-state seasonal)"],
+        "EKF vs statsmodels UC": thr["grandata w2b0 EKF (exp+2h, n=6)"] / thr["statsmodels UC filter (fixed params)"],
+    }
+    res["checks"] = {"pybats_max_rel_err_f": pyb_err, "pybats_samples": n_pyb,
+                     "pydlm_samples": n_pydlm, "pydlm_finite_forecasts": pydlm_finite}
+    res["uc_fit_seconds_5000_stick_samples"] = uc_fit_time(vx.y, vx.stick, preset("v_x"))
+
+    print(f"\nThroughput on {N:,} samples (median of {args.repeat} for grandata)")
+    print(f"{'implementation':<40} {'samples/s':>14} {'grandata v_x / it':>18}")
+    for k, v in thr.items():
+        print(f"{k:<40} {v:>14,.0f} {ours / v:>18.1f}")
+    print(f"pybats forecasts vs grandata: max rel diff {pyb_err:.2e} over {n_pyb:,} samples")
+    print(f"pydlm: {pydlm_finite:,} finite forecasts out of {n_pydlm:,}")
+    print(f"statsmodels UC MLE fit on 5,000 stick samples: {res['uc_fit_seconds_5000_stick_samples']:.1f} s")
+
+    # ------------------------------------------------------------ EKF vs log-linear
+    w = series["w2b0"]
+    choice = {}
+    for name in ("w2b0", "w2b0_loglinear"):
+        ds = run(w.y, preset(name))
+        choice[name] = metrics(ds.nme.values, w.stick, ds.attrs["n_reinit"])
+    res["w2b0_ekf_vs_loglinear"] = choice
+
+    # ------------------------------------------------------- paper prior vs scale-free
+    prior = {}
+    for kind in ("v_x", "f_plr", "w2b0"):
+        s = series[kind]
+        for label, sp in (("paper IG(2,1e-3)", preset(kind)), ("scale-free", preset(kind, prior="scale-free"))):
+            for factor in (1.0, 1e3):
+                ds = run(s.y * factor, sp)
+                prior[f"{kind} | {label} | x{factor:g}"] = metrics(ds.nme.values, s.stick, ds.attrs["n_reinit"])
+    res["paper_prior_vs_scale_free"] = prior
+
+    def table(title, rows):
+        print(f"\n{title}")
+        print(f"{'model':<36} {'reinit':>6} {'std(stick)':>11} {'LB Q/df':>8} {'SW W':>6} {'contrast':>9} {'AUC':>6}")
+        for k, m in rows.items():
+            print(f"{k:<36} {m['n_reinit']:>6d} {m['stick_std']:>11.4g} {m['lb_ratio']:>8.2f} {m['sw_W']:>6.3f} "
+                  f"{m['contrast']:>9.2f} {m['auc']:>6.3f}")
+
+    table("W2B0: paper's EKF vs log-linear (synthetic, 5e5 samples)", choice)
+    table("Paper prior vs scale-free (synthetic, 5e5 samples; x1e3 = data in other units)", prior)
+
+    out = ROOT / "benchmarks" / "results" / "models.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(res, indent=2))
+    print(f"\nwrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
