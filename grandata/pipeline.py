@@ -235,7 +235,8 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
         fp_mod = fingerprint("models", p.models, fp_meas)
         nme_path = out / "nme.nc"
         _stage("models", nme_path, fp_mod,
-               lambda: _models(p, meas_path, nme_path, fp_mod), results, quiet, force)
+               lambda: _models(p, meas_path, nme_path, fp_mod, quiet), results, quiet,
+               force)
         last, fp_last = nme_path, fp_mod
 
     if p.events is not None:
@@ -250,7 +251,7 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
         from grandata.report.build import build_report
 
         html = build_report(run_path, last, out / "report", timings=results,
-                            options=p.report, scene_path=p.scene_path)
+                            options=p.report, scene_path=p.scene_path, progress=not quiet)
         results.append(StageResult("report", html, False, time.perf_counter() - t0))
         _say(f"[report] {html}", quiet)
     _write_manifest(out, p, results)
@@ -301,17 +302,19 @@ def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool) -> str:
     return f"{', '.join(p.measures)} over {raw.sizes['time']} frames"
 
 
-def _models(p: Plan, meas_path: Path, out: Path, fp: str) -> str:
+def _models(p: Plan, meas_path: Path, out: Path, fp: str, quiet: bool) -> str:
+    from tqdm.auto import tqdm
+
     from grandata.io import write_dataset
     from grandata.models import run_dataset
 
     with xr.open_dataset(meas_path) as src:
         ds = src.load()
-    specs = {m: dict(cfg["spec"]) for m, cfg in p.models.items()}
-    paths = {m: tuple(cfg["paths"]) for m, cfg in p.models.items()}
-    res = run_dataset(ds, specs, paths=paths)
-    write_dataset(_tag(res, fp, p.models, "models"), out)
-    return ", ".join(f"{m} ({'+'.join(paths[m])})" for m in specs)
+    jobs = [(m, path) for m, cfg in p.models.items() for path in cfg["paths"]]
+    for m, path in tqdm(jobs, desc="models", unit="model", disable=quiet):
+        ds = run_dataset(ds, {m: dict(p.models[m]["spec"])}, paths={m: (path,)})
+    write_dataset(_tag(ds, fp, p.models, "models"), out)
+    return ", ".join(f"{m} ({'+'.join(cfg['paths'])})" for m, cfg in p.models.items())
 
 
 def _events(p: Plan, in_path: Path, out: Path, fp: str) -> str:

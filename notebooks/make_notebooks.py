@@ -37,7 +37,7 @@ import grandata
 from grandata import measures, models, events
 from grandata.report import figures
 
-FRAMES = int(os.environ.get("GRANDATA_NOTEBOOK_FRAMES", "10000"))
+FRAMES = int(os.environ.get("GRANDATA_NOTEBOOK_FRAMES", "25000"))
 RUN = Path(os.environ.get("GRANDATA_NOTEBOOK_RUN",
                           Path(tempfile.gettempdir()) / f"grandata_notebook_{FRAMES}.nc"))"""),
 ("md", """## 1. The run (sec. II.A)
@@ -107,8 +107,13 @@ an.summary()"""),
 ("code", """figs, skipped = figures.all_figures(an, run=run)
 print("drawn:", list(figs))
 print("skipped:", skipped)"""),
-("code", """figs["fig07_detection_counts"]"""),
-("code", """figs["fig09_rates"]"""),
+("code", """from IPython.display import display
+
+for stem in ("fig07_detection_counts", "fig09_rates", "fig12_advance_notice"):
+    if stem in figs:          # a figure the run has no data for is skipped, with its reason
+        display(figs[stem])
+    else:
+        print(stem, "skipped:", skipped[stem])"""),
 ("md", """The same analysis as a netCDF file (an `event_*` dimension per table), for other tools:"""),
 ("code", """out = RUN.with_name(RUN.stem + "_events.nc")
 if out.exists():

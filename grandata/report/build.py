@@ -179,7 +179,7 @@ def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int = 1
 def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.PathLike,
                  out_dir: str | os.PathLike, *, timings: Sequence[Any] = (),
                  options: Mapping[str, Any] | None = None,
-                 scene_path: str | os.PathLike | None = None) -> Path:
+                 scene_path: str | os.PathLike | None = None, progress: bool = False) -> Path:
     """Write ``out_dir/report.html`` for an analysed run (EVENTS.nc, or NME.nc).
 
     Parameters
@@ -192,6 +192,8 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         Report folder.
     timings
         :class:`grandata.pipeline.StageResult` of each stage, shown as a table.
+    progress
+        Show a progress bar while the figures are saved.
     options
         The scene's ``[report]`` table (``frame``: snapshot frame for fig. 1a).
     """
@@ -263,7 +265,7 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         sections.append(Section("Timings", tables={"Wall time of each stage": tt}))
     title = "grandata report"
     sub = f"Scene {scene_path}." if scene_path else ""
-    return write_report(out_dir, title, sections, subtitle=sub)
+    return write_report(out_dir, title, sections, subtitle=sub, progress=progress)
 
 
 _CAPTIONS = {

@@ -87,14 +87,17 @@ def _table_html(caption: str, df: pd.DataFrame) -> str:
 
 
 def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Section], *,
-                 subtitle: str = "", dpi: int = 110) -> Path:
+                 subtitle: str = "", dpi: int = 110, progress: bool = False) -> Path:
     """Write ``out_dir/report.html`` and its figures; return the HTML path.
 
     The HTML is written to a temporary name and renamed, so a report on disk is complete.
     Figures are closed after saving.
     """
     import matplotlib.pyplot as plt
+    from tqdm.auto import tqdm
 
+    bar = tqdm(total=sum(len(s.figures) for s in sections), desc="report", unit="figure",
+               disable=not progress)
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
@@ -115,9 +118,11 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
             png = figdir / f"{stem}.png"
             fig.savefig(png, dpi=dpi, bbox_inches="tight")
             plt.close(fig)
+            bar.update()
             cap = sec.captions.get(stem, stem)
             parts.append(f"<figure><img src='figures/{png.name}' alt='{html.escape(stem)}'>"
                          f"<figcaption>{html.escape(cap)}</figcaption></figure>")
+    bar.close()
     parts.append(_IMAGE_CHECK)
     parts.append("</body></html>")
     path = out / "report.html"
