@@ -431,6 +431,7 @@ def fig7_detection_counts(source: Any, path: str = "dlm", xscale: str = "auto") 
         ax.set_ylabel("number of events")
         ax.set_title(t, loc="left", fontsize="small")
         ax.set_yscale("symlog", linthresh=1)
+        ax.set_ylim(bottom=0)  # counts: no negative decades on the symlog axis
     ax_a.legend(fontsize="x-small")
     ax_b.legend(fontsize="x-small")
     return fig
