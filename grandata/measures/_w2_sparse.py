@@ -453,9 +453,21 @@ def _ssp(
                     r_lo = r
                     r_hi = r + 1
             else:
-                # forward arcs hub -> b_k
+                # forward arcs hub -> b_k: free columns first, for a tight bound
                 for k in range(m):
-                    if done[k] or col2row[k] == _DIAG:
+                    if col2row[k] == _FREE:
+                        nd = key + db[k] + phub - pb[k]
+                        if nd < dist[k] and nd < bound:
+                            if dist[k] == np.inf:
+                                touched[n_t] = k
+                                n_t += 1
+                            dist[k] = nd
+                            pred_col[k] = _DIAG
+                            pred_edge[k] = -1
+                            size = _heap_push(hk, hv, size, nd, k)
+                            bound = nd
+                for k in range(m):
+                    if done[k] or col2row[k] == _DIAG or col2row[k] == _FREE:
                         continue
                     nd = key + db[k] + phub - pb[k]
                     if nd < dist[k] and nd < bound:
@@ -719,27 +731,33 @@ def _certify(
     p: float,
     q: float,
     tol: float,
+    per_row: int,
     out_i: NDArray[np.int64],
     out_j: NDArray[np.int64],
+    n_out: NDArray[np.int64],
 ) -> int:
     """Check ``c_ij + pot_a[i] - pb[j] >= -tol`` for rows ``i`` in ``rows`` and all columns ``j``.
 
-    Returns the number of violating pairs; up to ``len(out_i)`` of them are
-    written to ``out_i``, ``out_j``.  A violation needs ``c_ij < R_i =
-    max(pb) - pot_a[i] - tol``.  Non-candidate columns of row ``i`` have
-    ``c_ij >= kth[i]^p`` (they are not among its nearest neighbours), so a
-    row with ``kth[i]^p >= R_i`` passes at once; otherwise the columns
-    whose birth is within ``R_i^{1/p}`` of ``a_i``'s (``c_ij >= |birth
-    gap|^p`` for any ``L_q``) are checked one by one.
+    Returns the number of violating pairs.  For each violating row, its
+    ``per_row`` most violated pairs (smallest reduced cost) are written to
+    ``out_i``, ``out_j`` (``n_out[0]`` of them; ``out_i`` must hold
+    ``per_row * len(rows)``).  A violation needs ``c_ij < R_i = max(pb) -
+    pot_a[i] - tol``.  Non-candidate columns of row ``i`` have ``c_ij >=
+    kth[i]^p`` (they are not among its nearest neighbours), so a row with
+    ``kth[i]^p >= R_i`` passes at once; otherwise the columns whose birth is
+    within ``R_i^{1/p}`` of ``a_i``'s (``c_ij >= |birth gap|^p`` for any
+    ``L_q``) are checked one by one.
     """
     m = bx.shape[0]
-    max_out = out_i.shape[0]
     gmax = -np.inf
     for j in range(m):
         if pb[j] > gmax:
             gmax = pb[j]
     inv_p = 1.0 / p
     nviol = 0
+    w = 0
+    best_rc = np.empty(per_row)
+    best_j = np.empty(per_row, dtype=np.int64)
     for s in range(rows.shape[0]):
         i = rows[s]
         pi = pot_a[i] + tol
@@ -759,18 +777,31 @@ def _certify(
             else:
                 hi = mid
         xhi = x + r
+        cnt = 0
         for t in range(lo, m):
             if bx[t] > xhi:
                 break
             if abs(by[t] - y) >= r:
                 continue
             j = b_order[t]
-            c = _powp(_ground(bx[t] - x, by[t] - y, q), p)
-            if c + pi < pb[j]:
-                if nviol < max_out:
-                    out_i[nviol] = i
-                    out_j[nviol] = j
+            rc = _powp(_ground(bx[t] - x, by[t] - y, q), p) + pi - pb[j]
+            if rc < 0.0:
                 nviol += 1
+                if cnt < per_row or rc < best_rc[per_row - 1]:
+                    u = cnt if cnt < per_row else per_row - 1
+                    while u > 0 and best_rc[u - 1] > rc:
+                        best_rc[u] = best_rc[u - 1]
+                        best_j[u] = best_j[u - 1]
+                        u -= 1
+                    best_rc[u] = rc
+                    best_j[u] = j
+                    if cnt < per_row:
+                        cnt += 1
+        for u in range(cnt):
+            out_i[w] = i
+            out_j[w] = best_j[u]
+            w += 1
+    n_out[0] = w
     return nviol
 
 
@@ -869,6 +900,154 @@ class _NotCertified(RuntimeError):
     """The sparse solve could not be certified within the round limit (caller falls back)."""
 
 
+@nb.njit(cache=True)
+def _w2_power_kernel(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    p: float,
+    q: float,
+    k: int,
+    k_back: int,
+    arr_steps: int,
+    max_rounds: int,
+    per_row: int,
+    info: NDArray[np.int64],
+) -> float:
+    """Certified sparse solve of ``W_p^p(A, B)`` for non-empty ``A`` and ``B``.
+
+    Returns the optimal cost, or NaN when no certificate was reached within
+    ``max_rounds`` rounds.  ``info`` receives ``rounds, edges, violations,
+    paths, scanned columns, hub scans``.
+    """
+    n = a.shape[0]
+    m = b.shape[0]
+    da = _diag_costs(a, p, q)
+    db = _diag_costs(b, p, q)
+    ob = np.argsort(b[:, 0], kind="mergesort")
+    bx = np.empty(m)
+    by = np.empty(m)
+    for t in range(m):
+        bx[t] = b[ob[t], 0]
+        by[t] = b[ob[t], 1]
+    knn_ab = np.empty((n, k), dtype=np.int64)
+    kth = np.empty(n)
+    _knn_sweep(a, bx, by, ob, k, q, knn_ab, kth)
+    knn_ba = np.empty((m, k_back), dtype=np.int64)
+    if k_back > 0:
+        oa = np.argsort(a[:, 0], kind="mergesort")
+        ax = np.empty(n)
+        ay = np.empty(n)
+        for t in range(n):
+            ax[t] = a[oa[t], 0]
+            ay[t] = a[oa[t], 1]
+        _knn_sweep(b, ax, ay, oa, k_back, q, knn_ba, np.empty(m))
+    extra_i = np.empty(0, dtype=np.int64)
+    extra_j = np.empty(0, dtype=np.int64)
+    row2col = np.full(n, _FREE, dtype=np.int64)
+    row2edge = np.full(n, -1, dtype=np.int64)
+    col2row = np.full(m, _FREE, dtype=np.int64)
+    pa = np.zeros(n)
+    pb = np.zeros(m)
+    hub = np.zeros(1)
+    hub_excess = np.array([m - n], dtype=np.int64)
+    out_i = np.empty(per_row * n, dtype=np.int64)
+    out_j = np.empty(per_row * n, dtype=np.int64)
+    n_out = np.zeros(1, dtype=np.int64)
+    rows = np.arange(n)
+    pot_prev = np.empty(n)
+    counters = np.zeros(2, dtype=np.int64)
+    eps = np.finfo(np.float64).eps
+    rounds = 0
+    total_viol = 0
+    paths = 0
+    certified = False
+    n_edges = 0
+    while rounds < max_rounds:
+        rounds += 1
+        indptr, indices = _build_csr(n, m, knn_ab, knn_ba, extra_i, extra_j)
+        n_edges = indices.shape[0]
+        cost = _edge_costs(a, b, indptr, indices, p, q)
+        violated = np.unique(out_i[: n_out[0]])
+        if rounds == 1:
+            _greedy_start(indptr, indices, cost, da, db, row2col, row2edge, col2row, pa, pb,
+                          hub_excess)
+            if arr_steps > 0:
+                _row_reduction(indptr, indices, cost, da, row2col, row2edge, col2row, pa, pb,
+                               hub, arr_steps * n)
+        else:
+            _remap_edges(indptr, indices, row2col, row2edge)
+            _reopen_rows(violated, indptr, indices, cost, da, row2col, row2edge, col2row,
+                         pa, pb, hub, hub_excess)
+        paths += _ssp(indptr, indices, cost, da, db, row2col, row2edge, col2row,
+                      pa, pb, hub, hub_excess, counters)
+        pot_a = _row_potentials(row2col, row2edge, cost, pa, pb, hub[0], da)
+        if rounds > 1:
+            # column potentials never increase: only rows whose potential went down can
+            # fail, and the rows that failed last time (only their worst pairs were added)
+            recheck = pot_a < pot_prev
+            recheck[violated] = True
+            rows = np.nonzero(recheck)[0]
+        scale = max(da.max(), db.max(), np.abs(pb).max(), np.abs(pot_a).max(), abs(hub[0]))
+        tol = 64.0 * eps * max(scale, 1e-300)
+        nviol = _certify(rows, a, bx, by, ob, kth, pot_a, pb, p, q, tol, per_row,
+                         out_i, out_j, n_out)
+        if nviol == 0:
+            certified = True
+            break
+        pot_prev[:] = pot_a
+        total_viol += nviol
+        extra_i = np.concatenate((extra_i, out_i[: n_out[0]]))
+        extra_j = np.concatenate((extra_j, out_j[: n_out[0]]))
+    info[0] = rounds
+    info[1] = n_edges
+    info[2] = total_viol
+    info[3] = paths
+    info[4] = counters[0]
+    info[5] = counters[1]
+    if not certified:
+        return np.nan
+    return _matching_cost(a, b, da, db, row2col, p, q)
+
+
+@nb.njit(cache=True)
+def w2_distance_kernel(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    p: float,
+    q: float,
+    k: int,
+    k_back: int,
+    arr_steps: int,
+    max_rounds: int,
+    per_row: int,
+    info: NDArray[np.int64],
+) -> float:
+    """``W_p(A, B)`` of validated diagrams (either may be empty); NaN if not certified.
+
+    Both diagrams are first multiplied by the power of two ``s`` that brings
+    their largest coordinate into [1, 2): exact in binary floating point,
+    and ``W_p(sA, sB) = s W_p(A, B)``, so costs ``distance^p`` can neither
+    overflow nor underflow for huge or tiny coordinates.
+    """
+    n = a.shape[0]
+    m = b.shape[0]
+    big = 0.0
+    for i in range(n):
+        big = max(big, abs(a[i, 0]), abs(a[i, 1]))
+    for j in range(m):
+        big = max(big, abs(b[j, 0]), abs(b[j, 1]))
+    if big == 0.0:
+        return 0.0
+    s = 2.0 ** (-np.floor(np.log2(big)))
+    sa = a * s
+    sb = b * s
+    if n == 0 or m == 0:
+        power = _diag_costs(sa, p, q).sum() + _diag_costs(sb, p, q).sum()
+    else:
+        power = _w2_power_kernel(sa, sb, p, q, k, k_back, arr_steps, max_rounds, per_row, info)
+    return power ** (1.0 / p) / s
+
+
 def wasserstein_power_sparse(
     a: NDArray[np.float64],
     b: NDArray[np.float64],
@@ -878,6 +1057,7 @@ def wasserstein_power_sparse(
     k_back: int | None = 0,
     arr_steps: int = 2,
     max_rounds: int = 50,
+    per_row: int = 4,
     stats: dict | None = None,
 ) -> float:
     """``W_p^p(A, B)`` exactly, by a certified sparse transshipment.
@@ -885,7 +1065,7 @@ def wasserstein_power_sparse(
     Parameters
     ----------
     a, b : numpy.ndarray
-        Validated ``(n, 2)`` and ``(m, 2)`` float64 diagrams.
+        Validated, C-contiguous ``(n, 2)`` and ``(m, 2)`` float64 diagrams.
     order, internal_p : float
         Wasserstein order ``p`` and ground metric ``L_q``.
     k : int, default 8
@@ -896,95 +1076,39 @@ def wasserstein_power_sparse(
         Budget of augmenting-row-reduction steps, per row, before the
         shortest paths.
     max_rounds : int, default 50
-        Solve / certificate rounds before giving up (``_NotCertified``).
+        Solve / certificate rounds before giving up.
+    per_row : int, default 4
+        Pairs added per violating row after a failed certificate (its most
+        violated ones).
     stats : dict, optional
         If given, filled with ``rounds`` (solve + certificate rounds),
-        ``edges``, ``violations`` (pairs added by failed certificates) and
-        ``paths`` (augmenting paths).
+        ``edges``, ``violations`` (pairs added by failed certificates),
+        ``paths`` (augmenting paths), ``scanned`` and ``hub_scans``
+        (Dijkstra work).
 
     Returns
     -------
     float
         The optimal total cost ``W_p^p``, summed from the original costs of
         the optimal matching.
+
+    Raises
+    ------
+    _NotCertified
+        If no certificate was reached within ``max_rounds`` rounds.
     """
     n, m = a.shape[0], b.shape[0]
-    da = _diag_costs(a, order, internal_p)
-    db = _diag_costs(b, order, internal_p)
     if n == 0 or m == 0:
-        return float(da.sum() + db.sum())
+        return float(_diag_costs(a, order, internal_p).sum()
+                     + _diag_costs(b, order, internal_p).sum())
     if k_back is None:
         k_back = k
-    ob = np.argsort(b[:, 0], kind="stable")
-    bx = np.ascontiguousarray(b[ob, 0])
-    by = np.ascontiguousarray(b[ob, 1])
-    knn_ab = np.empty((n, k), dtype=np.int64)
-    kth = np.empty(n)
-    _knn_sweep(a, bx, by, ob, k, internal_p, knn_ab, kth)
-    knn_ba = np.empty((m, k_back), dtype=np.int64)
-    if k_back > 0:
-        oa = np.argsort(a[:, 0], kind="stable")
-        _knn_sweep(b, np.ascontiguousarray(a[oa, 0]), np.ascontiguousarray(a[oa, 1]), oa,
-                   k_back, internal_p, knn_ba, np.empty(m))
-    extra_i = np.empty(0, dtype=np.int64)
-    extra_j = np.empty(0, dtype=np.int64)
-    row2col = np.full(n, _FREE, dtype=np.int64)
-    row2edge = np.full(n, -1, dtype=np.int64)
-    col2row = np.full(m, _FREE, dtype=np.int64)
-    pa = np.zeros(n)
-    pb = np.zeros(m)
-    hub = np.zeros(1)
-    hub_excess = np.array([m - n], dtype=np.int64)
-    max_out = 4 * (n + m)
-    out_i = np.empty(max_out, dtype=np.int64)
-    out_j = np.empty(max_out, dtype=np.int64)
-    rows = np.arange(n, dtype=np.int64)
-    rounds = 0
-    total_viol = 0
-    paths = 0
-    nviol = 0
-    overflow = False
-    pot_prev = None
-    counters = np.zeros(2, dtype=np.int64)
-    while True:
-        rounds += 1
-        if rounds > max_rounds:
-            raise _NotCertified(f"no certificate after {max_rounds} rounds")
-        indptr, indices = _build_csr(n, m, knn_ab, knn_ba, extra_i, extra_j)
-        cost = _edge_costs(a, b, indptr, indices, order, internal_p)
-        if rounds == 1:
-            _greedy_start(indptr, indices, cost, da, db, row2col, row2edge, col2row, pa, pb,
-                          hub_excess)
-            if arr_steps > 0:
-                _row_reduction(indptr, indices, cost, da, row2col, row2edge, col2row, pa, pb,
-                               hub, arr_steps * n)
-        else:
-            _remap_edges(indptr, indices, row2col, row2edge)
-            _reopen_rows(np.unique(out_i[: min(nviol, max_out)]), indptr, indices, cost, da,
-                         row2col, row2edge, col2row, pa, pb, hub, hub_excess)
-        paths += _ssp(indptr, indices, cost, da, db, row2col, row2edge, col2row,
-                      pa, pb, hub, hub_excess, counters)
-        pot_a = _row_potentials(row2col, row2edge, cost, pa, pb, hub[0], da)
-        if pot_prev is not None:
-            # column potentials never increase: only rows whose potential went down can
-            # fail, besides rows whose violations did not fit in out_i last time
-            rows = np.flatnonzero(pot_a < pot_prev).astype(np.int64)
-            if overflow:
-                rows = np.arange(n, dtype=np.int64)
-        scale = max(float(da.max()), float(db.max()), float(np.abs(pb).max()),
-                    float(np.abs(pot_a).max()), abs(float(hub[0])), np.finfo(float).tiny)
-        tol = 64.0 * np.finfo(float).eps * scale
-        nviol = _certify(rows, a, bx, by, ob, kth, pot_a, pb, order, internal_p, tol,
-                         out_i, out_j)
-        if nviol == 0:
-            break
-        pot_prev = pot_a
-        overflow = nviol > max_out
-        total_viol += nviol
-        nv = min(nviol, max_out)
-        extra_i = np.concatenate([extra_i, out_i[:nv]])
-        extra_j = np.concatenate([extra_j, out_j[:nv]])
+    info = np.zeros(6, dtype=np.int64)
+    power = _w2_power_kernel(a, b, float(order), float(internal_p), int(k), int(k_back),
+                             int(arr_steps), int(max_rounds), int(per_row), info)
     if stats is not None:
-        stats.update(rounds=rounds, edges=int(indices.shape[0]), violations=total_viol,
-                     paths=paths, scanned=int(counters[0]), hub_scans=int(counters[1]))
-    return float(_matching_cost(a, b, da, db, row2col, order, internal_p))
+        stats.update(rounds=int(info[0]), edges=int(info[1]), violations=int(info[2]),
+                     paths=int(info[3]), scanned=int(info[4]), hub_scans=int(info[5]))
+    if np.isnan(power):
+        raise _NotCertified(f"no certificate after {max_rounds} rounds")
+    return float(power)

@@ -35,7 +35,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grandata.measures._w2_sparse import _NotCertified, wasserstein_power_sparse
+from grandata.measures._w2_sparse import w2_distance_kernel
 
 __all__ = ["wasserstein", "wasserstein_consecutive"]
 
@@ -163,6 +163,7 @@ def _wasserstein_power_dense(
 
 
 _METHODS = ("sparse", "dense")
+_K_NEAREST = 8  # neighbours per point of the first candidate graph of the sparse solver
 
 
 def _check_method(method: str) -> str:
@@ -193,20 +194,19 @@ def _wasserstein_exact(
     a: NDArray[np.float64], b: NDArray[np.float64], order: float, internal_p: float, method: str
 ) -> float:
     """``W_p`` of validated diagrams by the chosen exact method."""
+    if method == "sparse":
+        info = np.zeros(6, dtype=np.int64)
+        w = float(w2_distance_kernel(a, b, order, internal_p, _K_NEAREST, 0, 2, 200, 4, info))
+        if not np.isnan(w):
+            return w
+        # no certificate within the round limit (never seen): exact dense solve instead
     if a.shape[0] == 0 and b.shape[0] == 0:
         return 0.0
     s = _pow2_scale(a, b)
     if s != 1.0:
         a = a * s
         b = b * s
-    if method == "sparse":
-        try:
-            power = wasserstein_power_sparse(a, b, order, internal_p)
-        except _NotCertified:  # pragma: no cover - safety net, not seen in tests
-            power = _wasserstein_power_dense(a, b, order, internal_p)
-    else:
-        power = _wasserstein_power_dense(a, b, order, internal_p)
-    return power ** (1.0 / order) / s
+    return _wasserstein_power_dense(a, b, order, internal_p) ** (1.0 / order) / s
 
 
 def wasserstein(
