@@ -48,6 +48,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -138,16 +139,89 @@ def _check_state(layer: Layer, what: str) -> None:
             f"limit {MAX_STEP_DISPLACEMENT} d per step); lower dt or check the scene")
 
 
-def _check_frame(fr: Frame, layer: Layer, what: str) -> None:
-    for name in ("x", "y", "vx", "vy", "fn", "ft"):
-        arr = getattr(fr, name)
-        if not np.all(np.isfinite(arr)):
-            bad = int(np.flatnonzero(~np.isfinite(arr))[0])
-            raise SimulationError(f"{what}: non-finite {name} (entry {bad}) at step {fr.step} "
-                                  f"(t = {fr.step * layer.scene.protocol.dt:g} tau_c)")
-    if not (math.isfinite(fr.wall_x) and math.isfinite(fr.wall_y)):
+def _check_frame(fr: Frame, dt: float, what: str) -> None:
+    """Raise SimulationError if a frame has a non-finite value or a particle too fast.
+
+    Works on the extracted arrays only (no LAMMPS call), so it can run in the writer thread.
+    One fused sum detects any NaN/inf; only then are the arrays scanned to name the culprit.
+    """
+    s2 = fr.vx * fr.vx + fr.vy * fr.vy
+    vmax2 = float(s2.max())
+    total = (vmax2 + float(fr.x.sum()) + float(fr.y.sum()) + float(fr.fn.sum())
+             + float(fr.ft.sum()) + fr.wall_x + fr.wall_y)
+    if not math.isfinite(total):
+        for name in ("x", "y", "vx", "vy", "fn", "ft"):
+            arr = np.asarray(getattr(fr, name))
+            if not np.all(np.isfinite(arr)):
+                bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+                raise SimulationError(f"{what}: non-finite {name} (entry {bad}) at step "
+                                      f"{fr.step} (t = {fr.step * dt:g} tau_c)")
         raise SimulationError(f"{what}: non-finite top-wall position at step {fr.step}")
-    _check_state(layer, what)
+    vmax = math.sqrt(vmax2)
+    if vmax * dt > MAX_STEP_DISPLACEMENT:
+        raise SimulationError(
+            f"{what}: exploding kinetic energy at step {fr.step} (t = {fr.step * dt:g} "
+            f"tau_c): a particle moves {vmax * dt:.3g} d per step (speed {vmax:.3g} d/tau_c, "
+            f"limit {MAX_STEP_DISPLACEMENT} d per step); lower dt or check the scene")
+
+
+class _FrameSink:
+    """Assemble, check and append frames in a background thread.
+
+    The main thread only runs LAMMPS and copies each state out (:meth:`Layer.snapshot`);
+    while LAMMPS runs the next frame (ctypes releases the GIL), this thread turns the copy
+    into a frame indexed by particle, checks it and hands it to the writer (which sorts the
+    contacts and writes the part files). The queue is bounded, so memory stays flat. The
+    first error stops the thread; :meth:`put` and :meth:`finish` re-raise it in the main
+    thread. Frames are appended strictly in order; nothing after a bad frame is written.
+    """
+
+    def __init__(self, layer: Layer, writer: Any, skip_below: int, dt: float, what: str,
+                 bar: Any, maxsize: int) -> None:
+        import queue  # noqa: PLC0415
+        import threading  # noqa: PLC0415
+
+        self.layer, self.writer, self.skip_below, self.dt, self.what = layer, writer, skip_below, dt, what
+        self.bar = bar
+        self.error: BaseException | None = None
+        self.q: Any = queue.Queue(maxsize=maxsize)
+        self.thread = threading.Thread(target=self._work, name="grandata-writer", daemon=True)
+        self.thread.start()
+
+    def _work(self) -> None:
+        while True:
+            item = self.q.get()
+            if item is None:
+                return
+            if self.error is not None:
+                continue  # drain after an error, append nothing more
+            f, raw = item
+            try:
+                fr = self.layer.assemble(raw)
+                _check_frame(fr, self.dt, self.what)
+                if f < self.skip_below:
+                    continue  # re-simulated after a resume: already on disk
+                self.writer.append(time=fr.step * self.dt, x=fr.x, y=fr.y, wall_x=fr.wall_x,
+                                   wall_y=fr.wall_y, wall_vx=fr.wall_vx, wall_vy=fr.wall_vy,
+                                   spring_x=fr.spring_x, contact_i=fr.contact_i,
+                                   contact_j=fr.contact_j, fn=fr.fn, ft=fr.ft, vx=fr.vx,
+                                   vy=fr.vy, omega=fr.omega)
+                self.bar.update(1)
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the main thread
+                self.error = exc
+
+    def put(self, f: int, raw: Any) -> None:
+        if self.error is not None:
+            raise self.error
+        self.q.put((f, raw))
+
+    def finish(self) -> None:
+        """Wait until every queued frame is appended (or the first error); re-raise it."""
+        if self.thread.is_alive():
+            self.q.put(None)
+            self.thread.join()
+        if self.error is not None:
+            raise self.error
 
 
 def _run_checked(layer: Layer, steps: int, what: str, *, setup_: bool = False) -> None:
@@ -320,7 +394,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
              frames: int | None = None, resume: bool = False,
              cache_dir: str | os.PathLike | None = None, use_cache: bool = True,
              progress: bool = True, log: str | None = None,
-             extra_attrs: dict[str, Any] | None = None) -> Path:
+             extra_attrs: dict[str, Any] | None = None,
+             timings: dict[str, float] | None = None) -> Path:
     """Simulate a scene on LAMMPS and stream its frames into a raw netCDF run.
 
     Parameters
@@ -342,6 +417,10 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         LAMMPS log file of the recording (None: no log).
     extra_attrs
         More global attributes for the run (e.g. the pipeline's fingerprint).
+    timings
+        If given, filled with wall-clock seconds: ``prepare`` (prepared state, 0 if
+        cached), ``record`` (running LAMMPS, extracting and streaming the frames) and
+        ``finalize`` (the writer's merge of its parts into RUN.nc).
 
     Returns
     -------
@@ -398,8 +477,12 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         if ck.exists():
             raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
                                   f"--resume (resume=True) or remove {ck} and {out}.parts")
+        t_prep = _time.perf_counter()
         state = prepare_state(scene, cache_dir=cache_dir, use_cache=use_cache,
                               progress=progress, log=None)
+        if timings is not None:
+            timings["prepare"] = _time.perf_counter() - t_prep
+            timings["prepare_cached"] = float(state.cached)
         anchor0 = float(state.meta["anchor0"])
         step0 = int(state.meta["step"])
         ck.mkdir(parents=True)
@@ -436,31 +519,43 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     what = f"scene {scene.name!r}"
     try:
         with layer, bar, writer:
-            for f in range(start, n_frames):
-                if f % cf == 0 and f != start:
-                    layer.write_restart(ck / _ckpt_name(f))
-                    _prune(ck, writer.frames_done)
-                _run_checked(layer, oe, what, setup_=(f % cf == 0))
-                if layer.nlocal != layer.n:
-                    raise SimulationError(f"{what}: lost atoms at step {layer.step}: LAMMPS owns "
-                                          f"{layer.nlocal} of {layer.n} particles")
-                fr = layer.frame(omega=omega)
-                expected = step0 + (f + 1) * oe
-                if fr.step != expected:  # pragma: no cover - guards the bookkeeping
-                    raise SimulationError(f"{what}: frame {f} at step {fr.step}, expected {expected}")
-                _check_frame(fr, layer, what)
-                if f < done:
-                    continue  # re-simulated after a resume: already on disk
-                writer.append(time=fr.step * pr.dt, x=fr.x, y=fr.y, wall_x=fr.wall_x,
-                              wall_y=fr.wall_y, wall_vx=fr.wall_vx, wall_vy=fr.wall_vy,
-                              spring_x=fr.spring_x, contact_i=fr.contact_i,
-                              contact_j=fr.contact_j, fn=fr.fn, ft=fr.ft, vx=fr.vx, vy=fr.vy,
-                              omega=fr.omega)
-                bar.update(1)
+            t_rec = _time.perf_counter()
+            sink = _FrameSink(layer, writer, done, pr.dt, what, bar, maxsize=2 * cf)
+            try:
+                for f in range(start, n_frames):
+                    if f % cf == 0 and f != start:
+                        layer.write_restart(ck / _ckpt_name(f))
+                        _prune(ck, writer.frames_done)
+                    _run_checked(layer, oe, what, setup_=(f % cf == 0))
+                    if layer.nlocal != layer.n:
+                        raise SimulationError(f"{what}: lost atoms at step {layer.step}: LAMMPS "
+                                              f"owns {layer.nlocal} of {layer.n} particles")
+                    raw = layer.snapshot(omega=omega)
+                    expected = step0 + (f + 1) * oe
+                    if raw.step != expected:  # pragma: no cover - guards the bookkeeping
+                        raise SimulationError(f"{what}: frame {f} at step {raw.step}, "
+                                              f"expected {expected}")
+                    sink.put(f, raw)
+            except BaseException as main_exc:
+                # append every frame already copied out (up to a bad one), so that an error
+                # or Ctrl-C loses nothing; the writer flushes its buffer on leaving 'with'
+                try:
+                    sink.finish()
+                except BaseException as sink_exc:  # noqa: BLE001
+                    if sink_exc is not main_exc:
+                        raise sink_exc from main_exc  # the earlier failure, seen by the sink
+                raise
+            sink.finish()
+            t_fin = _time.perf_counter()
+            if timings is not None:
+                timings["record"] = t_fin - t_rec
     except SimulationError as exc:
         raise SimulationError(f"{exc}; the {writer.frames_done} frames written before are kept "
                               f"in {writer.parts} (open them with grandata.io.open_run; "
                               f"continue with --resume once fixed)") from exc.__cause__
+    if timings is not None:
+        timings["finalize"] = _time.perf_counter() - t_fin
+        timings.setdefault("prepare", 0.0)
     shutil.rmtree(ck, ignore_errors=True)
     return out
 

@@ -16,6 +16,7 @@ radius`` (checked in tests/test_sim_layer.py against distances recomputed from p
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import tempfile
 from dataclasses import dataclass
@@ -28,7 +29,24 @@ from grandata.sim import setup
 from grandata.sim.engine import new_instance
 from grandata.sim.scene import Scene
 
-__all__ = ["Layer", "Frame"]
+__all__ = ["Layer", "Frame", "RawFrame"]
+
+
+@dataclass
+class RawFrame:
+    """A state copied out of LAMMPS in its local atom order (see :meth:`Layer.snapshot`)."""
+
+    step: int
+    ids: np.ndarray
+    xy: np.ndarray
+    v: np.ndarray
+    image: np.ndarray
+    omega: np.ndarray | None
+    contact_i: np.ndarray
+    contact_j: np.ndarray
+    fn: np.ndarray
+    ft: np.ndarray
+    spring_x: float
 
 
 @dataclass
@@ -54,6 +72,48 @@ class Frame:
     contact_j: np.ndarray
     fn: np.ndarray
     ft: np.ndarray
+
+
+class _Direct:
+    """Thin ctypes access to LAMMPS' C library for the per-frame hot path.
+
+    The ``lammps`` module's wrappers cost 10-40 us per call (they look up data types and
+    re-set ``restype`` on every call); a frame needs about ten of them. These bind their own
+    function objects (a second ``CDLL`` handle on the same library, so the module's
+    ``restype`` juggling is unaffected) and read the same memory.
+    """
+
+    def __init__(self, lmp: Any, local: int, array: int, vector: int, rows: int) -> None:
+        lib = ctypes.CDLL(lmp.lib._name)
+        self.h = lmp.lmp
+        self._ec = lib.lammps_extract_compute
+        self._ec.restype, self._ec.argtypes = ctypes.c_void_p, [ctypes.c_void_p, ctypes.c_char_p,
+                                                                 ctypes.c_int, ctypes.c_int]
+        self._ea = lib.lammps_extract_atom
+        self._ea.restype, self._ea.argtypes = ctypes.c_void_p, [ctypes.c_void_p, ctypes.c_char_p]
+        self._eg = lib.lammps_extract_global
+        self._eg.restype, self._eg.argtypes = ctypes.c_void_p, [ctypes.c_void_p, ctypes.c_char_p]
+        self.local, self.array, self.vector, self.rows = local, array, vector, rows
+
+    def nlocal(self) -> int:
+        return ctypes.c_int.from_address(self._eg(self.h, b"nlocal")).value
+
+    def ntimestep(self) -> int:
+        return ctypes.c_int64.from_address(self._eg(self.h, b"ntimestep")).value
+
+    def atom_address(self, name: bytes, two_d: bool) -> int:
+        ptr = self._ea(self.h, name)
+        return ctypes.c_void_p.from_address(ptr).value if two_d else ptr
+
+    def local_array(self, cid: bytes, ncols: int) -> np.ndarray:
+        """Copy of a local compute's array (invokes the compute if not current)."""
+        p = self._ec(self.h, cid, self.local, self.array)
+        nrows = ctypes.c_int.from_address(self._ec(self.h, cid, self.local, self.rows)).value
+        if not p or nrows == 0:
+            return np.empty((0, ncols))
+        row0 = ctypes.c_void_p.from_address(p).value
+        buf = (ctypes.c_double * (nrows * ncols)).from_address(row0)
+        return np.frombuffer(buf, dtype=np.float64).reshape(nrows, ncols).copy()
 
 
 class Layer:
@@ -85,9 +145,11 @@ class Layer:
         self._LOCAL = consts.LMP_STYLE_LOCAL
         self._ARRAY = consts.LMP_TYPE_ARRAY
         self._VECTOR = consts.LMP_TYPE_VECTOR
+        self._direct = _Direct(lmp, consts.LMP_STYLE_LOCAL, consts.LMP_TYPE_ARRAY,
+                               consts.LMP_TYPE_VECTOR, consts.LMP_SIZE_ROWS)
         self._imgmask = int(lmp.extract_setting("IMGMASK"))
         self._imgmax = int(lmp.extract_setting("IMGMAX"))
-        self._nlocal_ptr = None
+        self._views: dict[str, tuple[int | None, np.ndarray]] = {}
         natoms = int(lmp.get_natoms())
         if natoms != self.n:
             raise ValueError(f"LAMMPS holds {natoms} atoms but scene {scene.name!r} has "
@@ -150,12 +212,12 @@ class Layer:
     @property
     def nlocal(self) -> int:
         """Number of atoms owned by this (single) process."""
-        return int(self.lmp.extract_global("nlocal"))
+        return self._direct.nlocal()
 
     @property
     def step(self) -> int:
         """Current LAMMPS time step."""
-        return int(self.lmp.extract_global("ntimestep"))
+        return self._direct.ntimestep()
 
     def run(self, steps: int, *, setup_: bool = False) -> None:
         """Run ``steps`` steps; ``setup_`` forces LAMMPS' set-up phase (``pre yes``).
@@ -171,6 +233,15 @@ class Layer:
         cmds = ["reset_timestep 0"] if reset else []
         self.lmp.commands_list(cmds + setup.spring_commands(self.scene, anchor0))
         self.spring_on = True
+        self.anchor0 = float(anchor0)
+
+    def anchor(self, step: int) -> float:
+        """Spring anchor at ``step``: ``anchor0 + v_spring * step * dt``.
+
+        The same floating-point operations, in the same order, as LAMMPS' variable
+        ``anchor`` (``v + (v_spring * step) * dt``), hence the same bits (tested).
+        """
+        return self.anchor0 + self.scene.loading.v_spring * float(step) * self.scene.protocol.dt
 
     def set_drag(self, gamma: float) -> None:
         """Add (gamma > 0) or remove (0) a viscous drag on the mobile particles.
@@ -218,50 +289,73 @@ class Layer:
 
     def contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Current contacts: particle indices ``i, j`` and forces ``fn``, ``ft`` (unsorted)."""
-        forces = self.lmp.numpy.extract_compute("contacts", self._LOCAL, self._ARRAY)
-        pairs = self.lmp.numpy.extract_compute("pairs", self._LOCAL, self._ARRAY)
-        if forces is None or pairs is None or len(forces) == 0:
-            e = np.empty(0, dtype=np.int64)
-            return e, e, np.empty(0), np.empty(0)
+        forces = self._direct.local_array(b"contacts", 2)
+        pairs = self._direct.local_array(b"pairs", 2)
         if pairs.shape[0] != forces.shape[0]:  # pragma: no cover - LAMMPS guarantees it
             raise RuntimeError(f"LAMMPS listed {forces.shape[0]} contact forces but "
                                f"{pairs.shape[0]} contact pairs")
         ij = pairs.astype(np.int64) - 1
-        return ij[:, 0], ij[:, 1], forces[:, 0].copy(), forces[:, 1].copy()
+        return ij[:, 0], ij[:, 1], forces[:, 0], forces[:, 1]
 
-    def frame(self, *, omega: bool = False) -> Frame:
-        """Extract the current state as a :class:`Frame` (positions wrapped in x)."""
-        lmp = self.lmp
+    def _atom_view(self, name: str) -> np.ndarray:
+        """numpy view of a per-atom array, rebuilt only when LAMMPS reallocates it."""
+        addr = self._direct.atom_address(name.encode(), name in ("x", "v", "omega"))
+        hit = self._views.get(name)
+        if hit is not None and hit[0] == addr:
+            return hit[1]
+        view = self.lmp.numpy.extract_atom(name)
+        self._views[name] = (addr, view)
+        return view
+
+    def snapshot(self, *, omega: bool = False) -> RawFrame:
+        """Copy the current state out of LAMMPS, as fast as possible (see :meth:`assemble`).
+
+        Only copies, in LAMMPS' local order; :meth:`assemble` (which does not touch
+        LAMMPS, so it may run in another thread) turns it into a :class:`Frame`.
+        """
         nl = self.nlocal
         if nl != self.n:
             raise RuntimeError(f"LAMMPS owns {nl} atoms, expected {self.n} (lost atoms?)")
-        idx = self._ids(nl)
-        xa = lmp.numpy.extract_atom("x")[:nl]
-        va = lmp.numpy.extract_atom("v")[:nl]
-        img = lmp.numpy.extract_atom("image")[:nl]
-        x = np.empty(self.n)
-        y = np.empty(self.n)
-        vx = np.empty(self.n)
-        vy = np.empty(self.n)
-        x[idx] = xa[:, 0]
-        y[idx] = xa[:, 1]
-        vx[idx] = va[:, 0]
-        vy[idx] = va[:, 1]
-        ix = np.empty(self.n, dtype=np.int64)
-        ix[idx] = (img.astype(np.int64) & self._imgmask) - self._imgmax
+        ids = self._atom_view("id")[:nl].copy()
+        xa = self._atom_view("x")[:nl, :2].copy()
+        va = self._atom_view("v")[:nl, :2].copy()
+        img = self._atom_view("image")[:nl].copy()
+        om = self._atom_view("omega")[:nl, 2].copy() if omega else None
+        ci, cj, fn, ft = self.contacts()
+        step = self.step
+        anchor = self.anchor(step) if self.spring_on else float("nan")
+        return RawFrame(step=step, ids=ids, xy=xa, v=va, image=img, omega=om,
+                        contact_i=ci, contact_j=cj, fn=fn, ft=ft, spring_x=anchor)
+
+    def assemble(self, raw: RawFrame) -> Frame:
+        """Turn a :class:`RawFrame` into a :class:`Frame` indexed by particle (no LAMMPS call)."""
+        n = self.n
+        idx = raw.ids - 1
+        xy = np.empty((n, 2))
+        xy[idx] = raw.xy
+        v = np.empty((n, 2))
+        v[idx] = raw.v
+        ix = np.empty(n, dtype=np.int64)
+        ix[idx] = (raw.image.astype(np.int64) & self._imgmask) - self._imgmax
+        x, y, vx, vy = xy[:, 0], xy[:, 1], v[:, 0], v[:, 1]
         top = self.top
-        wall_x = float(np.mean(x[top] + ix[top] * self.width))
+        nt = top.stop - top.start
+        wall_x = float((x[top] + ix[top] * self.width).sum() / nt)
         xw = np.mod(x, self.width)
         xw[xw >= self.width] = 0.0  # np.mod(-1e-17, L) == L
         om = None
-        if omega:
-            om = self._by_index("omega", idx, nl)[:, 2]
-        ci, cj, fn, ft = self.contacts()
-        spring_x = float(lmp.extract_variable("anchor")) if self.spring_on else float("nan")
-        return Frame(step=self.step, x=xw, y=y, vx=vx, vy=vy, omega=om, wall_x=wall_x,
-                     wall_y=float(np.mean(y[top])), wall_vx=float(np.mean(vx[top])),
-                     wall_vy=float(np.mean(vy[top])), spring_x=spring_x, contact_i=ci,
-                     contact_j=cj, fn=fn, ft=ft)
+        if raw.omega is not None:
+            om = np.empty(n)
+            om[idx] = raw.omega
+        return Frame(step=raw.step, x=xw, y=y.copy(), vx=vx.copy(), vy=vy.copy(), omega=om,
+                     wall_x=wall_x, wall_y=float(y[top].sum() / nt),
+                     wall_vx=float(vx[top].sum() / nt), wall_vy=float(vy[top].sum() / nt),
+                     spring_x=raw.spring_x, contact_i=raw.contact_i, contact_j=raw.contact_j,
+                     fn=raw.fn, ft=raw.ft)
+
+    def frame(self, *, omega: bool = False) -> Frame:
+        """Extract the current state as a :class:`Frame` (positions wrapped in x)."""
+        return self.assemble(self.snapshot(omega=omega))
 
     def kinetic_energy(self) -> float:
         """Translational + rotational kinetic energy of the moving particles (m d^2/tau_c^2)."""

@@ -160,6 +160,7 @@ def interaction_commands(scene: Scene) -> list[str]:
         f"group bottom type {TYPE_BOTTOM}",
         f"group top type {TYPE_TOP}",
         f"group mobile type {TYPE_SMALL} {TYPE_LARGE} {TYPE_TOP}",
+        "thermo_style custom step",
         "thermo_modify lost error norm no",
         "thermo 0",
     ]
