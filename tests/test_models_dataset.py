@@ -51,7 +51,8 @@ def test_uc_path_with_given_stick_and_per_measure_paths(measures):
     a = out.nme_uc_v_x.attrs
     assert a["path"] == "uc" and a["uc_n_fit"] == 1500 and a["units"] == "1"
     e = out.nme_uc_v_x.values
-    assert np.nanstd(e[measures.stick.values]) == pytest.approx(1.0, abs=0.3)
+    fitted = measures.stick.values & (np.arange(e.size) < a["uc_fit_end"])
+    assert np.nanstd(e[fitted]) == pytest.approx(1.0, abs=0.15)  # unit variance where the MLE saw the data
 
 
 def test_uc_stick_defaults_to_offline_slips(measures, monkeypatch):

@@ -19,9 +19,23 @@ Quick start::
     ds = run(measures.v_x, preset("v_x"))          # f, q, nme, s, dof, reinit
     nme = run_dataset(measures, {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"})
 
-Measured choices (see ``benchmarks/results/models.md``): the log-linear model of W2B0
-(``preset("w2b0_loglinear")``: log y, linear trend; exact and linear, never diverges)
-beside the paper's EKF, and the paper's prior beside ``prior="scale-free"``.
+Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
+:mod:`grandata.models.synthetic`, 5e5 samples, ground-truth stick windows):
+
+* Speed: the discount filter runs at ~6-7e6 samples/s (v_x model), the EKF at ~4-6e6,
+  80x statsmodels' UC filter and 150x pybats on the same model; the streaming filter at
+  ~3e5 updates/s (one Python call each).
+* W2B0, the paper's EKF vs the log-linear model (``preset("w2b0_loglinear")``: log y,
+  linear trend, delta 0.67): same whiteness (Ljung-Box Q/df ~80 vs ~79), no
+  re-initialization for either on healthy decays; the log-linear NME is near-normal
+  (Shapiro-Wilk W 0.997 vs 0.64) and ~8x larger in the stick regime; the EKF separates
+  slips better (AUC of |NME| 0.989 vs 0.933). The log-linear model is exact, linear and
+  cannot diverge; the EKF stays the default because the paper's T_e = 0.4 belongs to it.
+* The paper's prior IG(2, 1e-3) vs ``prior="scale-free"``: under the paper's prior the
+  stick-regime NME of v_x grows 2.8x when the data's unit shrinks 1000x; the scale-free
+  prior gives the same NME in any unit (to 1e-9 for inputs x1e-9 and x1e9, tested),
+  with the same diagnostics and slip contrast. The prior sets the NME's scale, hence the
+  thresholds T_e, not the fit: the paper's prior stays the default.
 """
 from __future__ import annotations
 

@@ -177,7 +177,7 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
             sa = r.attrs
             for v in ("nme_uc", "f_uc", "q_uc"):
                 attrs = _var_attrs(r[v].attrs, sa, "uc")
-                for k in ("uc_level", "uc_log", "uc_params", "uc_param_names", "uc_n_fit", "uc_converged",
+                for k in ("uc_level", "uc_log", "uc_params", "uc_param_names", "uc_n_fit", "uc_fit_end", "uc_converged",
                           "uc_burn_in"):
                     attrs[k] = sa[k]
                 out[f"{v}_{name}"] = (da.dims, r[v].values, attrs)

@@ -44,8 +44,9 @@ by 1/delta each missing step, a long gap (at delta = 0.6, ~45 samples: the filte
 Divergence guard and re-initialization (the paper: "we re-initialize the filter upon
 encountering filter divergence"): before each forecast the kernel checks that the prior
 mean ``a_t`` is finite, every ``R_t[i, i]`` is positive, finite and at most ``cov_cap``
-times ``C_0[i, i]``, ``Qs_t > 0`` and, for the exponential model, that
-``|level| >= ekf_floor * |level at the last (re-)initialization|``. When one fails, the
+times ``C_0[i, i]`` and, for the exponential model, that R_t is positive definite (a
+Cholesky factorization succeeds) and ``|level| >= ekf_floor * |level at the last
+(re-)initialization|``. When one fails, the
 state restarts from the prior (``m_0`` with the level at the last finite sample,
 ``C_0``), the variance posterior (alpha, beta) is kept, the forecast for that sample
 is made from the restarted state and ``reinit`` is 1 there. For the EKF this is the
@@ -183,8 +184,26 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
                 d = R[i, i]
                 ok = ok and d > 0.0 and d <= capv[i]
             ok = ok and math.isfinite(sa)
-            if exp_kind:
-                ok = ok and abs(a[i_lv]) >= floor * ref
+            if exp_kind and ok:
+                ok = abs(a[i_lv]) >= floor * ref
+                # EKF only (the linear models are PD by construction, tested at 5e6 samples):
+                # Cholesky of R into the free workspace T; a non-positive pivot = not PD
+                for j in range(n):
+                    if not ok:
+                        break
+                    d = R[j, j]
+                    for k in range(j):
+                        d -= T[j, k] * T[j, k]
+                    if not d > 0.0:
+                        ok = False
+                        break
+                    d = math.sqrt(d)
+                    T[j, j] = d
+                    for i in range(j + 1, n):
+                        acc = R[i, j]
+                        for k in range(j):
+                            acc -= T[i, k] * T[j, k]
+                        T[i, j] = acc / d
             if ok:
                 break
             # re-initialize from the prior, level at the last finite sample

@@ -25,6 +25,11 @@ as stick. That includes any slip among them and inflates the fitted variances, s
 real stick windows (e.g. the complement of ``grandata.events.offline_slips(v_x)``,
 which is what :func:`grandata.models.run_dataset` and the CLI do).
 
+Constant variances are the real difference from the discount path: the discount adapts
+W_t to each stick, the UC model keeps the variances of its fit window. On the synthetic
+v_x of :mod:`grandata.models.synthetic` (oscillation amplitude reset by every slip) the
+UC NME has unit variance in the fit window and ~3 in later sticks.
+
 Filter: the whole series with the fitted parameters fixed; ``nme_uc`` is statsmodels'
 ``standardized_forecasts_error`` (unit variance by construction, so its threshold T_e^c
 is not the DLM's). The first ``k_states`` samples are NaN (statsmodels' approximate
@@ -271,7 +276,7 @@ def _to_dataset(f, q, e, fit: UCFit, da, *, name, burn) -> xr.Dataset:
     attrs.update({"path": "uc", "measure": measure, "method": method,
                   "uc_level": fit.kwargs["level"], "uc_log": int(fit.log),
                   "uc_params": np.asarray(fit.params), "uc_param_names": ", ".join(fit.param_names),
-                  "uc_scale": fit.scale, "uc_loc": fit.loc, "uc_n_fit": fit.n_fit, "uc_converged": int(fit.converged),
+                  "uc_scale": fit.scale, "uc_loc": fit.loc, "uc_n_fit": fit.n_fit, "uc_fit_end": fit.fit_end, "uc_converged": int(fit.converged),
                   "uc_burn_in": burn})
     ds.attrs = attrs
     return ds
