@@ -22,9 +22,9 @@ Quick start::
 Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
 :mod:`grandata.models.synthetic`, 5e5 samples, ground-truth stick windows):
 
-* Speed: the discount filter runs at ~6-7e6 samples/s (v_x model), the EKF at ~4-6e6,
-  80x statsmodels' UC filter and 150x pybats on the same model; the streaming filter at
-  ~3e5 updates/s (one Python call each).
+* Speed (CPU time): the discount filter runs at ~7.5e6 samples/s (v_x model), the EKF
+  at ~4.3e6: ~70x statsmodels' UC filter (1.1e5/s) and ~140x pybats (5.3e4/s) on the
+  same model; the streaming filter at ~3.5e5 updates/s (one Python call each).
 * W2B0, the paper's EKF vs the log-linear model (``preset("w2b0_loglinear")``: log y,
   linear trend, delta 0.67): same whiteness (Ljung-Box Q/df ~80 vs ~79), no
   re-initialization for either on healthy decays; the log-linear NME is near-normal
