@@ -201,3 +201,25 @@ def test_single_frame_run() -> None:
     out = M.compute(ds, ALL).load()
     assert np.isnan(out["f_bc"].values).all() and np.isnan(out["w2b0"].values).all()
     assert out["n_contacts"].values.tolist() == [1.0]
+
+
+@pytest.mark.parametrize("chunks, window", [(1, 1), (2, 1), (3, 2), (4, 5), (None, None)])
+def test_evaluate_window_by_window_equals_compute(run, chunks, window) -> None:
+    ref = M.compute(run, ALL).load()
+    out = M.evaluate(run, ALL, chunks=chunks, window_chunks=window)
+    for v in ALL:
+        assert isinstance(out[v].data, np.ndarray)
+        np.testing.assert_array_equal(out[v].values, ref[v].values, err_msg=v)
+        assert out[v].attrs == ref[v].attrs
+
+
+def test_evaluate_names_frames_globally(run) -> None:
+    bad = _corrupt(run, "fn", 11, 0, -1.0)
+    with pytest.raises(M.ContactValidationError, match=r"frame 11 \(time = 2.2\)"):
+        M.evaluate(bad, "f_bc", chunks=2, window_chunks=2)
+
+
+def test_evaluate_progress_bar(run, capsys) -> None:
+    out = M.evaluate(run, "f_bc", chunks=3, window_chunks=2, progress=True)
+    assert np.isnan(out["f_bc"].values[-1])
+    assert "13/13" in capsys.readouterr().err

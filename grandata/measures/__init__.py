@@ -3,7 +3,9 @@
 Lazy, dataset-level entry point:
 
 * :func:`compute` -- ``compute(ds, names=None)``: the measures dataset of a raw run, lazy
-  (one dask task per time chunk, numba kernels inside).
+  (one dask task per time chunk, numba kernels inside);
+* :func:`evaluate` -- the same, computed into memory window by window (memory bounded
+  whatever the length of the run; what ``grandata measures`` uses).
 
 Building blocks on single frames or diagrams, for notebooks:
 
@@ -22,7 +24,7 @@ Measure metadata: :data:`REGISTRY` (name -> :class:`Measure`), :data:`DEFAULT_ME
 from __future__ import annotations
 
 from grandata.measures.contacts import broken_contact_force
-from grandata.measures.core import MEASURES_SCHEMA, compute, default_chunk_frames
+from grandata.measures.core import MEASURES_SCHEMA, compute, default_chunk_frames, evaluate
 from grandata.measures.network import (
     ContactValidationError,
     differential_force_network,
@@ -42,6 +44,7 @@ from grandata.measures.wasserstein import wasserstein, wasserstein_consecutive
 
 __all__ = [
     "compute",
+    "evaluate",
     "persistence_diagram",
     "persistence_diagrams",
     "wasserstein",

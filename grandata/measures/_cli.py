@@ -1,9 +1,12 @@
 """``grandata measures RUN.nc -o MEASURES.nc [--only v_x,f_plr,w2b0,f_bc]``.
 
-Opens the run lazily (:func:`grandata.io.open_run`), builds the lazy measures dataset
-(:func:`grandata.measures.compute`) and writes it with :func:`grandata.io.write_dataset`:
-atomically (``MEASURES.nc.tmp`` then rename) and chunk by chunk under a dask progress bar,
-so memory stays bounded by a few time chunks whatever the length of the run.
+Opens the run lazily (:func:`grandata.io.open_run`), computes the measures chunk by chunk
+with :func:`grandata.measures.evaluate` (lazy dask graphs of a few chunks at a time on the
+threaded scheduler, under a progress bar fed by a dask callback; memory bounded whatever
+the length of the run, the results weighing 8 bytes per frame and measure) and writes them
+atomically with :func:`grandata.io.write_dataset` (``MEASURES.nc.tmp``, fsync, rename).
+The HDF5 chunk cache of the input variables is capped (``--chunk-cache-mb``) so that it
+does not grow with the run either.
 
 The selection comes from, in increasing priority: the default measures, the
 ``[measures] names = [...]`` table of ``--scene``, and ``--only``.
@@ -39,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "merged up to ~32 MiB of input per chunk)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="dask threads (default: one per core)")
+    parser.add_argument("--chunk-cache-mb", type=float, default=8.0, metavar="MB",
+                        help="HDF5 chunk cache per netCDF variable read (default 8 MB; "
+                        "the library default, 64 MB per variable, makes memory grow with the "
+                        "length of the run until it is full)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--force", action="store_true", help="replace OUTPUT if it exists")
 
@@ -61,6 +68,22 @@ def _scene_names(path: str) -> list[str] | None:
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
         raise ValueError(f"{path}: [measures] names must be a list of strings")
     return names
+
+
+def _bound_chunk_cache(mb: float) -> None:
+    """Cap the HDF5 chunk cache of the netCDF variables opened from now on.
+
+    netCDF-C gives every variable a 64 MB chunk cache by default: reading a long run it
+    fills up, so the peak memory would grow with the number of frames (to ~6 x 64 MB for
+    the variables the measures read). The computation reads whole file chunks, so a cache
+    of a few file chunks loses nothing.
+    """
+    import netCDF4
+
+    if not (mb > 0):
+        raise ValueError(f"--chunk-cache-mb must be > 0, got {mb}")
+    _, nelems, preemption = netCDF4.get_chunk_cache()
+    netCDF4.set_chunk_cache(int(mb * 2**20), nelems, preemption)
 
 
 def _auto_chunks(ds, names) -> int | None:
@@ -87,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     import dask
 
     from grandata.io import open_run, write_dataset
-    from grandata.measures import compute
+    from grandata.schema import validate
+    from grandata.measures import evaluate
     from grandata.measures.registry import resolve_names
 
     src = Path(args.input)
@@ -104,15 +128,24 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if dst.exists() and src.exists() and dst.resolve() == src.resolve():
             raise ValueError(f"{dst}: the output must not be the input file")
-        ds = open_run(src)  # the file's own chunks; the computation may merge them
+        if args.chunk_cache_mb is not None:
+            _bound_chunk_cache(args.chunk_cache_mb)
+        # the file's own chunks (the computation may merge them); metadata and a sample of
+        # frames validated through dask (open_run's default sample validation loads the
+        # whole contact_i/contact_j arrays, memory growing with the run's length)
+        ds = open_run(src, validate=False)
+        with dask.config.set(scheduler="synchronous"):
+            validate(ds, full=False)
         chunks = args.chunk_frames if args.chunk_frames else _auto_chunks(ds, names)
-        measures = compute(ds, names, chunks=chunks)
+        if dst.exists() and not args.force:
+            raise FileExistsError(f"{dst}: exists (use --force to replace it)")
         dst.parent.mkdir(parents=True, exist_ok=True)
-        config = {"scheduler": "threads"}
+        config: dict[str, object] = {"scheduler": "threads"}
         if args.workers:
             config["num_workers"] = args.workers
         with dask.config.set(config):
-            write_dataset(measures, dst, overwrite=args.force, progress=not args.no_progress)
+            measures = evaluate(ds, names, chunks=chunks, progress=not args.no_progress)
+        write_dataset(measures, dst, overwrite=args.force)
     except (ValueError, TypeError, KeyError, OSError) as exc:
         print(f"grandata measures: error: {exc}", file=sys.stderr)
         return 1

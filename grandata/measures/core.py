@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import functools
+import os
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -18,12 +19,13 @@ import dask.array as da
 import numpy as np
 import xarray as xr
 from dask.base import tokenize
+from dask.callbacks import Callback
 from numpy.typing import NDArray
 
 from grandata.measures.network import as_contact_block
 from grandata.measures.registry import PARAM_ATTRS, Measure, get, resolve_names
 
-__all__ = ["compute", "MEASURES_SCHEMA", "default_chunk_frames"]
+__all__ = ["compute", "evaluate", "MEASURES_SCHEMA", "default_chunk_frames"]
 
 MEASURES_SCHEMA = "grandata-measures 1.0"
 
@@ -61,8 +63,10 @@ def _run_block(
     kw: dict[str, Any] = dict(params)
     if "role" in vals:
         role = np.asarray(vals.pop("role"))
-        if role.dtype.kind not in "iu" or np.any((role < 0) | (role > 2)):
-            raise ValueError("role must hold the integers 0 (system), 1 (bottom wall), 2 (top wall)")
+        ok = role.dtype.kind in "iuf" and bool(np.all(np.isin(role, (0, 1, 2))))
+        if not ok:
+            raise ValueError("variable 'role' must hold 0 (system), 1 (bottom wall) or "
+                             "2 (top wall) for every particle")
         kw["role"] = np.ascontiguousarray(role, dtype=np.int64)
     if "radius" in vals:
         r = np.asarray(vals.pop("radius"), dtype=np.float64)
@@ -183,7 +187,7 @@ def _params(ds: xr.Dataset, m: Measure) -> dict[str, Any]:
 
 
 def _measure_array(ds: xr.Dataset, m: Measure, tchunks: tuple[int, ...], frame: da.Array,
-                   time: da.Array) -> da.Array:
+                   time: da.Array, frame_offset: int = 0) -> da.Array:
     """Lazy dask array of measure ``m`` along time."""
     _check_dims(ds, m)
     params = _params(ds, m)
@@ -199,7 +203,7 @@ def _measure_array(ds: xr.Dataset, m: Measure, tchunks: tuple[int, ...], frame: 
         args += [arr, ind]
     for v in m.particle_vars:
         args += [da.asarray(ds[v].variable.chunk({"particle": -1}).data), "p"]
-    last_start = nt - tchunks[-1]
+    last_start = frame_offset + nt - tchunks[-1]
     func = functools.partial(_run_block, m.name, last_start, n_particles, params)
     token = tokenize(m.name, last_start, n_particles, params, *args[::2])
     return da.blockwise(
@@ -282,16 +286,25 @@ def compute(
     sel = resolve_names(names)
     if "time" not in ds.dims or ds.sizes["time"] == 0:
         raise ValueError("the run has no frames (dimension 'time' missing or of length 0)")
-    measures = [get(n) for n in sel]
-    needed = sorted({v for m in measures for v in m.frame_vars if v in ds.variables})
+    if "time" not in ds.coords:
+        raise ValueError("the run has no 'time' coordinate")
+    needed = sorted({v for n in sel for v in get(n).frame_vars if v in ds.variables})
     tchunks = _time_chunks(ds, needed, chunks, sel)
+    return _build(ds, sel, tchunks, frame_offset=0)
+
+
+def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
+           frame_offset: int) -> xr.Dataset:
+    """The lazy measures dataset; frames are numbered from ``frame_offset`` in messages."""
+    measures = [get(n) for n in sel]
     nt = ds.sizes["time"]
     tvals = np.asarray(ds["time"].values, dtype=np.float64)
-    frame = da.from_array(np.arange(nt, dtype=np.int64), chunks=(tchunks,))
+    frame = da.from_array(np.arange(frame_offset, frame_offset + nt, dtype=np.int64),
+                          chunks=(tchunks,))
     time = da.from_array(tvals, chunks=(tchunks,))
     data_vars = {}
     for m in measures:
-        arr = _measure_array(ds, m, tchunks, frame, time)
+        arr = _measure_array(ds, m, tchunks, frame, time, frame_offset)
         data_vars[m.name] = xr.Variable(("time",), arr, attrs=_attrs(ds, m))
     attrs = dict(ds.attrs)
     attrs.pop("grandata_partial", None)
@@ -307,4 +320,118 @@ def compute(
     src = ds.encoding.get("source")
     if src:
         out.encoding["source"] = src
+    return out
+
+
+class _WindowProgress(Callback):
+    """A dask callback drawing one progress bar over all the windows of :func:`evaluate`."""
+
+    def __init__(self, total_frames: int) -> None:
+        super().__init__()
+        from tqdm.auto import tqdm
+
+        self.bar = tqdm(total=total_frames, unit="frame", desc="measures", smoothing=0.1)
+        self.base = 0
+        self.frames = 0
+        self.state: dict[str, Any] | None = None
+
+    def window(self, done: int, frames: int) -> None:
+        self.base, self.frames = done, frames
+
+    def _start_state(self, dsk, state) -> None:
+        self.state = state
+
+    def _posttask(self, key, result, dsk, state, worker_id) -> None:
+        ndone = len(state["finished"])
+        ntotal = ndone + len(state["ready"]) + len(state["waiting"]) + len(state["running"])
+        frac = ndone / ntotal if ntotal else 1.0
+        self._advance(self.base + int(frac * self.frames))
+
+    def _advance(self, n: int) -> None:
+        n = min(n, self.bar.total)
+        if n > self.bar.n:
+            self.bar.update(n - self.bar.n)  # tqdm throttles the redraws
+
+    def _finish(self, dsk, state, errored) -> None:
+        if not errored:
+            self._advance(self.base + self.frames)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def evaluate(
+    ds: xr.Dataset,
+    names: str | Iterable[str] | None = None,
+    *,
+    chunks: int | None = None,
+    window_chunks: int | None = None,
+    progress: bool = False,
+) -> xr.Dataset:
+    """Compute the measures of a whole run into memory, with memory bounded by a window.
+
+    The same values as ``compute(ds, names, chunks=chunks).load()``, but evaluated window
+    by window: each window is ``window_chunks`` time chunks (plus the one frame pair
+    measures need after it), built into its own small dask graph and computed on the
+    current scheduler before the next one is read. Peak memory therefore depends on the
+    chunk and window sizes, not on the length of the run -- one big graph lets dask read
+    input chunks far ahead of the (slower) kernels. The results weigh 8 bytes per frame
+    and measure.
+
+    Parameters
+    ----------
+    ds, names, chunks
+        As :func:`compute`.
+    window_chunks : int, optional
+        Time chunks per window (default: 3 per dask worker thread, at least 4).
+    progress : bool, default False
+        Draw one progress bar (tqdm, fed by a dask callback) over the whole run.
+
+    Returns
+    -------
+    xarray.Dataset
+        The measures dataset, numpy-backed, with the attributes of :func:`compute`.
+
+    Raises
+    ------
+    As :func:`compute`; frame-level faults name the frame's position in ``ds``.
+    """
+    import dask
+
+    lazy = compute(ds, names, chunks=chunks)
+    sel = tuple(lazy.data_vars)
+    tchunks = lazy[sel[0]].data.chunks[0]
+    if window_chunks is None:
+        workers = dask.config.get("num_workers", None) or os.cpu_count() or 1
+        window_chunks = max(4, 3 * int(workers))
+    if window_chunks < 1:
+        raise ValueError(f"window_chunks must be >= 1, got {window_chunks}")
+    nt = ds.sizes["time"]
+    starts = np.concatenate([[0], np.cumsum(tchunks)])
+    values = {n: np.empty(nt, np.float64) for n in sel}
+    bar = _WindowProgress(nt) if progress else None
+    try:
+        for w in range(0, len(tchunks), window_chunks):
+            a = int(starts[w])
+            b = int(starts[min(w + window_chunks, len(tchunks))])
+            stop = min(b + 1, nt)  # one more frame for the pair measures at b - 1
+            wchunks = tuple(int(c) for c in tchunks[w:w + window_chunks])
+            if stop > b:
+                wchunks = wchunks[:-1] + (wchunks[-1] + 1,)
+            part = _build(ds.isel(time=slice(a, stop)), sel, wchunks, frame_offset=a)
+            arrays = [part[n].data for n in sel]
+            if bar is not None:
+                bar.window(a, b - a)
+                with bar:
+                    res = dask.compute(*arrays)
+            else:
+                res = dask.compute(*arrays)
+            for n, r in zip(sel, res):
+                values[n][a:b] = r[: b - a]
+    finally:
+        if bar is not None:
+            bar.close()
+    out = lazy.copy()
+    for n in sel:
+        out[n] = xr.Variable(("time",), values[n], attrs=lazy[n].attrs)
     return out
