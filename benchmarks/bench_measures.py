@@ -485,7 +485,9 @@ def table(fr: dict, comp: dict, mem: list[dict]) -> str:
         f"{N_RUN / comp['frames_per_s'] / 3600:.2f} h",
     ]
     if mem:
-        lines += ["", "`grandata measures` verb (all default measures, file chunks of 100 frames):",
+        lines += ["", "`grandata measures` verb, default options (all default measures; file "
+                  "chunks of 100 frames merged into ~32 MiB computation chunks, evaluated "
+                  "6 chunks at a time on 2 threads); peak RSS of the whole process:",
                   "", "| frames | particles | run file MB | peak RSS MB | wall s | frames/s |",
                   "|---:|---:|---:|---:|---:|---:|"]
         for m in mem:

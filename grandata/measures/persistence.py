@@ -249,7 +249,13 @@ def persim_bottleneck(dgm_a: ArrayLike, dgm_b: ArrayLike) -> float:
     return float(persim.bottleneck(_flip(dgm_a, "dgm_a"), _flip(dgm_b, "dgm_b")))
 
 
-def w1b0_frames(ci, cj, fn, nc, role) -> NDArray[np.float64]:
+def w1b0_frames(
+    ci: NDArray[np.int64],
+    cj: NDArray[np.int64],
+    fn: NDArray[np.float64],
+    nc: NDArray[np.int64],
+    role: NDArray[np.int64],
+) -> NDArray[np.float64]:
     """``W1(PD0(t), PD0(t + 1))`` (persim, L2 ground metric) for a validated block.
 
     Returns
@@ -260,7 +266,13 @@ def w1b0_frames(ci, cj, fn, nc, role) -> NDArray[np.float64]:
     return np.array([persim_w1(d[t], d[t + 1]) for t in range(len(d) - 1)], dtype=np.float64)
 
 
-def bottleneck_b0_frames(ci, cj, fn, nc, role) -> NDArray[np.float64]:
+def bottleneck_b0_frames(
+    ci: NDArray[np.int64],
+    cj: NDArray[np.int64],
+    fn: NDArray[np.float64],
+    nc: NDArray[np.int64],
+    role: NDArray[np.int64],
+) -> NDArray[np.float64]:
     """Bottleneck distance between PD0(t) and PD0(t + 1) (persim) for a validated block.
 
     Returns
