@@ -110,3 +110,20 @@ def test_frame_arrays_are_indexed_by_particle(sheared):
     assert np.all(fr.y[role == 1] == 0.0)
     assert np.ptp(fr.vx[role == 2]) == 0.0 and np.ptp(fr.y[role == 2]) < 1e-12
     assert fr.wall_vx == fr.vx[role == 2][0]
+
+
+def test_spring_anchor_has_the_same_bits_as_lammps(sheared):
+    for _ in range(3):
+        sheared.run(17)
+        assert sheared.anchor(sheared.step) == sheared.lmp.extract_variable("anchor")
+
+
+def test_snapshot_then_assemble_equals_frame(sheared):
+    sheared.run(10)
+    a = sheared.frame(omega=True)
+    b = sheared.assemble(sheared.snapshot(omega=True))
+    for name in ("x", "y", "vx", "vy", "omega", "contact_i", "contact_j", "fn", "ft"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    # and the cached numpy views follow LAMMPS' memory: compare with fresh wrapper views
+    nl = sheared.nlocal
+    np.testing.assert_array_equal(sheared._atom_view("x")[:nl], sheared.lmp.numpy.extract_atom("x")[:nl])

@@ -274,3 +274,32 @@ def test_missing_lammps_says_how_to_install(monkeypatch):
         monkeypatch.undo()
         engine.load_lammps.cache_clear()
     assert engine.load_lammps() is not None
+
+
+def test_resume_when_killed_before_the_first_part(tmp_path, cache, monkeypatch):
+    scene = tiny_scene(protocol={"frames": 50})
+    ref = open_run(simulate(scene, tmp_path / "ref.nc", cache_dir=cache, progress=False))
+    out = tmp_path / "early.nc"
+    _inject(monkeypatch, 3, lambda layer: layer.lmp.command("set atom 3 vx 50.0"))
+    with pytest.raises(SimulationError):
+        simulate(scene, out, cache_dir=cache, progress=False)
+    monkeypatch.undo()
+    import shutil
+
+    shutil.rmtree(tmp_path / "early.nc.parts")  # as if killed before the writer started
+    ds = open_run(simulate(scene, out, resume=True, cache_dir=cache, progress=False))
+    for name in ("time",) + FRAME_VARS:
+        np.testing.assert_array_equal(ds[name].values, ref[name].values, err_msg=name)
+
+
+def test_timings_and_wall_x_figure(tmp_path, cache):
+    from grandata.sim.figures import plot_wall_x
+
+    tm: dict = {}
+    out = simulate(tiny_scene(protocol={"frames": 40}), tmp_path / "f.nc", cache_dir=cache,
+                   progress=False, timings=tm)
+    assert {"prepare", "record", "record_cpu", "finalize"} <= set(tm) and tm["record"] > 0
+    png = tmp_path / "wall.png"
+    fig = plot_wall_x(out, path=png)
+    assert png.stat().st_size > 10_000
+    assert "slips" in fig._suptitle.get_text()

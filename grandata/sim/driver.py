@@ -437,7 +437,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     grandata.sim.SceneError
         If the scene is invalid (e.g. dt above the stability limit).
     """
-    from grandata.io import RunWriter  # noqa: PLC0415 - lazy: the writer imports netCDF4
+    from grandata.io import RunWriter, parts_dir  # noqa: PLC0415 - lazy: imports netCDF4
     import grandata  # noqa: PLC0415
 
     if not isinstance(scene, Scene):
@@ -449,6 +449,25 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         raise ValueError(f"frames: must be >= 1, got {n_frames}")
     pr, st = scene.protocol, scene.store
     oe, cf = pr.output_every, st.chunk_frames
+
+    def new_writer(layer: Layer, meta: dict[str, Any]) -> Any:
+        attrs = scene.attrs()
+        attrs.update({
+            "source": f"grandata {grandata.__version__} grandata.sim on {lammps_version()} "
+                      f"(pair_style granular, Python module, numpy extraction)",
+            "history": f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%dT%H:%M:%SZ}: grandata "
+                       f"simulate {scene.path or scene.name} -o {out.name}",
+            "spring_anchor0": meta["anchor0"], "first_frame_step": meta["step0"] + oe,
+            "prepared_state_key": str(meta.get("preparation_key")),
+        })
+        attrs.update(extra_attrs or {})
+        try:
+            return RunWriter(out, radius=layer.radius, mass=layer.mass, role=_roles(layer),
+                             attrs=attrs, max_contacts=_max_contacts(scene),
+                             optional=st.optional, chunk_frames=cf)
+        except Exception:
+            layer.close()
+            raise
 
     if resume:
         meta_path = ck / "meta.json"
@@ -462,15 +481,21 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         if diff:
             raise ValueError(f"{out}: --resume with a scene that differs from the one the run "
                              f"was started with: " + "; ".join(diff))
-        writer = RunWriter.resume(out)
-        done = int(writer.frames_done)
+        anchor0 = float(meta["anchor0"])
+        step0 = int(meta["step0"])
+        writer = None
+        if parts_dir(out).exists():
+            writer = RunWriter.resume(out)
+            done = int(writer.frames_done)
+        else:
+            done = 0  # killed before the writer started: begin at frame 0
         cks = [c for c in _checkpoints(ck) if c <= done]
         if not cks:
             raise SimulationError(f"{ck}: no checkpoint at or before frame {done}; cannot resume")
         start = cks[-1]
-        anchor0 = float(meta["anchor0"])
-        step0 = int(meta["step0"])
         layer = Layer.from_restart(scene, ck / _ckpt_name(start), anchor0=anchor0, log=log)
+        if writer is None:
+            writer = new_writer(layer, meta)
     else:
         if out.exists():
             raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
@@ -495,31 +520,14 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         os.replace(tmp, ck / "meta.json")
         layer = Layer.from_restart(scene, ck / _ckpt_name(0), anchor0=anchor0, log=log)
         start = done = 0
-        attrs = scene.attrs()
-        attrs.update({
-            "source": f"grandata {grandata.__version__} grandata.sim on {lammps_version()} "
-                      f"(pair_style granular, Python module, numpy extraction)",
-            "history": f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%dT%H:%M:%SZ}: grandata "
-                       f"simulate {scene.path or scene.name} -o {out.name}",
-            "spring_anchor0": anchor0, "first_frame_step": step0 + oe,
-            "prepared_state_key": str(state.meta.get("key")),
-        })
-        attrs.update(extra_attrs or {})
-        try:
-            writer = RunWriter(out, radius=layer.radius, mass=layer.mass,
-                               role=_roles(layer), attrs=attrs,
-                               max_contacts=_max_contacts(scene), optional=st.optional,
-                               chunk_frames=cf)
-        except Exception:
-            layer.close()
-            raise
+        writer = new_writer(layer, meta)
 
     omega = st.rotations
     bar = _bar(progress, total=n_frames, initial=done, unit="frame", desc=f"simulate {scene.name}")
     what = f"scene {scene.name!r}"
     try:
         with layer, bar, writer:
-            t_rec = _time.perf_counter()
+            t_rec, c_rec = _time.perf_counter(), _time.process_time()
             sink = _FrameSink(layer, writer, done, pr.dt, what, bar, maxsize=2 * cf)
             try:
                 for f in range(start, n_frames):
@@ -549,6 +557,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
             t_fin = _time.perf_counter()
             if timings is not None:
                 timings["record"] = t_fin - t_rec
+                timings["record_cpu"] = _time.process_time() - c_rec
     except SimulationError as exc:
         raise SimulationError(f"{exc}; the {writer.frames_done} frames written before are kept "
                               f"in {writer.parts} (open them with grandata.io.open_run; "

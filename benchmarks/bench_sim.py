@@ -1,0 +1,548 @@
+"""Benchmarks and physics checks of grandata.sim (issue 3), side by side with the peers.
+
+Run: ``nice .venv/bin/python benchmarks/bench_sim.py`` (about 15 minutes on the 2-core
+machine; ``--only speed,dt`` runs some sections). Writes ``benchmarks/results/sim.json``,
+``benchmarks/results/sim.md`` and ``benchmarks/results/sim_demo_wall_x.png``.
+
+Sections
+--------
+physics   binary collisions (contact time, restitution), resting stack (p L balance),
+          Coulomb limit over a sheared run
+speed     ms/step and ns/particle-step of the demo and paper scenes: a bare LAMMPS run of
+          the same input (one ``run N``, no extraction) vs grandata's recording (numpy
+          extraction + checks + netCDF writing) vs LAMMPS text dumps (``dump custom`` +
+          ``dump local`` every 10 steps, the peer way of getting the data out); same
+          process, interleaved repeats, medians
+dt        error against cost for the time step (same initial state, same window)
+memory    peak RSS of ``simulate`` for 2,000 and 20,000 frames (subprocesses)
+resume    SIGKILL mid-way, validate the parts, --resume, compare bit for bit
+demo      ``grandata simulate grandata/scenes/demo.toml`` from an empty cache and from a
+          warm one; slip count by the offline rule; the wall-x figure
+pressure  the two readings of the paper's p (DESIGN.md's open question), demo size
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import resource
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+RESULTS = ROOT / "benchmarks" / "results"
+PY = sys.executable
+
+from grandata.sim import load_scene, simulate  # noqa: E402
+from grandata.sim.driver import prepare_state  # noqa: E402
+from grandata.sim.layer import Layer  # noqa: E402
+
+
+def _rm(path: Path) -> None:
+    for p in (path, path.with_name(path.name + ".parts"), path.with_name(path.name + ".lammps")):
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
+
+
+def _offline(vx):
+    from grandata.events import offline_slips
+
+    return offline_slips(np.asarray(vx))
+
+
+# ---------------------------------------------------------------------------- physics
+def bench_physics(work: Path) -> dict:
+    from _sim_helpers import collide, layer_roles, tiny_scene, wall_forces
+    from grandata.sim.driver import _relax
+    from grandata.sim.setup import initial_packing
+
+    out: dict = {"collisions": []}
+    for label, r1, r2, wall, expect in (("small-small", 0.5, 0.5, False, 1.0),
+                                        ("small-large", 0.5, 0.625, False,
+                                         math.sqrt((1.5625 / 2.5625) / 0.5)),
+                                        ("large-large", 0.625, 0.625, False, math.sqrt(1.5625)),
+                                        ("small-wall", 0.5, 0.5, True, math.sqrt(2.0))):
+        for dt in (0.001, 0.02):
+            r = collide(r1, r2, dt=dt, wall=wall)
+            out["collisions"].append({"pair": label, "dt": dt, "duration": r["duration"],
+                                      "expected_duration": expect,
+                                      "restitution": r["restitution"], "min_fn": r["min_fn"]})
+    lit = collide(0.5, 0.5, dt=0.001, k_n=math.pi ** 2 / 2)
+    out["literal_pi2_over_2"] = {"duration": lit["duration"], "restitution": lit["restitution"]}
+    # resting stack
+    scene = tiny_scene(loading={"k_spring": 0.0, "v_spring": 0.0, "preload": 0.0},
+                       geometry={"n_particles": 60, "width": 8.0})
+    with Layer.from_packing(scene, initial_packing(scene)) as layer:
+        layer.set_drag(0.05)
+        _relax(layer, 1e-6, 5000.0, "compression", lambda s: None)
+        layer.set_drag(0.0)
+        _relax(layer, 1e-6, 5000.0, "relaxation", lambda s: None)
+        tops, bots = [], []
+        for _ in range(20):
+            layer.run(50)
+            t, b = wall_forces(layer)
+            tops.append(t)
+            bots.append(b)
+    pl = 0.02 * 8.0
+    out["stack"] = {"pL": pl, "top": float(np.mean(tops)), "bottom": float(-np.mean(bots)),
+                    "top_rel_error": float(np.mean(tops) / pl - 1),
+                    "bottom_rel_error": float(-np.mean(bots) / pl - 1)}
+    # Coulomb over a sheared demo-size run
+    demo = load_scene("demo")
+    st = prepare_state(demo, cache_dir=work / "cache")
+    worst, n = 0.0, 0
+    with Layer.from_restart(demo, st.restart, anchor0=st.meta["anchor0"]) as layer:
+        role = layer_roles(layer)
+        for f in range(2000):
+            layer.run(10, setup_=(f == 0))
+            fr = layer.frame()
+            wall = (role[fr.contact_i] > 0) | (role[fr.contact_j] > 0)
+            mu = np.where(wall, demo.material.mu_wall, demo.material.mu)
+            ok = fr.fn > 0
+            if ok.any():
+                worst = max(worst, float(np.max(fr.ft[ok] / (mu[ok] * fr.fn[ok]))))
+            if np.any(fr.ft[~ok] > 0):
+                worst = math.inf
+            n += fr.fn.size
+    out["coulomb"] = {"contacts_checked": n, "max_ft_over_mu_fn": worst}
+    return out
+
+
+# ---------------------------------------------------------------------------- speed
+def _bare(scene, state, frames):
+    oe = scene.protocol.output_every
+    with Layer.from_restart(scene, state.restart, anchor0=state.meta["anchor0"]) as layer:
+        layer.run(oe, setup_=True)
+        t0, c0 = time.perf_counter(), time.process_time()
+        layer.run(frames * oe)
+        return time.perf_counter() - t0, time.process_time() - c0
+
+
+def _dumps(scene, state, frames, tmp: Path):
+    oe = scene.protocol.output_every
+    with Layer.from_restart(scene, state.restart, anchor0=state.meta["anchor0"]) as layer:
+        layer.lmp.commands_list([
+            f"dump da all custom {oe} {tmp / 'a.dump'} id type radius x y vx vy omegaz",
+            f"dump dc all local {oe} {tmp / 'c.dump'} c_pairs[1] c_pairs[2] c_contacts[1] "
+            "c_contacts[2]"])
+        layer.run(oe, setup_=True)
+        t0, c0 = time.perf_counter(), time.process_time()
+        layer.run(frames * oe)
+        dt = time.perf_counter() - t0, time.process_time() - c0
+    for p in tmp.glob("*.dump"):
+        p.unlink()
+    return dt
+
+
+def _recorded(scene, frames, cache: Path, tmp: Path):
+    out = tmp / "rec.nc"
+    _rm(out)
+    tm: dict = {}
+    simulate(scene, out, frames=frames, cache_dir=cache, progress=False, timings=tm)
+    _rm(out)
+    return tm["record"], tm["finalize"], tm["record_cpu"]
+
+
+def bench_speed(work: Path, quick: bool) -> dict:
+    out = {}
+    plan = [("demo", 2000 if quick else 4000, 3), ("paper", 150 if quick else 400, 3)]
+    for name, frames, reps in plan:
+        scene = load_scene(name)
+        if name == "paper":
+            scene = scene.replace(protocol={"transient": 0.0})
+        t0 = time.perf_counter()
+        state = prepare_state(scene, cache_dir=work / "cache")
+        prep = time.perf_counter() - t0
+        n_steps = frames * scene.protocol.output_every
+        rows = {"bare": [], "recorded": [], "finalize": [], "dumps": [], "bare_cpu": [],
+                "recorded_cpu": [], "dumps_cpu": []}
+        for _ in range(reps):
+            w, c = _bare(scene, state, frames)
+            rows["bare"].append(w)
+            rows["bare_cpu"].append(c)
+            w, fin, c = _recorded(scene, frames, work / "cache", work)
+            rows["recorded"].append(w)
+            rows["finalize"].append(fin)
+            rows["recorded_cpu"].append(c)
+            w, c = _dumps(scene, state, frames, work)
+            rows["dumps"].append(w)
+            rows["dumps_cpu"].append(c)
+        med = {k: statistics.median(v) for k, v in rows.items()}
+        n_atoms = scene.n_total
+        out[name] = {
+            "atoms": n_atoms, "frames": frames, "steps": n_steps, "repeats": reps,
+            "prepare_s": prep, "prepare_cached": state.cached,
+            "ms_per_step": {k: med[k] / n_steps * 1e3 for k in ("bare", "recorded", "dumps")},
+            "ns_per_particle_step": {k: med[k] / n_steps / n_atoms * 1e9
+                                     for k in ("bare", "recorded", "dumps")},
+            "ratio_recorded_vs_bare": med["recorded"] / med["bare"],
+            "ratio_dumps_vs_bare": med["dumps"] / med["bare"],
+            "cpu_ratio_recorded_vs_bare": med["recorded_cpu"] / med["bare_cpu"],
+            "finalize_s": med["finalize"], "raw": rows,
+        }
+        print(f"[speed] {name}: {json.dumps(out[name]['ms_per_step'])} ratio "
+              f"{out[name]['ratio_recorded_vs_bare']:.2f}", flush=True)
+    return out
+
+
+# ---------------------------------------------------------------------------- dt
+def bench_dt(work: Path, quick: bool) -> dict:
+    base = load_scene("demo")
+    st = prepare_state(base, cache_dir=work / "cache")
+    a0, step0 = st.meta["anchor0"], st.meta["step"]
+    dts = [0.005, 0.01, 0.02, 0.04, 0.05, 0.1]
+    delta_t = 0.2
+    t_short, t_long = 100.0, (1000.0 if quick else 4000.0)
+    results = {}
+    series = {}
+    for dt in dts:
+        oe = int(round(delta_t / dt))
+        scene = base.replace(protocol={"dt": dt, "output_every": oe})
+        anchor = a0 + base.loading.v_spring * step0 * (base.protocol.dt - dt)
+        nfr = int(round(t_long / delta_t))
+        wx = np.empty(nfr)
+        vx = np.empty(nfr)
+        fn_snap = {}
+        t0 = time.perf_counter()
+        with Layer.from_restart(scene, st.restart, anchor0=anchor) as layer:
+            for f in range(nfr):
+                layer.run(oe, setup_=(f == 0))
+                if f in (99, 499):  # 20 and 100 tau_c
+                    fr = layer.frame()
+                    key = np.minimum(fr.contact_i, fr.contact_j) * 100000 + np.maximum(
+                        fr.contact_i, fr.contact_j)
+                    fn_snap[f] = dict(zip(key.tolist(), fr.fn.tolist()))
+                    wx[f], vx[f] = fr.wall_x, fr.wall_vx
+                else:
+                    wx[f], _ = layer.wall_position()
+                    v = layer._atom_view("v")[: layer.nlocal]
+                    ids = layer._atom_view("id")[: layer.nlocal]
+                    vx[f] = float(v[ids - 1 >= layer.top.start, 0].mean())
+        wall = time.perf_counter() - t0
+        series[dt] = (wx, vx, fn_snap)
+        ev = _offline(vx)
+        sizes = wx[ev["end"].values] - wx[ev["start"].values] if len(ev) else np.array([])
+        results[dt] = {"output_every": oe, "frames": nfr, "wall_s": wall,
+                       "ms_per_frame": wall / nfr * 1e3, "slips": int(len(ev)),
+                       "slips_gt_1d": int(np.sum(sizes > 1.0)),
+                       "mean_size_gt_1d": float(np.mean(sizes[sizes > 1.0])) if np.any(sizes > 1.0) else None,
+                       "total_displacement": float(wx[-1] - wx[0])}
+        print(f"[dt] {dt}: {results[dt]}", flush=True)
+    ref_wx, _, ref_fn = series[dts[0]]
+    n_short = int(round(t_short / delta_t))
+    for dt in dts:
+        wx, _, fn = series[dt]
+        r = results[dt]
+        r["wall_x_err_20tau"] = float(np.max(np.abs(wx[:100] - ref_wx[:100])))
+        r["wall_x_err_100tau"] = float(np.max(np.abs(wx[:n_short] - ref_wx[:n_short])))
+        for f, label in ((99, "20tau"), (499, "100tau")):
+            common = sorted(set(fn[f]) & set(ref_fn[f]))
+            a = np.array([fn[f][k] for k in common])
+            b = np.array([ref_fn[f][k] for k in common])
+            r[f"fn_rel_l2_{label}"] = float(np.linalg.norm(a - b) / np.linalg.norm(b))
+            r[f"contacts_changed_{label}"] = int(len(set(fn[f]) ^ set(ref_fn[f])))
+    return {str(k): v for k, v in results.items()}
+
+
+# ---------------------------------------------------------------------------- memory
+_MEM_SNIPPET = """
+import resource, sys
+sys.path.insert(0, {root!r})
+from grandata.sim import load_scene, simulate
+sc = load_scene("demo").replace(store={{"velocities": True, "tangential_forces": True}})
+simulate(sc, {out!r}, frames={frames}, cache_dir={cache!r}, progress=False)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def bench_memory(work: Path, quick: bool) -> dict:
+    out = {}
+    frames_list = (2000, 20000) if not quick else (500, 5000)
+    for frames in frames_list:
+        dest = work / f"mem{frames}.nc"
+        _rm(dest)
+        t0 = time.perf_counter()
+        res = subprocess.run([PY, "-c", _MEM_SNIPPET.format(root=str(ROOT), out=str(dest),
+                                                            frames=frames,
+                                                            cache=str(work / "cache"))],
+                             capture_output=True, text=True, check=True)
+        out[str(frames)] = {"peak_rss_MiB": int(res.stdout.split()[-1]) / 1024,
+                            "wall_s": time.perf_counter() - t0,
+                            "file_MiB": dest.stat().st_size / 2 ** 20}
+        _rm(dest)
+        print(f"[memory] {frames}: {out[str(frames)]}", flush=True)
+    a, b = (out[str(f)]["peak_rss_MiB"] for f in frames_list)
+    out["ratio"] = b / a
+    return out
+
+
+# ---------------------------------------------------------------------------- resume
+def bench_resume(work: Path, quick: bool) -> dict:
+    from grandata.io import open_run
+    from grandata.schema import validate
+
+    frames = 1500 if quick else 3000
+    scene_path = ROOT / "grandata" / "scenes" / "demo.toml"
+    cache = work / "cache"
+    ref_path, kill_path = work / "ref.nc", work / "killed.nc"
+    _rm(ref_path)
+    _rm(kill_path)
+    simulate(scene_path, ref_path, frames=frames, cache_dir=cache, progress=False)
+    proc = subprocess.Popen([PY, "-m", "grandata.cli", "simulate", str(scene_path), "-o",
+                             str(kill_path), "--frames", str(frames), "--cache-dir", str(cache),
+                             "-q"], cwd=ROOT)
+    parts = kill_path.with_name(kill_path.name + ".parts")
+    while proc.poll() is None:
+        if parts.exists() and len(list(parts.glob("part-*.nc"))) >= frames // 200:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = validate(open_run(kill_path))
+    n_partial = int(partial.sizes["time"])
+    t0 = time.perf_counter()
+    simulate(scene_path, kill_path, frames=frames, resume=True, cache_dir=cache, progress=False)
+    t_resume = time.perf_counter() - t0
+    a, b = open_run(ref_path), open_run(kill_path)
+    equal = {}
+    for name in a.data_vars:
+        if "time" in a[name].dims:
+            equal[name] = bool(np.array_equal(a[name].values, b[name].values, equal_nan=True))
+    equal["time"] = bool(np.array_equal(a.time.values, b.time.values))
+    out = {"frames": frames, "killed_with_signal": -proc.returncode, "frames_at_kill": n_partial,
+           "partial_valid": True, "resume_s": t_resume, "bitwise_equal": equal,
+           "all_equal": all(equal.values())}
+    _rm(ref_path)
+    _rm(kill_path)
+    print(f"[resume] {out}", flush=True)
+    return out
+
+
+# ---------------------------------------------------------------------------- demo
+def bench_demo(work: Path) -> dict:
+    from grandata.io import open_run
+    from grandata.schema import validate
+    from grandata.sim.figures import plot_wall_x
+
+    scene_path = ROOT / "grandata" / "scenes" / "demo.toml"
+    fresh = work / "fresh-cache"
+    shutil.rmtree(fresh, ignore_errors=True)
+    out = {}
+    for label in ("empty cache", "warm cache"):
+        dest = work / "demo.nc"
+        _rm(dest)
+        t0 = time.perf_counter()
+        subprocess.run([PY, "-m", "grandata.cli", "simulate", str(scene_path), "-o", str(dest),
+                        "--cache-dir", str(fresh), "-q"], cwd=ROOT, check=True)
+        out[label] = {"wall_s": time.perf_counter() - t0}
+        print(f"[demo] {label}: {out[label]}", flush=True)
+    meta = json.loads(next((fresh / "states").glob("*.json")).read_text())
+    out["prepare"] = meta["timings"]
+    ds = validate(open_run(work / "demo.nc"))
+    ev = _offline(ds.wall_vx.values)
+    wx = ds.wall_x.values
+    sizes = wx[ev["end"].values] - wx[ev["start"].values]
+    out.update({"frames": int(ds.sizes["time"]), "slips": int(len(ev)),
+                "slips_gt_1d": int(np.sum(sizes > 1.0)),
+                "slip_sizes_d": [round(float(s), 3) for s in sizes],
+                "file_MiB": (work / "demo.nc").stat().st_size / 2 ** 20,
+                "stick_vx_p99": float(np.percentile(np.abs(ds.wall_vx.values[
+                    np.abs(ds.wall_vx.values) < 2e-3]), 99))})
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    plot_wall_x(ds, ev, path=RESULTS / "sim_demo_wall_x.png")
+    print(f"[demo] {out}", flush=True)
+    _rm(work / "demo.nc")
+    return out
+
+
+# ---------------------------------------------------------------------------- pressure
+def bench_pressure(work: Path, quick: bool) -> dict:
+    out = {}
+    frames = 10000 if quick else 30000
+    for unit in ("m d/tau_c^2", "k_n"):
+        scene = load_scene("demo").replace(loading={"pressure_unit": unit})
+        st = prepare_state(scene, cache_dir=work / "cache")
+        vx, wx = np.empty(frames), np.empty(frames)
+        with Layer.from_restart(scene, st.restart, anchor0=st.meta["anchor0"]) as layer:
+            for f in range(frames):
+                layer.run(10, setup_=(f == 0))
+                fr = layer.frame()
+                vx[f], wx[f] = fr.wall_vx, fr.wall_x
+        ev = _offline(vx)
+        sizes = wx[ev["end"].values] - wx[ev["start"].values] if len(ev) else np.array([])
+        # stick-regime ringing: |v_x| maxima in the 500 frames after each large slip's end
+        ring = []
+        for e in ev.itertuples():
+            if wx[e.end] - wx[e.start] > 1.0 and e.end + 500 < frames:
+                ring.append(float(np.max(np.abs(vx[e.end + 50:e.end + 500]))))
+        out[unit] = {"normal_load": scene.normal_load, "frames": frames, "slips": int(len(ev)),
+                     "slips_gt_1d": int(np.sum(sizes > 1.0)),
+                     "post_slip_ringing_max_vx": ring}
+        print(f"[pressure] {unit}: {out[unit]}", flush=True)
+    return out
+
+
+# ---------------------------------------------------------------------------- report
+def _md(res: dict) -> str:
+    L = ["# grandata.sim: benchmarks and physics checks", "",
+         f"Machine: 2 cores shared with the team (load average at start "
+         f"{res['meta']['loadavg'][0]:.1f}); LAMMPS {res['meta']['lammps']}; "
+         f"run under `nice`. Produced by `benchmarks/bench_sim.py` "
+         f"({res['meta']['date']}); medians of interleaved repeats.", ""]
+    if "physics" in res:
+        p = res["physics"]
+        L += ["## Contact model (binary collisions through grandata's LAMMPS set-up)", "",
+              "| pair | dt | contact time (tau_c) | expected | restitution | min fn |",
+              "|---|---|---|---|---|---|"]
+        for c in p["collisions"]:
+            L.append(f"| {c['pair']} | {c['dt']} | {c['duration']:.3f} | "
+                     f"{c['expected_duration']:.3f} | {c['restitution']:.4f} | {c['min_fn']:.1e} |")
+        lit = p["literal_pi2_over_2"]
+        L += ["", f"With the paper's literal k_n = pi^2/2 (and restitution calibrated to 0.5) the "
+              f"small-small collision lasts {lit['duration']:.3f} tau_c (restitution "
+              f"{lit['restitution']:.3f}): outside 1.00 +- 0.02, hence grandata's default k_n = "
+              f"5.2030 (unit collision time, see grandata/sim/contact.py).", "",
+              f"Resting stack (60 disks, width 8, no spring): vertical contact force on the top "
+              f"wall {p['stack']['top']:.6f} vs p L = {p['stack']['pL']:.6f} "
+              f"({100 * p['stack']['top_rel_error']:+.3f} %), on the bottom wall "
+              f"{p['stack']['bottom']:.6f} ({100 * p['stack']['bottom_rel_error']:+.3f} %).", "",
+              f"Coulomb limit: max ft / (mu fn) = {p['coulomb']['max_ft_over_mu_fn']:.12f} over "
+              f"{p['coulomb']['contacts_checked']:,} stored contacts (demo scene, 2,000 frames).", ""]
+    if "speed" in res:
+        L += ["## Speed: recording vs bare LAMMPS vs text dumps (same process, same input)", "",
+              "| scene | atoms | bare LAMMPS ms/step | grandata (numpy + netCDF) ms/step | "
+              "LAMMPS text dumps ms/step | ns/particle-step bare / grandata | ratio grandata/bare "
+              "(wall) | ratio (CPU) | dumps/bare | finalize (s) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+        for name, s in res["speed"].items():
+            m, n = s["ms_per_step"], s["ns_per_particle_step"]
+            L.append(f"| {name} | {s['atoms']} | {m['bare']:.4f} | {m['recorded']:.4f} | "
+                     f"{m['dumps']:.4f} | {n['bare']:.0f} / {n['recorded']:.0f} | "
+                     f"**{s['ratio_recorded_vs_bare']:.2f}** | {s['cpu_ratio_recorded_vs_bare']:.2f} | "
+                     f"{s['ratio_dumps_vs_bare']:.2f} | {s['finalize_s']:.1f} |")
+        L += ["", "grandata = `simulate()`'s recording loop: `run 10` segments, numpy copies of "
+              "positions, velocities and contacts, checks, and the RunWriter (part files); the "
+              "frames are assembled and written in a second thread while LAMMPS runs. CPU ratio = "
+              "process CPU time (both threads) over the bare run's. `finalize` = the writer's "
+              "merge of its parts into the compressed RUN.nc, at the end.", ""]
+    if "dt" in res:
+        L += ["## Time step: error against cost (demo scene, same initial state)", "",
+              "Every run starts from the same prepared state (made at dt = 0.02) and outputs "
+              "every 0.2 tau_c. Errors are against dt = 0.005: top-wall x (max over the first "
+              "20 and 100 tau_c), relative L2 difference of fn over the contacts common to both "
+              "at 20 and 100 tau_c (and how many contacts differ); slip statistics over the "
+              "whole window.", "",
+              "| dt | steps/frame | ms per frame | wall x err 20 tau | wall x err 100 tau | fn rel. "
+              "err 20 tau | fn rel. err 100 tau | contacts differing 20 / 100 tau | slips | "
+              "slips > 1 d | mean size > 1 d | displacement (d) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for dt, r in res["dt"].items():
+            ms = r["mean_size_gt_1d"]
+            L.append(f"| {dt} | {r['output_every']} | {r['ms_per_frame']:.3f} | "
+                     f"{r['wall_x_err_20tau']:.1e} | {r['wall_x_err_100tau']:.1e} | "
+                     f"{r['fn_rel_l2_20tau']:.1e} | {r['fn_rel_l2_100tau']:.1e} | "
+                     f"{r['contacts_changed_20tau']} / {r['contacts_changed_100tau']} | "
+                     f"{r['slips']} | {r['slips_gt_1d']} | {'-' if ms is None else f'{ms:.2f}'} | "
+                     f"{r['total_displacement']:.2f} |")
+        L.append("")
+    if "memory" in res:
+        m = res["memory"]
+        keys = [k for k in m if k != "ratio"]
+        L += ["## Memory", "", "| frames | peak RSS (MiB) | wall (s) | file (MiB) |",
+              "|---|---|---|---|"]
+        for k in keys:
+            L.append(f"| {int(k):,} | {m[k]['peak_rss_MiB']:.0f} | {m[k]['wall_s']:.1f} | "
+                     f"{m[k]['file_MiB']:.1f} |")
+        L += ["", f"Peak RSS ratio {keys[1]} / {keys[0]} frames: **{m['ratio']:.3f}** "
+              f"(demo scene storing vx, vy, ft).", ""]
+    if "resume" in res:
+        r = res["resume"]
+        L += ["## Kill and resume", "",
+              f"`grandata simulate demo --frames {r['frames']}` killed with signal "
+              f"{r['killed_with_signal']} (SIGKILL) at {r['frames_at_kill']} frames on disk; "
+              f"the parts opened and validated; `--resume` completed it in {r['resume_s']:.1f} s. "
+              f"Every frame variable equal bit for bit to an uninterrupted run: "
+              f"**{r['all_equal']}** ({', '.join(k for k, v in r['bitwise_equal'].items() if v)}).",
+              ""]
+    if "demo" in res:
+        d = res["demo"]
+        L += ["## The demo", "",
+              f"`grandata simulate grandata/scenes/demo.toml -o demo.nc`: "
+              f"**{d['empty cache']['wall_s']:.0f} s** from an empty cache (preparing the state: "
+              f"compression + relaxation {d['prepare']['compress_relax_s']:.1f} s, transient "
+              f"{d['prepare']['transient_s']:.1f} s), **{d['warm cache']['wall_s']:.0f} s** with "
+              f"the state cached; {d['frames']:,} frames, {d['file_MiB']:.0f} MiB.", "",
+              f"Slips by the offline rule (|v_x| > 2e-3, v_s = 2.5e-4, 50-output end window): "
+              f"**{d['slips']}**, {d['slips_gt_1d']} of them larger than 1 d; sizes (d): "
+              f"{d['slip_sizes_d']}. 99th percentile of |v_x| below v_l: {d['stick_vx_p99']:.1e}.",
+              "", "![top wall x, slips marked](sim_demo_wall_x.png)", ""]
+    if "pressure" in res:
+        L += ["## Pressure reading (DESIGN.md's open question), demo size", "",
+              "| reading | normal load p L | frames | slips | slips > 1 d | max \\|v_x\\| "
+              "50-500 frames after large slips |", "|---|---|---|---|---|---|"]
+        for unit, r in res["pressure"].items():
+            ring = ", ".join(f"{v:.1e}" for v in r["post_slip_ringing_max_vx"]) or "-"
+            L.append(f"| {unit} | {r['normal_load']:.3f} | {r['frames']:,} | {r['slips']} | "
+                     f"{r['slips_gt_1d']} | {ring} |")
+        L.append("")
+    return "\n".join(L) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", default="physics,speed,dt,memory,resume,demo,pressure")
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (a smoke test)")
+    ap.add_argument("--keep", action="store_true", help="merge into the existing sim.json")
+    args = ap.parse_args()
+    sections = [s.strip() for s in args.only.split(",") if s.strip()]
+    from grandata.sim.engine import lammps_version
+
+    res: dict = {}
+    jpath = RESULTS / "sim.json"
+    if args.keep and jpath.exists():
+        res = json.loads(jpath.read_text())
+    res["meta"] = {"date": time.strftime("%Y-%m-%d %H:%M"), "loadavg": os.getloadavg(),
+                   "lammps": lammps_version(), "quick": args.quick}
+    with tempfile.TemporaryDirectory(prefix="bench-sim-") as tmp:
+        work = Path(tmp)
+        for sec in sections:
+            t0 = time.perf_counter()
+            if sec == "physics":
+                res["physics"] = bench_physics(work)
+            elif sec == "speed":
+                res["speed"] = bench_speed(work, args.quick)
+            elif sec == "dt":
+                res["dt"] = bench_dt(work, args.quick)
+            elif sec == "memory":
+                res["memory"] = bench_memory(work, args.quick)
+            elif sec == "resume":
+                res["resume"] = bench_resume(work, args.quick)
+            elif sec == "demo":
+                res["demo"] = bench_demo(work)
+            elif sec == "pressure":
+                res["pressure"] = bench_pressure(work, args.quick)
+            else:
+                raise SystemExit(f"unknown section {sec!r}")
+            print(f"== {sec} done in {time.perf_counter() - t0:.0f} s", flush=True)
+            RESULTS.mkdir(parents=True, exist_ok=True)
+            jpath.write_text(json.dumps(res, indent=1, default=float))
+            (RESULTS / "sim.md").write_text(_md(res))
+    print((RESULTS / "sim.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
