@@ -312,6 +312,37 @@ def _dfn_merge(i0, j0, w0, i1, j1, w1):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True, nogil=True)
+def _argsort_weights(w):  # pragma: no cover - numba
+    """Stable ascending argsort of finite weights ``>= 0`` (LSD radix sort, 11-bit digits).
+
+    For non-negative IEEE-754 doubles the bit pattern, read as an unsigned integer, sorts
+    like the value, so six counting passes replace the comparison sort (3-4x faster on
+    the ~4,400 edges of a frame; the sort is most of the cost of PD0 and f_plr). ``-0.0``
+    is read as ``+0.0``. Passes whose digit is the same for every key are skipped.
+    """
+    n = w.shape[0]
+    keys = (w + 0.0).view(np.uint64)
+    idx = np.arange(n)
+    tmp = np.empty(n, np.int64)
+    cnt = np.zeros(2049, np.int64)
+    for shift in range(0, 64, 11):
+        cnt[:] = 0
+        for k in range(n):
+            cnt[((keys[k] >> np.uint64(shift)) & np.uint64(2047)) + 1] += 1
+        if n == 0 or cnt.max() == n:
+            continue  # every key has the same digit: the pass would not move anything
+        for b in range(2048):
+            cnt[b + 1] += cnt[b]
+        for k in range(n):
+            e = idx[k]
+            d = (keys[e] >> np.uint64(shift)) & np.uint64(2047)
+            tmp[cnt[d]] = e
+            cnt[d] += 1
+        idx, tmp = tmp, idx
+    return idx
+
+
+@nb.njit(cache=True, nogil=True)
 def _uf_find(parent, a):  # pragma: no cover - numba
     """Root of ``a`` with path halving."""
     while parent[a] != a:

@@ -40,7 +40,13 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grandata.measures.network import _as_edges, _dfn_merge, _fn_edges, _uf_find
+from grandata.measures.network import (
+    _argsort_weights,
+    _as_edges,
+    _dfn_merge,
+    _fn_edges,
+    _uf_find,
+)
 
 __all__ = ["percolation_force", "f_plr", "f_plr_frames", "f_ptb_frames"]
 
@@ -58,7 +64,7 @@ def _percolation_force(ei, ej, ew, keep, side):  # pragma: no cover - numba
     parent = np.arange(n)
     size = np.ones(n, np.int64)
     flags = side.copy()
-    order = np.argsort(ew)
+    order = _argsort_weights(ew)
     for idx in range(ei.shape[0] - 1, -1, -1):
         e = order[idx]
         if not keep[e]:

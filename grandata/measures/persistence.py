@@ -27,6 +27,7 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from grandata.measures.network import (
+    _argsort_weights,
     _as_edges,
     _fn_edges,
     _uf_find,
@@ -62,7 +63,7 @@ def _pd0_edges(ei, ej, ew, n_vertices):  # pragma: no cover - numba
     cbirth = birth.copy()  # birth of the component, valid at its root
     out = np.empty((n_vertices, 2), np.float64)
     k = 0
-    order = np.argsort(ew)
+    order = _argsort_weights(ew)
     for idx in range(m - 1, -1, -1):
         e = order[idx]
         w = ew[e]
