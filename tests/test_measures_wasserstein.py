@@ -282,6 +282,25 @@ def test_column_generation_recovers_from_a_too_sparse_graph() -> None:
         assert_close(np.sqrt(power), pot_w(a, b), f"k=1 pair {t}")
 
 
+def test_restarts_with_more_neighbours_on_very_different_frames() -> None:
+    """Slip-like reshuffles trip the first graph's budgets; restarts stay exact."""
+    dgms = diagram_sequence(4, n_side=30, noise=0.3, n_break=30, n_make=30, rng=31)
+    for t in range(3):
+        a, b = dgms[t], dgms[t + 1]
+        ref = pot_w(a, b)
+        stats: dict = {}
+        power = _w2_sparse.wasserstein_power_sparse(a, b, 2.0, np.inf, stats=stats)
+        assert stats["restarts"] >= 1
+        assert_close(np.sqrt(power), ref, f"restart pair {t}")
+        # force the whole ladder: 2 neighbours, no scan budget to speak of, up to all of B
+        stats = {}
+        power = _w2_sparse.wasserstein_power_sparse(a, b, 2.0, np.inf, k=2, k0=2,
+                                                    scan_budget=0, restart_frac=0.0,
+                                                    stats=stats)
+        assert stats["restarts"] >= 2
+        assert_close(np.sqrt(power), ref, f"ladder pair {t}")
+
+
 def test_sparse_and_dense_agree_on_adversarial_pairs() -> None:
     rng = np.random.default_rng(14)
     cases = [

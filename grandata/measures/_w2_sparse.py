@@ -86,6 +86,7 @@ def _diag_costs(dgm: NDArray[np.float64], p: float, q: float) -> NDArray[np.floa
 
 @nb.njit(cache=True)
 def _knn_sweep(
+    rows: NDArray[np.int64],
     a: NDArray[np.float64],
     bx: NDArray[np.float64],
     by: NDArray[np.float64],
@@ -94,14 +95,16 @@ def _knn_sweep(
     q: float,
     out: NDArray[np.int64],
     kth: NDArray[np.float64],
+    near: NDArray[np.float64],
 ) -> None:
-    """The ``k`` nearest points of ``B`` to each ``a_i``, by a sweep over births.
+    """The ``k`` nearest points of ``B`` to ``a_i`` for ``i`` in ``rows``, by a sweep over births.
 
     ``bx, by`` are the births and deaths of ``B`` sorted by birth and
     ``b_order`` the permutation (``bx[t] = B[b_order[t], 0]``).  Writes the
-    neighbours' indices (into ``B``) to ``out[i, :k]`` and the ``k``-th
-    smallest ``L_q`` distance to ``kth[i]``: every point of ``B`` not in
-    ``out[i]`` is at least that far from ``a_i``.  The sweep starts from the
+    neighbours' indices (into ``B``) to ``out[i, :k]`` (the rest of the row
+    is -1), the smallest ``L_q`` distance to ``near[i]`` and the ``k``-th
+    smallest to ``kth[i]``: every point of ``B`` not in ``out[i]`` is at
+    least that far from ``a_i``.  The sweep starts from the
     ``k`` points nearest in birth and scans outwards while the birth gap is
     below the current ``k``-th distance (``||x||_q >= |x_0|``).  When
     ``m < k`` the row is padded with -1 and ``kth[i] = inf``.
@@ -110,7 +113,8 @@ def _knn_sweep(
     kk = min(k, m)
     bd = np.empty(max(kk, 1))
     bi = np.empty(max(kk, 1), dtype=np.int64)
-    for i in range(a.shape[0]):
+    for s_ in range(rows.shape[0]):
+        i = rows[s_]
         x = a[i, 0]
         y = a[i, 1]
         lo = 0
@@ -160,9 +164,10 @@ def _knn_sweep(
                 bi[u] = t
                 worst = bd[kk - 1]
             t -= 1
-        for s in range(k):
+        for s in range(out.shape[1]):
             out[i, s] = b_order[bi[s]] if s < kk else -1
         kth[i] = worst if kk == k else np.inf
+        near[i] = bd[0] if kk > 0 else np.inf
 
 
 @nb.njit(cache=True)
@@ -272,6 +277,7 @@ def _heap_pop(hk: NDArray[np.float64], hv: NDArray[np.int64], size: int) -> int:
 # ---------------------------------------------------------------------------
 # successive shortest paths on the transshipment network with one diagonal hub
 
+
 _FREE = -1
 _DIAG = -2
 
@@ -329,8 +335,13 @@ def _ssp(
     hub: NDArray[np.float64],
     hub_excess: NDArray[np.int64],
     counters: NDArray[np.int64],
+    scan_budget: int,
 ) -> int:
     """Route every excess to a deficit along shortest paths; return the number of paths.
+
+    Returns -1 instead if more than ``scan_budget`` (>= 0) columns were
+    scanned before all excesses were routed (the state is then a valid but
+    incomplete pseudo-flow).
 
     Network: rows ``a_i`` (supply 1), columns ``b_j`` (demand 1) and the
     diagonal hub (supply ``m - n``), arcs ``a_i -> b_j`` (cost ``c_ij``, the
@@ -357,8 +368,11 @@ def _ssp(
     hk = np.empty(hcap)
     hv = np.empty(hcap, dtype=np.int64)
     n_paths = 0
+    scan0 = counters[0]
     src = 0
     while True:
+        if scan_budget >= 0 and counters[0] - scan0 > scan_budget:
+            return -1
         # next source: a free row, else the hub if it has excess
         while src < n and row2col[src] != _FREE:
             src += 1
@@ -901,37 +915,49 @@ class _NotCertified(RuntimeError):
 
 
 @nb.njit(cache=True)
-def _w2_power_kernel(
+def _w2_attempt(
     a: NDArray[np.float64],
     b: NDArray[np.float64],
+    da: NDArray[np.float64],
+    db: NDArray[np.float64],
+    bx: NDArray[np.float64],
+    by: NDArray[np.float64],
+    ob: NDArray[np.int64],
     p: float,
     q: float,
     k: int,
+    k0: int,
+    near_ratio: float,
     k_back: int,
     arr_steps: int,
     max_rounds: int,
     per_row: int,
+    restart_frac: float,
+    scan_budget: int,
+    row2col: NDArray[np.int64],
     info: NDArray[np.int64],
-) -> float:
-    """Certified sparse solve of ``W_p^p(A, B)`` for non-empty ``A`` and ``B``.
+) -> int:
+    """One certified sparse solve with a given candidate graph; see :func:`_w2_power_kernel`.
 
-    Returns the optimal cost, or NaN when no certificate was reached within
-    ``max_rounds`` rounds.  ``info`` receives ``rounds, edges, violations,
-    paths, scanned columns, hub scans``.
+    Returns 0 when certified (``row2col`` then holds an optimal matching),
+    1 when the first round's shortest paths scanned more than ``scan_budget
+    * n`` columns or its certificate found more than ``restart_frac * n``
+    violating rows (the graph is too sparse for these diagrams: the caller
+    restarts with more neighbours rather than patch it pair by pair),
+    2 when ``max_rounds`` rounds were not enough.  ``info`` accumulates
+    ``rounds, edges, violations, paths, scanned columns, hub scans``.
     """
     n = a.shape[0]
     m = b.shape[0]
-    da = _diag_costs(a, p, q)
-    db = _diag_costs(b, p, q)
-    ob = np.argsort(b[:, 0], kind="mergesort")
-    bx = np.empty(m)
-    by = np.empty(m)
-    for t in range(m):
-        bx[t] = b[ob[t], 0]
-        by[t] = b[ob[t], 1]
-    knn_ab = np.empty((n, k), dtype=np.int64)
+    # candidates: k0 nearest neighbours; k for rows whose nearest neighbour is not
+    # clearly closer than the k0-th (those are the rows whose match may lie further)
+    knn_ab = np.empty((n, max(k, k0)), dtype=np.int64)
     kth = np.empty(n)
-    _knn_sweep(a, bx, by, ob, k, q, knn_ab, kth)
+    near = np.empty(n)
+    _knn_sweep(np.arange(n), a, bx, by, ob, min(k0, k), q, knn_ab, kth, near)
+    if k > k0:
+        hard = np.nonzero(near > near_ratio * kth)[0]
+        _knn_sweep(hard, a, bx, by, ob, k, q, knn_ab, kth, near)
     knn_ba = np.empty((m, k_back), dtype=np.int64)
     if k_back > 0:
         oa = np.argsort(a[:, 0], kind="mergesort")
@@ -940,10 +966,10 @@ def _w2_power_kernel(
         for t in range(n):
             ax[t] = a[oa[t], 0]
             ay[t] = a[oa[t], 1]
-        _knn_sweep(b, ax, ay, oa, k_back, q, knn_ba, np.empty(m))
+        _knn_sweep(np.arange(m), b, ax, ay, oa, k_back, q, knn_ba, np.empty(m), np.empty(m))
     extra_i = np.empty(0, dtype=np.int64)
     extra_j = np.empty(0, dtype=np.int64)
-    row2col = np.full(n, _FREE, dtype=np.int64)
+    row2col[:] = _FREE
     row2edge = np.full(n, -1, dtype=np.int64)
     col2row = np.full(m, _FREE, dtype=np.int64)
     pa = np.zeros(n)
@@ -958,14 +984,11 @@ def _w2_power_kernel(
     counters = np.zeros(2, dtype=np.int64)
     eps = np.finfo(np.float64).eps
     rounds = 0
-    total_viol = 0
-    paths = 0
-    certified = False
-    n_edges = 0
+    status = 2
     while rounds < max_rounds:
         rounds += 1
         indptr, indices = _build_csr(n, m, knn_ab, knn_ba, extra_i, extra_j)
-        n_edges = indices.shape[0]
+        info[1] = indices.shape[0]
         cost = _edge_costs(a, b, indptr, indices, p, q)
         violated = np.unique(out_i[: n_out[0]])
         if rounds == 1:
@@ -978,8 +1001,13 @@ def _w2_power_kernel(
             _remap_edges(indptr, indices, row2col, row2edge)
             _reopen_rows(violated, indptr, indices, cost, da, row2col, row2edge, col2row,
                          pa, pb, hub, hub_excess)
-        paths += _ssp(indptr, indices, cost, da, db, row2col, row2edge, col2row,
-                      pa, pb, hub, hub_excess, counters)
+        budget = scan_budget * n if (rounds == 1 and scan_budget >= 0) else -1
+        n_paths = _ssp(indptr, indices, cost, da, db, row2col, row2edge, col2row,
+                       pa, pb, hub, hub_excess, counters, budget)
+        if n_paths < 0:
+            status = 1
+            break
+        info[3] += n_paths
         pot_a = _row_potentials(row2col, row2edge, cost, pa, pb, hub[0], da)
         if rounds > 1:
             # column potentials never increase: only rows whose potential went down can
@@ -991,21 +1019,81 @@ def _w2_power_kernel(
         tol = 64.0 * eps * max(scale, 1e-300)
         nviol = _certify(rows, a, bx, by, ob, kth, pot_a, pb, p, q, tol, per_row,
                          out_i, out_j, n_out)
+        info[2] += nviol
         if nviol == 0:
-            certified = True
+            status = 0
+            break
+        if rounds == 1 and np.unique(out_i[: n_out[0]]).shape[0] > restart_frac * n:
+            status = 1
             break
         pot_prev[:] = pot_a
-        total_viol += nviol
         extra_i = np.concatenate((extra_i, out_i[: n_out[0]]))
         extra_j = np.concatenate((extra_j, out_j[: n_out[0]]))
-    info[0] = rounds
-    info[1] = n_edges
-    info[2] = total_viol
-    info[3] = paths
-    info[4] = counters[0]
-    info[5] = counters[1]
-    if not certified:
+    info[0] += rounds
+    info[4] += counters[0]
+    info[5] += counters[1]
+    return status
+
+
+@nb.njit(cache=True)
+def _w2_power_kernel(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    p: float,
+    q: float,
+    k: int,
+    k0: int,
+    near_ratio: float,
+    k_back: int,
+    arr_steps: int,
+    max_rounds: int,
+    per_row: int,
+    restart_frac: float,
+    scan_budget: int,
+    info: NDArray[np.int64],
+) -> float:
+    """Certified sparse solve of ``W_p^p(A, B)`` for non-empty ``A`` and ``B``.
+
+    Tries the candidate graph of ``k`` (``k0`` for points with an obvious
+    partner) nearest neighbours; when its first certificate fails on many
+    rows, restarts with 6 times as many neighbours for every point (up to all
+    of ``B``, where the certificate cannot fail).  Returns the optimal cost,
+    or NaN when some attempt ran out of rounds.  ``info`` receives
+    ``rounds, edges, violations, paths, scanned columns, hub scans,
+    restarts``.
+    """
+    n = a.shape[0]
+    m = b.shape[0]
+    da = _diag_costs(a, p, q)
+    db = _diag_costs(b, p, q)
+    ob = np.argsort(b[:, 0], kind="mergesort")
+    bx = np.empty(m)
+    by = np.empty(m)
+    for t in range(m):
+        bx[t] = b[ob[t], 0]
+        by[t] = b[ob[t], 1]
+    row2col = np.empty(n, dtype=np.int64)
+    kk = k
+    kk0 = k0
+    while True:
+        # the scan budget only guards the first, cheap graph
+        budget = scan_budget if kk == k else -1
+        status = _w2_attempt(a, b, da, db, bx, by, ob, p, q, kk, kk0, near_ratio, k_back,
+                             arr_steps, max_rounds, per_row, restart_frac, budget,
+                             row2col, info)
+        if status != 1 or kk >= m:
+            break
+        kk = min(6 * kk, m)
+        kk0 = kk
+        info[6] += 1
+    if status != 0 and not (status == 1 and kk >= m):
         return np.nan
+    if status == 1:
+        # complete graph: kth = inf for every row, so this attempt cannot fail
+        status = _w2_attempt(a, b, da, db, bx, by, ob, p, q, m, m, near_ratio, 0,
+                             arr_steps, max_rounds, per_row, 2.0, -1, row2col, info)
+        if status != 0:
+            return np.nan
     return _matching_cost(a, b, da, db, row2col, p, q)
 
 
@@ -1016,10 +1104,14 @@ def w2_distance_kernel(
     p: float,
     q: float,
     k: int,
+    k0: int,
+    near_ratio: float,
     k_back: int,
     arr_steps: int,
     max_rounds: int,
     per_row: int,
+    restart_frac: float,
+    scan_budget: int,
     info: NDArray[np.int64],
 ) -> float:
     """``W_p(A, B)`` of validated diagrams (either may be empty); NaN if not certified.
@@ -1044,7 +1136,8 @@ def w2_distance_kernel(
     if n == 0 or m == 0:
         power = _diag_costs(sa, p, q).sum() + _diag_costs(sb, p, q).sum()
     else:
-        power = _w2_power_kernel(sa, sb, p, q, k, k_back, arr_steps, max_rounds, per_row, info)
+        power = _w2_power_kernel(sa, sb, p, q, k, k0, near_ratio, k_back, arr_steps,
+                                 max_rounds, per_row, restart_frac, scan_budget, info)
     return power ** (1.0 / p) / s
 
 
@@ -1054,10 +1147,14 @@ def wasserstein_power_sparse(
     order: float,
     internal_p: float,
     k: int = 8,
+    k0: int = 3,
+    near_ratio: float = 0.1,
     k_back: int | None = 0,
     arr_steps: int = 2,
-    max_rounds: int = 50,
+    max_rounds: int = 200,
     per_row: int = 4,
+    restart_frac: float = 0.2,
+    scan_budget: int = 30,
     stats: dict | None = None,
 ) -> float:
     """``W_p^p(A, B)`` exactly, by a certified sparse transshipment.
@@ -1069,17 +1166,27 @@ def wasserstein_power_sparse(
     order, internal_p : float
         Wasserstein order ``p`` and ground metric ``L_q``.
     k : int, default 8
-        Nearest points of ``B`` per point of ``A`` in the first candidate graph.
+        Nearest points of ``B`` per point of ``A`` in the first candidate graph...
+    k0, near_ratio : int and float, default 3 and 0.1
+        ... except for the points whose nearest neighbour is closer than
+        ``near_ratio`` times their ``k0``-th: they keep ``k0`` (in quiet
+        frames most points have one obvious partner).
     k_back : int or None, default 0
         Nearest points of ``A`` per point of ``B`` added to it (``None``: ``k``).
     arr_steps : int, default 2
         Budget of augmenting-row-reduction steps, per row, before the
         shortest paths.
-    max_rounds : int, default 50
+    max_rounds : int, default 200
         Solve / certificate rounds before giving up.
     per_row : int, default 4
         Pairs added per violating row after a failed certificate (its most
         violated ones).
+    restart_frac, scan_budget : float and int, default 0.2 and 30
+        If the first round's shortest paths scan more than ``scan_budget *
+        n`` columns, or its certificate fails on more than ``restart_frac *
+        n`` rows, restart with 6 times as many neighbours for all points
+        (very different diagrams: patching a too sparse graph pair by pair
+        costs more).
     stats : dict, optional
         If given, filled with ``rounds`` (solve + certificate rounds),
         ``edges``, ``violations`` (pairs added by failed certificates),
@@ -1103,12 +1210,14 @@ def wasserstein_power_sparse(
                      + _diag_costs(b, order, internal_p).sum())
     if k_back is None:
         k_back = k
-    info = np.zeros(6, dtype=np.int64)
-    power = _w2_power_kernel(a, b, float(order), float(internal_p), int(k), int(k_back),
-                             int(arr_steps), int(max_rounds), int(per_row), info)
+    info = np.zeros(7, dtype=np.int64)
+    power = _w2_power_kernel(a, b, float(order), float(internal_p), int(k), int(k0),
+                             float(near_ratio), int(k_back), int(arr_steps), int(max_rounds),
+                             int(per_row), float(restart_frac), int(scan_budget), info)
     if stats is not None:
         stats.update(rounds=int(info[0]), edges=int(info[1]), violations=int(info[2]),
-                     paths=int(info[3]), scanned=int(info[4]), hub_scans=int(info[5]))
+                     paths=int(info[3]), scanned=int(info[4]), hub_scans=int(info[5]),
+                     restarts=int(info[6]))
     if np.isnan(power):
         raise _NotCertified(f"no certificate after {max_rounds} rounds")
     return float(power)

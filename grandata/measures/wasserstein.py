@@ -163,7 +163,9 @@ def _wasserstein_power_dense(
 
 
 _METHODS = ("sparse", "dense")
-_K_NEAREST = 8  # neighbours per point of the first candidate graph of the sparse solver
+# sparse solver: k, k0, near_ratio, k_back, arr_steps, max_rounds, per_row, restart_frac,
+# scan_budget (see grandata.measures._w2_sparse.wasserstein_power_sparse)
+_SPARSE_SETTINGS = (8, 3, 0.1, 0, 2, 200, 4, 0.2, 30)
 
 
 def _check_method(method: str) -> str:
@@ -195,8 +197,8 @@ def _wasserstein_exact(
 ) -> float:
     """``W_p`` of validated diagrams by the chosen exact method."""
     if method == "sparse":
-        info = np.zeros(6, dtype=np.int64)
-        w = float(w2_distance_kernel(a, b, order, internal_p, _K_NEAREST, 0, 2, 200, 4, info))
+        info = np.zeros(7, dtype=np.int64)
+        w = float(w2_distance_kernel(a, b, order, internal_p, *_SPARSE_SETTINGS, info))
         if not np.isnan(w):
             return w
         # no certificate within the round limit (never seen): exact dense solve instead
