@@ -21,11 +21,15 @@ benchmarked pairs, and the extrapolation to a 5e5-frame run on 2 cores; writes
 Frames: without ``--run``, synthetic force networks of the paper's size (2,500 disks on a
 jittered triangular lattice, Delaunay contacts pruned to 4,400, exponential forces of
 mean 1; PD0 by a union-find checked against gudhi in the tests, ~700 finite points) in
-three regimes: a stick step (forces times ``exp(N(0, 0.02))``, 3 contacts broken and 3
-made per frame), a quieter one (1 %, 1 and 1), and a slip-like reshuffle (20 %, 40 and
-40).  With ``--run RUN.nc`` (a grandata raw run), the PD0 of frames ``start ..
-start + pairs`` of that run (``grandata.measures.force_network`` +
-``grandata.measures.persistence_diagram``) are used instead.
+three regimes: quiet (forces times ``exp(N(0, 0.002))``, no contact change), active
+(2 %, 3 contacts broken and 3 made per frame) and very different (20 %, 40 and 40).
+Calibration on the demo run (400 system disks): per point, consecutive real PD0s differ
+by ~4e-4 of the mean force in stick phases and by ~0.03-0.06 at the largest slips, i.e.
+stick frames are quieter than "quiet" and the largest slips resemble "active"; "very
+different" is beyond anything seen between consecutive real frames (an adversarial case).
+With ``--run RUN.nc`` (a grandata raw run), the PD0 of frames ``start .. start + pairs``
+of that run (``grandata.measures.force_network`` + ``grandata.measures.persistence_diagram``)
+are benchmarked too (``--no-synthetic``: only them).
 """
 
 from __future__ import annotations
@@ -57,9 +61,9 @@ CORES = 2
 
 SYNTHETIC = [
     # name, noise, broken, made
-    ("synthetic stick (2 %, 3+3 contacts)", 0.02, 3, 3),
-    ("synthetic quiet (1 %, 1+1 contacts)", 0.01, 1, 1),
-    ("synthetic slip-like (20 %, 40+40 contacts)", 0.20, 40, 40),
+    ("synthetic quiet (0.2 %, no contact change)", 0.002, 0, 0),
+    ("synthetic active (2 %, 3+3 contacts)", 0.02, 3, 3),
+    ("synthetic very different (20 %, 40+40 contacts)", 0.20, 40, 40),
 ]
 
 
@@ -130,9 +134,11 @@ def bench_sequence(name: str, dgms: list[np.ndarray], with_scipy: bool) -> dict:
         "w2_median": float(np.median(w_pot)),
         "ours_ms_median": 1e3 * float(np.median(t_ours)),
         "ours_ms_p90": 1e3 * float(np.percentile(t_ours, 90)),
+        "ours_ms_mean": 1e3 * float(np.mean(t_ours)),
         "ours_consecutive_ms_per_pair": 1e3 * t_cons,
         "pot_ms_median": 1e3 * float(np.median(t_pot)),
         "pot_ms_p90": 1e3 * float(np.percentile(t_pot, 90)),
+        "pot_ms_mean": 1e3 * float(np.mean(t_pot)),
         "max_rel_err_vs_pot": float(rel.max()),
         "consecutive_equals_pairwise": bool(np.array_equal(w_cons, w_ours)),
     }
@@ -161,8 +167,10 @@ def bench_sequence(name: str, dgms: list[np.ndarray], with_scipy: bool) -> dict:
             "edges_mean": float(st_arr[:, 3].mean()),
         }
     hours = {}
-    for key, col in [("ours", "ours_ms_median"), ("ours_consecutive", "ours_consecutive_ms_per_pair"),
-                     ("pot", "pot_ms_median"), ("scipy", "scipy_ms_median")]:
+    for key, col in [("ours", "ours_ms_median"), ("ours_mean", "ours_ms_mean"),
+                     ("ours_consecutive", "ours_consecutive_ms_per_pair"),
+                     ("pot", "pot_ms_median"), ("pot_mean", "pot_ms_mean"),
+                     ("scipy", "scipy_ms_median")]:
         if col in res:
             hours[key] = res[col] * 1e-3 * N_RUN / CORES / 3600.0
     res["hours_5e5_frames_2_cores"] = hours
@@ -171,9 +179,9 @@ def bench_sequence(name: str, dgms: list[np.ndarray], with_scipy: bool) -> dict:
 
 def table(results: list[dict]) -> str:
     lines = [
-        "| pairs | points | grandata ms | grandata consecutive ms | POT ms | scipy ms "
-        "| POT/grandata | scipy/grandata | max rel. err vs POT | vs scipy |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| pairs | points | grandata ms | grandata mean ms | grandata consecutive ms "
+        "| POT ms | scipy ms | POT/grandata | scipy/grandata | max rel. err vs POT | vs scipy |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
         sp = f"{r['scipy_ms_median']:.2f}" if "scipy_ms_median" in r else "-"
@@ -181,14 +189,17 @@ def table(results: list[dict]) -> str:
         esp = f"{r['max_rel_err_vs_scipy']:.1e}" if "max_rel_err_vs_scipy" in r else "-"
         lines.append(
             f"| {r['name']} ({r['pairs']}) | {r['points_mean']:.0f} | {r['ours_ms_median']:.3f} "
-            f"| {r['ours_consecutive_ms_per_pair']:.3f} | {r['pot_ms_median']:.2f} | {sp} "
+            f"| {r['ours_ms_mean']:.3f} | {r['ours_consecutive_ms_per_pair']:.3f} "
+            f"| {r['pot_ms_median']:.2f} | {sp} "
             f"| {r['ratio_pot_over_ours']:.1f}x | {rsp} | {r['max_rel_err_vs_pot']:.1e} | {esp} |"
         )
     lines.append("")
-    lines.append(f"whole run, {N_RUN:.0e} frames on {CORES} cores (W2B0 only, from the medians):")
+    lines.append(f"whole run, {N_RUN:.0e} frames on {CORES} cores (W2B0 only, from the medians; "
+                 "a real run mixes quiet stick frames with a minority of active slip frames):")
     for r in results:
         h = r["hours_5e5_frames_2_cores"]
-        parts = [f"grandata {h['ours']:.2f} h", f"POT {h['pot']:.2f} h"]
+        parts = [f"grandata {h['ours']:.2f} h (mean-based {h['ours_mean']:.2f} h)",
+                 f"POT {h['pot']:.2f} h"]
         if "scipy" in h:
             parts.append(f"scipy {h['scipy']:.2f} h")
         lines.append(f"- {r['name']}: " + ", ".join(parts))
@@ -212,21 +223,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-side", type=int, default=50, help="synthetic layer: n_side^2 disks")
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--no-scipy", action="store_true", help="skip the (slow) scipy peer")
+    ap.add_argument("--no-synthetic", action="store_true", help="only the --run frames")
     ap.add_argument("--quick", action="store_true", help="8 pairs, for a smoke test")
     ap.add_argument("--out-dir", default=str(RESULTS))
     args = ap.parse_args(argv)
     n_pairs = 8 if args.quick else args.pairs
 
     sequences: list[tuple[str, list[np.ndarray]]] = []
-    if args.run:
-        d = run_diagrams(args.run, args.start, n_pairs + 1)
-        sequences.append((f"run {Path(args.run).name} frames {args.start}-"
-                          f"{args.start + len(d) - 1}", d))
-    else:
+    if not args.no_synthetic:
         for k, (name, noise, nb, nm) in enumerate(SYNTHETIC):
             d = diagram_sequence(n_pairs + 1, n_side=args.n_side, noise=noise, n_break=nb,
                                  n_make=nm, rng=args.seed + k)
             sequences.append((name, d))
+    if args.run:
+        d = run_diagrams(args.run, args.start, n_pairs + 1)
+        sequences.append((f"run {Path(args.run).name} frames {args.start}-"
+                          f"{args.start + len(d) - 1}", d))
 
     results = []
     for name, d in sequences:
@@ -250,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
         "results": results,
     }
     (out / "wasserstein.json").write_text(json.dumps(meta, indent=2) + "\n")
-    src = f"--run {args.run}" if args.run else f"synthetic, n_side={args.n_side}"
+    src = f"synthetic n_side={args.n_side}" + (f" and --run {args.run}" if args.run else "")
     md = (f"# W2B0 benchmark (exact W2, L-inf ground metric)\n\n"
           f"`python benchmarks/bench_wasserstein.py {' '.join(sys.argv[1:])}` — {src}; "
           f"per-pair ms, medians over pairs, one run of each method per pair; "

@@ -32,12 +32,26 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Literal
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from grandata.measures._w2_sparse import w2_distance_kernel
 
 __all__ = ["wasserstein", "wasserstein_consecutive"]
+
+
+@nb.njit(cache=True)
+def _first_bad_point(arr: NDArray[np.float64]) -> tuple[int, int]:
+    """``(1, row)`` for the first non-finite point, else ``(2, row)`` for the first point
+    with ``birth < death``, else ``(0, -1)``."""
+    for i in range(arr.shape[0]):
+        if not (np.isfinite(arr[i, 0]) and np.isfinite(arr[i, 1])):
+            return 1, i
+    for i in range(arr.shape[0]):
+        if arr[i, 0] < arr[i, 1]:
+            return 2, i
+    return 0, -1
 
 
 def _as_diagram(dgm: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -80,16 +94,14 @@ def _as_diagram(dgm: ArrayLike, name: str) -> NDArray[np.float64]:
             f"got shape {arr.shape}"
         )
     arr = np.ascontiguousarray(arr, dtype=np.float64)
-    finite = np.isfinite(arr)
-    if not finite.all():
-        row = int(np.flatnonzero(~finite.all(axis=1))[0])
+    code, row = _first_bad_point(arr)
+    if code == 1:
         raise ValueError(
             f"{name}: point {row} is {tuple(arr[row].tolist())}; coordinates must be finite "
             "(essential classes die at 0: give them as (b, 0))"
         )
-    bad = arr[:, 0] < arr[:, 1]
-    if bad.any():
-        row = int(np.flatnonzero(bad)[0])
+    if code == 2:
+        bad = arr[:, 0] < arr[:, 1]
         raise ValueError(
             f"{name}: point {row} has birth {float(arr[row, 0])!r} < death "
             f"{float(arr[row, 1])!r}; "
