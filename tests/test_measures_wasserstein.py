@@ -365,3 +365,12 @@ def test_bad_parameters_and_named_frames() -> None:
         wasserstein(a, a, method="approximate")
     with pytest.raises(ValueError, match=r"dgms\[2\]: point 0 has birth"):
         wasserstein_consecutive([a, a, np.array([[0.0, 1.0]])])
+
+
+def test_module_docstring_examples() -> None:
+    import doctest
+    import importlib
+
+    mod = importlib.import_module("grandata.measures.wasserstein")
+    res = doctest.testmod(mod)
+    assert res.attempted >= 4 and res.failed == 0

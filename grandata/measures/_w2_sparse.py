@@ -4,36 +4,53 @@ Private kernels of :mod:`grandata.measures.wasserstein`.
 
 Problem
 -------
-Diagram ``A`` has ``n`` points, ``B`` has ``m``.  With ``c_ij`` the cost of
-matching ``a_i`` to ``b_j`` and ``D_i``, ``E_j`` the costs of sending them
-to the diagonal, the optimal partial matching is the rectangular assignment
-problem with rows ``i = 0..n-1`` and columns ``0..m-1`` (points of ``B``)
-plus ``m..m+n-1`` (one private diagonal slot per row):
+Diagram ``A`` has ``n`` points, ``B`` has ``m``; ``c_ij = ||a_i - b_j||_q^p``
+is the cost of matching ``a_i`` to ``b_j`` and ``D_i``, ``E_j`` the costs
+of sending them to the diagonal.  The optimal partial matching is the
+min-cost flow on the transshipment network
 
-.. math::
+* rows ``a_i`` (supply 1), columns ``b_j`` (demand 1) and one diagonal hub
+  (supply ``m - n``; the diagonal has unlimited capacity);
+* arcs ``a_i -> b_j`` (cost ``c_ij``), ``a_i -> hub`` (``D_i``) and
+  ``hub -> b_j`` (``E_j``).
 
-    \\min \\sum_i c'_{i\\sigma(i)}, \\qquad c'_{ij} = c_{ij} - E_j,
-    \\quad c'_{i, m+i} = D_i,
-
-every row assigned, every column used at most once; then
-``W_p^p = \\sum_j E_j + \\min``.  Its LP dual is ``u_i + v_j <= c'_ij`` with
-``v_j <= 0`` and ``v_j = 0`` on unused columns.
+Its LP dual is ``U_i + V_j <= c_ij``, ``U_i <= D_i``, ``V_j <= E_j``; a
+primal matching and a dual satisfying these on **all** ``n m`` pairs, with
+complementary slackness, prove optimality.  (A single hub replaces the
+``m x n`` zero block of the usual ``(n + m)``-square assignment matrix, and
+keeps the dual values of the order of the matching costs instead of the
+diagonal costs, which is what makes the certificate below cheap.)
 
 Algorithm
 ---------
-1. Candidate graph: the ``k`` nearest points of ``B`` of each point of ``A``
-   and vice versa (ground metric, by a sweep over points sorted by birth),
-   plus each row's diagonal slot.
-2. Shortest augmenting paths (Dijkstra with a binary heap on reduced costs,
-   Jonker-Volgenant style column potentials) from a greedy start solve the
-   assignment on that graph exactly, with dual potentials.
-3. Certificate: the duals are checked on *all* ``n m`` pairs (a blocked
-   sweep that skips blocks of ``B`` whose L-infinity distance bound already
-   proves ``c_ij - E_j - u_i - v_j >= 0``).  If every pair passes, the
-   sparse optimum is the optimum of the full problem (LP duality).  Else the
-   violating pairs are added to the graph and the solve repeats, so the
-   result is always exact; a dense fallback is never needed for
-   correctness.
+1. Candidate graph: the ``k0 = 3`` nearest points of ``B`` for points of
+   ``A`` with an obvious partner (nearest neighbour closer than 0.1 times
+   the third), ``k = 8`` for the others (a sweep over ``B`` sorted by
+   birth, ground metric); the hub arcs are all present.
+2. Greedy start (columns cheaper on the diagonal than on any candidate arc
+   are fed by the hub, rows take their cheapest arc when free), augmenting
+   row reduction (Jonker & Volgenant 1987), then successive shortest paths
+   (Dijkstra on reduced costs with a binary heap; rows are reached through
+   their tight arcs; node potentials kept) until every row and column is
+   served.  This is exact on the candidate graph and yields its duals.
+3. Certificate: with ``pot`` the row potentials and ``pb`` the column
+   potentials, every pair must have ``c_ij + pot_i - pb_j >= -tol``
+   (``tol`` = 64 ulp of the largest cost or potential).  A row whose
+   ``k``-th neighbour is farther than ``max(pb) - pot_i`` passes at once
+   (non-candidates cost at least that); the others scan the columns within
+   that L-infinity radius (by birth).  If every pair passes, the sparse
+   optimum is the optimum of the full problem.  Else each failing row gets
+   its 4 most violated pairs, is re-opened (a free row's potential only has
+   to satisfy its own arcs) and the shortest paths resume from the current
+   potentials; only rows whose potential went down (column potentials
+   never go up) or that failed are re-checked.
+4. When the first graph is clearly too sparse (its shortest paths scan more
+   than ``30 n`` columns, or more than 20 % of the rows fail the first
+   certificate: very different diagrams), the solve restarts with 6 times
+   as many neighbours, up to all of ``B`` (where the certificate cannot
+   fail), so the result is always exact.
+
+The returned cost is summed from the original costs of the final matching.
 """
 
 from __future__ import annotations
@@ -237,6 +254,7 @@ def _build_csr(
 
 @nb.njit(cache=True, inline="always")
 def _heap_push(hk: NDArray[np.float64], hv: NDArray[np.int64], size: int, key: float, val: int) -> int:
+    """Push ``(key, val)`` on the binary min-heap ``hk, hv`` of ``size`` entries; return the new size."""
     s = size
     while s > 0:
         parent = (s - 1) >> 1

@@ -24,7 +24,39 @@ where ``delta((b, d)) = |b - d| 2^{1/q - 1}`` is the ``L_q`` distance of a
 point to the diagonal (``|b - d| / 2`` for ``q = inf``).  This is exactly what
 ``gudhi.wasserstein.wasserstein_distance(order=p, internal_p=q)`` computes on
 ``(death, birth)``-flipped diagrams.  Identical points are never cancelled
-before matching (that biases W2 upwards).
+before matching (that biases W2 upwards).  (The paper defines W2B0 in the text
+of section II.B, with no equation number.)
+
+Computation
+-----------
+Exact by default and by every method offered (there is no approximate mode):
+
+* ``method="sparse"`` (default): successive shortest paths on a
+  nearest-neighbour candidate graph plus the diagonal, whose optimality for the
+  *full* problem is certified by LP duality on all ``n m`` pairs; pairs that
+  fail the certificate are added and the solve resumes (see
+  :mod:`grandata.measures._w2_sparse`).  On consecutive force-network diagrams
+  of the paper's size (~700 points) it takes ~0.3 ms (quiet frames) to ~1.5 ms
+  (active frames) per pair against 30-40 ms for POT; on unrelated diagrams it
+  is still exact and about 2x faster than POT.
+* ``method="dense"``: :func:`scipy.optimize.linear_sum_assignment` on the
+  ``(n + m)``-square augmented cost matrix (a reference, ~70-80 ms per pair).
+
+Results agree with POT to ~1e-15 relative.  Coordinates are rescaled by a
+power of two (exact) before solving, so huge (1e9) and tiny (1e-9) diagrams
+are handled alike; POT is not reliable on the latter (its network simplex
+uses absolute tolerances: it returned 2-3x too large distances at 1e-9 scale).
+
+Examples
+--------
+>>> import numpy as np
+>>> from grandata.measures import wasserstein
+>>> a = np.array([[3.0, 1.0]])
+>>> b = np.array([[2.5, 1.2]])
+>>> wasserstein(a, b)  # matched: max(|3 - 2.5|, |1 - 1.2|) = 0.5
+0.5
+>>> wasserstein(a, np.empty((0, 2)))  # to the diagonal: (3 - 1) / 2
+1.0
 """
 
 from __future__ import annotations
@@ -299,6 +331,15 @@ def wasserstein_consecutive(
     numpy.ndarray
         float64 array of length ``len(dgms) - 1`` (empty for fewer than two
         diagrams): element ``t`` is ``W_p(dgms[t], dgms[t + 1])``.
+
+    Notes
+    -----
+    Each diagram is validated once.  No matching or dual is carried from one
+    pair to the next: pairs ``(t, t+1)`` and ``(t+1, t+2)`` share a diagram
+    but their perturbations are independent, so the previous optimum says
+    nothing about the next one; what consecutive diagrams share - most points
+    have a close partner - is what the sparse solver exploits within a pair.
+    The result is identical to calling :func:`wasserstein` pair by pair.
 
     Raises
     ------
