@@ -45,8 +45,8 @@ Algorithm
    potentials; only rows whose potential went down (column potentials
    never go up) or that failed are re-checked.
 4. When the first graph is clearly too sparse (its shortest paths scan more
-   than ``30 n`` columns, or more than 20 % of the rows fail the first
-   certificate: very different diagrams), the solve restarts with 6 times
+   than ``15 (n + m)`` columns, or more than 20 % of the rows (and more than
+   16) fail the first certificate: very different diagrams), the solve restarts with 6 times
    as many neighbours, up to all of ``B`` (where the certificate cannot
    fail), so the result is always exact.
 
@@ -959,8 +959,8 @@ def _w2_attempt(
 
     Returns 0 when certified (``row2col`` then holds an optimal matching),
     1 when the first round's shortest paths scanned more than ``scan_budget
-    * n`` columns or its certificate found more than ``restart_frac * n``
-    violating rows (the graph is too sparse for these diagrams: the caller
+    * (n + m) / 2`` columns or its certificate found more than
+    ``restart_frac * n`` (and more than 16) violating rows (the graph is too sparse for these diagrams: the caller
     restarts with more neighbours rather than patch it pair by pair),
     2 when ``max_rounds`` rounds were not enough.  ``info`` accumulates
     ``rounds, edges, violations, paths, scanned columns, hub scans``.
@@ -1019,7 +1019,7 @@ def _w2_attempt(
             _remap_edges(indptr, indices, row2col, row2edge)
             _reopen_rows(violated, indptr, indices, cost, da, row2col, row2edge, col2row,
                          pa, pb, hub, hub_excess)
-        budget = scan_budget * n if (rounds == 1 and scan_budget >= 0) else -1
+        budget = scan_budget * (n + m) // 2 if (rounds == 1 and scan_budget >= 0) else -1
         n_paths = _ssp(indptr, indices, cost, da, db, row2col, row2edge, col2row,
                        pa, pb, hub, hub_excess, counters, budget)
         if n_paths < 0:
@@ -1041,7 +1041,8 @@ def _w2_attempt(
         if nviol == 0:
             status = 0
             break
-        if rounds == 1 and np.unique(out_i[: n_out[0]]).shape[0] > restart_frac * n:
+        n_bad = np.unique(out_i[: n_out[0]]).shape[0]
+        if rounds == 1 and n_bad > restart_frac * n and n_bad > 16:
             status = 1
             break
         pot_prev[:] = pot_a
@@ -1153,6 +1154,10 @@ def w2_distance_kernel(
     sb = b * s
     if n == 0 or m == 0:
         power = _diag_costs(sa, p, q).sum() + _diag_costs(sb, p, q).sum()
+    elif m > n:
+        # W is symmetric; with rows >= columns the diagonal hub is a sink, not a source
+        power = _w2_power_kernel(sb, sa, p, q, k, k0, near_ratio, k_back, arr_steps,
+                                 max_rounds, per_row, restart_frac, scan_budget, info)
     else:
         power = _w2_power_kernel(sa, sb, p, q, k, k0, near_ratio, k_back, arr_steps,
                                  max_rounds, per_row, restart_frac, scan_budget, info)
@@ -1201,8 +1206,8 @@ def wasserstein_power_sparse(
         violated ones).
     restart_frac, scan_budget : float and int, default 0.2 and 30
         If the first round's shortest paths scan more than ``scan_budget *
-        n`` columns, or its certificate fails on more than ``restart_frac *
-        n`` rows, restart with 6 times as many neighbours for all points
+        (n + m) / 2`` columns, or its certificate fails on more than
+        ``restart_frac * n`` rows (and more than 16), restart with 6 times as many neighbours for all points
         (very different diagrams: patching a too sparse graph pair by pair
         costs more).
     stats : dict, optional
@@ -1228,6 +1233,8 @@ def wasserstein_power_sparse(
                      + _diag_costs(b, order, internal_p).sum())
     if k_back is None:
         k_back = k
+    if m > n:
+        a, b = b, a  # rows >= columns: the diagonal hub is then a sink (W is symmetric)
     info = np.zeros(7, dtype=np.int64)
     power = _w2_power_kernel(a, b, float(order), float(internal_p), int(k), int(k0),
                              float(near_ratio), int(k_back), int(arr_steps), int(max_rounds),
