@@ -39,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="take the selection from the scene's [measures] names")
     parser.add_argument("--chunk-frames", type=int, metavar="N",
                         help="frames per time chunk of the computation (default: the file's chunks, "
-                        "merged up to ~32 MiB of input per chunk)")
+                        "merged up to ~8 MiB in flight per chunk)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="dask threads (default: one per core)")
     parser.add_argument("--chunk-cache-mb", type=float, default=8.0, metavar="MB",
@@ -87,10 +87,12 @@ def _bound_chunk_cache(mb: float) -> None:
 
 
 def _auto_chunks(ds, names) -> int | None:
-    """Frames per computation chunk: whole file chunks, merged up to ~32 MiB of input.
+    """Frames per computation chunk: whole file chunks, merged up to ~8 MiB in flight.
 
-    Files are written in small time chunks (100 frames by default); merging them keeps the
-    dask graph small on long runs while memory stays bounded by a few such chunks.
+    Files are written in small time chunks (100 frames by default); merging small ones
+    keeps the number of tasks down, and keeping them small bounds the memory of a window
+    of chunks (each chunk's contacts are decoded, filled, overlapped and converted per
+    measure: a few times their size on disk while in flight).
     """
     from grandata.measures.core import default_chunk_frames
 
@@ -101,7 +103,7 @@ def _auto_chunks(ds, names) -> int | None:
             break
     if not file_chunk:
         return None
-    target = default_chunk_frames(ds, names)
+    target = default_chunk_frames(ds, names, target_bytes=8 * 2**20)
     return max(file_chunk, (target // file_chunk) * file_chunk)
 
 

@@ -94,8 +94,12 @@ def _run_block(
     return out
 
 
-def default_chunk_frames(ds: xr.Dataset, names: Iterable[str] | None = None) -> int:
-    """Frames per time chunk such that the per-frame variables read weigh ~32 MiB.
+def default_chunk_frames(ds: xr.Dataset, names: Iterable[str] | None = None, *,
+                         target_bytes: int = _TARGET_CHUNK_BYTES) -> int:
+    """Frames per time chunk such that the per-frame variables read weigh ``target_bytes``.
+
+    The weight counts each variable once per measure that reads it (each measure converts
+    its own copy of the contacts), so it estimates the memory a chunk takes in flight.
 
     Parameters
     ----------
@@ -103,6 +107,8 @@ def default_chunk_frames(ds: xr.Dataset, names: Iterable[str] | None = None) -> 
         The raw run.
     names : iterable of str, optional
         Measures to compute (default: the default measures).
+    target_bytes : int, default 32 MiB
+        Target weight of one chunk.
 
     Returns
     -------
@@ -116,7 +122,7 @@ def default_chunk_frames(ds: xr.Dataset, names: Iterable[str] | None = None) -> 
                 var = ds[v]
                 per_frame += var.dtype.itemsize * int(np.prod([ds.sizes[d] for d in var.dims if d != "time"]))
     nt = max(int(ds.sizes.get("time", 1)), 1)
-    return int(min(nt, max(1, _TARGET_CHUNK_BYTES // max(per_frame, 1))))
+    return int(min(nt, max(1, int(target_bytes) // max(per_frame, 1))))
 
 
 def _time_chunks(ds: xr.Dataset, needed: list[str], chunks: int | None,
