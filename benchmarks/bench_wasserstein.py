@@ -3,7 +3,8 @@
 Run: ``/work/main/.venv/bin/python benchmarks/bench_wasserstein.py [--run RUN.nc]
 [--start S] [--pairs N] [--quick]``
 
-Compares, on the same consecutive pairs (PD0(t), PD0(t+1)), one run of each:
+Compares, on the same consecutive pairs (PD0(t), PD0(t+1)) (best of 3 runs per pair for
+grandata and POT, one run for scipy):
 
 * grandata: :func:`grandata.measures.wasserstein.wasserstein` (exact: certified sparse
   shortest augmenting paths), and :func:`~grandata.measures.wasserstein.wasserstein_consecutive`
@@ -37,6 +38,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
+import os
 import platform
 import sys
 import time
@@ -58,6 +60,7 @@ from grandata.measures.wasserstein import (  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results"
 N_RUN = 500_000
 CORES = 2
+REPEATS = 3  # grandata and POT: best of 3 per pair (scipy: 1), then medians over pairs
 
 SYNTHETIC = [
     # name, noise, broken, made
@@ -108,20 +111,28 @@ def bench_sequence(name: str, dgms: list[np.ndarray], with_scipy: bool) -> dict:
     t_ours, t_pot, t_sp = [], [], []
     w_ours, w_pot, w_sp = [], [], []
     for a, b in pairs:
-        t0 = time.perf_counter()
-        w_ours.append(wasserstein(a, b))
-        t1 = time.perf_counter()
-        w_pot.append(pot_w2(a, b))
-        t2 = time.perf_counter()
-        t_ours.append(t1 - t0)
-        t_pot.append(t2 - t1)
+        best_o = best_p = np.inf
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            wo = wasserstein(a, b)
+            t1 = time.perf_counter()
+            wp = pot_w2(a, b)
+            t2 = time.perf_counter()
+            best_o = min(best_o, t1 - t0)
+            best_p = min(best_p, t2 - t1)
+        w_ours.append(wo)
+        w_pot.append(wp)
+        t_ours.append(best_o)
+        t_pot.append(best_p)
         if with_scipy:
             t2 = time.perf_counter()
             w_sp.append(scipy_w2(a, b))
             t_sp.append(time.perf_counter() - t2)
-    t0 = time.perf_counter()
-    w_cons = wasserstein_consecutive(dgms)
-    t_cons = (time.perf_counter() - t0) / len(pairs)
+    t_cons = np.inf
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        w_cons = wasserstein_consecutive(dgms)
+        t_cons = min(t_cons, (time.perf_counter() - t0) / len(pairs))
     w_ours = np.array(w_ours)
     w_pot = np.array(w_pot)
     rel = np.abs(w_ours - w_pot) / np.maximum(np.abs(w_pot), 1e-300)
@@ -257,7 +268,9 @@ def main(argv: list[str] | None = None) -> int:
         "machine": {"python": platform.python_version(), "platform": platform.platform(),
                     "processor": platform.processor()},
         "command": " ".join(["python", "benchmarks/bench_wasserstein.py", *sys.argv[1:]]),
-        "timing": "one run of each method per pair, medians over pairs (noisy shared machine)",
+        "timing": f"best of {REPEATS} runs per pair for grandata and POT, one for scipy; "
+                  "medians (and means) over pairs; noisy shared machine",
+        "load_average_1_5_15_min_at_end": list(os.getloadavg()),
         "extrapolation": f"{N_RUN} frames on {CORES} cores",
         "results": results,
     }
@@ -265,8 +278,11 @@ def main(argv: list[str] | None = None) -> int:
     src = f"synthetic n_side={args.n_side}" + (f" and --run {args.run}" if args.run else "")
     md = (f"# W2B0 benchmark (exact W2, L-inf ground metric)\n\n"
           f"`python benchmarks/bench_wasserstein.py {' '.join(sys.argv[1:])}` — {src}; "
-          f"per-pair ms, medians over pairs, one run of each method per pair; "
-          f"{meta['date']}.\n\n{text}\n")
+          f"per-pair ms, best of {REPEATS} per pair (scipy: 1), medians over pairs; "
+          f"{meta['date']}; load average at the end "
+          f"{', '.join(f'{x:.1f}' for x in meta['load_average_1_5_15_min_at_end'])} "
+          f"on 2 cores (other jobs running: absolute times are inflated, ratios less so)."
+          f"\n\n{text}\n")
     (out / "wasserstein.md").write_text(md)
     print(f"\nwrote {out / 'wasserstein.json'} and {out / 'wasserstein.md'}")
     return 0
