@@ -374,3 +374,36 @@ def test_module_docstring_examples() -> None:
     mod = importlib.import_module("grandata.measures.wasserstein")
     res = doctest.testmod(mod)
     assert res.attempted >= 4 and res.failed == 0
+
+
+# ---------------------------------------------------------------------------
+# property-based and slow checks
+
+
+def test_random_small_diagrams_sparse_equals_dense() -> None:
+    """Hypothesis: tiny diagrams with ties, zero persistence and essential classes."""
+    hyp = pytest.importorskip("hypothesis")
+    st = pytest.importorskip("hypothesis.strategies")
+
+    coord = st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 10.0]) | st.floats(0.0, 5.0)
+    point = st.tuples(coord, coord).map(lambda t: (max(t), min(t)))
+    dgm = st.lists(point, min_size=0, max_size=12).map(lambda x: np.array(x, float).reshape(-1, 2))
+
+    @hyp.settings(max_examples=300, deadline=None, derandomize=True)
+    @hyp.given(dgm, dgm, st.sampled_from([1.0, 2.0]), st.sampled_from([np.inf, 2.0]))
+    def check(a, b, order, internal_p):
+        ref = wasserstein(a, b, order, internal_p, method="dense")
+        assert_close(wasserstein(a, b, order, internal_p), ref, "sparse vs dense")
+
+    check()
+
+
+@pytest.mark.slow
+def test_many_paper_scale_pairs_against_pot() -> None:
+    """200 paper-scale pairs in three regimes (quiet, active, very different) vs POT."""
+    for noise, nb_, seed, frames in [(0.002, 0, 41, 61), (0.02, 3, 42, 101), (0.2, 40, 43, 41)]:
+        dgms = diagram_sequence(frames, n_side=50, noise=noise, n_break=nb_, n_make=nb_,
+                                rng=seed)
+        ours = wasserstein_consecutive(dgms)
+        for t in range(frames - 1):
+            assert_close(ours[t], pot_w(dgms[t], dgms[t + 1]), f"noise {noise} pair {t}")
