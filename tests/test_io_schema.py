@@ -336,3 +336,22 @@ def test_cli_help_lists_verbs() -> None:
 def test_cli_validate_ok(run_path: Path, capsys) -> None:
     assert cli_main(["validate", str(run_path)]) == 0
     assert "valid" in capsys.readouterr().out
+
+
+@pytest.mark.skipif(shutil.which("ncdump") is None,
+                    reason="ncdump not installed (Debian package netcdf-bin; .ci/run installs it)")
+def test_ncdump_header_of_measures_matches_cdl(run_path: Path, tmp_path: Path) -> None:
+    from grandata.measures import compute
+
+    names = ["v_x", "wall_x", "f_plr", "w2b0", "f_bc", "n_contacts"]
+    out = write_dataset(compute(open_run(run_path), names=names), tmp_path / "m.nc")
+    header = subprocess.run(["ncdump", "-h", str(out)], capture_output=True, text=True,
+                            check=True).stdout
+    got, got_attrs = _parse_cdl(header)
+    want, want_attrs = _parse_cdl((REPO / "data_schema" / "measures.cdl").read_text())
+    keys = ("type", "dims", "units", "long_name")
+    assert set(got) == set(names) | {"time"}
+    for name, decl in got.items():
+        assert {k: decl.get(k) for k in keys} == {k: want[name].get(k) for k in keys}, name
+    assert "_FillValue" not in got["time"]
+    assert want_attrs <= got_attrs

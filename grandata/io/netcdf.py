@@ -158,7 +158,9 @@ def default_encoding(ds: xr.Dataset, time_chunk: int | None = None) -> dict[str,
             if "time" in var.dims and time_chunk:
                 e["chunksizes"] = tuple(min(time_chunk, ds.sizes[d]) if d == "time"
                                         else ds.sizes[d] for d in var.dims)
-        if var.dtype.kind == "f":
+        if name in ds.dims or name in ds.coords:
+            e["_FillValue"] = None  # CF: coordinates carry no fill value
+        elif var.dtype.kind == "f":
             e["_FillValue"] = np.nan
         elif var.dtype.kind in "iu" and name not in ds.dims:
             e["_FillValue"] = var.encoding.get("_FillValue", None)
