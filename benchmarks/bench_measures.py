@@ -451,8 +451,10 @@ def table(fr: dict, comp: dict, mem: list[dict]) -> str:
         ("f_plr", ms["f_plr"], ms["f_plr_networkx"], "networkx UnionFind"),
         ("f_bc", ms["f_bc"], ms["f_bc_numpy"], "numpy isin"),
         ("n_contacts", ms["n_contacts"], None, None),
-        ("W2B0 (consecutive)", ms["w2_ours"], ms["w2_pot"], "POT (gudhi.wasserstein)"),
-        ("W2B0 (single pair)", ms["w2_ours_cold"], ms["w2_scipy"], "scipy linear_sum_assignment"),
+        ("W2B0, consecutive pairs (ours: mean of the sequence)", ms["w2_ours"], ms["w2_pot"],
+         "POT (gudhi.wasserstein)"),
+        ("W2B0, single pair (ours: wasserstein())", ms["w2_ours_cold"], ms["w2_scipy"],
+         "scipy linear_sum_assignment"),
     ]
     lines = [
         f"frames: {fr['frames']} x {fr['particles']} particles, "
@@ -486,13 +488,17 @@ def table(fr: dict, comp: dict, mem: list[dict]) -> str:
     ]
     if mem:
         lines += ["", "`grandata measures` verb, default options (all default measures; file "
-                  "chunks of 100 frames merged into ~32 MiB computation chunks, evaluated "
-                  "6 chunks at a time on 2 threads); peak RSS of the whole process:",
+                  "chunks of 100 frames, merged up to ~8 MiB in flight, evaluated 6 chunks "
+                  "at a time on 2 threads); peak RSS of the whole process (ru_maxrss):",
                   "", "| frames | particles | run file MB | peak RSS MB | wall s | frames/s |",
                   "|---:|---:|---:|---:|---:|---:|"]
         for m in mem:
             lines.append(f"| {m['frames']} | {m['particles']} | {m['run_file_mb']:.0f} | "
                          f"{m['peak_rss_mb']:.0f} | {m['seconds']:.1f} | {m['frames_per_s']:.0f} |")
+        big = max(mem, key=lambda m: (m["particles"], m["frames"]))
+        lines += ["", f"- verb end to end (read, validate, compute, write) at {big['particles']} "
+                      f"particles: {big['frames_per_s']:.0f} frames/s -> {N_RUN:.0e} frames in "
+                      f"{N_RUN / big['frames_per_s'] / 3600:.2f} h on {CORES} cores"]
     return "\n".join(lines)
 
 
