@@ -294,7 +294,7 @@ def bench_resume(work: Path, quick: bool) -> dict:
     from grandata.io import open_run
     from grandata.schema import validate
 
-    frames = 1500 if quick else 3000
+    frames = 2000 if quick else 5000
     scene_path = ROOT / "grandata" / "scenes" / "demo.toml"
     cache = work / "cache"
     ref_path, kill_path = work / "ref.nc", work / "killed.nc"
@@ -305,10 +305,14 @@ def bench_resume(work: Path, quick: bool) -> dict:
                              str(kill_path), "--frames", str(frames), "--cache-dir", str(cache),
                              "-q"], cwd=ROOT)
     parts = kill_path.with_name(kill_path.name + ".parts")
+    cf = load_scene(scene_path).store.chunk_frames
+    target = max(1, frames // cf // 2)  # kill about half-way
     while proc.poll() is None:
-        if parts.exists() and len(list(parts.glob("part-*.nc"))) >= frames // 200:
+        if parts.exists() and len(list(parts.glob("part-*.nc"))) >= target:
             break
-        time.sleep(0.05)
+        time.sleep(0.02)
+    if proc.poll() is not None:
+        raise RuntimeError("the run finished before it could be killed; raise --frames")
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     partial = validate(open_run(kill_path))
@@ -498,7 +502,56 @@ def _md(res: dict) -> str:
             L.append(f"| {unit} | {r['normal_load']:.3f} | {r['frames']:,} | {r['slips']} | "
                      f"{r['slips_gt_1d']} | {ring} |")
         L.append("")
+    L += _NOTES.splitlines()
     return "\n".join(L) + "\n"
+
+
+_NOTES = """## Notes
+
+**Contact model.** The normal force is LAMMPS' `hooke` spring-dashpot with `limit_damping`
+(it never pulls, so the stored `fn` is a magnitude >= 0 by construction); the damping ratio
+is calibrated so that the restitution of a binary collision *with* that clipping is exactly
+`e_n` (LAMMPS is given `coeff_restitution 0.4363` for `e_n = 0.5`), and `k_n` so that the
+small-small collision lasts exactly 1 tau_c (the paper's unit of time): `k_n = 5.2030`
+instead of the paper's undamped `pi^2/2 = 4.9348`. `k_t = 6/7 k_n`, `k_s = k_n/400` follow.
+A scene may give `k_n` as a number to use another value.
+
+**Stability limit.** grandata refuses `omega_max dt > 1` with `omega_max = max(sqrt(k_n/m_eff),
+sqrt(3 k_t/m_eff))`, `m_eff = m/2` (the tangential mode of rolling disks is the stiffest):
+dt_max = 0.193 tau_c for the paper's stiffness, 0.061 for k_n 10x stiffer (allowed at
+dt = 0.02, and it runs), 0.019 for 100x (refused before running, naming the limit).
+velocity-Verlet is unstable at `omega dt >= 2`. The dt table above shows what the
+allowed steps cost in accuracy: the default dt = 0.02 (the paper's) resolves a collision
+in 50 steps; errors against dt = 0.005 are at the level of the chaotic divergence that any
+perturbation produces over the same window, while dt >= 0.05 changes the slip statistics.
+
+**Prepared state.** `simulate` first needs the compressed, relaxed, pre-sheared state of the
+scene; it is saved as a LAMMPS restart file in the user cache (`$GRANDATA_CACHE`, else
+`$XDG_CACHE_HOME/grandata`, else `~/.cache/grandata`, subfolder `states/`), named
+`<scene>-<key>.restart` with a JSON beside it (how it was made, what it cost). The key
+hashes geometry, material, loading, dt, seed, the preparation protocol (drag, relaxation
+criterion, transient) and the LAMMPS version: any other scene or engine gets its own state;
+the number of frames, `output_every` and what is stored do not matter. Removing the folder
+is always safe (`--no-cache` refreshes a state). Runs always start from the restart file,
+so a cached and a fresh preparation give bit-identical runs (tested).
+
+**Resume, bit for bit.** LAMMPS' own documentation says granular restarts are not exact:
+during a run the damping uses half-step velocities, but the set-up after `read_restart`
+evaluates forces with full-step velocities (and rebuilds neighbour lists), so the first
+force after a restart differs in the last bits and the chaotic dynamics amplifies it (a
+plain restart of the tiny test scene differs from the very next frame and by 1e-2 d after
+2,000 steps: `tests/test_sim_run.py::test_plain_lammps_restart_is_not_bitwise`). grandata
+therefore runs LAMMPS' set-up phase in the uninterrupted run too, at every checkpoint
+(every `chunk_frames` frames: `run N pre yes`, a few ms), and resumes only from
+checkpoints: both runs then execute the same operations in the same order, and every
+frame variable is equal bit for bit (tiny scene in the tests, demo scene above). The
+checkpoints live beside the output in `RUN.nc.lammps/` until the run is complete.
+
+**Failures.** dt above the limit is refused when the scene is read; LAMMPS errors (lost
+atoms), non-finite positions/velocities/forces and a particle moving more than 0.1 d per
+step stop the run with the step named; the frames before it are kept in `RUN.nc.parts/`
+(they open and validate) and `--resume` continues after a fix (tests inject each fault).
+"""
 
 
 def main() -> int:
@@ -506,7 +559,12 @@ def main() -> int:
     ap.add_argument("--only", default="physics,speed,dt,memory,resume,demo,pressure")
     ap.add_argument("--quick", action="store_true", help="smaller sizes (a smoke test)")
     ap.add_argument("--keep", action="store_true", help="merge into the existing sim.json")
+    ap.add_argument("--md-only", action="store_true",
+                    help="only rewrite sim.md from the existing sim.json")
     args = ap.parse_args()
+    if args.md_only:
+        (RESULTS / "sim.md").write_text(_md(json.loads((RESULTS / "sim.json").read_text())))
+        return 0
     sections = [s.strip() for s in args.only.split(",") if s.strip()]
     from grandata.sim.engine import lammps_version
 

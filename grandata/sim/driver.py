@@ -68,6 +68,8 @@ __all__ = ["SimulationError", "PreparedState", "prepare_state", "simulate", "sta
 MAX_STEP_DISPLACEMENT = 0.1
 #: preparation checks the energy ratio (and the stability) every this many tau_c
 RELAX_CHECK_TIME = 10.0
+#: Python thread switch interval (s) while recording (see simulate)
+SWITCH_INTERVAL = 2e-4
 
 
 class SimulationError(RuntimeError):
@@ -169,55 +171,65 @@ class _FrameSink:
     """Assemble, check and append frames in a background thread.
 
     The main thread only runs LAMMPS and copies each state out (:meth:`Layer.snapshot`);
-    while LAMMPS runs the next frame (ctypes releases the GIL), this thread turns the copy
-    into a frame indexed by particle, checks it and hands it to the writer (which sorts the
-    contacts and writes the part files). The queue is bounded, so memory stays flat. The
-    first error stops the thread; :meth:`put` and :meth:`finish` re-raise it in the main
-    thread. Frames are appended strictly in order; nothing after a bad frame is written.
+    while LAMMPS runs the next frames (ctypes releases the GIL), this thread turns the copies
+    into frames indexed by particle, checks them and hands them to the writer (which sorts
+    the contacts and writes the part files). Copies are handed over in batches of ``batch``
+    frames (fewer thread wake-ups), through a bounded queue, so memory stays flat. The first
+    error stops the thread; :meth:`put` and :meth:`finish` re-raise it in the main thread.
+    Frames are appended strictly in order; nothing after a bad frame is written.
     """
 
     def __init__(self, layer: Layer, writer: Any, skip_below: int, dt: float, what: str,
-                 bar: Any, maxsize: int) -> None:
+                 bar: Any, maxsize: int, batch: int = 16) -> None:
         import queue  # noqa: PLC0415
         import threading  # noqa: PLC0415
 
         self.layer, self.writer, self.skip_below, self.dt, self.what = layer, writer, skip_below, dt, what
         self.bar = bar
+        self.batch = max(1, int(batch))
+        self.pending: list[tuple[int, Any]] = []
         self.error: BaseException | None = None
-        self.q: Any = queue.Queue(maxsize=maxsize)
+        self.q: Any = queue.Queue(maxsize=max(1, maxsize // self.batch))
         self.thread = threading.Thread(target=self._work, name="grandata-writer", daemon=True)
         self.thread.start()
 
     def _work(self) -> None:
         while True:
-            item = self.q.get()
-            if item is None:
+            items = self.q.get()
+            if items is None:
                 return
             if self.error is not None:
                 continue  # drain after an error, append nothing more
-            f, raw = item
             try:
-                fr = self.layer.assemble(raw)
-                _check_frame(fr, self.dt, self.what)
-                if f < self.skip_below:
-                    continue  # re-simulated after a resume: already on disk
-                self.writer.append(time=fr.step * self.dt, x=fr.x, y=fr.y, wall_x=fr.wall_x,
-                                   wall_y=fr.wall_y, wall_vx=fr.wall_vx, wall_vy=fr.wall_vy,
-                                   spring_x=fr.spring_x, contact_i=fr.contact_i,
-                                   contact_j=fr.contact_j, fn=fr.fn, ft=fr.ft, vx=fr.vx,
-                                   vy=fr.vy, omega=fr.omega)
-                self.bar.update(1)
+                for f, raw in items:
+                    fr = self.layer.assemble(raw)
+                    _check_frame(fr, self.dt, self.what)
+                    if f < self.skip_below:
+                        continue  # re-simulated after a resume: already on disk
+                    self.writer.append(time=fr.step * self.dt, x=fr.x, y=fr.y,
+                                       wall_x=fr.wall_x, wall_y=fr.wall_y,
+                                       wall_vx=fr.wall_vx, wall_vy=fr.wall_vy,
+                                       spring_x=fr.spring_x, contact_i=fr.contact_i,
+                                       contact_j=fr.contact_j, fn=fr.fn, ft=fr.ft, vx=fr.vx,
+                                       vy=fr.vy, omega=fr.omega)
+                    self.bar.update(1)
             except BaseException as exc:  # noqa: BLE001 - re-raised in the main thread
                 self.error = exc
 
     def put(self, f: int, raw: Any) -> None:
         if self.error is not None:
             raise self.error
-        self.q.put((f, raw))
+        self.pending.append((f, raw))
+        if len(self.pending) >= self.batch:
+            self.q.put(self.pending)
+            self.pending = []
 
     def finish(self) -> None:
         """Wait until every queued frame is appended (or the first error); re-raise it."""
         if self.thread.is_alive():
+            if self.pending:
+                self.q.put(self.pending)
+                self.pending = []
             self.q.put(None)
             self.thread.join()
         if self.error is not None:
@@ -529,6 +541,11 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         with layer, bar, writer:
             t_rec, c_rec = _time.perf_counter(), _time.process_time()
             sink = _FrameSink(layer, writer, done, pr.dt, what, bar, maxsize=2 * cf)
+            # the writer thread holds the GIL for whole numpy calls; with Python's default
+            # 5 ms switch interval the main thread, back from LAMMPS, would wait for it
+            # (measured: +20 % per step at paper scale). 0.2 ms keeps LAMMPS going.
+            switch = sys.getswitchinterval()
+            sys.setswitchinterval(SWITCH_INTERVAL)
             try:
                 for f in range(start, n_frames):
                     if f % cf == 0 and f != start:
@@ -553,6 +570,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                     if sink_exc is not main_exc:
                         raise sink_exc from main_exc  # the earlier failure, seen by the sink
                 raise
+            finally:
+                sys.setswitchinterval(switch)
             sink.finish()
             t_fin = _time.perf_counter()
             if timings is not None:
