@@ -502,6 +502,18 @@ def table(fr: dict, comp: dict, mem: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _revision() -> str:
+    """Commit of the checkout, with '+dirty' if grandata/ has uncommitted changes."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "grandata"], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--run", help="take the benchmark frames from this raw run")
@@ -537,7 +549,7 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if not a.no_save:
         RESULTS.mkdir(parents=True, exist_ok=True)
-        doc = {"benchmark": "measures", "source": source,
+        doc = {"benchmark": "measures", "source": source, "revision": _revision(),
                "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                            "platform": platform.platform()},
                "date": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -551,7 +563,7 @@ def main(argv: list[str] | None = None) -> int:
         (RESULTS / "measures.md").write_text(
             "# grandata.measures benchmark\n\n"
             f"`{Path(sys.executable).name} benchmarks/bench_measures.py` — {source}, "
-            f"{os.cpu_count()} cores, medians.\n\n" + text + "\n")
+            f"{os.cpu_count()} cores, medians, revision {doc['revision']}.\n\n" + text + "\n")
     return 0
 
 
