@@ -355,3 +355,27 @@ def test_ncdump_header_of_measures_matches_cdl(run_path: Path, tmp_path: Path) -
         assert {k: decl.get(k) for k in keys} == {k: want[name].get(k) for k in keys}, name
     assert "_FillValue" not in got["time"]
     assert want_attrs <= got_attrs
+
+
+def test_sample_validation_reads_a_sample_not_the_run(tmp_path: Path) -> None:
+    """open_run must not load whole contact arrays (it once did, to unmask the fill -1)."""
+    import tracemalloc
+
+    n_frames, n_contacts = 1500, 400
+    ids = np.arange(n_contacts)
+    path = tmp_path / "long.nc"
+    radius = np.full(n_contacts + 1, 0.5)
+    with RunWriter(path, radius=radius, mass=np.ones_like(radius),
+                   role=np.zeros(radius.size, np.int8), attrs=ATTRS, max_contacts=n_contacts,
+                   chunk_frames=50) as w:
+        for k in range(n_frames):
+            w.append(time=0.2 * k, x=np.linspace(0, 3.9, radius.size), y=np.ones(radius.size),
+                     wall_x=0.0, wall_y=1.0, wall_vx=0.0, wall_vy=0.0, spring_x=0.0,
+                     contact_i=ids, contact_j=ids + 1, fn=np.full(n_contacts, 0.1))
+    whole = n_frames * n_contacts * (4 + 4 + 8)  # bytes of contact_i, contact_j, fn
+    tracemalloc.start()
+    ds = open_run(path)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert ds.sizes["time"] == n_frames
+    assert peak < whole / 4, f"open_run allocated {peak / 1e6:.1f} MB for a {whole / 1e6:.1f} MB run"

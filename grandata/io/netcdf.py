@@ -38,24 +38,25 @@ def _check_netcdf(path: Path) -> None:
                           f"format?): {exc}", file=str(path)) from None
 
 
+#: integer contact ids keep their fill value -1 (no CF masking into NaN floats)
+_UNMASKED = {"contact_i": False, "contact_j": False}
+
+
 def _open_one(path: Path, chunks: Any) -> xr.Dataset:
     _check_netcdf(path)
     try:
-        ds = xr.open_dataset(path, engine=_ENGINE, chunks=chunks, mask_and_scale=True,
+        ds = xr.open_dataset(path, engine=_ENGINE, chunks=chunks, mask_and_scale=_UNMASKED,
                              decode_times=False)
     except Exception as exc:  # xarray raises many types on broken files
         raise SchemaError(f"cannot be opened by xarray: {exc}", file=str(path)) from None
-    return ds
+    return _fills_to_encoding(ds)
 
 
-def _restore_fills(ds: xr.Dataset) -> xr.Dataset:
-    """Undo CF masking of integer contact ids (xarray turns fill -1 into NaN floats)."""
-    for name in ("contact_i", "contact_j"):
-        if name in ds.variables and ds[name].dtype.kind == "f":
-            fill = ds[name].encoding.get("_FillValue", -1)
-            enc = ds[name].encoding
-            ds[name] = ds[name].fillna(fill).astype(enc.get("dtype", np.int32))
-            ds[name].encoding = enc
+def _fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
+    """Move the unmasked ids' ``_FillValue`` from attrs to encoding (no data is read)."""
+    for name in _UNMASKED:
+        if name in ds.variables and "_FillValue" in ds[name].attrs:
+            ds[name].encoding["_FillValue"] = ds[name].attrs.pop("_FillValue")
     return ds
 
 
@@ -120,7 +121,6 @@ def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = N
     else:
         xchunks = dict(chunks)
     ds = _open_parts(target, xchunks) if partial else _open_one(target, xchunks)
-    ds = _restore_fills(ds)
     ds.encoding.setdefault("source", str(target))
     if validate == "full":
         _validate(ds, full=True)
@@ -142,8 +142,9 @@ def _validate_sample(target: Path, lazy: xr.Dataset, partial: bool) -> None:
         with dask.config.set(scheduler="synchronous"):
             _validate(lazy, full=False)
         return
-    with xr.open_dataset(target, engine=_ENGINE, decode_times=False) as eager:
-        eager = _restore_fills(eager)
+    with xr.open_dataset(target, engine=_ENGINE, decode_times=False,
+                         mask_and_scale=_UNMASKED) as eager:
+        eager = _fills_to_encoding(eager)
         eager.encoding["source"] = str(target)
         _validate(eager, full=False)
 
@@ -192,15 +193,16 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = 
     tmp = path.with_name(path.name + ".tmp")
     if tmp.exists():
         tmp.unlink()
-    delayed = ds.to_netcdf(tmp, engine=_ENGINE, encoding=enc, compute=False)
+    # compute=True: dask writes chunk by chunk as results come (a delayed write followed by
+    # .compute() lets the scheduler read inputs far ahead, and memory grow with the run)
     try:
         if progress:
             from dask.diagnostics import ProgressBar
 
             with ProgressBar():
-                delayed.compute()
+                ds.to_netcdf(tmp, engine=_ENGINE, encoding=enc)
         else:
-            delayed.compute()
+            ds.to_netcdf(tmp, engine=_ENGINE, encoding=enc)
     except BaseException:
         if tmp.exists():
             tmp.unlink()
