@@ -373,6 +373,7 @@ def test_sample_validation_reads_a_sample_not_the_run(tmp_path: Path) -> None:
                      wall_x=0.0, wall_y=1.0, wall_vx=0.0, wall_vy=0.0, spring_x=0.0,
                      contact_i=ids, contact_j=ids + 1, fn=np.full(n_contacts, 0.1))
     whole = n_frames * n_contacts * (4 + 4 + 8)  # bytes of contact_i, contact_j, fn
+    open_run(write_tiny_run(tmp_path / "warm.nc"))  # imports done: measure the open only
     tracemalloc.start()
     ds = open_run(path)
     _, peak = tracemalloc.get_traced_memory()
