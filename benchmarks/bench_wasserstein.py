@@ -6,8 +6,8 @@ Run: ``/work/main/.venv/bin/python benchmarks/bench_wasserstein.py [--run RUN.nc
 Compares, on the same consecutive pairs (PD0(t), PD0(t+1)) (best of 3 runs per pair for
 grandata and POT, one run for scipy):
 
-* grandata: :func:`grandata.measures.wasserstein.wasserstein` (exact: certified sparse
-  shortest augmenting paths), and :func:`~grandata.measures.wasserstein.wasserstein_consecutive`
+* grandata: :func:`grandata.measures.optimal_transport.wasserstein` (exact: certified sparse
+  shortest augmenting paths), and :func:`~grandata.measures.optimal_transport.wasserstein_consecutive`
   over the whole sequence;
 * POT through ``gudhi.wasserstein.wasserstein_distance(order=2, internal_p=inf)`` on
   (death, birth)-flipped diagrams (POT/gudhi assume points above the diagonal);
@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))
 
 from grandata.measures import _w2_sparse  # noqa: E402
 from grandata.measures._w2_synthetic import diagram_sequence  # noqa: E402
-from grandata.measures.wasserstein import (  # noqa: E402
+from grandata.measures.optimal_transport import (  # noqa: E402
     _wasserstein_power_dense,
     wasserstein,
     wasserstein_consecutive,

@@ -1,4 +1,4 @@
-"""Tests of the exact W2 distance between PD0 diagrams (grandata.measures.wasserstein).
+"""Tests of the exact W2 distance between PD0 diagrams (grandata.measures.optimal_transport).
 
 The reference is POT through ``gudhi.wasserstein.wasserstein_distance(order,
 internal_p)`` on ``(death, birth)``-flipped diagrams (gudhi assumes points
@@ -25,7 +25,7 @@ from grandata.measures._w2_synthetic import (  # noqa: E402
     perturb_network,
     synthetic_network,
 )
-from grandata.measures.wasserstein import wasserstein, wasserstein_consecutive  # noqa: E402
+from grandata.measures.optimal_transport import wasserstein, wasserstein_consecutive  # noqa: E402
 
 RTOL = 1e-9
 
@@ -371,7 +371,7 @@ def test_module_docstring_examples() -> None:
     import doctest
     import importlib
 
-    mod = importlib.import_module("grandata.measures.wasserstein")
+    mod = importlib.import_module("grandata.measures.optimal_transport")
     res = doctest.testmod(mod)
     assert res.attempted >= 4 and res.failed == 0
 

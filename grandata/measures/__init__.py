@@ -40,7 +40,7 @@ from grandata.measures.persistence import (
     plot_persistence_diagram,
 )
 from grandata.measures.registry import DEFAULT_MEASURES, REGISTRY, Measure
-from grandata.measures.wasserstein import wasserstein, wasserstein_consecutive
+from grandata.measures.optimal_transport import wasserstein, wasserstein_consecutive
 
 __all__ = [
     "compute",

@@ -1,6 +1,6 @@
 """Exact Wasserstein matching of persistence diagrams on a certified sparse graph.
 
-Private kernels of :mod:`grandata.measures.wasserstein`.
+Private kernels of :mod:`grandata.measures.optimal_transport`.
 
 Problem
 -------

@@ -15,7 +15,7 @@ So every point has ``birth > death >= 0``. The algorithm is a union-find over th
 sorted by decreasing weight, O(E log E) per frame (numba kernel ``_pd0_edges``).
 
 ``w2b0(t)`` is the order-2 Wasserstein distance, L-infinity ground metric, between PD0(t)
-and PD0(t + 1), computed by :func:`grandata.measures.wasserstein.wasserstein_consecutive`.
+and PD0(t + 1), computed by :func:`grandata.measures.optimal_transport.wasserstein_consecutive`.
 """
 from __future__ import annotations
 
@@ -173,7 +173,7 @@ def w2b0_frames(
 
     ``W2B0(t) = W_2(PD0(t), PD0(t + 1))`` with the L-infinity ground metric, points
     matched to the diagonal at cost ``((b - d) / 2)^2``; exact, by
-    :func:`grandata.measures.wasserstein.wasserstein_consecutive`. Two empty diagrams are
+    :func:`grandata.measures.optimal_transport.wasserstein_consecutive`. Two empty diagrams are
     at distance 0; an empty and a non-empty diagram at the distance of the latter to the
     diagonal.
 
@@ -187,7 +187,7 @@ def w2b0_frames(
     numpy.ndarray, shape (nt - 1,)
         ``W2B0`` of frames ``0 .. nt - 2`` of the block.
     """
-    from grandata.measures.wasserstein import wasserstein_consecutive
+    from grandata.measures.optimal_transport import wasserstein_consecutive
 
     dgms = pd0_frames(ci, cj, fn, nc, role)
     return np.asarray(wasserstein_consecutive(dgms, order=2.0, internal_p=np.inf), np.float64)

@@ -160,7 +160,7 @@ REGISTRY: dict[str, Measure] = {
             units_from="fn",
             method=(
                 "W2(PD0(t), PD0(t+1)), L-infinity ground metric, points matched to the "
-                "diagonal allowed, exact (grandata.measures.wasserstein); PD0: superlevel "
+                "diagonal allowed, exact (grandata.measures.optimal_transport); PD0: superlevel "
                 "filtration of FN(t) by edge weight, vertex enters with its largest incident "
                 "edge, elder rule, essential classes die at 0, points with birth == death "
                 "dropped; empty diagrams allowed (distance to the diagonal); NaN at the last "
