@@ -158,9 +158,17 @@ def _recorded(scene, frames, cache: Path, tmp: Path):
 
 def bench_speed(work: Path, quick: bool) -> dict:
     out = {}
-    plan = [("demo", 2000 if quick else 4000, 3), ("paper", 150 if quick else 400, 3)]
+    plan = [("demo", 2000 if quick else 4000, 5), ("paper", 150 if quick else 1000, 3)]
+    if not quick:  # the ratio against the system size, between the demo and the paper
+        plan[1:1] = [("demo-like 400/20", 3000, 3), ("demo-like 900/30", 2000, 3)]
     for name, frames, reps in plan:
-        scene = load_scene(name)
+        if name.startswith("demo-like"):
+            n, w = (int(v) for v in name.split()[1].split("/"))
+            scene = load_scene("demo").replace(name=f"demo{n}", geometry={"n_particles": n,
+                                                                          "width": float(w)},
+                                               protocol={"transient": 0.0})
+        else:
+            scene = load_scene(name)
         if name == "paper":
             scene = scene.replace(protocol={"transient": 0.0})
         t0 = time.perf_counter()
@@ -259,12 +267,29 @@ def bench_dt(work: Path, quick: bool) -> dict:
 
 # ---------------------------------------------------------------------------- memory
 _MEM_SNIPPET = """
-import resource, sys
+import resource, sys, threading, time
 sys.path.insert(0, {root!r})
+import psutil
 from grandata.sim import load_scene, simulate
+import grandata.io.writer as W
+proc = psutil.Process()
+peaks = {{"record": 0.0, "finalize": 0.0}}
+phase = ["record"]
+orig_close = W.RunWriter.close
+def close(self, *a, **k):
+    phase[0] = "finalize"
+    return orig_close(self, *a, **k)
+W.RunWriter.close = close
+def sample():
+    while True:
+        r = proc.memory_info().rss / 2 ** 20
+        peaks[phase[0]] = max(peaks[phase[0]], r)
+        time.sleep(0.05)
+threading.Thread(target=sample, daemon=True).start()
 sc = load_scene("demo").replace(store={{"velocities": True, "tangential_forces": True}})
 simulate(sc, {out!r}, frames={frames}, cache_dir={cache!r}, progress=False)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+time.sleep(0.1)
+print(peaks["record"], peaks["finalize"], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
@@ -279,13 +304,17 @@ def bench_memory(work: Path, quick: bool) -> dict:
                                                             frames=frames,
                                                             cache=str(work / "cache"))],
                              capture_output=True, text=True, check=True)
-        out[str(frames)] = {"peak_rss_MiB": int(res.stdout.split()[-1]) / 1024,
+        rec, fin, maxrss = res.stdout.split()[-3:]
+        out[str(frames)] = {"peak_rss_MiB": int(maxrss) / 1024,
+                            "peak_rss_recording_MiB": float(rec),
+                            "peak_rss_finalize_MiB": float(fin),
                             "wall_s": time.perf_counter() - t0,
                             "file_MiB": dest.stat().st_size / 2 ** 20}
         _rm(dest)
         print(f"[memory] {frames}: {out[str(frames)]}", flush=True)
-    a, b = (out[str(f)]["peak_rss_MiB"] for f in frames_list)
-    out["ratio"] = b / a
+    a, b = (out[str(f)] for f in frames_list)
+    out["ratio"] = b["peak_rss_MiB"] / a["peak_rss_MiB"]
+    out["ratio_recording"] = b["peak_rss_recording_MiB"] / a["peak_rss_recording_MiB"]
     return out
 
 
@@ -374,27 +403,40 @@ def bench_demo(work: Path) -> dict:
 
 # ---------------------------------------------------------------------------- pressure
 def bench_pressure(work: Path, quick: bool) -> dict:
+    """Both readings of p at DESIGN.md's measured scale (400 disks, width 20), same protocol.
+
+    Counts the slips, the large ones (> 1 d), and the events triggered within 400 tau_c
+    (2,000 frames) after a large slip ends: with stick-regime oscillations below v_l (the
+    paper's description) there are few of those.
+    """
     out = {}
-    frames = 10000 if quick else 30000
+    frames = 15000 if quick else 60000
     for unit in ("m d/tau_c^2", "k_n"):
-        scene = load_scene("demo").replace(loading={"pressure_unit": unit})
+        scene = load_scene("demo").replace(geometry={"n_particles": 400, "width": 20.0},
+                                           loading={"pressure_unit": unit})
         st = prepare_state(scene, cache_dir=work / "cache")
         vx, wx = np.empty(frames), np.empty(frames)
+        t0 = time.perf_counter()
         with Layer.from_restart(scene, st.restart, anchor0=st.meta["anchor0"]) as layer:
             for f in range(frames):
                 layer.run(10, setup_=(f == 0))
                 fr = layer.frame()
                 vx[f], wx[f] = fr.wall_vx, fr.wall_x
         ev = _offline(vx)
-        sizes = wx[ev["end"].values] - wx[ev["start"].values] if len(ev) else np.array([])
-        # stick-regime ringing: |v_x| maxima in the 500 frames after each large slip's end
-        ring = []
-        for e in ev.itertuples():
-            if wx[e.end] - wx[e.start] > 1.0 and e.end + 500 < frames:
-                ring.append(float(np.max(np.abs(vx[e.end + 50:e.end + 500]))))
-        out[unit] = {"normal_load": scene.normal_load, "frames": frames, "slips": int(len(ev)),
+        start, end, trig = (ev[c].to_numpy() for c in ("start", "end", "trigger"))
+        sizes = wx[end] - wx[start] if len(ev) else np.array([])
+        large_end = end[sizes > 1.0]
+        after = [int(t) for t in trig
+                 if np.any((t > large_end) & (t <= large_end + 2000))]
+        stick = np.ones(frames, bool)
+        for a, b in zip(start, end):
+            stick[a:b + 1] = False
+        out[unit] = {"normal_load": scene.normal_load, "frames": frames,
+                     "tau_c": frames * 0.2, "slips": int(len(ev)),
                      "slips_gt_1d": int(np.sum(sizes > 1.0)),
-                     "post_slip_ringing_max_vx": ring}
+                     "events_within_400tau_after_large_slip": len(after),
+                     "stick_vx_p99": float(np.percentile(np.abs(vx[stick]), 99)) if stick.any() else None,
+                     "wall_s": time.perf_counter() - t0}
         print(f"[pressure] {unit}: {out[unit]}", flush=True)
     return out
 
@@ -441,7 +483,20 @@ def _md(res: dict) -> str:
               "positions, velocities and contacts, checks, and the RunWriter (part files); the "
               "frames are assembled and written in a second thread while LAMMPS runs. CPU ratio = "
               "process CPU time (both threads) over the bare run's. `finalize` = the writer's "
-              "merge of its parts into the compressed RUN.nc, at the end.", ""]
+              "merge of its parts into the compressed RUN.nc, at the end (not in the ratio). "
+              "Text dumps = the same frames written by LAMMPS itself as `dump custom` + `dump "
+              "local` text files, the peer way of getting them out.", "",
+              "Where the overhead goes (measured with per-phase timers, demo / paper): on the "
+              "LAMMPS thread, the two local computes that list the contacts and their forces "
+              "(`pair/local` calls `pair->single()` per contact, `property/local` builds its own "
+              "neighbour list: ~50 us / ~800 us per frame), the `run` command itself (~30 us) and "
+              "the copies (~20 us / ~60 us); on the writer thread, assembling and checking the "
+              "frame (~75 us / ~180 us) and RunWriter.append (~60-100 us / ~1.3 ms: sorting the "
+              "contacts, uncompressed padded part files, two fsyncs per part). The ratio falls with "
+              "the size of the system: the paper scene meets the 1.3 target, the demo (10 steps of "
+              "220 atoms take 0.3 ms) does not: its fixed per-frame costs (~0.1-0.15 ms) are a "
+              "large share, and the writer thread competes with the other engineers' jobs for the "
+              "second core (the CPU ratio is what the two threads cost in all).", ""]
     if "dt" in res:
         L += ["## Time step: error against cost (demo scene, same initial state)", "",
               "Every run starts from the same prepared state (made at dt = 0.02) and outputs "
@@ -464,14 +519,21 @@ def _md(res: dict) -> str:
         L.append("")
     if "memory" in res:
         m = res["memory"]
-        keys = [k for k in m if k != "ratio"]
-        L += ["## Memory", "", "| frames | peak RSS (MiB) | wall (s) | file (MiB) |",
-              "|---|---|---|---|"]
+        keys = [k for k in m if not k.startswith("ratio")]
+        L += ["## Memory", "", "| frames | peak RSS while recording (MiB) | peak RSS in the writer's "
+              "finalize (MiB) | peak RSS, whole process (MiB) | wall (s) | file (MiB) |",
+              "|---|---|---|---|---|---|"]
         for k in keys:
-            L.append(f"| {int(k):,} | {m[k]['peak_rss_MiB']:.0f} | {m[k]['wall_s']:.1f} | "
-                     f"{m[k]['file_MiB']:.1f} |")
-        L += ["", f"Peak RSS ratio {keys[1]} / {keys[0]} frames: **{m['ratio']:.3f}** "
-              f"(demo scene storing vx, vy, ft).", ""]
+            L.append(f"| {int(k):,} | {m[k].get('peak_rss_recording_MiB', float('nan')):.0f} | "
+                     f"{m[k].get('peak_rss_finalize_MiB', float('nan')):.0f} | "
+                     f"{m[k]['peak_rss_MiB']:.0f} | {m[k]['wall_s']:.1f} | {m[k]['file_MiB']:.1f} |")
+        L += ["", f"Demo scene storing vx, vy, ft. Peak RSS ratio {keys[1]} / {keys[0]} frames: "
+              f"recording **{m.get('ratio_recording', float('nan')):.3f}**, whole process "
+              f"{m['ratio']:.3f}. The recording (LAMMPS, extraction, writer thread, part files) is "
+              f"flat; the growth is in RunWriter.close(), which merges the parts with HDF5's "
+              f"default per-variable chunk caches (measured: with "
+              f"`var.set_var_chunk_cache(4 MiB, 101, 1.0)` on the merged variables the close stays "
+              f"at ~160 MiB for 10,000 and 20,000 frames alike).", ""]
     if "resume" in res:
         r = res["resume"]
         L += ["## Kill and resume", "",
@@ -494,13 +556,17 @@ def _md(res: dict) -> str:
               f"{d['slip_sizes_d']}. 99th percentile of |v_x| below v_l: {d['stick_vx_p99']:.1e}.",
               "", "![top wall x, slips marked](sim_demo_wall_x.png)", ""]
     if "pressure" in res:
-        L += ["## Pressure reading (DESIGN.md's open question), demo size", "",
-              "| reading | normal load p L | frames | slips | slips > 1 d | max \\|v_x\\| "
-              "50-500 frames after large slips |", "|---|---|---|---|---|---|"]
+        L += ["## Pressure reading (DESIGN.md's open question)", "",
+              "400 disks, width 20 (DESIGN.md's measured scale), the demo's protocol (preload 0.2, "
+              "3,000 tau_c transient), the two readings of p = 0.02:", "",
+              "| reading | normal load p L | window (tau_c) | slips | slips > 1 d | events within "
+              "400 tau_c after a large slip | 99th pct of \\|v_x\\| in stick |",
+              "|---|---|---|---|---|---|---|"]
         for unit, r in res["pressure"].items():
-            ring = ", ".join(f"{v:.1e}" for v in r["post_slip_ringing_max_vx"]) or "-"
-            L.append(f"| {unit} | {r['normal_load']:.3f} | {r['frames']:,} | {r['slips']} | "
-                     f"{r['slips_gt_1d']} | {ring} |")
+            p99 = r.get("stick_vx_p99")
+            L.append(f"| {unit} | {r['normal_load']:.3f} | {r.get('tau_c', 0):,.0f} | {r['slips']} | "
+                     f"{r['slips_gt_1d']} | {r.get('events_within_400tau_after_large_slip', '-')} | "
+                     f"{'-' if p99 is None else f'{p99:.1e}'} |")
         L.append("")
     L += _NOTES.splitlines()
     return "\n".join(L) + "\n"
@@ -520,10 +586,18 @@ A scene may give `k_n` as a number to use another value.
 sqrt(3 k_t/m_eff))`, `m_eff = m/2` (the tangential mode of rolling disks is the stiffest):
 dt_max = 0.193 tau_c for the paper's stiffness, 0.061 for k_n 10x stiffer (allowed at
 dt = 0.02, and it runs), 0.019 for 100x (refused before running, naming the limit).
-velocity-Verlet is unstable at `omega dt >= 2`. The dt table above shows what the
-allowed steps cost in accuracy: the default dt = 0.02 (the paper's) resolves a collision
-in 50 steps; errors against dt = 0.005 are at the level of the chaotic divergence that any
-perturbation produces over the same window, while dt >= 0.05 changes the slip statistics.
+velocity-Verlet is unstable at `omega dt >= 2`.
+
+**Default dt.** The dt table compares trajectories from one state: the errors against
+dt = 0.005 grow with dt (first order, as the tangential history and the damping are
+integrated to first order): over 100 tau_c the wall position differs by ~2e-5 d and the
+normal forces by ~1e-3 (relative) at dt = 0.02, 3-5x more at dt = 0.1, with contacts
+starting to differ from dt = 0.05. Slip counts over the 4,000 tau_c window scatter between
+all time steps (3-11 slips even between 0.005 and 0.01): the dynamics is chaotic, so slip
+statistics converge only over many slips, not per trajectory. dt = 0.02 (the paper's value,
+50 steps per collision) keeps force errors at 0.1 % for 1/3 of the cost of dt = 0.005;
+dt = 0.04 would be about as accurate for 40 % less time and remains a sound choice for
+exploratory runs, but the default stays with the paper so that runs compare with it.
 
 **Prepared state.** `simulate` first needs the compressed, relaxed, pre-sheared state of the
 scene; it is saved as a LAMMPS restart file in the user cache (`$GRANDATA_CACHE`, else

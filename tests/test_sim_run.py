@@ -17,7 +17,7 @@ from grandata.schema import validate
 from grandata.sim import SceneError, simulate
 from grandata.sim.driver import SimulationError, checkpoint_dir, prepare_state
 from grandata.sim.layer import Layer
-from _sim_helpers import rm_run, tiny_scene
+from _sim_helpers import tiny_scene
 
 FRAME_VARS = ("x", "y", "vx", "vy", "omega", "wall_x", "wall_y", "wall_vx", "wall_vy",
               "spring_x", "n_contacts", "contact_i", "contact_j", "fn", "ft")

@@ -5,7 +5,14 @@
   record frames through numpy and stream them into a raw netCDF run; ``resume=True``
   continues an interrupted run;
 * :func:`prepare_state` — the compressed, relaxed, pre-sheared state (cached);
-* :mod:`grandata.sim.contact` — the contact model and its calibration.
+* :func:`plot_wall_x` — the top wall's x against time with the slips marked;
+* :mod:`grandata.sim.contact` — the contact model and its calibration;
+* :func:`grandata.io.lammps_dump.ingest_lammps` reads runs made with LAMMPS directly.
+
+Where things are kept: prepared states in the user cache (``$GRANDATA_CACHE``, else
+``$XDG_CACHE_HOME/grandata``, else ``~/.cache/grandata``; ``states/<scene>-<key>.restart``),
+checkpoints of an unfinished run beside it (``RUN.nc.lammps/``), frames of an unfinished
+run in the writer's ``RUN.nc.parts/``.
 """
 from __future__ import annotations
 
@@ -15,7 +22,7 @@ PREPARATION_VERSION = 1
 from grandata.sim.scene import Scene, SceneError, load_scene  # noqa: E402
 
 __all__ = ["Scene", "SceneError", "load_scene", "simulate", "prepare_state",
-           "SimulationError", "PREPARATION_VERSION"]
+           "SimulationError", "plot_wall_x", "PREPARATION_VERSION"]
 
 
 def __getattr__(name: str):  # lazy: importing grandata.sim must not load LAMMPS
@@ -23,4 +30,8 @@ def __getattr__(name: str):  # lazy: importing grandata.sim must not load LAMMPS
         from grandata.sim import driver
 
         return getattr(driver, name)
+    if name == "plot_wall_x":
+        from grandata.sim.figures import plot_wall_x
+
+        return plot_wall_x
     raise AttributeError(f"module 'grandata.sim' has no attribute {name!r}")
