@@ -41,6 +41,7 @@ _PARTICLE_FRAME = ("x", "y", "vx", "vy", "omega")
 _WALL_FRAME = ("wall_x", "wall_y", "wall_vx", "wall_vy", "spring_x")
 _CONTACT_FRAME = ("contact_i", "contact_j", "fn", "ft")
 _COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
+_MERGE_CACHE_BYTES = 4 * 2**20
 
 
 def parts_dir(path: str | os.PathLike) -> Path:
@@ -396,7 +397,10 @@ class RunWriter:
             for name in self._frame_vars():
                 dims = spec[name]["dims"]
                 chunks = (cf,) + tuple(len(nc.dimensions[d]) for d in dims[1:])
-                _define(nc, name, spec[name], chunksizes=chunks)
+                var = _define(nc, name, spec[name], chunksizes=chunks)
+                # HDF5's default per-variable chunk cache grows with the file while merging
+                # (598 MiB at 20,000 demo frames); chunks are written once, in order
+                var.set_var_chunk_cache(_MERGE_CACHE_BYTES, 101, 1.0)
             attrs = {k: self._attr(v) for k, v in self.attrs.items()}
             attrs["history"] = hist
             nc.setncatts(attrs)
