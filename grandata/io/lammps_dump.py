@@ -291,6 +291,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     prev_step = None
     every = None
     prev_wall = None
+    static_done = False
     try:
         for af in a_iter:
             try:
@@ -312,7 +313,8 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
             ids = cols["id"].astype(np.int64)
             lo, hi = af.box[0]
             width = hi - lo
-            if writer is None:
+            if not static_done:
+                static_done = True
                 if width_scene is not None and not np.isclose(width, width_scene, rtol=1e-9):
                     raise DumpError(f"{atoms}: box width {width} differs from the scene's "
                                     f"width {width_scene}")
