@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grandata.measures.network import _as_edges, _fn_edges
+from grandata.measures.network import _as_sorted_edges, _fn_edges
 
 __all__ = ["broken_contact_force", "f_bc_frames", "n_contacts_frames"]
 
@@ -83,13 +83,8 @@ def broken_contact_force(
     float
         ``f_bc(t)`` (0 if FN(t) has no edges).
     """
-    i0, j0, w0 = _as_edges(*fn_t, what="fn_t")
-    i1, j1, _ = _as_edges(*fn_next, what="fn_next")
-    for name, i, j in (("fn_t", i0, j0), ("fn_next", i1, j1)):
-        if np.any(i >= j):
-            raise ValueError(f"{name}: edges must satisfy i < j")
-        if i.size > 1 and not np.all((np.diff(i) > 0) | ((np.diff(i) == 0) & (np.diff(j) > 0))):
-            raise ValueError(f"{name}: edges must be sorted by (i, j) without duplicates")
+    i0, j0, w0 = _as_sorted_edges(fn_t, "fn_t")
+    i1, j1, _ = _as_sorted_edges(fn_next, "fn_next")
     return float(_broken_sum(i0, j0, w0, i1, j1))
 
 

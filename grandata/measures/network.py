@@ -395,6 +395,20 @@ def _as_edges(
     return ia, ja, wa
 
 
+def _as_sorted_edges(
+    edges: tuple[ArrayLike, ArrayLike, ArrayLike], what: str
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Validate an edge list of FN: :func:`_as_edges`, plus ``i < j`` and sorted by ``(i, j)``."""
+    i, j, w = _as_edges(*edges, what=what)
+    if np.any(i >= j):
+        raise ValueError(f"{what}: edges must satisfy i < j")
+    if i.size > 1:
+        key_ok = (np.diff(i) > 0) | ((np.diff(i) == 0) & (np.diff(j) > 0))
+        if not np.all(key_ok):
+            raise ValueError(f"{what}: edges must be sorted by (i, j) without duplicates")
+    return i, j, w
+
+
 def force_network(
     contact_i: ArrayLike,
     contact_j: ArrayLike,
@@ -463,15 +477,6 @@ def differential_force_network(
     ValueError
         If an edge list is malformed or not sorted by ``(i, j)``.
     """
-    lists = []
-    for name, e in (("fn_t", fn_t), ("fn_next", fn_next)):
-        i, j, w = _as_edges(*e, what=name)
-        if np.any(i >= j):
-            raise ValueError(f"{name}: edges must satisfy i < j")
-        if i.size > 1:
-            key_ok = (np.diff(i) > 0) | ((np.diff(i) == 0) & (np.diff(j) > 0))
-            if not np.all(key_ok):
-                raise ValueError(f"{name}: edges must be sorted by (i, j) without duplicates")
-        lists.append((i, j, w))
-    (i0, j0, w0), (i1, j1, w1) = lists
+    i0, j0, w0 = _as_sorted_edges(fn_t, "fn_t")
+    i1, j1, w1 = _as_sorted_edges(fn_next, "fn_next")
     return _dfn_merge(i0, j0, w0, i1, j1, w1)
