@@ -384,6 +384,13 @@ def bench_demo(work: Path) -> dict:
         print(f"[demo] {label}: {out[label]}", flush=True)
     meta = json.loads(next((fresh / "states").glob("*.json")).read_text())
     out["prepare"] = meta["timings"]
+    # the same run through the Python API, to split its cost (state cached)
+    split = work / "demo_split.nc"
+    _rm(split)
+    tm: dict = {}
+    simulate(scene_path, split, cache_dir=fresh, progress=False, timings=tm)
+    out["split"] = tm
+    _rm(split)
     ds = validate(open_run(work / "demo.nc"))
     ev = _offline(ds.wall_vx.values)
     wx = ds.wall_x.values
@@ -550,7 +557,10 @@ def _md(res: dict) -> str:
               f"**{d['empty cache']['wall_s']:.0f} s** from an empty cache (preparing the state: "
               f"compression + relaxation {d['prepare']['compress_relax_s']:.1f} s, transient "
               f"{d['prepare']['transient_s']:.1f} s), **{d['warm cache']['wall_s']:.0f} s** with "
-              f"the state cached; {d['frames']:,} frames, {d['file_MiB']:.0f} MiB.", "",
+              f"the state cached; {d['frames']:,} frames, {d['file_MiB']:.0f} MiB."
+              + (f" Split of a cached run: recording {d['split']['record']:.1f} s, the writer's "
+                 f"final merge {d['split']['finalize']:.1f} s, the rest (Python start-up, "
+                 f"imports, LAMMPS start) the difference." if "split" in d else ""), "",
               f"Slips by the offline rule (|v_x| > 2e-3, v_s = 2.5e-4, 50-output end window): "
               f"**{d['slips']}**, {d['slips_gt_1d']} of them larger than 1 d; sizes (d): "
               f"{d['slip_sizes_d']}. 99th percentile of |v_x| below v_l: {d['stick_vx_p99']:.1e}.",
