@@ -10,7 +10,8 @@ The functions that do the work live in :mod:`.wall`, :mod:`.percolation`,
 * its CF metadata: ``long_name``, ``units`` (or the raw variable whose units it takes)
   and ``method`` (how it was computed, including the defined value of degenerate frames).
 
-Adding a measure = writing its ``*_frames`` kernel and one :class:`Measure` entry.
+Adding a measure = writing its ``*_frames`` kernel and one :class:`Measure` entry (a force
+computed on FN(t): one ``_fn_measure`` entry, which fills in the shared fields).
 """
 from __future__ import annotations
 
@@ -93,6 +94,22 @@ _FORCE = "m d tau_c-2"
 _FN_NOTE = ("FN(t): contacts between system particles only (role 0), weight fn; contacts "
             "of each frame validated (ids in range, i < j, sorted, fn finite >= 0)")
 
+
+
+def _fn_measure(name: str, long_name: str, method: str, kernel: Callable[..., np.ndarray],
+                **kw) -> Measure:
+    """A measure of the force networks: a force (units of ``fn``) computed on FN(t).
+
+    Defaults shared by the FN measures: ``units`` and ``units_from`` of ``fn``, a pair
+    measure reading the contacts and ``role``; ``method`` ends with the FN note. Any
+    :class:`Measure` field can be overridden by keyword.
+    """
+    kw = {"units": _FORCE, "units_from": "fn", "frame_vars": CONTACT_VARS,
+          "particle_vars": ("role",), "pair": True} | kw
+    return Measure(name=name, long_name=long_name, method=method + " " + _FN_NOTE,
+                   kernel=kernel, **kw)
+
+
 REGISTRY: dict[str, Measure] = {
     m.name: m
     for m in (
@@ -115,110 +132,81 @@ REGISTRY: dict[str, Measure] = {
             frame_vars=("wall_x",),
             reference="DESIGN.md, measures dataset (for slip sizes)",
         ),
-        Measure(
+        _fn_measure(
             name="f_plr",
             long_name="left-right percolation force of the differential force network",
-            units=_FORCE,
-            units_from="fn",
             method=(
                 "largest f such that the edges of DFN(t) (union of FN(t) and FN(t+1), weight "
                 "|fn(t+1) - fn(t)|, missing edge = 0) with weight >= f connect a system "
                 "particle with x < r to one with x > L - r (positions at t); periodic x: "
                 "edges whose minimal image crosses x = 0 dropped; union-find over edges by "
                 "decreasing weight; NaN where DFN(t) does not percolate and at the last "
-                "frame. " + _FN_NOTE
+                "frame."
             ),
             kernel=percolation.f_plr_frames,
             frame_vars=CONTACT_VARS + ("x",),
             particle_vars=("radius", "role"),
             params=("box_width", "periodic"),
-            pair=True,
         ),
-        Measure(
+        _fn_measure(
             name="f_ptb",
             long_name="top-bottom percolation force of the differential force network",
-            units=_FORCE,
-            units_from="fn",
             method=(
                 "largest f such that the edges of DFN(t) with weight >= f connect a system "
                 "particle touching the bottom wall to one touching the top wall (contacts "
                 "at t); union-find over edges by decreasing weight; NaN where DFN(t) does "
                 "not percolate and at the last frame; +inf if one particle touches both "
-                "walls. " + _FN_NOTE
+                "walls."
             ),
             kernel=percolation.f_ptb_frames,
-            frame_vars=CONTACT_VARS,
-            particle_vars=("role",),
-            pair=True,
             default=False,
             reference="Kramar et al. 2022 (predecessor of the paper), via sec. II.B",
         ),
-        Measure(
+        _fn_measure(
             name="w2b0",
             long_name="order-2 Wasserstein distance between consecutive PD0 diagrams",
-            units=_FORCE,
-            units_from="fn",
             method=(
                 "W2(PD0(t), PD0(t+1)), L-infinity ground metric, points matched to the "
                 "diagonal allowed, exact (grandata.measures.optimal_transport); PD0: superlevel "
                 "filtration of FN(t) by edge weight, vertex enters with its largest incident "
                 "edge, elder rule, essential classes die at 0, points with birth == death "
                 "dropped; empty diagrams allowed (distance to the diagonal); NaN at the last "
-                "frame. " + _FN_NOTE
+                "frame."
             ),
             kernel=persistence.w2b0_frames,
-            frame_vars=CONTACT_VARS,
-            particle_vars=("role",),
-            pair=True,
         ),
-        Measure(
+        _fn_measure(
             name="w1b0",
             long_name="order-1 Wasserstein distance (L2 ground metric) between consecutive PD0 diagrams",
-            units=_FORCE,
-            units_from="fn",
             method=(
                 "W1(PD0(t), PD0(t+1)) by persim.wasserstein on (death, birth)-flipped "
                 "diagrams (L2 ground metric, diagonal cost (b - d)/sqrt(2)); optional variant "
-                "of w2b0; NaN at the last frame. " + _FN_NOTE
+                "of w2b0; NaN at the last frame."
             ),
             kernel=persistence.w1b0_frames,
-            frame_vars=CONTACT_VARS,
-            particle_vars=("role",),
-            pair=True,
             default=False,
             reference="variant of W2B0, sec. II.B (persim)",
         ),
-        Measure(
+        _fn_measure(
             name="bottleneck_b0",
             long_name="bottleneck distance between consecutive PD0 diagrams",
-            units=_FORCE,
-            units_from="fn",
             method=(
                 "bottleneck distance (L-infinity ground metric) between PD0(t) and PD0(t+1) "
                 "by persim.bottleneck on (death, birth)-flipped diagrams; optional variant of "
-                "w2b0; NaN at the last frame. " + _FN_NOTE
+                "w2b0; NaN at the last frame."
             ),
             kernel=persistence.bottleneck_b0_frames,
-            frame_vars=CONTACT_VARS,
-            particle_vars=("role",),
-            pair=True,
             default=False,
             reference="variant of W2B0, sec. II.B (persim)",
         ),
-        Measure(
+        _fn_measure(
             name="f_bc",
             long_name="broken-contact force",
-            units=_FORCE,
-            units_from="fn",
             method=(
                 "sum of fn(t) over the edges of FN(t) absent from FN(t+1) (0 when none "
-                "breaks, including frames without contacts); NaN at the last frame. "
-                + _FN_NOTE
+                "breaks, including frames without contacts); NaN at the last frame."
             ),
             kernel=contacts.f_bc_frames,
-            frame_vars=CONTACT_VARS,
-            particle_vars=("role",),
-            pair=True,
             reference="DESIGN.md, Measures",
         ),
         Measure(
