@@ -536,11 +536,10 @@ def _md(res: dict) -> str:
                      f"{m[k]['peak_rss_MiB']:.0f} | {m[k]['wall_s']:.1f} | {m[k]['file_MiB']:.1f} |")
         L += ["", f"Demo scene storing vx, vy, ft. Peak RSS ratio {keys[1]} / {keys[0]} frames: "
               f"recording **{m.get('ratio_recording', float('nan')):.3f}**, whole process "
-              f"{m['ratio']:.3f}. The recording (LAMMPS, extraction, writer thread, part files) is "
-              f"flat; the growth is in RunWriter.close(), which merges the parts with HDF5's "
-              f"default per-variable chunk caches (measured: with "
-              f"`var.set_var_chunk_cache(4 MiB, 101, 1.0)` on the merged variables the close stays "
-              f"at ~160 MiB for 10,000 and 20,000 frames alike).", ""]
+              f"{m['ratio']:.3f} (target: within 10 %). The recording (LAMMPS, extraction, writer "
+              f"thread, part files) holds at most two chunks of frames; RunWriter.close() merges "
+              f"the parts with a 4 MiB HDF5 chunk cache per variable (before that fix the merge "
+              f"grew to 598 MiB at 20,000 frames).", ""]
     if "resume" in res:
         r = res["resume"]
         L += ["## Kill and resume", "",
