@@ -1154,11 +1154,10 @@ def w2_distance_kernel(
     sb = b * s
     if n == 0 or m == 0:
         power = _diag_costs(sa, p, q).sum() + _diag_costs(sb, p, q).sum()
-    elif m > n:
-        # W is symmetric; with rows >= columns the diagonal hub is a sink, not a source
-        power = _w2_power_kernel(sb, sa, p, q, k, k0, near_ratio, k_back, arr_steps,
-                                 max_rounds, per_row, restart_frac, scan_budget, info)
     else:
+        if m > n:
+            # W is symmetric; with rows >= columns the diagonal hub is a sink, not a source
+            sa, sb = sb, sa
         power = _w2_power_kernel(sa, sb, p, q, k, k0, near_ratio, k_back, arr_steps,
                                  max_rounds, per_row, restart_frac, scan_budget, info)
     return power ** (1.0 / p) / s
