@@ -294,11 +294,12 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
 
 def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool) -> str:
     from grandata.io import open_run, write_dataset
-    from grandata.measures import compute
+    from grandata.measures import evaluate
 
     raw = open_run(run_path)
-    ds = _tag(compute(raw, names=p.measures), fp, {"names": p.measures}, "measures")
-    write_dataset(ds, out, progress=not quiet)
+    # evaluate = compute(), window by window: memory flat in the run's length
+    ds = evaluate(raw, names=p.measures, progress=not quiet)
+    write_dataset(_tag(ds, fp, {"names": p.measures}, "measures"), out)
     return f"{', '.join(p.measures)} over {raw.sizes['time']} frames"
 
 
