@@ -112,7 +112,6 @@ def run(args: argparse.Namespace) -> int:
     import dask
 
     from grandata.io import open_run, write_dataset
-    from grandata.schema import validate
     from grandata.measures import evaluate
     from grandata.measures.registry import resolve_names
 
@@ -133,11 +132,8 @@ def run(args: argparse.Namespace) -> int:
         if args.chunk_cache_mb is not None:
             _bound_chunk_cache(args.chunk_cache_mb)
         # the file's own chunks (the computation may merge them); metadata and a sample of
-        # frames validated through dask (open_run's default sample validation loads the
-        # whole contact_i/contact_j arrays, memory growing with the run's length)
-        ds = open_run(src, validate=False)
-        with dask.config.set(scheduler="synchronous"):
-            validate(ds, full=False)
+        # frames validated (open_run reads only the sampled frames)
+        ds = open_run(src)
         chunks = args.chunk_frames if args.chunk_frames else _auto_chunks(ds, names)
         if dst.exists() and not args.force:
             raise FileExistsError(f"{dst}: exists (use --force to replace it)")
