@@ -282,9 +282,13 @@ def _tag(ds: xr.Dataset, fp: str, params: Mapping[str, Any], stage: str) -> xr.D
 
 
 def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool) -> str:
+    from grandata.io import parts_dir
     from grandata.sim import simulate
 
-    simulate(p.scene_path, run_path, frames=frames, progress=not quiet,
+    # a run killed earlier (pipeline interrupted) left its parts and checkpoints: continue it
+    # (simulate refuses if the scene differs from the one the run was started with)
+    resume = parts_dir(run_path).exists()
+    simulate(p.scene_path, run_path, frames=frames, progress=not quiet, resume=resume,
              extra_attrs={"grandata_fingerprint": fp})
     import netCDF4
 

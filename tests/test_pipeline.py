@@ -127,3 +127,33 @@ def test_report_opens_in_chromium_with_every_figure(tmp_path: Path) -> None:
     assert (tmp_path / "shot.png").stat().st_size > 10_000
     page = Path(html).read_text()
     assert "paper (DLM)" in page
+
+
+def test_a_killed_pipeline_resumes_its_run(tmp_path: Path) -> None:
+    """SIGKILL during the simulation, then run again: the run is continued, not restarted."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    scene = scene_with(tmp_path, '[measures]\nnames = ["v_x"]\n')
+    out = tmp_path / "out"
+    code = (f"from grandata import pipeline; "
+            f"pipeline.run({str(scene)!r}, {str(out)!r}, quiet=True, frames=6000)")
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    parts = out / "run.nc.parts"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if parts.exists() and len(list(parts.glob("part-*.nc"))) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = sorted(parts.glob("part-*.nc"))
+    assert done and not (out / "run.nc").exists(), "the kill came too late to test a resume"
+    res = pipeline.run(scene, out, quiet=True, frames=6000)
+    assert [r.name for r in res] == ["simulate", "measures"]
+    with xr.open_dataset(out / "run.nc") as run:
+        assert run.sizes["time"] == 6000
+        t = run.time.values
+        assert np.all(np.diff(t) > 0)
