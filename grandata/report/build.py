@@ -72,43 +72,33 @@ def headline_table(an: Any, ds: xr.Dataset) -> pd.DataFrame:
         {cols[k]: _num(summ.loc[k, "ta_median"], "{:.1f}") for k in keys})
     add("r_a at T_e^c (slips detected in advance)", "W2B0 close to 1",
         {cols[k]: _pct(summ.loc[k, "r_a"]) for k in keys})
-    # cross detection, per path
+    # cross detection, per path (tables indexed by measure name)
+    cross = {}
+    for path in ("dlm", "uc"):
+        try:
+            cross[path] = an.cross_detection(path)
+        except KeyError:
+            continue
+
+    def shares(a: str, b: str, complement: bool = False) -> dict[str, str]:
+        vals = {}
+        for path, cd in cross.items():
+            if a in cd.index and b in cd.columns:
+                v = float(cd.loc[a, b])
+                vals[cols[an.key(a, path)]] = _pct(1 - v if complement else v)
+        return vals
+
     for (a, b), pv in paper.CROSS_DETECTION.items():
-        vals = {}
-        for path in ("dlm", "uc"):
-            try:
-                cd = an.cross_detection(path)
-                ka, kb = an.key(a, path), an.key(b, path)
-            except KeyError:
-                continue
-            names = list(cd.index)
-            ia = a if a in names else ka
-            ib = b if b in names else kb
-            if ia in cd.index and ib in cd.columns:
-                vals[cols[ka]] = _pct(cd.loc[ia, ib])
-        add(f"share of {LABEL[a]} events also detected by {LABEL[b]}", _pct(pv), vals)
+        add(f"share of {LABEL[a]} events also detected by {LABEL[b]}", _pct(pv), shares(a, b))
     for other, pv in paper.W2B0_ONLY.items():
-        vals = {}
-        for path in ("dlm", "uc"):
-            try:
-                cd = an.cross_detection(path)
-                kw = an.key("w2b0", path)
-            except KeyError:
-                continue
-            ia = "w2b0" if "w2b0" in cd.index else kw
-            io = other if other in cd.columns else an.key(other, path)
-            if ia in cd.index and io in cd.columns:
-                vals[cols[kw]] = _pct(1 - cd.loc[ia, io])
-        add(f"share of W2B0 events not detected by {LABEL[other]}", _pct(pv), vals)
+        add(f"share of W2B0 events not detected by {LABEL[other]}", _pct(pv),
+            shares("w2b0", other, complement=True))
     # model facts
     vals = {}
     for m in MEASURES:
-        var = f"nme_{m}"
-        if var in ds and m in summ["measure"].values:
-            om = ds[var].attrs.get("omega")
-            k = an.key(m, "dlm") if m in [summ.loc[x, "measure"] for x in keys] else None
-            if k in cols and om is not None:
-                vals[cols[k]] = _num(om, "{:.4f}")
+        om = ds[f"nme_{m}"].attrs.get("omega") if f"nme_{m}" in ds else None
+        if om is not None and _key_of(an, m, "dlm") in cols:
+            vals[cols[_key_of(an, m, "dlm")]] = _num(om, "{:.4f}")
     add("dominant frequency omega (rad / output)",
         ", ".join(f"{LABEL[m]} {v}" for m, v in paper.OMEGA.items()), vals)
     if "reinit_w2b0" in ds:
@@ -117,6 +107,14 @@ def headline_table(an: Any, ds: xr.Dataset) -> pd.DataFrame:
             {cols[k]: str(int(np.asarray(ds["reinit_w2b0"]).astype(bool).sum()))})
     df = pd.DataFrame(rows).set_index("quantity")
     return df.fillna("—")
+
+
+def _key_of(an: Any, measure: str, path: str) -> str | None:
+    """The analysis key of a measure on a path, or None if it was not analysed."""
+    try:
+        return an.key(measure, path)
+    except KeyError:
+        return None
 
 
 def differences(an: Any, ds: xr.Dataset) -> list[str]:
@@ -153,6 +151,21 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
             if abs(ours - pv) > 0.10:
                 notes.append(f"{_pct(ours)} of the {LABEL[a]} events are also detected by "
                              f"{LABEL[b]} (DLM), against {_pct(pv)} in the paper.")
+    for m, pw in paper.OMEGA.items():
+        var = f"nme_{m}"
+        om = ds[var].attrs.get("omega") if var in ds else None
+        if om is not None and not (0.5 * pw <= float(om) <= 2 * pw):
+            notes.append(f"{LABEL[m]}: dominant frequency {float(om):.4f} rad/output against "
+                         f"the paper's {pw} (period {2 * np.pi / float(om):.0f} against "
+                         f"{2 * np.pi / pw:.0f} outputs); the harmonics of this run's models "
+                         f"follow its own spectrum (see each NME variable's omega_method).")
+    if "reinit_w2b0" in ds:
+        n_re = int(np.asarray(ds["reinit_w2b0"]).astype(bool).sum())
+        if n_re > 5 * paper.EKF_REINITS:
+            notes.append(f"The EKF of W2B0 re-initialized {n_re} times (the paper: "
+                         f"{paper.EKF_REINITS} in its whole data set): the exponential level "
+                         f"collapses often on this run's W2B0; the log-linear model "
+                         f"(preset 'w2b0_loglinear') cannot diverge.")
     med = {summ.loc[k, "measure"]: float(summ.loc[k, "ta_median"]) for k in summ.index
            if summ.loc[k, "path"] == "dlm"}
     if all(m in med and np.isfinite(med[m]) for m in MEASURES):
