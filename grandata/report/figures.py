@@ -1,7 +1,7 @@
 """The paper's figures, one function each, from an event analysis (and a raw run for 1a).
 
 Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (so it
-never opens a window, never calls ``plt.show()`` and displays once in Jupyter); save it
+never opens a window, never calls pyplot's show and displays once in Jupyter); save it
 with ``fig.savefig(...)``. Time axes are in samples (units of the output interval
 :math:`\\delta t`), as in the paper.
 
