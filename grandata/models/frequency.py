@@ -166,4 +166,13 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
     omega = res * k
     method = (f"FFT of the first {L} samples ({detrend} removed{cap}; {how}): bin {k} of {L}, "
               f"resolution 2 pi/{L} = {res:.4g} rad/sample")
+    if k == kmin and max_period is not None and kmin > 1:
+        # the peak sits on the period cap: the spectrum rises towards low frequencies (slips
+        # in the calibration window, a drift), so no oscillation was resolved
+        warnings.warn(f"dominant_frequency: the peak is at the search bound (period "
+                      f"{2 * math.pi / omega:.0f} samples, max_period={max_period:g}): the "
+                      f"spectrum of the calibration window is red; the harmonics will model "
+                      f"the slowest allowed oscillation. Pass omega explicitly if the stick "
+                      f"regime oscillates at a known frequency.", stacklevel=2)
+        method += "; at the period cap (spectrum red, no oscillation resolved)"
     return DominantFrequency(omega, res, 2 * math.pi / omega, L, method)
