@@ -8,10 +8,10 @@ from grandata.models import dominant_frequency
 
 
 def test_red_spectrum_warns_at_the_period_cap() -> None:
-    # a random walk has power ~ 1/f^2: the largest allowed period always wins
+    # a random walk has power ~ 1/f^2: the largest allowed period wins the plain FFT rule
     y = np.cumsum(np.random.default_rng(3).normal(size=20_000))
     with pytest.warns(UserWarning, match="search bound"):
-        r = dominant_frequency(y, max_period=200)
+        r = dominant_frequency(y, max_period=200, search="power")
     assert r.period == pytest.approx(200, rel=0.05)
     assert "period cap" in r.method
 
