@@ -305,14 +305,14 @@ class RunWriter:
         if nc_ > self.max_contacts:
             raise ValueError(f"{self.path}: frame at time {time} has {nc_} contacts, more than "
                              f"max_contacts={self.max_contacts}")
-        lo, hi = np.minimum(ci, cj), np.maximum(ci, cj)
-        order = np.lexsort((hi, lo))
+        # oriented here; sorted by (i, j) for the whole chunk at once in _stack (one
+        # vectorized sort per part file instead of one per frame)
         frame["n_contacts"] = nc_
-        frame["contact_i"] = lo[order].astype(np.int32)
-        frame["contact_j"] = hi[order].astype(np.int32)
-        frame["fn"] = fnn[order]
+        frame["contact_i"] = np.minimum(ci, cj)
+        frame["contact_j"] = np.maximum(ci, cj)
+        frame["fn"] = fnn.copy()
         if ftt is not None:
-            frame["ft"] = ftt[order]
+            frame["ft"] = ftt.copy()
         self._buffer.append(frame)
         self._last_time = time
         if len(self._buffer) >= self.chunk_frames:
@@ -349,19 +349,45 @@ class RunWriter:
     def _stack(self, frames: list[dict[str, Any]]) -> dict[str, np.ndarray]:
         t, c = len(frames), self.max_contacts
         out: dict[str, np.ndarray] = {}
+        counts = np.array([f["n_contacts"] for f in frames], dtype=np.int64)
+        # the contacts of every frame sorted by (frame, i, j) in one sort (the order of a
+        # per-frame lexsort((j, i)), repeated pairs kept in their given order), then
+        # scattered into the padded (time, contact) block
+        k = np.repeat(np.arange(t, dtype=np.int64), counts)
+        lo = np.concatenate([f["contact_i"] for f in frames])
+        hi = np.concatenate([f["contact_j"] for f in frames])
+        n = self.n_particles
+        order = None
+        if k.shape[0] and lo.min() >= 0 and hi.max() < n and t * n * n < 2**62:
+            # the same permutation as the lexsort below, several times faster: one int64
+            # key; an unstable sort is the same permutation when the keys are distinct
+            key = (k * n + lo) * n + hi
+            order = np.argsort(key)
+            sk = key[order]
+            if not bool((sk[1:] > sk[:-1]).all()):
+                order = np.argsort(key, kind="stable")  # repeated pairs: keep their order
+        if order is None:
+            order = np.lexsort((hi, lo, k))
+        # flat (time, contact) index of each sorted contact: frame k, slot 0, 1, ...
+        flat = np.arange(k.shape[0], dtype=np.int64) + (k * c - (np.cumsum(counts) - counts)[k])
         for name in self._frame_vars():
             if name in _PARTICLE_FRAME:
                 out[name] = np.stack([f[name] for f in frames])
             elif name in _WALL_FRAME:
                 out[name] = np.array([f[name] for f in frames], dtype=np.float64)
             elif name == "n_contacts":
-                out[name] = np.array([f[name] for f in frames], dtype=np.int32)
+                out[name] = counts.astype(np.int32)
             else:
                 fill = -1 if name in ("contact_i", "contact_j") else np.nan
                 dtype = np.int32 if name in ("contact_i", "contact_j") else np.float64
                 arr = np.full((t, c), fill, dtype=dtype)
-                for k, f in enumerate(frames):
-                    arr[k, : f["n_contacts"]] = f[name]
+                if name == "contact_i":
+                    vals = lo
+                elif name == "contact_j":
+                    vals = hi
+                else:
+                    vals = np.concatenate([f[name] for f in frames])
+                arr.reshape(-1)[flat] = vals[order].astype(dtype, copy=False)
                 out[name] = arr
         return out
 

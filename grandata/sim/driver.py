@@ -167,14 +167,36 @@ def _check_frame(fr: Frame, dt: float, what: str) -> None:
             f"limit {MAX_STEP_DISPLACEMENT} d per step); lower dt or check the scene")
 
 
+def _frames_ok(frames: list[Frame], blocks: dict[str, np.ndarray], dt: float) -> bool:
+    """True if every frame passes :func:`_check_frame` (one vectorized test for them all).
+
+    ``frames, blocks`` as returned by :meth:`Layer.assemble_many`. False means that at least
+    one frame may fail: :func:`_check_frame` then decides, frame by frame. A finite sum of
+    every value :func:`_check_frame` checks implies that each of them is finite.
+    """
+    if not frames:
+        return True
+    vx, vy = blocks["vx"], blocks["vy"]
+    vmax2 = float((vx * vx + vy * vy).max())
+    total = (vmax2 + float(blocks["x"].sum()) + float(blocks["y"].sum())
+             + float(blocks["wall_x"].sum()) + float(blocks["wall_y"].sum())
+             + float(np.concatenate([fr.fn for fr in frames]).sum())
+             + float(np.concatenate([fr.ft for fr in frames]).sum()))
+    if not math.isfinite(total):
+        return False
+    return math.sqrt(vmax2) * dt <= MAX_STEP_DISPLACEMENT
+
+
 class _FrameSink:
     """Assemble, check and append frames in a background thread.
 
     The main thread only runs LAMMPS and copies each state out (:meth:`Layer.snapshot`);
     while LAMMPS runs the next frames (ctypes releases the GIL), this thread turns the copies
-    into frames indexed by particle, checks them and hands them to the writer (which sorts
-    the contacts and writes the part files). Copies are handed over in batches of ``batch``
-    frames (fewer thread wake-ups), through a bounded queue, so memory stays flat. The first
+    into frames indexed by particle (a whole batch at once, :meth:`Layer.assemble_many`),
+    checks them (one vectorized test per batch, frame by frame only if it flags something)
+    and hands them to the writer (which sorts the contacts and writes the part files).
+    Copies are handed over in batches of ``batch`` frames (fewer thread wake-ups), through a
+    bounded queue, so memory stays flat. The first
     error stops the thread; :meth:`put` and :meth:`finish` re-raise it in the main thread.
     Frames are appended strictly in order; nothing after a bad frame is written.
     """
@@ -201,9 +223,13 @@ class _FrameSink:
             if self.error is not None:
                 continue  # drain after an error, append nothing more
             try:
-                for f, raw in items:
-                    fr = self.layer.assemble(raw)
-                    _check_frame(fr, self.dt, self.what)
+                frs, blocks = self.layer.assemble_many([raw for _, raw in items])
+                # one vectorized check of the batch; if it flags anything, every frame is
+                # checked on its own, so the frames before a bad one are still appended
+                ok = _frames_ok(frs, blocks, self.dt)
+                for (f, _), fr in zip(items, frs):
+                    if not ok:
+                        _check_frame(fr, self.dt, self.what)
                     if f < self.skip_below:
                         continue  # re-simulated after a resume: already on disk
                     self.writer.append(time=fr.step * self.dt, x=fr.x, y=fr.y,

@@ -84,8 +84,17 @@ class _Direct:
     """
 
     def __init__(self, lmp: Any, local: int, array: int, vector: int, rows: int) -> None:
-        lib = ctypes.CDLL(lmp.lib._name)
-        self.h = lmp.lmp
+        # PyDLL: these calls keep the GIL. They are short (the local computes take tens of
+        # us), and every call that releases the GIL makes the LAMMPS thread wait for it
+        # again, behind the writer thread (up to sys.getswitchinterval() each time)
+        lib = ctypes.PyDLL(lmp.lib._name)
+        self.lmp, self.h = lmp, lmp.lmp
+        # the one call that releases the GIL: running steps (the writer thread works then)
+        self._cmd = ctypes.CDLL(lmp.lib._name).lammps_command
+        self._cmd.restype, self._cmd.argtypes = ctypes.c_void_p, [ctypes.c_void_p, ctypes.c_char_p]
+        self._has_error = lib.lammps_has_error
+        self._has_error.restype, self._has_error.argtypes = ctypes.c_int, [ctypes.c_void_p]
+        self._exceptions = bool(lmp.has_exceptions)
         self._ec = lib.lammps_extract_compute
         self._ec.restype, self._ec.argtypes = ctypes.c_void_p, [ctypes.c_void_p, ctypes.c_char_p,
                                                                  ctypes.c_int, ctypes.c_int]
@@ -94,6 +103,15 @@ class _Direct:
         self._eg = lib.lammps_extract_global
         self._eg.restype, self._eg.argtypes = ctypes.c_void_p, [ctypes.c_void_p, ctypes.c_char_p]
         self.local, self.array, self.vector, self.rows = local, array, vector, rows
+
+    def command(self, cmd: str) -> None:
+        """``lmp.command(cmd)`` with one GIL release (the module's wrapper has three).
+
+        Errors are raised as the module raises them (``lmp._lammps_exception``).
+        """
+        self._cmd(self.h, cmd.encode())
+        if self._exceptions and self._has_error(self.h):
+            raise self.lmp._lammps_exception
 
     def nlocal(self) -> int:
         return ctypes.c_int.from_address(self._eg(self.h, b"nlocal")).value
@@ -226,7 +244,7 @@ class Layer:
         as one long run would. The set-up rebuilds neighbour lists and recomputes forces
         with full-step velocities: see :mod:`grandata.sim.driver` for where it happens.
         """
-        self.lmp.command(f"run {int(steps)} pre {'yes' if setup_ else 'no'} post no")
+        self._direct.command(f"run {int(steps)} pre {'yes' if setup_ else 'no'} post no")
 
     def start_spring(self, anchor0: float, *, reset: bool = True) -> None:
         """Start pulling: anchor at ``anchor0 + v_spring step dt``; ``reset`` sets step 0."""
@@ -352,6 +370,50 @@ class Layer:
                      wall_vx=float(vx[top].sum() / nt), wall_vy=float(vy[top].sum() / nt),
                      spring_x=raw.spring_x, contact_i=raw.contact_i, contact_j=raw.contact_j,
                      fn=raw.fn, ft=raw.ft)
+
+    def assemble_many(self, raws: list[RawFrame]) -> tuple[list[Frame], dict[str, np.ndarray]]:
+        """:meth:`assemble` of several frames at once, vectorized (same values, bit for bit).
+
+        Returns the frames and the (frames, particle) blocks ``x, y, vx, vy`` (and the
+        per-frame ``wall_x, wall_y``) whose rows the frames' arrays are.
+        """
+        b, n = len(raws), self.n
+        if b == 0:
+            return [], {}
+        flat = (np.stack([r.ids for r in raws]) - 1 + n * np.arange(b)[:, None]).ravel()
+        xy = np.empty((b * n, 2))
+        xy[flat] = np.concatenate([r.xy for r in raws])
+        v = np.empty((b * n, 2))
+        v[flat] = np.concatenate([r.v for r in raws])
+        ix = np.empty(b * n, dtype=np.int64)
+        ix[flat] = (np.concatenate([r.image for r in raws]).astype(np.int64)
+                    & self._imgmask) - self._imgmax
+        xy, v, ix = xy.reshape(b, n, 2), v.reshape(b, n, 2), ix.reshape(b, n)
+        x = np.ascontiguousarray(xy[:, :, 0])
+        y = np.ascontiguousarray(xy[:, :, 1])
+        vx = np.ascontiguousarray(v[:, :, 0])
+        vy = np.ascontiguousarray(v[:, :, 1])
+        top = self.top
+        nt = top.stop - top.start
+        # per-row sums of contiguous rows: numpy's pairwise sum, as in assemble
+        wall_x = (x[:, top] + ix[:, top] * self.width).sum(axis=1) / nt
+        wall_y = np.ascontiguousarray(y[:, top]).sum(axis=1) / nt
+        wall_vx = np.ascontiguousarray(vx[:, top]).sum(axis=1) / nt
+        wall_vy = np.ascontiguousarray(vy[:, top]).sum(axis=1) / nt
+        xw = np.mod(x, self.width)
+        xw[xw >= self.width] = 0.0  # np.mod(-1e-17, L) == L
+        om = None
+        if raws[0].omega is not None:
+            om = np.empty(b * n)
+            om[flat] = np.concatenate([r.omega for r in raws])
+            om = om.reshape(b, n)
+        blocks = {"x": xw, "y": y, "vx": vx, "vy": vy, "wall_x": wall_x, "wall_y": wall_y}
+        return [Frame(step=r.step, x=xw[k], y=y[k], vx=vx[k], vy=vy[k],
+                      omega=None if om is None else om[k], wall_x=float(wall_x[k]),
+                      wall_y=float(wall_y[k]), wall_vx=float(wall_vx[k]),
+                      wall_vy=float(wall_vy[k]), spring_x=r.spring_x, contact_i=r.contact_i,
+                      contact_j=r.contact_j, fn=r.fn, ft=r.ft)
+                for k, r in enumerate(raws)], blocks
 
     def frame(self, *, omega: bool = False) -> Frame:
         """Extract the current state as a :class:`Frame` (positions wrapped in x)."""
