@@ -113,21 +113,26 @@ def _rows(fh: IO[str], n: int, ncol: int, path: Any, step: int) -> np.ndarray:
     return data.reshape(n, ncol)
 
 
+def _snapshot_steps(fh: Any, path: str | os.PathLike) -> Iterator[int]:
+    """The step of each snapshot of a dump, leaving ``fh`` just after its TIMESTEP line."""
+    while True:
+        line = fh.readline()
+        if not line:
+            return
+        if not line.strip():
+            continue
+        if not line.startswith("ITEM: TIMESTEP"):
+            raise DumpError(f"{path}: expected 'ITEM: TIMESTEP', got '{line.strip()[:60]}'")
+        yield int(fh.readline())
+
+
 def read_atoms_dump(path: str | os.PathLike) -> Iterator[AtomsFrame]:
     """Iterate over the snapshots of a ``dump custom`` text file, one at a time.
 
     Rows are sorted by atom id. Raises :class:`DumpError` on a malformed snapshot.
     """
     with _open(path) as fh:
-        while True:
-            line = fh.readline()
-            if not line:
-                return
-            if not line.strip():
-                continue
-            if not line.startswith("ITEM: TIMESTEP"):
-                raise DumpError(f"{path}: expected 'ITEM: TIMESTEP', got '{line.strip()[:60]}'")
-            step = int(fh.readline())
+        for step in _snapshot_steps(fh, path):
             _expect(fh, "ITEM: NUMBER OF ATOMS", path, step)
             n = int(fh.readline())
             head = _expect(fh, "ITEM: BOX BOUNDS", path, step).split()[3:]
@@ -149,15 +154,7 @@ def read_atoms_dump(path: str | os.PathLike) -> Iterator[AtomsFrame]:
 def read_local_dump(path: str | os.PathLike) -> Iterator[LocalFrame]:
     """Iterate over the snapshots of a ``dump local`` text file, one at a time."""
     with _open(path) as fh:
-        while True:
-            line = fh.readline()
-            if not line:
-                return
-            if not line.strip():
-                continue
-            if not line.startswith("ITEM: TIMESTEP"):
-                raise DumpError(f"{path}: expected 'ITEM: TIMESTEP', got '{line.strip()[:60]}'")
-            step = int(fh.readline())
+        for step in _snapshot_steps(fh, path):
             _expect(fh, "ITEM: NUMBER OF ENTRIES", path, step)
             n = int(fh.readline())
             _expect(fh, "ITEM: BOX BOUNDS", path, step)
