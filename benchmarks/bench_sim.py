@@ -65,9 +65,7 @@ def _offline(vx):
 
 # ---------------------------------------------------------------------------- physics
 def bench_physics(work: Path) -> dict:
-    from _sim_helpers import collide, layer_roles, tiny_scene, wall_forces
-    from grandata.sim.driver import _relax
-    from grandata.sim.setup import initial_packing
+    from _sim_helpers import collide, layer_roles, resting_stack_wall_forces
 
     out: dict = {"collisions": []}
     for label, r1, r2, wall, expect in (("small-small", 0.5, 0.5, False, 1.0),
@@ -83,23 +81,10 @@ def bench_physics(work: Path) -> dict:
     lit = collide(0.5, 0.5, dt=0.001, k_n=math.pi ** 2 / 2)
     out["literal_pi2_over_2"] = {"duration": lit["duration"], "restitution": lit["restitution"]}
     # resting stack
-    scene = tiny_scene(loading={"k_spring": 0.0, "v_spring": 0.0, "preload": 0.0},
-                       geometry={"n_particles": 60, "width": 8.0})
-    with Layer.from_packing(scene, initial_packing(scene)) as layer:
-        layer.set_drag(0.05)
-        _relax(layer, 1e-6, 5000.0, "compression", lambda s: None)
-        layer.set_drag(0.0)
-        _relax(layer, 1e-6, 5000.0, "relaxation", lambda s: None)
-        tops, bots = [], []
-        for _ in range(20):
-            layer.run(50)
-            t, b = wall_forces(layer)
-            tops.append(t)
-            bots.append(b)
+    top, bottom = resting_stack_wall_forces(n_particles=60, width=8.0)
     pl = 0.02 * 8.0
-    out["stack"] = {"pL": pl, "top": float(np.mean(tops)), "bottom": float(-np.mean(bots)),
-                    "top_rel_error": float(np.mean(tops) / pl - 1),
-                    "bottom_rel_error": float(-np.mean(bots) / pl - 1)}
+    out["stack"] = {"pL": pl, "top": top, "bottom": -bottom,
+                    "top_rel_error": top / pl - 1, "bottom_rel_error": -bottom / pl - 1}
     # Coulomb over a sheared demo-size run
     demo = load_scene("demo")
     st = prepare_state(demo, cache_dir=work / "cache")

@@ -158,3 +158,30 @@ def rm_run(path: Path) -> None:
             shutil.rmtree(p)
         elif p.exists():
             p.unlink()
+
+
+def resting_stack_wall_forces(n_particles: int = 60, width: float = 8.0,
+                              samples: int = 20) -> tuple[float, float]:
+    """Mean vertical contact force on the top and on the bottom wall of a resting stack.
+
+    No spring: the layer is compressed (with drag) and relaxed under the pressure, then
+    :func:`wall_forces` is sampled every 50 steps. Used by the test and by the benchmark.
+    """
+    from grandata.sim.driver import _relax  # noqa: PLC0415
+    from grandata.sim.setup import initial_packing  # noqa: PLC0415
+
+    scene = tiny_scene(loading={"k_spring": 0.0, "v_spring": 0.0, "preload": 0.0},
+                       geometry={"n_particles": n_particles, "width": width},
+                       protocol={"relax_ratio": 1e-6})
+    with Layer.from_packing(scene, initial_packing(scene)) as layer:
+        layer.set_drag(0.05)
+        _relax(layer, 1e-6, 5000.0, "compression", lambda s: None)
+        layer.set_drag(0.0)
+        _relax(layer, 1e-6, 5000.0, "relaxation", lambda s: None)
+        tops, bottoms = [], []
+        for _ in range(samples):
+            layer.run(50)
+            top, bottom = wall_forces(layer)
+            tops.append(top)
+            bottoms.append(bottom)
+    return float(np.mean(tops)), float(np.mean(bottoms))

@@ -4,10 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grandata.sim.driver import _relax, prepare_state
+from grandata.sim.driver import prepare_state
 from grandata.sim.layer import Layer
-from grandata.sim.setup import initial_packing
-from _sim_helpers import layer_roles, minimum_image, tiny_scene, wall_forces
+from _sim_helpers import layer_roles, minimum_image, resting_stack_wall_forces, tiny_scene
 
 
 @pytest.fixture(scope="module")
@@ -80,23 +79,10 @@ def test_coulomb_limit_holds_for_every_contact(sheared):
 def test_resting_stack_balances_the_pressure(tmp_path):
     """No spring: the contact force on the top wall (and through the layer on the bottom
     wall) equals p L, recomputed from LAMMPS' pair forces and positions."""
-    scene = tiny_scene(loading={"k_spring": 0.0, "v_spring": 0.0, "preload": 0.0},
-                       geometry={"n_particles": 60, "width": 8.0},
-                       protocol={"relax_ratio": 1e-6})
-    with Layer.from_packing(scene, initial_packing(scene)) as layer:
-        layer.set_drag(0.05)
-        _relax(layer, 1e-6, 5000.0, "compression", lambda s: None)
-        layer.set_drag(0.0)
-        _relax(layer, 1e-6, 5000.0, "relaxation", lambda s: None)
-        tops, bottoms = [], []
-        for _ in range(20):
-            layer.run(50)
-            top, bottom = wall_forces(layer)
-            tops.append(top)
-            bottoms.append(bottom)
-        pl = 0.02 * 8.0  # p L, by hand
-        assert np.mean(tops) == pytest.approx(pl, rel=0.01)
-        assert -np.mean(bottoms) == pytest.approx(pl, rel=0.01)
+    top, bottom = resting_stack_wall_forces(n_particles=60, width=8.0)
+    pl = 0.02 * 8.0  # p L, by hand
+    assert top == pytest.approx(pl, rel=0.01)
+    assert -bottom == pytest.approx(pl, rel=0.01)
 
 
 def test_frame_arrays_are_indexed_by_particle(sheared):
