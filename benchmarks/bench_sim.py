@@ -116,6 +116,25 @@ def _bare(scene, state, frames):
         return time.perf_counter() - t0, time.process_time() - c0
 
 
+def _floor(scene, state, frames, copy: bool):
+    """The recording's LAMMPS-thread work alone: ``run oe`` per frame (+ the copies out)."""
+    from grandata.sim.recorder import SlotLayout
+
+    oe = scene.protocol.output_every
+    with Layer.from_restart(scene, state.restart, anchor0=state.meta["anchor0"]) as layer:
+        lay = SlotLayout(layer.n, 3 * layer.n, layer._atom_view("id").dtype,
+                         layer._atom_view("image").dtype, scene.store.rotations)
+        buf = np.zeros(lay.nbytes * 64, dtype=np.uint8)
+        slots = [lay.views(buf, k) for k in range(64)]
+        layer.run(oe, setup_=True)
+        t0 = time.perf_counter()
+        for f in range(frames):
+            layer.run(oe)
+            if copy:
+                layer.snapshot_into(slots[f % 64])
+        return time.perf_counter() - t0
+
+
 def _dumps(scene, state, frames, tmp: Path):
     oe = scene.protocol.output_every
     with Layer.from_restart(scene, state.restart, anchor0=state.meta["anchor0"]) as layer:
@@ -132,11 +151,12 @@ def _dumps(scene, state, frames, tmp: Path):
     return dt
 
 
-def _recorded(scene, frames, cache: Path, tmp: Path):
+def _recorded(scene, frames, cache: Path, tmp: Path, recorder: str = "process"):
     out = tmp / "rec.nc"
     _rm(out)
     tm: dict = {}
-    simulate(scene, out, frames=frames, cache_dir=cache, progress=False, timings=tm)
+    simulate(scene, out, frames=frames, cache_dir=cache, progress=False, timings=tm,
+             recorder=recorder)
     _rm(out)
     return tm["record"], tm["finalize"], tm["record_cpu"]
 
@@ -161,7 +181,8 @@ def bench_speed(work: Path, quick: bool) -> dict:
         prep = time.perf_counter() - t0
         n_steps = frames * scene.protocol.output_every
         rows = {"bare": [], "recorded": [], "finalize": [], "dumps": [], "bare_cpu": [],
-                "recorded_cpu": [], "dumps_cpu": []}
+                "recorded_cpu": [], "dumps_cpu": [], "thread": [], "thread_cpu": [],
+                "runs": [], "copies": []}
         for _ in range(reps):
             w, c = _bare(scene, state, frames)
             rows["bare"].append(w)
@@ -170,6 +191,11 @@ def bench_speed(work: Path, quick: bool) -> dict:
             rows["recorded"].append(w)
             rows["finalize"].append(fin)
             rows["recorded_cpu"].append(c)
+            rows["runs"].append(_floor(scene, state, frames, copy=False))
+            rows["copies"].append(_floor(scene, state, frames, copy=True))
+            w, _, c = _recorded(scene, frames, work / "cache", work, recorder="thread")
+            rows["thread"].append(w)
+            rows["thread_cpu"].append(c)
             w, c = _dumps(scene, state, frames, work)
             rows["dumps"].append(w)
             rows["dumps_cpu"].append(c)
@@ -178,10 +204,15 @@ def bench_speed(work: Path, quick: bool) -> dict:
         out[name] = {
             "atoms": n_atoms, "frames": frames, "steps": n_steps, "repeats": reps,
             "prepare_s": prep, "prepare_cached": state.cached,
-            "ms_per_step": {k: med[k] / n_steps * 1e3 for k in ("bare", "recorded", "dumps")},
+            "ms_per_step": {k: med[k] / n_steps * 1e3
+                            for k in ("bare", "recorded", "thread", "dumps")},
             "ns_per_particle_step": {k: med[k] / n_steps / n_atoms * 1e9
-                                     for k in ("bare", "recorded", "dumps")},
+                                     for k in ("bare", "recorded", "thread", "dumps")},
             "ratio_recorded_vs_bare": med["recorded"] / med["bare"],
+            "ratio_thread_vs_bare": med["thread"] / med["bare"],
+            "ratio_runs_vs_bare": med["runs"] / med["bare"],
+            "ratio_copies_vs_bare": med["copies"] / med["bare"],
+            "ratios_per_repeat": [r / b for r, b in zip(rows["recorded"], rows["bare"])],
             "ratio_dumps_vs_bare": med["dumps"] / med["bare"],
             "cpu_ratio_recorded_vs_bare": med["recorded_cpu"] / med["bare_cpu"],
             "finalize_s": med["finalize"], "raw": rows,
@@ -256,25 +287,28 @@ import resource, sys, threading, time
 sys.path.insert(0, {root!r})
 import psutil
 from grandata.sim import load_scene, simulate
-import grandata.io.writer as W
 proc = psutil.Process()
-peaks = {{"record": 0.0, "finalize": 0.0}}
-phase = ["record"]
-orig_close = W.RunWriter.close
-def close(self, *a, **k):
-    phase[0] = "finalize"
-    return orig_close(self, *a, **k)
-W.RunWriter.close = close
+peaks = {{"parent": 0.0, "writer": 0.0, "sum": 0.0}}
 def sample():
     while True:
         r = proc.memory_info().rss / 2 ** 20
-        peaks[phase[0]] = max(peaks[phase[0]], r)
+        w = 0.0
+        for k in proc.children(recursive=True):
+            try:
+                w += k.memory_info().rss / 2 ** 20
+            except psutil.Error:
+                pass
+        peaks["parent"] = max(peaks["parent"], r)
+        peaks["writer"] = max(peaks["writer"], w)
+        peaks["sum"] = max(peaks["sum"], r + w)
         time.sleep(0.05)
 threading.Thread(target=sample, daemon=True).start()
 sc = load_scene("demo").replace(store={{"velocities": True, "tangential_forces": True}})
 simulate(sc, {out!r}, frames={frames}, cache_dir={cache!r}, progress=False)
 time.sleep(0.1)
-print(peaks["record"], peaks["finalize"], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print(peaks["parent"], peaks["writer"], peaks["sum"],
+      resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+      resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
 """
 
 
@@ -289,17 +323,20 @@ def bench_memory(work: Path, quick: bool) -> dict:
                                                             frames=frames,
                                                             cache=str(work / "cache"))],
                              capture_output=True, text=True, check=True)
-        rec, fin, maxrss = res.stdout.split()[-3:]
+        parent, writer, both, maxrss, maxrss_kids = res.stdout.split()[-5:]
         out[str(frames)] = {"peak_rss_MiB": int(maxrss) / 1024,
-                            "peak_rss_recording_MiB": float(rec),
-                            "peak_rss_finalize_MiB": float(fin),
+                            "peak_rss_writer_MiB": int(maxrss_kids) / 1024,
+                            "peak_rss_sampled_parent_MiB": float(parent),
+                            "peak_rss_sampled_writer_MiB": float(writer),
+                            "peak_rss_sampled_sum_MiB": float(both),
                             "wall_s": time.perf_counter() - t0,
                             "file_MiB": dest.stat().st_size / 2 ** 20}
         _rm(dest)
         print(f"[memory] {frames}: {out[str(frames)]}", flush=True)
     a, b = (out[str(f)] for f in frames_list)
     out["ratio"] = b["peak_rss_MiB"] / a["peak_rss_MiB"]
-    out["ratio_recording"] = b["peak_rss_recording_MiB"] / a["peak_rss_recording_MiB"]
+    out["ratio_writer"] = b["peak_rss_writer_MiB"] / a["peak_rss_writer_MiB"]
+    out["ratio_sum"] = b["peak_rss_sampled_sum_MiB"] / a["peak_rss_sampled_sum_MiB"]
     return out
 
 
@@ -462,33 +499,37 @@ def _md(res: dict) -> str:
     if "speed" in res:
         L += ["## Speed: recording vs bare LAMMPS vs text dumps (same process, same input)", "",
               "| scene | atoms | bare LAMMPS ms/step | grandata (numpy + netCDF) ms/step | "
-              "LAMMPS text dumps ms/step | ns/particle-step bare / grandata | ratio grandata/bare "
-              "(wall) | ratio (CPU) | dumps/bare | finalize (s) |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "ns/particle-step bare / grandata | **ratio grandata/bare** (wall) | ratio per "
+              "repeat | ratio (CPU, both processes) | writer thread instead: ratio | LAMMPS "
+              "thread alone: `run` per frame / + copies | text dumps/bare | finalize (s) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for name, s in res["speed"].items():
             m, n = s["ms_per_step"], s["ns_per_particle_step"]
+            per = " / ".join(f"{r:.2f}" for r in s.get("ratios_per_repeat", []))
             L.append(f"| {name} | {s['atoms']} | {m['bare']:.4f} | {m['recorded']:.4f} | "
-                     f"{m['dumps']:.4f} | {n['bare']:.0f} / {n['recorded']:.0f} | "
-                     f"**{s['ratio_recorded_vs_bare']:.2f}** | {s['cpu_ratio_recorded_vs_bare']:.2f} | "
+                     f"{n['bare']:.0f} / {n['recorded']:.0f} | "
+                     f"**{s['ratio_recorded_vs_bare']:.2f}** | {per} | "
+                     f"{s['cpu_ratio_recorded_vs_bare']:.2f} | {s['ratio_thread_vs_bare']:.2f} | "
+                     f"{s['ratio_runs_vs_bare']:.2f} / {s['ratio_copies_vs_bare']:.2f} | "
                      f"{s['ratio_dumps_vs_bare']:.2f} | {s['finalize_s']:.1f} |")
-        L += ["", "grandata = `simulate()`'s recording loop: `run 10` segments, numpy copies of "
-              "positions, velocities and contacts, checks, and the RunWriter (part files); the "
-              "frames are assembled and written in a second thread while LAMMPS runs. CPU ratio = "
-              "process CPU time (both threads) over the bare run's. `finalize` = the writer's "
-              "merge of its parts into the compressed RUN.nc, at the end (not in the ratio). "
-              "Text dumps = the same frames written by LAMMPS itself as `dump custom` + `dump "
-              "local` text files, the peer way of getting them out.", "",
-              "Where the overhead goes (measured with per-phase timers, demo / paper): on the "
-              "LAMMPS thread, the two local computes that list the contacts and their forces "
-              "(`pair/local` calls `pair->single()` per contact, `property/local` builds its own "
-              "neighbour list: ~50 us / ~800 us per frame), the `run` command itself (~30 us) and "
-              "the copies (~20 us / ~60 us); on the writer thread, assembling and checking the "
-              "frame (~75 us / ~180 us) and RunWriter.append (~60-100 us / ~1.3 ms: sorting the "
-              "contacts, uncompressed padded part files, two fsyncs per part). The ratio falls with "
-              "the size of the system: the paper scene meets the 1.3 target, the demo (10 steps of "
-              "220 atoms take 0.3 ms) does not: its fixed per-frame costs (~0.1-0.15 ms) are a "
-              "large share, and the writer thread competes with the other engineers' jobs for the "
-              "second core (the CPU ratio is what the two threads cost in all).", ""]
+        L += ["", "Every column comes from the same run of this benchmark, the variants "
+              "interleaved repeat by repeat; ratios are of medians. grandata = `simulate()`'s "
+              "recording (the default `recorder=\"process\"`): LAMMPS runs `output_every` steps "
+              "per `run` command, the recording thread copies positions, velocities, image flags "
+              "and the contacts (`compute pair/local` forces, `compute property/local` ids) "
+              "straight into a slot of a shared-memory ring, and a writer process assembles, "
+              "checks and writes the frames (part files) on the other core "
+              "(grandata/sim/recorder.py). CPU ratio = CPU time of both processes over the bare "
+              "run's. *Writer thread instead* = `recorder=\"thread\"`, the same work in a thread "
+              "of the recording process (its numpy calls hold the GIL the LAMMPS thread needs "
+              "between runs). *LAMMPS thread alone* = the recording loop without any writer: one "
+              "`run` command per frame, then also the copies into the ring: the floor of this "
+              "design (the local computes are LAMMPS' own cost: `pair/local` calls "
+              "`pair->single()` per contact, `property/local` builds an occasional neighbour "
+              "list). `finalize` = the writer's merge of its parts into the compressed RUN.nc, "
+              "at the end (not in the ratio). Text dumps = the same frames written by LAMMPS "
+              "itself as `dump custom` + `dump local` text files, the peer way of getting them "
+              "out.", ""]
     if "dt" in res:
         L += ["## Time step: error against cost (demo scene, same initial state)", "",
               "Every run starts from the same prepared state (made at dt = 0.02) and outputs "
@@ -512,19 +553,22 @@ def _md(res: dict) -> str:
     if "memory" in res:
         m = res["memory"]
         keys = [k for k in m if not k.startswith("ratio")]
-        L += ["## Memory", "", "| frames | peak RSS while recording (MiB) | peak RSS in the writer's "
-              "finalize (MiB) | peak RSS, whole process (MiB) | wall (s) | file (MiB) |",
-              "|---|---|---|---|---|---|"]
+        L += ["## Memory", "", "| frames | peak RSS, recording process (MiB) | peak RSS, writer "
+              "process (MiB) | peak of their sum, sampled every 50 ms (MiB) | wall (s) | file "
+              "(MiB) |", "|---|---|---|---|---|---|"]
         for k in keys:
-            L.append(f"| {int(k):,} | {m[k].get('peak_rss_recording_MiB', float('nan')):.0f} | "
-                     f"{m[k].get('peak_rss_finalize_MiB', float('nan')):.0f} | "
-                     f"{m[k]['peak_rss_MiB']:.0f} | {m[k]['wall_s']:.1f} | {m[k]['file_MiB']:.1f} |")
+            L.append(f"| {int(k):,} | {m[k]['peak_rss_MiB']:.0f} | "
+                     f"{m[k].get('peak_rss_writer_MiB', float('nan')):.0f} | "
+                     f"{m[k].get('peak_rss_sampled_sum_MiB', float('nan')):.0f} | "
+                     f"{m[k]['wall_s']:.1f} | {m[k]['file_MiB']:.1f} |")
         L += ["", f"Demo scene storing vx, vy, ft. Peak RSS ratio {keys[1]} / {keys[0]} frames: "
-              f"recording **{m.get('ratio_recording', float('nan')):.3f}**, whole process "
-              f"{m['ratio']:.3f} (target: within 10 %). The recording (LAMMPS, extraction, writer "
-              f"thread, part files) holds at most two chunks of frames; RunWriter.close() merges "
-              f"the parts with a 4 MiB HDF5 chunk cache per variable (before that fix the merge "
-              f"grew to 598 MiB at 20,000 frames).", ""]
+              f"recording process **{m['ratio']:.3f}**, writer process "
+              f"**{m.get('ratio_writer', float('nan')):.3f}**, sum "
+              f"{m.get('ratio_sum', float('nan')):.3f} (target: within 10 %). Peaks are the "
+              f"kernel's maxrss of each process (the sum double-counts the shared-memory ring, "
+              f"at most 64 MiB). The ring holds at most two chunks of frames, the writer one "
+              f"chunk; RunWriter.close() merges the parts with a 4 MiB HDF5 chunk cache per "
+              f"variable (before that fix the merge grew to 598 MiB at 20,000 frames).", ""]
     if "resume" in res:
         r = res["resume"]
         L += ["## Kill and resume", "",

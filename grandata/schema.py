@@ -20,10 +20,12 @@ import functools
 import json
 import os
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only the JSON
+    import xarray as xr
 
 __all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind"]
 
@@ -118,6 +120,8 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,
     SchemaError
         Naming the file, the variable and the fault.
     """
+    import xarray as xr  # noqa: PLC0415
+
     file: str | None = None
     if isinstance(ds_or_path, (str, os.PathLike)):
         file = str(ds_or_path)

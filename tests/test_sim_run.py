@@ -123,13 +123,14 @@ def _inject(monkeypatch, at_call: int, action):
     monkeypatch.setattr(Layer, "run", run)
 
 
+@pytest.mark.parametrize("recorder", ["process", "thread"])
 @pytest.mark.parametrize("fault, words", [
     ("explode", ["exploding kinetic energy", "step 1850", "d per step"]),
     ("nan", ["non-finite", "step 1850"]),
     ("lost", ["Lost atoms", "LAMMPS stopped near step"]),
 ])
 def test_failures_stop_naming_the_step_and_keep_the_frames(tmp_path, cache, monkeypatch,
-                                                           fault, words):
+                                                           fault, words, recorder):
     scene = tiny_scene(protocol={"frames": 60})
     out = tmp_path / f"{fault}.nc"
     prepare_state(scene, cache_dir=cache)  # prepared outside the injection
@@ -146,7 +147,8 @@ def test_failures_stop_naming_the_step_and_keep_the_frames(tmp_path, cache, monk
     # transient 20 tau_c = 1000 steps; frame 85 of 10 steps ends at step 1850
     _inject(monkeypatch, 85, act)
     with pytest.raises(SimulationError) as err:
-        simulate(scene.replace(protocol={"frames": 120}), out, cache_dir=cache, progress=False)
+        simulate(scene.replace(protocol={"frames": 120}), out, cache_dir=cache, progress=False,
+                 recorder=recorder)
     msg = str(err.value)
     for w in words:
         assert w in msg, (w, msg)
@@ -205,6 +207,76 @@ def test_sigkill_then_resume_is_bitwise_equal_to_an_uninterrupted_run(tmp_path, 
     for name in ("time",) + FRAME_VARS:
         np.testing.assert_array_equal(resumed[name].values, ref[name].values, err_msg=name)
     assert not checkpoint_dir(out).exists()
+
+
+def test_process_and_thread_recorders_write_identical_files(tmp_path, cache):
+    scene = tiny_scene(protocol={"frames": 130}, store={"chunk_frames": 20})
+    a = open_run(simulate(scene, tmp_path / "p.nc", cache_dir=cache, progress=False))
+    b = open_run(simulate(scene, tmp_path / "t.nc", cache_dir=cache, progress=False,
+                          recorder="thread"))
+    assert a.sizes["time"] == 130
+    for name in ("time",) + FRAME_VARS:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    with pytest.raises(ValueError, match="choose 'process' or 'thread'"):
+        simulate(scene, tmp_path / "x.nc", cache_dir=cache, progress=False, recorder="fork")
+
+
+def _writer_children(pid: int) -> list:
+    psutil = pytest.importorskip("psutil")
+    try:
+        kids = psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+    return [k for k in kids if "_writer_process" in " ".join(k.cmdline())]
+
+
+def _cli_run(toml: Path, out: Path, cache: Path, *extra: str) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+    return subprocess.Popen([sys.executable, "-m", "grandata.cli", "simulate", str(toml), "-o",
+                             str(out), "--cache-dir", str(cache), "-q", *extra], env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def _wait_for_parts(proc: subprocess.Popen, parts: Path, n: int) -> None:
+    t0 = time.time()
+    while time.time() - t0 < 60 and proc.poll() is None:
+        if parts.exists() and len(list(parts.glob("part-*.nc"))) >= n:
+            return
+        time.sleep(0.02)
+
+
+def test_writer_process_dies_with_a_killed_recording(tmp_path, cache):
+    """SIGKILL of the recording kills its writer process too: no orphan writes parts."""
+    psutil = pytest.importorskip("psutil")
+    toml = _scene_toml(tiny_scene(protocol={"frames": 3000}), tmp_path / "tiny.toml")
+    out = tmp_path / "k.nc"
+    proc = _cli_run(toml, out, cache)
+    _wait_for_parts(proc, tmp_path / "k.nc.parts", 3)
+    writers = _writer_children(proc.pid)
+    assert len(writers) == 1, "the recording runs one writer process"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+    gone, alive = psutil.wait_procs(writers, timeout=5)
+    assert not alive, "the writer process outlived the recording"
+    validate(open_run(out))
+
+
+def test_ctrl_c_keeps_the_frames_and_resumes(tmp_path, cache):
+    """SIGINT: exit 130, the frames copied out are in the parts, ``--resume`` completes."""
+    toml = _scene_toml(tiny_scene(protocol={"frames": 3000}), tmp_path / "tiny.toml")
+    out = tmp_path / "c.nc"
+    proc = _cli_run(toml, out, cache)
+    _wait_for_parts(proc, tmp_path / "c.nc.parts", 3)
+    writers = _writer_children(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=60)
+    assert proc.returncode == 130
+    assert not any(w.is_running() and w.status() != "zombie" for w in writers)
+    n = validate(open_run(out)).sizes["time"]
+    assert 60 <= n < 3000
+    done = open_run(simulate(toml, out, resume=True, cache_dir=cache, progress=False))
+    assert done.sizes["time"] == 3000
 
 
 def test_plain_lammps_restart_is_not_bitwise(cache, tmp_path):

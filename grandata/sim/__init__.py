@@ -19,13 +19,15 @@ from __future__ import annotations
 #: bump when the preparation protocol changes, to invalidate cached prepared states
 PREPARATION_VERSION = 1
 
-from grandata.sim.scene import Scene, SceneError, load_scene  # noqa: E402
-
 __all__ = ["Scene", "SceneError", "load_scene", "simulate", "prepare_state",
            "SimulationError", "plot_wall_x", "PREPARATION_VERSION"]
 
 
-def __getattr__(name: str):  # lazy: importing grandata.sim must not load LAMMPS
+def __getattr__(name: str):  # lazy: importing grandata.sim must not load LAMMPS (nor scipy)
+    if name in ("Scene", "SceneError", "load_scene"):
+        from grandata.sim import scene
+
+        return getattr(scene, name)
     if name in ("simulate", "prepare_state", "SimulationError"):
         from grandata.sim import driver
 

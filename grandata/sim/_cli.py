@@ -25,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-cache", action="store_true",
                         help="prepare the state from scratch (and refresh the cached one)")
     parser.add_argument("--log", default=None, help="LAMMPS log file of the recording")
+    parser.add_argument("--recorder", choices=("process", "thread"), default="process",
+                        help="assemble and write frames in a writer process fed through shared "
+                             "memory (default, fastest) or in a thread of this process")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
 
 
@@ -44,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         out = simulate(scene, args.output, frames=args.frames, resume=args.resume,
                        cache_dir=args.cache_dir, use_cache=not args.no_cache,
-                       progress=not args.quiet, log=args.log)
+                       progress=not args.quiet, log=args.log, recorder=args.recorder)
     except LammpsNotAvailable as exc:
         print(f"grandata simulate: {exc}", file=sys.stderr)
         return 1

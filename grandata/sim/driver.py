@@ -12,9 +12,10 @@
    at once; that is how the demo shows many slips in a short run.
 2. **Recording**: a fresh LAMMPS instance reads the prepared state (always, even right
    after preparing it, so that a cached and a fresh preparation give the same run), runs
-   ``output_every`` steps at a time, pulls each frame out through numpy
-   (:meth:`Layer.frame`), checks it and appends it to a :class:`grandata.io.RunWriter`.
-   A tqdm bar shows frames done, frames/s and the time left.
+   ``output_every`` steps at a time and copies each frame out through numpy; a writer
+   process (:mod:`grandata.sim.recorder`, fed through shared memory) assembles and checks
+   the frames and appends them to a :class:`grandata.io.RunWriter` while LAMMPS runs the
+   next ones. A tqdm bar shows frames done, frames/s and the time left.
 3. **Checkpoints**: every ``chunk_frames`` frames (one time chunk of the file), the state is
    written to ``RUN.nc.lammps/checkpoint-<frame>.restart`` beside the output, and the next
    segment starts with LAMMPS' set-up phase (``run N pre yes``). ``resume=True`` reopens
@@ -33,7 +34,7 @@ makes the uninterrupted run do the same: at every checkpoint it runs the set-up 
 (``pre yes``: neighbour lists rebuilt, forces recomputed from the full-step velocities), and
 a resumed run restarts only at checkpoints. Both runs then execute the same floating-point
 operations in the same order, and the frames are equal bit for bit (measured in
-tests/test_sim_resume.py and benchmarks/bench_sim.py). The price is one set-up phase per
+tests/test_sim_run.py and benchmarks/bench_sim.py). The price is one set-up phase per
 ``chunk_frames`` frames (a few ms).
 
 Failure modes: a LAMMPS error (e.g. lost atoms), a non-finite position, velocity or force,
@@ -48,7 +49,6 @@ import json
 import math
 import os
 import shutil
-import sys
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,23 +57,16 @@ from typing import Any, Callable
 import numpy as np
 
 from grandata.sim.engine import lammps_version
-from grandata.sim.layer import Frame, Layer
+from grandata.sim.layer import Layer
+from grandata.sim.recorder import MAX_STEP_DISPLACEMENT, SimulationError, open_sink
 from grandata.sim.scene import Scene, load_scene
 from grandata.sim.setup import initial_packing
 
 __all__ = ["SimulationError", "PreparedState", "prepare_state", "simulate", "state_cache_dir",
            "checkpoint_dir", "MAX_STEP_DISPLACEMENT", "RELAX_CHECK_TIME"]
 
-#: a particle faster than this many d per time step means the integration exploded
-MAX_STEP_DISPLACEMENT = 0.1
 #: preparation checks the energy ratio (and the stability) every this many tau_c
 RELAX_CHECK_TIME = 10.0
-#: Python thread switch interval (s) while recording (see simulate)
-SWITCH_INTERVAL = 2e-4
-
-
-class SimulationError(RuntimeError):
-    """The simulation stopped: the message says why and at which step."""
 
 
 @dataclass(frozen=True)
@@ -139,127 +132,6 @@ def _check_state(layer: Layer, what: str) -> None:
             f"{what}: exploding kinetic energy at step {layer.step} (t = {layer.step * dt:g} "
             f"tau_c): a particle moves {vmax * dt:.3g} d per step (speed {vmax:.3g} d/tau_c, "
             f"limit {MAX_STEP_DISPLACEMENT} d per step); lower dt or check the scene")
-
-
-def _check_frame(fr: Frame, dt: float, what: str) -> None:
-    """Raise SimulationError if a frame has a non-finite value or a particle too fast.
-
-    Works on the extracted arrays only (no LAMMPS call), so it can run in the writer thread.
-    One fused sum detects any NaN/inf; only then are the arrays scanned to name the culprit.
-    """
-    s2 = fr.vx * fr.vx + fr.vy * fr.vy
-    vmax2 = float(s2.max())
-    total = (vmax2 + float(fr.x.sum()) + float(fr.y.sum()) + float(fr.fn.sum())
-             + float(fr.ft.sum()) + fr.wall_x + fr.wall_y)
-    if not math.isfinite(total):
-        for name in ("x", "y", "vx", "vy", "fn", "ft"):
-            arr = np.asarray(getattr(fr, name))
-            if not np.all(np.isfinite(arr)):
-                bad = int(np.flatnonzero(~np.isfinite(arr))[0])
-                raise SimulationError(f"{what}: non-finite {name} (entry {bad}) at step "
-                                      f"{fr.step} (t = {fr.step * dt:g} tau_c)")
-        raise SimulationError(f"{what}: non-finite top-wall position at step {fr.step}")
-    vmax = math.sqrt(vmax2)
-    if vmax * dt > MAX_STEP_DISPLACEMENT:
-        raise SimulationError(
-            f"{what}: exploding kinetic energy at step {fr.step} (t = {fr.step * dt:g} "
-            f"tau_c): a particle moves {vmax * dt:.3g} d per step (speed {vmax:.3g} d/tau_c, "
-            f"limit {MAX_STEP_DISPLACEMENT} d per step); lower dt or check the scene")
-
-
-def _frames_ok(frames: list[Frame], blocks: dict[str, np.ndarray], dt: float) -> bool:
-    """True if every frame passes :func:`_check_frame` (one vectorized test for them all).
-
-    ``frames, blocks`` as returned by :meth:`Layer.assemble_many`. False means that at least
-    one frame may fail: :func:`_check_frame` then decides, frame by frame. A finite sum of
-    every value :func:`_check_frame` checks implies that each of them is finite.
-    """
-    if not frames:
-        return True
-    vx, vy = blocks["vx"], blocks["vy"]
-    vmax2 = float((vx * vx + vy * vy).max())
-    total = (vmax2 + float(blocks["x"].sum()) + float(blocks["y"].sum())
-             + float(blocks["wall_x"].sum()) + float(blocks["wall_y"].sum())
-             + float(np.concatenate([fr.fn for fr in frames]).sum())
-             + float(np.concatenate([fr.ft for fr in frames]).sum()))
-    if not math.isfinite(total):
-        return False
-    return math.sqrt(vmax2) * dt <= MAX_STEP_DISPLACEMENT
-
-
-class _FrameSink:
-    """Assemble, check and append frames in a background thread.
-
-    The main thread only runs LAMMPS and copies each state out (:meth:`Layer.snapshot`);
-    while LAMMPS runs the next frames (ctypes releases the GIL), this thread turns the copies
-    into frames indexed by particle (a whole batch at once, :meth:`Layer.assemble_many`),
-    checks them (one vectorized test per batch, frame by frame only if it flags something)
-    and hands them to the writer (which sorts the contacts and writes the part files).
-    Copies are handed over in batches of ``batch`` frames (fewer thread wake-ups), through a
-    bounded queue, so memory stays flat. The first
-    error stops the thread; :meth:`put` and :meth:`finish` re-raise it in the main thread.
-    Frames are appended strictly in order; nothing after a bad frame is written.
-    """
-
-    def __init__(self, layer: Layer, writer: Any, skip_below: int, dt: float, what: str,
-                 bar: Any, maxsize: int, batch: int = 16) -> None:
-        import queue  # noqa: PLC0415
-        import threading  # noqa: PLC0415
-
-        self.layer, self.writer, self.skip_below, self.dt, self.what = layer, writer, skip_below, dt, what
-        self.bar = bar
-        self.batch = max(1, int(batch))
-        self.pending: list[tuple[int, Any]] = []
-        self.error: BaseException | None = None
-        self.q: Any = queue.Queue(maxsize=max(1, maxsize // self.batch))
-        self.thread = threading.Thread(target=self._work, name="grandata-writer", daemon=True)
-        self.thread.start()
-
-    def _work(self) -> None:
-        while True:
-            items = self.q.get()
-            if items is None:
-                return
-            if self.error is not None:
-                continue  # drain after an error, append nothing more
-            try:
-                frs, blocks = self.layer.assemble_many([raw for _, raw in items])
-                # one vectorized check of the batch; if it flags anything, every frame is
-                # checked on its own, so the frames before a bad one are still appended
-                ok = _frames_ok(frs, blocks, self.dt)
-                for (f, _), fr in zip(items, frs):
-                    if not ok:
-                        _check_frame(fr, self.dt, self.what)
-                    if f < self.skip_below:
-                        continue  # re-simulated after a resume: already on disk
-                    self.writer.append(time=fr.step * self.dt, x=fr.x, y=fr.y,
-                                       wall_x=fr.wall_x, wall_y=fr.wall_y,
-                                       wall_vx=fr.wall_vx, wall_vy=fr.wall_vy,
-                                       spring_x=fr.spring_x, contact_i=fr.contact_i,
-                                       contact_j=fr.contact_j, fn=fr.fn, ft=fr.ft, vx=fr.vx,
-                                       vy=fr.vy, omega=fr.omega)
-                    self.bar.update(1)
-            except BaseException as exc:  # noqa: BLE001 - re-raised in the main thread
-                self.error = exc
-
-    def put(self, f: int, raw: Any) -> None:
-        if self.error is not None:
-            raise self.error
-        self.pending.append((f, raw))
-        if len(self.pending) >= self.batch:
-            self.q.put(self.pending)
-            self.pending = []
-
-    def finish(self) -> None:
-        """Wait until every queued frame is appended (or the first error); re-raise it."""
-        if self.thread.is_alive():
-            if self.pending:
-                self.q.put(self.pending)
-                self.pending = []
-            self.q.put(None)
-            self.thread.join()
-        if self.error is not None:
-            raise self.error
 
 
 def _run_checked(layer: Layer, steps: int, what: str, *, setup_: bool = False) -> None:
@@ -433,7 +305,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
              cache_dir: str | os.PathLike | None = None, use_cache: bool = True,
              progress: bool = True, log: str | None = None,
              extra_attrs: dict[str, Any] | None = None,
-             timings: dict[str, float] | None = None) -> Path:
+             timings: dict[str, float] | None = None, recorder: str = "process") -> Path:
     """Simulate a scene on LAMMPS and stream its frames into a raw netCDF run.
 
     Parameters
@@ -457,8 +329,14 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         More global attributes for the run (e.g. the pipeline's fingerprint).
     timings
         If given, filled with wall-clock seconds: ``prepare`` (prepared state, 0 if
-        cached), ``record`` (running LAMMPS, extracting and streaming the frames) and
+        cached), ``record`` (running LAMMPS, extracting and streaming the frames),
+        ``record_cpu`` (CPU seconds of the recording, writer process included) and
         ``finalize`` (the writer's merge of its parts into RUN.nc).
+    recorder
+        Where frames are assembled, checked and written while LAMMPS runs: ``"process"``
+        (a writer process fed through shared memory, the default) or ``"thread"`` (a
+        thread of this process); see :mod:`grandata.sim.recorder`. The files are
+        identical.
 
     Returns
     -------
@@ -488,7 +366,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     pr, st = scene.protocol, scene.store
     oe, cf = pr.output_every, st.chunk_frames
 
-    def new_writer(layer: Layer, meta: dict[str, Any]) -> Any:
+    def new_writer_spec(layer: Layer, meta: dict[str, Any]) -> dict[str, Any]:
         attrs = scene.attrs()
         attrs.update({
             "source": f"grandata {grandata.__version__} grandata.sim on {lammps_version()} "
@@ -499,13 +377,11 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
             "prepared_state_key": str(meta.get("preparation_key")),
         })
         attrs.update(extra_attrs or {})
-        try:
-            return RunWriter(out, radius=layer.radius, mass=layer.mass, role=_roles(layer),
-                             attrs=attrs, max_contacts=_max_contacts(scene),
-                             optional=st.optional, chunk_frames=cf)
-        except Exception:
-            layer.close()
-            raise
+        kwargs = dict(path=out, radius=layer.radius, mass=layer.mass, role=_roles(layer),
+                      attrs=attrs, max_contacts=_max_contacts(scene), optional=st.optional,
+                      chunk_frames=cf)
+        return {"path": out, "max_contacts": kwargs["max_contacts"],
+                "optional": tuple(st.optional), "kwargs": kwargs}
 
     if resume:
         meta_path = ck / "meta.json"
@@ -521,10 +397,12 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                              f"was started with: " + "; ".join(diff))
         anchor0 = float(meta["anchor0"])
         step0 = int(meta["step0"])
-        writer = None
+        spec = None
         if parts_dir(out).exists():
-            writer = RunWriter.resume(out)
-            done = int(writer.frames_done)
+            w = RunWriter.resume(out)  # how many frames are safe; the sink reopens it
+            done = int(w.frames_done)
+            spec = {"path": out, "max_contacts": w.max_contacts, "optional": w.optional,
+                    "resume": True}
         else:
             done = 0  # killed before the writer started: begin at frame 0
         cks = [c for c in _checkpoints(ck) if c <= done]
@@ -532,8 +410,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
             raise SimulationError(f"{ck}: no checkpoint at or before frame {done}; cannot resume")
         start = cks[-1]
         layer = Layer.from_restart(scene, ck / _ckpt_name(start), anchor0=anchor0, log=log)
-        if writer is None:
-            writer = new_writer(layer, meta)
+        if spec is None:
+            spec = new_writer_spec(layer, meta)
     else:
         if out.exists():
             raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
@@ -558,57 +436,56 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         os.replace(tmp, ck / "meta.json")
         layer = Layer.from_restart(scene, ck / _ckpt_name(0), anchor0=anchor0, log=log)
         start = done = 0
-        writer = new_writer(layer, meta)
+        try:
+            spec = new_writer_spec(layer, meta)
+        except Exception:
+            layer.close()
+            raise
 
-    omega = st.rotations
     bar = _bar(progress, total=n_frames, initial=done, unit="frame", desc=f"simulate {scene.name}")
     what = f"scene {scene.name!r}"
+    sink = None
     try:
-        with layer, bar, writer:
+        with layer, bar:
             t_rec, c_rec = _time.perf_counter(), _time.process_time()
-            sink = _FrameSink(layer, writer, done, pr.dt, what, bar, maxsize=2 * cf)
-            # the writer thread holds the GIL for whole numpy calls; with Python's default
-            # 5 ms switch interval the main thread, back from LAMMPS, would wait for it
-            # (measured: +20 % per step at paper scale). 0.2 ms keeps LAMMPS going.
-            switch = sys.getswitchinterval()
-            sys.setswitchinterval(SWITCH_INTERVAL)
+            sink = open_sink(recorder, layer, spec, start, done, pr.dt, what, bar,
+                             maxsize=2 * cf)
             try:
                 for f in range(start, n_frames):
                     if f % cf == 0 and f != start:
                         layer.write_restart(ck / _ckpt_name(f))
-                        _prune(ck, writer.frames_done)
+                        _prune(ck, sink.frames_done)
                     _run_checked(layer, oe, what, setup_=(f % cf == 0))
                     if layer.nlocal != layer.n:
                         raise SimulationError(f"{what}: lost atoms at step {layer.step}: LAMMPS "
                                               f"owns {layer.nlocal} of {layer.n} particles")
-                    raw = layer.snapshot(omega=omega)
                     expected = step0 + (f + 1) * oe
-                    if raw.step != expected:  # pragma: no cover - guards the bookkeeping
-                        raise SimulationError(f"{what}: frame {f} at step {raw.step}, "
+                    if layer.step != expected:  # pragma: no cover - guards the bookkeeping
+                        raise SimulationError(f"{what}: frame {f} at step {layer.step}, "
                                               f"expected {expected}")
-                    sink.put(f, raw)
+                    sink.put(f)
             except BaseException as main_exc:
                 # append every frame already copied out (up to a bad one), so that an error
-                # or Ctrl-C loses nothing; the writer flushes its buffer on leaving 'with'
+                # or Ctrl-C loses nothing; the parts are kept for --resume
                 try:
-                    sink.finish()
+                    sink.abort()
                 except BaseException as sink_exc:  # noqa: BLE001
                     if sink_exc is not main_exc:
                         raise sink_exc from main_exc  # the earlier failure, seen by the sink
                 raise
-            finally:
-                sys.setswitchinterval(switch)
-            sink.finish()
             t_fin = _time.perf_counter()
+            layer.close()  # LAMMPS is done; the sink merges the parts meanwhile
+            sink.close()
             if timings is not None:
                 timings["record"] = t_fin - t_rec
-                timings["record_cpu"] = _time.process_time() - c_rec
+                timings["record_cpu"] = _time.process_time() - c_rec + sink.child_cpu
+                timings["finalize"] = sink.finalize_s
     except SimulationError as exc:
-        raise SimulationError(f"{exc}; the {writer.frames_done} frames written before are kept "
-                              f"in {writer.parts} (open them with grandata.io.open_run; "
+        kept = sink.frames_done if sink is not None else done
+        raise SimulationError(f"{exc}; the {kept} frames written before are kept in "
+                              f"{parts_dir(out)} (open them with grandata.io.open_run; "
                               f"continue with --resume once fixed)") from exc.__cause__
     if timings is not None:
-        timings["finalize"] = _time.perf_counter() - t_fin
         timings.setdefault("prepare", 0.0)
     shutil.rmtree(ck, ignore_errors=True)
     return out

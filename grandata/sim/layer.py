@@ -19,7 +19,6 @@ from __future__ import annotations
 import ctypes
 import os
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,51 +26,10 @@ import numpy as np
 
 from grandata.sim import setup
 from grandata.sim.engine import new_instance
+from grandata.sim.frames import Frame, FrameAssembler, RawFrame
 from grandata.sim.scene import Scene
 
-__all__ = ["Layer", "Frame", "RawFrame"]
-
-
-@dataclass
-class RawFrame:
-    """A state copied out of LAMMPS in its local atom order (see :meth:`Layer.snapshot`)."""
-
-    step: int
-    ids: np.ndarray
-    xy: np.ndarray
-    v: np.ndarray
-    image: np.ndarray
-    omega: np.ndarray | None
-    contact_i: np.ndarray
-    contact_j: np.ndarray
-    fn: np.ndarray
-    ft: np.ndarray
-    spring_x: float
-
-
-@dataclass
-class Frame:
-    """One output frame, every array indexed by particle (or by contact).
-
-    ``x`` is wrapped into ``[0, width)``; ``wall_x`` and ``spring_x`` are unwrapped.
-    Optional arrays are None when not extracted.
-    """
-
-    step: int
-    x: np.ndarray
-    y: np.ndarray
-    vx: np.ndarray
-    vy: np.ndarray
-    omega: np.ndarray | None
-    wall_x: float
-    wall_y: float
-    wall_vx: float
-    wall_vy: float
-    spring_x: float
-    contact_i: np.ndarray
-    contact_j: np.ndarray
-    fn: np.ndarray
-    ft: np.ndarray
+__all__ = ["Layer", "Frame", "RawFrame", "FrameAssembler"]
 
 
 class _Direct:
@@ -133,6 +91,24 @@ class _Direct:
         buf = (ctypes.c_double * (nrows * ncols)).from_address(row0)
         return np.frombuffer(buf, dtype=np.float64).reshape(nrows, ncols).copy()
 
+    def local_array_into(self, cid: bytes, out: np.ndarray) -> int:
+        """Copy a local compute's array into the first rows of ``out``; return the rows.
+
+        ``out`` is a C-contiguous float64 ``(max_rows, ncols)`` array (a slot of the
+        recorder's shared memory); more rows than it holds raise ``ValueError``.
+        """
+        p = self._ec(self.h, cid, self.local, self.array)
+        nrows = ctypes.c_int.from_address(self._ec(self.h, cid, self.local, self.rows)).value
+        if not p or nrows == 0:
+            return 0
+        if nrows > out.shape[0]:
+            raise ValueError(f"compute {cid.decode()}: {nrows} rows, more than the "
+                             f"{out.shape[0]} contact slots per frame")
+        ncols = out.shape[1]
+        ctypes.memmove(out.ctypes.data, ctypes.c_void_p.from_address(p).value,
+                       nrows * ncols * 8)
+        return nrows
+
 
 class Layer:
     """A scene's layer in a LAMMPS instance.
@@ -167,6 +143,9 @@ class Layer:
                                consts.LMP_TYPE_VECTOR, consts.LMP_SIZE_ROWS)
         self._imgmask = int(lmp.extract_setting("IMGMASK"))
         self._imgmax = int(lmp.extract_setting("IMGMAX"))
+        self.assembler = FrameAssembler(n=self.n, width=self.width, top_start=self.top.start,
+                                        top_stop=self.top.stop, imgmask=self._imgmask,
+                                        imgmax=self._imgmax)
         self._views: dict[str, tuple[int | None, np.ndarray]] = {}
         natoms = int(lmp.get_natoms())
         if natoms != self.n:
@@ -345,75 +324,41 @@ class Layer:
         return RawFrame(step=step, ids=ids, xy=xa, v=va, image=img, omega=om,
                         contact_i=ci, contact_j=cj, fn=fn, ft=ft, spring_x=anchor)
 
+    def snapshot_into(self, slot: Any) -> None:
+        """:meth:`snapshot` written straight into a slot of the recorder's shared memory.
+
+        ``slot`` has the numpy arrays ``header`` (float64: step, contacts, spring anchor),
+        ``ids``, ``image`` (LAMMPS' integer types), ``xy``, ``v`` (n, 2), ``omega`` (n,)
+        or None, ``pairs`` and ``forces`` (max contacts, 2) (see
+        :class:`grandata.sim.recorder.SlotLayout`); the same copies as :meth:`snapshot`, with
+        no allocation.
+        """
+        nl = self.nlocal
+        if nl != self.n:
+            raise RuntimeError(f"LAMMPS owns {nl} atoms, expected {self.n} (lost atoms?)")
+        np.copyto(slot.ids, self._atom_view("id")[:nl])
+        np.copyto(slot.xy, self._atom_view("x")[:nl, :2])
+        np.copyto(slot.v, self._atom_view("v")[:nl, :2])
+        np.copyto(slot.image, self._atom_view("image")[:nl])
+        if slot.omega is not None:
+            np.copyto(slot.omega, self._atom_view("omega")[:nl, 2])
+        nf = self._direct.local_array_into(b"contacts", slot.forces)
+        npairs = self._direct.local_array_into(b"pairs", slot.pairs)
+        if npairs != nf:  # pragma: no cover - LAMMPS guarantees it
+            raise RuntimeError(f"LAMMPS listed {nf} contact forces but {npairs} contact pairs")
+        step = self.step
+        h = slot.header
+        h[0] = step
+        h[1] = nf
+        h[2] = self.anchor(step) if self.spring_on else float("nan")
+
     def assemble(self, raw: RawFrame) -> Frame:
-        """Turn a :class:`RawFrame` into a :class:`Frame` indexed by particle (no LAMMPS call)."""
-        n = self.n
-        idx = raw.ids - 1
-        xy = np.empty((n, 2))
-        xy[idx] = raw.xy
-        v = np.empty((n, 2))
-        v[idx] = raw.v
-        ix = np.empty(n, dtype=np.int64)
-        ix[idx] = (raw.image.astype(np.int64) & self._imgmask) - self._imgmax
-        x, y, vx, vy = xy[:, 0], xy[:, 1], v[:, 0], v[:, 1]
-        top = self.top
-        nt = top.stop - top.start
-        wall_x = float((x[top] + ix[top] * self.width).sum() / nt)
-        xw = np.mod(x, self.width)
-        xw[xw >= self.width] = 0.0  # np.mod(-1e-17, L) == L
-        om = None
-        if raw.omega is not None:
-            om = np.empty(n)
-            om[idx] = raw.omega
-        return Frame(step=raw.step, x=xw, y=y.copy(), vx=vx.copy(), vy=vy.copy(), omega=om,
-                     wall_x=wall_x, wall_y=float(y[top].sum() / nt),
-                     wall_vx=float(vx[top].sum() / nt), wall_vy=float(vy[top].sum() / nt),
-                     spring_x=raw.spring_x, contact_i=raw.contact_i, contact_j=raw.contact_j,
-                     fn=raw.fn, ft=raw.ft)
+        """Turn a :class:`RawFrame` into a :class:`Frame` (:meth:`FrameAssembler.assemble`)."""
+        return self.assembler.assemble(raw)
 
     def assemble_many(self, raws: list[RawFrame]) -> tuple[list[Frame], dict[str, np.ndarray]]:
-        """:meth:`assemble` of several frames at once, vectorized (same values, bit for bit).
-
-        Returns the frames and the (frames, particle) blocks ``x, y, vx, vy`` (and the
-        per-frame ``wall_x, wall_y``) whose rows the frames' arrays are.
-        """
-        b, n = len(raws), self.n
-        if b == 0:
-            return [], {}
-        flat = (np.stack([r.ids for r in raws]) - 1 + n * np.arange(b)[:, None]).ravel()
-        xy = np.empty((b * n, 2))
-        xy[flat] = np.concatenate([r.xy for r in raws])
-        v = np.empty((b * n, 2))
-        v[flat] = np.concatenate([r.v for r in raws])
-        ix = np.empty(b * n, dtype=np.int64)
-        ix[flat] = (np.concatenate([r.image for r in raws]).astype(np.int64)
-                    & self._imgmask) - self._imgmax
-        xy, v, ix = xy.reshape(b, n, 2), v.reshape(b, n, 2), ix.reshape(b, n)
-        x = np.ascontiguousarray(xy[:, :, 0])
-        y = np.ascontiguousarray(xy[:, :, 1])
-        vx = np.ascontiguousarray(v[:, :, 0])
-        vy = np.ascontiguousarray(v[:, :, 1])
-        top = self.top
-        nt = top.stop - top.start
-        # per-row sums of contiguous rows: numpy's pairwise sum, as in assemble
-        wall_x = (x[:, top] + ix[:, top] * self.width).sum(axis=1) / nt
-        wall_y = np.ascontiguousarray(y[:, top]).sum(axis=1) / nt
-        wall_vx = np.ascontiguousarray(vx[:, top]).sum(axis=1) / nt
-        wall_vy = np.ascontiguousarray(vy[:, top]).sum(axis=1) / nt
-        xw = np.mod(x, self.width)
-        xw[xw >= self.width] = 0.0  # np.mod(-1e-17, L) == L
-        om = None
-        if raws[0].omega is not None:
-            om = np.empty(b * n)
-            om[flat] = np.concatenate([r.omega for r in raws])
-            om = om.reshape(b, n)
-        blocks = {"x": xw, "y": y, "vx": vx, "vy": vy, "wall_x": wall_x, "wall_y": wall_y}
-        return [Frame(step=r.step, x=xw[k], y=y[k], vx=vx[k], vy=vy[k],
-                      omega=None if om is None else om[k], wall_x=float(wall_x[k]),
-                      wall_y=float(wall_y[k]), wall_vx=float(wall_vx[k]),
-                      wall_vy=float(wall_vy[k]), spring_x=r.spring_x, contact_i=r.contact_i,
-                      contact_j=r.contact_j, fn=r.fn, ft=r.ft)
-                for k, r in enumerate(raws)], blocks
+        """Several frames at once (:meth:`FrameAssembler.assemble_many`)."""
+        return self.assembler.assemble_many(raws)
 
     def frame(self, *, omega: bool = False) -> Frame:
         """Extract the current state as a :class:`Frame` (positions wrapped in x)."""

@@ -1,0 +1,159 @@
+"""Frames out of LAMMPS: the copies of its local arrays, and the frames built from them.
+
+:class:`RawFrame` is what the recording thread copies out of LAMMPS (local atom order);
+:class:`FrameAssembler` turns it into a :class:`Frame` indexed by particle. This module
+needs numpy only (no LAMMPS, no scipy), so that the recorder's writer process
+(:mod:`grandata.sim.recorder`) starts quickly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["RawFrame", "Frame", "FrameAssembler"]
+
+
+@dataclass
+class RawFrame:
+    """A state copied out of LAMMPS in its local atom order (see :meth:`Layer.snapshot`)."""
+
+    step: int
+    ids: np.ndarray
+    xy: np.ndarray
+    v: np.ndarray
+    image: np.ndarray
+    omega: np.ndarray | None
+    contact_i: np.ndarray
+    contact_j: np.ndarray
+    fn: np.ndarray
+    ft: np.ndarray
+    spring_x: float
+
+
+@dataclass
+class Frame:
+    """One output frame, every array indexed by particle (or by contact).
+
+    ``x`` is wrapped into ``[0, width)``; ``wall_x`` and ``spring_x`` are unwrapped.
+    Optional arrays are None when not extracted.
+    """
+
+    step: int
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    omega: np.ndarray | None
+    wall_x: float
+    wall_y: float
+    wall_vx: float
+    wall_vy: float
+    spring_x: float
+    contact_i: np.ndarray
+    contact_j: np.ndarray
+    fn: np.ndarray
+    ft: np.ndarray
+
+
+
+@dataclass(frozen=True)
+class FrameAssembler:
+    """Turns copies of LAMMPS' local arrays (:class:`RawFrame`) into :class:`Frame` s.
+
+    It needs no LAMMPS instance (only the sizes and LAMMPS' image-flag encoding), so it
+    runs in the recorder's writer thread or process (:mod:`grandata.sim.recorder`) while
+    LAMMPS runs the next steps.
+
+    Attributes
+    ----------
+    n
+        Number of particles (system + walls).
+    width
+        Box width (d); x is wrapped into ``[0, width)``.
+    top_start, top_stop
+        Particle indices of the top wall (a slice).
+    imgmask, imgmax
+        LAMMPS' ``IMGMASK`` and ``IMGMAX`` (x image flag = ``(image & IMGMASK) - IMGMAX``).
+    """
+
+    n: int
+    width: float
+    top_start: int
+    top_stop: int
+    imgmask: int
+    imgmax: int
+
+    @property
+    def top(self) -> slice:
+        return slice(self.top_start, self.top_stop)
+
+    def assemble(self, raw: RawFrame) -> Frame:
+        """Turn a :class:`RawFrame` into a :class:`Frame` indexed by particle."""
+        n = self.n
+        idx = raw.ids - 1
+        xy = np.empty((n, 2))
+        xy[idx] = raw.xy
+        v = np.empty((n, 2))
+        v[idx] = raw.v
+        ix = np.empty(n, dtype=np.int64)
+        ix[idx] = (raw.image.astype(np.int64) & self.imgmask) - self.imgmax
+        x, y, vx, vy = xy[:, 0], xy[:, 1], v[:, 0], v[:, 1]
+        top = self.top
+        nt = top.stop - top.start
+        wall_x = float((x[top] + ix[top] * self.width).sum() / nt)
+        xw = np.mod(x, self.width)
+        xw[xw >= self.width] = 0.0  # np.mod(-1e-17, L) == L
+        om = None
+        if raw.omega is not None:
+            om = np.empty(n)
+            om[idx] = raw.omega
+        return Frame(step=raw.step, x=xw, y=y.copy(), vx=vx.copy(), vy=vy.copy(), omega=om,
+                     wall_x=wall_x, wall_y=float(y[top].sum() / nt),
+                     wall_vx=float(vx[top].sum() / nt), wall_vy=float(vy[top].sum() / nt),
+                     spring_x=raw.spring_x, contact_i=raw.contact_i, contact_j=raw.contact_j,
+                     fn=raw.fn, ft=raw.ft)
+
+    def assemble_many(self, raws: list[RawFrame]) -> tuple[list[Frame], dict[str, np.ndarray]]:
+        """:meth:`assemble` of several frames at once, vectorized (same values, bit for bit).
+
+        Returns the frames and the (frames, particle) blocks ``x, y, vx, vy`` (and the
+        per-frame ``wall_x, wall_y``) whose rows the frames' arrays are.
+        """
+        b, n = len(raws), self.n
+        if b == 0:
+            return [], {}
+        flat = (np.stack([r.ids for r in raws]) - 1 + n * np.arange(b)[:, None]).ravel()
+        xy = np.empty((b * n, 2))
+        xy[flat] = np.concatenate([r.xy for r in raws])
+        v = np.empty((b * n, 2))
+        v[flat] = np.concatenate([r.v for r in raws])
+        ix = np.empty(b * n, dtype=np.int64)
+        ix[flat] = (np.concatenate([r.image for r in raws]).astype(np.int64)
+                    & self.imgmask) - self.imgmax
+        xy, v, ix = xy.reshape(b, n, 2), v.reshape(b, n, 2), ix.reshape(b, n)
+        x = np.ascontiguousarray(xy[:, :, 0])
+        y = np.ascontiguousarray(xy[:, :, 1])
+        vx = np.ascontiguousarray(v[:, :, 0])
+        vy = np.ascontiguousarray(v[:, :, 1])
+        top = self.top
+        nt = top.stop - top.start
+        # per-row sums of contiguous rows: numpy's pairwise sum, as in assemble
+        wall_x = (x[:, top] + ix[:, top] * self.width).sum(axis=1) / nt
+        wall_y = np.ascontiguousarray(y[:, top]).sum(axis=1) / nt
+        wall_vx = np.ascontiguousarray(vx[:, top]).sum(axis=1) / nt
+        wall_vy = np.ascontiguousarray(vy[:, top]).sum(axis=1) / nt
+        xw = np.mod(x, self.width)
+        xw[xw >= self.width] = 0.0  # np.mod(-1e-17, L) == L
+        om = None
+        if raws[0].omega is not None:
+            om = np.empty(b * n)
+            om[flat] = np.concatenate([r.omega for r in raws])
+            om = om.reshape(b, n)
+        blocks = {"x": xw, "y": y, "vx": vx, "vy": vy, "wall_x": wall_x, "wall_y": wall_y}
+        return [Frame(step=r.step, x=xw[k], y=y[k], vx=vx[k], vy=vy[k],
+                      omega=None if om is None else om[k], wall_x=float(wall_x[k]),
+                      wall_y=float(wall_y[k]), wall_vx=float(wall_vx[k]),
+                      wall_vy=float(wall_vy[k]), spring_x=r.spring_x, contact_i=r.contact_i,
+                      contact_j=r.contact_j, fn=r.fn, ft=r.ft)
+                for k, r in enumerate(raws)], blocks
