@@ -477,6 +477,10 @@ def _md(res: dict) -> str:
          f"{res['meta']['loadavg'][0]:.1f}); LAMMPS {res['meta']['lammps']}; "
          f"run under `nice`. Produced by `benchmarks/bench_sim.py` "
          f"({res['meta']['date']}); medians of interleaved repeats.", ""]
+    dates = res.get("section_dates", {})
+    if len(set(dates.values())) > 1:
+        L += ["Sections measured at different times (`--keep`): " + "; ".join(
+            f"{k} {v}" for k, v in dates.items()) + ".", ""]
     if "physics" in res:
         p = res["physics"]
         L += ["## Contact model (binary collisions through grandata's LAMMPS set-up)", "",
@@ -707,6 +711,7 @@ def main() -> int:
             else:
                 raise SystemExit(f"unknown section {sec!r}")
             print(f"== {sec} done in {time.perf_counter() - t0:.0f} s", flush=True)
+            res.setdefault("section_dates", {})[sec] = time.strftime("%Y-%m-%d %H:%M")
             RESULTS.mkdir(parents=True, exist_ok=True)
             jpath.write_text(json.dumps(res, indent=1, default=float))
             (RESULTS / "sim.md").write_text(_md(res))

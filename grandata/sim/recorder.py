@@ -8,12 +8,14 @@ do this beside the LAMMPS thread:
 * :class:`ProcessSink` (the default): a writer **process**. The LAMMPS thread copies each
   frame straight into a slot of a shared-memory ring (:class:`SlotLayout`, no allocation,
   no pickling) and posts a semaphore; the process does everything else, on the other core,
-  without ever taking the recording process's GIL. Measured on the demo scene (220 atoms,
-  10 steps = 0.3 ms per frame): recording / bare LAMMPS 1.21-1.25 instead of ~1.37 with a
-  thread (benchmarks/results/sim.md).
-* :class:`ThreadSink`: a writer thread in the same process (``recorder="thread"``). It
-  needs no second process, but its numpy calls hold the GIL that the LAMMPS thread needs
-  between runs, which costs ~15 % on small scenes.
+  without ever taking the recording process's GIL. Measured (benchmarks/results/sim.md,
+  medians of interleaved repeats): recording / bare LAMMPS 1.24 on the demo scene (220
+  atoms, 10 steps = 0.3 ms per frame) against 1.42 with a thread, 1.24 against 1.29 at
+  paper size; the LAMMPS thread's own floor (a ``run`` command per frame and the copies)
+  is 1.17-1.23.
+* :class:`ThreadSink`: a writer thread in the same process (``recorder="thread"``, and the
+  fallback where a process cannot be started). It needs no second process, but its numpy
+  calls hold the GIL that the LAMMPS thread needs between runs.
 
 Both append frames strictly in order, stop at the first bad frame (everything before it is
 appended), and re-raise its error in the recording thread. The writer process dies with
@@ -334,15 +336,18 @@ _FRAME, _CLOSE, _ABORT = b"f", b"c", b"a"
 
 def _shared_fd(nbytes: int) -> int:
     """File descriptor of ``nbytes`` of zeroed shared memory (memfd, else an unlinked file)."""
+    fd = -1
     if hasattr(os, "memfd_create"):
-        fd = os.memfd_create("grandata-ring", os.MFD_CLOEXEC)
-    else:  # pragma: no cover - not Linux
+        try:
+            fd = os.memfd_create("grandata-ring", os.MFD_CLOEXEC)
+        except OSError:  # pragma: no cover - kernel without memfd
+            fd = -1
+    if fd < 0:  # pragma: no cover - not Linux
         import tempfile  # noqa: PLC0415
 
         folder = "/dev/shm" if os.path.isdir("/dev/shm") else None
-        fh = tempfile.TemporaryFile(dir=folder)
-        fd = os.dup(fh.fileno())
-        fh.close()
+        with tempfile.TemporaryFile(dir=folder) as fh:  # unlinked: freed with the last fd
+            fd = os.dup(fh.fileno())
     os.ftruncate(fd, nbytes)
     return fd
 
@@ -387,16 +392,22 @@ class ProcessSink:
         self.child_cpu = 0.0
         self._reported = 0
         self._ended = True  # until the process runs
-        fds: list[int] = []
+        fds: list[int] = []  # the process's ends (closed here once it has them)
+        ours: list[int] = []  # this process's ends
         try:
             nbytes = _CTRL_BYTES + self.nslots * self.layout.nbytes
             shm = _shared_fd(nbytes)
             fds.append(shm)
             self._mm = mmap.mmap(shm, nbytes)
             post_r, self._post = os.pipe()
+            fds.append(post_r)
+            ours.append(self._post)
             self._freed, free_w = os.pipe()
+            fds.append(free_w)
+            ours.append(self._freed)
             msg_r, msg_w = os.pipe()
-            fds += [post_r, free_w, msg_w]
+            fds.append(msg_w)
+            ours.append(msg_r)
             init = pickle.dumps({
                 "parent": os.getpid(), "shm": shm, "nbytes": nbytes, "post": post_r,
                 "free": free_w, "msg": msg_w, "layout": self.layout, "nslots": self.nslots,
@@ -411,8 +422,8 @@ class ProcessSink:
                 [sys.executable, "-c", "from grandata.sim.recorder import _writer_process; "
                                        "_writer_process()"],
                 stdin=subprocess.PIPE, pass_fds=tuple(fds), env=env, start_new_session=True)
-        except OSError as exc:
-            for fd in fds:
+        except (OSError, ValueError) as exc:  # no memfd/mmap/pipes, or no pass_fds (Windows)
+            for fd in fds + ours:
                 os.close(fd)
             raise NoWriterProcess(str(exc)) from exc
         for fd in fds:
