@@ -279,6 +279,27 @@ def test_ctrl_c_keeps_the_frames_and_resumes(tmp_path, cache):
     assert done.sizes["time"] == 3000
 
 
+def test_a_dead_writer_process_stops_the_run_and_keeps_the_parts(tmp_path, cache, monkeypatch):
+    """The writer process killed mid-run (OOM killer, say): a clear error, nothing hangs."""
+    scene = tiny_scene(protocol={"frames": 200})
+    ref = open_run(simulate(scene, tmp_path / "ref.nc", cache_dir=cache, progress=False))
+    out = tmp_path / "w.nc"
+
+    def kill_writer(layer):
+        for w in _writer_children(os.getpid()):
+            w.kill()
+            w.wait(5)
+
+    _inject(monkeypatch, 90, kill_writer)
+    with pytest.raises(RuntimeError, match=r"writer process died .* --resume"):
+        simulate(scene, out, cache_dir=cache, progress=False)
+    monkeypatch.undo()
+    assert 0 < validate(open_run(out)).sizes["time"] < 200
+    ds = open_run(simulate(scene, out, resume=True, cache_dir=cache, progress=False))
+    for name in ("time",) + FRAME_VARS:
+        np.testing.assert_array_equal(ds[name].values, ref[name].values, err_msg=name)
+
+
 def test_plain_lammps_restart_is_not_bitwise(cache, tmp_path):
     """Why grandata runs LAMMPS' set-up at every checkpoint: without it, a restart differs."""
     scene = tiny_scene()

@@ -52,6 +52,8 @@ SWITCH_INTERVAL = 2e-4
 RING_BYTES = 64 * 2**20
 #: frames assembled and checked together by a sink (one vectorized pass)
 BATCH = 16
+#: most slots in a ProcessSink's ring
+MAX_SLOTS = 4096
 
 
 class SimulationError(RuntimeError):
@@ -384,7 +386,9 @@ class ProcessSink:
         image = layer._atom_view("image")
         self.layout = SlotLayout(layer.n, writer_spec["max_contacts"], ids.dtype, image.dtype,
                                  omega)
-        self.nslots = int(max(BATCH, min(maxsize, RING_BYTES // self.layout.nbytes)))
+        # at most MAX_SLOTS: every slot in flight is a byte in a pipe (64 KiB on Linux)
+        self.nslots = int(max(BATCH, min(maxsize, RING_BYTES // self.layout.nbytes,
+                                         MAX_SLOTS)))
         self.produced = 0
         self._unposted = 0
         self.credit = self.nslots
@@ -449,17 +453,29 @@ class ProcessSink:
 
     def _reply(self) -> tuple[Any, ...]:
         """The writer process's next message; raise its error, or if it died."""
-        while not self._msgs.poll(0.25):
-            if self.proc.poll() is not None:
-                if self._msgs.poll(0):
+        while True:
+            if self._msgs.poll(0.25):
+                try:
+                    msg = self._msgs.recv()
                     break
-                raise RuntimeError(f"the writer process died (exit code "
-                                   f"{self.proc.returncode}) without saying why; frames on "
-                                   f"disk: {self.frames_done}")
-        msg = self._msgs.recv()
+                except EOFError:  # its end of the pipe closed: it is gone
+                    self._died()
+            if self.proc.poll() is not None and not self._msgs.poll(0):
+                self._died()
         if msg[0] == "error":
             raise msg[1]
         return msg
+
+    def _died(self) -> None:
+        try:
+            code = self.proc.wait(timeout=5)
+        except Exception:  # noqa: BLE001 - still there: make sure it is not
+            self.proc.kill()
+            code = self.proc.wait()
+        self._ended = True  # nobody left to talk to
+        raise RuntimeError(f"the writer process died (exit code {code}) without saying why; "
+                           f"the {self.frames_done} frames on disk are kept in {self._parts} "
+                           f"(continue with --resume)")
 
     def _raise_child_error(self) -> None:
         msg = self._reply()
@@ -499,7 +515,10 @@ class ProcessSink:
     def _post_frames(self) -> None:
         """Post the frames copied since the last post (one write, one wake-up per batch)."""
         if self._unposted:
-            os.write(self._post, _FRAME * self._unposted)
+            try:
+                os.write(self._post, _FRAME * self._unposted)
+            except BrokenPipeError:  # the process is gone: say why
+                self._raise_child_error()
             self._unposted = 0
         appended = int(self.ctrl[_APPENDED])
         if appended != self._reported:
@@ -507,10 +526,13 @@ class ProcessSink:
             self._reported = appended
 
     def _end(self, command: bytes) -> tuple[Any, ...]:
-        self._ended = True
         try:
-            self._post_frames()
-            os.write(self._post, command)
+            try:
+                self._post_frames()
+                os.write(self._post, command)
+            except BrokenPipeError:
+                pass  # the process is gone: _reply says why
+            self._ended = True
             msg = self._reply()
         finally:
             appended = int(self.ctrl[_APPENDED])
