@@ -221,6 +221,19 @@ def test_process_and_thread_recorders_write_identical_files(tmp_path, cache):
         simulate(scene, tmp_path / "x.nc", cache_dir=cache, progress=False, recorder="fork")
 
 
+def test_no_writer_process_falls_back_to_a_thread(tmp_path, cache, monkeypatch):
+    from grandata.sim import recorder
+
+    def no_shm(nbytes):
+        raise OSError("no shared memory here")
+
+    monkeypatch.setattr(recorder, "_shared_fd", no_shm)
+    scene = tiny_scene(protocol={"frames": 30})
+    with pytest.warns(RuntimeWarning, match="writer thread instead"):
+        out = simulate(scene, tmp_path / "f.nc", cache_dir=cache, progress=False)
+    assert validate(out).sizes["time"] == 30
+
+
 def _writer_children(pid: int) -> list:
     psutil = pytest.importorskip("psutil")
     try:
