@@ -44,10 +44,10 @@ class _Direct:
     def __init__(self, lmp: Any, local: int, array: int, vector: int, rows: int) -> None:
         # PyDLL: these calls keep the GIL. They are short (the local computes take tens of
         # us), and every call that releases the GIL makes the LAMMPS thread wait for it
-        # again, behind the writer thread (up to sys.getswitchinterval() each time)
+        # again, behind a writer thread (recorder='thread'; up to sys.getswitchinterval() each time)
         lib = ctypes.PyDLL(lmp.lib._name)
         self.lmp, self.h = lmp, lmp.lmp
-        # the one call that releases the GIL: running steps (the writer thread works then)
+        # the one call that releases the GIL: running steps (a writer thread works then)
         self._cmd = ctypes.CDLL(lmp.lib._name).lammps_command
         self._cmd.restype, self._cmd.argtypes = ctypes.c_void_p, [ctypes.c_void_p, ctypes.c_char_p]
         self._has_error = lib.lammps_has_error
