@@ -118,12 +118,9 @@ def _bare(scene, state, frames):
 
 def _floor(scene, state, frames, copy: bool):
     """The recording's LAMMPS-thread work alone: ``run oe`` per frame (+ the copies out)."""
-    from grandata.sim.recorder import SlotLayout
-
     oe = scene.protocol.output_every
     with Layer.from_restart(scene, state.restart, anchor0=state.meta["anchor0"]) as layer:
-        lay = SlotLayout(layer.n, 3 * layer.n, layer._atom_view("id").dtype,
-                         layer._atom_view("image").dtype, scene.store.rotations)
+        lay = layer.slot_layout(omega=scene.store.rotations)
         buf = np.zeros(lay.nbytes * 64, dtype=np.uint8)
         slots = [lay.views(buf, k) for k in range(64)]
         layer.run(oe, setup_=True)

@@ -27,7 +27,17 @@ import numpy as np
 if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only the JSON
     import xarray as xr
 
-__all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind"]
+__all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind",
+           "max_contacts"]
+
+
+def max_contacts(n_particles: int) -> int:
+    """Default size of the ``contact`` dimension for ``n_particles`` disks (3 per particle).
+
+    The contact graph of disks that barely overlap is planar, so it has fewer than 3 n
+    edges; every writer of raw runs (simulation, LAMMPS-dump ingest) pads to this.
+    """
+    return 3 * int(n_particles)
 
 SCHEMA_DIR = Path(__file__).resolve().parent / "data_schema"
 _KINDS = {"grandata-raw": "raw", "grandata-measures": "measures"}

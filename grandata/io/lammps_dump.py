@@ -49,6 +49,8 @@ from typing import IO, Any, Iterator, Mapping
 
 import numpy as np
 
+from grandata.schema import max_contacts as schema_max_contacts
+
 __all__ = ["DumpError", "AtomsFrame", "LocalFrame", "read_atoms_dump", "read_local_dump",
            "ingest_lammps", "DEFAULT_TYPES"]
 
@@ -346,7 +348,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                 meta["history"] = (str(meta["history"]) + "\n" + hist) if meta.get("history") else hist
                 meta.setdefault("output_every", 0)  # fixed below once the spacing is known
                 meta["spring_x0"] = float(spring_x0)
-                mc = int(max_contacts) if max_contacts else 3 * n
+                mc = int(max_contacts) if max_contacts else schema_max_contacts(n)
                 lookup = np.full(int(ids0.max()) + 1, -1, dtype=np.int64)
                 lookup[ids0] = np.arange(n)
                 pending_meta = meta

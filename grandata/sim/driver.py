@@ -57,6 +57,7 @@ from typing import Any, Callable
 import numpy as np
 
 from grandata.sim.engine import lammps_version
+from grandata.schema import max_contacts
 from grandata.sim.layer import Layer
 from grandata.sim.recorder import MAX_STEP_DISPLACEMENT, SimulationError, open_sink
 from grandata.sim.scene import Scene, load_scene
@@ -498,5 +499,5 @@ def _roles(layer: Layer) -> np.ndarray:
 
 
 def _max_contacts(scene: Scene) -> int:
-    """Contact slots per frame: 3 per particle bounds the (planar) contact graph of disks."""
-    return 3 * scene.n_total
+    """Contact slots per frame (:func:`grandata.schema.max_contacts`)."""
+    return max_contacts(scene.n_total)

@@ -8,10 +8,11 @@ needs numpy only (no LAMMPS, no scipy), so that the recorder's writer process
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-__all__ = ["RawFrame", "Frame", "FrameAssembler"]
+__all__ = ["RawFrame", "Frame", "FrameAssembler", "SlotLayout", "Slot"]
 
 
 @dataclass
@@ -157,3 +158,90 @@ class FrameAssembler:
                       wall_vy=float(wall_vy[k]), spring_x=r.spring_x, contact_i=r.contact_i,
                       contact_j=r.contact_j, fn=r.fn, ft=r.ft)
                 for k, r in enumerate(raws)], blocks
+
+
+class SlotLayout:
+    """Byte layout of one frame copied out of LAMMPS (:meth:`Layer.snapshot_into`).
+
+    The recorder's shared-memory ring is a sequence of such slots
+    (:class:`grandata.sim.recorder.ProcessSink`); :meth:`new_slot` makes a standalone one.
+
+    A slot holds, in order: ``header`` (float64[3]: step, number of contacts, spring
+    anchor), ``ids`` and ``image`` (LAMMPS' ``tagint`` / ``imageint``), ``xy`` and ``v``
+    (float64 (n, 2)), ``omega`` (float64 (n,), only if stored), ``pairs`` (float64
+    (max_contacts, 2): the particle ids of ``compute property/local``) and ``forces``
+    (float64 (max_contacts, 2): ``fn``, ``ft`` of ``compute pair/local``). Every field is
+    8-byte aligned.
+
+    Parameters
+    ----------
+    n, max_contacts
+        Particles and contact slots per frame.
+    id_dtype, image_dtype
+        numpy dtypes of LAMMPS' per-atom ``id`` and ``image`` arrays.
+    omega
+        Whether the slot holds the angular velocities.
+    """
+
+    def __init__(self, n: int, max_contacts: int, id_dtype: Any, image_dtype: Any,
+                 omega: bool) -> None:
+        self.n, self.max_contacts, self.omega = int(n), int(max_contacts), bool(omega)
+        self.id_dtype, self.image_dtype = np.dtype(id_dtype), np.dtype(image_dtype)
+        fields = [("header", np.float64, (3,)), ("ids", self.id_dtype, (n,)),
+                  ("image", self.image_dtype, (n,)), ("xy", np.float64, (n, 2)),
+                  ("v", np.float64, (n, 2))]
+        if omega:
+            fields.append(("omega", np.float64, (n,)))
+        fields += [("pairs", np.float64, (max_contacts, 2)),
+                   ("forces", np.float64, (max_contacts, 2))]
+        self.fields: list[tuple[str, np.dtype, tuple[int, ...], int]] = []
+        off = 0
+        for name, dtype, shape in fields:
+            dtype = np.dtype(dtype)
+            self.fields.append((name, dtype, shape, off))
+            off += -(-int(np.prod(shape)) * dtype.itemsize // 8) * 8
+        self.nbytes = off
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"n": self.n, "max_contacts": self.max_contacts, "id_dtype": self.id_dtype.str,
+                "image_dtype": self.image_dtype.str, "omega": self.omega}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state)  # type: ignore[misc]
+
+    def new_slot(self) -> "Slot":
+        """A slot in memory of its own."""
+        return self.views(np.empty(self.nbytes, dtype=np.uint8), 0)
+
+    def views(self, buf: np.ndarray, k: int) -> "Slot":
+        """numpy views of slot ``k`` of the ring ``buf`` (a uint8 array)."""
+        base = k * self.nbytes
+        arrays = {}
+        for name, dtype, shape, off in self.fields:
+            count = int(np.prod(shape))
+            arrays[name] = np.frombuffer(buf, dtype=dtype, count=count,
+                                         offset=base + off).reshape(shape)
+        return Slot(omega=arrays.pop("omega", None), **arrays)
+
+
+@dataclass
+class Slot:
+    """numpy views of one slot (fields as in :class:`SlotLayout`)."""
+
+    header: np.ndarray
+    ids: np.ndarray
+    image: np.ndarray
+    xy: np.ndarray
+    v: np.ndarray
+    pairs: np.ndarray
+    forces: np.ndarray
+    omega: np.ndarray | None = None
+
+    def raw(self) -> RawFrame:
+        """The slot as a :class:`RawFrame` (views: valid until the slot is reused)."""
+        nc = int(self.header[1])
+        ij = self.pairs[:nc].astype(np.int64) - 1
+        return RawFrame(step=int(self.header[0]), ids=self.ids, xy=self.xy, v=self.v,
+                        image=self.image, omega=self.omega, contact_i=ij[:, 0],
+                        contact_j=ij[:, 1], fn=self.forces[:nc, 0].copy(),
+                        ft=self.forces[:nc, 1].copy(), spring_x=float(self.header[2]))

@@ -24,9 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from grandata import schema
 from grandata.sim import setup
 from grandata.sim.engine import new_instance
-from grandata.sim.frames import Frame, FrameAssembler, RawFrame
+from grandata.sim.frames import Frame, FrameAssembler, RawFrame, Slot, SlotLayout
 from grandata.sim.scene import Scene
 
 __all__ = ["Layer", "Frame", "RawFrame", "FrameAssembler"]
@@ -81,13 +82,19 @@ class _Direct:
         ptr = self._ea(self.h, name)
         return ctypes.c_void_p.from_address(ptr).value if two_d else ptr
 
-    def local_array(self, cid: bytes, ncols: int) -> np.ndarray:
-        """Copy of a local compute's array (invokes the compute if not current)."""
+    def _local(self, cid: bytes) -> tuple[int, int]:
+        """Address of a local compute's first row and its number of rows (invokes it)."""
         p = self._ec(self.h, cid, self.local, self.array)
         nrows = ctypes.c_int.from_address(self._ec(self.h, cid, self.local, self.rows)).value
         if not p or nrows == 0:
+            return 0, 0
+        return ctypes.c_void_p.from_address(p).value, nrows
+
+    def local_array(self, cid: bytes, ncols: int) -> np.ndarray:
+        """Copy of a local compute's array (invokes the compute if not current)."""
+        row0, nrows = self._local(cid)
+        if nrows == 0:
             return np.empty((0, ncols))
-        row0 = ctypes.c_void_p.from_address(p).value
         buf = (ctypes.c_double * (nrows * ncols)).from_address(row0)
         return np.frombuffer(buf, dtype=np.float64).reshape(nrows, ncols).copy()
 
@@ -97,16 +104,12 @@ class _Direct:
         ``out`` is a C-contiguous float64 ``(max_rows, ncols)`` array (a slot of the
         recorder's shared memory); more rows than it holds raise ``ValueError``.
         """
-        p = self._ec(self.h, cid, self.local, self.array)
-        nrows = ctypes.c_int.from_address(self._ec(self.h, cid, self.local, self.rows)).value
-        if not p or nrows == 0:
-            return 0
+        row0, nrows = self._local(cid)
         if nrows > out.shape[0]:
             raise ValueError(f"compute {cid.decode()}: {nrows} rows, more than the "
                              f"{out.shape[0]} contact slots per frame")
-        ncols = out.shape[1]
-        ctypes.memmove(out.ctypes.data, ctypes.c_void_p.from_address(p).value,
-                       nrows * ncols * 8)
+        if nrows:
+            ctypes.memmove(out.ctypes.data, row0, nrows * out.shape[1] * 8)
         return nrows
 
 
@@ -304,34 +307,35 @@ class Layer:
         self._views[name] = (addr, view)
         return view
 
-    def snapshot(self, *, omega: bool = False) -> RawFrame:
-        """Copy the current state out of LAMMPS, as fast as possible (see :meth:`assemble`).
+    def slot_layout(self, max_contacts: int | None = None, *, omega: bool = False) -> SlotLayout:
+        """Layout of a frame copied out by :meth:`snapshot_into` (LAMMPS' integer types).
 
-        Only copies, in LAMMPS' local order; :meth:`assemble` (which does not touch
-        LAMMPS, so it may run in another thread) turns it into a :class:`Frame`.
+        ``max_contacts`` defaults to :func:`grandata.schema.max_contacts` (as the
+        writer's).
         """
-        nl = self.nlocal
-        if nl != self.n:
-            raise RuntimeError(f"LAMMPS owns {nl} atoms, expected {self.n} (lost atoms?)")
-        ids = self._atom_view("id")[:nl].copy()
-        xa = self._atom_view("x")[:nl, :2].copy()
-        va = self._atom_view("v")[:nl, :2].copy()
-        img = self._atom_view("image")[:nl].copy()
-        om = self._atom_view("omega")[:nl, 2].copy() if omega else None
-        ci, cj, fn, ft = self.contacts()
-        step = self.step
-        anchor = self.anchor(step) if self.spring_on else float("nan")
-        return RawFrame(step=step, ids=ids, xy=xa, v=va, image=img, omega=om,
-                        contact_i=ci, contact_j=cj, fn=fn, ft=ft, spring_x=anchor)
+        if max_contacts is None:
+            max_contacts = schema.max_contacts(self.n)
+        return SlotLayout(self.n, max_contacts,
+                          self._atom_view("id").dtype, self._atom_view("image").dtype, omega)
 
-    def snapshot_into(self, slot: Any) -> None:
-        """:meth:`snapshot` written straight into a slot of the recorder's shared memory.
+    def snapshot(self, *, omega: bool = False) -> RawFrame:
+        """Copy the current state out of LAMMPS (see :meth:`assemble`).
+
+        Only copies, in LAMMPS' local order (:meth:`snapshot_into` a slot of its own);
+        :meth:`assemble` (which does not touch LAMMPS, so it may run in another thread) turns
+        it into a :class:`Frame`.
+        """
+        slot = self.slot_layout(omega=omega).new_slot()
+        self.snapshot_into(slot)
+        return slot.raw()
+
+    def snapshot_into(self, slot: Slot) -> None:
+        """Copy the current state out of LAMMPS into a slot (e.g. of the recorder's ring).
 
         ``slot`` has the numpy arrays ``header`` (float64: step, contacts, spring anchor),
         ``ids``, ``image`` (LAMMPS' integer types), ``xy``, ``v`` (n, 2), ``omega`` (n,)
         or None, ``pairs`` and ``forces`` (max contacts, 2) (see
-        :class:`grandata.sim.recorder.SlotLayout`); the same copies as :meth:`snapshot`, with
-        no allocation.
+        :class:`grandata.sim.frames.SlotLayout`), with no allocation.
         """
         nl = self.nlocal
         if nl != self.n:

@@ -39,10 +39,10 @@ from typing import Any
 
 import numpy as np
 
-from grandata.sim.frames import Frame, FrameAssembler, RawFrame
+from grandata.sim.frames import Frame, FrameAssembler, RawFrame, Slot
 
 __all__ = ["MAX_STEP_DISPLACEMENT", "SimulationError", "NoWriterProcess", "check_frame",
-           "frames_ok", "SlotLayout", "ThreadSink", "ProcessSink", "open_sink", "RING_BYTES"]
+           "frames_ok", "ThreadSink", "ProcessSink", "open_sink", "RING_BYTES"]
 
 #: a particle faster than this many d per time step means the integration exploded
 MAX_STEP_DISPLACEMENT = 0.1
@@ -176,6 +176,7 @@ class ThreadSink:
         import threading  # noqa: PLC0415
 
         self.layer, self.assembler = layer, layer.assembler
+        self.omega = "omega" in (writer_spec.get("optional") or ())
         self.writer = _new_or_resumed_writer(writer_spec)
         self.skip_below, self.dt, self.what, self.bar = skip_below, dt, what, bar
         self.pending: list[tuple[int, RawFrame]] = []
@@ -214,14 +215,10 @@ class ThreadSink:
         """Copy the layer's current state out as frame ``f`` and queue it."""
         if self.error is not None:
             raise self.error
-        self.pending.append((f, self.layer.snapshot(omega=self.writer_omega)))
+        self.pending.append((f, self.layer.snapshot(omega=self.omega)))
         if len(self.pending) >= BATCH:
             self.q.put(self.pending)
             self.pending = []
-
-    @property
-    def writer_omega(self) -> bool:
-        return "omega" in self.writer.optional
 
     def _drain(self) -> None:
         if self.thread.is_alive():
@@ -251,84 +248,6 @@ class ThreadSink:
 
 
 # ---------------------------------------------------------------------- process sink
-class SlotLayout:
-    """Byte layout of one frame in the shared-memory ring of a :class:`ProcessSink`.
-
-    A slot holds, in order: ``header`` (float64[3]: step, number of contacts, spring
-    anchor), ``ids`` and ``image`` (LAMMPS' ``tagint`` / ``imageint``), ``xy`` and ``v``
-    (float64 (n, 2)), ``omega`` (float64 (n,), only if stored), ``pairs`` (float64
-    (max_contacts, 2): the particle ids of ``compute property/local``) and ``forces``
-    (float64 (max_contacts, 2): ``fn``, ``ft`` of ``compute pair/local``). Every field is
-    8-byte aligned.
-
-    Parameters
-    ----------
-    n, max_contacts
-        Particles and contact slots per frame.
-    id_dtype, image_dtype
-        numpy dtypes of LAMMPS' per-atom ``id`` and ``image`` arrays.
-    omega
-        Whether the slot holds the angular velocities.
-    """
-
-    def __init__(self, n: int, max_contacts: int, id_dtype: Any, image_dtype: Any,
-                 omega: bool) -> None:
-        self.n, self.max_contacts, self.omega = int(n), int(max_contacts), bool(omega)
-        self.id_dtype, self.image_dtype = np.dtype(id_dtype), np.dtype(image_dtype)
-        fields = [("header", np.float64, (3,)), ("ids", self.id_dtype, (n,)),
-                  ("image", self.image_dtype, (n,)), ("xy", np.float64, (n, 2)),
-                  ("v", np.float64, (n, 2))]
-        if omega:
-            fields.append(("omega", np.float64, (n,)))
-        fields += [("pairs", np.float64, (max_contacts, 2)),
-                   ("forces", np.float64, (max_contacts, 2))]
-        self.fields: list[tuple[str, np.dtype, tuple[int, ...], int]] = []
-        off = 0
-        for name, dtype, shape in fields:
-            dtype = np.dtype(dtype)
-            self.fields.append((name, dtype, shape, off))
-            off += -(-int(np.prod(shape)) * dtype.itemsize // 8) * 8
-        self.nbytes = off
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {"n": self.n, "max_contacts": self.max_contacts, "id_dtype": self.id_dtype.str,
-                "image_dtype": self.image_dtype.str, "omega": self.omega}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(**state)  # type: ignore[misc]
-
-    def views(self, buf: np.ndarray, k: int) -> "_Slot":
-        """numpy views of slot ``k`` of the ring ``buf`` (a uint8 array)."""
-        base = k * self.nbytes
-        arrays = {}
-        for name, dtype, shape, off in self.fields:
-            count = int(np.prod(shape))
-            arrays[name] = np.frombuffer(buf, dtype=dtype, count=count,
-                                         offset=base + off).reshape(shape)
-        return _Slot(omega=arrays.pop("omega", None), **arrays)
-
-
-@dataclass
-class _Slot:
-    header: np.ndarray
-    ids: np.ndarray
-    image: np.ndarray
-    xy: np.ndarray
-    v: np.ndarray
-    pairs: np.ndarray
-    forces: np.ndarray
-    omega: np.ndarray | None = None
-
-    def raw(self) -> RawFrame:
-        """The slot as a :class:`RawFrame` (views: valid until the slot is reused)."""
-        nc = int(self.header[1])
-        ij = self.pairs[:nc].astype(np.int64) - 1
-        return RawFrame(step=int(self.header[0]), ids=self.ids, xy=self.xy, v=self.v,
-                        image=self.image, omega=self.omega, contact_i=ij[:, 0],
-                        contact_j=ij[:, 1], fn=self.forces[:nc, 0].copy(),
-                        ft=self.forces[:nc, 1].copy(), spring_x=float(self.header[2]))
-
-
 # control words at the start of the shared memory (int64), then the ring of slots
 _APPENDED, _DONE, _ERROR = range(3)
 _CTRL_BYTES = 64
@@ -382,10 +301,7 @@ class ProcessSink:
         self.layer, self.bar, self.first = layer, bar, int(first)
         self._parts = parts_dir(writer_spec["path"])
         omega = "omega" in (writer_spec.get("optional") or ())
-        ids = layer._atom_view("id")
-        image = layer._atom_view("image")
-        self.layout = SlotLayout(layer.n, writer_spec["max_contacts"], ids.dtype, image.dtype,
-                                 omega)
+        self.layout = layer.slot_layout(writer_spec["max_contacts"], omega=omega)
         # at most MAX_SLOTS: every slot in flight is a byte in a pipe (64 KiB on Linux)
         self.nslots = int(max(BATCH, min(maxsize, RING_BYTES // self.layout.nbytes,
                                          MAX_SLOTS)))
@@ -605,7 +521,7 @@ def _writer_process() -> None:
     conn.close()
 
 
-def _drain_ring(init: dict[str, Any], ctrl: np.ndarray, slots: list[_Slot], conn: Any,
+def _drain_ring(init: dict[str, Any], ctrl: np.ndarray, slots: list[Slot], conn: Any,
                 post: int, free: int) -> None:
     """Append the posted frames in order until told to close or abort (see ProcessSink)."""
     c0 = _time.process_time()
