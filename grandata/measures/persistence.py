@@ -263,8 +263,7 @@ def w1b0_frames(
     -------
     numpy.ndarray, shape (nt - 1,)
     """
-    d = pd0_frames(ci, cj, fn, nc, role)
-    return np.array([persim_w1(d[t], d[t + 1]) for t in range(len(d) - 1)], dtype=np.float64)
+    return _consecutive(pd0_frames(ci, cj, fn, nc, role), persim_w1)
 
 
 def bottleneck_b0_frames(
@@ -280,9 +279,12 @@ def bottleneck_b0_frames(
     -------
     numpy.ndarray, shape (nt - 1,)
     """
-    d = pd0_frames(ci, cj, fn, nc, role)
-    return np.array([persim_bottleneck(d[t], d[t + 1]) for t in range(len(d) - 1)],
-                    dtype=np.float64)
+    return _consecutive(pd0_frames(ci, cj, fn, nc, role), persim_bottleneck)
+
+
+def _consecutive(dgms: list[np.ndarray], distance) -> NDArray[np.float64]:
+    """``distance(dgms[t], dgms[t + 1])`` for every t."""
+    return np.array([distance(a, b) for a, b in zip(dgms[:-1], dgms[1:])], dtype=np.float64)
 
 
 def plot_persistence_diagram(
