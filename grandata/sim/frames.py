@@ -7,6 +7,7 @@ needs numpy only (no LAMMPS, no scipy), so that the recorder's writer process
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -194,12 +195,14 @@ class SlotLayout:
             fields.append(("omega", np.float64, (n,)))
         fields += [("pairs", np.float64, (max_contacts, 2)),
                    ("forces", np.float64, (max_contacts, 2))]
-        self.fields: list[tuple[str, np.dtype, tuple[int, ...], int]] = []
+        # (name, dtype, shape, byte offset, number of items)
+        self.fields: list[tuple[str, np.dtype, tuple[int, ...], int, int]] = []
         off = 0
         for name, dtype, shape in fields:
             dtype = np.dtype(dtype)
-            self.fields.append((name, dtype, shape, off))
-            off += -(-int(np.prod(shape)) * dtype.itemsize // 8) * 8
+            count = math.prod(shape)
+            self.fields.append((name, dtype, shape, off, count))
+            off += -(-count * dtype.itemsize // 8) * 8
         self.nbytes = off
 
     def __getstate__(self) -> dict[str, Any]:
@@ -217,8 +220,7 @@ class SlotLayout:
         """numpy views of slot ``k`` of the ring ``buf`` (a uint8 array)."""
         base = k * self.nbytes
         arrays = {}
-        for name, dtype, shape, off in self.fields:
-            count = int(np.prod(shape))
+        for name, dtype, shape, off, count in self.fields:
             arrays[name] = np.frombuffer(buf, dtype=dtype, count=count,
                                          offset=base + off).reshape(shape)
         return Slot(omega=arrays.pop("omega", None), **arrays)

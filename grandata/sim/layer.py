@@ -150,6 +150,7 @@ class Layer:
                                         top_stop=self.top.stop, imgmask=self._imgmask,
                                         imgmax=self._imgmax)
         self._views: dict[str, tuple[int | None, np.ndarray]] = {}
+        self._layouts: dict[tuple[int, bool], SlotLayout] = {}
         natoms = int(lmp.get_natoms())
         if natoms != self.n:
             raise ValueError(f"LAMMPS holds {natoms} atoms but scene {scene.name!r} has "
@@ -315,8 +316,13 @@ class Layer:
         """
         if max_contacts is None:
             max_contacts = schema.max_contacts(self.n)
-        return SlotLayout(self.n, max_contacts,
-                          self._atom_view("id").dtype, self._atom_view("image").dtype, omega)
+        key = (int(max_contacts), bool(omega))
+        layout = self._layouts.get(key)
+        if layout is None:  # built once: snapshot() asks for it every frame
+            layout = self._layouts[key] = SlotLayout(
+                self.n, max_contacts, self._atom_view("id").dtype,
+                self._atom_view("image").dtype, omega)
+        return layout
 
     def snapshot(self, *, omega: bool = False) -> RawFrame:
         """Copy the current state out of LAMMPS (see :meth:`assemble`).

@@ -148,10 +148,11 @@ def _new_or_resumed_writer(spec: dict[str, Any]) -> Any:
 class ThreadSink:
     """Assemble, check and append frames in a background thread.
 
-    The recording thread only runs LAMMPS and copies each state out (:meth:`Layer.snapshot`);
-    while LAMMPS runs the next frames (ctypes releases the GIL), this thread turns the
-    copies into frames (a batch of :data:`BATCH` at once), checks them and appends them.
-    Copies are handed over through a bounded queue, so memory stays flat. Python's thread
+    The recording thread only runs LAMMPS and copies each state out into a ring of slots
+    (:meth:`Layer.snapshot_into`); while LAMMPS runs the next frames (ctypes releases the
+    GIL), this thread turns the copies into frames (a batch of :data:`BATCH` at once),
+    checks them and appends them. Slots are handed over through a bounded queue, so memory
+    stays flat. Python's thread
     switch interval is lowered to :data:`SWITCH_INTERVAL` while it runs (with the default
     5 ms the LAMMPS thread, back from a run, waits behind this thread's numpy calls:
     +20 % per step at paper scale).
@@ -176,14 +177,22 @@ class ThreadSink:
         import threading  # noqa: PLC0415
 
         self.layer, self.assembler = layer, layer.assembler
-        self.omega = "omega" in (writer_spec.get("optional") or ())
         self.writer = _new_or_resumed_writer(writer_spec)
         self.skip_below, self.dt, self.what, self.bar = skip_below, dt, what, bar
-        self.pending: list[tuple[int, RawFrame]] = []
+        self.pending: list[tuple[int, Slot]] = []
         self.error: BaseException | None = None
         self.finalize_s = 0.0
         self.child_cpu = 0.0
-        self.q: Any = queue.Queue(maxsize=max(1, maxsize // BATCH))
+        batches = max(1, maxsize // BATCH)
+        self.q: Any = queue.Queue(maxsize=batches)
+        # a ring of slots, as a ProcessSink's but in this process: the frames pending, the
+        # queued batches and the batch being written never exceed it, so a slot is reused
+        # only once its frame is appended (put blocks on the full queue before that)
+        layout = layer.slot_layout(writer_spec["max_contacts"],
+                                   omega="omega" in (writer_spec.get("optional") or ()))
+        ring = np.empty((batches + 2) * BATCH * layout.nbytes, dtype=np.uint8)
+        self.slots = [layout.views(ring, k) for k in range((batches + 2) * BATCH)]
+        self.produced = 0
         self._switch = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL)
         self.thread = threading.Thread(target=self._work, name="grandata-writer", daemon=True)
@@ -206,7 +215,8 @@ class ThreadSink:
             if self.error is not None:
                 continue  # drain after an error, append nothing more
             try:
-                self.bar.update(_append_checked(self.assembler, self.writer, items,
+                raws = [(f, slot.raw()) for f, slot in items]
+                self.bar.update(_append_checked(self.assembler, self.writer, raws,
                                                 self.skip_below, self.dt, self.what))
             except BaseException as exc:  # noqa: BLE001 - re-raised in the main thread
                 self.error = exc
@@ -215,7 +225,10 @@ class ThreadSink:
         """Copy the layer's current state out as frame ``f`` and queue it."""
         if self.error is not None:
             raise self.error
-        self.pending.append((f, self.layer.snapshot(omega=self.omega)))
+        slot = self.slots[self.produced % len(self.slots)]
+        self.layer.snapshot_into(slot)
+        self.produced += 1
+        self.pending.append((f, slot))
         if len(self.pending) >= BATCH:
             self.q.put(self.pending)
             self.pending = []
