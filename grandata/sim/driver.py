@@ -331,7 +331,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     timings
         If given, filled with wall-clock seconds: ``prepare`` (prepared state, 0 if
         cached), ``record`` (running LAMMPS, extracting and streaming the frames),
-        ``record_cpu`` (CPU seconds of the recording, writer process included) and
+        ``record_cpu`` (CPU seconds of the recording, writer process included, the final
+        merge excluded) and
         ``finalize`` (the writer's merge of its parts into RUN.nc).
     recorder
         Where frames are assembled, checked and written while LAMMPS runs: ``"process"``
@@ -475,11 +476,12 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                         raise sink_exc from main_exc  # the earlier failure, seen by the sink
                 raise
             t_fin = _time.perf_counter()
-            layer.close()  # LAMMPS is done; the sink merges the parts meanwhile
+            layer.close()  # free LAMMPS while the sink appends its last frames
             sink.close()
             if timings is not None:
                 timings["record"] = t_fin - t_rec
-                timings["record_cpu"] = _time.process_time() - c_rec + sink.child_cpu
+                timings["record_cpu"] = (_time.process_time() - c_rec - sink.finalize_cpu
+                                         + sink.child_cpu)
                 timings["finalize"] = sink.finalize_s
     except SimulationError as exc:
         kept = sink.frames_done if sink is not None else done

@@ -182,7 +182,8 @@ class ThreadSink:
         self.pending: list[tuple[int, Slot]] = []
         self.error: BaseException | None = None
         self.finalize_s = 0.0
-        self.child_cpu = 0.0
+        self.finalize_cpu = 0.0  # CPU seconds of this process spent merging the parts
+        self.child_cpu = 0.0  # CPU seconds of another process spent recording
         batches = max(1, maxsize // BATCH)
         self.q: Any = queue.Queue(maxsize=batches)
         # a ring of slots, as a ProcessSink's but in this process: the frames pending, the
@@ -248,9 +249,10 @@ class ThreadSink:
         if self.error is not None:
             self.writer.flush()
             raise self.error
-        t0 = _time.perf_counter()
+        t0, c0 = _time.perf_counter(), _time.process_time()
         self.writer.close()
         self.finalize_s = _time.perf_counter() - t0
+        self.finalize_cpu = _time.process_time() - c0
 
     def abort(self) -> None:
         """Append every frame copied out (up to a bad one), keep the parts; re-raise."""
@@ -322,7 +324,8 @@ class ProcessSink:
         self._unposted = 0
         self.credit = self.nslots
         self.finalize_s = 0.0
-        self.child_cpu = 0.0
+        self.finalize_cpu = 0.0  # the merge runs in the writer process
+        self.child_cpu = 0.0  # CPU seconds of the writer process, up to the merge
         self._reported = 0
         self._ended = True  # until the process runs
         fds: list[int] = []  # the process's ends (closed here once it has them)
@@ -586,10 +589,10 @@ def _drain_ring(init: dict[str, Any], ctrl: np.ndarray, slots: list[Slot], conn:
         return
     try:
         if command == _CLOSE and error is None:
-            t0 = _time.perf_counter()
+            t0, cpu = _time.perf_counter(), _time.process_time() - c0
             writer.close()
             ctrl[_DONE] = writer.frames_done
-            conn.send(("closed", _time.perf_counter() - t0, _time.process_time() - c0))
+            conn.send(("closed", _time.perf_counter() - t0, cpu))
         else:
             writer.flush()
             ctrl[_DONE] = writer.frames_done
