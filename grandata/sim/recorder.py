@@ -6,16 +6,17 @@ checked (:func:`check_frame`) and appended to a :class:`grandata.io.RunWriter`. 
 do this beside the LAMMPS thread:
 
 * :class:`ProcessSink` (the default): a writer **process**. The LAMMPS thread copies each
-  frame straight into a slot of a shared-memory ring (:class:`SlotLayout`, no allocation,
-  no pickling) and posts a semaphore; the process does everything else, on the other core,
-  without ever taking the recording process's GIL. Measured (benchmarks/results/sim.md,
-  medians of interleaved repeats): recording / bare LAMMPS 1.24 on the demo scene (220
-  atoms, 10 steps = 0.3 ms per frame) against 1.42 with a thread, 1.24 against 1.29 at
-  paper size; the LAMMPS thread's own floor (a ``run`` command per frame and the copies)
-  is 1.17-1.23.
+  frame straight into a slot of a shared-memory ring
+  (:class:`~grandata.sim.frames.SlotLayout`: no allocation, no pickling) and posts it on a
+  pipe; the process does everything else, on the other core, without ever taking the
+  recording process's GIL. Measured (benchmarks/results/sim.md, medians of interleaved
+  repeats): recording / bare LAMMPS 1.24 on the demo scene (220 atoms, 10 steps = 0.3 ms
+  per frame) against 1.34 with a thread, 1.23 against 1.34 at paper size; the LAMMPS
+  thread's own floor (a ``run`` command per frame and the copies) is ~1.2.
 * :class:`ThreadSink`: a writer thread in the same process (``recorder="thread"``, and the
-  fallback where a process cannot be started). It needs no second process, but its numpy
-  calls hold the GIL that the LAMMPS thread needs between runs.
+  fallback where a process cannot be started), with the same ring of slots in its own
+  memory. It needs no second process, but its numpy calls hold the GIL that the LAMMPS
+  thread needs between runs.
 
 Both append frames strictly in order, stop at the first bad frame (everything before it is
 appended), and re-raise its error in the recording thread. The writer process dies with
@@ -295,9 +296,9 @@ class ProcessSink:
     (``python -c``, in its own session, so a Ctrl-C in the terminal reaches only the
     recording process, which then decides what to keep); it creates (or resumes) the
     :class:`grandata.io.RunWriter` from ``writer_spec`` itself. Frames travel through a
-    ring of :class:`SlotLayout` slots in shared memory (a ``memfd``); one byte per frame
-    on a pipe posts a slot, one byte back frees it, so the LAMMPS thread waits only if the
-    ring is full. The recording does not wait for the process to start (~0.7 s of
+    ring of slots in shared memory (a ``memfd``); one byte per frame on a pipe posts a
+    slot (written in batches of :data:`BATCH`), one byte back frees it, so the LAMMPS
+    thread waits only if the ring is full. The recording does not wait for the process to start (~0.2 s of
     imports): the ring holds the first frames meanwhile. ``frames_done`` and the error
     flag are read from the shared memory; errors themselves come back pickled on a third
     pipe.
