@@ -65,6 +65,9 @@ class Geometry:
     wall_spacing: float = field(default=1.0, **_meta(
         "distance between the centres of neighbouring wall particles (d); width must be a "
         "multiple of it"))
+    wall_mass: float = field(default=math.nan, **_meta(
+        "mass of the top wall, which moves as one rigid row (m); default n_wall, i.e. a row "
+        "of small particles of mass m each"))
 
     def __post_init__(self) -> None:
         _check(self.n_particles >= 2, "geometry", "n_particles", f"must be >= 2, got {self.n_particles}")
@@ -79,6 +82,10 @@ class Geometry:
         n = self.width / self.wall_spacing
         _check(abs(n - round(n)) < 1e-9 * n, "geometry", "wall_spacing",
                f"width / wall_spacing = {n:.6g} must be an integer (periodic walls)")
+        if math.isnan(self.wall_mass):
+            object.__setattr__(self, "wall_mass", float(self.n_wall))
+        _check(math.isfinite(self.wall_mass) and self.wall_mass > 0, "geometry", "wall_mass",
+               f"must be a finite number > 0 (m), got {self.wall_mass}")
 
     @property
     def n_wall(self) -> int:

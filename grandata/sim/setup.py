@@ -10,7 +10,8 @@ disks, ``I = m r^2 / 2``); the bottom wall is frozen (``fix freeze``: it never m
 LAMMPS treats it as infinitely heavy in the contact damping); the top wall translates with
 ``fix nve`` (no rotation) under ``fix aveforce``, which gives every top-wall particle the
 same force (the average of the contact forces on the row plus the load / n_wall), so the
-row moves as one rigid body of mass ``n_wall m``. The load is ``-p L`` in y and, once the
+row moves as one rigid body of mass ``wall_mass`` (default ``n_wall m``; each top-wall
+particle weighs ``wall_mass / n_wall``). The load is ``-p L`` in y and, once the
 spring has started, ``k_s (x_anchor(t) - x_cm)`` in x with ``x_anchor(t) = x_anchor0 +
 v_spring t`` (``t = step dt``, the step counter is reset to 0 when the spring starts);
 before that, the x load is zero (the wall is free to slide, rigidly).
@@ -106,6 +107,7 @@ def initial_packing(scene: Scene) -> Packing:
     radius = np.concatenate([np.where(big, r_l, r_s), np.full(2 * nw, r_s)])
     # disks of uniform areal density: m = (r / r_small)^2
     mass = (radius / r_s) ** 2
+    mass[n + nw:] = g.wall_mass / nw  # the top wall: a rigid row of mass wall_mass
     atom_type = np.concatenate([np.where(big, TYPE_LARGE, TYPE_SMALL),
                                 np.full(nw, TYPE_BOTTOM), np.full(nw, TYPE_TOP)]).astype(np.int32)
     return Packing(x=x, y=y, radius=radius, mass=mass, atom_type=atom_type, width=g.width,
@@ -146,7 +148,7 @@ def interaction_commands(scene: Scene) -> list[str]:
     mass_large = (g.size_ratio) ** 2
     return [
         f"set type {TYPE_SMALL} mass 1.0", f"set type {TYPE_LARGE} mass {mass_large!r}",
-        f"set type {TYPE_BOTTOM} mass 1.0", f"set type {TYPE_TOP} mass 1.0",
+        f"set type {TYPE_BOTTOM} mass 1.0", f"set type {TYPE_TOP} mass {g.wall_mass / g.n_wall!r}",
         "comm_modify vel yes",
         "pair_style granular",
         f"pair_coeff * * {coeff(m.mu)}",

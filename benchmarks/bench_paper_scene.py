@@ -1,0 +1,301 @@
+"""Calibration of the paper scene (issue 11): one row per reading of the paper's sec. II.A.
+
+Each *reading* is the paper scene (``grandata/scenes/paper.toml``: 2,500 disks, width 50)
+with a few keys changed -- a way the text can be read where it leaves something open. Every
+reading is simulated on LAMMPS, its measures computed, and the raw run's physical
+observables measured (never the analysis' results):
+
+* the dominant angular frequency of ``v_x``, ``f_plr`` and W2B0 in the stick windows
+  (:func:`grandata.events.regime.stick_frequency`: Welch spectrum of linearly detrended,
+  Hann-tapered segments lying wholly between offline slips), with the share of the power
+  in the band that holds the paper's value;
+* the offline slips (paper's rule, v_l = 2e-3, v_s = 2.5e-4, 50 outputs): count per 1e4
+  outputs, median duration, median wall displacement;
+* the 99th percentile of ``|v_x|`` in the stick windows, against v_l;
+* the mean overlap of touching system particles (from positions, in d), which the paper
+  says is "of the same order of magnitude" as the numerical value of p;
+* the cost per output (wall seconds of the recording / outputs).
+
+Run: ``nice .venv/bin/python benchmarks/bench_paper_scene.py READING [READING ...]`` runs
+those readings (``--list`` shows them; ``all`` runs every one not yet measured), then
+``--table`` writes ``benchmarks/results/paper_scene.md`` and ``paper_scene.json`` from every
+reading measured so far. Runs live in ``$GRANDATA_SCRATCH`` (default ``/work/scratch``,
+outside the repository): the raw run (~160 KB per output while recording) is deleted once
+its measures and observables are written; ``measures.nc`` (a few MB) is kept there. A
+reading interrupted at any point resumes where it stopped (``simulate(resume=True)``).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+RESULTS = ROOT / "benchmarks" / "results"
+OUT = RESULTS / "paper_scene"
+
+from grandata.sim import load_scene, simulate  # noqa: E402
+
+PAPER = {"v_x": 0.2476, "f_plr": 0.5401, "w2b0": 0.5387}
+V_L, V_S, WINDOW = 2e-3, 2.5e-4, 50
+#: band holding the paper's frequency, per measure
+BAND = {"v_x": "0.15-0.35", "f_plr": "0.35-0.8", "w2b0": "0.35-0.8"}
+
+_STORE = {"velocities": False, "rotations": False, "tangential_forces": False,
+          "chunk_frames": 500}
+
+#: name -> (what it reads differently, scene overrides, outputs recorded)
+READINGS: dict[str, tuple[str, dict[str, Any], int]] = {
+    "b905932": ("the reading of release b905932: wall 50 m (rigid row of 50 unit masses), "
+                "p force/length in m d/tau_c^2, delta t = 10 dt = 0.2 tau_c, gamma_t/gamma_n = 0.5",
+                {}, 100_000),
+    "wall_1m": ("top wall of total mass 1 m instead of 50 m", {"geometry": {"wall_mass": 1.0}},
+                50_000),
+    "p_kn": ("p in units of k_n (force per length p k_n = 0.104, 5.2x the load)",
+             {"loading": {"pressure_unit": "k_n"}}, 50_000),
+    "gamma_t_0": ("no tangential damping (gamma_t = 0; normal damping only)",
+                  {"material": {"gamma_t_ratio": 0.0}}, 50_000),
+    "out_100dt": ("one output every 100 steps (delta t = 2 tau_c): the paper's output is ten "
+                  "of ours", {"protocol": {"output_every": 100}}, 20_000),
+    "wide_200": ("box 200 d wide (2,500 disks in ~12 rows instead of ~50)",
+                 {"geometry": {"width": 200.0}}, 50_000),
+    "kn_literal": ("k_n = pi^2/2 literally (collision 1.026 tau_c)",
+                   {"material": {"k_n": math.pi ** 2 / 2}}, 50_000),
+}
+
+
+def scratch() -> Path:
+    return Path(os.environ.get("GRANDATA_SCRATCH", "/work/scratch")) / "paper_scene"
+
+
+def scene_of(name: str, frames: int | None = None):
+    _, over, n = READINGS[name]
+    base = load_scene(ROOT / "grandata" / "scenes" / "paper.toml")
+    tables = {k: dict(v) for k, v in over.items()}
+    tables["store"] = {**_STORE, **tables.get("store", {})}
+    tables["protocol"] = {**tables.get("protocol", {}), "frames": frames or n}
+    return base.replace(name=f"paper-{name}", **tables)
+
+
+def _mean_overlap(run: Path, n_frames: int = 20) -> dict[str, float]:
+    """Mean overlap r_i + r_j - |x_i - x_j| of touching system-system pairs (d)."""
+    import netCDF4
+
+    src = run if run.exists() else None
+    if src is None:
+        return {"mean_overlap": math.nan, "mean_fn": math.nan}
+    with netCDF4.Dataset(src) as nc:
+        nt = nc.dimensions["time"].size
+        L = float(nc.getncattr("box_width"))
+        role = nc["role"][:]
+        rad = nc["radius"][:]
+        ov, fns = [], []
+        for t in np.linspace(0, nt - 1, n_frames).astype(int):
+            nc_ = int(nc["n_contacts"][t])
+            i = nc["contact_i"][t, :nc_].astype(np.int64)
+            j = nc["contact_j"][t, :nc_].astype(np.int64)
+            fn = np.asarray(nc["fn"][t, :nc_], dtype=float)
+            x, y = nc["x"][t, :], nc["y"][t, :]
+            sysp = (role[i] == 0) & (role[j] == 0)
+            i, j, fn = i[sysp], j[sysp], fn[sysp]
+            dx = x[i] - x[j]
+            dx -= L * np.round(dx / L)
+            d = np.hypot(dx, y[i] - y[j])
+            ov.append(rad[i] + rad[j] - d)
+            fns.append(fn)
+    ov_all, fn_all = np.concatenate(ov), np.concatenate(fns)
+    return {"mean_overlap": float(ov_all.mean()), "median_overlap": float(np.median(ov_all)),
+            "mean_fn": float(fn_all.mean()), "contacts_per_frame": float(ov_all.size / n_frames)}
+
+
+def observables(measures_path: Path, meta: dict[str, Any]) -> dict[str, Any]:
+    """The calibration observables of one reading, from its measures file."""
+    import xarray as xr
+
+    from grandata.events import offline_slips
+    from grandata.events.regime import stick_frequency, stick_quantile, stick_windows
+
+    ds = xr.load_dataset(measures_path)
+    vx = ds["v_x"].values
+    n = vx.size
+    slips = offline_slips(vx, V_L, V_S, WINDOW)
+    wins = stick_windows(slips, n)
+    dur = (slips["end"] - slips["start"] + 1).to_numpy() if len(slips) else np.empty(0)
+    wx = ds["wall_x"].values if "wall_x" in ds else None
+    disp = (wx[slips["end"].to_numpy()] - wx[slips["start"].to_numpy()]) if (
+        wx is not None and len(slips)) else np.empty(0)
+    lengths = wins[:, 1] - wins[:, 0]
+    seg = 512 if (lengths >= 512).sum() >= 3 else 256
+    freqs = {}
+    for m in ("v_x", "f_plr", "w2b0"):
+        if m not in ds:
+            continue
+        y = ds[m].values
+        y = np.where(np.isfinite(y), y, np.nan)
+        w = wins.copy()
+        w[:, 1] = np.minimum(w[:, 1], n - 1)  # pair measures are NaN at the last frame
+        freqs[m] = stick_frequency(y, w, segment=seg).as_dict()
+    return {
+        "outputs": int(n), "slips": int(len(slips)),
+        "slips_per_1e4": 1e4 * len(slips) / n,
+        "median_slip_duration": float(np.median(dur)) if dur.size else math.nan,
+        "median_slip_displacement": float(np.median(disp)) if disp.size else math.nan,
+        "large_slips_gt_1d": int((disp > 1.0).sum()) if disp.size else 0,
+        "stick_vx_p99": stick_quantile(vx, wins, 0.99),
+        "stick_fraction": float(lengths.sum() / n),
+        "median_stick_length": float(np.median(lengths)) if lengths.size else math.nan,
+        "segment": seg, "frequency": freqs, **meta,
+    }
+
+
+def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dict[str, Any]:
+    from grandata import open_run
+    from grandata.measures import evaluate
+
+    desc, over, n = READINGS[name]
+    scene = scene_of(name, frames)
+    work = scratch() / name
+    work.mkdir(parents=True, exist_ok=True)
+    run = work / "run.nc"
+    mpath = work / "measures.nc"
+    state_path = work / "state.json"
+    state = json.loads(state_path.read_text()) if state_path.exists() else {}
+    if not mpath.exists():
+        if not run.exists():
+            timings: dict[str, float] = {}
+            parts = run.with_name(run.name + ".parts")
+            t0 = time.perf_counter()
+            simulate(scene, run, resume=parts.exists(), progress=sys.stderr.isatty(),
+                     timings=timings)
+            state["simulate_s"] = time.perf_counter() - t0
+            state["timings"] = timings
+            state_path.write_text(json.dumps(state, indent=1))
+        state.update(_mean_overlap(run))
+        state_path.write_text(json.dumps(state, indent=1))
+        t0 = time.perf_counter()
+        ds = open_run(run)
+        res = evaluate(ds, ["v_x", "wall_x", "f_plr", "w2b0"], progress=sys.stderr.isatty())
+        tmp = mpath.with_name(mpath.name + ".tmp")
+        res.to_netcdf(tmp)
+        os.replace(tmp, mpath)
+        ds.close()
+        state["measures_s"] = time.perf_counter() - t0
+        state_path.write_text(json.dumps(state, indent=1))
+    if not keep:
+        for p in (run, run.with_name(run.name + ".parts"), run.with_name(run.name + ".lammps")):
+            if p.is_dir():
+                shutil.rmtree(p)
+            elif p.exists():
+                p.unlink()
+    tm = state.get("timings", {})
+    frames_done = scene.protocol.frames
+    meta = {
+        "reading": name, "description": desc, "overrides": over,
+        "output_every": scene.protocol.output_every, "dt": scene.protocol.dt,
+        "wall_mass": scene.geometry.wall_mass, "width": scene.geometry.width,
+        "force_per_length": scene.force_per_length, "k_n": scene.material.k_n,
+        "gamma_t_ratio": scene.material.gamma_t_ratio,
+        "mean_overlap": state.get("mean_overlap", math.nan),
+        "median_overlap": state.get("median_overlap", math.nan),
+        "mean_fn": state.get("mean_fn", math.nan),
+        "contacts_per_frame": state.get("contacts_per_frame", math.nan),
+        "record_ms_per_output": 1e3 * tm["record"] / frames_done if "record" in tm else math.nan,
+        "prepare_s": tm.get("prepare", math.nan),
+        "measures_s": state.get("measures_s", math.nan),
+        "measured": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+    obs = observables(mpath, meta)
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / f"{name}.json").write_text(json.dumps(obs, indent=1, default=str))
+    return obs
+
+
+def _fmt(x: float, spec: str = ".3g") -> str:
+    return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def table() -> str:
+    rows = []
+    for p in sorted(OUT.glob("*.json")):
+        rows.append(json.loads(p.read_text()))
+    order = {k: i for i, k in enumerate(READINGS)}
+    rows.sort(key=lambda r: order.get(r["reading"], 99))
+    head = ("| reading | outputs | omega v_x (share 0.15-0.35) | omega f_plr (share 0.35-0.8) | "
+            "omega W2B0 (share 0.35-0.8) | slips / 1e4 outputs | median slip duration | "
+            "median slip size (d) | p99 stick \\|v_x\\| | mean overlap (d) | ms / output |")
+    lines = [head, "|" + "---|" * 11]
+    lines.append("| **paper** | 5e5 | **0.2476** | **0.5401** | **0.5387** | "
+                 "\"hundreds\" in 5e5: >= 2 | short | — | < 2e-3 (v_l) | \"order of\" p = 0.02 | — |")
+    for r in rows:
+        f = r["frequency"]
+
+        def cell(m: str) -> str:
+            if m not in f:
+                return "—"
+            return f"{_fmt(f[m]['omega'], '.4f')} ({_fmt(f[m]['band_share'].get(BAND[m]), '.1%')})"
+
+        lines.append(
+            f"| {r['reading']} | {r['outputs']:,} | {cell('v_x')} | {cell('f_plr')} | "
+            f"{cell('w2b0')} | {_fmt(r['slips_per_1e4'], '.2f')} ({r['slips']}) | "
+            f"{_fmt(r['median_slip_duration'], '.0f')} | {_fmt(r['median_slip_displacement'], '.3f')} | "
+            f"{_fmt(r['stick_vx_p99'], '.2e')} | {_fmt(r['mean_overlap'], '.4f')} | "
+            f"{_fmt(r['record_ms_per_output'], '.2f')} |")
+    text = ["# The paper scene: calibration against the paper's layer (issue 11)", "",
+            "Produced by `benchmarks/bench_paper_scene.py` (re-run it to refresh a row). "
+            "Paper scale: 2,500 disks, width 50 unless the reading says otherwise. "
+            "Frequencies in rad/output: the peak of the Welch spectrum over the segments "
+            "(512 outputs, 256 when fewer than three sticks are that long) lying wholly "
+            "between offline slips, each linearly detrended and Hann-tapered; in brackets the "
+            "share of that spectrum's power in the band holding the paper's value. Slips by "
+            "the paper's offline rule on v_x. The overlap is measured from positions on 20 "
+            "frames (touching system pairs).", "", *lines, ""]
+    for r in rows:
+        text.append(f"* **{r['reading']}** — {r['description']}. Overrides: "
+                    f"`{json.dumps(r['overrides'])}`; measured {r['measured']}.")
+    return "\n".join(text) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("readings", nargs="*")
+    ap.add_argument("--list", action="store_true")
+    ap.add_argument("--table", action="store_true")
+    ap.add_argument("--keep", action="store_true", help="keep the raw run")
+    ap.add_argument("--frames", type=int, default=None, help="override the reading's outputs")
+    a = ap.parse_args(argv)
+    if a.list:
+        for k, (d, o, n) in READINGS.items():
+            print(f"{k:12s} {n:>8,} outputs  {d}")
+        return 0
+    names = list(READINGS) if a.readings == ["all"] else a.readings
+    for name in names:
+        if name not in READINGS:
+            print(f"unknown reading {name!r}; --list shows them", file=sys.stderr)
+            return 2
+        if a.readings == ["all"] and (OUT / f"{name}.json").exists():
+            continue
+        t0 = time.perf_counter()
+        obs = run_reading(name, keep=a.keep, frames=a.frames)
+        print(f"{name}: done in {time.perf_counter() - t0:.0f} s: "
+              f"{json.dumps({k: obs[k] for k in ('slips', 'stick_vx_p99')})} "
+              f"{ {m: round(v['omega'], 4) for m, v in obs['frequency'].items()} }", flush=True)
+    if a.table or not names:
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        (RESULTS / "paper_scene.md").write_text(table())
+        rows = [json.loads(p.read_text()) for p in sorted(OUT.glob("*.json"))]
+        (RESULTS / "paper_scene.json").write_text(json.dumps(rows, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
