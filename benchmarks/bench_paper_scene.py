@@ -59,16 +59,18 @@ READINGS: dict[str, tuple[str, dict[str, Any], int]] = {
     "b905932": ("the reading of release b905932: wall 50 m (rigid row of 50 unit masses), "
                 "p force/length in m d/tau_c^2, delta t = 10 dt = 0.2 tau_c, gamma_t/gamma_n = 0.5",
                 {}, 100_000),
+    "out_100dt": ("one output every 100 steps (delta t = 2 tau_c): the paper's output is ten "
+                  "of ours", {"protocol": {"output_every": 100}}, 20_000),
     "wall_1m": ("top wall of total mass 1 m instead of 50 m", {"geometry": {"wall_mass": 1.0}},
                 50_000),
     "p_kn": ("p in units of k_n (force per length p k_n = 0.104, 5.2x the load)",
              {"loading": {"pressure_unit": "k_n"}}, 50_000),
     "gamma_t_0": ("no tangential damping (gamma_t = 0; normal damping only)",
                   {"material": {"gamma_t_ratio": 0.0}}, 50_000),
-    "out_100dt": ("one output every 100 steps (delta t = 2 tau_c): the paper's output is ten "
-                  "of ours", {"protocol": {"output_every": 100}}, 20_000),
     "wide_200": ("box 200 d wide (2,500 disks in ~12 rows instead of ~50)",
                  {"geometry": {"width": 200.0}}, 50_000),
+    "wide_400": ("box 400 d wide (2,500 disks in ~6 rows)", {"geometry": {"width": 400.0}},
+                 50_000),
     "kn_literal": ("k_n = pi^2/2 literally (collision 1.026 tau_c)",
                    {"material": {"k_n": math.pi ** 2 / 2}}, 50_000),
 }
@@ -95,6 +97,7 @@ def _mean_overlap(run: Path, n_frames: int = 20) -> dict[str, float]:
     if src is None:
         return {"mean_overlap": math.nan, "mean_fn": math.nan}
     with netCDF4.Dataset(src) as nc:
+        nc.set_auto_mask(False)
         nt = nc.dimensions["time"].size
         L = float(nc.getncattr("box_width"))
         role = nc["role"][:]
@@ -123,7 +126,8 @@ def observables(measures_path: Path, meta: dict[str, Any]) -> dict[str, Any]:
     import xarray as xr
 
     from grandata.events import offline_slips
-    from grandata.events.regime import stick_frequency, stick_quantile, stick_windows
+    from grandata.events.regime import (stick_frequency, stick_quantile, stick_spectrum,
+                                        stick_windows)
 
     ds = xr.load_dataset(measures_path)
     vx = ds["v_x"].values
@@ -136,7 +140,8 @@ def observables(measures_path: Path, meta: dict[str, Any]) -> dict[str, Any]:
         wx is not None and len(slips)) else np.empty(0)
     lengths = wins[:, 1] - wins[:, 0]
     seg = 512 if (lengths >= 512).sum() >= 3 else 256
-    freqs = {}
+    freqs: dict[str, Any] = {}
+    spectra: dict[str, Any] = {}
     for m in ("v_x", "f_plr", "w2b0"):
         if m not in ds:
             continue
@@ -145,6 +150,10 @@ def observables(measures_path: Path, meta: dict[str, Any]) -> dict[str, Any]:
         w = wins.copy()
         w[:, 1] = np.minimum(w[:, 1], n - 1)  # pair measures are NaN at the last frame
         freqs[m] = stick_frequency(y, w, segment=seg).as_dict()
+        om, pw, _ = stick_spectrum(y, w, segment=seg)
+        tot = np.nansum(pw[om >= 3 * 2 * np.pi / seg])
+        spectra[m] = {"omega": om.round(6).tolist(),
+                      "power": (pw / tot if tot > 0 else pw).tolist()}
     return {
         "outputs": int(n), "slips": int(len(slips)),
         "slips_per_1e4": 1e4 * len(slips) / n,
@@ -154,7 +163,7 @@ def observables(measures_path: Path, meta: dict[str, Any]) -> dict[str, Any]:
         "stick_vx_p99": stick_quantile(vx, wins, 0.99),
         "stick_fraction": float(lengths.sum() / n),
         "median_stick_length": float(np.median(lengths)) if lengths.size else math.nan,
-        "segment": seg, "frequency": freqs, **meta,
+        "segment": seg, "frequency": freqs, "spectra": spectra, **meta,
     }
 
 
@@ -265,6 +274,36 @@ def table() -> str:
     return "\n".join(text) + "\n"
 
 
+def figure(path: Path) -> None:
+    """Stick-window spectra of every reading measured, the paper's frequencies marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [json.loads(p.read_text()) for p in sorted(OUT.glob("*.json"))]
+    order = {k: i for i, k in enumerate(READINGS)}
+    rows.sort(key=lambda r: order.get(r["reading"], 99))
+    fig, axs = plt.subplots(1, 3, figsize=(13, 4), sharey=True)
+    for ax, m in zip(axs, ("v_x", "f_plr", "w2b0")):
+        for r in rows:
+            sp = r.get("spectra", {}).get(m)
+            if sp:
+                om = np.asarray(sp["omega"])
+                pw = np.asarray(sp["power"], dtype=float)
+                sel = om >= 3 * 2 * np.pi / r["segment"]
+                ax.semilogy(om[sel], pw[sel], lw=1, label=r["reading"])
+        ax.axvline(PAPER[m], color="k", ls="--", lw=1)
+        ax.set_title(f"{m}: stick-window spectrum (paper: {PAPER[m]})")
+        ax.set_xlabel("omega (rad/output)")
+        ax.set_xlim(0, 1.6)
+    axs[0].set_ylabel("share of power per bin")
+    axs[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("readings", nargs="*")
@@ -291,8 +330,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{ {m: round(v['omega'], 4) for m, v in obs['frequency'].items()} }", flush=True)
     if a.table or not names:
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "paper_scene.md").write_text(table())
+        (RESULTS / "paper_scene.md").write_text(table() + "\n![stick-window spectra](paper_scene_spectra.png)\n")
+        figure(RESULTS / "paper_scene_spectra.png")
         rows = [json.loads(p.read_text()) for p in sorted(OUT.glob("*.json"))]
+        for r in rows:
+            r.pop("spectra", None)
         (RESULTS / "paper_scene.json").write_text(json.dumps(rows, indent=1, default=str))
     return 0
 

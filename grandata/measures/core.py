@@ -40,7 +40,7 @@ def _frame_error(name: str, frame: int, time: float, fault: str) -> ValueError:
     return ValueError(f"{name} of frame {frame} (time = {time:g}) {fault}")
 
 
-def _run_block(
+def run_block(
     name: str,
     last_start: int,
     n_particles: int,
@@ -48,6 +48,9 @@ def _run_block(
     *blocks: NDArray[Any],
 ) -> NDArray[np.float64]:
     """Compute measure ``name`` on one time block (called by dask for every chunk).
+
+    Also the one kernel call of the streaming path (:class:`grandata.measures.stream.MeasureStream`),
+    which passes blocks of one or two frames and ``last_start = -1``.
 
     ``blocks`` are the measure's frame variables, then the frame positions and time values
     of the block, then its particle variables, in registry order. For a pair measure the
@@ -210,7 +213,7 @@ def _measure_array(ds: xr.Dataset, m: Measure, tchunks: tuple[int, ...], frame: 
     for v in m.particle_vars:
         args += [da.asarray(ds[v].variable.chunk({"particle": -1}).data), "p"]
     last_start = frame_offset + nt - tchunks[-1]
-    func = functools.partial(_run_block, m.name, last_start, n_particles, params)
+    func = functools.partial(run_block, m.name, last_start, n_particles, params)
     token = tokenize(m.name, last_start, n_particles, params, *args[::2])
     return da.blockwise(
         func, "t", *args,
