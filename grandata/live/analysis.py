@@ -170,7 +170,7 @@ class LiveAnalysis:
         self._fed = {k: 0 for k in self.specs}  # samples fed to each filter
         self.warnings: list[LiveWarning] = []
         self.frames_seen = 0
-        self._times = np.full(n, np.nan)
+        self.times = np.full(n, np.nan)
 
     # ------------------------------------------------------------------ streaming
     def push(self, frame: Any) -> list[LiveWarning]:
@@ -179,7 +179,7 @@ class LiveAnalysis:
         if t >= self.n_frames:
             raise ValueError(f"LiveAnalysis: more than n_frames={self.n_frames} frames pushed")
         get_ = frame.get if isinstance(frame, Mapping) else (lambda k, d=None: getattr(frame, k, d))
-        self._times[t] = float(get_("time", float(t)))
+        self.times[t] = float(get_("time", float(t)))
         new = self.stream.push(frame)
         self.frames_seen = t + 1
         if self.frames_seen == self.n_frames:
@@ -198,13 +198,17 @@ class LiveAnalysis:
                 self.on_warning(w)
         return out
 
-    def _known(self, name: str) -> int:
-        """Number of leading samples of ``name`` known so far."""
+    def known(self, name: str) -> int:
+        """Number of leading samples of measure ``name`` known so far (pair measures lag)."""
         lag = 1 if name in self.stream.pair_names and self.frames_seen < self.n_frames else 0
-        return self.frames_seen - lag
+        return max(0, self.frames_seen - lag)
+
+    def fed(self, name: str) -> int:
+        """Number of leading NME samples of ``name`` computed so far."""
+        return self._fed[name]
 
     def _advance(self, name: str, now: int) -> list[LiveWarning]:
-        known = self._known(name)
+        known = self.known(name)
         out: list[LiveWarning] = []
         if name not in self.filters:
             if known < self.calibration:
@@ -220,7 +224,7 @@ class LiveAnalysis:
             if det.update(e[i]) == "start":
                 vx = self.values["v_x"][i] if "v_x" in self.values else math.nan
                 out.append(LiveWarning(
-                    measure=name, path="dlm", frame=i, time=float(self._times[i]), nme=float(e[i]),
+                    measure=name, path="dlm", frame=i, time=float(self.times[i]), nme=float(e[i]),
                     T_e=self.thresholds[name], v_x=float(vx), late=late and i < self.calibration,
                     emitted_at_frame=now,
                     wall_clock=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")))

@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 from grandata.measures.network import as_contact_block
 from grandata.measures.registry import PARAM_ATTRS, Measure, get, resolve_names
 
-__all__ = ["compute", "evaluate", "MEASURES_SCHEMA", "default_chunk_frames"]
+__all__ = ["compute", "evaluate", "MEASURES_SCHEMA", "default_chunk_frames", "run_block",
+           "measure_attrs", "measures_attrs"]
 
 MEASURES_SCHEMA = "grandata-measures 1.0"
 
@@ -224,9 +225,21 @@ def _measure_array(ds: xr.Dataset, m: Measure, tchunks: tuple[int, ...], frame: 
 
 
 def _attrs(ds: xr.Dataset, m: Measure) -> dict[str, str]:
+    raw_units = {v: str(ds[v].attrs["units"]) for v in ([m.units_from] if m.units_from else [])
+                 if v in ds.variables and "units" in ds[v].attrs}
+    return measure_attrs(m.name, raw_units)
+
+
+def measure_attrs(name: str, raw_units: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """CF attributes of measure ``name``'s output variable.
+
+    ``raw_units`` maps raw variable names to their ``units`` (a force measure takes the
+    units of ``fn``); without it the registry's units are used.
+    """
+    m = get(name)
     units = m.units
-    if m.units_from and m.units_from in ds.variables:
-        units = str(ds[m.units_from].attrs.get("units", units))
+    if m.units_from and raw_units and m.units_from in raw_units:
+        units = str(raw_units[m.units_from])
     return {
         "units": units,
         "long_name": m.long_name,
@@ -315,14 +328,7 @@ def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
     for m in measures:
         arr = _measure_array(ds, m, tchunks, frame, time, frame_offset)
         data_vars[m.name] = xr.Variable(("time",), arr, attrs=_attrs(ds, m))
-    attrs = dict(ds.attrs)
-    attrs.pop("grandata_partial", None)
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    line = f"{stamp}: grandata.measures.compute(names={list(sel)})"
-    attrs["history"] = (str(attrs["history"]).rstrip("\n") + "\n" + line) if attrs.get("history") else line
-    attrs["Conventions"] = attrs.get("Conventions", "CF-1.11")
-    attrs["grandata_schema"] = MEASURES_SCHEMA
-    attrs["grandata_measures"] = ",".join(sel)
+    attrs = measures_attrs(ds.attrs, sel, f"grandata.measures.compute(names={list(sel)})")
     if ds.attrs.get("grandata_partial"):
         attrs["grandata_source_partial"] = 1
     out = xr.Dataset(data_vars, coords={"time": ds["time"].variable.copy(deep=False)}, attrs=attrs)
@@ -330,6 +336,23 @@ def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
     if src:
         out.encoding["source"] = src
     return out
+
+
+def measures_attrs(run_attrs: Mapping[str, Any], names: Iterable[str], how: str) -> dict[str, Any]:
+    """Global attributes of a measures dataset made from a run's attributes.
+
+    The run's attributes, plus ``grandata_schema``, ``grandata_measures`` and a
+    ``history`` line saying ``how`` the measures were computed.
+    """
+    attrs = dict(run_attrs)
+    attrs.pop("grandata_partial", None)
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    line = f"{stamp}: {how}"
+    attrs["history"] = (str(attrs["history"]).rstrip("\n") + "\n" + line) if attrs.get("history") else line
+    attrs["Conventions"] = attrs.get("Conventions", "CF-1.11")
+    attrs["grandata_schema"] = MEASURES_SCHEMA
+    attrs["grandata_measures"] = ",".join(names)
+    return attrs
 
 
 class _WindowProgress(Callback):

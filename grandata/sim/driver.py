@@ -306,7 +306,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
              cache_dir: str | os.PathLike | None = None, use_cache: bool = True,
              progress: bool = True, log: str | None = None,
              extra_attrs: dict[str, Any] | None = None,
-             timings: dict[str, float] | None = None, recorder: str = "process") -> Path:
+             timings: dict[str, float] | None = None, recorder: str = "process",
+             live: Any = None) -> Path:
     """Simulate a scene on LAMMPS and stream its frames into a raw netCDF run.
 
     Parameters
@@ -339,6 +340,11 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         (a writer process fed through shared memory, the default) or ``"thread"`` (a
         thread of this process); see :mod:`grandata.sim.recorder`. The files are
         identical.
+    live
+        A :class:`grandata.live.writer.LiveConfig`: analyse every frame while recording
+        (measures, NME, warnings; see :mod:`grandata.live.writer`) and keep the frames its
+        store policy asks for. The outputs appear beside ``out``
+        (:func:`grandata.live.writer.live_paths`).
 
     Returns
     -------
@@ -383,7 +389,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                       attrs=attrs, max_contacts=_max_contacts(scene), optional=st.optional,
                       chunk_frames=cf)
         return {"path": out, "max_contacts": kwargs["max_contacts"],
-                "optional": tuple(st.optional), "kwargs": kwargs}
+                "optional": tuple(st.optional), "kwargs": kwargs, "live": live,
+                "n_frames": n_frames}
 
     if resume:
         meta_path = ck / "meta.json"
@@ -400,7 +407,11 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         anchor0 = float(meta["anchor0"])
         step0 = int(meta["step0"])
         spec = None
-        if parts_dir(out).exists():
+        if live is not None:
+            # a live run is safe up to its last analysis checkpoint (raw frames included)
+            done = _live_frames_done(out)
+            spec = {"resume": True, "live": live, "n_frames": n_frames}
+        elif parts_dir(out).exists():
             w = RunWriter.resume(out)  # how many frames are safe; the sink reopens it
             done = int(w.frames_done)
             spec = {"path": out, "max_contacts": w.max_contacts, "optional": w.optional,
@@ -414,6 +425,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         layer = Layer.from_restart(scene, ck / _ckpt_name(start), anchor0=anchor0, log=log)
         if spec is None:
             spec = new_writer_spec(layer, meta)
+        elif live is not None:
+            spec = {**new_writer_spec(layer, meta), "resume": True}
     else:
         if out.exists():
             raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
@@ -492,6 +505,18 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         timings.setdefault("prepare", 0.0)
     shutil.rmtree(ck, ignore_errors=True)
     return out
+
+
+def _live_frames_done(out: Path) -> int:
+    """Frames a killed live run of ``out`` has safely analysed (0: none yet)."""
+    import pickle  # noqa: PLC0415
+
+    from grandata.live.writer import live_paths  # noqa: PLC0415
+
+    state = live_paths(out)["state"] / "state.pkl"
+    if not state.exists():
+        return 0
+    return int(pickle.loads(state.read_bytes())["frames_done"])
 
 
 def _roles(layer: Layer) -> np.ndarray:

@@ -140,9 +140,20 @@ def _append_checked(assembler: FrameAssembler, writer: Any, items: list[tuple[in
 def _new_or_resumed_writer(spec: dict[str, Any]) -> Any:
     from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
 
+    if spec.get("live") is not None:  # a live run: the writer analyses every frame too
+        from grandata.live.writer import LiveWriter  # noqa: PLC0415
+
+        return LiveWriter.open(spec)
     if spec.get("resume"):
         return RunWriter.resume(spec["path"])
     return RunWriter(**spec["kwargs"])
+
+
+def _warnings_postfix(bar: Any, n: int) -> None:
+    """Show a live run's warning count on the progress bar (nothing for a plain run)."""
+    if n and getattr(bar, "_grandata_warnings", 0) != n:
+        bar._grandata_warnings = n
+        bar.set_postfix_str(f"{n} warning{'s' if n != 1 else ''}", refresh=False)
 
 
 # ---------------------------------------------------------------------- thread sink
@@ -218,8 +229,10 @@ class ThreadSink:
                 continue  # drain after an error, append nothing more
             try:
                 raws = [(f, slot.raw()) for f, slot in items]
-                self.bar.update(_append_checked(self.assembler, self.writer, raws,
-                                                self.skip_below, self.dt, self.what))
+                n = _append_checked(self.assembler, self.writer, raws, self.skip_below,
+                                    self.dt, self.what)
+                _warnings_postfix(self.bar, getattr(self.writer, "n_warnings", 0))
+                self.bar.update(n)
             except BaseException as exc:  # noqa: BLE001 - re-raised in the main thread
                 self.error = exc
 
@@ -265,7 +278,7 @@ class ThreadSink:
 
 # ---------------------------------------------------------------------- process sink
 # control words at the start of the shared memory (int64), then the ring of slots
-_APPENDED, _DONE, _ERROR = range(3)
+_APPENDED, _DONE, _ERROR, _WARNINGS = range(4)
 _CTRL_BYTES = 64
 #: bytes on the pipe to the writer process: a frame posted, close, abort
 _FRAME, _CLOSE, _ABORT = b"f", b"c", b"a"
@@ -455,6 +468,7 @@ class ProcessSink:
             self._unposted = 0
         appended = int(self.ctrl[_APPENDED])
         if appended != self._reported:
+            _warnings_postfix(self.bar, int(self.ctrl[_WARNINGS]))
             self.bar.update(appended - self._reported)
             self._reported = appended
 
@@ -580,6 +594,7 @@ def _drain_ring(init: dict[str, Any], ctrl: np.ndarray, slots: list[Slot], conn:
                 ctrl[_APPENDED] += _append_checked(assembler, writer, items, skip_below, dt,
                                                    what)
                 ctrl[_DONE] = writer.frames_done
+                ctrl[_WARNINGS] = getattr(writer, "n_warnings", 0)
             except BaseException as exc:  # noqa: BLE001 - sent to the parent
                 error = exc
                 fail(exc)

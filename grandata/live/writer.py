@@ -1,0 +1,384 @@
+"""The writer of a live run: the frames ``[store]`` keeps, and the live analysis of every frame.
+
+A live recording (``grandata simulate SCENE -o RUN.nc --live``, ``simulate(..., live=...)``)
+hands every frame to a :class:`LiveWriter` instead of a bare :class:`grandata.io.RunWriter`;
+it runs in the recorder's writer process (or thread), beside LAMMPS:
+
+1. every frame goes through the :class:`~grandata.live.LiveAnalysis` (measures, NME,
+   detectors); each warning is written at once as a line of ``RUN.warnings.jsonl`` (flushed:
+   ``tail -f`` shows it), printed on the terminal, and counted;
+2. the raw run keeps the frames :class:`StorePolicy` asks for (all, every K-th, or windows
+   around the events the detectors find) -- positions and contacts are the bulk of a run
+   (~160 KB per frame at paper scale), the measures weigh 8 bytes per frame and measure;
+3. every ``chunk_frames`` frames (the simulation's checkpoints) the raw parts are flushed,
+   the chunk's measure and NME values are written as a part file of ``RUN.nc.live/`` and the
+   analysis state (filters, detectors, the last frame) is saved, all atomically; that is
+   what ``--resume`` continues from;
+4. at the end, the live measures, NME and events are written beside the run in the formats
+   of the batch verbs (``RUN.measures.nc``, ``RUN.nme.nc``, ``RUN.events.nc``): the measures
+   as streamed, the NME and events by the batch functions with the live path's resolved
+   models and thresholds (equal to the streamed ones to 1e-12; the tests check it).
+
+A raw run that keeps only some frames has gaps in ``time``; its global attribute
+``grandata_frames_stored`` says which rule kept them, and the batch measures leave pair
+measures NaN across a gap.
+"""
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import sys
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["StorePolicy", "LiveConfig", "LiveWriter", "live_paths", "STORE_MODES"]
+
+#: what ``[store] frames`` may say
+STORE_MODES = ("all", "every", "events")
+
+
+@dataclass(frozen=True)
+class StorePolicy:
+    """Which frames a run keeps in full (positions, contacts).
+
+    Attributes
+    ----------
+    frames
+        ``"all"`` (every frame), ``"every"`` (frame 0 and every ``every``-th frame) or
+        ``"events"`` (frame 0, and ``before`` frames before to ``after`` frames after each
+        event any live detector finds; overlapping windows merge).
+    every, before, after
+        Parameters of the modes above (outputs).
+    """
+
+    frames: str = "all"
+    every: int = 100
+    before: int = 200
+    after: int = 200
+
+    def __post_init__(self) -> None:
+        if self.frames not in STORE_MODES:
+            raise ValueError(f"[store] frames: must be one of {STORE_MODES}, got {self.frames!r}")
+        for k in ("every", "before", "after"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if k == "every" else 0):
+                raise ValueError(f"[store] {k}: must be an integer >= {1 if k == 'every' else 0}, "
+                                 f"got {v!r}")
+
+
+@dataclass
+class LiveConfig:
+    """Everything the writer process needs to run the live analysis (picklable).
+
+    Attributes
+    ----------
+    measures, models, thresholds, m, burn_in, calibration
+        As :class:`~grandata.live.LiveAnalysis` (models as mappings of ModelSpec keys).
+    store
+        :class:`StorePolicy`.
+    echo
+        Print warnings on the terminal (stderr).
+    """
+
+    measures: list[str]
+    models: dict[str, Any]
+    thresholds: dict[str, Any] = field(default_factory=dict)
+    m: int = 25
+    burn_in: int = 100
+    calibration: int | None = None
+    store: StorePolicy = field(default_factory=StorePolicy)
+    echo: bool = True
+
+
+def live_paths(run: str | os.PathLike) -> dict[str, Path]:
+    """Where a live run of ``RUN.nc`` writes: warnings, state folder, measures, NME, events."""
+    p = Path(run)
+    stem = p.name[:-3] if p.name.endswith(".nc") else p.name
+    d = p.parent
+    return {"warnings": d / f"{stem}.warnings.jsonl", "state": d / f"{p.name}.live",
+            "measures": d / f"{stem}.measures.nc", "nme": d / f"{stem}.nme.nc",
+            "events": d / f"{stem}.events.nc"}
+
+
+def _atomic_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class LiveWriter:
+    """A :class:`grandata.io.RunWriter` stand-in that analyses every frame (see module doc).
+
+    Create with :meth:`open` (new or resumed run), from the recorder's writer spec.
+    """
+
+    def __init__(self, raw: Any, analysis: Any, config: LiveConfig, paths: dict[str, Path],
+                 chunk_frames: int, raw_attrs: dict[str, Any], raw_units: dict[str, str],
+                 frames_done: int = 0, last_raw_time: float = -np.inf) -> None:
+        self.raw, self.analysis, self.config, self.paths = raw, analysis, config, paths
+        self.chunk_frames = int(chunk_frames)
+        self.raw_attrs, self.raw_units = raw_attrs, raw_units
+        self._frames_done = int(frames_done)  # frames whose results are on disk
+        self._last_raw_time = float(last_raw_time)  # raw frames up to here are on disk
+        self.policy = config.store
+        self._ring: deque[dict[str, Any]] = deque(maxlen=max(self.policy.before, 1))
+        self._keep_until = -1
+        self._warn_fh = open(paths["warnings"], "a", encoding="utf-8", buffering=1)
+        self.n_warnings = len(analysis.warnings)
+        self._saved: dict[str, int] = {}  # per series: samples in the part files
+
+    # ------------------------------------------------------------------ creation
+    @classmethod
+    def open(cls, spec: dict[str, Any]) -> "LiveWriter":
+        """A new live writer, or the one of the interrupted run, from a writer spec."""
+        from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
+        from grandata.live.analysis import LiveAnalysis  # noqa: PLC0415
+
+        cfg: LiveConfig = spec["live"]
+        paths = live_paths(spec["path"])
+        paths["state"].mkdir(parents=True, exist_ok=True)
+        state_file = paths["state"] / "state.pkl"
+        if spec.get("resume") and state_file.exists():
+            st = pickle.loads(state_file.read_bytes())
+            analysis = st["analysis"]
+            analysis.values = {k: np.full(analysis.n_frames, np.nan) for k in analysis.values}
+            analysis.nme = {k: np.full(analysis.n_frames, np.nan) for k in analysis.nme}
+            analysis.times = np.full(analysis.n_frames, np.nan)
+            targets = {"times": analysis.times,
+                       **{f"values_{k}": v for k, v in analysis.values.items()},
+                       **{f"nme_{k}": v for k, v in analysis.nme.items()}}
+            _load_parts(paths["state"], st["frames_done"], targets)
+            raw = RunWriter.resume(spec["path"])
+            _truncate_warnings(paths["warnings"], st["frames_done"])
+            # raw parts flushed after the state was saved hold frames the resumed run makes
+            # again: they are skipped by time
+            w = cls(raw, analysis, cfg, paths, st["chunk_frames"], st["raw_attrs"],
+                    st["raw_units"], frames_done=st["frames_done"], last_raw_time=raw.last_time)
+            w._saved = dict(st["saved"])
+            return w
+        if spec.get("resume"):
+            # killed before the first checkpoint: nothing analysed is kept, start again
+            import shutil  # noqa: PLC0415
+
+            from grandata.io import parts_dir  # noqa: PLC0415
+
+            shutil.rmtree(parts_dir(spec["path"]), ignore_errors=True)
+        kw = dict(spec["kwargs"])
+        attrs = dict(kw.get("attrs") or {})
+        attrs["grandata_frames_stored"] = json.dumps(asdict(cfg.store))
+        kw["attrs"] = attrs
+        raw = RunWriter(**kw)
+        paths["warnings"].write_text("")
+        analysis = LiveAnalysis(cfg.measures, cfg.models, radius=kw["radius"], role=kw["role"],
+                                box_width=float(attrs["box_width"]),
+                                periodic=bool(attrs.get("periodic_x", 1)),
+                                n_frames=int(spec["n_frames"]), thresholds=cfg.thresholds,
+                                m=cfg.m, burn_in=cfg.burn_in, calibration=cfg.calibration)
+        units = {"fn": "m d tau_c-2", "wall_vx": "d tau_c-1", "wall_x": "d"}
+        return cls(raw, analysis, cfg, paths, kw.get("chunk_frames", 100), attrs, units)
+
+    # ------------------------------------------------------------------ RunWriter interface
+    @property
+    def frames_done(self) -> int:
+        """Frames whose results (raw frames kept, measures, NME, detector state) are on disk."""
+        return self._frames_done
+
+    @property
+    def parts(self) -> Path:
+        return self.raw.parts
+
+    @property
+    def max_contacts(self) -> int:
+        return self.raw.max_contacts
+
+    @property
+    def optional(self) -> tuple[str, ...]:
+        return self.raw.optional
+
+    def append(self, **frame: Any) -> None:
+        """Analyse one frame (in order), keep it if the policy says so, checkpoint."""
+        t = self.analysis.frames_seen
+        warnings = self.analysis.push(frame)
+        for w in warnings:
+            self._warn_fh.write(w.to_json() + "\n")
+            if self.config.echo:
+                print(w.line(), file=sys.stderr, flush=True)
+        self.n_warnings += len(warnings)
+        self._store(t, frame, warnings)
+        if (t + 1) % self.chunk_frames == 0 or t + 1 == self.analysis.n_frames:
+            self.checkpoint()
+
+    def _store(self, t: int, frame: dict[str, Any], warnings: list[Any]) -> None:
+        pol = self.policy
+        if pol.frames == "all":
+            self._raw_append(frame)
+            return
+        if pol.frames == "every":
+            if t % pol.every == 0:
+                self._raw_append(frame)
+            return
+        # events: frame 0, and windows around every event any detector is in
+        busy = any(d.in_event for d in self.analysis.detectors.values())
+        if warnings:
+            first = min(w.frame for w in warnings)
+            # the frames from `before` before the event's start that the ring still holds
+            for fr in list(self._ring):
+                if fr["_t"] >= first - pol.before:
+                    self._raw_append(fr)
+            self._ring.clear()
+        if t == 0 or busy or warnings:
+            self._keep_until = max(self._keep_until, t + pol.after)
+        if t <= self._keep_until:
+            self._raw_append(frame)
+        elif pol.before:
+            self._ring.append({**{k: (v.copy() if isinstance(v, np.ndarray) else v)
+                                  for k, v in frame.items()}, "_t": t})
+
+    def _raw_append(self, frame: dict[str, Any]) -> None:
+        if float(frame["time"]) <= self._last_raw_time:
+            return  # on disk already (a resumed run re-simulates from its checkpoint)
+        fr = {k: v for k, v in frame.items() if k != "_t"}
+        self.raw.append(**fr)
+        self._last_raw_time = float(fr["time"])
+
+    def checkpoint(self) -> None:
+        """Flush the raw parts, write this chunk's values and the analysis state."""
+        a = self.analysis
+        self.raw.flush()
+        start, stop = self._frames_done, a.frames_seen
+        if stop > start:
+            # each series is saved up to what is known of it: pair measures lag one frame,
+            # an NME starts only once its calibration window is full
+            known = {"times": stop}
+            known.update({f"values_{k}": a.known(k) for k in a.values})
+            known.update({f"nme_{k}": a.fed(k) for k in a.nme})
+            series = {"times": a.times, **{f"values_{k}": v for k, v in a.values.items()},
+                      **{f"nme_{k}": v for k, v in a.nme.items()}}
+            arrays: dict[str, Any] = {"start": np.int64(start), "stop": np.int64(stop)}
+            for key, arr in series.items():
+                lo, hi = self._saved.get(key, 0), known[key]
+                arrays[key] = arr[lo:hi]
+                arrays[f"from_{key}"] = np.int64(lo)
+                self._saved[key] = hi
+            import io  # noqa: PLC0415
+
+            buf = io.BytesIO()
+            np.savez(buf, **arrays)
+            _atomic_bytes(self.paths["state"] / f"part-{start:09d}.npz", buf.getvalue())
+        big = (a.values, a.nme, a.times)  # in the part files, not in the state
+        a.values, a.nme, a.times = {k: None for k in a.values}, {k: None for k in a.nme}, None
+        try:
+            blob = pickle.dumps({"analysis": a, "frames_done": stop, "chunk_frames": self.chunk_frames,
+                                 "raw_attrs": self.raw_attrs, "raw_units": self.raw_units,
+                                 "last_raw_time": self._last_raw_time, "saved": self._saved})
+        finally:
+            a.values, a.nme, a.times = big
+        _atomic_bytes(self.paths["state"] / "state.pkl", blob)
+        self._frames_done = stop
+
+    def flush(self) -> None:
+        """Checkpoint what has been analysed (an interrupted run keeps it)."""
+        self.checkpoint()
+        self._warn_fh.flush()
+
+    def close(self, history: str | None = None) -> Path:
+        """Finish: the raw run, then the measures, NME and events files beside it."""
+        self.checkpoint()
+        self._warn_fh.close()
+        out = self.raw.close(history) if history is not None else self.raw.close()
+        write_outputs(self.analysis, self.paths, self.raw_attrs, self.raw_units)
+        return out
+
+
+def _load_parts(folder: Path, frames_done: int, targets: dict[str, np.ndarray]) -> None:
+    """Fill ``targets`` (series name -> array) from the part files of a live state."""
+    for part in sorted(folder.glob("part-*.npz")):
+        with np.load(part) as z:
+            if int(z["stop"]) > frames_done:
+                continue  # written after the state was saved: the resumed run redoes it
+            for key, arr in targets.items():
+                if key in z.files:
+                    lo = int(z[f"from_{key}"])
+                    arr[lo:lo + z[key].shape[0]] = z[key]
+
+
+def _truncate_warnings(path: Path, frames_done: int) -> None:
+    """Drop the warnings a resumed run will emit again (those emitted after the checkpoint)."""
+    if not path.exists():
+        return
+    keep = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            if int(json.loads(line)["emitted_at_frame"]) < frames_done:
+                keep.append(line)
+        except (ValueError, KeyError):
+            continue
+    _atomic_bytes(path, ("\n".join(keep) + ("\n" if keep else "")).encode())
+
+
+def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, Any],
+                  raw_units: dict[str, str]) -> None:
+    """The live run's measures, NME and events files, in the batch verbs' formats."""
+    import xarray as xr  # noqa: PLC0415
+
+    from grandata.events import analyze  # noqa: PLC0415
+    from grandata.io import write_dataset  # noqa: PLC0415
+    from grandata.measures.core import measure_attrs, measures_attrs  # noqa: PLC0415
+    from grandata.models import run_dataset  # noqa: PLC0415
+
+    a = analysis
+    n = a.frames_seen
+    time = a.times[:n]
+    names = list(a.stream.names)
+    ds = xr.Dataset(
+        {k: ("time", a.values[k][:n], measure_attrs(k, raw_units)) for k in names},
+        coords={"time": ("time", time, {"units": "tau_c", "long_name": "simulation time"})},
+        attrs=measures_attrs(raw_attrs, names, "grandata live analysis (grandata.live)"))
+    ds.attrs["grandata_live"] = json.dumps(a.summary(), default=str)
+    write_dataset(ds, paths["measures"], overwrite=True)
+    if not a.specs or n < a.calibration:
+        return
+    specs = {k: v for k, v in a.resolved_specs().items()}
+    nme = run_dataset(ds, specs, paths={k: ("dlm",) for k in specs})
+    write_dataset(nme, paths["nme"], overwrite=True)
+    if "v_x" in nme:
+        res = analyze(nme, m=a.m, burn_in=a.burn_in,
+                      Te_c={k: float(v) for k, v in a.thresholds.items()})
+        write_dataset(res.to_dataset(nme), paths["events"], overwrite=True)
+
+
+def open_live(run: str | os.PathLike) -> Any:
+    """The streamed measures and NME of a live run, finished or not (up to its last checkpoint).
+
+    Returns an :class:`xarray.Dataset` with dim ``time`` (the frames analysed and saved):
+    every measure as streamed and ``nme_<measure>`` for every modelled one, as the stream
+    computed them; its attribute ``grandata_live`` holds the set-up and the thresholds.
+    Raises FileNotFoundError if ``run`` has no live state.
+    """
+    import xarray as xr  # noqa: PLC0415
+
+    paths = live_paths(run)
+    state = paths["state"] / "state.pkl"
+    if not state.exists():
+        raise FileNotFoundError(f"{paths['state']}: no live analysis of {run} (was it run with --live?)")
+    st = pickle.loads(state.read_bytes())
+    a = st["analysis"]
+    n = int(st["frames_done"])
+    targets = {"times": np.full(n, np.nan)}
+    targets.update({f"values_{k}": np.full(n, np.nan) for k in a.values})
+    targets.update({f"nme_{k}": np.full(n, np.nan) for k in a.nme})
+    _load_parts(paths["state"], n, targets)
+    times = targets.pop("times")
+    data = {(k[len("values_"):] if k.startswith("values_") else k): ("time", v)
+            for k, v in targets.items()}
+    ds = xr.Dataset(data, coords={"time": ("time", times)})
+    ds.attrs["grandata_live"] = json.dumps({**a.summary(), "frames": n}, default=str)
+    return ds

@@ -1,0 +1,147 @@
+"""Live runs on LAMMPS (issue 13): measures, NME and events equal the batch pipeline's,
+storage follows the scene, and a SIGKILLed live run resumes to the same events."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import grandata
+from grandata.events import online_events
+from grandata.live.writer import LiveConfig, StorePolicy, live_paths, open_live
+from grandata.measures import evaluate
+from grandata.models import preset, run
+from grandata.sim import simulate
+
+MEASURES = ["v_x", "wall_x", "f_plr", "w2b0", "f_bc"]
+MODELS = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"}
+
+
+def _config(frames: str = "all", **kw) -> LiveConfig:
+    return LiveConfig(measures=MEASURES, models=MODELS, thresholds={"v_x": 0.05},
+                      burn_in=100, store=StorePolicy(frames=frames, **kw), echo=False)
+
+
+@pytest.fixture(scope="module")
+def live_all(tmp_path_factory):
+    out = tmp_path_factory.mktemp("liveall") / "run.nc"
+    simulate("demo", out, frames=1200, progress=False, live=_config("all"))
+    return out
+
+
+def test_live_measures_nme_events_equal_batch(live_all):
+    paths = live_paths(live_all)
+    raw = grandata.open_run(live_all)
+    batch = evaluate(raw, MEASURES)
+    live = xr.load_dataset(paths["measures"])
+    for m in MEASURES:
+        assert np.array_equal(batch[m].values, live[m].values, equal_nan=True), m
+        assert live[m].attrs["long_name"] == batch[m].attrs["long_name"]
+        assert live[m].attrs["units"] == batch[m].attrs["units"]
+    streamed = open_live(live_all)
+    nme_file = xr.load_dataset(paths["nme"])
+    events = xr.load_dataset(paths["events"])
+    assert events.sizes["time"] == 1200
+    import json
+
+    thresholds = json.loads(live.attrs["grandata_live"])["thresholds"]
+    for m, p in MODELS.items():
+        ref = run(batch[m].values, preset(p)).nme.values  # batch path, omega="auto"
+        for got in (streamed[f"nme_{m}"].values, nme_file[f"nme_{m}"].values):
+            ok = np.isfinite(ref)
+            assert np.array_equal(ok, np.isfinite(got)), m
+            np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12, atol=0, err_msg=m)
+        ev = online_events(ref, thresholds[m], m=25, burn_in=100)
+        lines = [json.loads(s) for s in paths["warnings"].read_text().splitlines()]
+        assert sorted(w["frame"] for w in lines if w["measure"] == m) == sorted(ev["start"]), m
+
+
+def test_store_modes_keep_what_they_say(tmp_path, live_all):
+    every = tmp_path / "every.nc"
+    simulate("demo", every, frames=1200, progress=False, live=_config("every", every=100))
+    ev = grandata.open_run(every)
+    t_all = grandata.open_run(live_all)["time"].values
+    assert np.array_equal(ev["time"].values, t_all[::100])
+    grandata.validate(every)
+    # the measures of a run that keeps every 100th frame are the full run's (streamed)
+    a = xr.load_dataset(live_paths(every)["measures"])
+    b = xr.load_dataset(live_paths(live_all)["measures"])
+    for m in MEASURES:
+        assert np.array_equal(a[m].values, b[m].values, equal_nan=True), m
+    # events: frame 0 and windows around the warnings
+    evs = tmp_path / "events.nc"
+    simulate("demo", evs, frames=1200, progress=False, live=_config("events", before=20, after=20))
+    kept = np.round(grandata.open_run(evs)["time"].values / 0.2).astype(int)
+    t0 = int(round(t_all[0] / 0.2))
+    idx = kept - t0
+    import json
+
+    warn = [json.loads(s)["frame"] for s in live_paths(evs)["warnings"].read_text().splitlines()]
+    assert idx[0] == 0 and np.all(np.diff(idx) > 0)
+    late = {json.loads(s)["frame"] for s in live_paths(evs)["warnings"].read_text().splitlines()
+            if json.loads(s)["late"]}
+    for w in warn:
+        if w not in late:  # a late warning comes after its window has passed
+            assert w in set(idx), w
+    assert len(idx) < 1200
+    grandata.validate(evs)
+
+
+def _kill_when(out: Path, frames_done: int, code: str, extra_path: Path,
+               timeout: float = 120.0) -> None:
+    path = os.pathsep.join([str(extra_path), str(Path(grandata.__file__).parents[1])])
+    proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": path})
+    state = live_paths(out)["state"] / "state.pkl"
+    t0 = time.time()
+    import pickle
+
+    try:
+        while time.time() - t0 < timeout:
+            if state.exists():
+                try:
+                    if pickle.loads(state.read_bytes())["frames_done"] >= frames_done:
+                        break
+                except Exception:  # noqa: BLE001 - caught mid-rename: try again
+                    pass
+            if proc.poll() is not None:
+                pytest.fail("the live run ended before it could be killed")
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+
+
+def test_live_run_killed_and_resumed_gives_the_same_events(tmp_path):
+    ref = tmp_path / "ref.nc"
+    simulate("demo", ref, frames=3000, progress=False, live=_config("events"))
+    out = tmp_path / "killed.nc"
+    code = ("from grandata.sim import simulate; from tests_live_cfg import cfg; "
+            f"simulate('demo', {str(out)!r}, frames=3000, progress=False, live=cfg())")
+    (tmp_path / "tests_live_cfg.py").write_text(
+        "from grandata.live.writer import LiveConfig, StorePolicy\n"
+        f"def cfg():\n    return LiveConfig(measures={MEASURES!r}, models={MODELS!r}, "
+        "thresholds={'v_x': 0.05}, burn_in=100, store=StorePolicy(frames='events'), echo=False)\n")
+    _kill_when(out, 1000, code, tmp_path)
+    assert not out.exists()
+    part = open_live(out)  # readable up to the last checkpoint
+    assert part.sizes["time"] >= 1000
+    simulate("demo", out, frames=3000, progress=False, live=_config("events"), resume=True)
+    a, b = live_paths(ref), live_paths(out)
+    ea, eb = xr.load_dataset(a["events"]), xr.load_dataset(b["events"])
+    for v in ea.data_vars:
+        if "event" in " ".join(ea[v].dims):
+            assert np.array_equal(ea[v].values, eb[v].values), v
+    assert a["warnings"].read_text().count("\n") == b["warnings"].read_text().count("\n")
+    wa = [ln.rsplit('"wall_clock"', 1)[0] for ln in a["warnings"].read_text().splitlines()]
+    wb = [ln.rsplit('"wall_clock"', 1)[0] for ln in b["warnings"].read_text().splitlines()]
+    assert wa == wb
+    ma, mb = xr.load_dataset(a["measures"]), xr.load_dataset(b["measures"])
+    for m in MEASURES:
+        assert np.array_equal(ma[m].values, mb[m].values, equal_nan=True), m
