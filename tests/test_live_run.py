@@ -145,3 +145,12 @@ def test_live_run_killed_and_resumed_gives_the_same_events(tmp_path):
     ma, mb = xr.load_dataset(a["measures"]), xr.load_dataset(b["measures"])
     for m in MEASURES:
         assert np.array_equal(ma[m].values, mb[m].values, equal_nan=True), m
+
+
+def test_batch_pair_measures_are_nan_across_gaps(tmp_path, live_all):
+    """A run that keeps every 100th frame: pair measures of the file are NaN, not wrong."""
+    out = tmp_path / "every.nc"
+    simulate("demo", out, frames=600, progress=False, live=_config("every", every=100))
+    m = evaluate(grandata.open_run(out), ["v_x", "f_plr", "w2b0", "f_bc"])
+    assert np.all(np.isnan(m["f_plr"].values)) and np.all(np.isnan(m["w2b0"].values))
+    assert np.all(np.isfinite(m["v_x"].values))

@@ -325,8 +325,11 @@ def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
                           chunks=(tchunks,))
     time = da.from_array(tvals, chunks=(tchunks,))
     data_vars = {}
+    gap = _gaps(ds, tvals)
     for m in measures:
         arr = _measure_array(ds, m, tchunks, frame, time, frame_offset)
+        if m.pair and gap is not None:
+            arr = da.where(da.from_array(gap, chunks=(tchunks,)), np.nan, arr)
         data_vars[m.name] = xr.Variable(("time",), arr, attrs=_attrs(ds, m))
     attrs = measures_attrs(ds.attrs, sel, f"grandata.measures.compute(names={list(sel)})")
     if ds.attrs.get("grandata_partial"):
@@ -336,6 +339,29 @@ def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
     if src:
         out.encoding["source"] = src
     return out
+
+
+def _gaps(ds: xr.Dataset, tvals: NDArray[np.float64]) -> NDArray[np.bool_] | None:
+    """True at frames whose next stored frame is not the next output (None: no gap).
+
+    A run that keeps only some frames (``[store] frames = "every"`` or ``"events"``) has
+    gaps in ``time``; a pair measure across a gap would compare frames that are not
+    consecutive outputs, so it is NaN there. The output interval is ``dt * output_every``
+    from the run's attributes (else the smallest time step of the file).
+    """
+    if tvals.size < 2:
+        return None
+    step = np.diff(tvals)
+    try:
+        dt_out = float(ds.attrs["dt"]) * float(ds.attrs["output_every"])
+    except (KeyError, TypeError, ValueError):
+        dt_out = float(step.min())
+    if not np.isfinite(dt_out) or dt_out <= 0:
+        return None
+    g = step > 1.5 * dt_out
+    if not g.any():
+        return None
+    return np.append(g, False)
 
 
 def measures_attrs(run_attrs: Mapping[str, Any], names: Iterable[str], how: str) -> dict[str, Any]:
