@@ -76,6 +76,9 @@ class LiveWarning:
         for pair measures, later for ``late`` warnings).
     wall_clock
         UTC time of emission (ISO 8601).
+    latency_ms
+        Wall-clock time from the frame ``emitted_at_frame`` leaving LAMMPS to this warning
+        (ms; NaN when the frames do not carry their extraction time).
     """
 
     measure: str
@@ -88,6 +91,7 @@ class LiveWarning:
     late: bool
     emitted_at_frame: int
     wall_clock: str
+    latency_ms: float = float("nan")
 
     def line(self) -> str:
         """One terminal line."""

@@ -25,6 +25,7 @@ measures NaN across a gap.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import pickle
@@ -203,10 +204,20 @@ class LiveWriter:
     def optional(self) -> tuple[str, ...]:
         return self.raw.optional
 
+    #: ask the recorder for each frame's extraction time (``extracted``), for the latency
+    timed = True
+
     def append(self, **frame: Any) -> None:
         """Analyse one frame (in order), keep it if the policy says so, checkpoint."""
+        import time as _time  # noqa: PLC0415
+
+        extracted = frame.pop("extracted", float("nan"))
         t = self.analysis.frames_seen
         warnings = self.analysis.push(frame)
+        if warnings:
+            lat = 1e3 * (_time.time() - extracted)
+            warnings = [dataclasses.replace(w, latency_ms=lat) for w in warnings]
+            self.analysis.warnings[-len(warnings):] = warnings
         for w in warnings:
             self._warn_fh.write(w.to_json() + "\n")
             if self.config.echo:

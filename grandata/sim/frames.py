@@ -31,6 +31,8 @@ class RawFrame:
     fn: np.ndarray
     ft: np.ndarray
     spring_x: float
+    extracted: float = float("nan")
+    """wall-clock time (``time.time()``) at which the state was copied out of LAMMPS"""
 
 
 @dataclass
@@ -56,7 +58,8 @@ class Frame:
     contact_j: np.ndarray
     fn: np.ndarray
     ft: np.ndarray
-
+    extracted: float = float("nan")
+    """wall-clock time (``time.time()``) at which the state was copied out of LAMMPS"""
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,7 @@ class FrameAssembler:
                      wall_x=wall_x, wall_y=float(y[top].sum() / nt),
                      wall_vx=float(vx[top].sum() / nt), wall_vy=float(vy[top].sum() / nt),
                      spring_x=raw.spring_x, contact_i=raw.contact_i, contact_j=raw.contact_j,
-                     fn=raw.fn, ft=raw.ft)
+                     fn=raw.fn, ft=raw.ft, extracted=raw.extracted)
 
     def assemble_many(self, raws: list[RawFrame]) -> tuple[list[Frame], dict[str, np.ndarray]]:
         """:meth:`assemble` of several frames at once, vectorized (same values, bit for bit).
@@ -157,7 +160,7 @@ class FrameAssembler:
                       omega=None if om is None else om[k], wall_x=float(wall_x[k]),
                       wall_y=float(wall_y[k]), wall_vx=float(wall_vx[k]),
                       wall_vy=float(wall_vy[k]), spring_x=r.spring_x, contact_i=r.contact_i,
-                      contact_j=r.contact_j, fn=r.fn, ft=r.ft)
+                      contact_j=r.contact_j, fn=r.fn, ft=r.ft, extracted=r.extracted)
                 for k, r in enumerate(raws)], blocks
 
 
@@ -167,8 +170,8 @@ class SlotLayout:
     The recorder's shared-memory ring is a sequence of such slots
     (:class:`grandata.sim.recorder.ProcessSink`); :meth:`new_slot` makes a standalone one.
 
-    A slot holds, in order: ``header`` (float64[3]: step, number of contacts, spring
-    anchor), ``ids`` and ``image`` (LAMMPS' ``tagint`` / ``imageint``), ``xy`` and ``v``
+    A slot holds, in order: ``header`` (float64[4]: step, number of contacts, spring
+    anchor, wall-clock time of the copy), ``ids`` and ``image`` (LAMMPS' ``tagint`` / ``imageint``), ``xy`` and ``v``
     (float64 (n, 2)), ``omega`` (float64 (n,), only if stored), ``pairs`` (float64
     (max_contacts, 2): the particle ids of ``compute property/local``) and ``forces``
     (float64 (max_contacts, 2): ``fn``, ``ft`` of ``compute pair/local``). Every field is
@@ -188,7 +191,7 @@ class SlotLayout:
                  omega: bool) -> None:
         self.n, self.max_contacts, self.omega = int(n), int(max_contacts), bool(omega)
         self.id_dtype, self.image_dtype = np.dtype(id_dtype), np.dtype(image_dtype)
-        fields = [("header", np.float64, (3,)), ("ids", self.id_dtype, (n,)),
+        fields = [("header", np.float64, (4,)), ("ids", self.id_dtype, (n,)),
                   ("image", self.image_dtype, (n,)), ("xy", np.float64, (n, 2)),
                   ("v", np.float64, (n, 2))]
         if omega:
@@ -246,4 +249,5 @@ class Slot:
         return RawFrame(step=int(self.header[0]), ids=self.ids, xy=self.xy, v=self.v,
                         image=self.image, omega=self.omega, contact_i=ij[:, 0],
                         contact_j=ij[:, 1], fn=self.forces[:nc, 0].copy(),
-                        ft=self.forces[:nc, 1].copy(), spring_x=float(self.header[2]))
+                        ft=self.forces[:nc, 1].copy(), spring_x=float(self.header[2]),
+                        extracted=float(self.header[3]))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import time as _time
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -338,7 +339,8 @@ class Layer:
     def snapshot_into(self, slot: Slot) -> None:
         """Copy the current state out of LAMMPS into a slot (e.g. of the recorder's ring).
 
-        ``slot`` has the numpy arrays ``header`` (float64: step, contacts, spring anchor),
+        ``slot`` has the numpy arrays ``header`` (float64: step, contacts, spring anchor,
+        wall-clock time of the copy),
         ``ids``, ``image`` (LAMMPS' integer types), ``xy``, ``v`` (n, 2), ``omega`` (n,)
         or None, ``pairs`` and ``forces`` (max contacts, 2) (see
         :class:`grandata.sim.frames.SlotLayout`), with no allocation.
@@ -361,6 +363,7 @@ class Layer:
         h[0] = step
         h[1] = nf
         h[2] = self.anchor(step) if self.spring_on else float("nan")
+        h[3] = _time.time()
 
     def assemble(self, raw: RawFrame) -> Frame:
         """Turn a :class:`RawFrame` into a :class:`Frame` (:meth:`FrameAssembler.assemble`)."""

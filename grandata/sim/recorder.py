@@ -123,6 +123,7 @@ def _append_checked(assembler: FrameAssembler, writer: Any, items: list[tuple[in
     """
     frs, blocks = assembler.assemble_many([raw for _, raw in items])
     ok = frames_ok(frs, blocks, dt)
+    timed = bool(getattr(writer, "timed", False))  # a live writer measures its latency
     n = 0
     for (f, _), fr in zip(items, frs):
         if not ok:
@@ -132,7 +133,8 @@ def _append_checked(assembler: FrameAssembler, writer: Any, items: list[tuple[in
         writer.append(time=fr.step * dt, x=fr.x, y=fr.y, wall_x=fr.wall_x, wall_y=fr.wall_y,
                       wall_vx=fr.wall_vx, wall_vy=fr.wall_vy, spring_x=fr.spring_x,
                       contact_i=fr.contact_i, contact_j=fr.contact_j, fn=fr.fn, ft=fr.ft,
-                      vx=fr.vx, vy=fr.vy, omega=fr.omega)
+                      vx=fr.vx, vy=fr.vy, omega=fr.omega,
+                      **({"extracted": fr.extracted} if timed else {}))
         n += 1
     return n
 
