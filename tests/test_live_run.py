@@ -15,7 +15,8 @@ import xarray as xr
 
 import grandata
 from grandata.events import online_events
-from grandata.live.writer import LiveConfig, StorePolicy, live_paths, open_live
+from grandata.live.writer import LiveConfig, live_paths, open_live
+from grandata.sim.scene import Store
 from grandata.measures import evaluate
 from grandata.models import preset, run
 from grandata.sim import simulate
@@ -26,7 +27,7 @@ MODELS = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"}
 
 def _config(frames: str = "all", **kw) -> LiveConfig:
     return LiveConfig(measures=MEASURES, models=MODELS, thresholds={"v_x": 0.05},
-                      burn_in=100, store=StorePolicy(frames=frames, **kw), echo=False)
+                      burn_in=100, store=Store(frames=frames, **kw), echo=False)
 
 
 @pytest.fixture(scope="module")
@@ -125,9 +126,9 @@ def test_live_run_killed_and_resumed_gives_the_same_events(tmp_path):
     code = ("from grandata.sim import simulate; from tests_live_cfg import cfg; "
             f"simulate('demo', {str(out)!r}, frames=3000, progress=False, live=cfg())")
     (tmp_path / "tests_live_cfg.py").write_text(
-        "from grandata.live.writer import LiveConfig, StorePolicy\n"
+        "from grandata.live.writer import LiveConfig\nfrom grandata.sim.scene import Store\n"
         f"def cfg():\n    return LiveConfig(measures={MEASURES!r}, models={MODELS!r}, "
-        "thresholds={'v_x': 0.05}, burn_in=100, store=StorePolicy(frames='events'), echo=False)\n")
+        "thresholds={'v_x': 0.05}, burn_in=100, store=Store(frames='events'), echo=False)\n")
     _kill_when(out, 1000, code, tmp_path)
     assert not out.exists()
     part = open_live(out)  # readable up to the last checkpoint
@@ -154,3 +155,37 @@ def test_batch_pair_measures_are_nan_across_gaps(tmp_path, live_all):
     m = evaluate(grandata.open_run(out), ["v_x", "f_plr", "w2b0", "f_bc"])
     assert np.all(np.isnan(m["f_plr"].values)) and np.all(np.isnan(m["w2b0"].values))
     assert np.all(np.isfinite(m["v_x"].values))
+
+
+def test_cli_live_and_the_iterator(tmp_path):
+    """`grandata simulate --live` from a scene file, and grandata.live.warnings in Python."""
+    from grandata.live import live_config, warnings as live_warnings
+    from grandata.sim import load_scene
+
+    scene_file = tmp_path / "s.toml"
+    text = (Path(grandata.__file__).parent / "scenes" / "demo.toml").read_text()
+    text = text.replace('chunk_frames = 500', 'chunk_frames = 500\nframes = "events"\nbefore = 30\nafter = 30')
+    text += '\n[live]\nT_e = { v_x = 0.05 }\ncalibration = 300\necho = false\n'
+    scene_file.write_text(text)
+    sc = load_scene(scene_file)
+    cfg = live_config(sc)
+    assert cfg.store.frames == "events" and cfg.calibration == 300 and cfg.thresholds == {"v_x": 0.05}
+    out = tmp_path / "cli.nc"
+    r = subprocess.run([sys.executable, "-m", "grandata", "simulate", str(scene_file), "-o",
+                        str(out), "--frames", "1000", "-q"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    p = live_paths(out)
+    assert p["events"].exists() and p["warnings"].exists()
+    got = list(live_warnings(sc, tmp_path / "it.nc", frames=1000, progress=False))
+    import json
+
+    cli = [json.loads(s) for s in p["warnings"].read_text().splitlines()]
+    assert [(w.measure, w.frame) for w in got] == [(d["measure"], d["frame"]) for d in cli]
+    assert len(got) > 0
+    # a scene that keeps only some frames cannot run without the live analysis
+    with pytest.raises(ValueError, match="needs the live analysis"):
+        simulate(sc, tmp_path / "nolive.nc", frames=100, progress=False)
+    bad = text.replace("calibration = 300", "calibration = -3")
+    scene_file.write_text(bad)
+    with pytest.raises(ValueError, match=r"\[live\] calibration"):
+        live_config(load_scene(scene_file))

@@ -7,7 +7,7 @@ it runs in the recorder's writer process (or thread), beside LAMMPS:
 1. every frame goes through the :class:`~grandata.live.LiveAnalysis` (measures, NME,
    detectors); each warning is written at once as a line of ``RUN.warnings.jsonl`` (flushed:
    ``tail -f`` shows it), printed on the terminal, and counted;
-2. the raw run keeps the frames :class:`StorePolicy` asks for (all, every K-th, or windows
+2. the raw run keeps the frames the scene's ``[store]`` asks for (all, every K-th, or windows
    around the events the detectors find) -- positions and contacts are the bulk of a run
    (~160 KB per frame at paper scale), the measures weigh 8 bytes per frame and measure;
 3. every ``chunk_frames`` frames (the simulation's checkpoints) the raw parts are flushed,
@@ -37,39 +37,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["StorePolicy", "LiveConfig", "LiveWriter", "live_paths", "STORE_MODES"]
+from grandata.sim.scene import Store
 
-#: what ``[store] frames`` may say
-STORE_MODES = ("all", "every", "events")
-
-
-@dataclass(frozen=True)
-class StorePolicy:
-    """Which frames a run keeps in full (positions, contacts).
-
-    Attributes
-    ----------
-    frames
-        ``"all"`` (every frame), ``"every"`` (frame 0 and every ``every``-th frame) or
-        ``"events"`` (frame 0, and ``before`` frames before to ``after`` frames after each
-        event any live detector finds; overlapping windows merge).
-    every, before, after
-        Parameters of the modes above (outputs).
-    """
-
-    frames: str = "all"
-    every: int = 100
-    before: int = 200
-    after: int = 200
-
-    def __post_init__(self) -> None:
-        if self.frames not in STORE_MODES:
-            raise ValueError(f"[store] frames: must be one of {STORE_MODES}, got {self.frames!r}")
-        for k in ("every", "before", "after"):
-            v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if k == "every" else 0):
-                raise ValueError(f"[store] {k}: must be an integer >= {1 if k == 'every' else 0}, "
-                                 f"got {v!r}")
+__all__ = ["LiveConfig", "LiveWriter", "live_paths", "open_live", "write_outputs"]
 
 
 @dataclass
@@ -81,7 +51,8 @@ class LiveConfig:
     measures, models, thresholds, m, burn_in, calibration
         As :class:`~grandata.live.LiveAnalysis` (models as mappings of ModelSpec keys).
     store
-        :class:`StorePolicy`.
+        The scene's :class:`grandata.sim.scene.Store` (its ``frames``, ``every``,
+        ``before``, ``after`` decide which frames the raw run keeps).
     echo
         Print warnings on the terminal (stderr).
     """
@@ -92,8 +63,19 @@ class LiveConfig:
     m: int = 25
     burn_in: int = 100
     calibration: int | None = None
-    store: StorePolicy = field(default_factory=StorePolicy)
+    store: Store = field(default_factory=Store)
     echo: bool = True
+
+    def open_writer(self, spec: dict[str, Any]) -> "LiveWriter":
+        """The writer of a live run (called by the recorder with its writer spec)."""
+        return LiveWriter.open({**spec, "live": self})
+
+    def frames_done(self, run: str | os.PathLike) -> int:
+        """Frames a killed live run of ``run`` has safely analysed (0: none yet)."""
+        state = live_paths(run)["state"] / "state.pkl"
+        if not state.exists():
+            return 0
+        return int(pickle.loads(state.read_bytes())["frames_done"])
 
 
 def live_paths(run: str | os.PathLike) -> dict[str, Path]:
@@ -174,7 +156,8 @@ class LiveWriter:
             shutil.rmtree(parts_dir(spec["path"]), ignore_errors=True)
         kw = dict(spec["kwargs"])
         attrs = dict(kw.get("attrs") or {})
-        attrs["grandata_frames_stored"] = json.dumps(asdict(cfg.store))
+        attrs["grandata_frames_stored"] = json.dumps(
+            {k: getattr(cfg.store, k) for k in ("frames", "every", "before", "after")})
         kw["attrs"] = attrs
         raw = RunWriter(**kw)
         paths["warnings"].write_text("")

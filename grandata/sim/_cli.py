@@ -28,6 +28,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recorder", choices=("process", "thread"), default="process",
                         help="assemble and write frames in a writer process fed through shared "
                              "memory (default, fastest) or in a thread of this process")
+    parser.add_argument("--live", action="store_true",
+                        help="analyse every frame while it is simulated (measures, NME, "
+                             "warnings as events start; grandata.live): warnings go to the "
+                             "terminal and to RUN.warnings.jsonl, the measures, NME and events "
+                             "to RUN.measures.nc, RUN.nme.nc, RUN.events.nc; implied by a "
+                             "scene whose [store] frames is not \"all\"")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
 
 
@@ -43,11 +49,21 @@ def run(args: argparse.Namespace) -> int:
         return 1
     from grandata.sim.driver import SimulationError, simulate
 
+    live = None
+    if args.live or scene.store.frames != "all":
+        from grandata.live import live_config
+
+        try:
+            live = live_config(scene)
+        except ValueError as exc:
+            print(f"grandata simulate: {exc}", file=sys.stderr)
+            return 1
     t0 = time.perf_counter()
     try:
         out = simulate(scene, args.output, frames=args.frames, resume=args.resume,
                        cache_dir=args.cache_dir, use_cache=not args.no_cache,
-                       progress=not args.quiet, log=args.log, recorder=args.recorder)
+                       progress=not args.quiet, log=args.log, recorder=args.recorder,
+                       live=live)
     except LammpsNotAvailable as exc:
         print(f"grandata simulate: {exc}", file=sys.stderr)
         return 1
@@ -60,4 +76,11 @@ def run(args: argparse.Namespace) -> int:
         return 130
     if not args.quiet:
         print(f"wrote {out} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        if live is not None:
+            from grandata.live import live_paths
+
+            p = live_paths(out)
+            n = sum(1 for _ in open(p["warnings"], encoding="utf-8"))
+            print(f"live: {n} warnings in {p['warnings']}; measures, NME and events in "
+                  f"{p['measures'].name}, {p['nme'].name}, {p['events'].name}", file=sys.stderr)
     return 0

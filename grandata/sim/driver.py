@@ -344,7 +344,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         A :class:`grandata.live.writer.LiveConfig`: analyse every frame while recording
         (measures, NME, warnings; see :mod:`grandata.live.writer`) and keep the frames its
         store policy asks for. The outputs appear beside ``out``
-        (:func:`grandata.live.writer.live_paths`).
+        (:func:`grandata.live.writer.live_paths`). A scene whose ``[store] frames`` is not
+        ``"all"`` needs one (``grandata.live.live_config(scene)``).
 
     Returns
     -------
@@ -373,6 +374,11 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         raise ValueError(f"frames: must be >= 1, got {n_frames}")
     pr, st = scene.protocol, scene.store
     oe, cf = pr.output_every, st.chunk_frames
+    if st.frames != "all" and live is None:
+        raise ValueError(f"scene {scene.name!r}: [store] frames = {st.frames!r} keeps only some "
+                         f"frames, which needs the live analysis (the measures of the frames "
+                         f"not kept are computed while they exist): pass live="
+                         f"grandata.live.live_config(scene), or --live on the command line")
 
     def new_writer_spec(layer: Layer, meta: dict[str, Any]) -> dict[str, Any]:
         attrs = scene.attrs()
@@ -409,7 +415,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         spec = None
         if live is not None:
             # a live run is safe up to its last analysis checkpoint (raw frames included)
-            done = _live_frames_done(out)
+            done = int(live.frames_done(out))
             spec = {"resume": True, "live": live, "n_frames": n_frames}
         elif parts_dir(out).exists():
             w = RunWriter.resume(out)  # how many frames are safe; the sink reopens it
@@ -505,18 +511,6 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         timings.setdefault("prepare", 0.0)
     shutil.rmtree(ck, ignore_errors=True)
     return out
-
-
-def _live_frames_done(out: Path) -> int:
-    """Frames a killed live run of ``out`` has safely analysed (0: none yet)."""
-    import pickle  # noqa: PLC0415
-
-    from grandata.live.writer import live_paths  # noqa: PLC0415
-
-    state = live_paths(out)["state"] / "state.pkl"
-    if not state.exists():
-        return 0
-    return int(pickle.loads(state.read_bytes())["frames_done"])
 
 
 def _roles(layer: Layer) -> np.ndarray:

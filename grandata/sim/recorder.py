@@ -142,10 +142,11 @@ def _append_checked(assembler: FrameAssembler, writer: Any, items: list[tuple[in
 def _new_or_resumed_writer(spec: dict[str, Any]) -> Any:
     from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
 
-    if spec.get("live") is not None:  # a live run: the writer analyses every frame too
-        from grandata.live.writer import LiveWriter  # noqa: PLC0415
-
-        return LiveWriter.open(spec)
+    if spec.get("live") is not None:
+        # a live run: the writer analyses every frame too. The live configuration (an
+        # object of a higher layer, grandata.live) opens its own writer, so this module
+        # needs no import of it
+        return spec["live"].open_writer(spec)
     if spec.get("resume"):
         return RunWriter.resume(spec["path"])
     return RunWriter(**spec["kwargs"])

@@ -8,8 +8,9 @@ A scene has six simulation tables and four optional tables that the pipeline rea
     [loading]    pressure, pressure_unit, k_spring, v_spring, preload
     [protocol]   dt, output_every, frames, seed, compress_drag, relax_ratio,
                  max_relax_time, transient
-    [store]      velocities, rotations, tangential_forces, chunk_frames
-    [measures] [models.<measure>] [events] [report]   (kept as raw dicts, see Scene)
+    [store]      velocities, rotations, tangential_forces, chunk_frames, frames, every,
+                 before, after
+    [measures] [models.<measure>] [events] [report] [live]   (kept as raw dicts, see Scene)
 
 Units are the paper's (sec. II.A): small-particle diameter d, small-particle mass m,
 binary collision time tau_c. Every key, its default and its meaning are in the field lists
@@ -36,7 +37,9 @@ __all__ = ["SceneError", "Geometry", "Material", "Loading", "Protocol", "Store",
            "load_scene", "PIPELINE_TABLES", "PRESSURE_UNITS"]
 
 #: optional tables that belong to the pipeline (measures, models, events, report)
-PIPELINE_TABLES = ("measures", "models", "events", "report")
+PIPELINE_TABLES = ("measures", "models", "events", "report", "live")
+#: accepted values of ``[store] frames`` (see :class:`Store`)
+STORE_FRAMES = ("all", "every", "events")
 #: accepted readings of ``loading.pressure`` (see :class:`Loading`)
 PRESSURE_UNITS = ("m d/tau_c^2", "k_n")
 
@@ -234,9 +237,24 @@ class Store:
     tangential_forces: bool = field(default=True, **_meta("store ft, the tangential force magnitude"))
     chunk_frames: int = field(default=100, **_meta(
         "frames per time chunk of the netCDF file (and per checkpoint of --resume)"))
+    frames: str = field(default="all", **_meta(
+        'which frames keep positions and contacts: "all", "every" (frame 0 and every '
+        '`every`-th), or "events" (frame 0 and windows of `before` / `after` frames around '
+        "each event the live detectors find); anything but \"all\" runs the live analysis "
+        "(grandata.live), which computes the measures, NME and events of every frame"))
+    every: int = field(default=100, **_meta('frames between kept frames, for frames = "every"'))
+    before: int = field(default=200, **_meta(
+        'frames kept before each event start, for frames = "events"'))
+    after: int = field(default=200, **_meta(
+        'frames kept after each event (while it runs and after), for frames = "events"'))
 
     def __post_init__(self) -> None:
         _check(self.chunk_frames >= 1, "store", "chunk_frames", f"must be >= 1, got {self.chunk_frames}")
+        _check(self.frames in STORE_FRAMES, "store", "frames",
+               f"must be one of {STORE_FRAMES}, got {self.frames!r}")
+        _check(self.every >= 1, "store", "every", f"must be >= 1, got {self.every}")
+        _check(self.before >= 0, "store", "before", f"must be >= 0, got {self.before}")
+        _check(self.after >= 0, "store", "after", f"must be >= 0, got {self.after}")
 
     @property
     def optional(self) -> tuple[str, ...]:
@@ -285,6 +303,7 @@ class Scene:
     models: dict[str, Any] = field(default_factory=dict)
     events: dict[str, Any] | None = None
     report: dict[str, Any] | None = None
+    live: dict[str, Any] | None = None
     path: str | None = None
 
     def __post_init__(self) -> None:

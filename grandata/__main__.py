@@ -1,0 +1,4 @@
+"""``python -m grandata``: the ``grandata`` command line."""
+from grandata.cli import main
+
+raise SystemExit(main())
