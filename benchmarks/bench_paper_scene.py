@@ -51,6 +51,9 @@ V_L, V_S, WINDOW = 2e-3, 2.5e-4, 50
 #: band holding the paper's frequency, per measure
 BAND = {"v_x": "0.15-0.35", "f_plr": "0.35-0.8", "w2b0": "0.35-0.8"}
 
+#: compute the measures live (True) or from a fully stored run (False: ~16 GB per 1e5 outputs)
+LIVE = os.environ.get("GRANDATA_CALIB_LIVE", "1") != "0"
+
 _STORE = {"velocities": False, "rotations": False, "tangential_forces": False,
           "chunk_frames": 500}
 
@@ -82,7 +85,7 @@ def scratch() -> Path:
 
 def scene_of(name: str, frames: int | None = None):
     _, over, n = READINGS[name]
-    base = load_scene(ROOT / "grandata" / "scenes" / "paper.toml")
+    base = load_scene(os.environ.get("GRANDATA_CALIB_BASE", str(ROOT / "grandata" / "scenes" / "paper.toml")))
     tables = {k: dict(v) for k, v in over.items()}
     tables["store"] = {**_STORE, **tables.get("store", {})}
     tables["protocol"] = {**tables.get("protocol", {}), "frames": frames or n}
@@ -179,6 +182,27 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
     mpath = work / "measures.nc"
     state_path = work / "state.json"
     state = json.loads(state_path.read_text()) if state_path.exists() else {}
+    if not mpath.exists() and LIVE:
+        # the measures are computed live, in the recorder's writer process, beside LAMMPS;
+        # the raw run keeps 20 frames (for the overlap), not ~160 KB x every output
+        from grandata.live import LiveConfig, live_paths
+
+        n_out = scene.protocol.frames
+        scene = scene.replace(store={"frames": "every", "every": max(1, n_out // 20)})
+        cfg = LiveConfig(measures=["v_x", "wall_x", "f_plr", "w2b0"], models={},
+                         store=scene.store, echo=False)
+        timings = {}
+        t0 = time.perf_counter()
+        simulate(scene, run, resume=cfg.frames_done(run) > 0, progress=sys.stderr.isatty(),
+                 timings=timings, live=cfg)
+        state["simulate_s"] = time.perf_counter() - t0
+        state["timings"] = timings
+        state["measures_s"] = 0.0  # live, overlapped with the simulation
+        state.update(_mean_overlap(run))
+        state_path.write_text(json.dumps(state, indent=1))
+        os.replace(live_paths(run)["measures"], mpath)
+        shutil.rmtree(live_paths(run)["state"], ignore_errors=True)
+        live_paths(run)["warnings"].unlink(missing_ok=True)
     if not mpath.exists():
         if not run.exists():
             timings: dict[str, float] = {}
@@ -219,6 +243,7 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
         "mean_fn": state.get("mean_fn", math.nan),
         "contacts_per_frame": state.get("contacts_per_frame", math.nan),
         "record_ms_per_output": 1e3 * tm["record"] / frames_done if "record" in tm else math.nan,
+        "measures_live": bool(state.get("measures_s", 1.0) == 0.0),
         "prepare_s": tm.get("prepare", math.nan),
         "measures_s": state.get("measures_s", math.nan),
         "measured": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -251,7 +276,9 @@ def table() -> str:
         def cell(m: str) -> str:
             if m not in f:
                 return "—"
-            return f"{_fmt(f[m]['omega'], '.4f')} ({_fmt(f[m]['band_share'].get(BAND[m]), '.1%')})"
+            floor = "≤ " if f[m].get("at_floor") else ""
+            return (f"{floor}{_fmt(f[m]['omega'], '.4f')} "
+                    f"({_fmt(f[m]['band_share'].get(BAND[m]), '.1%')})")
 
         lines.append(
             f"| {r['reading']} | {r['outputs']:,} | {cell('v_x')} | {cell('f_plr')} | "
@@ -265,7 +292,9 @@ def table() -> str:
             "Frequencies in rad/output: the peak of the Welch spectrum over the segments "
             "(512 outputs, 256 when fewer than three sticks are that long) lying wholly "
             "between offline slips, each linearly detrended and Hann-tapered; in brackets the "
-            "share of that spectrum's power in the band holding the paper's value. Slips by "
+            "share of that spectrum's power in the band holding the paper's value; \"≤\" marks a "
+            "peak at the lowest frequency searched (3 bins: a red spectrum, no oscillation "
+            "resolved above it). Slips by "
             "the paper's offline rule on v_x. The overlap is measured from positions on 20 "
             "frames (touching system pairs).", "", *lines, ""]
     for r in rows:

@@ -149,6 +149,9 @@ class StickFrequency:
         keyed ``"lo-hi"`` (rad/sample).
     peak_prominence
         Peak power over the median power of the searched bins (> 1; large = sharp peak).
+    at_floor
+        True when the peak is the lowest frequency searched: the spectrum rises towards
+        low frequencies (no oscillation resolved above ``omega_min``).
     """
 
     omega: float
@@ -156,12 +159,13 @@ class StickFrequency:
     n_segments: int
     band_share: dict[str, float] = field(default_factory=dict)
     peak_prominence: float = math.nan
+    at_floor: bool = False
 
     def as_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready)."""
         return {"omega": self.omega, "resolution": self.resolution,
                 "n_segments": self.n_segments, "band_share": dict(self.band_share),
-                "peak_prominence": self.peak_prominence}
+                "peak_prominence": self.peak_prominence, "at_floor": self.at_floor}
 
 
 def stick_frequency(y: Any, windows: np.ndarray, *, segment: int = 512,
@@ -199,7 +203,8 @@ def stick_frequency(y: Any, windows: np.ndarray, *, segment: int = 512,
         shares[f"{lo:g}-{hi:g}"] = float(p[m].sum() / total) if total > 0 else math.nan
     med = float(np.median(power[sel])) if np.any(sel) else math.nan
     prom = float(power[k] / med) if med > 0 else math.inf
-    return StickFrequency(float(omega[k]), res, nseg, shares, prom)
+    kmin = int(np.argmax(sel))
+    return StickFrequency(float(omega[k]), res, nseg, shares, prom, at_floor=(k == kmin))
 
 
 def stick_quantile(y: Any, windows: np.ndarray, q: float = 0.99) -> float:
