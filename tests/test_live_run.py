@@ -25,9 +25,9 @@ MEASURES = ["v_x", "wall_x", "f_plr", "w2b0", "f_bc"]
 MODELS = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"}
 
 
-def _config(frames: str = "all", **kw) -> LiveConfig:
+def _config(frames: str = "all", v_l: float = 2e-3, **kw) -> LiveConfig:
     return LiveConfig(measures=MEASURES, models=MODELS, thresholds={"v_x": 0.05},
-                      burn_in=100, store=Store(frames=frames, **kw), echo=False)
+                      burn_in=100, store=Store(frames=frames, **kw), echo=False, v_l=v_l)
 
 
 @pytest.fixture(scope="module")
@@ -76,22 +76,21 @@ def test_store_modes_keep_what_they_say(tmp_path, live_all):
     b = xr.load_dataset(live_paths(live_all)["measures"])
     for m in MEASURES:
         assert np.array_equal(a[m].values, b[m].values, equal_nan=True), m
-    # events: frame 0 and windows around the warnings
+    # events: frame 0 and windows around the slips (|v_x| > v_l)
     evs = tmp_path / "events.nc"
-    simulate("demo", evs, frames=1200, progress=False, live=_config("events", before=20, after=20))
-    kept = np.round(grandata.open_run(evs)["time"].values / 0.2).astype(int)
-    t0 = int(round(t_all[0] / 0.2))
+    simulate("demo", evs, frames=3000, progress=False,
+             live=_config("events", v_l=5e-4, before=20, after=20))
+    kept = np.round(grandata.open_run(evs)["time"].values / 0.2).astype(np.int64)
+    vx = xr.load_dataset(live_paths(evs)["measures"])["v_x"].values
+    t0 = kept[0]
     idx = kept - t0
-    import json
-
-    warn = [json.loads(s)["frame"] for s in live_paths(evs)["warnings"].read_text().splitlines()]
-    assert idx[0] == 0 and np.all(np.diff(idx) > 0)
-    late = {json.loads(s)["frame"] for s in live_paths(evs)["warnings"].read_text().splitlines()
-            if json.loads(s)["late"]}
-    for w in warn:
-        if w not in late:  # a late warning comes after its window has passed
-            assert w in set(idx), w
-    assert len(idx) < 1200
+    slipping = np.abs(vx) > 5e-4
+    assert slipping.any() and not slipping.all()
+    expect = np.zeros(vx.size, bool)
+    expect[: 21] = True
+    for t in np.flatnonzero(slipping):
+        expect[max(0, t - 20): t + 21] = True
+    assert np.array_equal(idx, np.flatnonzero(expect))
     grandata.validate(evs)
 
 

@@ -102,7 +102,15 @@ def live_config(scene: Any, *, echo: bool | None = None) -> LiveConfig:
     ev = dict(scene.events or {})
     from grandata.events import DEFAULT_BURN_IN, DEFAULT_M  # noqa: PLC0415
 
-    return LiveConfig(measures=measures, models=models, thresholds=thresholds,
+    trig = scene.store.trigger
+    if scene.store.frames == "events":
+        if trig == "slips" and "v_x" not in measures:
+            measures.insert(0, "v_x")
+        elif trig != "slips" and trig not in models:
+            raise ValueError(f"{where}[store] trigger: \"slips\" or a modelled measure "
+                             f"({sorted(models)}), got {trig!r}")
+    return LiveConfig(v_l=float(ev.get("v_l", 2e-3)), measures=measures, models=models,
+                      thresholds=thresholds,
                       m=int(ev.get("m", DEFAULT_M)), burn_in=int(ev.get("burn_in", DEFAULT_BURN_IN)),
                       calibration=None if cal == "auto" else int(cal), store=scene.store,
                       echo=bool(live.get("echo", True)) if echo is None else echo)

@@ -52,7 +52,10 @@ class LiveConfig:
         As :class:`~grandata.live.LiveAnalysis` (models as mappings of ModelSpec keys).
     store
         The scene's :class:`grandata.sim.scene.Store` (its ``frames``, ``every``,
-        ``before``, ``after`` decide which frames the raw run keeps).
+        ``before``, ``after``, ``trigger`` decide which frames the raw run keeps).
+    v_l
+        Offline slip threshold (d/tau_c): with ``trigger = "slips"`` a window opens while
+        ``|v_x| > v_l``.
     echo
         Print warnings on the terminal (stderr).
     """
@@ -65,6 +68,7 @@ class LiveConfig:
     calibration: int | None = None
     store: Store = field(default_factory=Store)
     echo: bool = True
+    v_l: float = 2e-3
 
     def open_writer(self, spec: dict[str, Any]) -> "LiveWriter":
         """The writer of a live run (called by the recorder with its writer spec)."""
@@ -117,6 +121,7 @@ class LiveWriter:
         self._warn_fh = open(paths["warnings"], "a", encoding="utf-8", buffering=1)
         self.n_warnings = len(analysis.warnings)
         self._saved: dict[str, int] = {}  # per series: samples in the part files
+        self._slipping = False
 
     # ------------------------------------------------------------------ creation
     @classmethod
@@ -219,8 +224,17 @@ class LiveWriter:
             if t % pol.every == 0:
                 self._raw_append(frame)
             return
-        # events: frame 0, and windows around every event any detector is in
-        busy = any(d.in_event for d in self.analysis.detectors.values())
+        # events: frame 0, and windows around the slips (or a detector's events)
+        a = self.analysis
+        if pol.trigger == "slips":
+            vx = a.values["v_x"][t] if "v_x" in a.values else np.nan
+            busy = bool(abs(vx) > self.config.v_l)
+            warnings = [_Start(t)] if busy and not self._slipping else []
+            self._slipping = busy
+        else:
+            det = a.detectors.get(pol.trigger)
+            busy = bool(det is not None and det.in_event)
+            warnings = [w for w in warnings if w.measure == pol.trigger]
         if warnings:
             first = min(w.frame for w in warnings)
             # the frames from `before` before the event's start that the ring still holds
@@ -302,6 +316,13 @@ def _load_parts(folder: Path, frames_done: int, targets: dict[str, np.ndarray]) 
                 if key in z.files:
                     lo = int(z[f"from_{key}"])
                     arr[lo:lo + z[key].shape[0]] = z[key]
+
+
+@dataclass(frozen=True)
+class _Start:
+    """A window opening at ``frame`` (the start of a slip, for the events store)."""
+
+    frame: int
 
 
 def _truncate_warnings(path: Path, frames_done: int) -> None:

@@ -247,6 +247,10 @@ class Store:
         'frames kept before each event start, for frames = "events"'))
     after: int = field(default=200, **_meta(
         'frames kept after each event (while it runs and after), for frames = "events"'))
+    trigger: str = field(default="slips", **_meta(
+        'what opens a window, for frames = "events": "slips" (|v_x| above the offline '
+        "threshold v_l of [events], i.e. the wall slipping) or a modelled measure's name "
+        "(its live detector's events)"))
 
     def __post_init__(self) -> None:
         _check(self.chunk_frames >= 1, "store", "chunk_frames", f"must be >= 1, got {self.chunk_frames}")
