@@ -169,7 +169,7 @@ def _check_dims(ds: xr.Dataset, m: Measure) -> None:
     """Raise a clear error if a variable the measure reads is missing or misshaped."""
     expected = {"contact_i": ("time", "contact"), "contact_j": ("time", "contact"),
                 "fn": ("time", "contact"), "n_contacts": ("time",), "x": ("time", "particle"),
-                "wall_vx": ("time",), "wall_x": ("time",), "radius": ("particle",),
+                "wall_vx": ("time",), "wall_vy": ("time",), "wall_x": ("time",), "radius": ("particle",),
                 "role": ("particle",)}
     for v in m.reads:
         if v not in ds.variables:

@@ -123,6 +123,17 @@ REGISTRY: dict[str, Measure] = {
             frame_vars=("wall_vx",),
         ),
         Measure(
+            name="v_y",
+            long_name="top-wall y velocity",
+            units="d tau_c-1",
+            units_from="wall_vy",
+            method="raw wall_vy (top-wall centre-of-mass y velocity) at the output times",
+            kernel=wall.v_y_frames,
+            frame_vars=("wall_vy",),
+            default=False,
+            reference="not a measure of the paper: the vertical wall motion of its sec. II.C",
+        ),
+        Measure(
             name="wall_x",
             long_name="top-wall x position, unwrapped",
             units="d",

@@ -97,7 +97,7 @@ class MeasureStream:
         if ci is not None:
             lo, hi, fn = canonical_contacts(ci, get_("contact_j"), self.n_particles, get_("fn"))
             out.update(contact_i=lo, contact_j=hi, fn=fn, n_contacts=lo.shape[0])
-        for k in ("wall_vx", "wall_x"):
+        for k in ("wall_vx", "wall_vy", "wall_x"):
             v = get_(k)
             if v is not None:
                 out[k] = float(v)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["v_x_frames", "wall_x_frames"]
+__all__ = ["v_x_frames", "v_y_frames", "wall_x_frames"]
 
 
 def v_x_frames(wall_vx: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -45,3 +45,13 @@ def wall_x_frames(wall_x: NDArray[np.float64]) -> NDArray[np.float64]:
         A float64 copy.
     """
     return np.array(wall_x, dtype=np.float64, copy=True)
+
+
+def v_y_frames(wall_vy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Top-wall y velocity ``v_y(t)`` of a block of frames (``d / tau_c``).
+
+    Not one of the paper's measures: the vertical motion of the top wall that, in the
+    paper's words, launches the elastic waves behind the stick-regime oscillations
+    (sec. II.C). Offered to look at that motion beside ``v_x``.
+    """
+    return np.array(wall_vy, dtype=np.float64, copy=True)
