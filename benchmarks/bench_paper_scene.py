@@ -189,7 +189,7 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
 
         n_out = scene.protocol.frames
         scene = scene.replace(store={"frames": "every", "every": max(1, n_out // 20)})
-        cfg = LiveConfig(measures=["v_x", "wall_x", "f_plr", "w2b0"], models={},
+        cfg = LiveConfig(measures=["v_x", "v_y", "wall_x", "f_plr", "w2b0"], models={},
                          store=scene.store, echo=False)
         timings = {}
         t0 = time.perf_counter()
