@@ -9,6 +9,16 @@ import json
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+
+
+def _scale(attr: str) -> str:
+    """The paper's value of a scale attribute (grandata_unit_d -> "0.0127 m")."""
+    import sys
+
+    sys.path.insert(0, str(HERE.parent))
+    from grandata.units import global_attrs
+
+    return global_attrs()[attr]
 CDL_TYPES = {"float64": "double", "int32": "int", "int8": "byte"}
 SIZES = {"particle": "N", "contact": "C"}
 
@@ -17,7 +27,10 @@ def cdl(schema: dict) -> str:
     out = [f"// {schema['name']} {schema['version']}: {schema['description']}",
            f"// Generated from {schema['name'].split('-')[1]}.json by make_cdl.py.",
            "// N, C and T stand for the sizes of a given file; 'optional' variables are",
-           "// present only when the scene stores them.",
+           "// present only when the run has them (velocities and tangential forces when the",
+           "// scene stores them; wall_* with a top wall, spring_x with a spring).",
+           "// units = \"1\": the paper's non-dimensional units; grandata_unit names the unit in",
+           "// the scales d, m, tau_c, whose SI values are the global grandata_unit_* attributes.",
            f"netcdf {schema['name'].replace('-', '_')} {{", "dimensions:"]
     for dim, spec in schema["dims"].items():
         size = "UNLIMITED" if spec.get("unlimited") else SIZES.get(dim, "T")
@@ -27,7 +40,15 @@ def cdl(schema: dict) -> str:
         opt = "" if spec.get("required", True) else " // optional"
         out.append(f"\t{CDL_TYPES[spec['dtype']]} {name}({', '.join(spec['dims'])}) ;{opt}")
         out.append(f'\t\t{name}:units = "{spec["units"]}" ;')
+        if "grandata_unit" in spec:
+            out.append(f'\t\t{name}:grandata_unit = "{spec["grandata_unit"]}" ;')
         out.append(f'\t\t{name}:long_name = "{spec["long_name"]}" ;')
+        if "axis" in spec:
+            out.append(f'\t\t{name}:axis = "{spec["axis"]}" ;')
+        if "valid_min" in spec:
+            out.append(f'\t\t{name}:valid_min = {spec["valid_min"]} ;')
+        if "comment" in spec:
+            out.append(f'\t\t{name}:comment = "{spec["comment"]}" ;')
         if "fill_value" in spec:
             fv = spec["fill_value"]
             fv = "NaN" if fv == "NaN" else str(fv)
@@ -41,7 +62,14 @@ def cdl(schema: dict) -> str:
         val = f'"{spec["value"]}"' if "value" in spec else \
             ('"..."' if spec["type"] == "str" else "0")
         note = spec.get("description", "")
-        units = f" [{spec['units']}]" if "units" in spec else ""
+        unit = spec.get("grandata_unit", spec.get("units"))
+        units = f" [{unit}]" if unit else ""
+        if not spec.get("required", True) and name in ("k_n", "k_t", "mu", "mu_wall", "e_n",
+                                                      "pressure", "v_spring", "k_spring"):
+            note += " (optional: when the run has it)"
+        if name.startswith("grandata_unit"):
+            val = '"..."' if name == "grandata_units" else f'"{_scale(name)}"'
+
         out.append(f"\t\t:{name} = {val} ; // {note}{units}")
     out.append("}")
     return "\n".join(out) + "\n"

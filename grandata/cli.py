@@ -40,7 +40,7 @@ def _validate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _validate_run(args: argparse.Namespace) -> int:
-    from grandata.schema import SchemaError, validate
+    from grandata.schema import SchemaError, notes, validate
 
     try:
         ds = validate(args.file, full=not args.quick)
@@ -50,6 +50,8 @@ def _validate_run(args: argparse.Namespace) -> int:
     partial = " (unfinished run: completed chunks only)" if ds.attrs.get("grandata_partial") else ""
     print(f"valid: {args.file}: {ds.attrs.get('grandata_schema')}, "
           f"{ds.sizes.get('time', 0)} frames{partial}")
+    for note in notes(ds):
+        print(f"note: {note}")
     return 0
 
 

@@ -1,7 +1,7 @@
 """The netCDF schemas of grandata (``data_schema/*.json``) and the validation of datasets.
 
 Every dataset grandata writes names its schema in the global attribute ``grandata_schema``
-(``"grandata-raw 1.0"``, ``"grandata-measures 1.0"``). :func:`validate` checks a dataset or a
+(``"grandata-raw 1.1"``, ``"grandata-measures 1.1"``; files of version 1.0 are read too, see :func:`notes`). :func:`validate` checks a dataset or a
 file against it and raises :class:`SchemaError` whose message names the file, the variable
 and the fault. It never repairs anything: bad input never produces a number silently.
 
@@ -28,7 +28,11 @@ if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only t
     import xarray as xr
 
 __all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind",
-           "max_contacts"]
+           "max_contacts", "notes", "TOP_WALL_VARS", "SPRING_VARS"]
+
+#: raw variables that exist only when the run has a top wall (role 2) / a spring
+TOP_WALL_VARS = ("wall_x", "wall_y", "wall_vx", "wall_vy")
+SPRING_VARS = ("spring_x",)
 
 
 def max_contacts(n_particles: int) -> int:
@@ -152,9 +156,42 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,
     return ds
 
 
+def notes(ds: xr.Dataset) -> list[str]:
+    """What a valid file leaves out or spells the old way, one sentence each.
+
+    * a file of schema version 1.0 (grandata before the CF units) stores the paper's units
+      in ``units`` itself (``"d"``, ``"m d tau_c-2"``), which UDUNITS tools misread (``d``
+      is a day, ``m`` a metre); grandata reads such files as before
+      (:func:`grandata.units.unit_of`), and :func:`grandata.units.upgrade` rewrites their
+      attributes the 1.1 way;
+    * a raw run without a top wall, a bottom wall or a spring is valid: what it lacks is
+      said, with the measures it therefore cannot give.
+    """
+    out: list[str] = []
+    tag = str(ds.attrs.get("grandata_schema", ""))
+    name, _, version = tag.partition(" ")
+    if version.startswith("1.0"):
+        out.append(f"written with schema {tag} (before CF units): its 'units' attributes use "
+                   f"the paper's d, m, tau_c, which UDUNITS tools misread (d = day, m = metre); "
+                   f"grandata reads it as before; grandata.units.upgrade(ds) gives the "
+                   f"CF-1.11 attributes of schema 1.1")
+    if name == "grandata-raw":
+        role = np.asarray(ds["role"].values) if "role" in ds.variables else np.array([])
+        if not any(v in ds.variables for v in TOP_WALL_VARS) or not np.any(role == 2):
+            out.append("no top wall (no role-2 particle, no wall_* variables): v_x and wall_x "
+                       "cannot be computed; the force-network measures can")
+        if not any(v in ds.variables for v in SPRING_VARS):
+            out.append("no spring (no spring_x): the spring force is unknown")
+        if role.size and not np.any(role == 1):
+            out.append("no bottom-wall particle (role 1)")
+    return out
+
+
 # ---------------------------------------------------------------------------- metadata
 def _check_metadata(ds: xr.Dataset, schema: Mapping[str, Any], file: str | None) -> None:
     for name, spec in schema["global_attributes"].items():
+        if name not in ds.attrs and not spec.get("required", True):
+            continue
         if name not in ds.attrs:
             raise SchemaError(f"missing required global attribute '{name}'", file=file,
                               variable=f"attribute {name}")
@@ -229,6 +266,8 @@ def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | Non
         raise SchemaError(f"must be 0, 1 or 2, got {role[k]} at particle {k}", file=file,
                           variable="role")
     for name in ("wall_x", "wall_y", "wall_vx", "wall_vy", "spring_x"):
+        if name not in ds.variables:
+            continue  # optional: runs without a top wall or a spring (see notes())
         v = _values(ds[name])
         if not np.all(np.isfinite(v)):
             k = int(np.flatnonzero(~np.isfinite(v))[0])

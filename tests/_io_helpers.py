@@ -46,10 +46,17 @@ def tiny_frames(n_frames: int = 7) -> list[dict[str, Any]]:
 
 
 def write_tiny_run(path: Path, n_frames: int = 7, chunk_frames: int = 3,
-                   optional=("vx", "vy", "omega", "ft"), max_contacts: int = 8) -> Path:
-    with RunWriter(path, radius=RADIUS, mass=MASS, role=ROLE, attrs=ATTRS,
+                   optional=("vx", "vy", "omega", "ft"), max_contacts: int = 8,
+                   top_wall: bool = True) -> Path:
+    """The tiny run; ``top_wall=False``: particle 5 is a free disk, no wall or spring stored."""
+    role = ROLE if top_wall else np.where(ROLE == 2, 0, ROLE).astype(np.int8)
+    attrs = ATTRS if top_wall else {k: v for k, v in ATTRS.items()
+                                    if k not in ("pressure", "v_spring", "k_spring")}
+    with RunWriter(path, radius=RADIUS, mass=MASS, role=role, attrs=attrs,
                    max_contacts=max_contacts, optional=optional,
                    chunk_frames=chunk_frames) as w:
         for f in tiny_frames(n_frames):
+            if not top_wall:
+                f = {k: v for k, v in f.items() if not k.startswith(("wall_", "spring_"))}
             w.append(**f)
     return path

@@ -64,7 +64,7 @@ def test_round_trip_values_dtypes_attrs(run_path: Path) -> None:
         if k != "history":
             assert ds.attrs[k] == v, k
     assert ds.attrs["Conventions"] == "CF-1.11"
-    assert ds.attrs["grandata_schema"] == "grandata-raw 1.0"
+    assert ds.attrs["grandata_schema"] == "grandata-raw 1.1"
     for name, var in ds.variables.items():
         assert "units" in var.attrs and "long_name" in var.attrs, name
 
@@ -194,7 +194,8 @@ def _parse_cdl(text: str) -> tuple[dict, set]:
             variables[m.group(2)] = {"type": m.group(1),
                                      "dims": tuple(d.strip() for d in m.group(3).split(","))}
             continue
-        m = re.match(r'^\t\t(\w+):(units|long_name|_FillValue) = (.*) ;$', line)
+        m = re.match(r'^\t\t(\w+):(units|grandata_unit|long_name|axis|valid_min|_FillValue) '
+                     r'= (.*) ;$', line)
         if m and m.group(1) in variables:
             variables[m.group(1)][m.group(2)] = m.group(3).strip('"').replace("NaNf", "NaN")
             continue
@@ -206,9 +207,10 @@ def _parse_cdl(text: str) -> tuple[dict, set]:
 
 @pytest.mark.skipif(shutil.which("ncdump") is None,
                     reason="ncdump not installed (Debian package netcdf-bin; .ci/run installs it)")
-@pytest.mark.parametrize("optional", [("vx", "vy", "omega", "ft"), ()])
-def test_ncdump_header_matches_cdl(tmp_path: Path, optional) -> None:
-    p = write_tiny_run(tmp_path / "run.nc", optional=optional)
+@pytest.mark.parametrize("optional,top_wall", [(("vx", "vy", "omega", "ft"), True), ((), True),
+                                               (("vx",), False)])
+def test_ncdump_header_matches_cdl(tmp_path: Path, optional, top_wall) -> None:
+    p = write_tiny_run(tmp_path / "run.nc", optional=optional, top_wall=top_wall)
     header = subprocess.run(["ncdump", "-h", str(p)], capture_output=True, text=True,
                             check=True).stdout
     got_vars, got_attrs = _parse_cdl(header)
@@ -216,11 +218,16 @@ def test_ncdump_header_matches_cdl(tmp_path: Path, optional) -> None:
     want_vars, want_attrs = _parse_cdl(cdl_text)
     optional_in_cdl = {m.group(1) for m in re.finditer(r"\w+ (\w+)\([^)]*\) ; // optional",
                                                         cdl_text)}
-    assert optional_in_cdl == {"vx", "vy", "omega", "ft"}
+    walls = {"wall_x", "wall_y", "wall_vx", "wall_vy", "spring_x"}
+    assert optional_in_cdl == {"vx", "vy", "omega", "ft"} | walls
+    present = set(optional) | (walls if top_wall else set())
     expected = {k: v for k, v in want_vars.items()
-                if k not in optional_in_cdl or k in optional}
+                if k not in optional_in_cdl or k in present}
     assert got_vars == expected
-    assert want_attrs <= got_attrs
+    optional_attrs = set(re.findall(r"^\t\t:(\w+) = .*\(optional: when the run has it\)",
+                                    cdl_text, re.M))
+    assert {"pressure", "v_spring", "k_spring", "k_n"} <= optional_attrs
+    assert want_attrs - optional_attrs <= got_attrs
 
 
 # ----------------------------------------------------------------------------- faults
@@ -246,8 +253,8 @@ FAULTS = {
     # name: (how to break a valid file, variable named in the message, words in the message)
     "missing variable": (lambda s, d: _rewrite(s, d, lambda ds: ds.drop_vars("fn")),
                          "fn", "missing required variable"),
-    "missing attribute": (lambda s, d: _rewrite(s, d, lambda ds: _drop_attr(ds, "k_n")),
-                          "k_n", "missing required global attribute"),
+    "missing attribute": (lambda s, d: _rewrite(s, d, lambda ds: _drop_attr(ds, "box_width")),
+                          "box_width", "missing required global attribute"),
     "wrong dims": (lambda s, d: _rewrite(s, d, lambda ds: ds.assign(
         wall_vx=ds.wall_vx.expand_dims(extra=1, axis=1))), "wall_vx", "dims"),
     "wrong dtype": (lambda s, d: _rewrite(s, d, lambda ds: ds.assign(
@@ -349,7 +356,7 @@ def test_ncdump_header_of_measures_matches_cdl(run_path: Path, tmp_path: Path) -
                             check=True).stdout
     got, got_attrs = _parse_cdl(header)
     want, want_attrs = _parse_cdl((REPO / "data_schema" / "measures.cdl").read_text())
-    keys = ("type", "dims", "units", "long_name")
+    keys = ("type", "dims", "units", "grandata_unit", "long_name", "axis")
     assert set(got) == set(names) | {"time"}
     for name, decl in got.items():
         assert {k: decl.get(k) for k in keys} == {k: want[name].get(k) for k in keys}, name

@@ -97,11 +97,13 @@ def test_metadata(run) -> None:
         assert out[v].dtype == np.float64
         for a in ("units", "long_name", "method"):
             assert out[v].attrs.get(a), (v, a)
-    assert out.attrs["grandata_schema"] == "grandata-measures 1.0"
+    assert out.attrs["grandata_schema"] == "grandata-measures 1.1"
     assert out.attrs["box_width"] == run.attrs["box_width"]
     assert "grandata.measures.compute" in out.attrs["history"]
     np.testing.assert_array_equal(out["time"].values, run["time"].values)
-    assert out["f_plr"].attrs["units"] == run["fn"].attrs["units"]
+    # a 1.0-style run ("m d tau_c-2" in units) gives CF units: "1" + the unit it named
+    assert out["f_plr"].attrs["units"] == "1"
+    assert out["f_plr"].attrs["grandata_unit"] == run["fn"].attrs["units"]
 
 
 def test_schema_validates_the_measures(run) -> None:

@@ -35,7 +35,8 @@ def test_dlm_outputs_added_with_attrs(measures):
         assert out[f"reinit_{m}"].dtype == np.int8
         # the same numbers as run() on the measure alone
         np.testing.assert_array_equal(out[f"nme_{m}"].values, run(ds[m], preset(m)).nme.values)
-    assert out.f_v_x.attrs["units"] == "d/tau_c"
+    assert out.f_v_x.attrs["units"] == "1" and out.f_v_x.attrs["grandata_unit"] == "d tau_c-1"
+    assert out.q_v_x.attrs["grandata_unit"] == "d2 tau_c-2"  # the square of v_x's unit
     assert out.nme_w2b0.attrs["trend"] == "exponential" and out.nme_w2b0.attrs["path"] == "dlm"
     assert "run_dataset" in out.attrs["history"]
     assert np.array_equal(out.time.values, ds.time.values)

@@ -50,7 +50,8 @@ def as_series(x: Any, name: str, *, allow_nan: bool) -> tuple[np.ndarray, np.nda
         dim = x.dims[0]
         if dim in x.coords:
             time = np.asarray(x.coords[dim].values)
-            time_units = x.coords[dim].attrs.get("units")
+            attrs = x.coords[dim].attrs
+            time_units = attrs.get("grandata_unit", attrs.get("units"))
         values = x.values
     elif isinstance(x, pd.Series):
         values = x.to_numpy()

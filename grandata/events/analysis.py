@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from grandata import units as _units
 from ._common import as_series, check_nonneg_int, check_positive, check_table, make_table
 from .offline import offline_slips
 from .online import DEFAULT_BURN_IN, DEFAULT_M, _events_from_exceedances, _exceedances, _nan_cumsum
@@ -784,13 +785,14 @@ class EventAnalysis:
         ds = xr.Dataset() if base is None else strip_events(base)
         time_units = None
         if base is not None and "time" in base.coords:
-            time_units = base["time"].attrs.get("units")
+            time_units = _units.unit_of(base["time"])
         tu = time_units or "1"
         p = self.params
         sl = self.slips
 
         def var(dims, data, units, long_name, **attrs):
-            return xr.Variable(dims, data, {"units": units, "long_name": long_name, **attrs})
+            # units in the paper's scales ("d/tau_c") become CF "1" + grandata_unit
+            return xr.Variable(dims, data, {**_units.attrs_for(units), "long_name": long_name, **attrs})
 
         method_off = (
             f"offline rule of paper sec. II.C.1 on |v_x|: v_l={p['v_l']}, v_s={p['v_s']}, window={p['window']}"

@@ -31,6 +31,7 @@ from typing import Any, Iterable, Mapping
 import netCDF4
 import numpy as np
 
+from grandata import units as _units
 from grandata.schema import load_schema
 
 __all__ = ["RunWriter", "parts_dir", "OPTIONAL_VARIABLES"]
@@ -95,12 +96,27 @@ def _define(nc: netCDF4.Dataset, name: str, spec: Mapping[str, Any], chunksizes=
     var = nc.createVariable(name, np.dtype(spec["dtype"]), tuple(spec["dims"]),
                             fill_value=fv if fv is not None else False, **kw)
     var.set_auto_mask(False)
-    attrs = {"units": spec["units"], "long_name": spec["long_name"]}
-    for key in ("flag_values", "flag_meanings"):
-        if key in spec:
-            attrs[key] = np.asarray(spec[key], dtype=np.int8) if key == "flag_values" else spec[key]
-    var.setncatts(attrs)
+    var.setncatts(cf_attrs(spec))
     return var
+
+
+#: CF attributes a schema entry puts on its variable, in this order
+_CF_KEYS = ("units", "grandata_unit", "long_name", "axis", "valid_min", "flag_values",
+            "flag_meanings", "comment")
+
+
+def cf_attrs(spec: Mapping[str, Any]) -> dict[str, Any]:
+    """The attributes of a variable declared by its schema entry (typed as the variable)."""
+    attrs: dict[str, Any] = {}
+    dtype = np.dtype(spec["dtype"])
+    for key in _CF_KEYS:
+        if key not in spec:
+            continue
+        val = spec[key]
+        if key in ("flag_values", "valid_min"):
+            val = np.asarray(val, dtype=dtype)
+        attrs[key] = val
+    return attrs
 
 
 class RunWriter:
@@ -124,6 +140,13 @@ class RunWriter:
         ask for them does not store them; :meth:`append` then ignores them if given.
     chunk_frames
         Frames per time chunk, both in the part files and in the final file.
+    top_wall
+        Whether the run has a rigid top wall whose trajectory (``wall_x, wall_y, wall_vx,
+        wall_vy``) is stored. Default: True if some particle has role 2. A run without one
+        (a pile under gravity, a free surface) is a valid run: the force-network measures
+        need no wall, only ``v_x`` does.
+    spring
+        Whether the spring anchor ``spring_x`` is stored (default: ``top_wall``).
 
     Notes
     -----
@@ -136,6 +159,7 @@ class RunWriter:
     def __init__(self, path: str | os.PathLike, *, radius: np.ndarray, mass: np.ndarray,
                  role: np.ndarray, attrs: Mapping[str, Any], max_contacts: int,
                  optional: Iterable[str] = (), chunk_frames: int = 100,
+                 top_wall: bool | None = None, spring: bool | None = None,
                  _resume: bool = False) -> None:
         self.path = Path(path)
         self.parts = parts_dir(self.path)
@@ -159,9 +183,15 @@ class RunWriter:
             raise ValueError(f"RunWriter: chunk_frames must be >= 1, got {chunk_frames}")
         self.max_contacts = int(max_contacts)
         self.chunk_frames = int(chunk_frames)
-        self.attrs = dict(attrs)
+        self.top_wall = bool(np.any(self.role == 2)) if top_wall is None else bool(top_wall)
+        self.spring = self.top_wall if spring is None else bool(spring)
+        if self.top_wall and not np.any(self.role == 2):
+            raise ValueError("RunWriter: top_wall=True but no particle has role 2 (top wall)")
+        self.attrs = _units.global_attrs(attrs)
+        self.attrs.update(dict(attrs))
         missing = [k for k, s in self.schema["global_attributes"].items()
-                   if k not in self.attrs and k not in ("Conventions", "grandata_schema", "history")]
+                   if k not in self.attrs and s.get("required", True)
+                   and k not in ("Conventions", "grandata_schema", "history")]
         if missing:
             raise ValueError(f"RunWriter: missing global attribute(s) {missing} (required by "
                              f"data_schema/raw.json)")
@@ -187,9 +217,12 @@ class RunWriter:
         self._write_static()
 
     # ------------------------------------------------------------------ set-up / resume
+    def _wall_vars(self) -> tuple[str, ...]:
+        return (_WALL_FRAME[:4] if self.top_wall else ()) + (_WALL_FRAME[4:] if self.spring else ())
+
     def _frame_vars(self) -> list[str]:
         names = ["x", "y"] + [v for v in ("vx", "vy", "omega") if v in self.optional]
-        names += list(_WALL_FRAME) + ["n_contacts", "contact_i", "contact_j", "fn"]
+        names += list(self._wall_vars()) + ["n_contacts", "contact_i", "contact_j", "fn"]
         if "ft" in self.optional:
             names.append("ft")
         return names
@@ -205,7 +238,8 @@ class RunWriter:
             nc.setncatts({k: self._attr(v) for k, v in self.attrs.items()})
             nc.setncatts({"_writer_max_contacts": self.max_contacts,
                           "_writer_chunk_frames": self.chunk_frames,
-                          "_writer_optional": ",".join(self.optional)})
+                          "_writer_optional": ",".join(self.optional),
+                          "_writer_walls": f"{int(self.top_wall)}{int(self.spring)}"})
         _atomic_replace(tmp, self.parts / "static.nc")
 
     @staticmethod
@@ -236,12 +270,13 @@ class RunWriter:
         max_contacts = int(attrs.pop("_writer_max_contacts"))
         chunk_frames = int(attrs.pop("_writer_chunk_frames"))
         optional = [o for o in str(attrs.pop("_writer_optional")).split(",") if o]
+        walls = str(attrs.pop("_writer_walls", "11"))  # parts of older versions: both
         # leftovers of a kill during a part write
         for tmp in parts.glob("*.tmp"):
             tmp.unlink()
         return cls(path, radius=radius, mass=mass, role=role, attrs=attrs,
                    max_contacts=max_contacts, optional=optional, chunk_frames=chunk_frames,
-                   _resume=True)
+                   top_wall=walls[0] == "1", spring=walls[1] == "1", _resume=True)
 
     @staticmethod
     def _part_len(p: Path) -> int:
@@ -260,9 +295,11 @@ class RunWriter:
         return self._last_time
 
     # ------------------------------------------------------------------ appending
-    def append(self, *, time: float, x: np.ndarray, y: np.ndarray, wall_x: float,
-               wall_y: float, wall_vx: float, wall_vy: float, spring_x: float,
+    def append(self, *, time: float, x: np.ndarray, y: np.ndarray,
                contact_i: np.ndarray, contact_j: np.ndarray, fn: np.ndarray,
+               wall_x: float | None = None, wall_y: float | None = None,
+               wall_vx: float | None = None, wall_vy: float | None = None,
+               spring_x: float | None = None,
                ft: np.ndarray | None = None, vx: np.ndarray | None = None,
                vy: np.ndarray | None = None, omega: np.ndarray | None = None) -> None:
         """Append one output frame; write a part file when a chunk is complete."""
@@ -285,9 +322,14 @@ class RunWriter:
             if arr.shape != (n,):
                 raise ValueError(f"{self.path}: '{name}' has shape {arr.shape}, expected ({n},)")
             frame[name] = arr.copy()
-        for name, val in (("wall_x", wall_x), ("wall_y", wall_y), ("wall_vx", wall_vx),
-                          ("wall_vy", wall_vy), ("spring_x", spring_x)):
-            frame[name] = float(val)
+        walls = {"wall_x": wall_x, "wall_y": wall_y, "wall_vx": wall_vx, "wall_vy": wall_vy,
+                 "spring_x": spring_x}
+        for name in self._wall_vars():
+            if walls[name] is None:
+                raise ValueError(f"{self.path}: '{name}' is stored by this run (top_wall="
+                                 f"{self.top_wall}, spring={self.spring}) but missing from the "
+                                 f"frame at time {time}")
+            frame[name] = float(walls[name])
         ci = np.asarray(contact_i, dtype=np.int64).ravel()
         cj = np.asarray(contact_j, dtype=np.int64).ravel()
         fnn = np.asarray(fn, dtype=np.float64).ravel()

@@ -346,7 +346,7 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
 
     from grandata.events import analyze  # noqa: PLC0415
     from grandata.io import write_dataset  # noqa: PLC0415
-    from grandata.measures.core import measure_attrs, measures_attrs  # noqa: PLC0415
+    from grandata.measures.core import measure_attrs, measures_attrs, time_attrs  # noqa: PLC0415
     from grandata.models import run_dataset  # noqa: PLC0415
 
     a = analysis
@@ -355,7 +355,7 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
     names = list(a.stream.names)
     ds = xr.Dataset(
         {k: ("time", a.values[k][:n], measure_attrs(k, raw_units)) for k in names},
-        coords={"time": ("time", time, {"units": "tau_c", "long_name": "simulation time"})},
+        coords={"time": ("time", time, time_attrs())},
         attrs=measures_attrs(raw_attrs, names, "grandata live analysis (grandata.live)"))
     ds.attrs["grandata_live"] = json.dumps(a.summary(), default=str)
     write_dataset(ds, paths["measures"], overwrite=True)

@@ -22,13 +22,54 @@ from dask.base import tokenize
 from dask.callbacks import Callback
 from numpy.typing import NDArray
 
+from grandata import units
 from grandata.measures.network import as_contact_block
 from grandata.measures.registry import PARAM_ATTRS, Measure, get, resolve_names
 
 __all__ = ["compute", "evaluate", "MEASURES_SCHEMA", "default_chunk_frames", "run_block",
            "measure_attrs", "measures_attrs"]
 
-MEASURES_SCHEMA = "grandata-measures 1.0"
+def _schema_tag() -> str:
+    from grandata.schema import load_schema
+
+    sc = load_schema("measures")
+    return f"{sc['name']} {sc['version']}"
+
+
+MEASURES_SCHEMA = _schema_tag()
+
+
+def _why_missing(ds: xr.Dataset, m: Measure) -> str | None:
+    """Why ``ds`` cannot give measure ``m`` (None if it can): the variables it lacks."""
+    from grandata.schema import SPRING_VARS, TOP_WALL_VARS
+
+    lacking = [v for v in m.reads if v not in ds.variables]
+    if not lacking:
+        return None
+    if set(lacking) <= set(TOP_WALL_VARS) | set(SPRING_VARS):
+        return f"the run has no top wall ({', '.join(lacking)} absent)"
+    return f"the run lacks {', '.join(lacking)}"
+
+
+def available(ds: xr.Dataset, names: str | Iterable[str] | None = None
+              ) -> tuple[tuple[str, ...], dict[str, str]]:
+    """The measures among ``names`` (default: the defaults) that ``ds`` can give.
+
+    Returns
+    -------
+    kept : tuple of str
+        Measures whose raw variables the run has.
+    left_out : dict
+        Measure -> why it cannot be computed (e.g. ``v_x``: the run has no top wall).
+    """
+    kept, left = [], {}
+    for n in resolve_names(names):
+        why = _why_missing(ds, get(n))
+        if why is None:
+            kept.append(n)
+        else:
+            left[n] = why
+    return tuple(kept), left
 
 #: target size in bytes of one time chunk of the variables a measure reads
 _TARGET_CHUNK_BYTES = 32 * 2**20
@@ -224,24 +265,35 @@ def _measure_array(ds: xr.Dataset, m: Measure, tchunks: tuple[int, ...], frame: 
     )
 
 
-def _attrs(ds: xr.Dataset, m: Measure) -> dict[str, str]:
-    raw_units = {v: str(ds[v].attrs["units"]) for v in ([m.units_from] if m.units_from else [])
-                 if v in ds.variables and "units" in ds[v].attrs}
+def time_attrs() -> dict[str, Any]:
+    """CF attributes of a measures dataset's ``time`` (``data_schema/measures.json``)."""
+    from grandata.io.writer import cf_attrs
+    from grandata.schema import load_schema
+
+    return cf_attrs(load_schema("measures")["variables"]["time"])
+
+
+def _attrs(ds: xr.Dataset, m: Measure) -> dict[str, Any]:
+    raw_units = {v: units.unit_of(ds[v]) for v in ([m.units_from] if m.units_from else [])
+                 if v in ds.variables and ({"units", "grandata_unit"} & set(ds[v].attrs))}
     return measure_attrs(m.name, raw_units)
 
 
 def measure_attrs(name: str, raw_units: Mapping[str, str] | None = None) -> dict[str, Any]:
     """CF attributes of measure ``name``'s output variable.
 
-    ``raw_units`` maps raw variable names to their ``units`` (a force measure takes the
-    units of ``fn``); without it the registry's units are used.
+    ``raw_units`` maps raw variable names to their unit in the paper's scales (a force
+    measure takes the unit of ``fn``; :func:`grandata.units.unit_of` reads it from a
+    variable); without it the schema's unit (``data_schema/measures.json``) is used. Paper
+    units become ``units = "1"`` plus ``grandata_unit`` (:mod:`grandata.units`).
     """
     m = get(name)
-    units = m.units
+    unit = m.unit
     if m.units_from and raw_units and m.units_from in raw_units:
-        units = str(raw_units[m.units_from])
+        unit = units.unit_of({"units": str(raw_units[m.units_from])})
+    cf = units.attrs_for(unit)  # a run stating its own UDUNITS unit ("N") keeps it
     return {
-        "units": units,
+        **cf,
         "long_name": m.long_name,
         "method": m.method,
         "references": m.reference,
@@ -276,7 +328,7 @@ def compute(
     xarray.Dataset
         Dim ``time`` (the run's coordinate); one float64, dask-backed variable per
         measure, with ``units``, ``long_name``, ``method`` attributes; the run's global
-        attributes, with ``grandata_schema = "grandata-measures 1.0"`` and a ``history``
+        attributes, with ``grandata_schema = "grandata-measures 1.1"`` and a ``history``
         line. Nothing is computed until you call ``.compute()``, ``.load()`` or write the
         dataset (``grandata.io.write_dataset``); then each time chunk is read once and
         every requested measure computed from it.
@@ -305,14 +357,33 @@ def compute(
     """
     if not isinstance(ds, xr.Dataset):
         raise TypeError(f"compute expects an xarray.Dataset (a raw run), got {type(ds).__name__}")
-    sel = resolve_names(names)
+    sel, left_out = available(ds, names)
+    if left_out and names is not None:
+        n, why = next(iter(left_out.items()))
+        raise ValueError(f"measure {n!r} cannot be computed: {why}"
+                         + (f" (source: {ds.encoding['source']})" if ds.encoding.get("source") else ""))
+    if left_out:
+        import warnings
+
+        warnings.warn("measures left out: " + "; ".join(f"{n}: {w}" for n, w in left_out.items()),
+                      MeasureLeftOut, stacklevel=2)
+    if not sel:
+        raise ValueError("the run gives none of the requested measures: "
+                         + "; ".join(f"{n}: {w}" for n, w in left_out.items()))
     if "time" not in ds.dims or ds.sizes["time"] == 0:
         raise ValueError("the run has no frames (dimension 'time' missing or of length 0)")
     if "time" not in ds.coords:
         raise ValueError("the run has no 'time' coordinate")
     needed = sorted({v for n in sel for v in get(n).frame_vars if v in ds.variables})
     tchunks = _time_chunks(ds, needed, chunks, sel)
-    return _build(ds, sel, tchunks, frame_offset=0)
+    out = _build(ds, sel, tchunks, frame_offset=0)
+    if left_out:
+        out.attrs["grandata_left_out"] = "; ".join(f"{n}: {w}" for n, w in left_out.items())
+    return out
+
+
+class MeasureLeftOut(UserWarning):
+    """A default measure the run cannot give (e.g. ``v_x`` of a run without a top wall)."""
 
 
 def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
@@ -334,7 +405,8 @@ def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
     attrs = measures_attrs(ds.attrs, sel, f"grandata.measures.compute(names={list(sel)})")
     if ds.attrs.get("grandata_partial"):
         attrs["grandata_source_partial"] = 1
-    out = xr.Dataset(data_vars, coords={"time": ds["time"].variable.copy(deep=False)}, attrs=attrs)
+    time_var = xr.Variable(("time",), tvals, attrs=time_attrs())
+    out = xr.Dataset(data_vars, coords={"time": time_var}, attrs=attrs)
     src = ds.encoding.get("source")
     if src:
         out.encoding["source"] = src
@@ -378,6 +450,8 @@ def measures_attrs(run_attrs: Mapping[str, Any], names: Iterable[str], how: str)
     attrs["Conventions"] = attrs.get("Conventions", "CF-1.11")
     attrs["grandata_schema"] = MEASURES_SCHEMA
     attrs["grandata_measures"] = ",".join(names)
+    for k, v in units.global_attrs(run_attrs).items():  # the scales of the paper's units
+        attrs.setdefault(k, v)
     return attrs
 
 

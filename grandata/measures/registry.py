@@ -7,11 +7,16 @@ The functions that do the work live in :mod:`.wall`, :mod:`.percolation`,
   (``particle_vars``) and which global attributes (``params``, by keyword name of the
   kernel) -- :func:`grandata.measures.compute` reads nothing else;
 * whether it is a *pair* measure (frames ``t`` and ``t + 1``; NaN at the last frame);
-* its CF metadata: ``long_name``, ``units`` (or the raw variable whose units it takes)
-  and ``method`` (how it was computed, including the defined value of degenerate frames).
+* ``method`` (how it was computed, including the defined value of degenerate frames) and
+  the raw variable whose unit it takes (``units_from``).
 
-Adding a measure = writing its ``*_frames`` kernel and one :class:`Measure` entry (a force
-computed on FN(t): one ``_fn_measure`` entry, which fills in the shared fields).
+Its ``long_name`` and unit have one home, the measures schema ``data_schema/measures.json``
+(read by :attr:`Measure.long_name` and :attr:`Measure.unit`), which ``grandata validate``,
+the CDL and the writers share.
+
+Adding a measure = writing its ``*_frames`` kernel, one :class:`Measure` entry (a force
+computed on FN(t): one ``_fn_measure`` entry, which fills in the shared fields) and its
+variable in ``data_schema/measures.json``.
 """
 from __future__ import annotations
 
@@ -21,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grandata.measures import contacts, percolation, persistence, wall
+from grandata.schema import load_schema
 
 __all__ = ["Measure", "REGISTRY", "DEFAULT_MEASURES", "CONTACT_VARS", "get", "resolve_names"]
 
@@ -41,11 +47,8 @@ class Measure:
     Attributes
     ----------
     name : str
-        Variable name in the measures dataset.
-    long_name : str
-        CF ``long_name``.
-    units : str
-        CF ``units``; used when ``units_from`` is None or that variable has no units.
+        Variable name in the measures dataset (and in ``data_schema/measures.json``, which
+        gives its ``long_name`` and unit).
     method : str
         How the measure is computed (the ``method`` attribute of the output variable).
     kernel : callable
@@ -59,7 +62,8 @@ class Measure:
     pair : bool
         True if the value at ``t`` needs frames ``t`` and ``t + 1`` (NaN at the last frame).
     units_from : str or None
-        Raw variable whose ``units`` attribute the measure takes (e.g. forces: ``fn``).
+        Raw variable whose unit the measure takes (e.g. forces: ``fn``), when the run has it;
+        else the schema's unit.
     default : bool
         Computed when ``names`` is not given.
     reference : str
@@ -67,8 +71,6 @@ class Measure:
     """
 
     name: str
-    long_name: str
-    units: str
     method: str
     kernel: Callable[..., np.ndarray]
     frame_vars: tuple[str, ...]
@@ -78,6 +80,25 @@ class Measure:
     units_from: str | None = None
     default: bool = True
     reference: str = "Bretz, Kondic & Kramar, sec. II.B"
+
+    @property
+    def _schema(self) -> dict:
+        try:
+            return load_schema("measures")["variables"][self.name]
+        except KeyError:
+            raise KeyError(f"measure {self.name!r} has no variable in data_schema/measures.json "
+                           f"(its long_name and unit live there)") from None
+
+    @property
+    def long_name(self) -> str:
+        """CF ``long_name`` (from ``data_schema/measures.json``)."""
+        return str(self._schema["long_name"])
+
+    @property
+    def unit(self) -> str:
+        """Unit in the paper's scales (``grandata_unit``, else ``units``, of the schema)."""
+        spec = self._schema
+        return str(spec.get("grandata_unit", spec["units"]))
 
     @property
     def reads(self) -> tuple[str, ...]:
@@ -90,23 +111,22 @@ class Measure:
         return "contact_i" in self.frame_vars
 
 
-_FORCE = "m d tau_c-2"
 _FN_NOTE = ("FN(t): contacts between system particles only (role 0), weight fn; contacts "
             "of each frame validated (ids in range, i < j, sorted, fn finite >= 0)")
 
 
 
-def _fn_measure(name: str, long_name: str, method: str, kernel: Callable[..., np.ndarray],
+def _fn_measure(name: str, method: str, kernel: Callable[..., np.ndarray],
                 **kw) -> Measure:
-    """A measure of the force networks: a force (units of ``fn``) computed on FN(t).
+    """A measure of the force networks: a force (unit of ``fn``) computed on FN(t).
 
-    Defaults shared by the FN measures: ``units`` and ``units_from`` of ``fn``, a pair
+    Defaults shared by the FN measures: ``units_from`` ``fn``, a pair
     measure reading the contacts and ``role``; ``method`` ends with the FN note. Any
     :class:`Measure` field can be overridden by keyword.
     """
-    kw = {"units": _FORCE, "units_from": "fn", "frame_vars": CONTACT_VARS,
+    kw = {"units_from": "fn", "frame_vars": CONTACT_VARS,
           "particle_vars": ("role",), "pair": True} | kw
-    return Measure(name=name, long_name=long_name, method=method + " " + _FN_NOTE,
+    return Measure(name=name, method=method + " " + _FN_NOTE,
                    kernel=kernel, **kw)
 
 
@@ -115,8 +135,6 @@ REGISTRY: dict[str, Measure] = {
     for m in (
         Measure(
             name="v_x",
-            long_name="top-wall x velocity",
-            units="d tau_c-1",
             units_from="wall_vx",
             method="raw wall_vx (top-wall centre-of-mass x velocity) at the output times",
             kernel=wall.v_x_frames,
@@ -135,17 +153,14 @@ REGISTRY: dict[str, Measure] = {
         ),
         Measure(
             name="wall_x",
-            long_name="top-wall x position, unwrapped",
-            units="d",
             units_from="wall_x",
             method="raw wall_x (top-wall centre-of-mass x position, unwrapped)",
             kernel=wall.wall_x_frames,
             frame_vars=("wall_x",),
-            reference="DESIGN.md, measures dataset (for slip sizes)",
+            reference="grandata: the top-wall displacement of slips (sec. III)",
         ),
         _fn_measure(
             name="f_plr",
-            long_name="left-right percolation force of the differential force network",
             method=(
                 "largest f such that the edges of DFN(t) (union of FN(t) and FN(t+1), weight "
                 "|fn(t+1) - fn(t)|, missing edge = 0) with weight >= f connect a system "
@@ -161,7 +176,6 @@ REGISTRY: dict[str, Measure] = {
         ),
         _fn_measure(
             name="f_ptb",
-            long_name="top-bottom percolation force of the differential force network",
             method=(
                 "largest f such that the edges of DFN(t) with weight >= f connect a system "
                 "particle touching the bottom wall to one touching the top wall (contacts "
@@ -175,7 +189,6 @@ REGISTRY: dict[str, Measure] = {
         ),
         _fn_measure(
             name="w2b0",
-            long_name="order-2 Wasserstein distance between consecutive PD0 diagrams",
             method=(
                 "W2(PD0(t), PD0(t+1)), L-infinity ground metric, points matched to the "
                 "diagonal allowed, exact (grandata.measures.optimal_transport); PD0: superlevel "
@@ -188,7 +201,6 @@ REGISTRY: dict[str, Measure] = {
         ),
         _fn_measure(
             name="w1b0",
-            long_name="order-1 Wasserstein distance (L2 ground metric) between consecutive PD0 diagrams",
             method=(
                 "W1(PD0(t), PD0(t+1)) by persim.wasserstein on (death, birth)-flipped "
                 "diagrams (L2 ground metric, diagonal cost (b - d)/sqrt(2)); optional variant "
@@ -200,7 +212,6 @@ REGISTRY: dict[str, Measure] = {
         ),
         _fn_measure(
             name="bottleneck_b0",
-            long_name="bottleneck distance between consecutive PD0 diagrams",
             method=(
                 "bottleneck distance (L-infinity ground metric) between PD0(t) and PD0(t+1) "
                 "by persim.bottleneck on (death, birth)-flipped diagrams; optional variant of "
@@ -212,18 +223,15 @@ REGISTRY: dict[str, Measure] = {
         ),
         _fn_measure(
             name="f_bc",
-            long_name="broken-contact force",
             method=(
                 "sum of fn(t) over the edges of FN(t) absent from FN(t+1) (0 when none "
                 "breaks, including frames without contacts); NaN at the last frame."
             ),
             kernel=contacts.f_bc_frames,
-            reference="DESIGN.md, Measures",
+            reference="grandata: the broken-contact force of the paper's f_bc, sec. II.B",
         ),
         Measure(
             name="n_contacts",
-            long_name="number of contacts in the force network",
-            units="1",
             method=(
                 "number of edges of FN(t): contacts between two system particles (role 0); "
                 "system-wall contacts, counted by the raw n_contacts, are excluded"
@@ -231,7 +239,7 @@ REGISTRY: dict[str, Measure] = {
             kernel=contacts.n_contacts_frames,
             frame_vars=("contact_i", "contact_j", "n_contacts"),
             particle_vars=("role",),
-            reference="DESIGN.md, measures dataset",
+            reference="grandata: size of FN(t), sec. II.B",
         ),
     )
 }

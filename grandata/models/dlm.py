@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from grandata import units
+
 from .components import StateSpace, build_state_space
 from .discount import FilterOutput, discount_filter
 from .spec import ModelSpec, ResolvedSpec, preset
@@ -145,9 +147,10 @@ def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x"
 
 
 def _units(da: xr.DataArray | None) -> str:
+    """The measure's unit in the paper's scales (grandata.units.unit_of), "1" without one."""
     if da is None:
         return "1"
-    return str(da.attrs.get("units", "1"))
+    return units.unit_of(da)
 
 
 def _to_dataset(out: FilterOutput, ss: StateSpace, rs: ResolvedSpec, da: xr.DataArray | None, N: int, *,
@@ -159,19 +162,20 @@ def _to_dataset(out: FilterOutput, ss: StateSpace, rs: ResolvedSpec, da: xr.Data
     log = spec.transform == "log"
     yu = "1" if log else u
     yname = f"log({measure})" if log else measure
-    u2 = "1" if yu == "1" else f"({yu})^2"
+    u2 = units.power_any(yu, 2)
+    cf, cf2 = units.attrs_for(yu), units.attrs_for(u2)
     kind = "extended Kalman filter" if spec.trend == "exponential" else "discount-factor DLM"
     method = (f"{kind} ({spec.trend} + {spec.harmonics} harmonics, whole-matrix discount delta={spec.delta:g}, "
               f"unknown observation variance, {rs.prior_method}); grandata.models.run")
     data_vars = {
-        "f": ((dim,), out.f, {"units": yu, "long_name": f"one-step forecast mean of {yname}",
+        "f": ((dim,), out.f, {**cf, "long_name": f"one-step forecast mean of {yname}",
                               "description": "f_t = F a_t (paper eq. 4); NaN where no forecast exists"}),
-        "q": ((dim,), out.q, {"units": u2, "long_name": f"one-step forecast scale of {yname}",
+        "q": ((dim,), out.q, {**cf2, "long_name": f"one-step forecast scale of {yname}",
                               "description": "Q_t = S_{t-1} (F R_t F' + 1), scale of the Student-t forecast"}),
         "nme": ((dim,), out.nme, {"units": "1", "long_name": f"normalized model error of {yname}",
                                   "description": "e_t = (y_t - f_t)/sqrt(Q_t), paper eq. 6; NaN at missing samples "
                                                  "and at the sample that sets the prior"}),
-        "s": ((dim,), out.s, {"units": u2, "long_name": f"observation variance estimate of {yname}",
+        "s": ((dim,), out.s, {**cf2, "long_name": f"observation variance estimate of {yname}",
                               "description": "S_t = beta_t/alpha_t, posterior point estimate after sample t"}),
         "dof": ((dim,), out.dof, {"units": "1", "long_name": "degrees of freedom of the one-step forecast",
                                   "description": "2 alpha_{t-1} (Student-t)"}),
@@ -183,9 +187,9 @@ def _to_dataset(out: FilterOutput, ss: StateSpace, rs: ResolvedSpec, da: xr.Data
     }
     st = out.state
     S = st.S
-    data_vars["state_mean"] = (("state",), st.m.copy(), {"units": yu, "long_name": "posterior mean of the state "
+    data_vars["state_mean"] = (("state",), st.m.copy(), {**cf, "long_name": "posterior mean of the state "
                                                           "after the last sample"})
-    data_vars["state_cov"] = (("state", "state_"), S * st.C, {"units": u2, "long_name": "posterior covariance of "
+    data_vars["state_cov"] = (("state", "state_"), S * st.C, {**cf2, "long_name": "posterior covariance of "
                                                                "the state after the last sample (S_T C_T)"})
     coords: dict[str, Any] = {"state": list(ss.names), "state_": list(ss.names)}
     if da is not None:

@@ -126,6 +126,8 @@ def synthetic_measures(n: int, *, seed: int = 0, dt: float = 0.2, **kwargs) -> "
     """
     import xarray as xr
 
+    from grandata import units as _units
+
     out = {}
     truth = None
     for kind, units, long in (("v_x", "d/tau_c", "top-wall x velocity"),
@@ -133,10 +135,11 @@ def synthetic_measures(n: int, *, seed: int = 0, dt: float = 0.2, **kwargs) -> "
                               ("w2b0", "m d/tau_c^2", "W2 distance between consecutive PD0 diagrams")):
         s = stick_slip_series(n, kind, seed=seed, **kwargs)
         truth = s.stick
-        out[kind] = (("time",), s.y, {"units": units, "long_name": long,
+        out[kind] = (("time",), s.y, {**_units.var_attrs(units), "long_name": long,
                                       "method": f"synthetic ({__name__}.stick_slip_series, seed {seed})"})
     out["stick"] = (("time",), truth, {"long_name": "ground-truth stick regime", "units": "1"})
-    ds = xr.Dataset(out, coords={"time": ("time", np.arange(n) * dt, {"units": "tau_c", "long_name": "time"})})
-    ds.attrs = {"Conventions": "CF-1.11", "grandata_schema": "grandata-measures 1.0",
+    ds = xr.Dataset(out, coords={"time": ("time", np.arange(n) * dt,
+                                          {**_units.var_attrs("tau_c"), "long_name": "time", "axis": "T"})})
+    ds.attrs = {"Conventions": "CF-1.11", "grandata_schema": "grandata-measures 1.1",
                 "source": "grandata.models.synthetic", "history": "synthetic stick-slip measures"}
     return ds

@@ -46,6 +46,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from grandata import units
+
 from .dlm import as_series, as_spec, model_input
 from .spec import ModelSpec, ResolvedSpec, scale_free_variance
 
@@ -251,10 +253,11 @@ def _to_dataset(f, q, e, fit: UCFit, da, *, name, burn) -> xr.Dataset:
     spec = rs.spec
     dim = da.dims[0] if da is not None else "time"
     measure = name or (str(da.name) if da is not None and da.name is not None else "y")
-    u = str(da.attrs.get("units", "1")) if da is not None else "1"
+    u = units.unit_of(da) if da is not None else "1"
     yu = "1" if fit.log else u
     yname = f"log({measure})" if fit.log else measure
-    u2 = "1" if yu == "1" else f"({yu})^2"
+    u2 = units.power_any(yu, 2)
+    cf, cf2 = units.attrs_for(yu), units.attrs_for(u2)
     method = (f"statsmodels UnobservedComponents({fit.kwargs}) on {yname}, variances by MLE on "
               f"{fit.n_fit} stick samples, then filtered over the whole series with fixed parameters")
     coords = {}
@@ -262,9 +265,9 @@ def _to_dataset(f, q, e, fit: UCFit, da, *, name, burn) -> xr.Dataset:
         coords = {k: c for k, c in da.coords.items() if dim in c.dims}
     ds = xr.Dataset(
         {
-            "f_uc": ((dim,), f, {"units": yu, "long_name": f"UC one-step forecast mean of {yname}",
+            "f_uc": ((dim,), f, {**cf, "long_name": f"UC one-step forecast mean of {yname}",
                                  "description": "statsmodels forecasts"}),
-            "q_uc": ((dim,), q, {"units": u2, "long_name": f"UC one-step forecast variance of {yname}",
+            "q_uc": ((dim,), q, {**cf2, "long_name": f"UC one-step forecast variance of {yname}",
                                  "description": "statsmodels forecasts_error_cov"}),
             "nme_uc": ((dim,), e, {"units": "1", "long_name": f"UC standardized forecast error of {yname}",
                                    "description": f"statsmodels standardized_forecasts_error; NaN for the first {burn} "
