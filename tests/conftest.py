@@ -10,3 +10,19 @@ import matplotlib
 matplotlib.use("Agg")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ.setdefault("GRANDATA_TEST", "1")
+
+import pytest  # noqa: E402
+
+DEMO_SCENE = Path(__file__).resolve().parents[1] / "grandata" / "scenes" / "demo.toml"
+
+
+@pytest.fixture(scope="session")
+def short_demo(tmp_path_factory) -> Path:
+    """The whole flow on 3,000 frames of the demo scene (a real LAMMPS run, ~20 s):
+    ``run.nc``, ``measures.nc``, ``nme.nc``, ``events.nc`` and ``report/`` in one folder,
+    shared by the tests that read finished files (CF checks, export, the report)."""
+    from grandata import pipeline
+
+    out = tmp_path_factory.mktemp("short_demo")
+    pipeline.run(DEMO_SCENE, out, quiet=True, frames=3000)
+    return out

@@ -1,0 +1,146 @@
+"""CF conventions: every file of a short demo passes a CF check made of independent tools.
+
+The check is the one the issue asks for where ``cfchecker`` cannot run offline (it
+downloads the CF standard-name, area-type and region tables): **cf-units** (UDUNITS-2)
+parses every ``units`` attribute -- of every variable, and the scale attributes
+``grandata_unit_*`` -- and **cf-xarray** finds the time axis and the coordinates. On top:
+coordinate variables for the dims that have one, ids that stay integers under plain
+``xr.open_dataset``, ``standard_name`` only with units its table allows, and SI
+conversion through the stated scales checked against the paper's numbers by hand.
+"""
+from __future__ import annotations
+
+import locale
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+FILES = ("run.nc", "measures.nc", "nme.nc", "events.nc")
+
+
+@pytest.fixture(scope="module")
+def cf_units():
+    # PySide6 (imported by OVITO in other tests) sets LC_NUMERIC to C.UTF-8, which
+    # cf_units' own locale switch cannot restore on Python 3.11: go back to "C" first
+    locale.setlocale(locale.LC_NUMERIC, "C")
+    return pytest.importorskip("cf_units")
+
+
+def _units_attrs(ds: xr.Dataset):
+    for name, var in ds.variables.items():
+        yield name, var.attrs.get("units")
+    for k, v in ds.attrs.items():
+        if k.startswith("grandata_unit_"):
+            yield f"attribute {k}", v
+
+
+@pytest.mark.parametrize("fname", FILES)
+def test_every_unit_parses_and_time_axis_is_found(short_demo: Path, fname: str, cf_units) -> None:
+    cfx = pytest.importorskip("cf_xarray")  # noqa: F841 - registers the .cf accessor
+    path = short_demo / fname
+    ds = xr.open_dataset(path)  # plain xarray, no grandata decoding
+    errors = []
+    for name, u in _units_attrs(ds):
+        if u is None:
+            errors.append(f"{name}: no units")
+            continue
+        try:
+            cf_units.Unit(u)
+        except ValueError as exc:
+            errors.append(f"{name}: units {u!r} do not parse ({exc})")
+    # the old failure: 'd' parsed as days and 'm' as metres
+    for name, var in ds.variables.items():
+        u = var.attrs.get("units")
+        if u is not None and u != "1" and not name.startswith(("nme", "reinit")):
+            unit = cf_units.Unit(u)
+            if unit.is_time_reference() or unit.is_convertible("s") or unit.is_convertible("m"):
+                errors.append(f"{name}: units {u!r} are dimensional (the paper's are not)")
+    assert errors == [], f"{fname}: {len(errors)} CF errors:\n" + "\n".join(errors)
+    assert ds.cf["T"].name == "time"
+    assert "time" in ds.cf.axes["T"]
+    assert ds["time"].attrs["grandata_unit"] == "tau_c"
+    # coordinate variables for the dims that have one
+    for dim in ds.dims:
+        if dim == "time" or dim.startswith("Te_") or dim == "particle":
+            assert dim in ds.coords, (fname, dim)
+    assert ds.attrs["Conventions"] == "CF-1.11"
+    for b in ("d", "m", "tau_c"):
+        assert f"grandata_unit_{b}" in ds.attrs, (fname, b)
+
+
+def test_contact_ids_stay_integers_under_plain_xarray(short_demo: Path) -> None:
+    ds = xr.open_dataset(short_demo / "run.nc")
+    assert ds.contact_i.dtype == np.int32 and ds.contact_j.dtype == np.int32
+    assert ds.particle.dtype == np.int32 and ds.role.dtype == np.int8
+    nc = ds.n_contacts.values[0]
+    assert (ds.contact_i.values[0, nc:] == -1).all()  # the padding, below valid_min
+    assert (ds.contact_i.values[0, :nc] >= ds.contact_i.attrs["valid_min"]).all()
+
+
+def test_standard_names_agree_with_units(short_demo: Path, cf_units) -> None:
+    """A standard_name, where one is set, must come with units its canonical unit allows.
+
+    All quantities are non-dimensional (units "1"), so no dimensional standard name
+    ("time", "projection_x_coordinate") may be set on them.
+    """
+    canonical = {"time": "s", "projection_x_coordinate": "m", "projection_y_coordinate": "m"}
+    for fname in FILES:
+        ds = xr.open_dataset(short_demo / fname)
+        for name, var in ds.variables.items():
+            sn = var.attrs.get("standard_name")
+            if sn in canonical:
+                assert cf_units.Unit(var.attrs["units"]).is_convertible(canonical[sn]), \
+                    (fname, name, sn)
+
+
+def test_si_conversion_uses_the_papers_scales(short_demo: Path, cf_units) -> None:
+    """d = 1.27 cm, m = 1.32 g, tau_c = 1.25e-3 s (paper sec. II.A), by hand."""
+    from grandata.units import to_si
+
+    run = xr.open_dataset(short_demo / "run.nc")
+    r = to_si(run.radius, run.attrs)
+    assert cf_units.Unit(r.attrs["units"]) == cf_units.Unit("m")
+    np.testing.assert_allclose(r.values, run.radius.values * 0.0127, rtol=1e-15)
+    v = to_si(run.wall_vx, run.attrs)
+    assert cf_units.Unit(v.attrs["units"]).is_convertible("m/s")
+    np.testing.assert_allclose(v.values, run.wall_vx.values * 0.0127 / 1.25e-3, rtol=1e-14)
+    f = to_si(run.fn, run.attrs)
+    assert cf_units.Unit(f.attrs["units"]).is_convertible("N")
+    np.testing.assert_allclose(f.values, run.fn.values * 1.32e-3 * 0.0127 / 1.25e-3**2,
+                               rtol=1e-14)
+    t = to_si(run.time, run.attrs)
+    assert cf_units.Unit(t.attrs["units"]) == cf_units.Unit("s")
+
+
+def test_old_files_are_read_with_a_note(short_demo: Path, tmp_path: Path) -> None:
+    """A file written the 1.0 way (paper units in 'units', _FillValue on ids) validates, and
+    says so; grandata.units.upgrade gives the 1.1 attributes."""
+    import subprocess
+    import sys
+
+    import grandata
+    from grandata.units import upgrade
+
+    src = xr.open_dataset(short_demo / "measures.nc").load()
+    old = src.copy()
+    for name, var in old.variables.items():
+        if "grandata_unit" in var.attrs:
+            var.attrs["units"] = var.attrs.pop("grandata_unit")
+    old.attrs["grandata_schema"] = "grandata-measures 1.0"
+    for k in [k for k in old.attrs if k.startswith("grandata_unit")]:
+        del old.attrs[k]
+    p = tmp_path / "old.nc"
+    old.to_netcdf(p)
+    out = subprocess.run([sys.executable, "-m", "grandata.cli", "validate", str(p)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert re.search(r"note: written with schema grandata-measures 1\.0", out.stdout)
+    grandata.validate(p)
+    new = upgrade(xr.open_dataset(p))
+    for name in ("v_x", "f_plr", "w2b0", "time"):
+        assert new[name].attrs["units"] == src[name].attrs["units"]
+        assert new[name].attrs["grandata_unit"] == src[name].attrs["grandata_unit"]
+    assert new.attrs["grandata_schema"] == "grandata-measures 1.1"
