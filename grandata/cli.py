@@ -3,6 +3,8 @@
 Each verb lives beside its stage, in a module ``_cli.py`` with ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only finds the verb and imports its module, so that
 ``grandata --help`` and ``grandata validate`` start fast and never import the engine.
+Every verb follows one convention (``-o``, ``--force``, ``-q``, ``--version``, one success
+line on stdout): :mod:`grandata.cli_common`.
 """
 from __future__ import annotations
 
@@ -19,6 +21,8 @@ VERBS: dict[str, tuple[str, str]] = {
                                       "netCDF run"),
     "ingest": ("grandata.io._ingest_cli", "convert LAMMPS text dumps (atoms + contacts) "
                                           "into a raw netCDF run"),
+    "export": ("grandata.io._export_cli", "write a run as extended XYZ, LAMMPS dump or AMBER "
+                                          "NetCDF for OVITO, ASE and MDAnalysis"),
     "validate": ("grandata.cli", "check a grandata netCDF file against its schema "
                                  "(exit 0, or 1 naming the variable and the fault)"),
     "measures": ("grandata.measures._cli", "compute per-frame measures (v_x, f_plr, w2b0, "
@@ -37,6 +41,8 @@ def _validate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="netCDF file (or RUN.nc of an unfinished run)")
     parser.add_argument("--quick", action="store_true",
                         help="check metadata and a sample of frames only")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="print nothing on success (the exit code says it), no notes")
 
 
 def _validate_run(args: argparse.Namespace) -> int:
@@ -48,6 +54,8 @@ def _validate_run(args: argparse.Namespace) -> int:
         print(f"invalid: {exc}", file=sys.stderr)
         return 1
     partial = " (unfinished run: completed chunks only)" if ds.attrs.get("grandata_partial") else ""
+    if args.quiet:
+        return 0
     print(f"valid: {args.file}: {ds.attrs.get('grandata_schema')}, "
           f"{ds.sizes.get('time', 0)} frames{partial}")
     for note in notes(ds):
@@ -99,9 +107,15 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"({VERBS[verb][0]} is missing); nothing was done.", file=sys.stderr)
         return 3
     add, run_verb = loaded
+    from grandata import __version__
+    from grandata.cli_common import start_clock
+
     parser = argparse.ArgumentParser(prog=f"grandata {verb}", description=VERBS[verb][1])
     add(parser)
+    parser.add_argument("--version", action="version", version=f"grandata {__version__}")
     args = parser.parse_args(rest)
+    args._verb = verb
+    start_clock()
     return int(run_verb(args) or 0)
 
 

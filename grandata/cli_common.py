@@ -1,0 +1,77 @@
+"""The one convention of every ``grandata`` verb (flags, what is printed, exit codes).
+
+* ``-o/--output PATH``: where the verb writes (a file, or a folder for ``report`` and
+  ``demo``); inputs are never written over.
+* ``--force``: replace an existing output; without it an existing output is an error.
+* ``-q/--quiet``: no progress bars and no notes (errors are still printed).
+* ``--version``: ``grandata X.Y.Z`` (added by :func:`grandata.cli.main` to every verb).
+* On success, exactly one line on stdout: ``grandata VERB: wrote PATH[, PATH...]: DETAIL
+  (S s)``; progress and notes go to stderr. On bad input: ``grandata VERB: error: ...``
+  on stderr and exit code 1.
+
+Verbs call :func:`add_common` in their ``add_arguments``, then :func:`done` or
+:func:`fail` at the end of their ``run``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Iterable
+
+__all__ = ["add_common", "done", "fail", "note", "start_clock"]
+
+_T0 = [time.perf_counter()]
+
+
+def start_clock() -> None:
+    """Mark the start of a verb (called by :func:`grandata.cli.main`)."""
+    _T0[0] = time.perf_counter()
+
+
+def add_common(parser: argparse.ArgumentParser, *, output: str = "OUT", required: bool = True,
+               output_help: str | None = None, default: str | None = None,
+               aliases: Iterable[str] = ()) -> None:
+    """Add ``-o/--output``, ``--force`` and ``-q/--quiet`` to a verb's parser.
+
+    ``aliases`` are older spellings of ``--output`` kept working (e.g. ``--out``).
+    """
+    flags = ["-o", "--output", *aliases]
+    kw = {"required": required and default is None, "metavar": output, "dest": "output"}
+    if default is not None:
+        kw["default"] = default
+    parser.add_argument(*flags, help=output_help or f"output {output} (never an input)", **kw)
+    parser.add_argument("--force", action="store_true",
+                        help="replace the output if it exists (default: refuse)")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="no progress bars and no notes (errors are still printed)")
+
+
+def _verb(args: argparse.Namespace | None) -> str:
+    return getattr(args, "_verb", None) or "grandata"
+
+
+def done(args: argparse.Namespace, paths: Path | str | Iterable[Path | str],
+         detail: str = "") -> int:
+    """Print the success line of a verb (stdout) and return exit code 0."""
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    names = ", ".join(str(p) for p in paths)
+    dt = time.perf_counter() - _T0[0]
+    print(f"grandata {_verb(args)}: wrote {names}{': ' + detail if detail else ''} "
+          f"({dt:.1f} s)", flush=True)
+    return 0
+
+
+def fail(verb: str | argparse.Namespace, exc: BaseException | str) -> int:
+    """Print ``grandata VERB: error: ...`` on stderr and return exit code 1."""
+    name = verb if isinstance(verb, str) else _verb(verb)
+    print(f"grandata {name}: error: {exc}", file=sys.stderr, flush=True)
+    return 1
+
+
+def note(args: argparse.Namespace, text: str) -> None:
+    """A note on stderr (what was left out and why, ...), unless ``--quiet``."""
+    if not getattr(args, "quiet", False):
+        print(f"grandata {_verb(args)}: note: {text}", file=sys.stderr, flush=True)
