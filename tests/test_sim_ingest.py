@@ -100,16 +100,25 @@ def test_wall_is_unwrapped_by_continuity_without_image_flags(dumps, tmp_path):
     b = validate(ingest_lammps(dumps["noimage"], dumps["contacts"], tmp_path / "b.nc",
                                scene=dumps["scene"], spring_x0=dumps["anchor0"]))
     shift = a.wall_x.values - b.wall_x.values
-    # same trajectory up to a whole number of box widths (default %g precision: 6 digits)
+    # same trajectory up to a constant (default %g precision: 6 digits). The constant is a
+    # whole number of box widths *per wall particle*: continuity starts each particle from
+    # its wrapped position at the first frame, where image flags may already be non-zero,
+    # so the mean over n_top particles can differ by k L / n_top
+    n_top = int((a.role.values == 2).sum())
     assert np.ptp(shift) < 1e-4
-    assert np.allclose(shift / 6.0, np.round(shift / 6.0), atol=1e-4)
+    step = 6.0 / n_top
+    assert np.allclose(shift / step, np.round(shift / step), atol=1e-4)
     assert "omega" not in b and "ft" in b
 
 
 def test_bad_dumps_are_refused_clearly(dumps, tmp_path):
-    with pytest.raises(ValueError, match="spring_x0"):
-        ingest_lammps(dumps["atoms"], dumps["contacts"], tmp_path / "x.nc",
-                      scene=dumps["scene"])
+    # no spring_x0: a valid run without a spring (its anchor is not in the dumps)
+    nospring = validate(ingest_lammps(dumps["atoms"], dumps["contacts"], tmp_path / "x0.nc",
+                                      scene=dumps["scene"]))
+    assert "spring_x" not in nospring and "wall_vx" in nospring
+    with pytest.raises(DumpError, match="spring.*no particle has role 2"):
+        ingest_lammps(dumps["atoms"], dumps["contacts"], tmp_path / "x1.nc",
+                      scene=dumps["scene"], spring_x0=0.0, types={1: 0, 2: 0, 3: 1, 4: 0})
     with pytest.raises(ValueError, match="dt"):
         ingest_lammps(dumps["atoms"], dumps["contacts"], tmp_path / "x.nc", spring_x0=0.0)
     # truncated atoms dump

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 
 def _pairs(text: str, what: str) -> dict[str, str]:
@@ -25,10 +24,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("format", choices=["lammps"], help="dump format (only 'lammps')")
     parser.add_argument("atoms", help="atoms dump (dump custom), .gz accepted")
     parser.add_argument("contacts", help="contacts dump (dump local), .gz accepted")
-    parser.add_argument("-o", "--output", required=True, help="output RUN.nc (must not exist)")
+    from grandata.cli_common import add_common
+
+    add_common(parser, output="RUN.nc")
     parser.add_argument("--scene", help="scene TOML with the run's parameters (global attributes)")
-    parser.add_argument("--spring-x0", type=float, required=True,
-                        help="spring anchor at step 0 (d): spring_x = x0 + v_spring * step * dt")
+    parser.add_argument("--spring-x0", type=float, default=None,
+                        help="spring anchor at step 0 (d): spring_x = x0 + v_spring * step * dt "
+                             "(default: the run has no spring; none is stored)")
     parser.add_argument("--dt", type=float, help="time step (default: the scene's)")
     parser.add_argument("--attr", action="append", default=[], metavar="KEY=VALUE",
                         help="set a global attribute (numbers are parsed), repeatable")
@@ -42,7 +44,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clip-attractive", action="store_true",
                         help="store max(fn, 0) instead of refusing negative normal forces")
     parser.add_argument("--chunk-frames", type=int, default=100, help="frames per time chunk")
-    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
 def _number(v: str):
@@ -56,9 +57,18 @@ def _number(v: str):
 
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata ingest``; 0 on success, 1 on bad input."""
+    from pathlib import Path
+
+    from grandata.cli_common import done, fail, note
     from grandata.io.lammps_dump import DumpError, ingest_lammps
+    from grandata.schema import notes
 
     try:
+        out = Path(args.output)
+        if args.force and out.exists():
+            if any(Path(f).resolve() == out.resolve() for f in (args.atoms, args.contacts)):
+                raise ValueError(f"{out}: is an input; grandata never overwrites an input")
+            out.unlink()
         attrs = {k: _number(v) for a in args.attr for k, v in _pairs(a, "--attr").items()}
         types = None
         if args.types:
@@ -74,7 +84,11 @@ def run(args: argparse.Namespace) -> int:
                             contact_columns=cols, clip_attractive=args.clip_attractive,
                             chunk_frames=args.chunk_frames, progress=not args.quiet)
     except (DumpError, ValueError, FileNotFoundError, FileExistsError) as exc:
-        print(f"grandata ingest: {exc}", file=sys.stderr)
-        return 1
-    print(f"wrote {out}", file=sys.stderr)
-    return 0
+        return fail("ingest", exc)
+    import xarray as xr
+
+    with xr.open_dataset(out) as ds:
+        for text in notes(ds):
+            note(args, text)
+        detail = f"{ds.sizes['time']} frames, {ds.sizes['particle']} particles"
+    return done(args, out, detail)

@@ -29,11 +29,16 @@ What is read
   or named with ``contact_columns={"i": "c_pairs[1]", ...}``. LAMMPS' ``force`` of
   ``compute pair/local`` is signed: a negative (attractive) normal force, which only
   appears without ``limit_damping``, is an error unless ``clip_attractive=True``.
-* top wall: centre of mass of the role-2 particles (``wall_x`` unwrapped through ``xu`` /
-  ``ix``, else by continuity between frames: the wall must move less than L/2 per frame),
-  velocities from their mean ``vx``, ``vy`` (required).
+* top wall, if the run has one (role-2 particles): centre of mass of the role-2 particles
+  (``wall_x`` unwrapped through ``xu`` / ``ix``, else by continuity between frames: the
+  wall must move less than L/2 per frame), velocities from their mean ``vx``, ``vy``
+  (required then). A run without a top wall (a pile under gravity, a free surface, a
+  LAMMPS granular example) is a valid run: no ``wall_*`` variables are stored, ``vx`` and
+  ``vy`` are optional, and the measures that need a wall (``v_x``, ``wall_x``) are left
+  out, with the reason, by the later stages.
 * spring anchor: not in the dumps: ``spring_x(t) = spring_x0 + v_spring t`` with
-  ``t = step dt``; ``spring_x0`` must be given.
+  ``t = step dt``, stored when ``spring_x0`` is given (and then ``v_spring`` is needed);
+  without it the run has no ``spring_x``.
 * time: ``step * dt``; ``output_every`` from the step spacing (must be constant).
 * global attributes: from a scene (``scene=``: :meth:`grandata.sim.Scene.attrs`, its width
   checked against the dump box) and/or ``attrs=`` (which wins).
@@ -227,7 +232,8 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
         Global attributes to set or override (every attribute the raw schema requires must
         come from ``scene`` or ``attrs``).
     spring_x0
-        Spring anchor at step 0 (d); required: the dumps do not contain it.
+        Spring anchor at step 0 (d); the dumps do not contain it. None: no spring is
+        stored (runs without a spring, or whose spring is unknown).
     dt
         Time step (default: ``attrs["dt"]`` or the scene's).
     types
@@ -275,12 +281,11 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
         raise ValueError("dt: the time step is needed (give dt=, a scene, or attrs['dt'])")
     dt = float(dt)
     meta["dt"] = dt
-    if spring_x0 is None:
-        raise ValueError("spring_x0: the spring anchor at step 0 is not in the dumps; give it "
-                         "(--spring-x0): spring_x(t) = spring_x0 + v_spring t")
-    if "v_spring" not in meta:
-        raise ValueError("v_spring: needed for spring_x(t); give a scene or attrs['v_spring']")
-    v_spring = float(meta["v_spring"])
+    spring = spring_x0 is not None
+    if spring and "v_spring" not in meta:
+        raise ValueError("v_spring: needed for spring_x(t) = spring_x0 + v_spring t; give a "
+                         "scene or attrs['v_spring'] (or no --spring-x0: no spring)")
+    v_spring = float(meta["v_spring"]) if spring else 0.0
     tmap = dict(DEFAULT_TYPES if types is None else types)
 
     a_iter = read_atoms_dump(atoms)
@@ -305,10 +310,6 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                 if need not in cols:
                     raise DumpError(f"{atoms}: step {af.step}: column {need!r} missing (have "
                                     f"{list(cols)})")
-            for need in ("vx", "vy"):
-                if need not in cols:
-                    raise DumpError(f"{atoms}: column {need!r} missing: the top-wall velocity "
-                                    f"needs vx and vy")
             ids = cols["id"].astype(np.int64)
             lo, hi = af.box[0]
             width = hi - lo
@@ -327,8 +328,16 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     raise DumpError(f"{atoms}: atom type(s) {unknown} have no role in types="
                                     f"{tmap}")
                 role = np.array([tmap[t] for t in atype], dtype=np.int8)
-                if not np.any(role == 2):
-                    raise DumpError(f"{atoms}: no top-wall particle (role 2) with types={tmap}")
+                has_wall = bool(np.any(role == 2))
+                if has_wall:
+                    for need in ("vx", "vy"):
+                        if need not in cols:
+                            raise DumpError(f"{atoms}: column {need!r} missing: the top-wall "
+                                            f"velocity (role-2 particles, types={tmap}) needs "
+                                            f"vx and vy")
+                if spring and not has_wall:
+                    raise DumpError(f"{atoms}: a spring (spring_x0 given) pulls a top wall, but "
+                                    f"no particle has role 2 with types={tmap}")
                 if "radius" in cols:
                     radius = cols["radius"].copy()
                 elif "diameter" in cols:
@@ -336,7 +345,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                 else:
                     raise DumpError(f"{atoms}: column 'radius' (or 'diameter') missing")
                 mass = cols["mass"].copy() if "mass" in cols else (radius / radius.min()) ** 2
-                optional = ["vx", "vy"]
+                optional = ["vx", "vy"] if "vx" in cols and "vy" in cols else []
                 if "omegaz" in cols:
                     optional.append("omega")
                 cmap = _contact_map(cf.names, contact_columns, contacts)
@@ -347,7 +356,8 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                         f"(grandata ingest lammps)")
                 meta["history"] = (str(meta["history"]) + "\n" + hist) if meta.get("history") else hist
                 meta.setdefault("output_every", 0)  # fixed below once the spacing is known
-                meta["spring_x0"] = float(spring_x0)
+                if spring:
+                    meta["spring_x0"] = float(spring_x0)
                 mc = int(max_contacts) if max_contacts else schema_max_contacts(n)
                 lookup = np.full(int(ids0.max()) + 1, -1, dtype=np.int64)
                 lookup[ids0] = np.arange(n)
@@ -370,7 +380,9 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
             x = cols["x"] - lo
             xw = np.mod(x, width)
             xw[xw >= width] = 0.0
-            if "xu" in cols:
+            if not has_wall:
+                wall_x = None
+            elif "xu" in cols:
                 xu_top = cols["xu"][top] - lo
                 wall_x = float(np.mean(xu_top))
             elif "ix" in cols:
@@ -404,14 +416,17 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
             ft = cf.columns[cmap["ft"]].copy() if "ft" in cmap else None
             if ft is not None:
                 ft = np.abs(ft)
-            frame = dict(time=af.step * dt, x=xw, y=cols["y"].copy(), wall_x=wall_x,
-                         wall_y=float(np.mean(cols["y"][top])),
-                         wall_vx=float(np.mean(cols["vx"][top])),
-                         wall_vy=float(np.mean(cols["vy"][top])),
-                         spring_x=float(spring_x0) + v_spring * af.step * dt,
-                         contact_i=ci, contact_j=cj, fn=fn, ft=ft, vx=cols["vx"].copy(),
-                         vy=cols["vy"].copy(),
+            frame = dict(time=af.step * dt, x=xw, y=cols["y"].copy(),
+                         contact_i=ci, contact_j=cj, fn=fn, ft=ft,
+                         vx=cols["vx"].copy() if "vx" in cols else None,
+                         vy=cols["vy"].copy() if "vy" in cols else None,
                          omega=cols["omegaz"].copy() if "omegaz" in cols else None)
+            if has_wall:
+                frame.update(wall_x=wall_x, wall_y=float(np.mean(cols["y"][top])),
+                             wall_vx=float(np.mean(cols["vx"][top])),
+                             wall_vy=float(np.mean(cols["vy"][top])))
+            if spring:
+                frame["spring_x"] = float(spring_x0) + v_spring * af.step * dt
             if writer is None:
                 if every is None:
                     # output_every needs the second frame: buffer the first one
@@ -421,7 +436,8 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
             if writer is None:
                 pending_meta["output_every"] = int(every)
                 writer = RunWriter(out, radius=radius, mass=mass, role=role, attrs=pending_meta,
-                                   max_contacts=mc, optional=optional, chunk_frames=chunk_frames)
+                                   max_contacts=mc, optional=optional, chunk_frames=chunk_frames,
+                                   top_wall=has_wall, spring=spring)
                 if progress:
                     from tqdm.auto import tqdm  # noqa: PLC0415
 
@@ -442,7 +458,8 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
             # a single snapshot: output_every is unknown, use 1 and say so
             pending_meta["output_every"] = int(pending_meta.get("output_every") or 1)
             writer = RunWriter(out, radius=radius, mass=mass, role=role, attrs=pending_meta,
-                               max_contacts=mc, optional=optional, chunk_frames=chunk_frames)
+                               max_contacts=mc, optional=optional, chunk_frames=chunk_frames,
+                               top_wall=has_wall, spring=spring)
             writer.append(**first_frame)
         return writer.close()
     except BaseException:

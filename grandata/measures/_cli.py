@@ -30,9 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         + ". Lazy: each time chunk is read once and only the variables the requested "
         "measures need are read; the measures dataset is written chunk by chunk."
     )
+    from grandata.cli_common import add_common
+
     parser.add_argument("input", metavar="RUN.nc", help="raw run (or RUN.nc of an unfinished run)")
-    parser.add_argument("-o", "--output", metavar="MEASURES.nc", required=True,
-                        help="measures dataset to write (never the input)")
+    add_common(parser, output="MEASURES.nc")
     parser.add_argument("--only", metavar="NAMES",
                         help="comma-separated measures (default: " + ",".join(DEFAULT_MEASURES) + ")")
     parser.add_argument("--scene", metavar="SCENE.toml",
@@ -46,8 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="HDF5 chunk cache per netCDF variable read (default 8 MB; "
                         "the library default, 64 MB per variable, makes memory grow with the "
                         "length of the run until it is full)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--force", action="store_true", help="replace OUTPUT if it exists")
+    parser.add_argument("--no-progress", action="store_true", dest="quiet",
+                        help=argparse.SUPPRESS)  # the old spelling of -q
 
 
 def _scene_names(path: str) -> list[str] | None:
@@ -111,8 +112,12 @@ def run(args: argparse.Namespace) -> int:
     """Run ``grandata measures``; return the exit code (0 ok, 1 bad input or failure)."""
     import dask
 
+    import warnings
+
+    from grandata.cli_common import done, fail, note
     from grandata.io import open_run, write_dataset
     from grandata.measures import evaluate
+    from grandata.measures.core import MeasureLeftOut
     from grandata.measures.registry import resolve_names
 
     src = Path(args.input)
@@ -141,14 +146,15 @@ def run(args: argparse.Namespace) -> int:
         config: dict[str, object] = {"scheduler": "threads"}
         if args.workers:
             config["num_workers"] = args.workers
-        with dask.config.set(config):
-            measures = evaluate(ds, names, chunks=chunks, progress=not args.no_progress)
+        with dask.config.set(config), warnings.catch_warnings():
+            warnings.simplefilter("ignore", MeasureLeftOut)  # said below, as a note
+            measures = evaluate(ds, names, chunks=chunks, progress=not args.quiet)
+        if measures.attrs.get("grandata_left_out"):
+            note(args, f"left out: {measures.attrs['grandata_left_out']}")
         write_dataset(measures, dst, overwrite=args.force)
     except (ValueError, TypeError, KeyError, OSError) as exc:
-        print(f"grandata measures: error: {exc}", file=sys.stderr)
-        return 1
+        return fail("measures", exc)
     dt = time.perf_counter() - t0
     nt = measures.sizes["time"]
-    print(f"wrote {dst}: {', '.join(measures.data_vars)} over {nt} frames in {dt:.1f} s "
-          f"({nt / max(dt, 1e-9):.0f} frames/s)")
-    return 0
+    return done(args, dst, f"{', '.join(measures.data_vars)} over {nt} frames "
+                           f"({nt / max(dt, 1e-9):.0f} frames/s)")
