@@ -1016,8 +1016,9 @@ def analyze(
     ----------
     ds
         NME dataset (contracts: measures + ``nme_M`` for the discount path and
-        ``nme_uc_M`` for the statsmodels path). Needs ``v_x``; ``wall_x`` is used for
-        displacements when present.
+        ``nme_uc_M`` for the statsmodels path). ``v_x`` gives the offline slips; without
+        it (a run without a top wall) there are none, with a warning naming what is left
+        out. ``wall_x`` is used for displacements when present.
     keys
         NME keys to analyse (variable names without ``nme_``, e.g. ``"v_x"``,
         ``"uc_w2b0"``); default all ``nme_*`` variables.
@@ -1047,8 +1048,6 @@ def analyze(
     """
     if not isinstance(ds, xr.Dataset):
         raise TypeError(f"ds: expected an xarray.Dataset, got {type(ds).__name__}")
-    if "v_x" not in ds:
-        raise ValueError("ds: missing variable 'v_x' (needed for the offline slips)")
     all_keys = [str(v)[4:] for v in ds.data_vars if str(v).startswith("nme_")]
     if keys is None:
         keys = all_keys
@@ -1060,7 +1059,16 @@ def analyze(
         raise ValueError("ds: no NME variable (nme_*) to analyse")
     m = check_nonneg_int(m, "m")
     burn_in = check_nonneg_int(burn_in, "burn_in")
-    v_x = ds["v_x"]
+    if "v_x" in ds:
+        v_x = ds["v_x"]
+    else:
+        # a run without a top wall: no offline slips; everything else is computed
+        warnings.warn(
+            "no v_x in the dataset (the run has no top wall): no offline slips. Left out: "
+            "matching with slips, r_tp, advance notice, |v_x| at detection (empty or NaN); "
+            "computed: the online events of every NME, the T_e scans, T_e^c, T_e^m and the "
+            "local changes", UserWarning, stacklevel=2)
+        v_x = xr.zeros_like(ds[f"nme_{keys[0]}"]).rename("v_x")
     n = v_x.size
     slips = offline_slips(v_x, v_l=v_l, v_s=v_s, window=window)
     wall_x = None
