@@ -6,8 +6,11 @@ from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from grandata.cli_common import add_common
+
     parser.add_argument("events", type=Path, help="EVENTS.nc (from grandata events)")
-    parser.add_argument("-o", "--out", type=Path, required=True, help="report folder")
+    add_common(parser, output="DIR", aliases=("--out",),
+               output_help="report folder (DIR/report.html and the figures)")
     parser.add_argument("--run", type=Path, default=None,
                         help="the raw run, for the particle snapshot (fig. 1a)")
     parser.add_argument("--frame", type=int, default=0, help="frame of the snapshot")
@@ -16,14 +19,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from grandata.cli_common import done, fail
     from grandata.report.build import build_report
 
-    html = build_report(args.run, args.events, args.out, options={"frame": args.frame})
-    print(f"report: {html}")
+    out = Path(args.output)
+    if (out / "report.html").exists() and not args.force:
+        return fail("report", f"{out / 'report.html'}: exists (use --force to replace it)")
+    try:
+        html = build_report(args.run, args.events, out, options={"frame": args.frame},
+                            progress=not args.quiet)
+    except (ValueError, KeyError, OSError) as exc:
+        return fail("report", exc)
+    detail = ""
     if args.check:
         from grandata.report.browser import check_report
 
         res = check_report(html, html.with_name("screenshot.png"))
-        print(f"chromium: {res['loaded']}/{res['total']} figures loaded")
-        return 0 if res["loaded"] == res["total"] else 1
-    return 0
+        detail = f"chromium: {res['loaded']}/{res['total']} figures loaded"
+        if res["loaded"] != res["total"]:
+            return fail("report", detail)
+    return done(args, html, detail)

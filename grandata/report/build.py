@@ -126,7 +126,7 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
         f"Scale: this run has {n_frames} outputs and {int(summ['n_slips'].iloc[0])} offline "
         f"slip events; the paper's has 5e5 outputs of a 2,500-particle layer and hundreds of "
         f"slips. Counts, rates and medians below come from far fewer events than the "
-        f"paper's, and slip statistics depend on system size (DESIGN.md).")
+        f"paper's, and slip statistics depend on system size (see the README, 'What is measured').")
     for k in summ.index:
         m, path = summ.loc[k, "measure"], summ.loc[k, "path"]
         tec = float(summ.loc[k, "Te_c"])
@@ -282,9 +282,12 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
 
 
 _CAPTIONS = {
-    "fig01a_snapshot": "Fig. 1a: particles coloured by the normal force (log scale).",
-    "fig01b_wall_position": "Fig. 1b: top-wall x position; red dots: offline slip starts.",
-    "fig02_measures": "Fig. 2: v_x, f_plr and W2B0 with offline slip starts.",
+    "fig01a_snapshot": "Fig. 1a: particles coloured by the sum of their contacts' normal "
+                       "forces (log colour scale); black lines: contacts, width ~ force.",
+    "fig01b_wall_position": "Fig. 1b: top-wall x position over the first 10,000 outputs (as in "
+                            "the paper); red dots: offline slip starts.",
+    "fig02_measures": "Fig. 2: v_x, f_plr and W2B0 over the first 10,000 outputs (as in the "
+                      "paper), with offline slip starts.",
     "fig03_vx_samples": "Fig. 3: three slip events in |v_x|; red/green: offline start/end.",
     "fig04_fplr_samples": "Fig. 4: f_plr over the same windows.",
     "fig05_w2b0_samples": "Fig. 5: W2B0 over the same windows.",

@@ -21,7 +21,9 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 from matplotlib.collections import EllipseCollection, LineCollection
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogLocator, MaxNLocator
 
 from grandata.events.analysis import EventAnalysis, first_overlap, match_events
 from grandata.events.online import online_events
@@ -139,11 +141,17 @@ def fig1a_snapshot(run: xr.Dataset, frame: int = 0, *, force_lines: bool = True,
     sysm = role == 0
     fig = Figure(figsize=(8, 4), layout="constrained")
     ax = fig.subplots()
+    # log colour scale (force sums span decades): from 1e-3 of the largest, or the smallest
+    # positive sum if larger; unloaded particles get the bottom colour
     norm_max = float(load[sysm].max()) if sysm.any() and load[sysm].max() > 0 else 1.0
+    pos = load[sysm][load[sysm] > 0]
+    norm_min = max(float(pos.min()) if pos.size else norm_max * 1e-3, norm_max * 1e-3)
+    if norm_min >= norm_max:
+        norm_min = norm_max / 10
     col = EllipseCollection(2 * r[sysm], 2 * r[sysm], 0, units="xy", offsets=np.c_[x[sysm], y[sysm]],
-                            offset_transform=ax.transData, cmap=cmap, edgecolors="none")
-    col.set_array(load[sysm])
-    col.set_clim(0, norm_max)
+                            offset_transform=ax.transData, cmap=cmap, edgecolors="none",
+                            norm=LogNorm(vmin=norm_min, vmax=norm_max, clip=True))
+    col.set_array(np.clip(load[sysm], norm_min, None))
     ax.add_collection(col)
     if (~sysm).any():
         walls = EllipseCollection(2 * r[~sysm], 2 * r[~sysm], 0, units="xy", offsets=np.c_[x[~sysm], y[~sysm]],
@@ -163,7 +171,7 @@ def fig1a_snapshot(run: xr.Dataset, frame: int = 0, *, force_lines: bool = True,
     ax.set_ylabel("y (d)")
     t = run["time"].values[frame] if "time" in run.coords else frame
     ax.set_title(f"(a) frame {frame} (t = {t:g}); {nc} contacts")
-    fig.colorbar(col, ax=ax, shrink=0.8, label="sum of contact normal forces")
+    fig.colorbar(col, ax=ax, shrink=0.8, label="sum of contact normal forces (log scale)")
     return fig
 
 
@@ -179,7 +187,8 @@ def fig1b_wall_position(source: Any, n: int = 10_000) -> Figure:
     _dots(ax, x, an.slips["start"].to_numpy(), 0, hi, "red", "slip start (offline)")
     ax.set_xlabel(r"t ($\delta t$)")
     ax.set_ylabel("top-wall x (d)")
-    ax.set_title(f"(b) wall position; {int((an.slips['start'] < hi).sum())} offline slip starts")
+    ax.set_title(f"(b) wall position, {_first(hi, x.size)}; "
+                 f"{int((an.slips['start'] < hi).sum())} offline slip starts")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper left", fontsize="small")
     return fig
@@ -204,7 +213,25 @@ def fig2_measures(source: Any, n: int = 10_000, measures: Sequence[str] = MEASUR
         ax.set_ylabel(LABEL.get(m, m))
         ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
     axes[-1].set_xlabel(r"t ($\delta t$)")
+    fig.suptitle(f"measures, {_first(hi, y.size)}; red: offline slip starts", fontsize="medium")
     return fig
+
+
+def _first(shown: int, total: int) -> str:
+    """``"first 10,000 of 50,000 outputs"`` (or ``"all 3,000 outputs"``)."""
+    return (f"first {shown:,} of {total:,} outputs" if shown < total
+            else f"all {total:,} outputs")
+
+
+def _sparse_ticks(ax: Any, log_y: bool = False) -> None:
+    """Few tick labels on a small inset, so that they never overlap."""
+    ax.tick_params(labelsize=6)
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=3, integer=True, prune="both"))
+    if log_y:
+        ax.yaxis.set_major_locator(LogLocator(numticks=3))
+    else:
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=3, prune="both"))
+        ax.yaxis.get_offset_text().set_fontsize(6)
 
 
 # -------------------------------------------------------------------------- figs. 3-5
@@ -257,7 +284,7 @@ def _samples(an: EventAnalysis, measure: str, which: Sequence[int] | None, title
             zl, zh = max(lo, nxt - 150), min(hi, nxt + 5)
             ins.plot(np.arange(zl, zh), y[zl:zh], color=COLOR.get(measure, "k"), lw=0.7)
             _dots(ins, y, starts, zl, zh, "red")
-            ins.tick_params(labelsize=6)
+            _sparse_ticks(ins)
     axes[0].legend(loc="upper left", fontsize="small")
     axes[-1].set_xlabel(r"t ($\delta t$)")
     fig.suptitle(title, fontsize="medium")
@@ -327,7 +354,7 @@ def _panel_with_nme(ax, an, measure, key, lo, hi, marks, thresholds=None, dets=N
     ins = ax.inset_axes([0.62, 0.52, 0.35, 0.43])
     ins.plot(t, e, "k-", lw=0.6)
     ins.set_yscale("log")
-    ins.tick_params(labelsize=6)
+    _sparse_ticks(ins, log_y=True)
     ins.set_title("|NME|" if thresholds is None else "|NME|; $T_e$ = " + ", ".join(f"{T:.2g}" for T in thresholds),
                   fontsize=6, pad=1)
     if thresholds is not None and dets is not None:

@@ -80,7 +80,31 @@ window.addEventListener('load', function () {
 </script>"""
 
 
+#: column and index names of grandata's tables -> the header a reader sees
+HEADERS: dict[str, str] = {
+    "lb_stat": "Ljung-Box Q", "lb_df": "Ljung-Box df", "lb_pvalue": "Ljung-Box p",
+    "lb_ratio": "Ljung-Box Q/df", "lb_windows": "stick windows used", "lb_n": "samples (LB)",
+    "sw_stat": "Shapiro-Wilk W", "sw_pvalue": "Shapiro-Wilk p", "sw_n": "samples (SW)",
+    "nme_std": "std of NME", "nme_mean": "mean of NME", "n": "samples",
+    "Te_c": "T_e^c", "n_events": "events at T_e^c", "r_tp": "r_tp", "r_fp": "r_fp",
+    "r_fp_adj": "adjusted r_fp", "ta_median": "median advance notice t_a (outputs)",
+    "r_a": "r_a", "NME": "NME", "quantity": "quantity", "stage": "stage",
+    "seconds": "seconds", "reused": "reused", "detail": "detail",
+}
+
+
+def human(name: object) -> str:
+    """The header of a column or index name (``lb_stat`` -> ``Ljung-Box Q``)."""
+    text = str(name)
+    return HEADERS.get(text, text.replace("_", " "))
+
+
 def _table_html(caption: str, df: pd.DataFrame) -> str:
+    # human headers; the index name goes into the header row's first cell (pandas puts it
+    # on a row of its own otherwise: the "stray index row")
+    df = df.rename(columns=human)
+    df.columns.name = human(df.index.name) if df.index.name is not None else None
+    df.index.name = None
     body = df.to_html(index=True, escape=True, na_rep="—", float_format=lambda v: f"{v:.4g}",
                       border=0)
     return f"<div class='table'><p><b>{html.escape(caption)}</b></p>{body}</div>"
@@ -94,7 +118,7 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
     Figures are closed after saving.
     """
     import matplotlib.pyplot as plt
-    from tqdm.auto import tqdm
+    from grandata.progress import tqdm
 
     bar = tqdm(total=sum(len(s.figures) for s in sections), desc="report", unit="figure",
                disable=not progress)
