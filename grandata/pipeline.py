@@ -308,7 +308,7 @@ def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool) -> str:
 
 
 def _models(p: Plan, meas_path: Path, out: Path, fp: str, quiet: bool) -> str:
-    from tqdm.auto import tqdm
+    from grandata.progress import tqdm
 
     from grandata.io import write_dataset
     from grandata.models import run_dataset

@@ -179,7 +179,7 @@ def export_run(run: str | os.PathLike | Any, out: str | os.PathLike, fmt: str, *
     tmps = [t.with_name(t.name + ".tmp") for t in targets]
     writer = {"extxyz": _write_extxyz, "lammps-dump": _write_lammps,
               "amber-nc": _write_amber}[fmt]
-    from tqdm.auto import tqdm
+    from grandata.progress import tqdm
 
     bar = tqdm(total=len(sel), unit="frame", desc=f"export {fmt}", disable=not progress,
                mininterval=0.5)

@@ -439,7 +439,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                                    max_contacts=mc, optional=optional, chunk_frames=chunk_frames,
                                    top_wall=has_wall, spring=spring)
                 if progress:
-                    from tqdm.auto import tqdm  # noqa: PLC0415
+                    from grandata.progress import tqdm  # noqa: PLC0415
 
                     bar = tqdm(unit="frame", desc="ingest")
                 writer.append(**first_frame)

@@ -460,7 +460,7 @@ class _WindowProgress(Callback):
 
     def __init__(self, total_frames: int) -> None:
         super().__init__()
-        from tqdm.auto import tqdm
+        from grandata.progress import tqdm
 
         self.bar = tqdm(total=total_frames, unit="frame", desc="measures", smoothing=0.1)
         self.base = 0
@@ -541,6 +541,14 @@ def evaluate(
     nt = ds.sizes["time"]
     starts = np.concatenate([[0], np.cumsum(tchunks)])
     values = {n: np.empty(nt, np.float64) for n in sel}
+    if progress:
+        # compile the numba kernels (first run on a machine: tens of seconds) on two frames
+        # before the bar starts, so that its rate and ETA are those of the computation
+        from grandata.progress import ticker
+
+        with ticker("measures: compiling the kernels (first run only)"):
+            warm = compute(ds.isel(time=slice(0, min(2, nt))), sel)
+            dask.compute(*[warm[n].data for n in sel], scheduler="synchronous")
     bar = _WindowProgress(nt) if progress else None
     try:
         for w in range(0, len(tchunks), window_chunks):

@@ -116,7 +116,7 @@ def checkpoint_dir(out: str | os.PathLike) -> Path:
 
 
 def _bar(progress: bool, **kw: Any) -> Any:
-    from tqdm.auto import tqdm  # noqa: PLC0415
+    from grandata.progress import tqdm  # noqa: PLC0415
 
     return tqdm(disable=not progress, dynamic_ncols=True, smoothing=0.05, mininterval=0.5, **kw)
 
@@ -180,7 +180,9 @@ def _prepare(scene: Scene, restart: Path, *, progress: bool, log: str | None) ->
     t0 = _time.perf_counter()
     bar = _bar(progress, total=None, desc=f"prepare {scene.name}", unit="phase",
                bar_format="{desc}: {postfix} [{elapsed}]")
-    report = (lambda s: bar.set_postfix_str(s, refresh=False)) if progress else (lambda s: None)
+    # refresh on every report (one per RELAX_CHECK_TIME of simulated time): the elapsed time
+    # and the phase's state (KE/PE, transient time) stay live during a long preparation
+    report = (lambda s: bar.set_postfix_str(s, refresh=True)) if progress else (lambda s: None)
     with bar, Layer.from_packing(scene, initial_packing(scene), log=log) as layer:
         if pr.compress_drag > 0:
             layer.set_drag(pr.compress_drag)
@@ -496,7 +498,11 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                 raise
             t_fin = _time.perf_counter()
             layer.close()  # free LAMMPS while the sink appends its last frames
-            sink.close()
+            from grandata.progress import ticker  # noqa: PLC0415
+
+            with ticker(f"simulate {scene.name}: writing the last frames and merging the parts "
+                        f"into {out.name}", enabled=progress):
+                sink.close()
             if timings is not None:
                 timings["record"] = t_fin - t_rec
                 timings["record_cpu"] = (_time.process_time() - c_rec - sink.finalize_cpu
