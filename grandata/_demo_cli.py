@@ -17,43 +17,48 @@ DEMO_SCENE = Path(__file__).resolve().parent / "scenes" / "demo.toml"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("grandata_demo"),
-                        help="output folder (default: ./grandata_demo)")
+    from grandata.cli_common import add_common
+
+    add_common(parser, output="DIR", default="grandata_demo", aliases=("--out",),
+               output_help="output folder (default: ./grandata_demo)",
+               force_help="recompute every stage (default: reuse the outputs that are up to "
+                          "date)")
     parser.add_argument("--scene", type=Path, default=DEMO_SCENE,
                         help="scene file (default: the packaged demo scene)")
     parser.add_argument("--frames", type=int, default=None,
                         help="record this many frames instead of the scene's (quick look)")
-    parser.add_argument("--force", action="store_true", help="recompute every stage")
     parser.add_argument("--check", action="store_true",
                         help="open the report in headless Chromium and check every figure "
                              "loaded (needs Debian's chromium)")
-    parser.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 def run(args: argparse.Namespace) -> int:
     from grandata import pipeline
 
     t0 = time.perf_counter()
-    results = pipeline.run(args.scene, args.out, force=args.force, quiet=args.quiet,
+    results = pipeline.run(args.scene, Path(args.output), force=args.force, quiet=args.quiet,
                            frames=args.frames)
     total = time.perf_counter() - t0
-    print("\nstage       seconds  reused  detail")
-    for r in results:
-        print(f"{r.name:<10} {r.seconds:8.1f}  {'yes' if r.reused else 'no ':<6}  {r.detail}")
-    print(f"{'total':<10} {total:8.1f}")
+    from grandata.cli_common import done, fail
+
+    if not args.quiet:
+        lines = ["", "stage       seconds  reused  detail"]
+        lines += [f"{r.name:<10} {r.seconds:8.1f}  {'yes' if r.reused else 'no ':<6}  {r.detail}"
+                  for r in results]
+        lines.append(f"{'total':<10} {total:8.1f}")
+        print("\n".join(lines), file=sys.stderr)
     report = next((r.path for r in results if r.name == "report"), None)
-    if report is not None:
-        print(f"\nreport: {report}")
-        if args.check:
-            from grandata.report.browser import check_report
+    written = [report] if report is not None else [r.path for r in results if r.path]
+    detail = f"{len(results)} stages, {sum(not r.reused for r in results)} computed"
+    if report is not None and args.check:
+        from grandata.report.browser import check_report
 
-            res = check_report(report, Path(report).with_name("screenshot.png"))
-            print(f"chromium: {res['loaded']}/{res['total']} figures loaded; "
-                  f"screenshot {res['screenshot']}")
-            if res["loaded"] != res["total"]:
-                return 1
-    return 0
-
+        res = check_report(report, Path(report).with_name("screenshot.png"))
+        detail += (f"; chromium: {res['loaded']}/{res['total']} figures loaded, screenshot "
+                   f"{res['screenshot']}")
+        if res["loaded"] != res["total"]:
+            return fail("demo", detail)
+    return done(args, written, detail)
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(run(argparse.ArgumentParser().parse_args()))

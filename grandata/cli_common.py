@@ -32,7 +32,7 @@ def start_clock() -> None:
 
 def add_common(parser: argparse.ArgumentParser, *, output: str = "OUT", required: bool = True,
                output_help: str | None = None, default: str | None = None,
-               aliases: Iterable[str] = ()) -> None:
+               aliases: Iterable[str] = (), force_help: str | None = None) -> None:
     """Add ``-o/--output``, ``--force`` and ``-q/--quiet`` to a verb's parser.
 
     ``aliases`` are older spellings of ``--output`` kept working (e.g. ``--out``).
@@ -43,7 +43,7 @@ def add_common(parser: argparse.ArgumentParser, *, output: str = "OUT", required
         kw["default"] = default
     parser.add_argument(*flags, help=output_help or f"output {output} (never an input)", **kw)
     parser.add_argument("--force", action="store_true",
-                        help="replace the output if it exists (default: refuse)")
+                        help=force_help or "replace the output if it exists (default: refuse)")
     parser.add_argument("-q", "--quiet", action="store_true",
                         help="no progress bars and no notes (errors are still printed)")
 

@@ -32,8 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(T_e^c, aftershock-adjusted counts, r_tp/r_fp, T_e^m, advance notice, classes). "
         "Writes the input dataset plus the event tables and analysis arrays."
     )
+    from grandata.cli_common import add_common
+
     parser.add_argument("input", metavar="NME.nc", help="NME dataset (measures + model outputs)")
-    parser.add_argument("-o", "--output", metavar="EVENTS.nc", required=True, help="output file (never the input)")
+    add_common(parser, output="EVENTS.nc")
     parser.add_argument("--scene", metavar="SCENE.toml", help="read defaults from the scene's [events] table")
     parser.add_argument("--keys", help="comma-separated NME keys to analyse (e.g. v_x,f_plr,uc_w2b0); default all nme_*")
     parser.add_argument("--v-l", type=float, dest="v_l", help="offline slip threshold v_l (default 2e-3)")
@@ -49,7 +51,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(0.1 v_x and f_plr, 0.4 w2b0; discount path only)",
     )
     parser.add_argument("--tables", metavar="DIR", help="also write the tidy tables as CSV files into DIR")
-    parser.add_argument("--force", action="store_true", help="replace OUTPUT if it exists")
 
 
 def _parse_grid(value: Any) -> Any:
@@ -82,6 +83,9 @@ def _scene_events(path: str) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata events``; return the exit code (0 ok, 1 bad input)."""
+    import warnings
+
+    from grandata.cli_common import done, fail, note
     from grandata.io import open_run, write_dataset
 
     from .analysis import analyze
@@ -105,11 +109,14 @@ def run(args: argparse.Namespace) -> int:
             keys = [k.strip() for k in keys.split(",") if k.strip()]
         opts["T_e"] = _parse_grid(opts.get("T_e"))
         ds = open_run(src, validate=False).load()
-        result = analyze(ds, keys, **opts)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = analyze(ds, keys, **opts)
+        for w in caught:
+            note(args, str(w.message))
         out = result.to_dataset(ds)
     except (ValueError, TypeError, KeyError, OSError) as exc:
-        print(f"grandata events: error: {exc}", file=sys.stderr)
-        return 1
+        return fail("events", exc)
 
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     cmd = "grandata events " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"grandata events {src} -o {dst}"
@@ -118,8 +125,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         write_dataset(out, dst, overwrite=args.force)  # atomic: DST.tmp, fsync, rename
     except (OSError, ValueError) as exc:
-        print(f"grandata events: error: {exc}", file=sys.stderr)
-        return 1
+        return fail("events", exc)
     if args.tables:
         tdir = Path(args.tables)
         tdir.mkdir(parents=True, exist_ok=True)
@@ -129,8 +135,10 @@ def run(args: argparse.Namespace) -> int:
             result.events[k].to_csv(tdir / f"events_{k}.csv")
             result.rates[k].to_csv(tdir / f"rates_{k}.csv")
     summary = result.summary()
-    print(f"{len(result.slips)} offline slips; online events at T_e^c per NME:")
-    cols = ["Te_c", "n_events", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a"]
-    print(summary[cols].to_string(float_format=lambda x: f"{x:.3g}"))
-    print(f"wrote {dst}")
-    return 0
+    if not args.quiet:
+        cols = ["Te_c", "n_events", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a"]
+        print(f"{len(result.slips)} offline slips; online events at T_e^c per NME:\n"
+              + summary[cols].to_string(float_format=lambda x: f"{x:.3g}"), file=sys.stderr)
+    written = [dst] + ([Path(args.tables)] if args.tables else [])
+    return done(args, written, f"{len(result.slips)} offline slips; NME keys "
+                               f"{', '.join(result.keys)}")

@@ -13,8 +13,6 @@ back to its default window, with a message.
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 import tomllib
 import warnings
 from pathlib import Path
@@ -28,14 +26,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "statsmodels UnobservedComponents; write the normalized model errors (NME). "
         "Default models: the paper's presets v_x (level + 2 harmonics, delta 0.6), f_plr "
         "(linear trend + 2 harmonics, delta 0.93), w2b0 (exponential + 2 harmonics, delta 0.67).")
+    from grandata.cli_common import add_common
+
     parser.add_argument("input", metavar="MEASURES.nc", help="measures dataset")
-    parser.add_argument("-o", "--output", metavar="NME.nc", required=True, help="output dataset (never the input)")
+    add_common(parser, output="NME.nc")
     parser.add_argument("--scene", metavar="SCENE.toml", help="take the models from the scene's [models.<measure>] tables")
     parser.add_argument("--only", metavar="NAMES", help="comma-separated measures to model (default: all with a model)")
     parser.add_argument("--paths", metavar="PATHS", help="comma-separated paths: dlm, uc (default: the scene's, else both)")
     parser.add_argument("--uc-fit-samples", type=int, default=5000, metavar="N",
                         help="stick samples used by the statsmodels MLE fit (default 5000)")
-    parser.add_argument("--force", action="store_true", help="replace OUTPUT if it exists")
 
 
 def scene_models(path: str | Path) -> dict[str, dict[str, Any]]:
@@ -56,22 +55,29 @@ def scene_models(path: str | Path) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _paths_of(spec: Any, default: tuple[str, ...]) -> tuple[str, ...]:
+    """The model paths of one spec: its own ``paths`` (scene tables), else ``default``."""
+    if isinstance(spec, dict) and spec.get("paths"):
+        return tuple(spec["paths"])
+    return tuple(default)
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``grandata models``."""
     import xarray as xr
 
     from grandata.models.dataset import default_specs, run_dataset
 
+    from grandata.cli_common import done, fail, note
+    from grandata.progress import tqdm
+
     src, dst = Path(args.input), Path(args.output)
     if not src.exists():
-        print(f"grandata models: {src}: no such file", file=sys.stderr)
-        return 1
+        return fail("models", f"{src}: no such file")
     if dst.resolve() == src.resolve():
-        print("grandata models: the output must not be the input", file=sys.stderr)
-        return 1
+        return fail("models", "the output must not be the input")
     if dst.exists() and not args.force:
-        print(f"grandata models: {dst} exists (use --force to replace it)", file=sys.stderr)
-        return 1
+        return fail("models", f"{dst}: exists (use --force to replace it)")
     try:
         ds = xr.open_dataset(src).load()
         specs: dict[str, Any] = scene_models(args.scene) if args.scene else {}
@@ -97,12 +103,19 @@ def run(args: argparse.Namespace) -> int:
                      for k, v in specs.items()}
         else:
             paths = ("dlm", "uc")
-        t0 = time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            out = run_dataset(ds, specs, paths=paths, uc_max_fit_samples=args.uc_fit_samples)
+            # one model (measure x path) at a time, under a bar: statsmodels' MLE fits take
+            # seconds each
+            jobs = [(m, p_) for m in specs for p_ in _paths_of(specs[m], paths)]
+            out = ds
+            for m, p_ in tqdm(jobs, desc="models", unit="model", disable=args.quiet):
+                spec = ({k: v for k, v in specs[m].items() if k != "paths"}
+                        if isinstance(specs[m], dict) else specs[m])
+                out = run_dataset(out, {m: spec}, paths={m: (p_,)},
+                                  uc_max_fit_samples=args.uc_fit_samples)
         for w in caught:
-            print(f"grandata models: note: {w.message}", file=sys.stderr)
+            note(args, str(w.message))
         ds.close()
         try:
             from grandata.io import write_dataset
@@ -113,9 +126,6 @@ def run(args: argparse.Namespace) -> int:
             out.to_netcdf(tmp)
             tmp.replace(dst)
     except (ValueError, TypeError, KeyError, FileExistsError) as exc:
-        print(f"grandata models: {exc}", file=sys.stderr)
-        return 1
+        return fail("models", exc)
     added = [v for v in out.data_vars if v not in ds.data_vars]
-    print(f"grandata models: wrote {dst}: {len(added)} variables ({', '.join(added)}) "
-          f"in {time.perf_counter() - t0:.1f} s")
-    return 0
+    return done(args, dst, f"{len(added)} variables ({', '.join(added)})")

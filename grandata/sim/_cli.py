@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -13,8 +12,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(compressed, relaxed, pre-sheared) state is cached by scene hash in "
         "$GRANDATA_CACHE or ~/.cache/grandata/states and reused; checkpoints for --resume "
         "are kept beside the output in RUN.nc.lammps/ until the run is complete.")
+    from grandata.cli_common import add_common
+
     parser.add_argument("scene", help="scene file (TOML), or a shipped scene: demo, paper")
-    parser.add_argument("-o", "--output", required=True, help="output RUN.nc (must not exist)")
+    add_common(parser, output="RUN.nc")
     parser.add_argument("--resume", action="store_true",
                         help="continue the interrupted run of RUN.nc from its last checkpoint")
     parser.add_argument("--frames", type=int, default=None,
@@ -34,19 +35,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "terminal and to RUN.warnings.jsonl, the measures, NME and events "
                              "to RUN.measures.nc, RUN.nme.nc, RUN.events.nc; implied by a "
                              "scene whose [store] frames is not \"all\"")
-    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata simulate``; 0 on success, 1 on a bad scene or a failed run."""
+    from pathlib import Path
+
+    from grandata.cli_common import done, fail
     from grandata.sim.engine import LammpsNotAvailable
     from grandata.sim.scene import SceneError, load_scene
 
     try:
         scene = load_scene(args.scene)
     except (SceneError, FileNotFoundError) as exc:
-        print(f"grandata simulate: {exc}", file=sys.stderr)
-        return 1
+        return fail("simulate", exc)
+    out_path = Path(args.output)
+    if args.force and not args.resume and out_path.exists():
+        out_path.unlink()  # --force: a finished run of that name is replaced
     from grandata.sim.driver import SimulationError, simulate
 
     live = None
@@ -56,31 +61,34 @@ def run(args: argparse.Namespace) -> int:
         try:
             live = live_config(scene)
         except ValueError as exc:
-            print(f"grandata simulate: {exc}", file=sys.stderr)
-            return 1
-    t0 = time.perf_counter()
+            return fail("simulate", exc)
     try:
         out = simulate(scene, args.output, frames=args.frames, resume=args.resume,
                        cache_dir=args.cache_dir, use_cache=not args.no_cache,
                        progress=not args.quiet, log=args.log, recorder=args.recorder,
                        live=live)
     except LammpsNotAvailable as exc:
-        print(f"grandata simulate: {exc}", file=sys.stderr)
-        return 1
+        return fail("simulate", exc)
     except (SimulationError, SceneError, FileExistsError, FileNotFoundError, ValueError) as exc:
-        print(f"grandata simulate: {exc}", file=sys.stderr)
-        return 1
+        if isinstance(exc, FileExistsError) and "exists" in str(exc) and not args.force:
+            exc = FileExistsError(f"{exc} (use --force to replace it)")
+        return fail("simulate", exc)
     except KeyboardInterrupt:
         print(f"grandata simulate: interrupted; the frames written so far are kept; continue "
               f"with: grandata simulate {args.scene} -o {args.output} --resume", file=sys.stderr)
         return 130
-    if not args.quiet:
-        print(f"wrote {out} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-        if live is not None:
-            from grandata.live import live_paths
+    import netCDF4
 
-            p = live_paths(out)
-            n = sum(1 for _ in open(p["warnings"], encoding="utf-8"))
-            print(f"live: {n} warnings in {p['warnings']}; measures, NME and events in "
-                  f"{p['measures'].name}, {p['nme'].name}, {p['events'].name}", file=sys.stderr)
-    return 0
+    with netCDF4.Dataset(out) as nc:
+        detail = (f"{len(nc.dimensions['time'])} frames, {len(nc.dimensions['particle'])} "
+                  f"particles")
+    written = [out]
+    if live is not None:
+        from grandata.live import live_paths
+
+        p = live_paths(out)
+        n = sum(1 for _ in open(p["warnings"], encoding="utf-8"))
+        detail += f"; live: {n} warnings"
+        written += [p["warnings"], p["measures"], p["nme"], p["events"]]
+        written = [w for w in written if Path(w).exists()]
+    return done(args, written, detail)
