@@ -1,17 +1,31 @@
-"""Write the notebooks of this folder from their cell sources (run after editing a cell).
+"""Write the notebooks of this folder from their cell sources, and execute them.
 
-The notebooks are executed by the test suite (``pytest`` runs them with nbmake) on a tiny
-run, so they never rot; ``GRANDATA_NOTEBOOK_FRAMES`` sets how many frames that run records.
+``python notebooks/make_notebooks.py`` writes the notebooks from the cells below;
+``python notebooks/make_notebooks.py --execute`` also runs them (nbclient, the inline
+backend) and saves their outputs in the files, figures included, so that a reader sees the
+plots without running anything. Run it after editing a cell (a test checks that the
+committed notebooks hold exactly these cells and one image per figure cell).
+
+* ``paper_analysis.ipynb`` -- the paper's analysis on a short demo run;
+* ``bring_your_own_data.ipynb`` -- a LAMMPS example grandata did not write (LAMMPS'
+  ``examples/pour/in.pour.2d``, at small size), dumped, ingested and analysed.
+
+The test suite executes both with nbmake; ``GRANDATA_NOTEBOOK_FRAMES`` sets how many frames
+the paper notebook's run records.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
+import argparse
+
 import nbformat as nbf
 
 HERE = Path(__file__).resolve().parent
 
-CELLS = [
+#: cell kinds: "md" (markdown), "code", "fig" (code that draws figures: tagged "figure",
+#: and the tests require an image output from it)
+PAPER_CELLS = [
 ("md", """# The paper's analysis, step by step
 
 This notebook follows Bretz, Kondic & Kramar, *Stochastic methods for slip prediction in a
@@ -30,16 +44,23 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import matplotlib
-matplotlib.use("Agg")  # figures are returned, and displayed by the notebook front end
+%matplotlib inline
 
 import grandata
 from grandata import measures, models, events
+from grandata.pipeline import fingerprint
 from grandata.report import figures
+from grandata.schema import load_schema
+from grandata.sim import load_scene
 
 FRAMES = int(os.environ.get("GRANDATA_NOTEBOOK_FRAMES", "25000"))
+# the cached run is keyed by everything it depends on (scene, frames, grandata and schema
+# versions): a file left by an older grandata or another scene is never reused
+KEY = fingerprint("notebook run", {**load_scene("demo").fingerprint_params(), "frames": FRAMES,
+                                   "grandata": grandata.__version__,
+                                   "schema": load_schema("raw")["version"]})
 RUN = Path(os.environ.get("GRANDATA_NOTEBOOK_RUN",
-                          Path(tempfile.gettempdir()) / f"grandata_notebook_{FRAMES}.nc"))"""),
+                          Path(tempfile.gettempdir()) / f"grandata_notebook_{KEY}.nc"))"""),
 ("md", """## 1. The run (sec. II.A)
 
 `grandata.sim.simulate` builds the LAMMPS set-up from a scene (here the packaged demo
@@ -50,7 +71,7 @@ state, and streams each output frame into a netCDF file of the raw schema."""),
     simulate("demo", RUN, frames=FRAMES, progress=False)
 run = grandata.open_run(RUN)          # lazy: dask chunks along time, sample-validated
 run"""),
-("code", """figures.fig1a_snapshot(run, frame=0)"""),
+("fig", """figures.fig1a_snapshot(run, frame=0)"""),
 ("md", """## 2. Measures (sec. II.B)
 
 `measures.compute` returns a lazy dataset: nothing is read or computed until `.load()`.
@@ -80,6 +101,17 @@ $|v_x| < v_s = 2.5\\times10^{-4}$; it ends when $|v_x|$ and its mean over the ne
 are both below $v_l$."""),
 ("code", """slips = events.offline_slips(meas.v_x)
 slips"""),
+("fig", """import matplotlib.pyplot as plt
+
+fig, axes = plt.subplots(4, 1, figsize=(8, 7), sharex=True, layout="constrained")
+for ax, name in zip(axes, ("v_x", "f_plr", "w2b0", "f_bc")):
+    ax.plot(meas[name].values, lw=0.5)
+    ax.set_ylabel(f"{name} ({meas[name].attrs.get('grandata_unit', '1')})")
+for s in slips["start"]:
+    for ax in axes:
+        ax.axvline(s, color="red", lw=0.5, alpha=0.5)
+axes[-1].set_xlabel("t (outputs)")
+fig.suptitle("the measures; red: offline slip starts (sec. II.C.1)");"""),
 ("md", """## 4. Models and NME (sec. II.C.2–3)
 
 The paper's three models as presets: $v_x$ (2 harmonics + level, $\\delta = 0.6$), $f_{plr}$
@@ -91,7 +123,7 @@ UnobservedComponents."""),
     print(m, models.preset(m))
 nme = models.run_dataset(meas, {m: m for m in ("v_x", "f_plr", "w2b0")})
 [v for v in nme.data_vars if v.startswith("nme_")]"""),
-("code", """stick = models.dataset.stick_from_offline_slips(nme)
+("fig", """stick = models.dataset.stick_from_offline_slips(nme)
 for v in ("nme_v_x", "nme_f_plr", "nme_w2b0"):
     print(v, models.diagnostics(nme[v].values, stick, burn_in=100))
 models.plot_diagnostics(nme.nme_v_x.values, stick, burn_in=100, title="NME of v_x (DLM)")"""),
@@ -107,7 +139,7 @@ an.summary()"""),
 ("code", """figs, skipped = figures.all_figures(an, run=run)
 print("drawn:", list(figs))
 print("skipped:", skipped)"""),
-("code", """from IPython.display import display
+("fig", """from IPython.display import display
 
 for stem in ("fig07_detection_counts", "fig09_rates", "fig12_advance_notice"):
     if stem in figs:          # a figure the run has no data for is skipped, with its reason
@@ -124,15 +156,214 @@ print(out)"""),
 ]
 
 
-def build() -> None:
+BYOD_CELLS = [
+("md", """# Bring your own data: a LAMMPS example grandata did not write
+
+grandata is not tied to its own simulation. Any 2D DEM run whose particles and contacts
+LAMMPS can dump goes through the same measures and models. Here the run is one of LAMMPS'
+own granular examples, `examples/pour/in.pour.2d` (granular disks poured into a container,
+Hertzian contacts with history, container walls made by `fix wall/gran`), at small size:
+300 disks in a box 30 wide instead of 1,000 in 100. After they settle, gravity is tilted
+so that the pile slumps against the right wall: its force network reorganizes, which is
+what the measures see.
+
+There is **no top wall and no spring** here: grandata ingests the run anyway, computes
+what the data allows ($f_{plr}$, W2B0, $f_{bc}$) and says what it leaves out and why
+($v_x$ needs a top wall)."""),
+("code", """import tempfile
+import warnings
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+%matplotlib inline
+
+import grandata
+from grandata import events, measures, models
+from grandata.io.lammps_dump import ingest_lammps
+from grandata.sim.engine import new_instance   # LAMMPS' Python module, libmpi loaded first
+
+WORK = Path(tempfile.mkdtemp(prefix="grandata_byod_"))
+EVERY, FRAMES = 40, 600"""),
+("md", """## 1. Run the LAMMPS example and dump it
+
+The input below is `in.pour.2d` with three changes: a smaller box and fewer particles; a
+tilted gravity once they have settled; and, for the recorded part, the two dumps grandata
+reads -- the atoms (`dump custom`) and the contacts (`compute property/local` +
+`compute pair/local` in a `dump local`), exactly as `grandata.io.lammps_dump` documents."""),
+("code", """pour_2d = f\"\"\"
+dimension       2
+atom_style      sphere
+boundary        f fm p
+newton          off
+comm_modify     vel yes
+region          reg block 0 30 0 40 -0.5 0.5 units box
+create_box      1 reg
+neighbor        0.2 bin
+neigh_modify    delay 0
+pair_style      gran/hertz/history 4000.0 NULL 100.0 NULL 0.5 0
+pair_coeff      * *
+timestep        0.001
+fix             1 all nve/sphere
+fix             2 all gravity 1.0 spherical 0.0 -180.0
+fix             xwalls all wall/gran hertz/history 4000.0 NULL 100.0 NULL 0 1 xplane 0 30
+fix             ywalls all wall/gran hertz/history 4000.0 NULL 100.0 NULL 0 1 yplane 0 NULL
+region          slab block 1.0 29.0 30 34.5 -0.5 0.5 units box
+fix             ins all pour 300 1 4767548 vol 0.4 10 diam range 0.5 1.0 region slab
+fix             3 all enforce2d
+thermo_modify   lost error
+run             20000
+unfix           ins
+# tilt gravity by 30 degrees: the pile slumps towards the right wall
+unfix           2
+fix             2 all gravity 1.0 vector 0.5 -0.866 0.0
+compute         forces all pair/local force p4 cutoff radius
+compute         pairs  all property/local patom1 patom2 cutoff radius
+dump            atoms    all custom {EVERY} {WORK}/atoms.dump id type radius x y vx vy omegaz
+dump            contacts all local  {EVERY} {WORK}/contacts.dump c_pairs[1] c_pairs[2] c_forces[1] c_forces[2]
+dump_modify     atoms    format float %.17g
+dump_modify     contacts format float %.17g
+run             {EVERY * (FRAMES - 1)}
+\"\"\"
+lmp = new_instance()
+try:
+    lmp.commands_string(pour_2d)
+    print(lmp.get_natoms(), "disks;", lmp.version())
+finally:
+    lmp.close()"""),
+("md", """## 2. Ingest
+
+One type of disk, all of them "system" particles (role 0): `types={1: 0}`. The container
+walls are `fix wall/gran`, not particles, so the run has no wall particles at all; the
+box is not periodic in x. `dt` is the example's time step; the time unit is LAMMPS' `lj`
+time, so the paper's SI scales do not apply: we say so in the file's attributes.
+
+The example's contact law has no `limit_damping`, so its damping can make a normal force
+slightly attractive; grandata refuses such forces unless asked (`clip_attractive=True`
+stores `max(fn, 0)`), because a negative force on a force-network edge has no meaning
+for the measures."""),
+("code", """run_path = WORK / "pour.nc"
+ingest_lammps(WORK / "atoms.dump", WORK / "contacts.dump", run_path, types={1: 0},
+              clip_attractive=True,
+              attrs={"dt": 0.001, "source": "LAMMPS examples/pour/in.pour.2d (small, tilted)",
+                     "grandata_unit_d": "1 1", "grandata_unit_m": "1 1",
+                     "grandata_unit_tau_c": "1 1"})
+run = grandata.open_run(run_path)
+for note in grandata.schema.notes(run):
+    print("note:", note)
+run"""),
+("fig", """from grandata.report import figures
+
+figures.fig1a_snapshot(run, frame=0)"""),
+("md", """## 3. Measures: what the data allows
+
+The default measures are `v_x, wall_x, f_plr, w2b0, f_bc, n_contacts`; without a top wall
+`v_x` and `wall_x` cannot be computed, and `compute` says so (a warning, and the attribute
+`grandata_left_out`)."""),
+("code", """with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    meas = measures.compute(run).load()
+for w in caught:
+    print(type(w.message).__name__, ":", w.message)
+for name in meas.data_vars:
+    print(f"{name}: finite in {int(np.isfinite(meas[name].values).sum())} of {meas.sizes['time']} frames")
+meas"""),
+("fig", """fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True, layout="constrained")
+for ax, name in zip(axes, ("f_plr", "w2b0", "f_bc")):
+    ax.plot(meas.time.values, meas[name].values, lw=0.7)
+    ax.set_ylabel(name)
+axes[-1].set_xlabel("t (LAMMPS lj time)")
+fig.suptitle("force-network measures of the slumping pile");"""),
+("md", """## 4. Models and their normalized errors
+
+The paper's presets for the measures present ($f_{plr}$: 2 harmonics + linear trend,
+W2B0: 2 harmonics + exponential level), on both paths. Without $v_x$ there are no offline
+slips to pick stick windows from, so the statsmodels fit uses its default window (a
+warning says so)."""),
+("code", """with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    nme = models.run_dataset(meas)
+for w in caught:
+    print(type(w.message).__name__, ":", w.message)
+[v for v in nme.data_vars if v.startswith("nme_")]"""),
+("md", """## 5. Online events
+
+The threshold detector and the $T_e$ scan need only the NME. What needs offline slips
+(matching, rates, advance notice) is left out, and the warning names it.
+
+$f_{plr}$ is NaN where the differential force network does not connect the left and the
+right wall (a NaN is "does not percolate", never a silent 0): in this container that is
+most frames, so its NME has too few values for a scan. W2B0 is defined in every frame
+pair; we analyse its NME on both model paths."""),
+("code", """with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    an = events.analyze(nme, keys=["w2b0", "uc_w2b0"], burn_in=50)
+for w in caught:
+    print(type(w.message).__name__, ":", w.message)
+an.summary()[["Te_c", "n_events"]]"""),
+("fig", """fig, axes = plt.subplots(2, 1, figsize=(8, 5), layout="constrained")
+for ax, key in zip(axes, ("w2b0", "uc_w2b0")):
+    e = np.abs(nme[f"nme_{key}"].values)
+    ax.semilogy(e, lw=0.6, color="k")
+    ax.axhline(an.Te_c[key], color="red", lw=0.8, label=f"$T_e^c$ = {an.Te_c[key]:.3g}")
+    for _, ev in an.events[key].iterrows():
+        ax.axvspan(ev["start"], ev["end"], color="orange", alpha=0.3)
+    ax.set_ylabel(f"|NME| of {key}")
+    ax.legend(loc="upper right", fontsize="small")
+axes[-1].set_xlabel("t (outputs)")
+fig.suptitle("online events at $T_e^c$ (orange)");"""),
+("md", """## 6. Take it to OVITO, ASE or MDAnalysis
+
+`grandata export` (or `grandata.io.export.export_run`) writes the run for the tools people
+look at particles with; the contacts come along as a LAMMPS `dump local` that OVITO loads
+as bonds."""),
+("code", """from grandata.io.export import export_run
+
+print(export_run(run_path, WORK / "pour.extxyz", "extxyz", frames="0:50"))
+import matplotlib
+assert "inline" in matplotlib.get_backend(), matplotlib.get_backend()  # figures shown inline"""),
+]
+
+NOTEBOOKS = {"paper_analysis.ipynb": PAPER_CELLS, "bring_your_own_data.ipynb": BYOD_CELLS}
+
+
+def notebook(cells: list[tuple[str, str]]) -> nbf.NotebookNode:
+    """A notebook of the given cells (figure cells tagged ``figure``)."""
     nb = nbf.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
                                  "language": "python"}
-    for kind, src in CELLS:
-        nb.cells.append(nbf.v4.new_markdown_cell(src) if kind == "md"
-                        else nbf.v4.new_code_cell(src))
-    nbf.write(nb, HERE / "paper_analysis.ipynb")
+    for kind, src in cells:
+        if kind == "md":
+            nb.cells.append(nbf.v4.new_markdown_cell(src))
+        else:
+            cell = nbf.v4.new_code_cell(src)
+            if kind == "fig":
+                cell.metadata["tags"] = ["figure"]
+            nb.cells.append(cell)
+    return nb
+
+
+def build(execute: bool = False, names: list[str] | None = None, timeout: int = 1800) -> None:
+    """Write the notebooks; with ``execute``, run them and keep their outputs."""
+    for name, cells in NOTEBOOKS.items():
+        if names and name not in names:
+            continue
+        nb = notebook(cells)
+        if execute:
+            from nbclient import NotebookClient
+
+            NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                           resources={"metadata": {"path": str(HERE)}}).execute()
+            for cell in nb.cells:  # outputs are what a reader sees; timings are noise
+                cell.metadata.pop("execution", None)
+        nbf.write(nb, HERE / name)
+        print(f"wrote {HERE / name}{' (executed)' if execute else ''}")
 
 
 if __name__ == "__main__":
-    build()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--execute", action="store_true",
+                    help="run the notebooks and save their outputs (figures included)")
+    ap.add_argument("names", nargs="*", help="notebooks to write (default: all)")
+    a = ap.parse_args()
+    build(execute=a.execute, names=a.names or None)
