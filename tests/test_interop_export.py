@@ -142,3 +142,23 @@ def test_frames_selection_and_refusals(short_demo: Path, tmp_path: Path) -> None
     meas = subprocess.run(cmd[:4] + [str(short_demo / "measures.nc")] + cmd[5:] + ["--force"],
                           capture_output=True, text=True)
     assert meas.returncode == 1 and "not a raw run" in meas.stderr
+
+
+def test_velocities_go_along_when_the_run_stores_them(tmp_path: Path) -> None:
+    """A run with vx, vy (the tiny hand-made run): ASE and OVITO read them back."""
+    ase_io = pytest.importorskip("ase.io")
+    from _io_helpers import tiny_frames, write_tiny_run
+    from grandata.io.export import export_run
+
+    run = write_tiny_run(tmp_path / "tiny.nc")
+    (xyz,) = export_run(run, tmp_path / "tiny.extxyz", "extxyz")
+    frames = ase_io.read(str(xyz), index=":")
+    want = tiny_frames()
+    assert len(frames) == len(want)
+    for got, f in zip(frames, want):
+        np.testing.assert_array_equal(got.arrays["velo"][:, 0], f["vx"])
+        np.testing.assert_array_equal(got.arrays["velo"][:, 1], f["vy"])
+    io = pytest.importorskip("ovito.io")
+    amber = export_run(run, tmp_path / "tiny_amber.nc", "amber-nc")[0]
+    d = io.import_file(str(amber)).compute(3)
+    np.testing.assert_allclose(np.asarray(d.particles["Velocity"])[:, 0], want[3]["vx"], rtol=1e-7)

@@ -208,6 +208,11 @@ def _static(ds: Any) -> dict[str, Any]:
             "ybounds": _y_bounds(ds), "zhalf": float(np.max(ds["radius"].values))}
 
 
+def _velocity(fr: Any, n: int) -> list[np.ndarray]:
+    """vx, vy and vz = 0 of a frame (runs that store particle velocities)."""
+    return [np.asarray(fr["vx"].values), np.asarray(fr["vy"].values), np.zeros(n)]
+
+
 def _step_of(ds: Any, fr: Any) -> int:
     dt = float(ds.attrs.get("dt", 0) or 0)
     t = float(fr["time"].values)
@@ -238,7 +243,7 @@ def _write_extxyz(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], 
                      f"Time={float(fr['time'].values)!r} frame={f} comment=\"{note}\"\n")
             data = [x, y, np.zeros(n), st["radius"], st["type"], st["role"]]
             if st["velocities"]:
-                data += [np.asarray(fr["vx"].values), np.asarray(fr["vy"].values), np.zeros(n)]
+                data += _velocity(fr, n)
             data += [fsum, coord]
             np.savetxt(fh, np.column_stack(data), fmt=row)
             tick(1)
@@ -265,7 +270,7 @@ def _write_lammps(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], 
             data = [ids, st["type"], st["radius"], np.asarray(fr["x"].values),
                     np.asarray(fr["y"].values), np.zeros(n)]
             if st["velocities"]:
-                data += [np.asarray(fr["vx"].values), np.asarray(fr["vy"].values), np.zeros(n)]
+                data += _velocity(fr, n)
             data += [st["role"], fsum, coord]
             np.savetxt(fa, np.column_stack(data), fmt=fmt_row)
             fc.write(f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ENTRIES\n{ci.size}\n{box}"
@@ -340,8 +345,7 @@ def _write_amber(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], A
             co_[k] = [0.0, ylo, -zh]
             ca[k] = [90.0, 90.0, 90.0]
             if st["velocities"]:
-                vel[k] = np.column_stack([np.asarray(fr["vx"].values),
-                                          np.asarray(fr["vy"].values), np.zeros(n)])
+                vel[k] = np.column_stack(_velocity(fr, n))
             _, _, _, fsum, coord = _network(fr, n)
             fs[k] = fsum
             co[k] = coord
