@@ -79,9 +79,11 @@ def run(args: argparse.Namespace) -> int:
         return 130
     import netCDF4
 
-    with netCDF4.Dataset(out) as nc:
-        detail = (f"{len(nc.dimensions['time'])} frames, {len(nc.dimensions['particle'])} "
-                  f"particles")
+    detail = ""
+    if Path(out).exists():
+        with netCDF4.Dataset(out) as nc:
+            detail = (f"{len(nc.dimensions['time'])} frames stored, "
+                      f"{len(nc.dimensions['particle'])} particles")
     written = [out]
     if live is not None:
         from grandata.live import live_paths
