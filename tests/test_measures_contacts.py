@@ -33,8 +33,8 @@ def test_v_x_and_wall_x_by_hand(hand_run) -> None:
     out = M.compute(hand_run, ["v_x", "wall_x"]).load()
     np.testing.assert_array_equal(out["v_x"].values, [0.0, 2e-3, -1e-4, 5e-4])
     np.testing.assert_array_equal(out["wall_x"].values, [10.0, 10.02, 10.019, 10.024])
-    assert out["v_x"].attrs["units"] == "d tau_c-1"
-    assert out["wall_x"].attrs["units"] == "d"
+    assert out["v_x"].attrs["units"] == "1" and out["v_x"].attrs["grandata_unit"] == "d tau_c-1"
+    assert out["wall_x"].attrs["units"] == "1" and out["wall_x"].attrs["grandata_unit"] == "d"
 
 
 def test_broken_contact_force_single_frame() -> None:

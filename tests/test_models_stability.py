@@ -131,7 +131,9 @@ def test_dataarray_input_keeps_time_and_units():
                       attrs={"units": "d/tau_c"})
     ds = run(da, "v_x")
     assert np.array_equal(ds.time.values, da.time.values)
-    assert ds.f.attrs["units"] == "d/tau_c" and ds.q.attrs["units"] == "(d/tau_c)^2"
+    # the paper's units, however spelled, come out CF: units "1" + grandata_unit
+    assert ds.f.attrs["units"] == "1" and ds.f.attrs["grandata_unit"] == "d tau_c-1"
+    assert ds.q.attrs["units"] == "1" and ds.q.attrs["grandata_unit"] == "d2 tau_c-2"
     for v in ds.data_vars:
         assert "units" in ds[v].attrs and "long_name" in ds[v].attrs
     assert ds.attrs["measure"] == "v_x" and ds.attrs["trend"] == "level"
