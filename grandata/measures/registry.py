@@ -142,8 +142,6 @@ REGISTRY: dict[str, Measure] = {
         ),
         Measure(
             name="v_y",
-            long_name="top-wall y velocity",
-            units="d tau_c-1",
             units_from="wall_vy",
             method="raw wall_vy (top-wall centre-of-mass y velocity) at the output times",
             kernel=wall.v_y_frames,
