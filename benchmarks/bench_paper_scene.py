@@ -66,6 +66,10 @@ READINGS: dict[str, tuple[str, dict[str, Any], int]] = {
                   "of ours", {"protocol": {"output_every": 100}}, 20_000),
     "wall_1m": ("top wall of total mass 1 m instead of 50 m", {"geometry": {"wall_mass": 1.0}},
                 50_000),
+    "wall_1m_out_100dt": ("top wall of 1 m and one output every 100 steps (2 tau_c): the wall "
+                          "swings on the spring with period 2 pi sqrt(M/k_s) = 55 tau_c = 28 "
+                          "outputs", {"geometry": {"wall_mass": 1.0},
+                                      "protocol": {"output_every": 100}}, 20_000),
     "p_kn": ("p in units of k_n (force per length p k_n = 0.104, 5.2x the load)",
              {"loading": {"pressure_unit": "k_n"}}, 50_000),
     "gamma_t_0": ("no tangential damping (gamma_t = 0; normal damping only)",
@@ -333,6 +337,46 @@ def figure(path: Path) -> None:
     plt.close(fig)
 
 
+def traces(path: Path) -> None:
+    """v_x and wall x over 2,000 and 10,000 outputs of every reading (the paper's figs. 1b, 2)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    rows = [json.loads(p.read_text()) for p in sorted(OUT.glob("*.json"))]
+    order = {k: i for i, k in enumerate(READINGS)}
+    rows.sort(key=lambda r: order.get(r["reading"], 99))
+    rows = [r for r in rows if (scratch() / r["reading"] / "measures.nc").exists()]
+    if not rows:
+        return
+    fig, axs = plt.subplots(len(rows), 3, figsize=(15, 2.2 * len(rows)), squeeze=False)
+    for ax, r in zip(axs, rows):
+        ds = xr.load_dataset(scratch() / r["reading"] / "measures.nc")
+        vx, wx = ds["v_x"].values, ds["wall_x"].values
+        n = min(10_000, vx.size)
+        ax[0].plot(wx[:n] - wx[0], lw=0.8)
+        ax[0].set_ylabel(r["reading"], fontsize=8)
+        ax[1].plot(vx[:n], lw=0.4)
+        ax[1].axhline(V_L, color="r", lw=0.6)
+        ax[1].set_ylim(-0.004, 0.01)
+        # 300 outputs of the longest stick, from its middle
+        from grandata.events import offline_slips
+        from grandata.events.regime import stick_windows
+
+        w = stick_windows(offline_slips(vx, V_L, V_S, WINDOW), vx.size)
+        a, b = w[np.argmax(w[:, 1] - w[:, 0])]
+        mid = (a + b) // 2
+        ax[2].plot(np.arange(mid, min(mid + 300, vx.size)), vx[mid:mid + 300], lw=0.8)
+    axs[0, 0].set_title("wall x - x(0) (d), first 10,000 outputs")
+    axs[0, 1].set_title("v_x (d/tau_c), first 10,000 outputs; red: v_l")
+    axs[0, 2].set_title("v_x, 300 outputs in the middle of the longest stick")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("readings", nargs="*")
@@ -359,8 +403,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{ {m: round(v['omega'], 4) for m, v in obs['frequency'].items()} }", flush=True)
     if a.table or not names:
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "paper_scene.md").write_text(table() + "\n![stick-window spectra](paper_scene_spectra.png)\n")
+        (RESULTS / "paper_scene.md").write_text(table() + "\n![stick-window spectra](paper_scene_spectra.png)\n\n![traces](paper_scene_traces.png)\n")
         figure(RESULTS / "paper_scene_spectra.png")
+        traces(RESULTS / "paper_scene_traces.png")
         rows = [json.loads(p.read_text()) for p in sorted(OUT.glob("*.json"))]
         for r in rows:
             r.pop("spectra", None)
