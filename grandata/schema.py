@@ -13,6 +13,10 @@ first ``n_contacts`` slots hold real contacts (ids in range, ``i != j``, ``i < j
 ``(i, j)``, ``fn``/``ft`` finite and ``>= 0``) and the other slots hold the fill values
 (``-1`` and NaN). With ``full=False`` the per-frame checks run on a sample of frames (the
 first and last chunk) instead of all of them.
+
+The schema also says what a grandata file *is* on disk, so this module holds the one opener
+of grandata files (:func:`open_file`: a finished file, or the ``RUN.nc.parts/`` folder of an
+unfinished run, :func:`parts_dir`); :mod:`grandata.io` builds on it and never the other way.
 """
 from __future__ import annotations
 
@@ -28,7 +32,8 @@ if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only t
     import xarray as xr
 
 __all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind",
-           "max_contacts", "notes", "TOP_WALL_VARS", "SPRING_VARS"]
+           "max_contacts", "notes", "TOP_WALL_VARS", "SPRING_VARS",
+           "parts_dir", "resolve_path", "open_file", "fills_to_encoding", "ENGINE", "UNMASKED"]
 
 #: raw variables that exist only when the run has a top wall (role 2) / a spring
 TOP_WALL_VARS = ("wall_x", "wall_y", "wall_vx", "wall_vy")
@@ -103,10 +108,106 @@ def schema_kind(ds: xr.Dataset, file: str | None = None) -> str:
     return kind
 
 
-def _open_for_validation(path: Path) -> xr.Dataset:
-    from grandata.io.netcdf import open_run  # local import: io depends on schema
+# ---------------------------------------------------------------------------- opening
+#: the netCDF engine every grandata file is read and written with
+ENGINE = "netcdf4"
+#: integer contact ids keep their fill value -1 (no CF masking into NaN floats)
+UNMASKED = {"contact_i": False, "contact_j": False}
 
-    return open_run(path, validate=False)
+
+def parts_dir(path: str | os.PathLike) -> Path:
+    """Folder holding the part files of an unfinished run written to ``path``.
+
+    An unfinished run is ``RUN.nc.parts/static.nc`` (per-particle variables, attributes)
+    plus one ``part-NNNNNN.nc`` per completed chunk of frames (see :mod:`grandata.io.writer`).
+    """
+    p = Path(path)
+    return p.with_name(p.name + ".parts")
+
+
+def resolve_path(path: str | os.PathLike) -> tuple[Path, bool]:
+    """The file to open for ``path`` and whether it is the parts folder of an unfinished run."""
+    p = Path(path)
+    if p.is_dir() and p.name.endswith(".parts"):
+        return p, True
+    if p.exists():
+        return p, False
+    if parts_dir(p).exists():
+        return parts_dir(p), True
+    raise FileNotFoundError(f"{p}: no such file (and no unfinished run {parts_dir(p)})")
+
+
+def _check_netcdf(path: Path) -> None:
+    """Raise SchemaError if ``path`` is not a readable netCDF/HDF5 file."""
+    import netCDF4  # noqa: PLC0415
+
+    try:
+        with netCDF4.Dataset(path):
+            pass
+    except (OSError, RuntimeError) as exc:
+        size = path.stat().st_size if path.exists() else 0
+        raise SchemaError(f"not a readable netCDF file ({size} bytes; truncated or another "
+                          f"format?): {exc}", file=str(path)) from None
+
+
+def fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
+    """Move the unmasked ids' ``_FillValue`` from attrs to encoding (no data is read)."""
+    for name in UNMASKED:
+        if name in ds.variables and "_FillValue" in ds[name].attrs:
+            ds[name].encoding["_FillValue"] = ds[name].attrs.pop("_FillValue")
+    return ds
+
+
+def _open_one(path: Path, chunks: Any) -> xr.Dataset:
+    import xarray as xr  # noqa: PLC0415
+
+    _check_netcdf(path)
+    try:
+        ds = xr.open_dataset(path, engine=ENGINE, chunks=chunks, mask_and_scale=UNMASKED,
+                             decode_times=False)
+    except Exception as exc:  # xarray raises many types on broken files
+        raise SchemaError(f"cannot be opened by xarray: {exc}", file=str(path)) from None
+    return fills_to_encoding(ds)
+
+
+def _open_parts(folder: Path, chunks: Any) -> xr.Dataset:
+    import xarray as xr  # noqa: PLC0415
+
+    static = folder / "static.nc"
+    if not static.exists():
+        raise SchemaError("unfinished run without its static.nc (not a grandata parts "
+                          "folder?)", file=str(folder))
+    parts = sorted(folder.glob("part-*.nc"))
+    st = _open_one(static, None).load()
+    attrs = {k: v for k, v in st.attrs.items() if not k.startswith("_writer_")}
+    if not parts:
+        raise SchemaError("unfinished run with no completed chunk yet (0 frames)",
+                          file=str(folder))
+    pieces = [_open_one(p, chunks) for p in parts]
+    ds = xr.concat(pieces, dim="time", data_vars="minimal", coords="minimal",
+                   compat="override", join="exact", combine_attrs="override")
+    ds = xr.merge([ds, st], compat="override", combine_attrs="override")
+    ds.attrs = attrs
+    ds.attrs["grandata_partial"] = 1
+    ds.encoding["source"] = str(folder)
+    return ds
+
+
+def open_file(target: Path, chunks: Any = None, *, partial: bool = False) -> xr.Dataset:
+    """Open one grandata file (or, ``partial=True``, the parts folder of an unfinished run)
+    as xarray does, with grandata's conventions (no time decoding, contact ids unmasked).
+
+    This is the one opener of grandata files; :func:`grandata.io.open_run` adds chunking
+    and validation on top of it.
+    """
+    return _open_parts(target, chunks) if partial else _open_one(target, chunks)
+
+
+def _open_for_validation(path: Path) -> xr.Dataset:
+    target, partial = resolve_path(path)
+    ds = open_file(target, {}, partial=partial)
+    ds.encoding.setdefault("source", str(target))
+    return ds
 
 
 def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,

@@ -15,82 +15,14 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
-import netCDF4
 import numpy as np
 import xarray as xr
 
-from grandata.schema import SchemaError, validate as _validate
-from grandata.io.writer import parts_dir, _fsync_dir, _fsync_file
+from grandata.io.atomic import fsync_dir, fsync_file
+from grandata.schema import ENGINE, UNMASKED, fills_to_encoding, open_file, resolve_path
+from grandata.schema import validate as _validate
 
 __all__ = ["open_run", "write_dataset", "default_encoding"]
-
-_ENGINE = "netcdf4"
-
-
-def _check_netcdf(path: Path) -> None:
-    """Raise SchemaError if ``path`` is not a readable netCDF/HDF5 file."""
-    try:
-        with netCDF4.Dataset(path):
-            pass
-    except (OSError, RuntimeError) as exc:
-        size = path.stat().st_size if path.exists() else 0
-        raise SchemaError(f"not a readable netCDF file ({size} bytes; truncated or another "
-                          f"format?): {exc}", file=str(path)) from None
-
-
-#: integer contact ids keep their fill value -1 (no CF masking into NaN floats)
-_UNMASKED = {"contact_i": False, "contact_j": False}
-
-
-def _open_one(path: Path, chunks: Any) -> xr.Dataset:
-    _check_netcdf(path)
-    try:
-        ds = xr.open_dataset(path, engine=_ENGINE, chunks=chunks, mask_and_scale=_UNMASKED,
-                             decode_times=False)
-    except Exception as exc:  # xarray raises many types on broken files
-        raise SchemaError(f"cannot be opened by xarray: {exc}", file=str(path)) from None
-    return _fills_to_encoding(ds)
-
-
-def _fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
-    """Move the unmasked ids' ``_FillValue`` from attrs to encoding (no data is read)."""
-    for name in _UNMASKED:
-        if name in ds.variables and "_FillValue" in ds[name].attrs:
-            ds[name].encoding["_FillValue"] = ds[name].attrs.pop("_FillValue")
-    return ds
-
-
-def _open_parts(folder: Path, chunks: Any) -> xr.Dataset:
-    static = folder / "static.nc"
-    if not static.exists():
-        raise SchemaError("unfinished run without its static.nc (not a grandata parts "
-                          "folder?)", file=str(folder))
-    parts = sorted(folder.glob("part-*.nc"))
-    st = _open_one(static, None).load()
-    attrs = {k: v for k, v in st.attrs.items() if not k.startswith("_writer_")}
-    if not parts:
-        raise SchemaError("unfinished run with no completed chunk yet (0 frames)",
-                          file=str(folder))
-    pieces = [_open_one(p, chunks) for p in parts]
-    ds = xr.concat(pieces, dim="time", data_vars="minimal", coords="minimal",
-                   compat="override", join="exact", combine_attrs="override")
-    ds = xr.merge([ds, st], compat="override", combine_attrs="override")
-    ds.attrs = attrs
-    ds.attrs["grandata_partial"] = 1
-    ds.encoding["source"] = str(folder)
-    return ds
-
-
-def _resolve(path: str | os.PathLike) -> tuple[Path, bool]:
-    p = Path(path)
-    if p.is_dir() and p.name.endswith(".parts"):
-        return p, True
-    if p.exists():
-        return p, False
-    if parts_dir(p).exists():
-        return parts_dir(p), True
-    raise FileNotFoundError(f"{p}: no such file (and no unfinished run {parts_dir(p)})")
-
 
 def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = None, *,
              validate: bool | str = "sample") -> xr.Dataset:
@@ -113,14 +45,14 @@ def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = N
     xarray.Dataset
         Dask-backed. ``ds.encoding["source"]`` names the file.
     """
-    target, partial = _resolve(path)
+    target, partial = resolve_path(path)
     if isinstance(chunks, int):
         xchunks: Any = {"time": chunks}
     elif chunks is None:
         xchunks = {}  # the engine's preferred (on-disk) chunks
     else:
         xchunks = dict(chunks)
-    ds = _open_parts(target, xchunks) if partial else _open_one(target, xchunks)
+    ds = open_file(target, xchunks, partial=partial)
     ds.encoding.setdefault("source", str(target))
     if validate == "full":
         _validate(ds, full=True)
@@ -142,9 +74,9 @@ def _validate_sample(target: Path, lazy: xr.Dataset, partial: bool) -> None:
         with dask.config.set(scheduler="synchronous"):
             _validate(lazy, full=False)
         return
-    with xr.open_dataset(target, engine=_ENGINE, decode_times=False,
-                         mask_and_scale=_UNMASKED) as eager:
-        eager = _fills_to_encoding(eager)
+    with xr.open_dataset(target, engine=ENGINE, decode_times=False,
+                         mask_and_scale=UNMASKED) as eager:
+        eager = fills_to_encoding(eager)
         eager.encoding["source"] = str(target)
         _validate(eager, full=False)
 
@@ -200,14 +132,14 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = 
             from dask.diagnostics import ProgressBar
 
             with ProgressBar():
-                ds.to_netcdf(tmp, engine=_ENGINE, encoding=enc)
+                ds.to_netcdf(tmp, engine=ENGINE, encoding=enc)
         else:
-            ds.to_netcdf(tmp, engine=_ENGINE, encoding=enc)
+            ds.to_netcdf(tmp, engine=ENGINE, encoding=enc)
     except BaseException:
         if tmp.exists():
             tmp.unlink()
         raise
-    _fsync_file(tmp)
+    fsync_file(tmp)
     os.replace(tmp, path)
-    _fsync_dir(path.parent)
+    fsync_dir(path.parent)
     return path

@@ -32,7 +32,8 @@ import netCDF4
 import numpy as np
 
 from grandata import units as _units
-from grandata.schema import load_schema
+from grandata.io.atomic import atomic_replace
+from grandata.schema import load_schema, parts_dir
 
 __all__ = ["RunWriter", "parts_dir", "OPTIONAL_VARIABLES"]
 
@@ -43,37 +44,6 @@ _WALL_FRAME = ("wall_x", "wall_y", "wall_vx", "wall_vy", "spring_x")
 _CONTACT_FRAME = ("contact_i", "contact_j", "fn", "ft")
 _COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
 _MERGE_CACHE_BYTES = 4 * 2**20
-
-
-def parts_dir(path: str | os.PathLike) -> Path:
-    """Folder holding the part files of an unfinished run written to ``path``."""
-    p = Path(path)
-    return p.with_name(p.name + ".parts")
-
-
-def _fsync_file(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_replace(tmp: Path, final: Path) -> None:
-    _fsync_file(tmp)
-    os.replace(tmp, final)
-    _fsync_dir(final.parent)
 
 
 def _fill_value(spec: Mapping[str, Any]) -> Any:
@@ -240,7 +210,7 @@ class RunWriter:
                           "_writer_chunk_frames": self.chunk_frames,
                           "_writer_optional": ",".join(self.optional),
                           "_writer_walls": f"{int(self.top_wall)}{int(self.spring)}"})
-        _atomic_replace(tmp, self.parts / "static.nc")
+        atomic_replace(tmp, self.parts / "static.nc")
 
     @staticmethod
     def _attr(v: Any) -> Any:
@@ -369,7 +339,7 @@ class RunWriter:
         final = self.parts / f"part-{k:06d}.nc"
         tmp = final.with_suffix(".nc.tmp")
         self._write_frames(tmp, frames, compress=False)
-        _atomic_replace(tmp, final)
+        atomic_replace(tmp, final)
         self._parts_list.append(final)
         self.frames_done += len(frames)
 
@@ -480,7 +450,7 @@ class RunWriter:
                     for name in ["time"] + self._frame_vars():
                         nc[name][start:start + n] = src[name][:]
                 start += n
-        _atomic_replace(tmp, self.path)
+        atomic_replace(tmp, self.path)
         shutil.rmtree(self.parts)
         self._closed = True
         return self.path
