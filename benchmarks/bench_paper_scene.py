@@ -6,7 +6,7 @@ reading is simulated on LAMMPS, its measures computed, and the raw run's physica
 observables measured (never the analysis' results):
 
 * the dominant angular frequency of ``v_x``, ``f_plr`` and W2B0 in the stick windows
-  (:func:`grandata.events.regime.stick_frequency`: Welch spectrum of linearly detrended,
+  (:func:`grandata.regime.stick_frequency`: Welch spectrum of linearly detrended,
   Hann-tapered segments lying wholly between offline slips), with the share of the power
   in the band that holds the paper's value;
 * the offline slips (paper's rule, v_l = 2e-3, v_s = 2.5e-4, 50 outputs): count per 1e4
@@ -133,7 +133,7 @@ def observables(measures_path: Path, meta: dict[str, Any]) -> dict[str, Any]:
     import xarray as xr
 
     from grandata.events import offline_slips
-    from grandata.events.regime import (stick_frequency, stick_quantile, stick_spectrum,
+    from grandata.regime import (stick_frequency, stick_quantile, stick_spectrum,
                                         stick_windows)
 
     ds = xr.load_dataset(measures_path)

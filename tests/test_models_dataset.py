@@ -58,24 +58,29 @@ def test_uc_path_with_given_stick_and_per_measure_paths(measures):
 
 def test_uc_stick_defaults_to_offline_slips(measures, monkeypatch):
     ds = measures.drop_vars("stick")
-    import grandata.events as ev
+    import grandata.regime.stick as st  # the offline rule's one caller in the models stage
 
     calls = []
-    real = ev.offline_slips
+    real = st.offline_slips
 
     def spy(v, **kw):
         calls.append(v.name)
         return real(v, **kw)
 
-    monkeypatch.setattr(ev, "offline_slips", spy)
+    monkeypatch.setattr(st, "offline_slips", spy)
     out = run_dataset(ds, {"v_x": "v_x"}, paths=["uc"], uc_max_fit_samples=1000)
     assert calls == ["v_x"] and "nme_uc_v_x" in out
+    # the windows it used are stored, and a second run reuses them instead of the rule
+    assert "stick_start" in out and out.stick_start.attrs["offline_v_l"] == 2e-3
+    run_dataset(out.drop_vars([v for v in out.data_vars if "uc" in v]), {"v_x": "v_x"},
+                paths=["uc"], uc_max_fit_samples=1000)
+    assert calls == ["v_x"]
 
 
-def test_uc_without_events_module_warns(measures, monkeypatch):
+def test_uc_without_events_module(measures, monkeypatch):
+    # the models stage looks only down: it finds the slips without grandata.events
     monkeypatch.setitem(sys.modules, "grandata.events", None)
-    with pytest.warns(UserWarning, match="offline_slips is not available"):
-        out = run_dataset(measures.drop_vars("stick"), {"v_x": "v_x"}, paths=["uc"], uc_max_fit_samples=800)
+    out = run_dataset(measures.drop_vars("stick"), {"v_x": "v_x"}, paths=["uc"], uc_max_fit_samples=800)
     assert "nme_uc_v_x" in out
 
 

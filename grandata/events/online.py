@@ -35,7 +35,7 @@ import numba
 import numpy as np
 import pandas as pd
 
-from ._common import as_series, check_nonneg_int, check_positive, make_table
+from grandata.regime.tables import as_series, check_nonneg_int, check_positive, make_table
 
 __all__ = [
     "DEFAULT_BURN_IN",
@@ -51,7 +51,7 @@ DEFAULT_M: int = 25
 
 
 @numba.njit(cache=True)
-def _exceedances(abs_e: np.ndarray, T: float, burn_in: int, idx: np.ndarray) -> int:
+def exceedances(abs_e: np.ndarray, T: float, burn_in: int, idx: np.ndarray) -> int:
     """Write the samples t >= burn_in with |e_t| >= T (NaN never is) into ``idx``, in
     order; return their number. Branch-free compaction."""
     c = 0
@@ -62,7 +62,7 @@ def _exceedances(abs_e: np.ndarray, T: float, burn_in: int, idx: np.ndarray) -> 
 
 
 @numba.njit(cache=True)
-def _closing_sample(abs_e: np.ndarray, nan_cum: np.ndarray, lo: int, hi: int, m: int) -> int:
+def closing_sample(abs_e: np.ndarray, nan_cum: np.ndarray, lo: int, hi: int, m: int) -> int:
     """First sample of ``lo..hi-1`` (all below threshold or NaN) that completes a run of
     ``m + 1`` finite samples counted from ``lo``, or -1 if there is none."""
     if nan_cum[hi] - nan_cum[lo] == 0:  # no NaN in the gap: only its length matters
@@ -79,7 +79,7 @@ def _closing_sample(abs_e: np.ndarray, nan_cum: np.ndarray, lo: int, hi: int, m:
 
 
 @numba.njit(cache=True)
-def _events_from_exceedances(
+def events_from_exceedances(
     abs_e: np.ndarray,
     nan_cum: np.ndarray,
     idx: np.ndarray,
@@ -110,7 +110,7 @@ def _events_from_exceedances(
     for i in range(c):
         x = idx[i]
         if in_event:
-            end = _closing_sample(abs_e, nan_cum, last + 1, x, m)
+            end = closing_sample(abs_e, nan_cum, last + 1, x, m)
             if end < 0:
                 last = x
                 continue
@@ -125,7 +125,7 @@ def _events_from_exceedances(
             t0 = x
             last = x
     if in_event:
-        end = _closing_sample(abs_e, nan_cum, last + 1, n, m)
+        end = closing_sample(abs_e, nan_cum, last + 1, n, m)
         starts[k] = t0
         if end < 0:
             ends[k] = n - 1
@@ -138,7 +138,8 @@ def _events_from_exceedances(
 
 
 @numba.njit(cache=True)
-def _nan_cumsum(abs_e: np.ndarray) -> np.ndarray:
+def nan_cumsum(abs_e: np.ndarray) -> np.ndarray:
+    """``out[t]`` = number of NaN in ``abs_e[:t]`` (length n + 1)."""
     n = abs_e.shape[0]
     out = np.zeros(n + 1, np.int64)
     for t in range(n):
@@ -151,12 +152,12 @@ def _detect(abs_e: np.ndarray, T: float, m: int, burn_in: int):
     """Events of one threshold: (starts, ends, complete)."""
     n = abs_e.shape[0]
     idx = np.empty(max(n - burn_in, 0), np.int64)
-    c = _exceedances(abs_e, T, burn_in, idx)
-    nan_cum = _nan_cumsum(abs_e)
+    c = exceedances(abs_e, T, burn_in, idx)
+    nan_cum = nan_cumsum(abs_e)
     starts = np.empty(c + 1, np.int64)
     ends = np.empty(c + 1, np.int64)
     complete = np.empty(c + 1, np.bool_)
-    k = _events_from_exceedances(abs_e, nan_cum, idx, c, T, m, burn_in, starts, ends, complete)
+    k = events_from_exceedances(abs_e, nan_cum, idx, c, T, m, burn_in, starts, ends, complete)
     return starts[:k].copy(), ends[:k].copy(), complete[:k].copy()
 
 

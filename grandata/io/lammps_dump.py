@@ -40,7 +40,7 @@ What is read
   ``t = step dt``, stored when ``spring_x0`` is given (and then ``v_spring`` is needed);
   without it the run has no ``spring_x``.
 * time: ``step * dt``; ``output_every`` from the step spacing (must be constant).
-* global attributes: from a scene (``scene=``: :meth:`grandata.sim.Scene.attrs`, its width
+* global attributes: from a loaded scene (``scene=``: :meth:`grandata.sim.Scene.attrs`, its width
   checked against the dump box) and/or ``attrs=`` (which wins).
 """
 from __future__ import annotations
@@ -226,8 +226,10 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     out
         Output ``RUN.nc`` (must not exist; written through :class:`RunWriter`).
     scene
-        A :class:`grandata.sim.Scene` or scene path giving the run's parameters (global
-        attributes, ``dt``, ``v_spring``); its width must match the dump box.
+        A loaded scene (:func:`grandata.config.load_scene`, or anything with the
+        :meth:`grandata.sim.Scene.attrs` and ``geometry`` of one) giving the run's
+        parameters (global attributes, ``dt``, ``v_spring``); its width must match the dump
+        box. The io layer never reads scene files itself: load the scene first.
     attrs
         Global attributes to set or override (every attribute the raw schema requires must
         come from ``scene`` or ``attrs``).
@@ -267,12 +269,12 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     meta: dict[str, Any] = {}
     width_scene = None
     if scene is not None:
-        from grandata.sim.scene import Scene, load_scene  # noqa: PLC0415
-
-        sc = scene if isinstance(scene, Scene) else load_scene(scene)
-        meta.update(sc.attrs())
+        if not (callable(getattr(scene, "attrs", None)) and hasattr(scene, "geometry")):
+            raise TypeError(f"scene: expected a loaded scene (grandata.load_scene(path)), got "
+                            f"{type(scene).__name__}")
+        meta.update(scene.attrs())
         meta.pop("transient", None)
-        width_scene = sc.geometry.width
+        width_scene = scene.geometry.width
     if attrs:
         meta.update(dict(attrs))
     if dt is None:

@@ -5,10 +5,14 @@ For each measure ``M`` with a spec, the discount path (``"dlm"``) adds ``nme_M``
 ``f_uc_M`` and ``q_uc_M``. Every variable carries ``units``, ``long_name``, a ``method``
 and the model spec (trend, harmonics, omega, delta, prior, path, ...) in its attrs.
 
-Stick windows (for the UC fit) come from ``stick`` if given, else from the offline rule
-on ``v_x`` (``grandata.events.offline_slips``: stick = not inside a slip), else the UC
-path falls back to its documented default (first samples) with a warning. The filters are
-sequential, so the measures needed are loaded into memory (one float64 per sample each).
+Stick windows (for the UC fit) come from ``stick`` if given (a
+:class:`grandata.regime.StickWindows` or a boolean mask), else from the windows stored in
+the dataset, else from the offline rule with the paper's parameters on ``v_x``
+(:func:`grandata.regime.offline_slips`: stick = not inside a slip), else the UC path falls
+back to its documented default (first samples) with a warning. The windows used are
+stored in the output (``stick_start``, ``stick_end``), so that the events and the report use
+the same ones. The filters are sequential, so the measures needed are loaded into memory
+(one float64 per sample each).
 """
 from __future__ import annotations
 
@@ -18,6 +22,8 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
+
+from grandata.regime import StickWindows
 
 from .dlm import as_spec, run
 from .spec import ModelSpec, ResolvedSpec, preset
@@ -48,27 +54,37 @@ def stick_mask_from_windows(n: int, starts: Any, ends: Any, *, inside: bool = Fa
 
 
 def stick_from_offline_slips(ds: xr.Dataset, **kwargs: Any) -> np.ndarray | None:
-    """Stick mask = not inside an offline slip of ``ds.v_x`` (None, with a warning, if unavailable)."""
+    """Stick mask = not inside an offline slip of ``ds.v_x`` (None, with a warning, if unavailable).
+
+    ``kwargs`` are the offline rule's ``v_l``, ``v_s``, ``window``. The mask of windows
+    already stored in ``ds`` (:class:`grandata.regime.StickWindows`) is preferred by
+    :func:`run_dataset`; this function always applies the rule.
+    """
+    sw = _stick_from_v_x(ds, kwargs)
+    return None if sw is None else sw.mask
+
+
+def _stick_from_v_x(ds: xr.Dataset, rule: Mapping[str, Any]) -> StickWindows | None:
     if "v_x" not in ds:
         warnings.warn("run_dataset: no v_x in the dataset, so no offline slips for the UC fit; "
                       "the UC path uses its default fit window (see grandata.models.uc)", stacklevel=3)
         return None
     try:
-        from grandata.events import offline_slips  # type: ignore[attr-defined]
-    except ImportError:
-        warnings.warn("run_dataset: grandata.events.offline_slips is not available; the UC path uses its default "
-                      "fit window (the first samples, slips included). Pass stick=... to fit on stick windows.",
-                      stacklevel=3)
-        return None
-    try:
-        table = offline_slips(ds["v_x"], **kwargs)
+        return StickWindows.from_v_x(ds["v_x"], **rule)
     except ValueError as exc:  # e.g. NaN in v_x: the offline rule needs a complete series
         warnings.warn(f"run_dataset: offline slips of v_x failed ({exc}); the UC path uses its default fit window",
                       stacklevel=3)
         return None
-    starts = np.asarray(table["start"]).astype(np.int64)
-    ends = np.asarray(table["end"]).astype(np.int64)
-    return stick_mask_from_windows(ds.sizes[ds["v_x"].dims[0]], starts, ends)
+
+
+def _stick_windows(measures: xr.Dataset, stick: Any) -> StickWindows | None:
+    """The stick windows of a run: given, stored in the dataset, or found by the offline rule."""
+    if isinstance(stick, StickWindows):
+        return stick
+    if stick is not None:
+        return StickWindows.from_mask(stick)
+    stored = StickWindows.from_dataset(measures)
+    return stored if stored is not None else _stick_from_v_x(measures, {})
 
 
 def default_specs(ds: xr.Dataset) -> dict[str, ModelSpec]:
@@ -105,9 +121,9 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
     paths : iterable of {"dlm", "uc"}, or mapping measure -> iterable
         Which paths to run (for every measure, or per measure; a measure missing from
         the mapping gets both).
-    stick : boolean array_like, optional
-        Stick mask for the UC fit (default: from offline slips of v_x, see the module
-        docstring).
+    stick : StickWindows or boolean array_like, optional
+        Stick windows for the UC fit (default: those stored in ``measures``, else the
+        offline slips of v_x; see the module docstring). Stored in the output.
     uc_max_fit_samples : int
         Stick samples used by the UC fit.
 
@@ -144,14 +160,15 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
     out = measures.copy()
     need_uc = any("uc" in ps for ps in per.values())
     mask = None
-    if need_uc:
-        if stick is not None:
+    if need_uc or stick is not None:
+        if stick is not None and not isinstance(stick, StickWindows):
             m = np.asarray(stick.values if isinstance(stick, xr.DataArray) else stick)
             if m.dtype != bool:
                 raise TypeError(f"stick must be a boolean mask, got dtype {m.dtype}")
-            mask = m
-        else:
-            mask = stick_from_offline_slips(measures)
+        sw = _stick_windows(measures, stick) if need_uc or stick is not None else None
+        if sw is not None:
+            mask = sw.mask
+            out = sw.add_to(out)
     history = []
     for name, raw in specs.items():
         if name not in measures:

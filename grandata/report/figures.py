@@ -25,8 +25,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogLocator, MaxNLocator
 
-from grandata.events.analysis import EventAnalysis, first_overlap, match_events
-from grandata.events.online import online_events
+from grandata.events import EventAnalysis, first_overlap, match_events, online_events
 
 __all__ = [
     "fig1a_snapshot",

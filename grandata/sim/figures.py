@@ -6,11 +6,13 @@ from typing import Any
 
 import numpy as np
 
+from grandata.regime.offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW, offline_slips
+
 __all__ = ["plot_wall_x"]
 
 
-def plot_wall_x(run: Any, slips: Any = None, *, ax: Any = None, v_l: float = 2e-3,
-                v_s: float = 2.5e-4, window: int = 50, path: str | os.PathLike | None = None,
+def plot_wall_x(run: Any, slips: Any = None, *, ax: Any = None, v_l: float = DEFAULT_V_L,
+                v_s: float = DEFAULT_V_S, window: int = DEFAULT_WINDOW, path: str | os.PathLike | None = None,
                 title: str | None = None) -> Any:
     """Plot the top wall's x position against time, with the slip starts and ends marked.
 
@@ -21,7 +23,7 @@ def plot_wall_x(run: Any, slips: Any = None, *, ax: Any = None, v_l: float = 2e-
         the path of one (opened with :func:`grandata.io.open_run`).
     slips
         Slip table with integer ``start`` and ``end`` columns (sample indices); default:
-        :func:`grandata.events.offline_slips` of ``wall_vx`` with ``v_l``, ``v_s``, ``window``.
+        :func:`grandata.regime.offline_slips` of ``wall_vx`` with ``v_l``, ``v_s``, ``window``.
     ax
         Matplotlib axes to draw into (default: a new figure with two panels, wall x and
         spring force on top, ``|v_x|`` below).
@@ -46,8 +48,6 @@ def plot_wall_x(run: Any, slips: Any = None, *, ax: Any = None, v_l: float = 2e-
     vx = np.asarray(run["wall_vx"].values, dtype=float)
     k = np.arange(wall_x.size)
     if slips is None:
-        from grandata.events import offline_slips  # noqa: PLC0415
-
         slips = offline_slips(vx, v_l=v_l, v_s=v_s, window=window)
     start = np.asarray(slips["start"], dtype=int)
     end = np.asarray(slips["end"], dtype=int)

@@ -11,9 +11,16 @@ import numba
 import numpy as np
 import pandas as pd
 
-from ._common import as_series, check_nonneg_int, check_positive, make_table
+from .tables import as_series, check_nonneg_int, check_positive, check_table, make_table
 
-__all__ = ["offline_slips", "slip_displacement"]
+__all__ = ["offline_slips", "slip_displacement", "DEFAULT_V_L", "DEFAULT_V_S", "DEFAULT_WINDOW"]
+
+#: The paper's offline slip threshold v_l (sec. II.C.1), d/tau_c.
+DEFAULT_V_L: float = 2e-3
+#: The paper's offline start threshold v_s (sec. II.C.1), d/tau_c.
+DEFAULT_V_S: float = 2.5e-4
+#: The paper's end-rule window: outputs averaged after a candidate end (sec. II.C.1).
+DEFAULT_WINDOW: int = 50
 
 
 @numba.njit(cache=True)
@@ -76,9 +83,9 @@ def _offline_kernel(a: np.ndarray, v_l: float, v_s: float, window: int):
 
 def offline_slips(
     v_x: Any,
-    v_l: float = 2e-3,
-    v_s: float = 2.5e-4,
-    window: int = 50,
+    v_l: float = DEFAULT_V_L,
+    v_s: float = DEFAULT_V_S,
+    window: int = DEFAULT_WINDOW,
 ) -> pd.DataFrame:
     r"""Slip events of the offline method (paper, sec. II.C.1, "Offline approach").
 
@@ -176,8 +183,6 @@ def slip_displacement(events: pd.DataFrame, wall_x: Any) -> np.ndarray:
     ndarray of float64
         One displacement per event, in the units of ``wall_x`` (d).
     """
-    from ._common import check_table
-
     s, e = check_table(events, "events")
     x, _, _ = as_series(wall_x, "wall_x", allow_nan=False)
     if len(e) and e.max() >= x.size:

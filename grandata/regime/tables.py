@@ -1,4 +1,4 @@
-"""Shared helpers of :mod:`grandata.events`: input checks and event-table construction.
+"""Input checks and event tables, shared by the offline rule and :mod:`grandata.events`.
 
 An *event table* is a :class:`pandas.DataFrame` with one row per event, sorted by ``start``,
 with integer sample-index columns ``start`` and ``end`` (both inclusive) and, when the

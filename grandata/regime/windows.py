@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["stick_windows", "stick_spectrum", "stick_frequency", "stick_quantile",
+__all__ = ["stick_windows", "stick_mask", "stick_spectrum", "stick_frequency", "stick_quantile",
            "StickFrequency", "DEFAULT_BANDS"]
 
 #: frequency bands (rad/output) of :func:`stick_frequency`'s power shares; 0.15-0.35
@@ -69,6 +69,21 @@ def stick_windows(slips: pd.DataFrame, n: int, *, settle: int = 0,
     b = np.concatenate([starts, [n]])
     keep = (b - a) >= min_length
     return np.stack([a[keep], b[keep]], axis=1).astype(np.int64).reshape(-1, 2)
+
+
+def stick_mask(windows: np.ndarray, n: int) -> np.ndarray:
+    """Boolean mask of length ``n``: True on the samples of the half-open ``windows``.
+
+    With the windows of :func:`stick_windows` (``settle=0``) this is "not inside an offline
+    slip", the mask the statsmodels fit and the model diagnostics use.
+    """
+    w = np.asarray(windows, dtype=np.int64).reshape(-1, 2)
+    if w.size and (w[:, 0].min() < 0 or w[:, 1].max() > n or (w[:, 1] < w[:, 0]).any()):
+        raise ValueError(f"windows must satisfy 0 <= a <= b <= {n}")
+    d = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(d, w[:, 0], 1)
+    np.add.at(d, w[:, 1], -1)
+    return np.cumsum(d[:-1]) > 0
 
 
 def _segments(windows: np.ndarray, segment: int) -> list[tuple[int, int]]:

@@ -1,0 +1,333 @@
+"""The result of the event analysis: :class:`EventAnalysis`, its tables and its netCDF form.
+
+EVENTS.nc spells the structure of the results in variable names (one key per measure and
+model path, see :mod:`grandata.naming`); :meth:`EventAnalysis.sel` selects by label
+(``an.sel(path="uc", measure="w2b0")``) and :meth:`EventAnalysis.from_dataset` reads a file
+back.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from grandata import naming
+from grandata import units as _units
+from grandata.naming import Path
+from grandata.regime.tables import make_table
+
+from .classes import CLASSES
+from .matching import cross_detection, overlaps
+from .scan import ThresholdScan
+
+__all__ = ["EventAnalysis", "KeyResults", "strip_events"]
+
+
+@dataclass(frozen=True, eq=False)
+class KeyResults:
+    """The analysis of one NME (one measure on one model path): see :meth:`EventAnalysis.sel`.
+
+    Attributes are those of :class:`EventAnalysis` for that key: ``scan``, ``Te_c``,
+    ``rates``, ``events``, ``slip_ta``, ``slip_vx``, ``slip_Te_m``; plus ``key``,
+    ``measure`` and ``path``.
+    """
+
+    key: str
+    measure: str
+    path: Path
+    scan: ThresholdScan
+    Te_c: float
+    rates: pd.DataFrame
+    events: pd.DataFrame
+    slip_ta: np.ndarray
+    slip_vx: np.ndarray
+    slip_Te_m: np.ndarray
+
+
+@dataclass(eq=False, repr=False)
+class EventAnalysis:
+    """Everything :func:`analyze` computes, as tidy tables; :meth:`to_dataset` for netCDF.
+
+    Attributes
+    ----------
+    slips
+        Offline slips (with ``displacement`` when ``wall_x`` was available).
+    scans
+        Per key (``"v_x"``, ``"f_plr"``, ``"w2b0"`` on the discount path, ``"uc_v_x"`` ...
+        on the statsmodels path, i.e. the NME variable name without ``nme_``): the scan.
+    Te_c
+        Per key: the threshold defining that key's baseline events and classes (found by
+        the scan unless given).
+    rates
+        Per key: a table indexed by threshold with ``count``, ``count_adj``, ``r_tp``,
+        ``r_fp``, ``r_fp_adj``, ``ta_median``, ``r_a``, ``vx_median``, ``vx_std``,
+        ``vx_q25``, ``vx_q75``.
+    events
+        Per key: events at ``Te_c`` with ``nme_peak``, ``Te_m``, ``displacement``,
+        ``slip`` (row of the first matching slip, -1 if none) and ``class``.
+    slip_ta, slip_vx
+        Per key: arrays (n_slips, K) of advance notice and |v_x| at detection.
+    slip_Te_m
+        Per key: :math:`T_e^m` of each slip for that key's detector.
+    params
+        Parameters of the analysis.
+    source
+        The dataset analysed (None when rebuilt without it).
+    """
+
+    slips: pd.DataFrame
+    scans: dict[str, ThresholdScan]
+    Te_c: dict[str, float]
+    rates: dict[str, pd.DataFrame]
+    events: dict[str, pd.DataFrame]
+    slip_ta: dict[str, np.ndarray]
+    slip_vx: dict[str, np.ndarray]
+    slip_Te_m: dict[str, np.ndarray]
+    params: dict[str, Any]
+    source: xr.Dataset | None = None
+
+    def __repr__(self) -> str:
+        parts = [f"{k}: T_e^c={self.Te_c[k]:.4g}, {len(self.events[k])} events" for k in self.keys]
+        return f"EventAnalysis({len(self.slips)} offline slips; " + "; ".join(parts) + ")"
+
+    @property
+    def keys(self) -> list[str]:
+        """Analysed NME keys."""
+        return list(self.scans)
+
+    def sel(self, measure: str, path: Path = "dlm") -> "KeyResults":
+        """Everything about one measure on one model path, selected by label.
+
+        ``an.sel(measure="w2b0", path="uc")`` gives the scan, :math:`T_e^c`, the rates, the
+        events at :math:`T_e^c` and the per-slip arrays of that NME (a KeyError names the
+        keys analysed if it is not one of them).
+        """
+        k = self.key(measure, path)
+        return KeyResults(key=k, measure=measure, path=path, scan=self.scans[k],
+                          Te_c=self.Te_c[k], rates=self.rates[k], events=self.events[k],
+                          slip_ta=self.slip_ta[k], slip_vx=self.slip_vx[k],
+                          slip_Te_m=self.slip_Te_m[k])
+
+    def key(self, measure: str, path: Path = "dlm") -> str:
+        """Key of a measure on a path, checking it was analysed."""
+        k = naming.key(measure, path)
+        if k not in self.scans:
+            raise KeyError(f"no NME for measure {measure!r} on path {path!r} (have: {self.keys})")
+        return k
+
+    def cross_detection(self, path: Path = "dlm") -> pd.DataFrame:
+        """:func:`cross_detection` between the measures of one path, each at its ``Te_c``."""
+        tabs = {naming.split_key(k)[0]: self.events[k] for k in self.keys if naming.split_key(k)[1] == path}
+        return cross_detection(tabs)
+
+    def summary(self) -> pd.DataFrame:
+        """Headline numbers per key: T_e^c, events at T_e^c, r_tp, r_fp, r_fp_adj, median
+        t_a and r_a at T_e^c, and the share of its events detected by no other measure of
+        the same path."""
+        rows = []
+        for k in self.keys:
+            measure, path = naming.split_key(k)
+            r = self.rates[k]
+            kc = int(np.searchsorted(self.scans[k].thresholds, self.Te_c[k]))
+            kc = min(kc, len(r) - 1)
+            others = [o for o in self.keys if o != k and naming.split_key(o)[1] == path]
+            ev = self.events[k]
+            only = np.ones(len(ev), bool)
+            for o in others:
+                only &= ~overlaps(ev, self.events[o])
+            rows.append(
+                {
+                    "key": k,
+                    "measure": measure,
+                    "path": path,
+                    "Te_c": self.Te_c[k],
+                    "n_events": len(ev),
+                    "n_slips": len(self.slips),
+                    "r_tp": r["r_tp"].iloc[kc],
+                    "r_fp": r["r_fp"].iloc[kc],
+                    "r_fp_adj": r["r_fp_adj"].iloc[kc],
+                    "ta_median": r["ta_median"].iloc[kc],
+                    "r_a": r["r_a"].iloc[kc],
+                    "only_this_measure": float(only.mean()) if len(ev) and others else np.nan,
+                }
+            )
+        return pd.DataFrame(rows).set_index("key")
+
+    # ---------------------------------------------------------------- netCDF round trip
+    def to_dataset(self, base: xr.Dataset | None = None) -> xr.Dataset:
+        """The analysis as an xarray Dataset (merged into ``base``, e.g. the NME dataset).
+
+        Layout (every variable has ``units`` and ``long_name``):
+
+        * dim ``event_slip``: ``slip_start``, ``slip_end``, ``slip_trigger``,
+          ``slip_t_start``, ``slip_t_end``, ``slip_complete``, ``slip_start_clipped``,
+          ``slip_displacement``;
+        * per key K, dim ``Te_K`` (coordinate: the scan's thresholds): ``K_count``,
+          ``K_count_adj``, ``K_r_tp``, ``K_r_fp``, ``K_r_fp_adj``, ``K_ta_median``,
+          ``K_r_a``, ``K_vx_median``, ``K_vx_std``, ``K_vx_q25``, ``K_vx_q75``; scalar
+          ``K_Te_c``;
+        * per key, dims (``event_slip``, ``Te_K``): ``K_slip_ta``, ``K_slip_vx``; dim
+          ``event_slip``: ``K_slip_Te_m``;
+        * per key, dim ``event_K`` (events at ``Te_c``): ``K_event_start``, ``_end``,
+          ``_t_start``, ``_t_end``, ``_complete``, ``_nme_peak``, ``_Te_m``,
+          ``_displacement``, ``_slip``, ``_class`` (int8 flags, CF ``flag_meanings``);
+        * per key, dim ``event_scan_K`` (all events of the scan): ``K_scan_Te_index``,
+          ``K_scan_start``, ``K_scan_end``, ``K_scan_complete``.
+        """
+        ds = xr.Dataset() if base is None else strip_events(base)
+        time_units = None
+        if base is not None and "time" in base.coords:
+            time_units = _units.unit_of(base["time"])
+        tu = time_units or "1"
+        p = self.params
+        sl = self.slips
+
+        def var(dims, data, units, long_name, **attrs):
+            # units in the paper's scales ("d/tau_c") become CF "1" + grandata_unit
+            return xr.Variable(dims, data, {**_units.attrs_for(units), "long_name": long_name, **attrs})
+
+        method_off = (
+            f"offline rule of paper sec. II.C.1 on |v_x|: v_l={p['v_l']}, v_s={p['v_s']}, window={p['window']}"
+        )
+        d = ("event_slip",)
+        ds["slip_start"] = var(d, sl["start"].to_numpy(np.int64), "1", "first sample of the offline slip", method=method_off)
+        ds["slip_end"] = var(d, sl["end"].to_numpy(np.int64), "1", "last sample of the offline slip (inclusive)", method=method_off)
+        ds["slip_trigger"] = var(d, sl["trigger"].to_numpy(np.int64), "1", "first sample with |v_x| > v_l")
+        if "t_start" in sl:
+            ds["slip_t_start"] = var(d, sl["t_start"].to_numpy(), tu, "time of the slip start")
+            ds["slip_t_end"] = var(d, sl["t_end"].to_numpy(), tu, "time of the slip end")
+        ds["slip_complete"] = var(d, sl["complete"].to_numpy().astype(np.int8), "1", "slip ended before the series did (1) or is open (0)")
+        ds["slip_start_clipped"] = var(
+            d, sl["start_clipped"].to_numpy().astype(np.int8), "1", "no |v_x| < v_s before the trigger since the previous slip (1)"
+        )
+        if "displacement" in sl:
+            ds["slip_displacement"] = var(d, sl["displacement"].to_numpy(float), "d", "top-wall displacement during the slip",
+                                          method="wall_x[end] - wall_x[start]")
+
+        flag_meanings = " ".join(c.replace(" ", "_").replace("-", "_") for c in CLASSES)
+        for k in self.keys:
+            sc = self.scans[k]
+            measure, path = naming.split_key(k)
+            te = naming.te_dim(k)
+            ev_dim = naming.event_dim(k)
+            scan_dim = naming.scan_dim(k)
+            common = {"measure": measure, "path": path, "nme_variable": f"nme_{k}", "m": sc.m, "burn_in": sc.burn_in}
+            ds = ds.assign_coords({te: xr.Variable((te,), sc.thresholds, {"units": "1", "long_name": f"NME threshold T_e for nme_{k}"})})
+            r = self.rates[k]
+            specs = [
+                ("count", "1", "number of events detected at T_e", "online detector of paper sec. III.A"),
+                ("count_adj", "1", "aftershock-adjusted number of events", "events inside one T_e^c event counted once (sec. III.A); NaN for T_e < T_e^c"),
+                ("r_tp", "1", "true positive rate r_tp", "slips matched by an event / all slips (sec. III.B)"),
+                ("r_fp", "1", "false positive rate r_fp", "events matching no slip / all events (sec. III.B)"),
+                ("r_fp_adj", "1", "aftershock-adjusted false positive rate", "groups of events in one T_e^c event; a group matching no slip is false (sec. III.B)"),
+                ("ta_median", "1", "median advance notice <t_a> in output intervals", "median over detected slips of t0_offline - t0_online (sec. III.C)"),
+                ("r_a", "1", "share of slips detected in advance r_a", "slips with t_a > 0 / all slips (sec. III.C)"),
+                ("vx_median", "d/tau_c", "median |v_x| at detection", "median over detected slips of |v_x| at the online start (sec. III.C)"),
+                ("vx_std", "d/tau_c", "standard deviation of |v_x| at detection", "over detected slips"),
+                ("vx_q25", "d/tau_c", "first quartile of |v_x| at detection", "over detected slips"),
+                ("vx_q75", "d/tau_c", "third quartile of |v_x| at detection", "over detected slips"),
+            ]
+            for col, units, ln, meth in specs:
+                data = r[col].to_numpy()
+                ds[f"{k}_{col}"] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
+            ds[f"{k}_Te_c"] = var((), float(self.Te_c[k]), "1", "critical threshold T_e^c",
+                                  method="grid value with the most events (smallest if tied)" if self.params["Te_c_source"][k] == "scan" else f"given ({self.params['Te_c_source'][k]})",
+                                  **common)
+            ds[f"{k}_slip_ta"] = var(("event_slip", te), self.slip_ta[k], "1", "advance notice t_a in output intervals",
+                                     method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
+            ds[f"{k}_slip_vx"] = var(("event_slip", te), self.slip_vx[k], "d/tau_c", "|v_x| at the online detection of the slip", **common)
+            ds[f"{k}_slip_Te_m"] = var(("event_slip",), self.slip_Te_m[k], "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
+            ev = self.events[k]
+            ed = (ev_dim,)
+            ds[f"{k}_event_start"] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
+            ds[f"{k}_event_end"] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
+            if "t_start" in ev:
+                ds[f"{k}_event_t_start"] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
+                ds[f"{k}_event_t_end"] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
+            ds[f"{k}_event_complete"] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
+            ds[f"{k}_event_nme_peak"] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
+            ds[f"{k}_event_Te_m"] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
+            if "displacement" in ev:
+                ds[f"{k}_event_displacement"] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
+            ds[f"{k}_event_slip"] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
+            codes = np.array([CLASSES.index(c) for c in ev["class"]], dtype=np.int8)
+            ds[f"{k}_event_class"] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
+                                         flag_meanings=flag_meanings, method="sec. III.A: slip, micro-slip, local change, other")
+            sd = (scan_dim,)
+            ds[f"{k}_scan_Te_index"] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
+            ds[f"{k}_scan_start"] = var(sd, sc.start, "1", "first sample of the event")
+            ds[f"{k}_scan_end"] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
+            ds[f"{k}_scan_complete"] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
+        ds.attrs["events_v_l"] = p["v_l"]
+        ds.attrs["events_v_s"] = p["v_s"]
+        ds.attrs["events_window"] = p["window"]
+        ds.attrs["events_m"] = p["m"]
+        ds.attrs["events_burn_in"] = p["burn_in"]
+        ds.attrs["events_keys"] = " ".join(self.keys)
+        return ds
+
+    @classmethod
+    def from_dataset(cls, ds: xr.Dataset) -> EventAnalysis:
+        """Rebuild the analysis from a dataset written by :meth:`to_dataset` (EVENTS.nc).
+
+        The scans are rebuilt from the stored events and the NME variables, so figures
+        and tables can be made from the file alone.
+        """
+        if "slip_start" not in ds or "events_keys" not in ds.attrs:
+            raise ValueError("ds: not an events dataset (no 'slip_start' variable / 'events_keys' attribute)")
+        time = ds["time"].values if "time" in ds.coords else None
+        sl = make_table(ds["slip_start"].values, ds["slip_end"].values, time, extra={
+            "trigger": ds["slip_trigger"].values.astype(np.int64),
+            "start_clipped": ds["slip_start_clipped"].values.astype(bool),
+            "complete": ds["slip_complete"].values.astype(bool),
+        })
+        if "slip_displacement" in ds:
+            sl["displacement"] = ds["slip_displacement"].values
+        a = ds.attrs
+        params = {"v_l": float(a["events_v_l"]), "v_s": float(a["events_v_s"]), "window": int(a["events_window"]),
+                  "m": int(a["events_m"]), "burn_in": int(a["events_burn_in"]), "Te_c_source": {}}
+        scans, Te_c, rates, events, ta, vx, tem = {}, {}, {}, {}, {}, {}, {}
+        for k in str(a["events_keys"]).split():
+            th = ds[naming.te_dim(k)].values
+            counts = np.bincount(ds[f"{k}_scan_Te_index"].values, minlength=th.size)
+            ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+            abs_e = np.abs(ds[f"nme_{k}"].values.astype(float)) if f"nme_{k}" in ds else np.full(ds.sizes.get("time", 0), np.nan)
+            scans[k] = ThresholdScan(th, ptr, ds[f"{k}_scan_start"].values.astype(np.int64), ds[f"{k}_scan_end"].values.astype(np.int64),
+                                     ds[f"{k}_scan_complete"].values.astype(bool), abs_e, time, params["m"], params["burn_in"])
+            Te_c[k] = float(ds[f"{k}_Te_c"].values)
+            params["Te_c_source"][k] = "file"
+            cols = ["count", "count_adj", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a", "vx_median", "vx_std", "vx_q25", "vx_q75"]
+            rates[k] = pd.DataFrame({c: ds[f"{k}_{c}"].values for c in cols}, index=pd.Index(th, name="T_e"))
+            extra = {
+                "complete": ds[f"{k}_event_complete"].values.astype(bool),
+                "nme_peak": ds[f"{k}_event_nme_peak"].values,
+                "Te_m": ds[f"{k}_event_Te_m"].values,
+            }
+            if f"{k}_event_displacement" in ds:
+                extra["displacement"] = ds[f"{k}_event_displacement"].values
+            extra["slip"] = ds[f"{k}_event_slip"].values.astype(np.int64)
+            extra["class"] = np.array([CLASSES[c] for c in ds[f"{k}_event_class"].values], dtype=object)
+            ev = make_table(ds[f"{k}_event_start"].values, ds[f"{k}_event_end"].values, time, extra=extra)
+            ev.attrs["T_e"] = Te_c[k]
+            events[k] = ev
+            ta[k] = ds[f"{k}_slip_ta"].values
+            vx[k] = ds[f"{k}_slip_vx"].values
+            tem[k] = ds[f"{k}_slip_Te_m"].values
+        return cls(sl, scans, Te_c, rates, events, ta, vx, tem, params, ds)
+
+
+def strip_events(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` without the variables, coordinates and attributes an analysis added
+    (so that EVENTS.nc can be analysed again, e.g. with other parameters)."""
+    if "events_keys" not in ds.attrs:
+        return ds.copy()
+    keys = str(ds.attrs["events_keys"]).split()
+    dims = {"event_slip"} | {f"{p}{k}" for k in keys for p in ("Te_", "event_", "event_scan_")}
+    drop = [v for v in ds.variables if set(ds[v].dims) & dims]
+    drop += [f"{k}_Te_c" for k in keys if f"{k}_Te_c" in ds]
+    out = ds.drop_vars(sorted(set(drop)))
+    out.attrs = {a: v for a, v in ds.attrs.items() if not a.startswith("events_")}
+    return out

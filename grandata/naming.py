@@ -1,0 +1,94 @@
+"""How the stages name what they write: one home for the structure of NME.nc and EVENTS.nc.
+
+A model output is identified by its *measure* (``"v_x"``, ``"f_plr"``, ``"w2b0"``, ...) and
+its *path* (``"dlm"``: the discount filter / EKF; ``"uc"``: statsmodels'
+UnobservedComponents). The files spell the pair in variable names, and every stage reads
+and writes those names through this module only:
+
+============================  =============================  ==========================
+what                          discount path (``dlm``)        statsmodels path (``uc``)
+============================  =============================  ==========================
+key                           ``v_x``                        ``uc_v_x``
+NME                           ``nme_v_x``                    ``nme_uc_v_x``
+forecast mean / scale         ``f_v_x``, ``q_v_x``           ``f_uc_v_x``, ``q_uc_v_x``
+scan thresholds (dim)         ``Te_v_x``                     ``Te_uc_v_x``
+events at T_e^c (dim)         ``event_v_x``                  ``event_uc_v_x``
+all events of the scan (dim)  ``event_scan_v_x``             ``event_scan_uc_v_x``
+per-key results               ``v_x_<name>``                 ``uc_v_x_<name>``
+============================  =============================  ==========================
+
+Why names and not ``measure`` / ``path`` dimensions: the outputs of different measures have
+different units (``f_v_x`` in d/tau_c, ``f_f_plr`` in force units; CF gives a variable one
+``units``), and the event tables and threshold grids of different keys have different
+lengths (a stacked layout pads every key to the longest: on the demo run, 6 keys with 27 to
+314 events at T_e^c and 3,000 to 19,000 events per scan). Selection by label is offered on
+the results instead (:meth:`grandata.events.EventAnalysis.sel`,
+:meth:`grandata.models.ModelResults.sel`).
+"""
+from __future__ import annotations
+
+from typing import Iterable, Literal
+
+__all__ = ["PATHS", "PAPER_MEASURES", "Path", "key", "split_key", "nme_variable",
+           "output_variable", "nme_keys", "te_dim", "event_dim", "scan_dim", "result_variable"]
+
+Path = Literal["dlm", "uc"]
+#: the two model paths, in the order every stage runs and reports them
+PATHS: tuple[Path, Path] = ("dlm", "uc")
+#: the measures the paper models (sec. II.C.3), in the paper's order
+PAPER_MEASURES: tuple[str, str, str] = ("v_x", "f_plr", "w2b0")
+_UC = "uc_"
+_NME = "nme_"
+
+
+def _check_path(path: str) -> None:
+    if path not in PATHS:
+        raise ValueError(f"unknown model path {path!r}; known: {list(PATHS)}")
+
+
+def key(measure: str, path: str = "dlm") -> str:
+    """The key of a measure on a path: ``"v_x"`` (dlm), ``"uc_v_x"`` (uc)."""
+    _check_path(path)
+    return measure if path == "dlm" else _UC + measure
+
+
+def split_key(k: str) -> tuple[str, Path]:
+    """``"v_x" -> ("v_x", "dlm")``, ``"uc_v_x" -> ("v_x", "uc")``."""
+    if k.startswith(_UC):
+        return k[len(_UC):], "uc"
+    return k, "dlm"
+
+
+def output_variable(quantity: str, measure: str, path: str = "dlm") -> str:
+    """Variable of a model output: ``output_variable("f", "v_x", "uc") == "f_uc_v_x"``."""
+    return f"{quantity}_{key(measure, path)}"
+
+
+def nme_variable(measure: str, path: str = "dlm") -> str:
+    """The NME variable of a measure on a path (``nme_v_x``, ``nme_uc_v_x``)."""
+    return output_variable("nme", measure, path)
+
+
+def nme_keys(names: Iterable[object]) -> list[str]:
+    """Keys of the NME variables among ``names`` (e.g. a dataset's ``data_vars``), in order."""
+    return [str(v)[len(_NME):] for v in names if str(v).startswith(_NME)]
+
+
+def te_dim(k: str) -> str:
+    """Dimension (and coordinate) of a key's threshold grid."""
+    return f"Te_{k}"
+
+
+def event_dim(k: str) -> str:
+    """Dimension of a key's events at its T_e^c."""
+    return f"event_{k}"
+
+
+def scan_dim(k: str) -> str:
+    """Dimension of all events of a key's threshold scan."""
+    return f"event_scan_{k}"
+
+
+def result_variable(k: str, name: str) -> str:
+    """Per-key result of the events analysis, e.g. ``result_variable("uc_v_x", "r_tp")``."""
+    return f"{k}_{name}"

@@ -1,0 +1,34 @@
+"""The regime of a run: its offline slips and the stick windows between them.
+
+The offline rule of the paper (sec. II.C.1) finds the slips of a run from the top-wall
+velocity alone; the stick windows are the stretches between them. Both are the reference
+that the other stages share: the statsmodels path fits its variances on the stick windows,
+the events analysis judges the online detectors against the slips, the report computes the
+model diagnostics over the stick windows, and the simulation's figure marks the slips. They
+take plain arrays, so they apply to runs that grandata did not simulate.
+
+* :func:`offline_slips`, :func:`slip_displacement` -- the offline rule (reference slips);
+* :func:`stick_windows` -- the half-open intervals between offline slips;
+* :class:`StickWindows` -- those windows with the rule that found them, stored in NME.nc
+  and read back by every later stage;
+* :func:`stick_spectrum`, :func:`stick_frequency`, :func:`stick_quantile` -- what the layer
+  does in its stick regime (used to calibrate the paper scene);
+* :mod:`grandata.regime.tables` -- event tables and the input checks of every detector.
+"""
+from __future__ import annotations
+
+from .offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW, offline_slips, slip_displacement
+from .stick import STICK_DIM, STICK_VARIABLES, StickWindows
+from .windows import (
+    DEFAULT_BANDS,
+    StickFrequency,
+    stick_frequency,
+    stick_mask,
+    stick_quantile,
+    stick_spectrum,
+    stick_windows,
+)
+
+__all__ = ["StickWindows", "STICK_DIM", "STICK_VARIABLES", "offline_slips", "slip_displacement", "stick_windows", "stick_mask",
+           "stick_spectrum", "stick_frequency", "stick_quantile", "StickFrequency",
+           "DEFAULT_BANDS", "DEFAULT_V_L", "DEFAULT_V_S", "DEFAULT_WINDOW"]
