@@ -16,7 +16,10 @@ compute from it::
     T_e = "auto"                 # per NME: 200 geometric thresholds over its own scale
 
     [report]
-    figures = true
+    frame = 0                    # the snapshot of fig. 1a
+
+Every table is typed and checked when the scene is loaded (:mod:`grandata.config`), so a
+misspelt key fails before the simulation starts.
 
 :func:`plan` turns it into a :class:`Plan` (what is computed, and what each stage needs);
 :func:`run` executes the plan stage by stage. Each stage writes its netCDF output in the
@@ -45,11 +48,13 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import xarray as xr
 
+from grandata.config import MINIMAL_MEASURES, MODEL_INPUTS, Config, ModelTable, load_config
+from grandata.events.params import EventParams
+from grandata.report.options import ReportOptions
+from grandata.schema import parts_dir
+from grandata.sim.scene import SceneError
+
 __all__ = ["Plan", "StageResult", "plan", "run", "fingerprint"]
-
-#: measures the models need as inputs besides themselves (stick windows come from v_x)
-_ALWAYS_WITH_MODELS = ("v_x", "wall_x")
-
 
 @dataclass
 class StageResult:
@@ -68,31 +73,50 @@ class Plan:
 
     Attributes
     ----------
-    scene_path
-        The scene file.
-    simulation
-        The simulation parameters (everything the run depends on), as a plain dict.
+    config
+        The scene, every table typed and checked (:func:`grandata.config.load_config`).
     measures
         Measure names to compute (in the registry's order).
     models
-        ``{measure: {"spec": {...ModelSpec keys...}, "paths": [...]}}``.
+        ``{measure: ModelTable}`` (empty: the flow stops after the measures).
     events
-        Keyword arguments of the events analysis.
+        Parameters of the events analysis (None: no events stage). Their offline rule
+        also finds the stick windows of the models stage.
     report
-        Whether to write the report, and its options.
+        Options of the report (None: no report).
     """
 
-    scene_path: Path
-    simulation: dict[str, Any]
+    config: Config
     measures: list[str]
-    models: dict[str, dict[str, Any]] = field(default_factory=dict)
-    events: dict[str, Any] | None = None
-    report: dict[str, Any] | None = None
+    models: dict[str, ModelTable] = field(default_factory=dict)
+    events: EventParams | None = None
+    report: ReportOptions | None = None
+
+    @property
+    def scene_path(self) -> Path:
+        """The scene file."""
+        return Path(self.config.path) if self.config.path else Path(self.config.scene.name)
+
+    @property
+    def simulation(self) -> dict[str, Any]:
+        """The simulation parameters (everything the run depends on), as a plain dict."""
+        return self.config.scene.fingerprint_params()
+
+    def params(self, stage: str) -> Any:
+        """The parameters of a stage as plain values (fingerprints, manifest)."""
+        if stage == "measures":
+            return {"names": self.measures}
+        if stage == "models":
+            rule = (self.events or EventParams()).offline_rule
+            return {**{m: t.to_dict() for m, t in self.models.items()}, "stick_windows": rule}
+        if stage == "events":
+            return self.events.to_dict() if self.events is not None else None
+        return asdict(self.report) if self.report is not None else None
 
     def describe(self) -> str:
         lines = [f"scene {self.scene_path}", f"  measures: {', '.join(self.measures)}"]
-        for m, cfg in self.models.items():
-            lines.append(f"  model {m}: {cfg['spec']} paths={cfg['paths']}")
+        for m, t in self.models.items():
+            lines.append(f"  model {m}: {t.spec} paths={list(t.paths)}")
         lines.append(f"  events: {'yes' if self.events is not None else 'no'}")
         lines.append(f"  report: {'yes' if self.report is not None else 'no'}")
         return "\n".join(lines)
@@ -119,45 +143,30 @@ def _json_default(obj: Any) -> Any:
 
 # ---------------------------------------------------------------------------- planning
 def plan(scene_path: str | os.PathLike) -> Plan:
-    """Read a scene file and resolve what it asks for."""
-    from grandata.sim.scene import load_scene
-
-    scene = load_scene(scene_path)
-    extra = getattr(scene, "extra", {}) or {}
-    models_cfg = dict(extra.get("models", {}) or {})
-    requested = list((extra.get("measures") or {}).get("names", ["v_x"]))
-    models: dict[str, dict[str, Any]] = {}
-    for measure, cfg in models_cfg.items():
-        cfg = dict(cfg)
-        paths = list(cfg.pop("paths", ["dlm", "uc"]))
-        bad = set(paths) - {"dlm", "uc"}
-        if bad:
-            raise ValueError(f"{scene_path}: [models.{measure}] paths {sorted(bad)} unknown; "
-                             f"use 'dlm' and/or 'uc'")
-        if measure not in requested:
-            raise ValueError(f"{scene_path}: [models.{measure}] models a measure that "
-                             f"[measures] names does not list ({requested})")
-        models[measure] = {"spec": cfg, "paths": paths}
-    names = list(requested)
-    if models:
-        names += [m for m in _ALWAYS_WITH_MODELS if m not in names]
+    """Read a scene file, check every table (:func:`grandata.config.load_config`) and resolve
+    what it asks for. A bad table or key fails here, before anything runs."""
     from grandata.measures import registry as _registry
 
-    try:
-        _registry.resolve_names(names)
-    except ValueError as exc:
-        raise ValueError(f"{scene_path}: [measures] {exc}") from None
+    config = load_config(scene_path)
+    requested = list(config.measures.names if config.measures is not None else MINIMAL_MEASURES)
+    for measure in config.models:
+        if measure not in requested:
+            raise SceneError(f"{scene_path}: [models.{measure}] models a measure that "
+                             f"[measures] names does not list ({requested})")
+    names = list(requested)
+    if config.models:
+        names += [m for m in MODEL_INPUTS if m not in names]
     order = [m for m in _registry.REGISTRY if m in names]
-    events = extra.get("events")
-    if events is None and models:
-        events = {}
-    report = extra.get("report")
+    events = config.events
+    if events is None and config.models:
+        events = EventParams()
+    report = config.report
     if report is None and events is not None:
-        report = {}
-    if report is not None and report.get("enabled", True) is False:
+        report = ReportOptions()
+    if report is not None and not report.enabled:
         report = None
-    return Plan(scene_path=Path(scene_path), simulation=scene.fingerprint_params(),
-                measures=order, models=models, events=events, report=report)
+    return Plan(config=config, measures=order, models=dict(config.models), events=events,
+                report=report)
 
 
 # ---------------------------------------------------------------------------- running
@@ -225,14 +234,14 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
     _stage("simulate", run_path, fp_run,
            lambda: _simulate(p, run_path, fp_run, frames, quiet), results, quiet, force)
 
-    fp_meas = fingerprint("measures", {"names": p.measures}, fp_run)
+    fp_meas = fingerprint("measures", p.params("measures"), fp_run)
     meas_path = out / "measures.nc"
     _stage("measures", meas_path, fp_meas,
            lambda: _measures(p, run_path, meas_path, fp_meas, quiet), results, quiet, force)
     last, fp_last = meas_path, fp_meas
 
     if p.models:
-        fp_mod = fingerprint("models", p.models, fp_meas)
+        fp_mod = fingerprint("models", p.params("models"), fp_meas)
         nme_path = out / "nme.nc"
         _stage("models", nme_path, fp_mod,
                lambda: _models(p, meas_path, nme_path, fp_mod, quiet), results, quiet,
@@ -240,7 +249,7 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
         last, fp_last = nme_path, fp_mod
 
     if p.events is not None:
-        fp_ev = fingerprint("events", p.events, fp_last)
+        fp_ev = fingerprint("events", p.params("events"), fp_last)
         ev_path = out / "events.nc"
         _stage("events", ev_path, fp_ev,
                lambda: _events(p, last, ev_path, fp_ev), results, quiet, force)
@@ -259,9 +268,8 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
 
 
 def _write_manifest(out: Path, p: Plan, results: list[StageResult]) -> None:
-    manifest = {"scene": str(p.scene_path), "plan": {"measures": p.measures,
-                                                    "models": p.models,
-                                                    "events": p.events, "report": p.report},
+    manifest = {"scene": str(p.scene_path),
+                "plan": {stage: p.params(stage) for stage in ("measures", "models", "events", "report")},
                 "stages": [{"name": r.name, "path": str(r.path), "reused": r.reused,
                             "seconds": round(r.seconds, 3), "detail": r.detail}
                            for r in results]}
@@ -282,52 +290,39 @@ def _tag(ds: xr.Dataset, fp: str, params: Mapping[str, Any], stage: str) -> xr.D
 
 
 def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool) -> str:
-    from grandata.io import parts_dir
+    import netCDF4
+
     from grandata.sim import simulate
 
     # a run killed earlier (pipeline interrupted) left its parts and checkpoints: continue it
     # (simulate refuses if the scene differs from the one the run was started with)
     resume = parts_dir(run_path).exists()
-    simulate(p.scene_path, run_path, frames=frames, progress=not quiet, resume=resume,
+    simulate(p.config.scene, run_path, frames=frames, progress=not quiet, resume=resume,
              extra_attrs={"grandata_fingerprint": fp})
-    import netCDF4
-
     with netCDF4.Dataset(run_path) as nc:
         return f"{len(nc.dimensions['time'])} frames, {len(nc.dimensions['particle'])} particles"
 
 
 def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool) -> str:
-    from grandata.io import open_run, write_dataset
-    from grandata.measures import evaluate
+    from grandata.measures.stage import measure_file
 
-    raw = open_run(run_path)
-    # evaluate = compute(), window by window: memory flat in the run's length
-    ds = evaluate(raw, names=p.measures, progress=not quiet)
-    write_dataset(_tag(ds, fp, {"names": p.measures}, "measures"), out)
-    return f"{', '.join(p.measures)} over {raw.sizes['time']} frames"
+    ds = measure_file(run_path, out, p.measures, progress=not quiet,
+                      tag=lambda m: _tag(m, fp, p.params("measures"), "measures"))
+    return f"{', '.join(p.measures)} over {ds.sizes['time']} frames"
 
 
 def _models(p: Plan, meas_path: Path, out: Path, fp: str, quiet: bool) -> str:
-    from grandata.progress import tqdm
+    from grandata.models import model_file
 
-    from grandata.io import write_dataset
-    from grandata.models import run_dataset
-
-    with xr.open_dataset(meas_path) as src:
-        ds = src.load()
-    jobs = [(m, path) for m, cfg in p.models.items() for path in cfg["paths"]]
-    for m, path in tqdm(jobs, desc="models", unit="model", disable=quiet):
-        ds = run_dataset(ds, {m: dict(p.models[m]["spec"])}, paths={m: (path,)})
-    write_dataset(_tag(ds, fp, p.models, "models"), out)
-    return ", ".join(f"{m} ({'+'.join(cfg['paths'])})" for m, cfg in p.models.items())
+    rule = (p.events or EventParams()).offline_rule
+    model_file(meas_path, out, models=p.models, rule=rule, progress=not quiet,
+               tag=lambda ds: _tag(ds, fp, p.params("models"), "models"))
+    return ", ".join(f"{m} ({'+'.join(t.paths)})" for m, t in p.models.items())
 
 
 def _events(p: Plan, in_path: Path, out: Path, fp: str) -> str:
-    from grandata.events import analyze
-    from grandata.io import write_dataset
+    from grandata.events.analysis import analyze_file
 
-    with xr.open_dataset(in_path) as src:
-        ds = src.load()
-    result = analyze(ds, **(p.events or {}))
-    write_dataset(_tag(result.to_dataset(ds), fp, p.events or {}, "events"), out)
+    result = analyze_file(in_path, out, p.events,
+                          tag=lambda ds: _tag(ds, fp, p.params("events"), "events"))
     return f"{len(result.slips)} offline slips; NME keys {', '.join(result.keys)}"

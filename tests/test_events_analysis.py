@@ -10,7 +10,7 @@ import xarray as xr
 
 from _events_helpers import ref_offline, ref_online, synthetic_dataset
 import grandata.events as ev
-from grandata.events import _cli
+from grandata.cli import events as _cli
 
 
 def table(*pairs, T=None):

@@ -23,7 +23,7 @@ def _main(argv: list[str]) -> int:
     try:
         from grandata.cli import main
     except ImportError:  # the lead's dispatcher: fall back to the verb module itself
-        from grandata.measures import _cli
+        from grandata.cli import measures as _cli
 
         parser = argparse.ArgumentParser()
         _cli.add_arguments(parser)
@@ -89,7 +89,7 @@ def test_bad_input_exit_1(run_file, tmp_path, capsys) -> None:
     bad["fn"].values[6, 0] = -2.0
     bad_path = _write_run(bad, tmp_path / "BAD.nc")
     # the reader's sample validation or the measures' frame-level check catches it
-    from grandata.measures import _cli
+    from grandata.cli import measures as _cli
 
     rc = _main(["measures", str(bad_path), "-o", str(tmp_path / "c.nc"), "--only", "f_bc",
                 "--no-progress"])

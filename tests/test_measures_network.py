@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import grandata.measures as M
-from grandata.measures.network import _argsort_weights
+from grandata.measures.network import argsort_weights
 from _measures_helpers import frame_contacts, random_run, ref_dfn
 
 
@@ -20,7 +20,7 @@ from _measures_helpers import frame_contacts, random_run, ref_dfn
     ],
 )
 def test_radix_argsort_sorts_like_numpy(w) -> None:
-    order = _argsort_weights(w)
+    order = argsort_weights(w)
     np.testing.assert_array_equal(w[order], np.sort(w))
     np.testing.assert_array_equal(order, np.argsort(w + 0.0, kind="stable"))
 

@@ -9,7 +9,7 @@ import pytest
 import xarray as xr
 
 from grandata.models import preset, run, run_dataset, stick_mask_from_windows
-from grandata.models import _cli
+from grandata.cli import models as _cli
 from grandata.models.synthetic import synthetic_measures
 
 SPEC_ATTRS = ("trend", "harmonics", "omega", "delta", "prior", "path")

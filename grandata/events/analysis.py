@@ -39,7 +39,7 @@ from .rates import (
 from .results import EventAnalysis
 from .scan import ThresholdScan, scan_thresholds
 
-__all__ = ["analyze"]
+__all__ = ["analyze", "analyze_file"]
 
 
 def _resolve_Te_c(
@@ -238,3 +238,27 @@ def analyze(
 
     params = {**p.offline_rule, "m": m, "burn_in": burn_in, "Te_c_source": src}
     return EventAnalysis(slips, scans, Te_c_map, rates, events, slip_ta, slip_vx, slip_Te_m, params, ds)
+
+
+def analyze_file(src: Any, dst: Any, params: EventParams | None = None, *,
+                 overwrite: bool = False, tag: Any = None) -> EventAnalysis:
+    """The events stage on files: NME.nc -> EVENTS.nc (what ``grandata events`` runs).
+
+    ``params`` are the analysis' parameters (a scene's ``[events]``); ``tag`` is applied to
+    the dataset just before it is written (atomically, never over the input).
+    """
+    from pathlib import Path
+
+    from grandata.io import load_dataset, write_dataset
+
+    src, dst = Path(src), Path(dst)
+    if dst.exists() and src.exists() and dst.resolve() == src.resolve():
+        raise ValueError(f"{dst}: the output must not be the input file")
+    if dst.exists() and not overwrite:
+        raise FileExistsError(f"{dst}: exists (use --force to replace it)")
+    ds = load_dataset(src)
+    result = analyze(ds, params=params)
+    out = result.to_dataset(ds)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
+    return result

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from grandata.io.writer import RunWriter, parts_dir
 
-__all__ = ["RunWriter", "parts_dir", "open_run", "write_dataset", "default_encoding"]
+__all__ = ["RunWriter", "parts_dir", "open_run", "load_dataset", "write_dataset", "default_encoding"]
 
 
 def __getattr__(name: str):  # lazy: the writer alone needs neither xarray nor dask
-    if name in ("open_run", "write_dataset", "default_encoding"):
+    if name in ("open_run", "load_dataset", "write_dataset", "default_encoding"):
         from grandata.io import netcdf
 
         return getattr(netcdf, name)

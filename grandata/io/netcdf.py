@@ -5,6 +5,8 @@
   frames, read through the netCDF backend directly so that no dask computation runs.
   A missing ``RUN.nc`` whose ``RUN.nc.parts/`` folder exists is opened as the partial run it
   is (every frame of every completed chunk), with ``attrs["grandata_partial"] = 1``.
+* :func:`load_dataset` reads a whole measures, NME or events file into memory (the one way
+  the later stages open their inputs).
 * :func:`write_dataset` writes any Dataset to ``PATH.tmp``, computing dask variables chunk by
   chunk, then renames it: the file appears under its name only when complete, and an
   existing file is never overwritten unless asked.
@@ -22,7 +24,7 @@ from grandata.io.atomic import fsync_dir, fsync_file
 from grandata.schema import ENGINE, UNMASKED, fills_to_encoding, open_file, resolve_path
 from grandata.schema import validate as _validate
 
-__all__ = ["open_run", "write_dataset", "default_encoding"]
+__all__ = ["open_run", "load_dataset", "write_dataset", "default_encoding"]
 
 def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = None, *,
              validate: bool | str = "sample") -> xr.Dataset:
@@ -58,6 +60,22 @@ def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = N
         _validate(ds, full=True)
     elif validate:
         _validate_sample(target, ds, partial)
+    return ds
+
+
+def load_dataset(path: str | os.PathLike) -> xr.Dataset:
+    """Read a whole (small) grandata file into memory and close it: measures, NME, events.
+
+    The one way the later stages open their inputs; raw runs, which do not fit in memory,
+    are opened lazily with :func:`open_run`. ``ds.encoding["source"]`` names the file, so
+    :func:`write_dataset` refuses to write over it.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: no such file")
+    with xr.open_dataset(p, engine=ENGINE) as src:
+        ds = src.load()
+    ds.encoding["source"] = str(p)
     return ds
 
 

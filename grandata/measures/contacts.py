@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grandata.measures.network import _as_sorted_edges, _fn_edges
+from grandata.measures.network import as_sorted_edges, fn_edges
 
 __all__ = ["broken_contact_force", "f_bc_frames", "n_contacts_frames"]
 
@@ -43,9 +43,9 @@ def _f_bc_block(ci, cj, fn, nc, role):  # pragma: no cover - numba
     out = np.empty(max(nt - 1, 0), np.float64)
     if nt == 0:
         return out
-    i0, j0, w0 = _fn_edges(ci[0], cj[0], fn[0], nc[0], role)
+    i0, j0, w0 = fn_edges(ci[0], cj[0], fn[0], nc[0], role)
     for t in range(nt - 1):
-        i1, j1, w1 = _fn_edges(ci[t + 1], cj[t + 1], fn[t + 1], nc[t + 1], role)
+        i1, j1, w1 = fn_edges(ci[t + 1], cj[t + 1], fn[t + 1], nc[t + 1], role)
         out[t] = _broken_sum(i0, j0, w0, i1, j1)
         i0, j0, w0 = i1, j1, w1
     return out
@@ -83,8 +83,8 @@ def broken_contact_force(
     float
         ``f_bc(t)`` (0 if FN(t) has no edges).
     """
-    i0, j0, w0 = _as_sorted_edges(fn_t, "fn_t")
-    i1, j1, _ = _as_sorted_edges(fn_next, "fn_next")
+    i0, j0, w0 = as_sorted_edges(fn_t, "fn_t")
+    i1, j1, _ = as_sorted_edges(fn_next, "fn_next")
     return float(_broken_sum(i0, j0, w0, i1, j1))
 
 

@@ -14,7 +14,7 @@ lists:
   fails raises :class:`ContactValidationError` naming the frame.
 
 Edge lists are triples of 1-D arrays ``(i, j, w)`` with ``i < j`` sorted by ``(i, j)``
-(int64, int64, float64). The numba kernels here (``_fn_edges``, ``_dfn_merge``, the
+(int64, int64, float64). The numba kernels here (``fn_edges``, ``dfn_merge``, the
 union-find helpers) are shared by :mod:`.percolation`, :mod:`.persistence` and
 :mod:`.contacts`, whose per-block kernels call them.
 """
@@ -258,7 +258,7 @@ def validate_contacts(
 
 
 @nb.njit(cache=True, nogil=True)
-def _fn_edges(ci_row, cj_row, fn_row, n, role):  # pragma: no cover - numba
+def fn_edges(ci_row, cj_row, fn_row, n, role):  # pragma: no cover - numba
     """Edges of FN for one frame: real slots between system particles (role 0)."""
     m = 0
     for s in range(n):
@@ -280,7 +280,7 @@ def _fn_edges(ci_row, cj_row, fn_row, n, role):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True, nogil=True)
-def _dfn_merge(i0, j0, w0, i1, j1, w1):  # pragma: no cover - numba
+def dfn_merge(i0, j0, w0, i1, j1, w1):  # pragma: no cover - numba
     """Union of two (i, j)-sorted edge lists, weight |w1 - w0| (missing edge = 0)."""
     n0 = i0.shape[0]
     n1 = i1.shape[0]
@@ -312,7 +312,7 @@ def _dfn_merge(i0, j0, w0, i1, j1, w1):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True, nogil=True)
-def _argsort_weights(w):  # pragma: no cover - numba
+def argsort_weights(w):  # pragma: no cover - numba
     """Stable ascending argsort of finite weights ``>= 0`` (LSD radix sort, 11-bit digits).
 
     For non-negative IEEE-754 doubles the bit pattern, read as an unsigned integer, sorts
@@ -343,7 +343,7 @@ def _argsort_weights(w):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True, nogil=True)
-def _uf_find(parent, a):  # pragma: no cover - numba
+def uf_find(parent, a):  # pragma: no cover - numba
     """Root of ``a`` with path halving."""
     while parent[a] != a:
         parent[a] = parent[parent[a]]
@@ -354,7 +354,7 @@ def _uf_find(parent, a):  # pragma: no cover - numba
 # --------------------------------------------------------------------------- public API
 
 
-def _as_edges(
+def as_edges(
     i: ArrayLike, j: ArrayLike, w: ArrayLike, what: str
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
     """Validate one edge list (equal lengths, ids >= 0, i != j, w finite and >= 0)."""
@@ -395,11 +395,11 @@ def _as_edges(
     return ia, ja, wa
 
 
-def _as_sorted_edges(
+def as_sorted_edges(
     edges: tuple[ArrayLike, ArrayLike, ArrayLike], what: str
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-    """Validate an edge list of FN: :func:`_as_edges`, plus ``i < j`` and sorted by ``(i, j)``."""
-    i, j, w = _as_edges(*edges, what=what)
+    """Validate an edge list of FN: :func:`as_edges`, plus ``i < j`` and sorted by ``(i, j)``."""
+    i, j, w = as_edges(*edges, what=what)
     if np.any(i >= j):
         raise ValueError(f"{what}: edges must satisfy i < j")
     if i.size > 1:
@@ -449,7 +449,7 @@ def force_network(
         ci, cj, np.asarray(fn, dtype=float).reshape(1, -1), np.array([n]), r.shape[0],
         np.array([0]), np.array([0.0]),
     )
-    return _fn_edges(ci[0], cj[0], f[0], nc[0], r)
+    return fn_edges(ci[0], cj[0], f[0], nc[0], r)
 
 
 def differential_force_network(
@@ -477,6 +477,6 @@ def differential_force_network(
     ValueError
         If an edge list is malformed or not sorted by ``(i, j)``.
     """
-    i0, j0, w0 = _as_sorted_edges(fn_t, "fn_t")
-    i1, j1, w1 = _as_sorted_edges(fn_next, "fn_next")
-    return _dfn_merge(i0, j0, w0, i1, j1, w1)
+    i0, j0, w0 = as_sorted_edges(fn_t, "fn_t")
+    i1, j1, w1 = as_sorted_edges(fn_next, "fn_next")
+    return dfn_merge(i0, j0, w0, i1, j1, w1)

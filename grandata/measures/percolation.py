@@ -41,11 +41,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from grandata.measures.network import (
-    _argsort_weights,
-    _as_edges,
-    _dfn_merge,
-    _fn_edges,
-    _uf_find,
+    argsort_weights,
+    as_edges,
+    dfn_merge,
+    fn_edges,
+    uf_find,
 )
 
 __all__ = ["percolation_force", "f_plr", "f_plr_frames", "f_ptb_frames"]
@@ -64,13 +64,13 @@ def _percolation_force(ei, ej, ew, keep, side):  # pragma: no cover - numba
     parent = np.arange(n)
     size = np.ones(n, np.int64)
     flags = side.copy()
-    order = _argsort_weights(ew)
+    order = argsort_weights(ew)
     for idx in range(ei.shape[0] - 1, -1, -1):
         e = order[idx]
         if not keep[e]:
             continue
-        ra = _uf_find(parent, ei[e])
-        rb = _uf_find(parent, ej[e])
+        ra = uf_find(parent, ei[e])
+        rb = uf_find(parent, ej[e])
         if ra == rb:
             continue
         if size[ra] < size[rb]:
@@ -118,10 +118,10 @@ def _f_plr_block(ci, cj, fn, nc, x, radius, role, box_width, periodic):  # pragm
     out = np.empty(max(nt - 1, 0), np.float64)
     if nt == 0:
         return out
-    i0, j0, w0 = _fn_edges(ci[0], cj[0], fn[0], nc[0], role)
+    i0, j0, w0 = fn_edges(ci[0], cj[0], fn[0], nc[0], role)
     for t in range(nt - 1):
-        i1, j1, w1 = _fn_edges(ci[t + 1], cj[t + 1], fn[t + 1], nc[t + 1], role)
-        ei, ej, ew = _dfn_merge(i0, j0, w0, i1, j1, w1)
+        i1, j1, w1 = fn_edges(ci[t + 1], cj[t + 1], fn[t + 1], nc[t + 1], role)
+        ei, ej, ew = dfn_merge(i0, j0, w0, i1, j1, w1)
         keep = _cut_keep(ei, ej, x[t], box_width, periodic)
         side = _lr_sides(x[t], radius, role, box_width)
         out[t] = _percolation_force(ei, ej, ew, keep, side)
@@ -152,10 +152,10 @@ def _f_ptb_block(ci, cj, fn, nc, role):  # pragma: no cover - numba
     out = np.empty(max(nt - 1, 0), np.float64)
     if nt == 0:
         return out
-    i0, j0, w0 = _fn_edges(ci[0], cj[0], fn[0], nc[0], role)
+    i0, j0, w0 = fn_edges(ci[0], cj[0], fn[0], nc[0], role)
     for t in range(nt - 1):
-        i1, j1, w1 = _fn_edges(ci[t + 1], cj[t + 1], fn[t + 1], nc[t + 1], role)
-        ei, ej, ew = _dfn_merge(i0, j0, w0, i1, j1, w1)
+        i1, j1, w1 = fn_edges(ci[t + 1], cj[t + 1], fn[t + 1], nc[t + 1], role)
+        ei, ej, ew = dfn_merge(i0, j0, w0, i1, j1, w1)
         keep = np.ones(ei.shape[0], np.bool_)
         side = _tb_sides(ci[t], cj[t], nc[t], role)
         out[t] = _percolation_force(ei, ej, ew, keep, side)
@@ -205,7 +205,7 @@ def percolation_force(
         The percolation force; NaN if the two sets are not connected at any ``f``; ``+inf``
         if a vertex belongs to both sets.
     """
-    ia, ja, wa = _as_edges(i, j, w, what="percolation_force")
+    ia, ja, wa = as_edges(i, j, w, what="percolation_force")
     s = np.ascontiguousarray(side, dtype=np.uint8)
     if s.ndim != 1:
         raise ValueError("percolation_force: side must be a 1-D array")
@@ -253,7 +253,7 @@ def f_plr(
     float
         ``f_plr``; NaN if DFN(t) does not connect the left and right boundaries.
     """
-    ia, ja, wa = _as_edges(i, j, w, what="f_plr")
+    ia, ja, wa = as_edges(i, j, w, what="f_plr")
     xa = np.ascontiguousarray(x, dtype=np.float64)
     ra = np.ascontiguousarray(radius, dtype=np.float64)
     rl = np.zeros(xa.shape[0], np.int64) if role is None else np.ascontiguousarray(role, np.int64)

@@ -27,10 +27,10 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from grandata.measures.network import (
-    _argsort_weights,
-    _as_edges,
-    _fn_edges,
-    _uf_find,
+    argsort_weights,
+    as_edges,
+    fn_edges,
+    uf_find,
     as_contact_block,
 )
 
@@ -63,12 +63,12 @@ def _pd0_edges(ei, ej, ew, n_vertices):  # pragma: no cover - numba
     cbirth = birth.copy()  # birth of the component, valid at its root
     out = np.empty((n_vertices, 2), np.float64)
     k = 0
-    order = _argsort_weights(ew)
+    order = argsort_weights(ew)
     for idx in range(m - 1, -1, -1):
         e = order[idx]
         w = ew[e]
-        ra = _uf_find(parent, ei[e])
-        rb = _uf_find(parent, ej[e])
+        ra = uf_find(parent, ei[e])
+        rb = uf_find(parent, ej[e])
         if ra == rb:
             continue
         ba = cbirth[ra]
@@ -127,7 +127,7 @@ def persistence_diagram(i: ArrayLike, j: ArrayLike, w: ArrayLike) -> NDArray[np.
     array([[2., 1.],
            [3., 0.]])
     """
-    ia, ja, wa = _as_edges(i, j, w, what="persistence_diagram")
+    ia, ja, wa = as_edges(i, j, w, what="persistence_diagram")
     n = int(max(ia.max(), ja.max())) + 1 if ia.size else 0
     return _pd0_edges(ia, ja, wa, n)
 
@@ -157,7 +157,7 @@ def pd0_frames(
     n = role.shape[0]
     out = []
     for t in range(ci.shape[0]):
-        ei, ej, ew = _fn_edges(ci[t], cj[t], fn[t], nc[t], role)
+        ei, ej, ew = fn_edges(ci[t], cj[t], fn[t], nc[t], role)
         out.append(_pd0_edges(ei, ej, ew, n))
     return out
 

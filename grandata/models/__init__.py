@@ -13,9 +13,15 @@ Never carry an NME threshold T_e from one path to the other: with the paper's pr
 IG(2, 1e-3) on raw units, the DLM's stick-regime NME is far below 1 (the paper's T_e^c =
 0.1-0.4 assume it), while statsmodels' standardized errors have unit variance.
 
+One entry point serves both: :func:`filter` ``(y, spec, path="dlm"|"uc")`` returns a
+:class:`ModelResults` with the same variables (``f``, ``q``, ``nme``) on both paths,
+``.to_dataset()``, ``.diagnostics(stick)`` and ``.plot_diagnostics()``; :func:`run` and
+:func:`run_uc` are the two paths themselves.
+
 Quick start::
 
-    from grandata.models import run, preset, run_dataset
+    from grandata.models import filter, run, preset, run_dataset
+    r = filter(measures.v_x, "v_x", path="uc", stick=windows)   # ModelResults
     ds = run(measures.v_x, preset("v_x"))          # f, q, nme, s, dof, reinit
     nme = run_dataset(measures, {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"})
 
@@ -40,7 +46,7 @@ Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
 from __future__ import annotations
 
 from .components import build_state_space
-from .dataset import run_dataset, stick_mask_from_windows
+from .dataset import model_file, run_dataset, stick_mask_from_windows
 from .diagnostics import diagnostics, ljung_box, plot_diagnostics, shapiro_wilk, stick_windows
 from .discount import discount_filter, kalman_filter
 from .dlm import resolve, run
@@ -48,9 +54,13 @@ from .frequency import DominantFrequency, dominant_frequency
 from .selection import select_model
 from .spec import PAPER_PRIOR, PRESETS, ModelSpec, ResolvedSpec, preset, scale_free_variance
 from .streaming import StreamingFilter
+from .results import ModelResults, filter
 from .uc import fit_uc, run_uc
 
 __all__ = [
+    "filter",
+    "ModelResults",
+    "model_file",
     "ModelSpec",
     "ResolvedSpec",
     "PRESETS",

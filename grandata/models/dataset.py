@@ -25,13 +25,20 @@ import xarray as xr
 
 from grandata.regime import StickWindows
 
+from grandata import naming
+
 from .dlm import as_spec, run
+from .results import ModelResults
 from .spec import ModelSpec, ResolvedSpec, preset
-from .uc import run_uc
+from .uc import DEFAULT_MAX_FIT_SAMPLES, run_uc
 
-__all__ = ["run_dataset", "stick_mask_from_windows", "stick_from_offline_slips", "default_specs"]
+#: stick samples of the statsmodels fit in :func:`run_dataset` and ``grandata models``
+DEFAULT_UC_FIT_SAMPLES = DEFAULT_MAX_FIT_SAMPLES
 
-_PATHS = ("dlm", "uc")
+__all__ = ["run_dataset", "model_file", "stick_mask_from_windows", "stick_from_offline_slips",
+           "default_specs", "DEFAULT_UC_FIT_SAMPLES"]
+
+_PATHS = naming.PATHS
 
 
 def stick_mask_from_windows(n: int, starts: Any, ends: Any, *, inside: bool = False) -> np.ndarray:
@@ -89,24 +96,12 @@ def _stick_windows(measures: xr.Dataset, stick: Any) -> StickWindows | None:
 
 def default_specs(ds: xr.Dataset) -> dict[str, ModelSpec]:
     """The paper's models for the measures present: v_x, f_plr, w2b0 (presets)."""
-    return {m: preset(m) for m in ("v_x", "f_plr", "w2b0") if m in ds}
-
-
-def _var_attrs(base: Mapping[str, Any], spec_attrs: Mapping[str, Any], path: str) -> dict[str, Any]:
-    a = dict(base)
-    for k in ("trend", "harmonics", "omega", "delta", "prior", "transform", "c0", "omega_method",
-              "prior_method", "name"):
-        if k in spec_attrs:
-            a[f"model_{k}" if k == "name" else k] = spec_attrs[k]
-    a["path"] = path
-    if "method" in spec_attrs:
-        a.setdefault("method", spec_attrs["method"])
-    return a
+    return {m: preset(m) for m in naming.PAPER_MEASURES if m in ds}
 
 
 def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
                 paths: Iterable[str] | Mapping[str, Iterable[str]] = _PATHS, stick: Any = None, *,
-                uc_max_fit_samples: int = 5000) -> xr.Dataset:
+                uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES) -> xr.Dataset:
     """Run the models on the measures of a dataset and return it with the outputs added.
 
     Parameters
@@ -179,27 +174,100 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
         if da.ndim != 1:
             raise ValueError(f"run_dataset: {name} must be one-dimensional (time), got dims {da.dims}")
         da = da.load() if hasattr(da, "load") else da
-        if "dlm" in mpaths:
-            r = run(da, spec, name=name)
-            sa = r.attrs
-            for v, new in (("nme", f"nme_{name}"), ("f", f"f_{name}"), ("q", f"q_{name}"), ("s", f"s_{name}"),
-                           ("reinit", f"reinit_{name}")):
-                out[new] = (da.dims, r[v].values, _var_attrs(r[v].attrs, sa, "dlm"))
-            out[f"reinit_{name}"].attrs["n_reinit"] = int(sa["n_reinit"])
+        base = spec.spec if isinstance(spec, ResolvedSpec) else spec
+        for path in (p for p in _PATHS if p in mpaths):
+            # the two paths of grandata.models.filter, called here by name so that each
+            # can be watched (the pipeline's tests check that a dlm-only scene fits no UC)
+            if path == "dlm":
+                res = ModelResults.from_path("dlm", name, run(da, spec, name=name))
+            else:
+                res = ModelResults.from_path("uc", name, run_uc(da, base, mask, name=name,
+                                                                max_fit_samples=uc_max_fit_samples))
+            for var, values in res.variables().items():
+                out[var] = (da.dims, values.values, values.attrs)
+            sa = res.attrs
             history.append(f"{name}: dlm ({sa['trend']}, h={sa['harmonics']}, delta={sa['delta']:g}, "
-                           f"omega={sa['omega']:.5g})")
-        if "uc" in mpaths:
-            base = spec.spec if isinstance(spec, ResolvedSpec) else spec
-            r = run_uc(da, base, mask, max_fit_samples=uc_max_fit_samples, name=name)
-            sa = r.attrs
-            for v in ("nme_uc", "f_uc", "q_uc"):
-                attrs = _var_attrs(r[v].attrs, sa, "uc")
-                for k in ("uc_level", "uc_log", "uc_params", "uc_param_names", "uc_n_fit", "uc_fit_end", "uc_converged",
-                          "uc_burn_in"):
-                    attrs[k] = sa[k]
-                out[f"{v}_{name}"] = (da.dims, r[v].values, attrs)
-            history.append(f"{name}: uc ({sa['uc_level']}, n_fit={sa['uc_n_fit']})")
+                           f"omega={sa['omega']:.5g})" if path == "dlm"
+                           else f"{name}: uc ({sa['uc_level']}, n_fit={sa['uc_n_fit']})")
     line = "grandata.models.run_dataset: " + "; ".join(history)
     prev = out.attrs.get("history", "")
     out.attrs["history"] = f"{prev}\n{line}" if prev else line
     return out
+
+
+def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
+               only: Iterable[str] | None = None, paths: Iterable[str] | None = None,
+               rule: Mapping[str, Any] | None = None,
+               uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES, overwrite: bool = False,
+               progress: bool = False, tag: Any = None) -> tuple[xr.Dataset, list[str]]:
+    """The models stage on files: MEASURES.nc -> NME.nc (what ``grandata models`` runs).
+
+    Parameters
+    ----------
+    src, dst
+        Measures file in, NME file out (never the input; atomic write).
+    models
+        ``{measure: ModelTable or spec}`` (a scene's ``[models.*]``, typed by
+        :func:`grandata.config.load_config`); default the paper's presets for the measures
+        present.
+    only
+        Measures to model; one without a model in ``models`` takes its preset.
+    paths
+        Paths for every measure (default: each table's own, else both).
+    rule
+        The offline rule (``v_l``, ``v_s``, ``window``) of the stick windows, e.g. the
+        scene's ``EventParams.offline_rule``; default the paper's.
+    progress
+        A bar over the models (one measure on one path at a time: statsmodels' MLE fits
+        take seconds each).
+    tag
+        Applied to the dataset just before writing.
+
+    Returns
+    -------
+    (xarray.Dataset, list of str)
+        The NME dataset and the names of the variables added.
+    """
+    from pathlib import Path
+
+    from grandata.io import load_dataset, write_dataset
+
+    from .spec import PRESETS
+
+    src, dst = Path(src), Path(dst)
+    if not src.exists():
+        raise FileNotFoundError(f"{src}: no such file")
+    if dst.exists() and dst.resolve() == src.resolve():
+        raise ValueError(f"{dst}: the output must not be the input")
+    if dst.exists() and not overwrite:
+        raise FileExistsError(f"{dst} exists (use --force to replace it)")
+    ds = load_dataset(src)
+    tables = dict(models or {})
+    specs = {m: getattr(t, "spec", t) for m, t in tables.items()} or dict(default_specs(ds))
+    per = {m: tuple(t.paths) for m, t in tables.items() if hasattr(t, "paths")}
+    if only is not None:
+        names = list(only)
+        for n in names:
+            if n not in specs:
+                if n not in PRESETS:
+                    raise ValueError(f"--only: no model for {n!r} (scene tables: {sorted(specs)}; presets: "
+                                     f"{sorted(PRESETS)})")
+                specs[n] = preset(n)
+        specs = {n: specs[n] for n in names}
+    if not specs:
+        raise ValueError(f"{src}: none of {', '.join(naming.PAPER_MEASURES)} is present and no model was asked for")
+    if paths is not None:
+        per = {m: tuple(paths) for m in specs}
+    per = {m: per.get(m, _PATHS) for m in specs}
+    stick = None
+    if any("uc" in p for p in per.values()):
+        stick = _stick_from_v_x(ds, dict(rule or {}))
+    from grandata.progress import tqdm
+
+    jobs = [(m, p) for m in specs for p in _PATHS if p in per[m]]
+    out = ds
+    for m, p in tqdm(jobs, desc="models", unit="model", disable=not progress):
+        out = run_dataset(out, {m: specs[m]}, paths={m: (p,)}, stick=stick,
+                          uc_max_fit_samples=uc_max_fit_samples)
+    write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
+    return out, [str(v) for v in out.data_vars if v not in ds.data_vars]

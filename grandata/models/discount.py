@@ -442,3 +442,8 @@ def kalman_filter(y: np.ndarray, G: np.ndarray, F: np.ndarray, W: np.ndarray, V:
     ss = from_matrices(G, F, m0, C0)
     state = new_state(ss, W=W, V=V, started=True)
     return run_state(y, state)
+
+
+#: the compiled recursion of :func:`discount_filter`, one sample at a time for
+#: :class:`grandata.models.StreamingFilter`
+run_kernel = _run

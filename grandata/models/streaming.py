@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .components import build_state_space
-from .discount import _run, new_state
+from .discount import new_state, run_kernel
 from .dlm import as_series, as_spec, model_input
 from .spec import ModelSpec, ResolvedSpec
 
@@ -108,7 +108,7 @@ class StreamingFilter:
             self._y[:] = model_input(self._y, self.spec)[0]
         st = self._state
         ss = st.ss
-        _run(self._y, st.m, st.C, ss.m0, ss.C0, st.capv, st.G, ss.gc, st.gv, st.W, ss.fidx, ss.fval,
+        run_kernel(self._y, st.m, st.C, ss.m0, ss.C0, st.capv, st.G, ss.gc, st.gv, st.W, ss.fidx, ss.fval,
              st.ip, st.fp, st.st, self._f, self._q, self._e, self._s, self._dof, self._flag)
         self.t += 1
         return Forecast(float(self._f[0]), float(self._q[0]), float(self._e[0]), float(self._s[0]),

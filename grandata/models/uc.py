@@ -51,7 +51,10 @@ from grandata import units
 from .dlm import as_series, as_spec, model_input
 from .spec import ModelSpec, ResolvedSpec, scale_free_variance
 
-__all__ = ["UCFit", "uc_model", "fit_uc", "run_uc"]
+__all__ = ["UCFit", "uc_model", "fit_uc", "run_uc", "DEFAULT_MAX_FIT_SAMPLES"]
+
+#: stick samples the MLE fit uses by default (each likelihood evaluation is a full filter)
+DEFAULT_MAX_FIT_SAMPLES: int = 5000
 
 
 @dataclass(frozen=True)
@@ -135,7 +138,7 @@ def _check_stick(stick: Any, n: int) -> np.ndarray:
 
 
 def fit_uc(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any], stick: Any | None = None, *,
-           max_fit_samples: int = 5000, maxiter: int = 200) -> UCFit:
+           max_fit_samples: int = DEFAULT_MAX_FIT_SAMPLES, maxiter: int = 200) -> UCFit:
     """Fit the UC variances by maximum likelihood on stick samples.
 
     Parameters
@@ -181,7 +184,7 @@ def fit_uc(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any], sti
 
 
 def run_uc(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x", stick: Any | None = None, *,
-           fit: UCFit | None = None, params: Any | None = None, max_fit_samples: int = 5000,
+           fit: UCFit | None = None, params: Any | None = None, max_fit_samples: int = DEFAULT_MAX_FIT_SAMPLES,
            name: str | None = None) -> xr.Dataset:
     """NME of a measure by statsmodels' UnobservedComponents (fit on stick, filter all).
 

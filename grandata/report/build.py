@@ -10,18 +10,20 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 import xarray as xr
 
+from grandata.naming import PAPER_MEASURES, nme_keys
 from grandata.report import paper
 from grandata.report.html import Section, write_report
+from grandata.report.options import ReportOptions
 
 __all__ = ["build_report", "headline_table", "diagnostics_table", "differences"]
 
-MEASURES = ("v_x", "f_plr", "w2b0")
+MEASURES = PAPER_MEASURES
 LABEL = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "W2B0"}
 
 
@@ -176,13 +178,14 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
     return notes
 
 
-def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int = 100
+def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int
                       ) -> pd.DataFrame:
-    """Ljung-Box and Shapiro-Wilk of every NME over the stick windows."""
+    """Ljung-Box and Shapiro-Wilk of every NME over the stick windows (``burn_in`` samples
+    dropped at the start of each window: the analysis' own burn-in)."""
     from grandata.models import diagnostics
 
     rows = []
-    for var in sorted(v for v in ds.data_vars if str(v).startswith("nme_")):
+    for var in sorted(f"nme_{k}" for k in nme_keys(ds.data_vars)):
         d = diagnostics(ds[var].values, stick, burn_in=burn_in)
         d = {k: v for k, v in d.items() if np.isscalar(v)}
         rows.append({"NME": var, **d})
@@ -191,7 +194,7 @@ def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int = 1
 
 def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.PathLike,
                  out_dir: str | os.PathLike, *, timings: Sequence[Any] = (),
-                 options: Mapping[str, Any] | None = None,
+                 options: ReportOptions | Mapping[str, Any] | None = None,
                  scene_path: str | os.PathLike | None = None, progress: bool = False) -> Path:
     """Write ``out_dir/report.html`` for an analysed run (EVENTS.nc, or NME.nc).
 
@@ -208,16 +211,22 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
     progress
         Show a progress bar while the figures are saved.
     options
-        The scene's ``[report]`` table (``frame``: snapshot frame for fig. 1a).
+        The scene's ``[report]`` table (:class:`grandata.report.options.ReportOptions`, or
+        a mapping of its keys; ``frame``: snapshot frame for fig. 1a).
+
+    The stick windows of the diagnostics are those the models stage stored in the file
+    (:class:`grandata.regime.StickWindows`, found with the run's own offline rule), and their
+    burn-in is the events analysis' own: the report recomputes neither.
     """
     from grandata.events import EventAnalysis
+    from grandata.io import load_dataset
     from grandata.models import plot_diagnostics
-    from grandata.models.dataset import stick_from_offline_slips
+    from grandata.regime import StickWindows
     from grandata.report import figures
 
-    options = dict(options or {})
-    with xr.open_dataset(analysed_path) as src:
-        ds = src.load()
+    if not isinstance(options, ReportOptions):
+        options = ReportOptions.from_mapping(options or {})
+    ds = load_dataset(analysed_path)
     an = EventAnalysis.from_dataset(ds)
     raw = None
     if run_path is not None and Path(run_path).exists():
@@ -234,7 +243,7 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
               "UnobservedComponents). The paper's column is its discount-filter path."],
         tables={"Paper vs this run": head}, notes=differences(an, ds)))
 
-    frame = int(options.get("frame", 0))
+    frame = options.frame
     figs, skipped = figures.all_figures(an, run=raw, path="dlm", frame=frame)
     caps = {stem: _caption(stem) for stem in figs}
     sections.append(Section(
@@ -259,16 +268,20 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
             figures=uc, captions={s: _caption(s[3:]) + " (UC path)" for s in uc},
             notes=[f"{s} not drawn: {w}" for s, w in uc_skip.items()]))
 
-    stick = stick_from_offline_slips(ds)
-    diag = diagnostics_table(ds, stick)
+    burn_in = int(an.params["burn_in"])
+    windows = StickWindows.from_dataset(ds)
+    if windows is None:  # an NME file from before the stick windows were stored
+        windows = StickWindows.from_v_x(ds["v_x"], **{k: an.params[k] for k in ("v_l", "v_s", "window")})
+    stick = windows.mask
+    diag = diagnostics_table(ds, stick, burn_in)
     dfigs = {}
-    for var in sorted(v for v in ds.data_vars if str(v).startswith("nme_")):
-        dfigs[f"diag_{var}"] = plot_diagnostics(ds[var].values, stick, burn_in=100,
+    for var in sorted(f"nme_{k}" for k in nme_keys(ds.data_vars)):
+        dfigs[f"diag_{var}"] = plot_diagnostics(ds[var].values, stick, burn_in=burn_in,
                                                 title=var)
     sections.append(Section(
         "Model diagnostics (stick windows)",
         text=["Ljung-Box (no autocorrelation) and Shapiro-Wilk (normality) of the NME over "
-              "the stick windows (outside offline slips, after a burn-in of 100 outputs)."],
+              f"the stick windows (outside offline slips, after a burn-in of {burn_in} outputs)."],
         tables={"Diagnostics": diag} if len(diag) else {}, figures=dfigs))
 
     if timings:

@@ -23,9 +23,30 @@ import xarray as xr
 from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogLocator, MaxNLocator
 
-from grandata.events import EventAnalysis, first_overlap, match_events, online_events
+from grandata.events import EventAnalysis, first_overlap, online_events
+from grandata.report.figure_common import (
+    COLOR,
+    FIG6_STYLES,
+    LABEL,
+    MEASURES,
+    as_analysis,
+    dots,
+    keys_on_path,
+    panel_with_nme,
+    series,
+    source_dataset,
+    sparse_ticks,
+)
+from grandata.report.figures_detection import (
+    fig7_detection_counts,
+    fig8_local_change,
+    fig9_rates,
+    fig10_Te_m_scatter,
+    fig11_displacement,
+    fig12_advance_notice,
+    fig13_velocity_at_detection,
+)
 
 __all__ = [
     "fig1a_snapshot",
@@ -44,60 +65,6 @@ __all__ = [
     "fig13_velocity_at_detection",
     "all_figures",
 ]
-
-MEASURES = ("v_x", "f_plr", "w2b0")
-LABEL = {"v_x": r"$|v_x|$", "f_plr": r"$f_{plr}$", "w2b0": "W2B0", "f_bc": r"$f_{bc}$"}
-COLOR = {"v_x": "tab:blue", "f_plr": "tab:orange", "w2b0": "tab:purple"}
-CLASS_COLOR = {"slip": "tab:blue", "micro-slip": "tab:green", "local change": "tab:red", "other": "tab:gray"}
-#: the paper's detection thresholds of fig. 6 (discount path), with their line styles
-FIG6_STYLES = (("tab:green", "-"), ("tab:orange", "--"), ("tab:red", ":"))
-
-
-def _analysis(source: Any) -> EventAnalysis:
-    if isinstance(source, EventAnalysis):
-        return source
-    if isinstance(source, xr.Dataset):
-        return EventAnalysis.from_dataset(source)
-    raise TypeError(f"source: expected an EventAnalysis or an EVENTS xarray.Dataset, got {type(source).__name__}")
-
-
-def _ds(an: EventAnalysis) -> xr.Dataset:
-    if an.source is None:
-        raise ValueError("source: this analysis holds no dataset; the figure needs the measure series")
-    return an.source
-
-
-def _series(an: EventAnalysis, name: str) -> np.ndarray:
-    ds = _ds(an)
-    if name not in ds:
-        raise ValueError(f"source: the dataset has no variable {name!r}, needed by this figure")
-    v = np.asarray(ds[name].values, dtype=float)
-    return np.abs(v) if name == "v_x" else v
-
-
-def _keys(an: EventAnalysis, path: str, measures: Sequence[str] = MEASURES, need: bool = True) -> dict[str, str]:
-    out = {}
-    for m in measures:
-        k = m if path == "dlm" else f"uc_{m}"
-        if k in an.scans:
-            out[m] = k
-    if need and not out:
-        raise ValueError(f"source: no NME of {list(measures)} on path {path!r} was analysed (have {an.keys})")
-    return out
-
-
-def _xscale(ax, thresholds: np.ndarray, xscale: str) -> None:
-    if xscale == "auto":
-        th = thresholds[thresholds > 0]
-        xscale = "log" if th.size > 2 and th.max() / th.min() > 30 else "linear"
-    ax.set_xscale(xscale)
-
-
-def _dots(ax, y: np.ndarray, idx: np.ndarray, lo: int, hi: int, color: str, label: str | None = None) -> None:
-    idx = np.asarray(idx, dtype=np.int64)
-    idx = idx[(idx >= lo) & (idx < hi)]
-    if idx.size:
-        ax.plot(idx, y[idx], "o", color=color, ms=4, zorder=5, label=label)
 
 
 # ------------------------------------------------------------------------------ fig. 1
@@ -177,13 +144,13 @@ def fig1a_snapshot(run: xr.Dataset, frame: int = 0, *, force_lines: bool = True,
 def fig1b_wall_position(source: Any, n: int = 10_000) -> Figure:
     """Fig. 1b: top-wall position over the first ``n`` outputs, red dots at the starts of
     the offline slips."""
-    an = _analysis(source)
-    x = _series(an, "wall_x")
+    an = as_analysis(source)
+    x = series(an, "wall_x")
     hi = min(n, x.size)
     fig = Figure(figsize=(7, 3), layout="constrained")
     ax = fig.subplots()
     ax.plot(np.arange(hi), x[:hi], "k-", lw=0.8)
-    _dots(ax, x, an.slips["start"].to_numpy(), 0, hi, "red", "slip start (offline)")
+    dots(ax, x, an.slips["start"].to_numpy(), 0, hi, "red", "slip start (offline)")
     ax.set_xlabel(r"t ($\delta t$)")
     ax.set_ylabel("top-wall x (d)")
     ax.set_title(f"(b) wall position, {_first(hi, x.size)}; "
@@ -196,8 +163,8 @@ def fig1b_wall_position(source: Any, n: int = 10_000) -> Figure:
 def fig2_measures(source: Any, n: int = 10_000, measures: Sequence[str] = MEASURES) -> Figure:
     """Fig. 2: samples of the measures over the first ``n`` outputs, with the offline slip
     starts in red."""
-    an = _analysis(source)
-    ds = _ds(an)
+    an = as_analysis(source)
+    ds = source_dataset(an)
     measures = [m for m in measures if m in ds]
     if not measures:
         raise ValueError("source: none of the measures is in the dataset")
@@ -205,10 +172,10 @@ def fig2_measures(source: Any, n: int = 10_000, measures: Sequence[str] = MEASUR
     axes = np.atleast_1d(fig.subplots(len(measures), 1, sharex=True))
     starts = an.slips["start"].to_numpy()
     for i, (ax, m) in enumerate(zip(axes, measures)):
-        y = _series(an, m)
+        y = series(an, m)
         hi = min(n, y.size)
         ax.plot(np.arange(hi), y[:hi], color=COLOR.get(m, "k"), lw=0.6)
-        _dots(ax, y, starts, 0, hi, "red")
+        dots(ax, y, starts, 0, hi, "red")
         ax.set_ylabel(LABEL.get(m, m))
         ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
     axes[-1].set_xlabel(r"t ($\delta t$)")
@@ -220,17 +187,6 @@ def _first(shown: int, total: int) -> str:
     """``"first 10,000 of 50,000 outputs"`` (or ``"all 3,000 outputs"``)."""
     return (f"first {shown:,} of {total:,} outputs" if shown < total
             else f"all {total:,} outputs")
-
-
-def _sparse_ticks(ax: Any, log_y: bool = False) -> None:
-    """Few tick labels on a small inset, so that they never overlap."""
-    ax.tick_params(labelsize=6)
-    ax.xaxis.set_major_locator(MaxNLocator(nbins=3, integer=True, prune="both"))
-    if log_y:
-        ax.yaxis.set_major_locator(LogLocator(numticks=3))
-    else:
-        ax.yaxis.set_major_locator(MaxNLocator(nbins=3, prune="both"))
-        ax.yaxis.get_offset_text().set_fontsize(6)
 
 
 # -------------------------------------------------------------------------- figs. 3-5
@@ -264,7 +220,7 @@ def _window(an: EventAnalysis, i: int, n: int) -> tuple[int, int, int | None]:
 
 
 def _samples(an: EventAnalysis, measure: str, which: Sequence[int] | None, title: str) -> Figure:
-    y = _series(an, measure)
+    y = series(an, measure)
     idx = _pick_slips(an, which)
     fig = Figure(figsize=(7, 2.3 * len(idx)), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(idx), 1))
@@ -274,16 +230,16 @@ def _samples(an: EventAnalysis, measure: str, which: Sequence[int] | None, title
         lo, hi, nxt = _window(an, i, y.size)
         t = np.arange(lo, hi)
         ax.plot(t, y[lo:hi], color=COLOR.get(measure, "k"), lw=0.7)
-        _dots(ax, y, starts, lo, hi, "red", "start" if j == 0 else None)
-        _dots(ax, y, ends, lo, hi, "green", "end" if j == 0 else None)
+        dots(ax, y, starts, lo, hi, "red", "start" if j == 0 else None)
+        dots(ax, y, ends, lo, hi, "green", "end" if j == 0 else None)
         ax.set_ylabel(LABEL.get(measure, measure))
         ax.set_title(f"({chr(97 + j)}) slip {i}", loc="left", fontsize="small")
         if nxt is not None and nxt - 150 > lo:
             ins = ax.inset_axes([0.6, 0.5, 0.37, 0.45])
             zl, zh = max(lo, nxt - 150), min(hi, nxt + 5)
             ins.plot(np.arange(zl, zh), y[zl:zh], color=COLOR.get(measure, "k"), lw=0.7)
-            _dots(ins, y, starts, zl, zh, "red")
-            _sparse_ticks(ins)
+            dots(ins, y, starts, zl, zh, "red")
+            sparse_ticks(ins)
     axes[0].legend(loc="upper left", fontsize="small")
     axes[-1].set_xlabel(r"t ($\delta t$)")
     fig.suptitle(title, fontsize="medium")
@@ -294,17 +250,17 @@ def fig3_vx_samples(source: Any, which: Sequence[int] | None = None) -> Figure:
     """Fig. 3: three slips seen in :math:`|v_x|`, offline starts (red) and ends (green);
     insets zoom into the time just before the next slip. ``which``: slip indices
     (default three complete slips spread over the run)."""
-    return _samples(_analysis(source), "v_x", which, "wall velocity around slip events")
+    return _samples(as_analysis(source), "v_x", which, "wall velocity around slip events")
 
 
 def fig4_fplr_samples(source: Any, which: Sequence[int] | None = None) -> Figure:
     """Fig. 4: the same slips as fig. 3 seen in :math:`f_{plr}`."""
-    return _samples(_analysis(source), "f_plr", which, "left-right percolation force around slip events")
+    return _samples(as_analysis(source), "f_plr", which, "left-right percolation force around slip events")
 
 
 def fig5_w2b0_samples(source: Any, which: Sequence[int] | None = None) -> Figure:
     """Fig. 5: the same slips as fig. 3 seen in W2B0."""
-    return _samples(_analysis(source), "w2b0", which, "W2B0 around slip events")
+    return _samples(as_analysis(source), "w2b0", which, "W2B0 around slip events")
 
 
 # ------------------------------------------------------------------------------ fig. 6
@@ -332,36 +288,13 @@ def _fig6_thresholds(an: EventAnalysis, key: str, path: str, thresholds: Any) ->
 
 def _detections(an: EventAnalysis, key: str, target: pd.DataFrame, thresholds: Sequence[float]) -> list[int | None]:
     """Start of the earliest event at each threshold that matches ``target`` (one row)."""
-    nme = _ds(an)[f"nme_{key}"].values
+    nme = source_dataset(an)[f"nme_{key}"].values
     out: list[int | None] = []
     for T in thresholds:
         evs = online_events(nme, T, m=an.params["m"], burn_in=an.params["burn_in"])
         j = first_overlap(target[["start", "end"]].reset_index(drop=True), evs)[0] if len(evs) else -1
         out.append(int(evs["start"].iloc[j]) if j >= 0 else None)
     return out
-
-
-def _panel_with_nme(ax, an, measure, key, lo, hi, marks, thresholds=None, dets=None, mark_color="red"):
-    y = _series(an, measure)
-    t = np.arange(lo, hi)
-    ax.plot(t, y[lo:hi], color=COLOR.get(measure, "k"), lw=0.7)
-    _dots(ax, y, np.asarray(marks, np.int64), lo, hi, mark_color)
-    ax.set_ylabel(LABEL.get(measure, measure))
-    if key is None:
-        return
-    e = np.abs(_ds(an)[f"nme_{key}"].values[lo:hi])
-    ins = ax.inset_axes([0.62, 0.52, 0.35, 0.43])
-    ins.plot(t, e, "k-", lw=0.6)
-    ins.set_yscale("log")
-    _sparse_ticks(ins, log_y=True)
-    ins.set_title("|NME|" if thresholds is None else "|NME|; $T_e$ = " + ", ".join(f"{T:.2g}" for T in thresholds),
-                  fontsize=6, pad=1)
-    if thresholds is not None and dets is not None:
-        for (c, ls), T, d in zip(FIG6_STYLES, thresholds, dets):
-            ins.axhline(T, color=c, ls=ls, lw=0.6)
-            if d is not None and lo <= d < hi:
-                ins.axvline(d, color=c, ls=ls, lw=1)
-                ax.axvline(d, color=c, ls=ls, lw=0.8)
 
 
 def fig6_detection_examples(
@@ -388,10 +321,10 @@ def fig6_detection_examples(
         measure and the path, so one set of values rarely fits all); ``"paper"``: 0.1, 0.4,
         1.5 for every measure (discount path only); or up to three values for all.
     """
-    an = _analysis(source)
-    keys = _keys(an, path)
+    an = as_analysis(source)
+    keys = keys_on_path(an, path)
     per_key = {m: _fig6_thresholds(an, k, path, thresholds) for m, k in keys.items()}
-    n = _ds(an).sizes["time"]
+    n = source_dataset(an).sizes["time"]
     cols = []
     if len(an.slips):
         if slip is None:
@@ -410,7 +343,7 @@ def fig6_detection_examples(
             cols.append(("micro-slip", evs.loc[[micro]]))
     if not cols:
         raise ValueError("source: no slip and no micro-slip to show")
-    measures = [m for m in MEASURES if m in _ds(an)]
+    measures = [m for m in MEASURES if m in source_dataset(an)]
     fig = Figure(figsize=(max(6.0, 5 * len(cols)), 2.4 * len(measures)), layout="constrained")
     axes = np.asarray(fig.subplots(len(measures), len(cols), squeeze=False))
     letter = 0
@@ -422,239 +355,12 @@ def fig6_detection_examples(
             ths = per_key.get(m)
             dets = _detections(an, key, target, ths) if key else None
             marks = [s] if kind == "slip" else []
-            _panel_with_nme(axes[r, c], an, m, key, lo, hi, marks, ths, dets)
+            panel_with_nme(axes[r, c], an, m, key, lo, hi, marks, ths, dets)
             axes[r, c].set_title(f"({chr(97 + letter)}) {kind}, {LABEL.get(m, m)}", loc="left", fontsize="small")
             letter += 1
         axes[-1, c].set_xlabel(r"t ($\delta t$)")
     how = r"$T_e^c \times$ (1, 4, 15)" if thresholds is None else "given $T_e$"
     fig.suptitle(f"detection at {how}: green, orange dashed, red dotted (path {path})", fontsize="small")
-    return fig
-
-
-# ------------------------------------------------------------------------------ fig. 7
-
-
-def fig7_detection_counts(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
-    """Fig. 7: (a) number of events against :math:`T_e` per measure, :math:`T_e^c` marked;
-    (b) aftershock-adjusted counts for :math:`T_e \\ge T_e^c`. The dashed line is the
-    number of offline slips."""
-    an = _analysis(source)
-    keys = _keys(an, path)
-    fig = Figure(figsize=(10, 3.6), layout="constrained")
-    ax_a, ax_b = fig.subplots(1, 2)
-    for m, k in keys.items():
-        r = an.rates[k]
-        th = r.index.to_numpy()
-        ax_a.plot(th, r["count"], color=COLOR.get(m), label=f"{LABEL.get(m, m)} ($T_e^c$={an.Te_c[k]:.3g})")
-        kc = int(np.argmin(np.abs(th - an.Te_c[k])))
-        ax_a.plot(th[kc], r["count"].iloc[kc], "o", color=COLOR.get(m))
-        ax_b.plot(th, r["count_adj"], color=COLOR.get(m), label=LABEL.get(m, m))
-        _xscale(ax_a, th, xscale)
-        _xscale(ax_b, th, xscale)
-    for ax, t in ((ax_a, "(a) events detected"), (ax_b, "(b) aftershocks removed")):
-        ax.axhline(len(an.slips), color="k", ls="--", lw=0.8, label="offline slips")
-        ax.set_xlabel("$T_e$")
-        ax.set_ylabel("number of events")
-        ax.set_title(t, loc="left", fontsize="small")
-        ax.set_yscale("symlog", linthresh=1)
-        ax.set_ylim(bottom=0)  # counts: no negative decades on the symlog axis
-    ax_a.legend(fontsize="x-small")
-    ax_b.legend(fontsize="x-small")
-    return fig
-
-
-# ------------------------------------------------------------------------------ fig. 8
-
-
-def fig8_local_change(source: Any, event: int | None = None, path: str = "dlm") -> Figure:
-    """Fig. 8: a local change (W2B0 event at its :math:`T_e^c` matching no :math:`f_{plr}`
-    event), seen in (a) :math:`v_x`, (b) :math:`f_{plr}`, (c) W2B0 with NME insets, and
-    (d) the broken-contact force :math:`f_{bc}`. The red dot marks the W2B0 detection.
-
-    ``event``: row of the W2B0 events at :math:`T_e^c` classed local change (default the
-    one with the largest :math:`T_e^m`).
-    """
-    an = _analysis(source)
-    keys = _keys(an, path, need=False)
-    if "w2b0" not in keys:
-        raise ValueError(f"source: fig. 8 needs the W2B0 model on path {path!r}")
-    evs = an.events[keys["w2b0"]]
-    lc = evs[evs["class"] == "local change"]
-    if event is None:
-        if not len(lc):
-            raise ValueError("source: no local-change event to show")
-        event = int(lc.index[np.nanargmax(lc["Te_m"].to_numpy())])
-    s, e = int(evs.loc[event, "start"]), int(evs.loc[event, "end"])
-    n = _ds(an).sizes["time"]
-    lo, hi = max(0, s - 150), min(n, e + 100)
-    rows = [m for m in MEASURES if m in _ds(an)] + (["f_bc"] if "f_bc" in _ds(an) else [])
-    fig = Figure(figsize=(6, 2.0 * len(rows)), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(len(rows), 1, sharex=True))
-    for i, (ax, m) in enumerate(zip(axes, rows)):
-        _panel_with_nme(ax, an, m, keys.get(m) if m != "f_bc" else None, lo, hi, [s] if m == "w2b0" else [])
-        ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
-        if m == "f_bc":
-            ax.axvline(s, color="red", lw=0.6, ls=":")
-    axes[-1].set_xlabel(r"t ($\delta t$)")
-    fig.suptitle(f"local change at t = {s} (W2B0 at $T_e^c$ = {an.Te_c[keys['w2b0']]:.3g}, path {path})", fontsize="small")
-    return fig
-
-
-# ------------------------------------------------------------------------------ fig. 9
-
-
-def _above_c(an: EventAnalysis, k: str) -> pd.DataFrame:
-    r = an.rates[k]
-    return r[r.index >= an.Te_c[k]]
-
-
-def _need_slips(an: EventAnalysis, what: str) -> None:
-    """Refuse (ValueError, so :func:`all_figures` skips with the reason) a figure defined
-    over the offline slips when the run has none: it would be drawn empty."""
-    if len(an.slips) == 0:
-        raise ValueError(f"source: no offline slip in this run, so {what} is undefined")
-
-
-def fig9_rates(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
-    """Fig. 9: (a) true positive rate :math:`r_{tp}(T_e)`; (b) false positive rate
-    :math:`r_{fp}` (dashed) and aftershock-adjusted :math:`r_{fp}` (solid), for
-    :math:`T_e \\ge T_e^c`."""
-    an = _analysis(source)
-    _need_slips(an, "r_tp (fig. 9)")
-    fig = Figure(figsize=(10, 3.6), layout="constrained")
-    ax_a, ax_b = fig.subplots(1, 2)
-    for m, k in _keys(an, path).items():
-        r = _above_c(an, k)
-        th = r.index.to_numpy()
-        ax_a.plot(th, r["r_tp"], color=COLOR.get(m), label=LABEL.get(m, m))
-        ax_b.plot(th, r["r_fp"], color=COLOR.get(m), ls="--")
-        ax_b.plot(th, r["r_fp_adj"], color=COLOR.get(m), label=LABEL.get(m, m))
-        _xscale(ax_a, th, xscale)
-        _xscale(ax_b, th, xscale)
-    ax_a.set_ylabel("$r_{tp}$")
-    ax_b.set_ylabel("$r_{fp}$ (dashed), adjusted (solid)")
-    for ax, t in ((ax_a, "(a)"), (ax_b, "(b)")):
-        ax.set_xlabel("$T_e$")
-        ax.set_ylim(-0.03, 1.03)
-        ax.set_title(t, loc="left", fontsize="small")
-        ax.legend(fontsize="x-small")
-    return fig
-
-
-# ------------------------------------------------------------------------ figs. 10-11
-
-
-def fig10_Te_m_scatter(source: Any, path: str = "dlm") -> Figure:
-    r"""Fig. 10: :math:`T_e^m` of events detected at :math:`T_e^c` by two measures (matched
-    pairs): (a) :math:`v_x`–:math:`f_{plr}`, (b) W2B0–:math:`v_x`, (c)
-    W2B0–:math:`f_{plr}`; blue: slip (either event matches an offline slip), green:
-    micro-slip."""
-    an = _analysis(source)
-    keys = _keys(an, path, need=False)
-    pairs = [("v_x", "f_plr"), ("w2b0", "v_x"), ("w2b0", "f_plr")]
-    pairs = [(a, b) for a, b in pairs if a in keys and b in keys]
-    if not pairs:
-        raise ValueError(f"source: fig. 10 needs at least two of {MEASURES} on path {path!r}")
-    pairs = [(a, b) for a, b in pairs
-             if len(match_events(an.events[keys[a]], an.events[keys[b]]))]
-    if not pairs:
-        raise ValueError("source: no event detected at T_e^c by two measures (fig. 10)")
-    fig = Figure(figsize=(3.6 * len(pairs), 3.4), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(pairs)))
-    for i, (ax, (a, b)) in enumerate(zip(axes, pairs)):
-        ea, eb = an.events[keys[a]], an.events[keys[b]]
-        mt = match_events(ea, eb)
-        slip = (ea["slip"].to_numpy()[mt["a"]] >= 0) | (eb["slip"].to_numpy()[mt["b"]] >= 0)
-        x = eb["Te_m"].to_numpy()[mt["b"]]
-        y = ea["Te_m"].to_numpy()[mt["a"]]
-        for cls, sel in (("micro-slip", ~slip), ("slip", slip)):
-            ax.scatter(x[sel], y[sel], s=10, color=CLASS_COLOR[cls], label=f"{cls} ({int(sel.sum())})")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(f"$T_e^m$ of {LABEL.get(b, b)}")
-        ax.set_ylabel(f"$T_e^m$ of {LABEL.get(a, a)}")
-        ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
-        ax.legend(fontsize="x-small")
-    return fig
-
-
-def fig11_displacement(source: Any, path: str = "dlm") -> Figure:
-    """Fig. 11: wall displacement during each event detected at :math:`T_e^c` against its
-    :math:`T_e^m`, for (a) :math:`v_x`, (b) :math:`f_{plr}`, (c) W2B0; blue slip, green
-    micro-slip, red local change, grey other."""
-    an = _analysis(source)
-    keys = _keys(an, path)
-    fig = Figure(figsize=(3.6 * len(keys), 3.4), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(keys)))
-    for i, (ax, (m, k)) in enumerate(zip(axes, keys.items())):
-        ev = an.events[k]
-        if "displacement" not in ev:
-            raise ValueError("source: no wall displacement (the dataset had no wall_x)")
-        for cls in ("other", "local change", "micro-slip", "slip"):
-            sel = (ev["class"] == cls).to_numpy()
-            if sel.any():
-                ax.scatter(ev["Te_m"].to_numpy()[sel], np.abs(ev["displacement"].to_numpy()[sel]), s=10,
-                           color=CLASS_COLOR[cls], label=f"{cls} ({int(sel.sum())})")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(f"$T_e^m$ of {LABEL.get(m, m)}")
-        ax.set_ylabel("wall displacement (d)")
-        ax.set_title(f"({chr(97 + i)})", loc="left", fontsize="small")
-        ax.legend(fontsize="x-small")
-    return fig
-
-
-# ------------------------------------------------------------------------ figs. 12-13
-
-
-def fig12_advance_notice(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
-    r"""Fig. 12: (a) median advance notice :math:`\langle t_a\rangle` over the slips detected
-    at :math:`T_e`; (b) share :math:`r_a` of slips detected in advance; :math:`T_e \ge
-    T_e^c`."""
-    an = _analysis(source)
-    _need_slips(an, "the advance notice (fig. 12)")
-    fig = Figure(figsize=(10, 3.6), layout="constrained")
-    ax_a, ax_b = fig.subplots(1, 2)
-    for m, k in _keys(an, path).items():
-        r = _above_c(an, k)
-        th = r.index.to_numpy()
-        ax_a.plot(th, r["ta_median"], color=COLOR.get(m), label=LABEL.get(m, m))
-        ax_b.plot(th, r["r_a"], color=COLOR.get(m), label=LABEL.get(m, m))
-        _xscale(ax_a, th, xscale)
-        _xscale(ax_b, th, xscale)
-    ax_a.axhline(0, color="k", lw=0.6)
-    ax_a.set_ylabel(r"$\langle t_a \rangle$ ($\delta t$)")
-    ax_b.set_ylabel("$r_a$")
-    ax_b.set_ylim(-0.03, 1.03)
-    for ax, t in ((ax_a, "(a)"), (ax_b, "(b)")):
-        ax.set_xlabel("$T_e$")
-        ax.set_title(t, loc="left", fontsize="small")
-        ax.legend(fontsize="x-small")
-    return fig
-
-
-def fig13_velocity_at_detection(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
-    r"""Fig. 13: median :math:`|v_x|` at the detection of slips against :math:`T_e \ge
-    T_e^c` (lines) with one standard deviation (shaded); dashed: :math:`v_l` (black) and
-    :math:`v_s` (red) of the offline method."""
-    an = _analysis(source)
-    _need_slips(an, "|v_x| at the detection of slips (fig. 13)")
-    fig = Figure(figsize=(5.5, 3.8), layout="constrained")
-    ax = fig.subplots()
-    for m, k in _keys(an, path).items():
-        r = _above_c(an, k)
-        th = r.index.to_numpy()
-        med, sd = r["vx_median"].to_numpy(), r["vx_std"].to_numpy()
-        ax.plot(th, med, color=COLOR.get(m), label=LABEL.get(m, m))
-        ax.fill_between(th, np.maximum(med - sd, 0), med + sd, color=COLOR.get(m), alpha=0.2, lw=0)
-        _xscale(ax, th, xscale)
-    ax.axhline(an.params["v_l"], color="k", ls="--", lw=0.8, label="$v_l$")
-    ax.axhline(an.params["v_s"], color="red", ls="--", lw=0.8, label="$v_s$")
-    ax.set_xlabel("$T_e$")
-    ax.set_ylabel(r"$|v_x|$ at detection (d/$\tau_c$)")
-    ax.set_yscale("symlog", linthresh=an.params["v_s"] / 10)
-    ax.set_ylim(bottom=0)
-    ax.legend(fontsize="x-small")
     return fig
 
 
@@ -670,7 +376,7 @@ def all_figures(
     raw ``run``. A figure whose inputs are missing (e.g. no local change for fig. 8) is
     skipped with its reason, never drawn empty.
     """
-    an = _analysis(source)
+    an = as_analysis(source)
     makers: list[tuple[str, Any]] = []
     if run is not None:
         makers.append(("fig01a_snapshot", lambda: fig1a_snapshot(run, frame)))

@@ -1,6 +1,7 @@
 """The numbers the paper reports, each with where it says so, for side-by-side tables.
 
-These are the only numbers typed in anywhere in grandata; reports print them next to the
+These are the only numbers of the paper typed in anywhere in grandata (the thresholds
+T_e^c are typed in the events stage, which uses them); reports print them next to the
 values computed from a run, never instead of them. Source: Bretz, Kondic & Kramar,
 "Stochastic methods for slip prediction in a sheared granular system" (the tex in
 ``shared/paper``), discount-filter (DLM/EKF) path, IG(2, 1e-3) prior, 2,500 particles,
@@ -8,11 +9,14 @@ values computed from a run, never instead of them. Source: Bretz, Kondic & Krama
 """
 from __future__ import annotations
 
+from grandata.events.params import PAPER_TE_C
+
 #: dominant frequencies of the first 10 % of each signal, rad per output (sec. II.C.3)
 OMEGA = {"v_x": 0.2476, "f_plr": 0.5401, "w2b0": 0.5387}
 
-#: peak of the event count against T_e (sec. III.A, fig. 7a)
-TE_C = {"v_x": 0.1, "f_plr": 0.1, "w2b0": 0.4}
+#: peak of the event count against T_e (sec. III.A, fig. 7a); its home is the events stage,
+#: which offers it as ``Te_c="paper"``
+TE_C = PAPER_TE_C
 
 #: cross-detection at T_e^c (sec. III.B): share of the events of A also detected by B
 CROSS_DETECTION = {

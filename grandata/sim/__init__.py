@@ -16,8 +16,7 @@ run in the writer's ``RUN.nc.parts/``.
 """
 from __future__ import annotations
 
-#: bump when the preparation protocol changes, to invalidate cached prepared states
-PREPARATION_VERSION = 1
+from grandata.sim.scene import PREPARATION_VERSION
 
 __all__ = ["Scene", "SceneError", "load_scene", "simulate", "prepare_state",
            "SimulationError", "plot_wall_x", "PREPARATION_VERSION"]

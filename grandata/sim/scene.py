@@ -26,26 +26,24 @@ import hashlib
 import json
 import math
 import os
-import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 from grandata.sim import contact
+from grandata.sim.tables import SceneError, build_table, check, json_default, plain, read_document
 
 __all__ = ["SceneError", "Geometry", "Material", "Loading", "Protocol", "Store", "Scene",
            "load_scene", "PIPELINE_TABLES", "PRESSURE_UNITS"]
 
+#: bump when the preparation protocol changes, to invalidate cached prepared states
+PREPARATION_VERSION = 1
 #: optional tables that belong to the pipeline (measures, models, events, report)
 PIPELINE_TABLES = ("measures", "models", "events", "report", "live")
 #: accepted values of ``[store] frames`` (see :class:`Store`)
 STORE_FRAMES = ("all", "every", "events")
 #: accepted readings of ``loading.pressure`` (see :class:`Loading`)
 PRESSURE_UNITS = ("m d/tau_c^2", "k_n")
-
-
-class SceneError(ValueError):
-    """A scene file or dictionary is invalid; the message names the table and the key."""
 
 
 def _meta(doc: str, **kw: Any) -> dict[str, Any]:
@@ -73,21 +71,21 @@ class Geometry:
         "of small particles of mass m each"))
 
     def __post_init__(self) -> None:
-        _check(self.n_particles >= 2, "geometry", "n_particles", f"must be >= 2, got {self.n_particles}")
-        _check(self.width > 2.0, "geometry", "width", f"must be > 2 d, got {self.width}")
-        _check(0.0 <= self.large_fraction <= 1.0, "geometry", "large_fraction",
+        check(self.n_particles >= 2, "geometry", "n_particles", f"must be >= 2, got {self.n_particles}")
+        check(self.width > 2.0, "geometry", "width", f"must be > 2 d, got {self.width}")
+        check(0.0 <= self.large_fraction <= 1.0, "geometry", "large_fraction",
                f"must be in [0, 1], got {self.large_fraction}")
-        _check(1.0 <= self.size_ratio <= 3.0, "geometry", "size_ratio",
+        check(1.0 <= self.size_ratio <= 3.0, "geometry", "size_ratio",
                f"must be in [1, 3], got {self.size_ratio}")
-        _check(0.0 < self.wall_spacing < 2.0, "geometry", "wall_spacing",
+        check(0.0 < self.wall_spacing < 2.0, "geometry", "wall_spacing",
                f"must be in (0, 2) d so that no small particle passes between wall particles, "
                f"got {self.wall_spacing}")
         n = self.width / self.wall_spacing
-        _check(abs(n - round(n)) < 1e-9 * n, "geometry", "wall_spacing",
+        check(abs(n - round(n)) < 1e-9 * n, "geometry", "wall_spacing",
                f"width / wall_spacing = {n:.6g} must be an integer (periodic walls)")
         if math.isnan(self.wall_mass):
             object.__setattr__(self, "wall_mass", float(self.n_wall))
-        _check(math.isfinite(self.wall_mass) and self.wall_mass > 0, "geometry", "wall_mass",
+        check(math.isfinite(self.wall_mass) and self.wall_mass > 0, "geometry", "wall_mass",
                f"must be a finite number > 0 (m), got {self.wall_mass}")
 
     @property
@@ -122,21 +120,21 @@ class Material:
     mu_wall: float = field(default=2.0, **_meta("friction coefficient, particle-wall"))
 
     def __post_init__(self) -> None:
-        _check(0.0 < self.e_n <= 1.0, "material", "e_n", f"must be in (0, 1], got {self.e_n}")
+        check(0.0 < self.e_n <= 1.0, "material", "e_n", f"must be in (0, 1], got {self.e_n}")
         if self.e_n < 1.0:
-            _check(self.e_n > contact.collision(1 - 1e-9).restitution, "material", "e_n",
+            check(self.e_n > contact.collision(1 - 1e-9).restitution, "material", "e_n",
                    f"{self.e_n} is below exp(-2), the restitution of a critically damped "
                    f"non-attractive spring-dashpot")
         if math.isnan(self.k_n):
             object.__setattr__(self, "k_n", contact.collision_stiffness(self.e_n))
         if math.isnan(self.k_t):
             object.__setattr__(self, "k_t", 6.0 / 7.0 * self.k_n)
-        _check(math.isfinite(self.k_n) and self.k_n > 0, "material", "k_n", f"must be > 0, got {self.k_n}")
-        _check(math.isfinite(self.k_t) and self.k_t >= 0, "material", "k_t", f"must be >= 0, got {self.k_t}")
-        _check(self.gamma_t_ratio >= 0, "material", "gamma_t_ratio",
+        check(math.isfinite(self.k_n) and self.k_n > 0, "material", "k_n", f"must be > 0, got {self.k_n}")
+        check(math.isfinite(self.k_t) and self.k_t >= 0, "material", "k_t", f"must be >= 0, got {self.k_t}")
+        check(self.gamma_t_ratio >= 0, "material", "gamma_t_ratio",
                f"must be >= 0, got {self.gamma_t_ratio}")
-        _check(self.mu >= 0, "material", "mu", f"must be >= 0, got {self.mu}")
-        _check(self.mu_wall >= 0, "material", "mu_wall", f"must be >= 0, got {self.mu_wall}")
+        check(self.mu >= 0, "material", "mu", f"must be >= 0, got {self.mu}")
+        check(self.mu_wall >= 0, "material", "mu_wall", f"must be >= 0, got {self.mu_wall}")
 
     @property
     def zeta(self) -> float:
@@ -176,15 +174,15 @@ class Loading:
         "slow loading of the spring"))
 
     def __post_init__(self) -> None:
-        _check(self.pressure_unit in PRESSURE_UNITS, "loading", "pressure_unit",
+        check(self.pressure_unit in PRESSURE_UNITS, "loading", "pressure_unit",
                f"must be one of {PRESSURE_UNITS}, got {self.pressure_unit!r}")
-        _check(math.isfinite(self.pressure) and self.pressure > 0, "loading", "pressure",
+        check(math.isfinite(self.pressure) and self.pressure > 0, "loading", "pressure",
                f"must be > 0, got {self.pressure}")
-        _check(math.isnan(self.k_spring) or (math.isfinite(self.k_spring) and self.k_spring >= 0),
+        check(math.isnan(self.k_spring) or (math.isfinite(self.k_spring) and self.k_spring >= 0),
                "loading", "k_spring", f"must be >= 0, got {self.k_spring}")
-        _check(math.isfinite(self.v_spring) and self.v_spring >= 0, "loading", "v_spring",
+        check(math.isfinite(self.v_spring) and self.v_spring >= 0, "loading", "v_spring",
                f"must be >= 0, got {self.v_spring}")
-        _check(math.isfinite(self.preload) and self.preload >= 0, "loading", "preload",
+        check(math.isfinite(self.preload) and self.preload >= 0, "loading", "preload",
                f"must be >= 0, got {self.preload}")
 
 
@@ -216,15 +214,15 @@ class Protocol:
         "shearing time dropped after the spring starts (tau_c)"))
 
     def __post_init__(self) -> None:
-        _check(math.isfinite(self.dt) and self.dt > 0, "protocol", "dt", f"must be > 0, got {self.dt}")
-        _check(self.output_every >= 1, "protocol", "output_every", f"must be >= 1, got {self.output_every}")
-        _check(self.frames >= 1, "protocol", "frames", f"must be >= 1, got {self.frames}")
-        _check(self.seed >= 0, "protocol", "seed", f"must be >= 0, got {self.seed}")
-        _check(self.compress_drag >= 0, "protocol", "compress_drag", f"must be >= 0, got {self.compress_drag}")
-        _check(self.relax_ratio > 0, "protocol", "relax_ratio", f"must be > 0, got {self.relax_ratio}")
-        _check(self.max_relax_time >= 0, "protocol", "max_relax_time",
+        check(math.isfinite(self.dt) and self.dt > 0, "protocol", "dt", f"must be > 0, got {self.dt}")
+        check(self.output_every >= 1, "protocol", "output_every", f"must be >= 1, got {self.output_every}")
+        check(self.frames >= 1, "protocol", "frames", f"must be >= 1, got {self.frames}")
+        check(self.seed >= 0, "protocol", "seed", f"must be >= 0, got {self.seed}")
+        check(self.compress_drag >= 0, "protocol", "compress_drag", f"must be >= 0, got {self.compress_drag}")
+        check(self.relax_ratio > 0, "protocol", "relax_ratio", f"must be > 0, got {self.relax_ratio}")
+        check(self.max_relax_time >= 0, "protocol", "max_relax_time",
                f"must be >= 0, got {self.max_relax_time}")
-        _check(math.isfinite(self.transient) and self.transient >= 0, "protocol", "transient",
+        check(math.isfinite(self.transient) and self.transient >= 0, "protocol", "transient",
                f"must be >= 0, got {self.transient}")
 
 
@@ -253,12 +251,12 @@ class Store:
         "(its live detector's events)"))
 
     def __post_init__(self) -> None:
-        _check(self.chunk_frames >= 1, "store", "chunk_frames", f"must be >= 1, got {self.chunk_frames}")
-        _check(self.frames in STORE_FRAMES, "store", "frames",
+        check(self.chunk_frames >= 1, "store", "chunk_frames", f"must be >= 1, got {self.chunk_frames}")
+        check(self.frames in STORE_FRAMES, "store", "frames",
                f"must be one of {STORE_FRAMES}, got {self.frames!r}")
-        _check(self.every >= 1, "store", "every", f"must be >= 1, got {self.every}")
-        _check(self.before >= 0, "store", "before", f"must be >= 0, got {self.before}")
-        _check(self.after >= 0, "store", "after", f"must be >= 0, got {self.after}")
+        check(self.every >= 1, "store", "every", f"must be >= 1, got {self.every}")
+        check(self.before >= 0, "store", "before", f"must be >= 0, got {self.before}")
+        check(self.after >= 0, "store", "after", f"must be >= 0, got {self.after}")
 
     @property
     def optional(self) -> tuple[str, ...]:
@@ -398,7 +396,7 @@ class Scene:
             "preload": ld.preload, "seed": pr.seed, "transient": pr.transient,
             "compress_drag": pr.compress_drag, "max_relax_time": pr.max_relax_time,
             "relax_ratio": pr.relax_ratio,
-            "scene": json.dumps(self.to_dict(), sort_keys=True, default=_json_default),
+            "scene": json.dumps(self.to_dict(), sort_keys=True, default=json_default),
         })
         return attrs
 
@@ -414,10 +412,8 @@ class Scene:
         payload["protocol"] = {k: getattr(pr, k) for k in (
             "dt", "seed", "compress_drag", "relax_ratio", "max_relax_time", "transient")}
         payload["engine"] = engine
-        from grandata.sim import PREPARATION_VERSION  # noqa: PLC0415 - avoid an import cycle
-
         payload["preparation_version"] = PREPARATION_VERSION
-        text = json.dumps(payload, sort_keys=True, default=_json_default)
+        text = json.dumps(payload, sort_keys=True, default=json_default)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def replace(self, **tables: Mapping[str, Any] | Any) -> "Scene":
@@ -468,7 +464,7 @@ class Scene:
                 table = data.get(tname, {})
                 if not isinstance(table, Mapping):
                     raise SceneError(f"[{tname}] must be a table, got {type(table).__name__}")
-                kw[tname] = _build(klass, tname, table)
+                kw[tname] = build_table(klass, tname, table)
         except SceneError as exc:
             raise SceneError(f"{where}{exc}") from None
         for tname in PIPELINE_TABLES:
@@ -476,7 +472,7 @@ class Scene:
                 val = data[tname]
                 if not isinstance(val, Mapping):
                     raise SceneError(f"{where}[{tname}] must be a table, got {type(val).__name__}")
-                kw[tname] = _plain(val)
+                kw[tname] = plain(val)
         if "models" in kw:
             for mname, spec in kw["models"].items():
                 if not isinstance(spec, Mapping):
@@ -514,88 +510,5 @@ def load_scene(source: str | os.PathLike | Mapping[str, Any]) -> Scene:
     FileNotFoundError
         If a path does not exist.
     """
-    if isinstance(source, Mapping):
-        return Scene.from_dict(source)
-    text_like = isinstance(source, str) and ("\n" in source or source.lstrip().startswith("["))
-    if text_like:
-        try:
-            data = tomllib.loads(str(source))
-        except tomllib.TOMLDecodeError as exc:
-            raise SceneError(f"scene text is not valid TOML: {exc}") from None
-        return Scene.from_dict(data)
-    p = Path(source)
-    if not p.exists() and p.suffix == "" and (_SCENES / f"{p.name}.toml").exists():
-        p = _SCENES / f"{p.name}.toml"
-    if not p.exists():
-        raise FileNotFoundError(f"{p}: no such scene file (shipped scenes: "
-                                f"{sorted(q.stem for q in _SCENES.glob('*.toml'))})")
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{p}: not valid TOML: {exc}") from None
-    return Scene.from_dict(data, path=str(p))
-
-
-_SCENES = Path(__file__).resolve().parent.parent / "scenes"
-
-
-# ---------------------------------------------------------------------- helpers
-def _check(ok: bool, table: str, key: str, msg: str) -> None:
-    if not ok:
-        raise SceneError(f"[{table}] {key}: {msg}")
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return str(obj)
-    return str(obj)
-
-
-def _plain(obj: Any) -> Any:
-    """Deep copy of TOML data into plain dicts/lists (tomllib already gives those)."""
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_plain(v) for v in obj]
-    return obj
-
-
-def _build(klass: type, tname: str, table: Mapping[str, Any]) -> Any:
-    names = {f.name: f for f in fields(klass)}
-    unknown = sorted(set(table) - set(names))
-    if unknown:
-        raise SceneError(f"[{tname}]: unknown key(s) {unknown}; allowed: {sorted(names)}")
-    kw: dict[str, Any] = {}
-    for key, val in table.items():
-        f = names[key]
-        kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
-        kw[key] = _coerce(tname, key, kind, val)
-    return klass(**kw)
-
-
-def _coerce(tname: str, key: str, kind: str, val: Any) -> Any:
-    if kind == "bool":
-        if not isinstance(val, bool):
-            raise SceneError(f"[{tname}] {key}: must be true or false, got {val!r}")
-        return val
-    if kind == "int":
-        if isinstance(val, bool) or not isinstance(val, int):
-            if isinstance(val, float) and val.is_integer():
-                return int(val)
-            raise SceneError(f"[{tname}] {key}: must be an integer, got {val!r}")
-        return val
-    if kind == "float":
-        if tname == "material" and key == "k_n" and val == "collision":
-            return math.nan
-        if isinstance(val, bool) or not isinstance(val, (int, float)):
-            hint = ' (or "collision")' if (tname, key) == ("material", "k_n") else ""
-            raise SceneError(f"[{tname}] {key}: must be a number{hint}, got {val!r}")
-        if math.isnan(float(val)):
-            raise SceneError(f"[{tname}] {key}: must be a number, got nan")
-        return float(val)
-    if kind == "str":
-        if not isinstance(val, str):
-            raise SceneError(f"[{tname}] {key}: must be a string, got {val!r}")
-        return val
-    return val  # pragma: no cover - every field has one of the kinds above
+    data, path = read_document(source)
+    return Scene.from_dict(data, path=path)

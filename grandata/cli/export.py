@@ -7,7 +7,7 @@ import sys
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``grandata export``."""
-    from grandata.cli_common import add_common
+    from grandata.cli.common import add_common
     from grandata.io.export import FORMATS
 
     parser.description = (
@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata export``; 0 on success, 1 on bad input."""
-    from grandata.cli_common import done, fail
+    from grandata.cli.common import done, fail
     from grandata.io.export import export_run
     from grandata.schema import SchemaError
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from grandata.cli_common import add_common
+    from grandata.cli.common import add_common
 
     parser.add_argument("events", type=Path, help="EVENTS.nc (from grandata events)")
     add_common(parser, output="DIR", aliases=("--out",),
@@ -19,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from grandata.cli_common import done, fail
+    from grandata.cli.common import done, fail
     from grandata.report.build import build_report
 
     out = Path(args.output)

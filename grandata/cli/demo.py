@@ -17,7 +17,7 @@ DEMO_SCENE = Path(__file__).resolve().parent / "scenes" / "demo.toml"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from grandata.cli_common import add_common
+    from grandata.cli.common import add_common
 
     add_common(parser, output="DIR", default="grandata_demo", aliases=("--out",),
                output_help="output folder (default: ./grandata_demo)",
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     results = pipeline.run(args.scene, Path(args.output), force=args.force, quiet=args.quiet,
                            frames=args.frames)
     total = time.perf_counter() - t0
-    from grandata.cli_common import done, fail
+    from grandata.cli.common import done, fail
 
     if not args.quiet:
         lines = ["", "stage       seconds  reused  detail"]

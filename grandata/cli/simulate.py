@@ -12,7 +12,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(compressed, relaxed, pre-sheared) state is cached by scene hash in "
         "$GRANDATA_CACHE or ~/.cache/grandata/states and reused; checkpoints for --resume "
         "are kept beside the output in RUN.nc.lammps/ until the run is complete.")
-    from grandata.cli_common import add_common
+    from grandata.cli.common import add_common
 
     parser.add_argument("scene", help="scene file (TOML), or a shipped scene: demo, paper")
     add_common(parser, output="RUN.nc")
@@ -41,21 +41,23 @@ def run(args: argparse.Namespace) -> int:
     """Run ``grandata simulate``; 0 on success, 1 on a bad scene or a failed run."""
     from pathlib import Path
 
-    from grandata.cli_common import done, fail
+    from grandata.cli.common import done, fail
+    from grandata.config import load_config
     from grandata.sim.engine import LammpsNotAvailable
-    from grandata.sim.scene import SceneError, load_scene
+    from grandata.sim.scene import SceneError
 
     try:
-        scene = load_scene(args.scene)
+        config = load_config(args.scene)  # every table checked before anything runs
     except (SceneError, FileNotFoundError) as exc:
         return fail("simulate", exc)
+    scene = config.scene
     out_path = Path(args.output)
     if args.force and not args.resume and out_path.exists():
         out_path.unlink()  # --force: a finished run of that name is replaced
     from grandata.sim.driver import SimulationError, simulate
 
-    live = None
-    if args.live or scene.store.frames != "all":
+    live = config.live
+    if live is None and args.live:
         from grandata.live import live_config
 
         try:

@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("format", choices=["lammps"], help="dump format (only 'lammps')")
     parser.add_argument("atoms", help="atoms dump (dump custom), .gz accepted")
     parser.add_argument("contacts", help="contacts dump (dump local), .gz accepted")
-    from grandata.cli_common import add_common
+    from grandata.cli.common import add_common
 
     add_common(parser, output="RUN.nc")
     parser.add_argument("--scene", help="scene TOML with the run's parameters (global attributes)")
@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``grandata ingest``; 0 on success, 1 on bad input."""
     from pathlib import Path
 
-    from grandata.cli_common import done, fail, note
+    from grandata.cli.common import done, fail, note
     from grandata.io.lammps_dump import DumpError, ingest_lammps
     from grandata.schema import notes
 
@@ -76,9 +76,9 @@ def run(args: argparse.Namespace) -> int:
         cols = _pairs(args.contact_columns, "--contact-columns") if args.contact_columns else None
         scene = None
         if args.scene:
-            from grandata.sim.scene import load_scene
+            from grandata.config import load_config
 
-            scene = load_scene(args.scene)
+            scene = load_config(args.scene).scene
         out = ingest_lammps(args.atoms, args.contacts, args.output, scene=scene, attrs=attrs,
                             spring_x0=args.spring_x0, dt=args.dt, types=types,
                             contact_columns=cols, clip_attractive=args.clip_attractive,

@@ -1,9 +1,10 @@
 """``grandata events NME.nc -o EVENTS.nc``: offline slips, online events and the analysis.
 
-Parameters come from, in increasing priority: the defaults (the paper's values), the
-``[events]`` table of ``--scene`` (keys ``v_l``, ``v_s``, ``window``, ``m``, ``burn_in``,
-``T_e``, ``Te_c``, ``keys``), and the command-line options. In a scene, ``T_e`` may be
-``"auto"``, a list, ``{start, stop, num}`` (geometric) or per path, e.g.
+A thin front of :func:`grandata.events.analysis.analyze_file`. Parameters come from, in
+increasing priority: the paper's (:class:`grandata.events.EventParams`), the ``[events]``
+table of ``--scene`` (keys ``v_l``, ``v_s``, ``window``, ``m``, ``burn_in``, ``T_e``,
+``Te_c``, ``keys``), and the command-line options. In a scene, ``T_e`` may be ``"auto"``, a
+list, ``{start, stop, num}`` (geometric) or per path, e.g.
 ``T_e = {dlm = {start = 0.02, stop = 5.0, num = 200}, uc = "auto"}``; ``Te_c`` may be
 ``"scan"``, ``"paper"`` or a table key -> value.
 """
@@ -12,11 +13,12 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import sys
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from grandata.cli.errors import user_errors
 
 _GRID_HELP = (
     "T_e grid: 'auto' (per NME, 200 values from its 25th percentile to its max), "
@@ -26,23 +28,26 @@ _GRID_HELP = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the options of ``grandata events``."""
+    from grandata.events.params import EventParams
+
+    d = EventParams()
     parser.description = (
         "Detect slip events: offline slips from v_x (paper sec. II.C.1), online events of "
         "every NME variable over a grid of thresholds, and the analysis of sec. III "
         "(T_e^c, aftershock-adjusted counts, r_tp/r_fp, T_e^m, advance notice, classes). "
         "Writes the input dataset plus the event tables and analysis arrays."
     )
-    from grandata.cli_common import add_common
+    from grandata.cli.common import add_common
 
     parser.add_argument("input", metavar="NME.nc", help="NME dataset (measures + model outputs)")
     add_common(parser, output="EVENTS.nc")
     parser.add_argument("--scene", metavar="SCENE.toml", help="read defaults from the scene's [events] table")
     parser.add_argument("--keys", help="comma-separated NME keys to analyse (e.g. v_x,f_plr,uc_w2b0); default all nme_*")
-    parser.add_argument("--v-l", type=float, dest="v_l", help="offline slip threshold v_l (default 2e-3)")
-    parser.add_argument("--v-s", type=float, dest="v_s", help="offline start threshold v_s (default 2.5e-4)")
-    parser.add_argument("--window", type=int, help="offline end-rule window in outputs (default 50)")
-    parser.add_argument("-m", type=int, dest="m", help="online end rule: m + 1 samples below T_e (default 25)")
-    parser.add_argument("--burn-in", type=int, dest="burn_in", help="samples ignored at the start (default 100)")
+    parser.add_argument("--v-l", type=float, dest="v_l", help=f"offline slip threshold v_l (default {d.v_l:g})")
+    parser.add_argument("--v-s", type=float, dest="v_s", help=f"offline start threshold v_s (default {d.v_s:g})")
+    parser.add_argument("--window", type=int, help=f"offline end-rule window in outputs (default {d.window})")
+    parser.add_argument("-m", type=int, dest="m", help=f"online end rule: m + 1 samples below T_e (default {d.m})")
+    parser.add_argument("--burn-in", type=int, dest="burn_in", help=f"samples ignored at the start (default {d.burn_in})")
     parser.add_argument("--te-grid", dest="T_e", help=_GRID_HELP)
     parser.add_argument(
         "--te-c",
@@ -54,8 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _parse_grid(value: Any) -> Any:
-    """Command-line grid string -> array; scene values (lists, tables) pass through to
-    :func:`grandata.events.analyze`, which reads them."""
+    """Command-line grid string -> array ('auto' passes through)."""
     if not isinstance(value, str) or value == "auto":
         return value
     parts = value.split(":")
@@ -68,64 +72,34 @@ def _parse_grid(value: Any) -> Any:
     return np.geomspace(start, stop, num) if geom else np.linspace(start, stop, num)
 
 
-def _scene_events(path: str) -> dict[str, Any]:
-    with open(path, "rb") as fh:
-        scene = tomllib.load(fh)
-    table = scene.get("events", {})
-    if not isinstance(table, dict):
-        raise ValueError(f"{path}: [events] must be a table")
-    known = {"v_l", "v_s", "window", "m", "burn_in", "T_e", "Te_c", "keys"}
-    unknown = set(table) - known
-    if unknown:
-        raise ValueError(f"{path}: unknown key(s) in [events]: {', '.join(sorted(unknown))} (known: {', '.join(sorted(known))})")
-    return dict(table)
-
-
+@user_errors("events")
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata events``; return the exit code (0 ok, 1 bad input)."""
     import warnings
 
-    from grandata.cli_common import done, fail, note
-    from grandata.io import open_run, write_dataset
+    from grandata.cli.common import done, note
+    from grandata.config import load_config
+    from grandata.events.analysis import analyze_file
+    from grandata.events.params import EventParams
 
-    from .analysis import analyze
-
-    src = Path(args.input)
-    dst = Path(args.output)
-    try:
-        if not src.is_file():
-            raise ValueError(f"{src}: no such file")
-        if dst.exists() and dst.resolve() == src.resolve():
-            raise ValueError(f"{dst}: the output must not be the input file")
-        if dst.exists() and not args.force:
-            raise ValueError(f"{dst}: exists (use --force to replace it)")
-        opts: dict[str, Any] = _scene_events(args.scene) if args.scene else {}
-        for name in ("v_l", "v_s", "window", "m", "burn_in", "T_e", "Te_c", "keys"):
-            val = getattr(args, name, None)
-            if val is not None:
-                opts[name] = val
-        keys = opts.pop("keys", None)
-        if isinstance(keys, str):
-            keys = [k.strip() for k in keys.split(",") if k.strip()]
-        opts["T_e"] = _parse_grid(opts.get("T_e"))
-        ds = open_run(src, validate=False).load()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            result = analyze(ds, keys, **opts)
-        for w in caught:
-            note(args, str(w.message))
-        out = result.to_dataset(ds)
-    except (ValueError, TypeError, KeyError, OSError) as exc:
-        return fail("events", exc)
-
+    src, dst = Path(args.input), Path(args.output)
+    params = load_config(args.scene).event_params if args.scene else None
+    keys = [k.strip() for k in args.keys.split(",") if k.strip()] if args.keys else None
+    params = (params or EventParams()).replace(
+        v_l=args.v_l, v_s=args.v_s, window=args.window, m=args.m, burn_in=args.burn_in,
+        T_e=_parse_grid(args.T_e), Te_c=args.Te_c, keys=keys)
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     cmd = "grandata events " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"grandata events {src} -o {dst}"
-    out.attrs["history"] = (str(out.attrs.get("history", "")) + f"\n{stamp} {cmd}").strip()
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        write_dataset(out, dst, overwrite=args.force)  # atomic: DST.tmp, fsync, rename
-    except (OSError, ValueError) as exc:
-        return fail("events", exc)
+
+    def tag(out):
+        out.attrs["history"] = (str(out.attrs.get("history", "")) + f"\n{stamp} {cmd}").strip()
+        return out
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = analyze_file(src, dst, params, overwrite=args.force, tag=tag)
+    for w in caught:
+        note(args, str(w.message))
     if args.tables:
         tdir = Path(args.tables)
         tdir.mkdir(parents=True, exist_ok=True)

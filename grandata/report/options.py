@@ -1,0 +1,42 @@
+"""The ``[report]`` table of a scene: :class:`ReportOptions`."""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+__all__ = ["ReportOptions"]
+
+
+@dataclass(frozen=True)
+class ReportOptions:
+    """What the report of a run holds.
+
+    Attributes
+    ----------
+    enabled
+        Write the report (the pipeline skips it when False).
+    frame
+        Frame of the raw run drawn in fig. 1a (the particle snapshot).
+    """
+
+    enabled: bool = True
+    frame: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"enabled: must be true or false, got {self.enabled!r}")
+        if isinstance(self.frame, bool) or not isinstance(self.frame, int):
+            raise ValueError(f"frame: must be an integer, got {self.frame!r}")
+
+    @classmethod
+    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[report]") -> "ReportOptions":
+        """Build from a scene's ``[report]`` table; errors name ``where`` and the key."""
+        known = [f.name for f in fields(cls)]
+        unknown = sorted(set(table) - set(known))
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(known)}")
+        try:
+            return cls(**dict(table))
+        except ValueError as exc:
+            raise ValueError(f"{where} {exc}") from None
