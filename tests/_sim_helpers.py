@@ -167,7 +167,7 @@ def resting_stack_wall_forces(n_particles: int = 60, width: float = 8.0,
     No spring: the layer is compressed (with drag) and relaxed under the pressure, then
     :func:`wall_forces` is sampled every 50 steps. Used by the test and by the benchmark.
     """
-    from grandata.sim.driver import _relax  # noqa: PLC0415
+    from grandata.sim.prepare import relax_layer as _relax  # noqa: PLC0415
     from grandata.sim.setup import initial_packing  # noqa: PLC0415
 
     scene = tiny_scene(loading={"k_spring": 0.0, "v_spring": 0.0, "preload": 0.0},

@@ -13,7 +13,9 @@ import sys
 import time
 from pathlib import Path
 
-DEMO_SCENE = Path(__file__).resolve().parent / "scenes" / "demo.toml"
+from grandata.cli.errors import user_errors
+
+DEMO_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "demo.toml"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "loaded (needs Debian's chromium)")
 
 
+@user_errors("demo")
 def run(args: argparse.Namespace) -> int:
+    """Run the whole flow on the demo scene (or ``--scene``); 1 on a bad scene or input."""
     from grandata import pipeline
 
     t0 = time.perf_counter()

@@ -51,13 +51,40 @@ Algorithm
    fail), so the result is always exact.
 
 The returned cost is summed from the original costs of the final matching.
+
+Why one module of ~1,250 lines: the kernels above are one algorithm (candidate graph,
+shortest paths on reduced costs, certificate, re-opening) sharing its data layout (CSR
+arcs, potentials, the row/column matching) and numba's inlining across them; split, every
+piece would import every other's private layout. Its tuning is one :class:`W2Settings`.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
+
+
+class W2Settings(NamedTuple):
+    """The tuning of the certified sparse solver, threaded as one value through its kernels.
+
+    None of these changes the result (the certificate makes every answer exact); they set
+    how much work the first candidate graph does before it is certified or rebuilt. The
+    defaults are the measured best on consecutive force-network diagrams
+    (``benchmarks/results/wasserstein.md``); see :func:`wasserstein_power_sparse`.
+    """
+
+    k: int = 8                 # nearest points of B per point of A in the first graph ...
+    k0: int = 3                # ... k0 for points with an obvious partner:
+    near_ratio: float = 0.1    # nearest closer than near_ratio times the k0-th
+    k_back: int = 0            # nearest points of A per point of B added
+    arr_steps: int = 2         # augmenting row reduction steps per row
+    max_rounds: int = 200      # solve / certificate rounds before giving up
+    per_row: int = 4           # pairs added per violating row
+    restart_frac: float = 0.2  # restart with 6x neighbours if more rows than this fail ...
+    scan_budget: int = 30      # ... or the first shortest paths scan more than this (n + m) / 2
 
 # ---------------------------------------------------------------------------
 # ground costs
@@ -943,15 +970,7 @@ def _w2_attempt(
     ob: NDArray[np.int64],
     p: float,
     q: float,
-    k: int,
-    k0: int,
-    near_ratio: float,
-    k_back: int,
-    arr_steps: int,
-    max_rounds: int,
-    per_row: int,
-    restart_frac: float,
-    scan_budget: int,
+    settings: W2Settings,
     row2col: NDArray[np.int64],
     info: NDArray[np.int64],
 ) -> int:
@@ -965,6 +984,7 @@ def _w2_attempt(
     2 when ``max_rounds`` rounds were not enough.  ``info`` accumulates
     ``rounds, edges, violations, paths, scanned columns, hub scans``.
     """
+    k, k0, near_ratio, k_back, arr_steps, max_rounds, per_row, restart_frac, scan_budget = settings
     n = a.shape[0]
     m = b.shape[0]
     # candidates: k0 nearest neighbours; k for rows whose nearest neighbour is not
@@ -1060,15 +1080,7 @@ def _w2_power_kernel(
     b: NDArray[np.float64],
     p: float,
     q: float,
-    k: int,
-    k0: int,
-    near_ratio: float,
-    k_back: int,
-    arr_steps: int,
-    max_rounds: int,
-    per_row: int,
-    restart_frac: float,
-    scan_budget: int,
+    settings: W2Settings,
     info: NDArray[np.int64],
 ) -> float:
     """Certified sparse solve of ``W_p^p(A, B)`` for non-empty ``A`` and ``B``.
@@ -1092,14 +1104,15 @@ def _w2_power_kernel(
         bx[t] = b[ob[t], 0]
         by[t] = b[ob[t], 1]
     row2col = np.empty(n, dtype=np.int64)
-    kk = k
-    kk0 = k0
+    st = settings
+    kk = st.k
+    kk0 = st.k0
     while True:
         # the scan budget only guards the first, cheap graph
-        budget = scan_budget if kk == k else -1
-        status = _w2_attempt(a, b, da, db, bx, by, ob, p, q, kk, kk0, near_ratio, k_back,
-                             arr_steps, max_rounds, per_row, restart_frac, budget,
-                             row2col, info)
+        budget = st.scan_budget if kk == st.k else -1
+        attempt = W2Settings(kk, kk0, st.near_ratio, st.k_back, st.arr_steps, st.max_rounds,
+                             st.per_row, st.restart_frac, budget)
+        status = _w2_attempt(a, b, da, db, bx, by, ob, p, q, attempt, row2col, info)
         if status != 1 or kk >= m:
             break
         kk = min(6 * kk, m)
@@ -1109,8 +1122,9 @@ def _w2_power_kernel(
         return np.nan
     if status == 1:
         # complete graph: kth = inf for every row, so this attempt cannot fail
-        status = _w2_attempt(a, b, da, db, bx, by, ob, p, q, m, m, near_ratio, 0,
-                             arr_steps, max_rounds, per_row, 2.0, -1, row2col, info)
+        last = W2Settings(m, m, st.near_ratio, 0, st.arr_steps, st.max_rounds, st.per_row,
+                          2.0, -1)
+        status = _w2_attempt(a, b, da, db, bx, by, ob, p, q, last, row2col, info)
         if status != 0:
             return np.nan
     return _matching_cost(a, b, da, db, row2col, p, q)
@@ -1122,15 +1136,7 @@ def w2_distance_kernel(
     b: NDArray[np.float64],
     p: float,
     q: float,
-    k: int,
-    k0: int,
-    near_ratio: float,
-    k_back: int,
-    arr_steps: int,
-    max_rounds: int,
-    per_row: int,
-    restart_frac: float,
-    scan_budget: int,
+    settings: W2Settings,
     info: NDArray[np.int64],
 ) -> float:
     """``W_p(A, B)`` of validated diagrams (either may be empty); NaN if not certified.
@@ -1158,8 +1164,7 @@ def w2_distance_kernel(
         if m > n:
             # W is symmetric; with rows >= columns the diagonal hub is a sink, not a source
             sa, sb = sb, sa
-        power = _w2_power_kernel(sa, sb, p, q, k, k0, near_ratio, k_back, arr_steps,
-                                 max_rounds, per_row, restart_frac, scan_budget, info)
+        power = _w2_power_kernel(sa, sb, p, q, settings, info)
     return power ** (1.0 / p) / s
 
 
@@ -1168,15 +1173,15 @@ def wasserstein_power_sparse(
     b: NDArray[np.float64],
     order: float,
     internal_p: float,
-    k: int = 8,
-    k0: int = 3,
-    near_ratio: float = 0.1,
-    k_back: int | None = 0,
-    arr_steps: int = 2,
-    max_rounds: int = 200,
-    per_row: int = 4,
-    restart_frac: float = 0.2,
-    scan_budget: int = 30,
+    k: int = W2Settings.k,
+    k0: int = W2Settings.k0,
+    near_ratio: float = W2Settings.near_ratio,
+    k_back: int | None = W2Settings.k_back,
+    arr_steps: int = W2Settings.arr_steps,
+    max_rounds: int = W2Settings.max_rounds,
+    per_row: int = W2Settings.per_row,
+    restart_frac: float = W2Settings.restart_frac,
+    scan_budget: int = W2Settings.scan_budget,
     stats: dict | None = None,
 ) -> float:
     """``W_p^p(A, B)`` exactly, by a certified sparse transshipment.
@@ -1235,9 +1240,9 @@ def wasserstein_power_sparse(
     if m > n:
         a, b = b, a  # rows >= columns: the diagonal hub is then a sink (W is symmetric)
     info = np.zeros(7, dtype=np.int64)
-    power = _w2_power_kernel(a, b, float(order), float(internal_p), int(k), int(k0),
-                             float(near_ratio), int(k_back), int(arr_steps), int(max_rounds),
-                             int(per_row), float(restart_frac), int(scan_budget), info)
+    settings = W2Settings(int(k), int(k0), float(near_ratio), int(k_back), int(arr_steps),
+                          int(max_rounds), int(per_row), float(restart_frac), int(scan_budget))
+    power = _w2_power_kernel(a, b, float(order), float(internal_p), settings, info)
     if stats is not None:
         stats.update(rounds=int(info[0]), edges=int(info[1]), violations=int(info[2]),
                      paths=int(info[3]), scanned=int(info[4]), hub_scans=int(info[5]),

@@ -68,7 +68,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grandata.measures._w2_sparse import w2_distance_kernel
+from grandata.measures._w2_sparse import W2Settings, w2_distance_kernel
 
 __all__ = ["wasserstein", "wasserstein_consecutive"]
 
@@ -207,9 +207,8 @@ def _wasserstein_power_dense(
 
 
 _METHODS = ("sparse", "dense")
-# sparse solver: k, k0, near_ratio, k_back, arr_steps, max_rounds, per_row, restart_frac,
-# scan_budget (see grandata.measures._w2_sparse.wasserstein_power_sparse)
-_SPARSE_SETTINGS = (8, 3, 0.1, 0, 2, 200, 4, 0.2, 30)
+#: tuning of the sparse solver (its defaults; see grandata.measures._w2_sparse.W2Settings)
+_SPARSE_SETTINGS = W2Settings()
 
 
 def _check_method(method: str) -> str:
@@ -242,7 +241,7 @@ def _wasserstein_exact(
     """``W_p`` of validated diagrams by the chosen exact method."""
     if method == "sparse":
         info = np.zeros(7, dtype=np.int64)
-        w = float(w2_distance_kernel(a, b, order, internal_p, *_SPARSE_SETTINGS, info))
+        w = float(w2_distance_kernel(a, b, order, internal_p, _SPARSE_SETTINGS, info))
         if not np.isnan(w):
             return w
         # no certificate within the round limit (never seen): exact dense solve instead
