@@ -8,7 +8,7 @@ An event of the NME :math:`e_t` at threshold :math:`T_e`
 
 Choices this module makes where the paper is silent (the same in the batch detector
 :func:`online_events`, the streaming detector :class:`StreamingDetector` and the scan
-:func:`grandata.events.analysis.scan_thresholds`):
+:func:`grandata.events.scan.scan_thresholds`):
 
 NaN
     A NaN NME (a missing observation of the model) is *unknown*: it is neither above nor

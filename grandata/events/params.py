@@ -24,7 +24,7 @@ from grandata.regime.offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
 
 from .online import DEFAULT_BURN_IN, DEFAULT_M
 
-__all__ = ["EventParams", "PAPER_TE_C", "check_grid", "grid_for"]
+__all__ = ["EventParams", "PAPER_TE_C", "check_grid", "grid_for", "table_dataclass"]
 
 #: The paper's peak thresholds (sec. III.A), valid for its discount-filter path only.
 PAPER_TE_C: dict[str, float] = {"v_x": 0.1, "f_plr": 0.1, "w2b0": 0.4}
@@ -67,6 +67,19 @@ def grid_for(T_e: Any, key: str) -> np.ndarray | None:
             return grid_for(T_e[path], key)
         return None
     return check_grid(T_e)
+
+
+def table_dataclass(cls: type, table: Mapping[str, Any], where: str) -> Any:
+    """The frozen dataclass ``cls`` of a scene table: unknown keys refused, and the
+    dataclass' own checks, each error prefixed by ``where`` (e.g. ``"[events]"``)."""
+    known = [f.name for f in fields(cls)]
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(known)}")
+    try:
+        return cls(**dict(table))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where} {exc}") from None
 
 
 def _check_T_e(T_e: Any) -> None:
@@ -143,14 +156,7 @@ class EventParams:
     @classmethod
     def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[events]") -> "EventParams":
         """Build from a scene's ``[events]`` table; errors name ``where`` and the key."""
-        known = [f.name for f in fields(cls)]
-        unknown = sorted(set(table) - set(known))
-        if unknown:
-            raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(known)}")
-        try:
-            return cls(**dict(table))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{where} {exc}") from None
+        return table_dataclass(cls, table, where)
 
     def replace(self, **changes: Any) -> "EventParams":
         """A copy with some parameters changed (None values are ignored), validated."""

@@ -86,6 +86,9 @@ class W2Settings(NamedTuple):
     restart_frac: float = 0.2  # restart with 6x neighbours if more rows than this fail ...
     scan_budget: int = 30      # ... or the first shortest paths scan more than this (n + m) / 2
 
+
+_DEFAULT = W2Settings()
+
 # ---------------------------------------------------------------------------
 # ground costs
 
@@ -1173,15 +1176,15 @@ def wasserstein_power_sparse(
     b: NDArray[np.float64],
     order: float,
     internal_p: float,
-    k: int = W2Settings.k,
-    k0: int = W2Settings.k0,
-    near_ratio: float = W2Settings.near_ratio,
-    k_back: int | None = W2Settings.k_back,
-    arr_steps: int = W2Settings.arr_steps,
-    max_rounds: int = W2Settings.max_rounds,
-    per_row: int = W2Settings.per_row,
-    restart_frac: float = W2Settings.restart_frac,
-    scan_budget: int = W2Settings.scan_budget,
+    k: int = _DEFAULT.k,
+    k0: int = _DEFAULT.k0,
+    near_ratio: float = _DEFAULT.near_ratio,
+    k_back: int | None = _DEFAULT.k_back,
+    arr_steps: int = _DEFAULT.arr_steps,
+    max_rounds: int = _DEFAULT.max_rounds,
+    per_row: int = _DEFAULT.per_row,
+    restart_frac: float = _DEFAULT.restart_frac,
+    scan_budget: int = _DEFAULT.scan_budget,
     stats: dict | None = None,
 ) -> float:
     """``W_p^p(A, B)`` exactly, by a certified sparse transshipment.

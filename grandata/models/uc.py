@@ -22,7 +22,7 @@ approximate diffuse prior see O(1) numbers; f and q are mapped back.
 
 Default when ``stick`` is None: the first ``max_fit_samples`` samples are all treated
 as stick. That includes any slip among them and inflates the fitted variances, so pass
-real stick windows (e.g. the complement of ``grandata.events.offline_slips(v_x)``,
+real stick windows (e.g. :class:`grandata.regime.StickWindows` of the offline slips of v_x,
 which is what :func:`grandata.models.run_dataset` and the CLI do).
 
 Constant variances are the real difference from the discount path: the discount adapts

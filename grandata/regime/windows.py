@@ -43,7 +43,7 @@ def stick_windows(slips: pd.DataFrame, n: int, *, settle: int = 0,
     Parameters
     ----------
     slips
-        Offline slips (:func:`grandata.events.offline_slips`), with inclusive ``start`` and
+        Offline slips (:func:`grandata.regime.offline_slips`), with inclusive ``start`` and
         ``end`` sample indices.
     n
         Length of the series.

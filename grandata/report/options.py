@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
+
+from grandata.events.params import table_dataclass
 
 __all__ = ["ReportOptions"]
 
@@ -32,11 +34,4 @@ class ReportOptions:
     @classmethod
     def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[report]") -> "ReportOptions":
         """Build from a scene's ``[report]`` table; errors name ``where`` and the key."""
-        known = [f.name for f in fields(cls)]
-        unknown = sorted(set(table) - set(known))
-        if unknown:
-            raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(known)}")
-        try:
-            return cls(**dict(table))
-        except ValueError as exc:
-            raise ValueError(f"{where} {exc}") from None
+        return table_dataclass(cls, table, where)
