@@ -16,6 +16,7 @@ simulation tables  :class:`grandata.sim.Scene` (geometry, material,  ``simulate`
                                                                      windows), ``events``,
                                                                      pipeline
 ``[report]``       :class:`grandata.report.options.ReportOptions`    ``report``, pipeline
+``[live]``         :class:`grandata.live.LiveConfig`                 ``simulate --live``
 ================== ================================================ ======================
 
 Every verb and :func:`grandata.pipeline.plan` read only this. An unknown table or key, a
@@ -37,6 +38,8 @@ from pathlib import Path
 from typing import Any
 
 from grandata.events.params import EventParams
+from grandata.live.api import live_config
+from grandata.live.writer import LiveConfig
 from grandata.measures.registry import REGISTRY, resolve_names
 from grandata.models.spec import ModelSpec
 from grandata.naming import PATHS
@@ -121,6 +124,9 @@ class Config:
         parameters if it runs the events at all).
     report
         ``[report]``, or None.
+    live
+        The live analysis (:func:`grandata.live.live_config`) when the scene has a
+        ``[live]`` table or keeps only some frames (``[store] frames``), else None.
     """
 
     scene: Scene
@@ -128,6 +134,7 @@ class Config:
     models: dict[str, ModelTable] = field(default_factory=dict)
     events: EventParams | None = None
     report: ReportOptions | None = None
+    live: LiveConfig | None = None
 
     @property
     def path(self) -> str | None:
@@ -161,7 +168,13 @@ class Config:
             if m not in REGISTRY:
                 raise SceneError(f"{where}[models.{m}]: {m!r} is not a measure "
                                  f"(known: {sorted(REGISTRY)})")
-        return cls(scene, measures, models, events, report)
+        live = None
+        if scene.live is not None or scene.store.frames != "all":
+            try:
+                live = live_config(scene)
+            except ValueError as exc:
+                raise SceneError(str(exc)) from None
+        return cls(scene, measures, models, events, report, live)
 
 
 def load_config(source: str | os.PathLike | Mapping[str, Any] | Scene) -> Config:

@@ -99,8 +99,9 @@ def live_config(scene: Any, *, echo: bool | None = None) -> LiveConfig:
     if cal != "auto" and (isinstance(cal, bool) or not isinstance(cal, int) or cal < 1):
         raise ValueError(f"{where}[live] calibration: a number of samples >= 1 or \"auto\", "
                          f"got {cal!r}")
-    ev = dict(scene.events or {})
-    from grandata.events import DEFAULT_BURN_IN, DEFAULT_M  # noqa: PLC0415
+    from grandata.events import EventParams  # noqa: PLC0415
+
+    ev = EventParams.from_mapping(scene.events or {}, where=f"{where}[events]")
 
     trig = scene.store.trigger
     if scene.store.frames == "events":
@@ -109,9 +110,8 @@ def live_config(scene: Any, *, echo: bool | None = None) -> LiveConfig:
         elif trig != "slips" and trig not in models:
             raise ValueError(f"{where}[store] trigger: \"slips\" or a modelled measure "
                              f"({sorted(models)}), got {trig!r}")
-    return LiveConfig(v_l=float(ev.get("v_l", 2e-3)), measures=measures, models=models,
-                      thresholds=thresholds,
-                      m=int(ev.get("m", DEFAULT_M)), burn_in=int(ev.get("burn_in", DEFAULT_BURN_IN)),
+    return LiveConfig(v_l=ev.v_l, measures=measures, models=models,
+                      thresholds=thresholds, m=ev.m, burn_in=ev.burn_in,
                       calibration=None if cal == "auto" else int(cal), store=scene.store,
                       echo=bool(live.get("echo", True)) if echo is None else echo)
 
