@@ -17,13 +17,15 @@ all events of the scan (dim)  ``event_scan_v_x``             ``event_scan_uc_v_x
 per-key results               ``v_x_<name>``                 ``uc_v_x_<name>``
 ============================  =============================  ==========================
 
-Why names and not ``measure`` / ``path`` dimensions: the outputs of different measures have
-different units (``f_v_x`` in d/tau_c, ``f_f_plr`` in force units; CF gives a variable one
-``units``), and the event tables and threshold grids of different keys have different
-lengths (a stacked layout pads every key to the longest: on the demo run, 6 keys with 27 to
-314 events at T_e^c and 3,000 to 19,000 events per scan). Selection by label is offered on
-the results instead (:meth:`grandata.events.EventAnalysis.sel`,
-:meth:`grandata.models.ModelResults.sel`).
+Why names and not ``measure`` / ``path`` dimensions (measured on an 8,000-frame demo run):
+the outputs of different measures have different units (``f_v_x`` in d tau_c-1, ``f_f_plr``
+in m d tau_c-2, ``f_uc_w2b0`` in log units; CF gives a variable one ``units``), and the event
+tables of different keys have different lengths (6 keys with 42 to 90 events at T_e^c and
+2,877 to 7,724 events per scan): a ``(measure, path, event)`` layout pads every key to the
+longest, 1.6x the storage of the events and of the scans, with fill values every reader must
+mask. Selection by label is offered on the results instead
+(:meth:`grandata.events.EventAnalysis.sel`), and :class:`grandata.models.ModelResults` gives
+both paths the same variable names.
 """
 from __future__ import annotations
 
