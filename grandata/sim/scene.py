@@ -10,7 +10,8 @@ A scene has six simulation tables and four optional tables that the pipeline rea
                  max_relax_time, transient
     [store]      velocities, rotations, tangential_forces, chunk_frames, frames, every,
                  before, after
-    [measures] [models.<measure>] [events] [report] [live]   (kept as raw dicts, see Scene)
+    [measures] [models.<measure>] [events] [report] [live]   (kept as written, see Scene;
+                 grandata.config.load_config types and checks them)
 
 Units are the paper's (sec. II.A): small-particle diameter d, small-particle mass m,
 binary collision time tau_c. Every key, its default and its meaning are in the field lists
@@ -277,7 +278,7 @@ _SIM_TABLES: dict[str, type] = {"geometry": Geometry, "material": Material, "loa
 
 @dataclass(frozen=True)
 class Scene:
-    """A validated scene: simulation parameters plus the pipeline's raw tables.
+    """A validated scene: simulation parameters plus the pipeline's tables as written.
 
     Attributes
     ----------
@@ -288,8 +289,10 @@ class Scene:
         ``k_spring`` resolved to numbers).
     measures, models, events, report
         The optional pipeline tables exactly as written in the file (dicts; ``models`` maps
-        a measure name to its table), or None / ``{}`` when absent. grandata.sim does not
-        interpret them; :mod:`grandata.pipeline` does.
+        a measure name to its table), or None / ``{}`` when absent: the record of what the
+        file said (a run stores it in its ``scene`` attribute). grandata.sim does not
+        interpret them; :func:`grandata.config.load_config` types and checks them, and every
+        verb and the pipeline read them only from there.
     path
         The file the scene was read from, if any.
     """
