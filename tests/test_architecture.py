@@ -80,3 +80,16 @@ def test_modules_stay_small():
     assert not big, big
     doc = ast.get_docstring(ast.parse((PACKAGE / "measures" / "_w2_sparse.py").read_text()))
     assert doc and "one module" in doc
+
+
+def test_the_writer_process_starts_light():
+    # the recorder's writer process imports this module first: no scipy, xarray nor LAMMPS
+    # (they would add ~0.5 s to every recording; measured when sim/__init__ imported scene)
+    import subprocess
+    import sys
+
+    code = ("import sys, grandata.sim.process_sink; "
+            "print(sorted(m for m in ('scipy', 'xarray', 'lammps', 'dask') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, env={"PYTHONPATH": str(ROOT), "PATH": ""}, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -16,14 +16,13 @@ run in the writer's ``RUN.nc.parts/``.
 """
 from __future__ import annotations
 
-from grandata.sim.scene import PREPARATION_VERSION
 
 __all__ = ["Scene", "SceneError", "load_scene", "simulate", "prepare_state",
            "SimulationError", "plot_wall_x", "PREPARATION_VERSION"]
 
 
 def __getattr__(name: str):  # lazy: importing grandata.sim must not load LAMMPS (nor scipy)
-    if name in ("Scene", "SceneError", "load_scene"):
+    if name in ("Scene", "SceneError", "load_scene", "PREPARATION_VERSION"):
         from grandata.sim import scene
 
         return getattr(scene, name)
