@@ -185,10 +185,10 @@ def export_run(run: str | os.PathLike | Any, out: str | os.PathLike, fmt: str, *
                mininterval=0.5)
     try:
         writer(ds, sel, tmps, bar.update)
-        from grandata.io.writer import _atomic_replace
+        from grandata.io.atomic import atomic_replace
 
         for tmp, t in zip(tmps, targets):
-            _atomic_replace(tmp, t)
+            atomic_replace(tmp, t)
     except BaseException:
         for tmp in tmps:
             tmp.unlink(missing_ok=True)

@@ -9,7 +9,6 @@ a requested measure needs enter the graph; building it reads no data.
 """
 from __future__ import annotations
 
-import datetime as _dt
 import functools
 import os
 from collections.abc import Iterable, Mapping
@@ -22,21 +21,18 @@ from dask.base import tokenize
 from dask.callbacks import Callback
 from numpy.typing import NDArray
 
-from grandata import units
+from grandata.measures.attrs import (
+    MEASURES_SCHEMA,
+    measure_attrs,
+    measures_attrs,
+    time_attrs,
+    variable_attrs,
+)
 from grandata.measures.network import as_contact_block
 from grandata.measures.registry import PARAM_ATTRS, Measure, get, resolve_names
 
 __all__ = ["compute", "evaluate", "MEASURES_SCHEMA", "default_chunk_frames", "run_block",
-           "measure_attrs", "measures_attrs"]
-
-def _schema_tag() -> str:
-    from grandata.schema import load_schema
-
-    sc = load_schema("measures")
-    return f"{sc['name']} {sc['version']}"
-
-
-MEASURES_SCHEMA = _schema_tag()
+           "measure_attrs", "measures_attrs", "time_attrs"]
 
 
 def _why_missing(ds: xr.Dataset, m: Measure) -> str | None:
@@ -265,42 +261,6 @@ def _measure_array(ds: xr.Dataset, m: Measure, tchunks: tuple[int, ...], frame: 
     )
 
 
-def time_attrs() -> dict[str, Any]:
-    """CF attributes of a measures dataset's ``time`` (``data_schema/measures.json``)."""
-    from grandata.io.writer import cf_attrs
-    from grandata.schema import load_schema
-
-    return cf_attrs(load_schema("measures")["variables"]["time"])
-
-
-def _attrs(ds: xr.Dataset, m: Measure) -> dict[str, Any]:
-    raw_units = {v: units.unit_of(ds[v]) for v in ([m.units_from] if m.units_from else [])
-                 if v in ds.variables and ({"units", "grandata_unit"} & set(ds[v].attrs))}
-    return measure_attrs(m.name, raw_units)
-
-
-def measure_attrs(name: str, raw_units: Mapping[str, str] | None = None) -> dict[str, Any]:
-    """CF attributes of measure ``name``'s output variable.
-
-    ``raw_units`` maps raw variable names to their unit in the paper's scales (a force
-    measure takes the unit of ``fn``; :func:`grandata.units.unit_of` reads it from a
-    variable); without it the schema's unit (``data_schema/measures.json``) is used. Paper
-    units become ``units = "1"`` plus ``grandata_unit`` (:mod:`grandata.units`).
-    """
-    m = get(name)
-    unit = m.unit
-    if m.units_from and raw_units and m.units_from in raw_units:
-        unit = units.unit_of({"units": str(raw_units[m.units_from])})
-    cf = units.attrs_for(unit)  # a run stating its own UDUNITS unit ("N") keeps it
-    return {
-        **cf,
-        "long_name": m.long_name,
-        "method": m.method,
-        "references": m.reference,
-        "grandata_pair_measure": int(m.pair),
-    }
-
-
 def compute(
     ds: xr.Dataset,
     names: str | Iterable[str] | None = None,
@@ -401,7 +361,7 @@ def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
         arr = _measure_array(ds, m, tchunks, frame, time, frame_offset)
         if m.pair and gap is not None:
             arr = da.where(da.from_array(gap, chunks=(tchunks,)), np.nan, arr)
-        data_vars[m.name] = xr.Variable(("time",), arr, attrs=_attrs(ds, m))
+        data_vars[m.name] = xr.Variable(("time",), arr, attrs=variable_attrs(ds, m))
     attrs = measures_attrs(ds.attrs, sel, f"grandata.measures.compute(names={list(sel)})")
     if ds.attrs.get("grandata_partial"):
         attrs["grandata_source_partial"] = 1
@@ -434,25 +394,6 @@ def _gaps(ds: xr.Dataset, tvals: NDArray[np.float64]) -> NDArray[np.bool_] | Non
     if not g.any():
         return None
     return np.append(g, False)
-
-
-def measures_attrs(run_attrs: Mapping[str, Any], names: Iterable[str], how: str) -> dict[str, Any]:
-    """Global attributes of a measures dataset made from a run's attributes.
-
-    The run's attributes, plus ``grandata_schema``, ``grandata_measures`` and a
-    ``history`` line saying ``how`` the measures were computed.
-    """
-    attrs = dict(run_attrs)
-    attrs.pop("grandata_partial", None)
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    line = f"{stamp}: {how}"
-    attrs["history"] = (str(attrs["history"]).rstrip("\n") + "\n" + line) if attrs.get("history") else line
-    attrs["Conventions"] = attrs.get("Conventions", "CF-1.11")
-    attrs["grandata_schema"] = MEASURES_SCHEMA
-    attrs["grandata_measures"] = ",".join(names)
-    for k, v in units.global_attrs(run_attrs).items():  # the scales of the paper's units
-        attrs.setdefault(k, v)
-    return attrs
 
 
 class _WindowProgress(Callback):
