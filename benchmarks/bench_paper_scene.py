@@ -363,7 +363,7 @@ def traces(path: Path) -> None:
         ax[1].set_ylim(-0.004, 0.01)
         # 300 outputs of the longest stick, from its middle
         from grandata.events import offline_slips
-        from grandata.events.regime import stick_windows
+        from grandata.regime import stick_windows
 
         w = stick_windows(offline_slips(vx, V_L, V_S, WINDOW), vx.size)
         a, b = w[np.argmax(w[:, 1] - w[:, 0])]
