@@ -240,6 +240,16 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
            lambda: _measures(p, run_path, meas_path, fp_meas, quiet), results, quiet, force)
     last, fp_last = meas_path, fp_meas
 
+    if p.events is not None and p.events.needs_period:
+        # m = "period" / window = "periods": one and two periods of v_x's stick oscillation,
+        # known now that the measures are (every later stage uses the same numbers)
+        import xarray as _xr
+
+        with _xr.open_dataset(meas_path) as _m:
+            p.events = p.events.resolve(_m["v_x"].values)
+        _say(f"[events] m = {p.events.m}, window = {p.events.window} (one and two periods of "
+             f"the stick oscillation of v_x)", quiet)
+
     if p.models:
         fp_mod = fingerprint("models", p.params("models"), fp_meas)
         nme_path = out / "nme.nc"

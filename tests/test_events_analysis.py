@@ -333,3 +333,37 @@ def test_cli(ds, tmp_path, capsys):
     assert _cli.run(parser.parse_args([str(src), "-o", str(tmp_path / "x.nc"), "--keys", "nope"])) == 1
     err = capsys.readouterr().err
     assert "must not be the input" in err and "exists" in err and "nme_nope" in err
+
+
+def test_m_and_window_in_periods_of_the_stick_oscillation():
+    """m = "period", window = "periods": one and two periods of v_x's oscillation."""
+    import math
+
+    from grandata.events import EventParams
+    from grandata.models import dominant_frequency
+
+    t = np.arange(20_000)
+    rng = np.random.default_rng(3)
+    v_x = 2e-4 * np.sin(0.2 * t) + 2e-5 * rng.standard_normal(t.size)
+    p = EventParams.from_mapping({"m": "period", "window": "periods"})
+    assert p.needs_period
+    r = p.resolve(v_x)
+    period = 2 * math.pi / dominant_frequency(v_x).omega  # ~31.4 outputs
+    assert abs(period - 2 * math.pi / 0.2) < 1.0
+    assert (r.m, r.window) == (round(period), round(2 * period))
+    assert not r.needs_period and r.resolve(v_x) is r
+    assert EventParams().resolve(v_x) == EventParams()  # the paper's 25 / 50 stay
+    with pytest.raises(ValueError, match=r'\[events\] m: must be an integer >= 0 or "period"'):
+        EventParams.from_mapping({"m": "periods"})
+    with pytest.raises(ValueError, match='window: must be an integer >= 0 or "periods"'):
+        EventParams.from_mapping({"window": "period"})
+
+
+def test_analyze_resolves_periods_and_records_the_numbers():
+    from grandata.events import EventParams
+
+    ds = synthetic_dataset()
+    an = ev.analyze(ds, params=EventParams(m="period", window="periods"))
+    want = EventParams(m="period", window="periods").resolve(ds["v_x"].values)
+    assert int(an.params["m"]) == want.m and int(an.params["window"]) == want.window
+    assert an.params["m"] != "period"

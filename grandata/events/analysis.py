@@ -142,6 +142,10 @@ def analyze(
             check_nonneg_int(val, name)
     p = (params if params is not None else EventParams()).replace(
         T_e=T_e, Te_c=Te_c, v_l=v_l, v_s=v_s, window=window, m=m, burn_in=burn_in)
+    if p.needs_period:
+        if "v_x" not in ds:
+            raise ValueError('m = "period" / window = "periods" need v_x (its stick oscillation)')
+        p = p.resolve(ds["v_x"].values)
     T_e, Te_c, m, burn_in = p.T_e, p.Te_c, p.m, p.burn_in
     all_keys = naming.nme_keys(ds.data_vars)
     if keys is None:

@@ -24,7 +24,12 @@ from grandata.regime.offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
 
 from .online import DEFAULT_BURN_IN, DEFAULT_M
 
-__all__ = ["EventParams", "PAPER_TE_C", "check_grid", "grid_for", "table_dataclass"]
+__all__ = ["EventParams", "PAPER_TE_C", "PERIOD", "PERIODS", "check_grid", "grid_for", "table_dataclass"]
+
+#: ``m = PERIOD``: one period of the stick oscillation (see :meth:`EventParams.resolve`)
+PERIOD = "period"
+#: ``window = PERIODS``: two periods of the stick oscillation
+PERIODS = "periods"
 
 #: The paper's peak thresholds (sec. III.A), valid for its discount-filter path only.
 PAPER_TE_C: dict[str, float] = {"v_x": 0.1, "f_plr": 0.1, "w2b0": 0.4}
@@ -113,6 +118,15 @@ class EventParams:
         Offline rule (:func:`grandata.regime.offline_slips`); ``0 < v_s <= v_l``.
     m, burn_in
         Online rule (:func:`grandata.events.online_events`).
+    m, window
+        Also ``m = "period"`` and ``window = "periods"``: one and two periods of the
+        stick-regime oscillation, the paper's own reading of its m = 25 ("roughly one
+        period") and of its 50-output end window ("roughly two periods"), for a scene whose
+        oscillation is not ~25 outputs. The period is ``2 pi / omega`` with ``omega`` the
+        dominant frequency of the first 10 % of ``v_x`` (the v_x model's ``omega="auto"``,
+        :func:`grandata.models.dominant_frequency`); :meth:`resolve` turns them into numbers
+        once ``v_x`` is known (the pipeline does, after the measures), and the analysis
+        records the numbers used.
     T_e
         Threshold grid of the scans (see :func:`grid_for`); ``"auto"``: per NME, 200
         geometric values over its own scale.
@@ -142,8 +156,11 @@ class EventParams:
             raise ValueError(f"v_s: must be <= v_l (got v_s={self.v_s}, v_l={self.v_l})")
         for name in ("window", "m", "burn_in"):
             v = getattr(self, name)
+            if (name, v) in (("m", PERIOD), ("window", PERIODS)):
+                continue
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-                raise ValueError(f"{name}: must be an integer >= 0, got {v!r}")
+                more = {"m": f' or "{PERIOD}"', "window": f' or "{PERIODS}"'}.get(name, "")
+                raise ValueError(f"{name}: must be an integer >= 0{more}, got {v!r}")
             object.__setattr__(self, name, int(v))
         _check_T_e(self.T_e)
         _check_Te_c(self.Te_c)
@@ -163,6 +180,41 @@ class EventParams:
         data = asdict(self)
         data.update({k: v for k, v in changes.items() if v is not None})
         return type(self)(**data)
+
+    @property
+    def needs_period(self) -> bool:
+        """True if ``m`` or ``window`` is given in periods of the stick oscillation."""
+        return self.m == PERIOD or self.window == PERIODS
+
+    def resolve(self, v_x: Any, omega: float | None = None) -> "EventParams":
+        """``m = "period"`` and ``window = "periods"`` as numbers of outputs.
+
+        Parameters
+        ----------
+        v_x
+            The top-wall velocity series (its first 10 % gives the frequency).
+        omega
+            The stick-regime angular frequency (rad/output), if known; default the
+            dominant frequency of the first 10 % of ``v_x``.
+
+        Returns
+        -------
+        EventParams
+            ``self`` if nothing is in periods; else a copy with ``m = round(P)`` and
+            ``window = round(2 P)``, ``P = 2 pi / omega`` (each at least 1).
+        """
+        if not self.needs_period:
+            return self
+        if omega is None:
+            from grandata.models.frequency import dominant_frequency  # noqa: PLC0415
+
+            omega = float(dominant_frequency(np.asarray(v_x, dtype=float)).omega)
+        if not (math.isfinite(omega) and omega > 0):
+            raise ValueError(f"m / window in periods: the stick-regime frequency must be > 0, "
+                             f"got {omega!r}")
+        period = 2 * math.pi / omega
+        return self.replace(m=max(1, round(period)) if self.m == PERIOD else None,
+                            window=max(1, round(2 * period)) if self.window == PERIODS else None)
 
     @property
     def offline_rule(self) -> dict[str, Any]:

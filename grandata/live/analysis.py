@@ -162,7 +162,12 @@ class LiveAnalysis:
         for k, v in self.thresholds_given.items():
             if not (v == "auto" or (isinstance(v, (int, float)) and math.isfinite(v) and v > 0)):
                 raise ValueError(f"LiveAnalysis: T_e for {k!r} must be > 0 or 'auto', got {v!r}")
-        self.m, self.burn_in = int(m), int(burn_in)
+        if m == "period" and "v_x" not in self.stream.names:
+            raise ValueError('LiveAnalysis: m = "period" needs v_x among the measures')
+        # m = "period": one period of v_x's stick oscillation, resolved on the calibration
+        # window when the filters start (grandata.events.EventParams.resolve)
+        self.m = m if m == "period" else int(m)
+        self.burn_in = int(burn_in)
         self.on_warning = on_warning
         n = self.n_frames
         self.values = {name: np.full(n, np.nan) for name in self.stream.names}
@@ -236,6 +241,12 @@ class LiveAnalysis:
 
     def _start(self, name: str) -> None:
         """Resolve the spec and the threshold on the calibration window; start the filter."""
+        if self.m == "period":
+            from grandata.events import EventParams  # noqa: PLC0415
+
+            vx = np.full(self.n_frames, np.nan)
+            vx[: self.calibration] = self.values["v_x"][: self.calibration]
+            self.m = EventParams(m="period").resolve(vx).m
         spec = self.specs[name]
         window = np.full(self.n_frames, np.nan)
         window[: self.calibration] = self.values[name][: self.calibration]
