@@ -70,6 +70,11 @@ READINGS: dict[str, tuple[str, dict[str, Any], int]] = {
                           "swings on the spring with period 2 pi sqrt(M/k_s) = 55 tau_c = 28 "
                           "outputs", {"geometry": {"wall_mass": 1.0},
                                       "protocol": {"output_every": 100}}, 20_000),
+    "k_s_per_particle_out_100dt": (
+        "the spring k_n/400 on every top-wall particle (total k_s = 50 k_n/400) and one "
+        "output every 100 steps: the same swing period as a 1 m wall",
+        {"loading": {"k_spring": 50 * 5.2030233687139145 / 400},
+         "protocol": {"output_every": 100}}, 20_000),
     "p_kn": ("p in units of k_n (force per length p k_n = 0.104, 5.2x the load)",
              {"loading": {"pressure_unit": "k_n"}}, 50_000),
     "gamma_t_0": ("no tangential damping (gamma_t = 0; normal damping only)",
