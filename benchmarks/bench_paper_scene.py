@@ -41,7 +41,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-RESULTS = ROOT / "benchmarks" / "results"
+#: where the table and the per-reading JSON go (GRANDATA_CALIB_RESULTS overrides, e.g. to
+#: run the calibration from a frozen checkout while the repository moves on)
+RESULTS = Path(os.environ.get("GRANDATA_CALIB_RESULTS", ROOT / "benchmarks" / "results"))
 OUT = RESULTS / "paper_scene"
 
 from grandata.sim import load_scene, simulate  # noqa: E402
