@@ -288,8 +288,11 @@ def table() -> str:
             if m not in f:
                 return "—"
             floor = "≤ " if f[m].get("at_floor") else ""
+            line = ""
+            if "line_omega" in f[m]:
+                line = f"; line {_fmt(f[m]['line_omega'], '.3f')} x{_fmt(f[m]['line_ratio'], '.1f')}"
             return (f"{floor}{_fmt(f[m]['omega'], '.4f')} "
-                    f"({_fmt(f[m]['band_share'].get(BAND[m]), '.1%')})")
+                    f"({_fmt(f[m]['band_share'].get(BAND[m]), '.1%')}{line})")
 
         lines.append(
             f"| {r['reading']} | {r['outputs']:,} | {cell('v_x')} | {cell('f_plr')} | "
@@ -305,7 +308,9 @@ def table() -> str:
             "between offline slips, each linearly detrended and Hann-tapered; in brackets the "
             "share of that spectrum's power in the band holding the paper's value; \"≤\" marks a "
             "peak at the lowest frequency searched (3 bins: a red spectrum, no oscillation "
-            "resolved above it). Slips by "
+            "resolved above it); \"line\" is the most prominent spectral line, the bin standing "
+            "highest above its local background (running median over +-8 bins of the log "
+            "power), with that ratio (x1: none; a few: a clear oscillation). Slips by "
             "the paper's offline rule on v_x. The overlap is measured from positions on 20 "
             "frames (touching system pairs).", "", *lines, ""]
     for r in rows:

@@ -167,6 +167,11 @@ class StickFrequency:
     at_floor
         True when the peak is the lowest frequency searched: the spectrum rises towards
         low frequencies (no oscillation resolved above ``omega_min``).
+    line_omega, line_ratio
+        The most prominent spectral line: the bin whose power stands highest above the
+        local background (the running median of the log power over +-8 bins), and that
+        ratio. In a red spectrum, where ``omega`` sits at the floor, this is where an
+        oscillation shows (a ratio of a few: a clear line; ~1: none).
     """
 
     omega: float
@@ -175,12 +180,30 @@ class StickFrequency:
     band_share: dict[str, float] = field(default_factory=dict)
     peak_prominence: float = math.nan
     at_floor: bool = False
+    line_omega: float = math.nan
+    line_ratio: float = math.nan
 
     def as_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready)."""
         return {"omega": self.omega, "resolution": self.resolution,
                 "n_segments": self.n_segments, "band_share": dict(self.band_share),
-                "peak_prominence": self.peak_prominence, "at_floor": self.at_floor}
+                "peak_prominence": self.peak_prominence, "at_floor": self.at_floor,
+                "line_omega": self.line_omega, "line_ratio": self.line_ratio}
+
+
+def _line(omega: np.ndarray, power: np.ndarray, sel: np.ndarray, half: int = 8) -> tuple[float, float]:
+    """Most prominent line: max of power / running median (log power, +-half bins)."""
+    idx = np.flatnonzero(sel & (power > 0))
+    if idx.size < 2 * half + 1:
+        return math.nan, math.nan
+    lp = np.log(power[idx])
+    bg = np.array([np.median(lp[max(0, i - half): i + half + 1]) for i in range(lp.size)])
+    r = lp - bg
+    # away from the ends, where the median window is one-sided
+    inner = np.arange(lp.size)
+    ok = (inner >= half // 2) & (inner < lp.size - half // 2)
+    j = int(np.argmax(np.where(ok, r, -np.inf)))
+    return float(omega[idx[j]]), float(np.exp(r[j]))
 
 
 def stick_frequency(y: Any, windows: np.ndarray, *, segment: int = 512,
@@ -219,7 +242,9 @@ def stick_frequency(y: Any, windows: np.ndarray, *, segment: int = 512,
     med = float(np.median(power[sel])) if np.any(sel) else math.nan
     prom = float(power[k] / med) if med > 0 else math.inf
     kmin = int(np.argmax(sel))
-    return StickFrequency(float(omega[k]), res, nseg, shares, prom, at_floor=(k == kmin))
+    lw, lr = _line(omega, power, sel)
+    return StickFrequency(float(omega[k]), res, nseg, shares, prom, at_floor=(k == kmin),
+                          line_omega=lw, line_ratio=lr)
 
 
 def stick_quantile(y: Any, windows: np.ndarray, q: float = 0.99) -> float:
