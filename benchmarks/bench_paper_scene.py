@@ -77,14 +77,15 @@ READINGS: dict[str, tuple[str, dict[str, Any], int]] = {
         "output every 100 steps: the same swing period as a 1 m wall",
         {"loading": {"k_spring": 50 * 5.2030233687139145 / 400},
          "protocol": {"output_every": 100}}, 20_000),
-    "p_kn": ("p in units of k_n (force per length p k_n = 0.104, 5.2x the load)",
-             {"loading": {"pressure_unit": "k_n"}}, 50_000),
+    "p_kn": ("p in units of k_n (force per length p k_n = 0.104, 5.2x the load); the spring "
+             "starts pre-stretched to 0.2 p L (else ~1e5 tau_c of loading before a slip)",
+             {"loading": {"pressure_unit": "k_n", "preload": 0.2}}, 50_000),
     "gamma_t_0": ("no tangential damping (gamma_t = 0; normal damping only)",
                   {"material": {"gamma_t_ratio": 0.0}}, 50_000),
-    "wide_200": ("box 200 d wide (2,500 disks in ~12 rows instead of ~50)",
-                 {"geometry": {"width": 200.0}}, 50_000),
-    "wide_400": ("box 400 d wide (2,500 disks in ~6 rows)", {"geometry": {"width": 400.0}},
-                 50_000),
+    "wide_200": ("box 200 d wide (2,500 disks in ~12 rows instead of ~50), spring pre-stretched "
+                 "to 0.2 p L", {"geometry": {"width": 200.0}, "loading": {"preload": 0.2}}, 50_000),
+    "wide_400": ("box 400 d wide (2,500 disks in ~6 rows), spring pre-stretched to 0.2 p L",
+                 {"geometry": {"width": 400.0}, "loading": {"preload": 0.2}}, 50_000),
     "kn_literal": ("k_n = pi^2/2 literally (collision 1.026 tau_c)",
                    {"material": {"k_n": math.pi ** 2 / 2}}, 50_000),
 }
