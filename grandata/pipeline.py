@@ -306,9 +306,20 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
 
     # a run killed earlier (pipeline interrupted) left its parts and checkpoints: continue it
     # (simulate refuses if the scene differs from the one the run was started with)
-    resume = parts_dir(run_path).exists()
-    simulate(p.config.scene, run_path, frames=frames, progress=not quiet, resume=resume,
-             extra_attrs={"grandata_fingerprint": fp})
+    scene = p.config.scene
+    live = None
+    if scene.store.frames != "all":
+        # a scene that keeps only some frames runs the live analysis: the measures of every
+        # frame are computed while it exists (grandata.live), the measures stage reuses them
+        from grandata.live import live_config
+
+        live = live_config(scene, echo=False)
+        live.measures = list(p.measures)  # every measure the later stages read
+        resume = live.frames_done(run_path) > 0
+    else:
+        resume = parts_dir(run_path).exists()
+    simulate(scene, run_path, frames=frames, progress=not quiet, resume=resume,
+             extra_attrs={"grandata_fingerprint": fp}, live=live)
     with netCDF4.Dataset(run_path) as nc:
         return f"{len(nc.dimensions['time'])} frames, {len(nc.dimensions['particle'])} particles"
 
@@ -316,9 +327,33 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
 def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool) -> str:
     from grandata.measures.stage import measure_file
 
+    if p.config.scene.store.frames != "all":
+        return _live_measures(p, run_path, out, fp)
+
     ds = measure_file(run_path, out, p.measures, progress=not quiet,
                       tag=lambda m: _tag(m, fp, p.params("measures"), "measures"))
     return f"{', '.join(p.measures)} over {ds.sizes['time']} frames"
+
+
+def _live_measures(p: Plan, run_path: Path, out: Path, fp: str) -> str:
+    """The measures of a live run (computed while it ran), as the measures stage's output."""
+    import xarray as xr
+
+    from grandata.io import write_dataset
+    from grandata.live import live_paths
+
+    src = live_paths(run_path)["measures"]
+    if not src.exists():
+        raise FileNotFoundError(f"{src}: the live measures of {run_path} are missing (the run "
+                                f"keeps only some frames, so they cannot be recomputed from it)")
+    with xr.open_dataset(src) as m:
+        missing = [n for n in p.measures if n not in m]
+        if missing:
+            raise ValueError(f"{src}: the live run did not compute {missing}; its scene's "
+                             f"[measures] must list them")
+        ds = m[list(p.measures)].load()
+    write_dataset(_tag(ds, fp, p.params("measures"), "measures"), out, overwrite=True)
+    return f"{', '.join(p.measures)} over {ds.sizes['time']} frames (computed live)"
 
 
 def _models(p: Plan, meas_path: Path, out: Path, fp: str, quiet: bool) -> str:

@@ -188,3 +188,28 @@ def test_cli_live_and_the_iterator(tmp_path):
     scene_file.write_text(bad)
     with pytest.raises(ValueError, match=r"\[live\] calibration"):
         live_config(load_scene(scene_file))
+
+
+def test_pipeline_runs_a_scene_that_keeps_only_some_frames(tmp_path):
+    """A scene with [store] frames = "events": the pipeline simulates live, reuses the live
+    measures, and models, events and report run as for a fully stored run."""
+    from grandata import pipeline
+
+    text = (Path(grandata.__file__).parent / "scenes" / "demo.toml").read_text()
+    text = text.replace("chunk_frames = 500", 'chunk_frames = 500\nframes = "events"')
+    text = text.replace('paths = ["dlm", "uc"]', 'paths = ["dlm"]')
+    text += "\n[report]\nenabled = false\n"
+    scene = tmp_path / "s.toml"
+    scene.write_text(text)
+    res = pipeline.run(scene, tmp_path / "out", quiet=True, frames=2000)
+    names = [r.name for r in res]
+    assert names == ["simulate", "measures", "models", "events"]
+    out = tmp_path / "out"
+    raw = grandata.open_run(out / "run.nc")
+    assert raw.sizes["time"] < 2000
+    m = xr.load_dataset(out / "measures.nc")
+    assert m.sizes["time"] == 2000 and np.isfinite(m["w2b0"].values[:-1]).all()
+    lm = xr.load_dataset(live_paths(out / "run.nc")["measures"])
+    assert np.array_equal(lm["f_plr"].values, m["f_plr"].values, equal_nan=True)
+    ev = xr.load_dataset(out / "events.nc")
+    assert "nme_w2b0" in ev
