@@ -82,6 +82,8 @@ READINGS: dict[str, tuple[str, dict[str, Any], int]] = {
              {"loading": {"pressure_unit": "k_n", "preload": 0.2}}, 50_000),
     "gamma_t_0": ("no tangential damping (gamma_t = 0; normal damping only)",
                   {"material": {"gamma_t_ratio": 0.0}}, 50_000),
+    "narrow_25": ("box 25 d wide (2,500 disks in ~100 rows): half the normal load p L, so "
+                  "half the friction drop per slip", {"geometry": {"width": 25.0}}, 50_000),
     "wide_200": ("box 200 d wide (2,500 disks in ~12 rows instead of ~50), spring pre-stretched "
                  "to 0.2 p L", {"geometry": {"width": 200.0}, "loading": {"preload": 0.2}}, 50_000),
     "wide_400": ("box 400 d wide (2,500 disks in ~6 rows), spring pre-stretched to 0.2 p L",
