@@ -171,3 +171,140 @@ def rel_err(a, b):
     assert np.array_equal(np.isnan(a), np.isnan(b)), "NaN patterns differ"
     ok = np.isfinite(b)
     return float(np.max(np.abs(a[ok] - b[ok]) / np.maximum(np.abs(b[ok]), 1e-300)))
+
+
+def numpy_exponential(y, omega, harmonics, delta, alpha0, beta0, *, form="positive", dtype=np.float64,
+                      mu_var_max=100.0, level_floor=1e-6, ekf_floor=1e-12, cov_cap=1e10, c0=1.0,
+                      mu_c0=None, variance_discount=1.0):
+    """The exponential-trend EKF (eqs. 10a-b) written out in numpy, in any float dtype.
+
+    Independent of grandata's numba kernel: full-matrix numpy algebra, the Jacobian built
+    as a matrix, symmetrized updates (``0.5 (C + C')``), its own guard. ``dtype=np.longdouble``
+    runs the same equations in 80-bit arithmetic (the reference for round-off).
+
+    ``form="positive"``: the level's Kalman step d is applied as ``level * exp(d / level)``
+    when negative, the log-rate's prior variance is capped at ``mu_var_max * C0[mu, mu]``
+    (by scaling its row and column), and the filter restarts when the forecast level is
+    below ``level_floor`` times the last positive sample. ``form="paper"``: the paper's EKF
+    with the covariance cap and the ``ekf_floor`` rule. Both restart when the prior
+    covariance is not positive definite or a diagonal entry exceeds ``cov_cap`` times its
+    initial value. The first positive sample sets the level (NaN outputs before and there).
+
+    Returns f, q, e (arrays of ``dtype``), the re-initialization cause per sample (int8:
+    1 non-finite mean, 2 covariance bound, 3 not PD, 4 level lost) and the forecast level
+    ``a_level`` per sample (the quantity the level rule tests).
+    """
+    dt = dtype
+    y = np.asarray(y, dtype=dt)
+    h = harmonics
+    n = 2 * h + 2
+    G = np.zeros((n, n), dtype=dt)
+    for i in range(h):
+        w = dt(i + 1) * dt(omega)
+        c, s = np.cos(w), np.sin(w)
+        G[2 * i, 2 * i], G[2 * i, 2 * i + 1] = c, s
+        G[2 * i + 1, 2 * i], G[2 * i + 1, 2 * i + 1] = -s, c
+    imu, il = 2 * h, 2 * h + 1
+    G[imu, imu] = 1
+    G[il, il] = 1
+    F = np.zeros(n, dtype=dt)
+    F[0 : 2 * h : 2] = 1
+    F[il] = 1
+    C0 = np.eye(n, dtype=dt) * dt(c0)
+    if mu_c0 is not None:
+        C0[imu, imu] = dt(mu_c0)
+    cap = np.diag(C0) * dt(cov_cap)
+    N = y.size
+    f = np.full(N, np.nan, dtype=dt)
+    q = np.full(N, np.nan, dtype=dt)
+    e = np.full(N, np.nan, dtype=dt)
+    lev = np.full(N, np.nan, dtype=dt)
+    cause = np.zeros(N, dtype=np.int8)
+    alpha, beta = dt(alpha0), dt(beta0)
+    vd = dt(variance_discount)
+    inv = dt(1) / dt(delta)
+    positive = form == "positive"
+    started = False
+    m = C = None
+    ref = last_pos = last_y = dt(0)
+
+    def predict(m, C):
+        ex = np.exp(m[imu])
+        J = G.copy()
+        J[il, imu] = m[il] * ex
+        J[il, il] = ex
+        a = G @ m
+        a[il] = m[il] * ex
+        R = J @ C @ J.T * inv
+        R = dt(0.5) * (R + R.T)
+        if positive and R[imu, imu] > dt(mu_var_max) * C0[imu, imu]:
+            sc = np.sqrt(dt(mu_var_max) * C0[imu, imu] / R[imu, imu])
+            R[imu, :] *= sc
+            R[:, imu] *= sc
+        return a, R
+
+    for t in range(N):
+        yt = y[t]
+        if not started:
+            if np.isfinite(yt) and (yt > 0 or not positive):
+                m = np.zeros(n, dtype=dt)
+                m[il] = yt
+                C = C0.copy()
+                ref = abs(yt)
+                last_pos = last_y = yt
+                started = True
+            continue
+        a, R = predict(m, C)
+        d = np.diag(R)
+        c = 0
+        if not np.all(d > 0):
+            c = 3
+        elif np.any(d > cap):
+            c = 2
+        if not np.all(np.isfinite(a)):
+            c = 1
+        if c == 0:
+            if positive:
+                if not (a[il] > 0 and a[il] >= dt(level_floor) * last_pos):
+                    c = 4
+            elif not abs(a[il]) >= dt(ekf_floor) * ref:
+                c = 4
+        if c == 0:
+            try:
+                np.linalg.cholesky(R.astype(np.float64) if dt is not np.float64 else R)
+            except np.linalg.LinAlgError:
+                c = 3
+        if c:
+            cause[t] = c
+            m = np.zeros(n, dtype=dt)
+            m[il] = last_pos if positive else last_y
+            C = C0.copy()
+            ref = abs(m[il])
+            a, R = predict(m, C)
+        lev[t] = a[il]
+        ft = F @ a
+        RF = R @ F
+        qs = F @ RF + 1
+        S = beta / alpha
+        f[t], q[t] = ft, S * qs
+        if not np.isfinite(yt):
+            m, C = a, R
+            continue
+        err = yt - ft
+        e[t] = err / np.sqrt(S * qs)
+        A = RF / qs
+        m = a + A * err
+        if positive and m[il] < a[il]:
+            m[il] = a[il] * np.exp((m[il] - a[il]) / a[il])
+        C = R - np.outer(A, A) * qs
+        C = dt(0.5) * (C + C.T)
+        if vd != 1:
+            alpha = vd * (alpha + dt(0.5))
+            beta = vd * (beta + err * err / (2 * qs))
+        else:
+            alpha = alpha + dt(0.5)
+            beta = beta + err * err / (2 * qs)
+        last_y = yt
+        if yt > 0:
+            last_pos = yt
+    return f, q, e, cause, lev

@@ -82,12 +82,13 @@ def _decaying(n=1200, seed=4):
 
 
 def test_ekf_matches_numpy_until_first_reinit():
-    """The exponential model (EKF) equals a plain numpy EKF to 1e-10 until it re-initializes."""
+    """The paper's exponential model (EKF) equals a plain numpy EKF to 1e-10 until it re-initializes."""
     rng = np.random.default_rng(0)
     n = 3000
     t = np.arange(n)
     y = 0.05 * np.exp(-3e-4 * t) * (1 + 0.15 * np.sin(0.54 * t) + 0.03 * rng.standard_normal(n))
-    spec = ModelSpec(trend="exponential", harmonics=2, omega=0.54, delta=0.67, level0=float(y[0]))
+    spec = ModelSpec(trend="exponential", harmonics=2, omega=0.54, delta=0.67, level0=float(y[0]),
+                     exponential="paper")
     ds = run(y, spec)
     assert int(ds.reinit.sum()) == 0
     G, F = paper_matrices("exponential", 2, 0.54)
@@ -101,7 +102,8 @@ def test_ekf_matches_numpy_until_first_reinit():
 
 def test_ekf_divergence_reinitializes_and_matches_numpy_before():
     y = _decaying()
-    spec = ModelSpec(trend="exponential", harmonics=2, omega=0.54, delta=0.67, level0=float(y[0]))
+    spec = ModelSpec(trend="exponential", harmonics=2, omega=0.54, delta=0.67, level0=float(y[0]),
+                     exponential="paper")
     ds = run(y, spec)
     flags = ds.reinit.values
     assert flags.dtype == np.int8

@@ -108,16 +108,23 @@ def test_long_gap_reinitializes_and_recovers():
     assert int(run(y2, preset("v_x", omega=s.omega)).reinit.sum()) == 0
 
 
-def test_ekf_driven_to_divergence_is_handled():
-    """W2B0 that collapses to ~0 (exp(-0.06 t)): the EKF restarts, counts it and goes on."""
+@pytest.mark.parametrize("form", ["paper", "positive"])
+def test_ekf_driven_to_divergence_is_handled(form):
+    """W2B0 that collapses to ~0 (exp(-0.06 t)): the paper's EKF restarts, counts it and goes
+    on; the positive form follows the decay (its level is a positive number all along)."""
     t = np.arange(3000)
     rng = np.random.default_rng(1)
     y = np.r_[0.05 * np.exp(-0.06 * t[:1500]), 0.05 * np.exp(-3e-4 * t[:1500])]
     y = y * (1 + 0.1 * np.sin(0.54 * np.r_[t[:1500], t[:1500]]) + 0.02 * rng.standard_normal(3000))
     with np.errstate(all="raise"):  # no floating-point exception escapes the kernel
-        ds = run(y, preset("w2b0", omega=0.54))
-    assert ds.attrs["n_reinit"] >= 1
+        ds = run(y, preset("w2b0", omega=0.54, exponential=form))
+    if form == "paper":
+        assert ds.attrs["n_reinit"] >= 1
+    else:
+        assert ds.attrs["n_reinit"] == 0
+        assert np.all(ds.state_mean.values[-1] > 0)
     assert int(ds.reinit.sum()) == ds.attrs["n_reinit"]
+    assert np.array_equal(ds.reinit.values > 0, ds.reinit_cause.values > 0)
     for v in ("f", "q", "nme"):
         assert np.all(np.isfinite(ds[v].values[1:])), v
     # the second part (a healthy slow decay) is tracked again: NME back to stick-like values

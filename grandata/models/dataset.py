@@ -1,7 +1,7 @@
 """``run_dataset``: add the models' outputs to a measures dataset (NME.nc = measures + models).
 
 For each measure ``M`` with a spec, the discount path (``"dlm"``) adds ``nme_M``, ``f_M``,
-``q_M``, ``s_M`` and ``reinit_M``; the statsmodels path (``"uc"``) adds ``nme_uc_M``,
+``q_M``, ``s_M``, ``reinit_M`` and ``reinit_cause_M``; the statsmodels path (``"uc"``) adds ``nme_uc_M``,
 ``f_uc_M`` and ``q_uc_M``. Every variable carries ``units``, ``long_name``, a ``method``
 and the model spec (trend, harmonics, omega, delta, prior, path, ...) in its attrs.
 

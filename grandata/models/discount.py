@@ -66,15 +66,34 @@ import numpy as np
 
 from .components import KIND_EXPONENTIAL, StateSpace, from_matrices
 
-__all__ = ["FilterOutput", "discount_filter", "kalman_filter", "new_state"]
+__all__ = ["FilterOutput", "discount_filter", "kalman_filter", "new_state", "REINIT_CAUSES", "EXP_FORMS"]
 
 # integer parameters (ip)
-_IP_N, _IP_KIND, _IP_IMU, _IP_ILVL, _IP_DENSE, _IP_FIXEDW, _IP_UNKNOWN, _IP_NF = range(8)
+_IP_N, _IP_KIND, _IP_IMU, _IP_ILVL, _IP_DENSE, _IP_FIXEDW, _IP_UNKNOWN, _IP_NF, _IP_EXPFORM = range(9)
 # float parameters (fp)
-_FP_DELTA, _FP_V, _FP_FLOOR = range(3)
+_FP_DELTA, _FP_V, _FP_FLOOR, _FP_MUCAP, _FP_LFLOOR, _FP_VDISC = range(6)
 # scalar state (st)
-_ST_ALPHA, _ST_BETA, _ST_STARTED, _ST_LASTY, _ST_REF, _ST_NREINIT, _ST_NOBS = range(7)
-_N_ST = 7
+_ST_ALPHA, _ST_BETA, _ST_STARTED, _ST_LASTY, _ST_REF, _ST_NREINIT, _ST_NOBS, _ST_LASTPOS = range(8)
+_N_ST = 8
+
+#: exponential forms (``ModelSpec.exponential``)
+EXP_PAPER = 0
+EXP_POSITIVE = 1
+EXP_FORMS = {"paper": EXP_PAPER, "positive": EXP_POSITIVE}
+
+#: re-initialization causes (the ``reinit_cause`` codes)
+CAUSE_NONE = 0
+CAUSE_NONFINITE = 1
+CAUSE_COV_BOUND = 2
+CAUSE_NOT_PD = 3
+CAUSE_LEVEL = 4
+REINIT_CAUSES = {
+    CAUSE_NONE: "none",
+    CAUSE_NONFINITE: "non-finite prior mean",
+    CAUSE_COV_BOUND: "prior variance above cov_cap times its initial value (e.g. a long gap)",
+    CAUSE_NOT_PD: "prior covariance not positive definite",
+    CAUSE_LEVEL: "exponential level lost (below its floor)",
+}
 
 
 @numba.njit(cache=True)
@@ -92,9 +111,14 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
     fixed_w = ip[_IP_FIXEDW] == 1
     unknown = ip[_IP_UNKNOWN] == 1
     nf = ip[_IP_NF]
+    positive = exp_kind and ip[_IP_EXPFORM] == EXP_POSITIVE
     inv_delta = 1.0 / fp[_FP_DELTA]
     v_obs = fp[_FP_V]
     floor = fp[_FP_FLOOR]
+    mu_cap = fp[_FP_MUCAP]
+    lfloor = fp[_FP_LFLOOR]
+    vdisc = fp[_FP_VDISC]
+    discount_var = vdisc != 1.0
     alpha = st[_ST_ALPHA]
     beta = st[_ST_BETA]
     started = st[_ST_STARTED] != 0.0
@@ -102,6 +126,7 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
     ref = st[_ST_REF]
     n_reinit = st[_ST_NREINIT]
     n_obs = st[_ST_NOBS]
+    last_pos = st[_ST_LASTPOS]
     nan = np.nan
     a = np.empty(n)
     A = np.empty(n)
@@ -117,7 +142,8 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
             e[t] = nan
             dof[t] = nan
             s[t] = beta / alpha if unknown else v_obs
-            if math.isfinite(yt):
+            # (the positive exponential level needs a positive start)
+            if math.isfinite(yt) and (yt > 0.0 or not positive):
                 for i in range(n):
                     m[i] = m0[i]
                     for j in range(n):
@@ -125,6 +151,7 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
                 m[i_lv] = yt
                 ref = abs(yt)
                 last_y = yt
+                last_pos = yt
                 started = True
             continue
         for attempt in range(2):
@@ -174,28 +201,44 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
                     r = R[i, j] + W[i, j] if fixed_w else R[i, j] * inv_delta
                     R[i, j] = r
                     R[j, i] = r
+            if positive and R[i_mu, i_mu] > mu_cap:
+                # the log-rate's variance ceiling: a congruence by a diagonal scaling of its
+                # row and column (R stays symmetric positive definite)
+                sc = math.sqrt(mu_cap / R[i_mu, i_mu])
+                for i in range(n):
+                    R[i, i_mu] *= sc
+                    R[i_mu, i] *= sc
             if fixed_w or attempt == 1:
                 break
-            # ---- divergence guard ----
+            # ---- divergence guard (the first failing test names the cause) ----
             sa = 0.0
-            ok = True
+            cause = CAUSE_NONE
             for i in range(n):
                 sa += a[i]
                 d = R[i, i]
-                ok = ok and d > 0.0 and d <= capv[i]
-            ok = ok and math.isfinite(sa)
-            if exp_kind and ok:
-                ok = abs(a[i_lv]) >= floor * ref
+                if cause == CAUSE_NONE and not d > 0.0:
+                    cause = CAUSE_NOT_PD
+                elif cause == CAUSE_NONE and d > capv[i]:
+                    cause = CAUSE_COV_BOUND
+            if not math.isfinite(sa):
+                cause = CAUSE_NONFINITE
+            if exp_kind and cause == CAUSE_NONE:
+                if positive:
+                    lv = a[i_lv]
+                    if not (lv > 0.0 and lv >= lfloor * last_pos):
+                        cause = CAUSE_LEVEL
+                elif not abs(a[i_lv]) >= floor * ref:
+                    cause = CAUSE_LEVEL
                 # EKF only (the linear models are PD by construction, tested at 5e6 samples):
                 # Cholesky of R into the free workspace T; a non-positive pivot = not PD
                 for j in range(n):
-                    if not ok:
+                    if cause != CAUSE_NONE:
                         break
                     d = R[j, j]
                     for k in range(j):
                         d -= T[j, k] * T[j, k]
                     if not d > 0.0:
-                        ok = False
+                        cause = CAUSE_NOT_PD
                         break
                     d = math.sqrt(d)
                     T[j, j] = d
@@ -204,17 +247,18 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
                         for k in range(j):
                             acc -= T[i, k] * T[j, k]
                         T[i, j] = acc / d
-            if ok:
+            if cause == CAUSE_NONE:
                 break
-            # re-initialize from the prior, level at the last finite sample
+            # re-initialize from the prior, level at the last finite (positive form: the
+            # last positive) sample
             for i in range(n):
                 m[i] = m0[i]
                 for j in range(n):
                     C[i, j] = C0[i, j]
-            m[i_lv] = last_y
-            ref = abs(last_y)
+            m[i_lv] = last_pos if positive else last_y
+            ref = abs(m[i_lv])
             n_reinit += 1.0
-            flag[t] = 1
+            flag[t] = cause
         # ---- one-step forecast (eq. 4) ----
         ft = 0.0
         for l in range(nf):
@@ -248,6 +292,13 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
         g = err * inv_qs
         for i in range(n):
             m[i] = a[i] + A[i] * g
+        if positive:
+            # positivity-preserving level step: the Kalman step d raises the level as it
+            # is and lowers it multiplicatively, level * exp(d / level) (equal to first
+            # order, C1 in d): the level stays > 0
+            d = m[i_lv] - a[i_lv]
+            if d < 0.0:
+                m[i_lv] = a[i_lv] * math.exp(d / a[i_lv])
         for j in range(n):
             Aj = A[j] * inv_qs
             for i in range(j + 1):
@@ -255,12 +306,19 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
                 C[i, j] = c
                 C[j, i] = c
         if unknown:
-            alpha += 0.5
-            beta += 0.5 * err * err * inv_qs
+            if discount_var:
+                # variance discount (West & Harrison 10.8; pybats' delVar)
+                alpha = vdisc * (alpha + 0.5)
+                beta = vdisc * (beta + 0.5 * err * err * inv_qs)
+            else:
+                alpha += 0.5
+                beta += 0.5 * err * err * inv_qs
             s[t] = beta / alpha
         else:
             s[t] = v_obs
         last_y = yt
+        if yt > 0.0:
+            last_pos = yt
         n_obs += 1.0
     st[_ST_ALPHA] = alpha
     st[_ST_BETA] = beta
@@ -269,6 +327,7 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
     st[_ST_REF] = ref
     st[_ST_NREINIT] = n_reinit
     st[_ST_NOBS] = n_obs
+    st[_ST_LASTPOS] = last_pos
 
 
 @dataclass
@@ -315,13 +374,17 @@ class FilterState:
 
 def new_state(ss: StateSpace, *, delta: float = 1.0, alpha0: float = 1.0, beta0: float = 1.0,
               W: np.ndarray | None = None, V: float | None = None, cov_cap: float = 1e10,
-              ekf_floor: float = 1e-12, started: bool = False) -> FilterState:
+              ekf_floor: float = 1e-12, started: bool = False, exponential: str = "positive",
+              mu_var_max: float = 10.0, level_floor: float = 1e-6,
+              variance_discount: float = 1.0) -> FilterState:
     """Allocate the state of a filter on ``ss``.
 
     Unknown-variance discount filter when ``W`` and ``V`` are None; fixed-parameter
     Kalman filter (known evolution covariance W and observation variance V) otherwise.
     ``started=True`` uses ``ss.m0`` as it is instead of taking the level from the first
-    finite sample.
+    finite sample. ``exponential`` (``"paper"`` or ``"positive"``), ``mu_var_max`` and
+    ``level_floor`` apply to the exponential trend only (see the module docstring);
+    ``variance_discount`` in (0, 1] discounts the variance posterior (1: none).
     """
     n = ss.n
     fixed = W is not None or V is not None
@@ -329,8 +392,13 @@ def new_state(ss: StateSpace, *, delta: float = 1.0, alpha0: float = 1.0, beta0:
         raise ValueError("a fixed-parameter filter needs both W and V")
     if not started and ss.i_level < 0:
         raise ValueError("a state space without a level state needs started=True (m0 used as given)")
-    ip = np.array([n, ss.kind, ss.i_mu, ss.i_level, int(ss.dense), int(fixed), int(not fixed), ss.fidx.size],
-                  dtype=np.int64)
+    if exponential not in EXP_FORMS:
+        raise ValueError(f"exponential must be one of {sorted(EXP_FORMS)}, got {exponential!r}")
+    if not (0.0 < variance_discount <= 1.0):
+        raise ValueError(f"variance_discount must be in (0, 1], got {variance_discount!r}")
+    ip = np.array([n, ss.kind, ss.i_mu, ss.i_level, int(ss.dense), int(fixed), int(not fixed), ss.fidx.size,
+                   EXP_FORMS[exponential]], dtype=np.int64)
+    mu_cap = float(mu_var_max) * float(ss.C0[ss.i_mu, ss.i_mu]) if ss.i_mu >= 0 else np.inf
     if fixed:
         Vf = float(V)
         if not (math.isfinite(Vf) and Vf >= 0):
@@ -338,10 +406,10 @@ def new_state(ss: StateSpace, *, delta: float = 1.0, alpha0: float = 1.0, beta0:
         Wm = np.ascontiguousarray(W, dtype=float)
         if Wm.shape != (n, n):
             raise ValueError(f"W must be ({n}, {n}), got {Wm.shape}")
-        fp = np.array([1.0, Vf, ekf_floor])
+        fp = np.array([1.0, Vf, ekf_floor, np.inf, 0.0, 1.0])
     else:
         Wm = np.zeros((1, 1))
-        fp = np.array([float(delta), 1.0, ekf_floor])
+        fp = np.array([float(delta), 1.0, ekf_floor, mu_cap, float(level_floor), float(variance_discount)])
     st = np.zeros(_N_ST)
     st[_ST_ALPHA] = alpha0
     st[_ST_BETA] = beta0
@@ -351,6 +419,7 @@ def new_state(ss: StateSpace, *, delta: float = 1.0, alpha0: float = 1.0, beta0:
         st[_ST_STARTED] = 1.0
         st[_ST_LASTY] = ss.m0[ss.i_level] if ss.i_level >= 0 else 0.0
         st[_ST_REF] = abs(st[_ST_LASTY])
+        st[_ST_LASTPOS] = max(st[_ST_LASTY], 0.0)
     capv = np.diag(ss.C0) * cov_cap
     if fixed:
         capv = np.full(n, np.inf)
@@ -368,6 +437,8 @@ class FilterOutput:
     dof: np.ndarray
     reinit: np.ndarray
     state: FilterState
+    reinit_cause: np.ndarray | None = None
+    """int8 cause code of each re-initialization (0: none; :data:`REINIT_CAUSES`)"""
 
 
 def run_state(y: np.ndarray, state: FilterState) -> FilterOutput:
@@ -385,11 +456,14 @@ def run_state(y: np.ndarray, state: FilterState) -> FilterOutput:
     ss = state.ss
     _run(y, state.m, state.C, ss.m0, ss.C0, state.capv, state.G, ss.gc, state.gv, state.W,
          ss.fidx, ss.fval, state.ip, state.fp, state.st, f, q, e, s, dof, flag)
-    return FilterOutput(f=f, q=q, nme=e, s=s, dof=dof, reinit=flag, state=state)
+    return FilterOutput(f=f, q=q, nme=e, s=s, dof=dof, reinit=(flag > 0).astype(np.int8), state=state,
+                        reinit_cause=flag)
 
 
 def discount_filter(y: np.ndarray, ss: StateSpace, *, delta: float, alpha0: float, beta0: float,
-                    cov_cap: float = 1e10, ekf_floor: float = 1e-12, started: bool = False) -> FilterOutput:
+                    cov_cap: float = 1e10, ekf_floor: float = 1e-12, started: bool = False,
+                    exponential: str = "positive", mu_var_max: float = 10.0, level_floor: float = 1e-6,
+                    variance_discount: float = 1.0) -> FilterOutput:
     """Discount-factor filter with unknown variance on a state space (numpy in, numpy out).
 
     Most users want :func:`grandata.models.run`, which builds ``ss`` from a
@@ -410,6 +484,13 @@ def discount_filter(y: np.ndarray, ss: StateSpace, *, delta: float, alpha0: floa
     started : bool
         If True, ``ss.m0`` is the prior as is and sample 0 gets a forecast; otherwise
         the first finite sample sets the level's prior mean and gets NaN f, q, nme.
+    exponential : {"positive", "paper"}
+        Exponential trend only: the well-posed EKF (default) or the paper's.
+    mu_var_max, level_floor : float
+        Exponential trend, ``"positive"`` form: the log-rate's variance ceiling (times
+        its prior variance) and the level's floor (times the last positive sample).
+    variance_discount : float
+        Discount of the variance posterior in (0, 1] (1: none, the paper).
 
     Returns
     -------
@@ -420,7 +501,8 @@ def discount_filter(y: np.ndarray, ss: StateSpace, *, delta: float, alpha0: floa
     if not (alpha0 > 0 and beta0 > 0):
         raise ValueError(f"the variance prior needs shape > 0 and rate > 0, got ({alpha0!r}, {beta0!r})")
     state = new_state(ss, delta=delta, alpha0=alpha0, beta0=beta0, cov_cap=cov_cap, ekf_floor=ekf_floor,
-                      started=started)
+                      started=started, exponential=exponential, mu_var_max=mu_var_max,
+                      level_floor=level_floor, variance_discount=variance_discount)
     return run_state(y, state)
 
 

@@ -26,10 +26,10 @@ import xarray as xr
 from grandata import units
 
 from .components import StateSpace, build_state_space
-from .discount import FilterOutput, discount_filter
+from .discount import REINIT_CAUSES, FilterOutput, discount_filter
 from .spec import ModelSpec, ResolvedSpec, preset
 
-__all__ = ["run", "resolve", "as_spec", "as_series", "model_input"]
+__all__ = ["run", "resolve", "as_spec", "as_series", "model_input", "filter_options"]
 
 
 def as_spec(spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any]) -> ModelSpec | ResolvedSpec:
@@ -91,11 +91,17 @@ def resolve(y: Any, spec: ModelSpec | str | Mapping[str, Any]) -> ResolvedSpec:
     return s.resolve(x)
 
 
-def _filter(x: np.ndarray, rs: ResolvedSpec) -> tuple[FilterOutput, StateSpace]:
+def filter_options(rs: ResolvedSpec) -> dict[str, Any]:
+    """Keyword arguments of the kernel (:func:`grandata.models.discount.new_state`) for a resolved spec."""
     spec = rs.spec
+    return dict(delta=spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=spec.cov_cap, ekf_floor=spec.ekf_floor,
+                exponential=spec.exponential, mu_var_max=spec.mu_var_max, level_floor=spec.level_floor,
+                variance_discount=spec.variance_discount)
+
+
+def _filter(x: np.ndarray, rs: ResolvedSpec) -> tuple[FilterOutput, StateSpace]:
     ss = build_state_space(rs)
-    out = discount_filter(x, ss, delta=spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=spec.cov_cap,
-                          ekf_floor=spec.ekf_floor, started=spec.level0 is not None)
+    out = discount_filter(x, ss, started=rs.spec.level0 is not None, **filter_options(rs))
     return out, ss
 
 
@@ -146,6 +152,24 @@ def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x"
     return _to_dataset(out, ss, rs, da, arr.size, name=name, n_nonpos=n_nonpos)
 
 
+_CAUSE_WORDS = {0: "none", 1: "nonfinite_mean", 2: "covariance_bound", 3: "covariance_not_positive_definite",
+                4: "exponential_level_lost"}
+
+
+def reinit_summary(cause: np.ndarray, max_listed: int = 20) -> str:
+    """One line per cause: how many re-initializations, and the first sample indices."""
+    c = np.asarray(cause)
+    parts = []
+    for k in sorted(REINIT_CAUSES):
+        if k == 0:
+            continue
+        idx = np.flatnonzero(c == k)
+        if idx.size:
+            more = "" if idx.size <= max_listed else ", ..."
+            parts.append(f"{REINIT_CAUSES[k]}: {idx.size} (samples {', '.join(map(str, idx[:max_listed]))}{more})")
+    return "; ".join(parts) if parts else "none"
+
+
 def _units(da: xr.DataArray | None) -> str:
     """The measure's unit in the paper's scales (grandata.units.unit_of), "1" without one."""
     if da is None:
@@ -164,7 +188,11 @@ def _to_dataset(out: FilterOutput, ss: StateSpace, rs: ResolvedSpec, da: xr.Data
     yname = f"log({measure})" if log else measure
     u2 = units.power_any(yu, 2)
     cf, cf2 = units.attrs_for(yu), units.attrs_for(u2)
-    kind = "extended Kalman filter" if spec.trend == "exponential" else "discount-factor DLM"
+    if spec.trend == "exponential":
+        kind = ("extended Kalman filter, well-posed form (positive level, bounded log-rate variance)"
+                if spec.exponential == "positive" else "extended Kalman filter, the paper's form")
+    else:
+        kind = "discount-factor DLM"
     method = (f"{kind} ({spec.trend} + {spec.harmonics} harmonics, whole-matrix discount delta={spec.delta:g}, "
               f"unknown observation variance, {rs.prior_method}); grandata.models.run")
     data_vars = {
@@ -184,6 +212,11 @@ def _to_dataset(out: FilterOutput, ss: StateSpace, rs: ResolvedSpec, da: xr.Data
                                                        "forecasting this sample (divergence guard)",
                                         "flag_values": np.array([0, 1], dtype=np.int8),
                                         "flag_meanings": "none reinitialized"}),
+        "reinit_cause": ((dim,), out.reinit_cause, {
+            "units": "1", "long_name": "cause of the filter re-initialization",
+            "description": "; ".join(f"{k}: {v}" for k, v in REINIT_CAUSES.items()),
+            "flag_values": np.array(sorted(REINIT_CAUSES), dtype=np.int8),
+            "flag_meanings": " ".join(_CAUSE_WORDS[k] for k in sorted(REINIT_CAUSES))}),
     }
     st = out.state
     S = st.S
@@ -198,6 +231,7 @@ def _to_dataset(out: FilterOutput, ss: StateSpace, rs: ResolvedSpec, da: xr.Data
                 coords[k] = c
     attrs = rs.to_attrs()
     attrs.update({"path": "dlm", "measure": measure, "method": method, "n_reinit": st.n_reinit,
-                  "n_observed": st.n_obs, "n_nonpositive_as_missing": n_nonpos})
+                  "n_observed": st.n_obs, "n_nonpositive_as_missing": n_nonpos,
+                  "reinit_summary": reinit_summary(out.reinit_cause)})
     ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
     return ds

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DominantFrequency", "dominant_frequency"]
+__all__ = ["DominantFrequency", "dominant_frequency", "auto_segment"]
 
 
 
@@ -22,7 +22,7 @@ class DominantFrequency:
     Attributes
     ----------
     omega : float
-        Angular frequency of the largest periodogram bin, rad/sample.
+        Angular frequency of the peak, rad/sample.
     resolution : float
         Bin width ``2 pi / L`` (rad/sample): omega is known to +- resolution/2.
     period : float
@@ -31,6 +31,19 @@ class DominantFrequency:
         L, the number of samples analysed.
     method : str
         Human-readable description (goes into netCDF attrs).
+    bound : float
+        Longest period searched (samples; inf: no bound).
+    at_bound : bool
+        True if no peak lies inside the search range and omega is the bound itself
+        (the spectrum rises towards low frequencies: no oscillation resolved).
+    prominence : float
+        Sharpness of the peak: its power over the median power of the octave on either
+        side (``omega/2 .. 2 omega``, the peak's own three bins left out), in the
+        spectrum that located it. About 1 for a noise bump; a resolved oscillation
+        stands 10-10^4 times above its background.
+    q_factor : float
+        ``omega / FWHM``, FWHM the full width at half power of the peak (linear
+        interpolation between bins); NaN if the half-power points are not both found.
     """
 
     omega: float
@@ -38,13 +51,51 @@ class DominantFrequency:
     period: float
     n_window: int
     method: str
+    bound: float = math.inf
+    at_bound: bool = False
+    prominence: float = math.nan
+    q_factor: float = math.nan
 
     def __float__(self) -> float:
         return self.omega
 
 
+def _sharpness(p: np.ndarray, k: int, dw: float) -> tuple[float, float]:
+    """Prominence (peak over the median of the octave either side) and Q of bin k of p."""
+    lo = max(1, k // 2)
+    hi = min(p.size - 1, 2 * k)
+    idx = np.r_[lo : max(lo, k - 1), min(hi + 1, k + 2) : hi + 1]
+    bg = float(np.median(p[idx])) if idx.size else math.nan
+    prom = float(p[k] / bg) if bg > 0 else math.inf
+    half = 0.5 * p[k]
+    left = k
+    while left > 0 and p[left] > half:
+        left -= 1
+    right = k
+    while right < p.size - 1 and p[right] > half:
+        right += 1
+    if p[left] > half or p[right] > half:
+        return prom, math.nan
+    # linear interpolation of the half-power crossings
+    wl = left + (half - p[left]) / (p[left + 1] - p[left])
+    wr = right - (half - p[right]) / (p[right - 1] - p[right])
+    fwhm = (wr - wl) * dw
+    return prom, float(k * dw / fwhm) if fwhm > 0 else math.nan
+
+
+def auto_segment(L: int, segment: int = 1024) -> int:
+    """Segment length of the robust search: ``min(L // 4, max(segment, 2^floor(log2(L / 8))))``.
+
+    At least four segments (their median is the robust spectrum), ``segment`` samples
+    for calibration windows up to 8 ``segment``, longer ones (eight segments or more)
+    for longer windows, so that the longest period searched grows with the window.
+    """
+    big = 2 ** int(math.floor(math.log2(max(L / 8.0, 1.0))))
+    return max(16, min(L // 4, max(segment, big)))
+
+
 def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "mean",
-                       max_period: float | None = 200.0, search: str = "robust", segment: int = 1024,
+                       max_period: float | str | None = "auto", search: str = "robust", segment: int = 1024,
                        min_samples: int = 64) -> DominantFrequency:
     """Dominant angular frequency (rad/sample) of the first ``fraction`` of a series by FFT.
 
@@ -56,12 +107,22 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
     * ``search="power"``: omega is ``2 pi k / L`` for the bin ``k`` of the window's
       periodogram ``|FFT|^2`` with the largest power (the literal "largest Fourier
       coefficient");
-    * ``search="robust"`` (default): the window is cut into segments of ``segment``
-      samples (at most L/4), each Hann-tapered and FFT'd, and the *median* periodogram
-      over segments locates the peak (a median Welch estimate: slips occupy a minority of
-      segments and cannot move it); omega is then the largest bin of the whole window's
+    * ``search="robust"`` (default): the window is cut into segments of ``seg``
+      samples (:func:`auto_segment`: at least four, 1024 samples for windows up to 8192),
+      each Hann-tapered and FFT'd, and the *median* periodogram over segments (a
+      median Welch estimate: slips occupy a minority of segments and cannot move it)
+      locates the peak: its largest *local maximum* in the search range, so a spectrum
+      that rises towards the search bound (slips, the loading trend) does not put the
+      peak on the bound. omega is then the largest bin of the whole window's
       periodogram within one segment bin of that peak, i.e. at the full ``2 pi / L``
       resolution.
+
+    ``max_period="auto"`` (default) derives the bound from the window: a third of the
+    robust search's segment (three cycles per segment, outside the Hann main lobe of the
+    removed mean), i.e. 341 samples for calibration windows of 4,096 to 16,383 samples,
+    and longer for longer windows; a third of the window itself for windows shorter than
+    1,024 samples. The result reports the bound, whether the peak sits
+    on it, and how sharp the peak is (prominence over its background, Q factor).
 
     Parameters
     ----------
@@ -71,12 +132,12 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
         Fraction of the series analysed, from its start (paper: 0.1).
     detrend : {"mean", "linear"}
         What to remove before the FFT.
-    max_period : float or None
+    max_period : float, "auto" or None
         Longest period (samples) considered; None: no limit.
     search : {"robust", "power"}
         Peak criterion (see above).
     segment : int
-        Segment length of the robust search.
+        Base segment length of the robust search (see :func:`auto_segment`).
     min_samples : int
         Lower bound of the window length (short series use all their samples).
 
@@ -100,9 +161,11 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
     in a third of the W2B0 cases, a peak-over-local-background rule in a quarter, and the
     robust search finds the fundamental in all of them (median error 5e-4 rad/sample).
 
-    A flat window (a constant series) has no dominant frequency: the function then warns
-    and returns ``pi / 2`` (any frequency gives the same filter output on a constant
-    series, whose harmonic states stay exactly zero).
+    A peak that is not a local maximum of the spectrum (the spectrum keeps rising down
+    to the bound) is reported with ``at_bound=True`` and a warning. A flat window (a
+    constant series) has no dominant frequency: the function then warns and returns
+    ``pi / 2`` (any frequency gives the same filter output on a constant series, whose
+    harmonic states stay exactly zero).
     """
     y = np.asarray(y, dtype=float).ravel()
     if not (0 < fraction <= 1):
@@ -111,8 +174,11 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
         raise ValueError(f"search must be 'robust' or 'power', got {search!r}")
     if detrend not in ("mean", "linear"):
         raise ValueError(f"detrend must be 'mean' or 'linear', got {detrend!r}")
-    if max_period is not None and not max_period > 2:
-        raise ValueError(f"max_period must be > 2 samples or None, got {max_period!r}")
+    auto = isinstance(max_period, str)
+    if auto and max_period != "auto":
+        raise ValueError(f"max_period must be a number of samples > 2, 'auto' or None, got {max_period!r}")
+    if not auto and max_period is not None and not max_period > 2:
+        raise ValueError(f"max_period must be > 2 samples, 'auto' or None, got {max_period!r}")
     if segment < 16:
         raise ValueError(f"segment must be >= 16 samples, got {segment}")
     n = y.size
@@ -133,6 +199,12 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
         w = w - np.polyval(np.polyfit(x, w, 1), x)
     p = np.abs(np.fft.rfft(w)) ** 2
     res = 2 * math.pi / L
+    robust = search == "robust" and L >= 64
+    seg = auto_segment(L, segment) if robust else L
+    if auto:
+        # three cycles per robust segment (>= 256 samples) for windows of 1024 samples or
+        # more; three cycles in the window for shorter ones
+        max_period = seg / 3.0 if robust and L >= 1024 else max(L / 3.0, 3.0)
 
     def first_bin(length: int) -> int:
         k = 1 if max_period is None else max(1, int(math.ceil(length / max_period)))
@@ -141,32 +213,47 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
     kmin = first_bin(L)
     p[:kmin] = 0.0
     scale = max(float(np.sum(w**2)), float(np.sum(y[:L][ok] ** 2)), 1e-300)
+    bound = math.inf if max_period is None else float(max_period)
     if not np.any(p > 0) or p.max() <= 1e-28 * scale * L:
         warnings.warn("dominant_frequency: flat calibration window (constant series); using omega = pi/2",
                       stacklevel=2)
-        return DominantFrequency(math.pi / 2, res, 4.0, L, "fallback pi/2: flat calibration window")
+        return DominantFrequency(math.pi / 2, res, 4.0, L, "fallback pi/2: flat calibration window", bound)
     cap = "" if max_period is None else f", periods <= {max_period:g} samples"
-    if search == "power" or L < 64:
+    at_bound = False
+    if not robust:
         k = int(np.argmax(p))
         how = "largest power"
+        at_bound = k == kmin and kmin > 1
+        prom, qf = _sharpness(p, k, 1.0)
     else:
-        seg = max(16, min(segment, L // 4))
         ns = L // seg
         X = w[: ns * seg].reshape(ns, seg)
         X = X - X.mean(axis=1, keepdims=True)
         P = np.abs(np.fft.rfft(X * np.hanning(seg), axis=1)) ** 2
         pm = np.median(P, axis=0)
-        pm[: first_bin(seg)] = 0.0
-        wc = 2 * math.pi / seg * int(np.argmax(pm))
+        ks = first_bin(seg)
+        # the largest local maximum at or above the first searched bin, compared with its
+        # true neighbours (a bin on the bound with more power just below it is no peak)
+        inner = np.arange(max(ks, 1), pm.size - 1)
+        lm = inner[(pm[inner] > pm[inner - 1]) & (pm[inner] >= pm[inner + 1])]
+        pm[:ks] = 0.0
+        if lm.size:
+            kc = int(lm[np.argmax(pm[lm])])
+        else:
+            kc = ks
+            at_bound = ks > 1
+        wc = 2 * math.pi / seg * kc
         band = 2 * math.pi / seg
         lo = max(kmin, int(math.floor((wc - band) / res)))
         hi = min(p.size - 1, int(math.ceil((wc + band) / res)))
         k = lo + int(np.argmax(p[lo : hi + 1]))
-        how = f"median periodogram of {ns} segments of {seg} samples, refined on the whole window"
+        prom, qf = _sharpness(pm, kc, 1.0)
+        how = f"largest local maximum of the median periodogram of {ns} segments of {seg} samples, refined on the " \
+              "whole window"
     omega = res * k
     method = (f"FFT of the first {L} samples ({detrend} removed{cap}; {how}): bin {k} of {L}, "
-              f"resolution 2 pi/{L} = {res:.4g} rad/sample")
-    if k == kmin and max_period is not None and kmin > 1:
+              f"resolution 2 pi/{L} = {res:.4g} rad/sample; peak prominence {prom:.3g}, Q {qf:.3g}")
+    if at_bound:
         # the peak sits on the period cap: the spectrum rises towards low frequencies (slips
         # in the calibration window, a drift), so no oscillation was resolved
         warnings.warn(f"dominant_frequency: the peak is at the search bound (period "
@@ -175,4 +262,4 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
                       f"the slowest allowed oscillation. Pass omega explicitly if the stick "
                       f"regime oscillates at a known frequency.", stacklevel=2)
         method += "; at the period cap (spectrum red, no oscillation resolved)"
-    return DominantFrequency(omega, res, 2 * math.pi / omega, L, method)
+    return DominantFrequency(omega, res, 2 * math.pi / omega, L, method, bound, at_bound, prom, qf)

@@ -4,7 +4,7 @@
 ``path="uc"`` statsmodels' UnobservedComponents (:func:`grandata.models.run_uc`); both give
 the same variables, ``f`` (one-step forecast mean), ``q`` (its scale or variance) and ``nme``
 (the normalized error, paper eq. 6), so code written for one path runs on the other. The
-discount path adds ``s``, ``dof`` and ``reinit``. :func:`run` and :func:`run_uc` remain the
+discount path adds ``s``, ``dof``, ``reinit`` and ``reinit_cause``. :func:`run` and :func:`run_uc` remain the
 path-specific functions (their datasets keep their historical names, ``nme`` and
 ``nme_uc``); ``filter`` wraps them without changing a number.
 """
@@ -31,8 +31,9 @@ __all__ = ["ModelResults", "filter", "UC_ATTRS"]
 UC_ATTRS = ("uc_level", "uc_log", "uc_params", "uc_param_names", "uc_n_fit", "uc_fit_end",
             "uc_converged", "uc_burn_in")
 _SPEC_ATTRS = ("trend", "harmonics", "omega", "delta", "prior", "transform", "c0", "omega_method",
-               "prior_method", "name")
-_OUTPUTS = {"dlm": ("nme", "f", "q", "s", "reinit"), "uc": ("nme", "f", "q")}
+               "omega_bound", "omega_at_bound", "omega_prominence", "omega_q", "exponential",
+               "variance_discount", "turn_in_memory", "prior_method", "name")
+_OUTPUTS = {"dlm": ("nme", "f", "q", "s", "reinit", "reinit_cause"), "uc": ("nme", "f", "q")}
 
 
 def _stick_mask(stick: Any, n: int) -> np.ndarray | None:
@@ -111,6 +112,7 @@ class ModelResults:
                 attrs.update({k: sa[k] for k in UC_ATTRS})
             if q == "reinit":
                 attrs["n_reinit"] = int(sa["n_reinit"])
+                attrs["reinit_summary"] = sa.get("reinit_summary", "")
             out[naming.output_variable(q, self.measure, self.path)] = xr.DataArray(
                 da.values, dims=da.dims, attrs=attrs)
         return out

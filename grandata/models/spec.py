@@ -31,6 +31,7 @@ __all__ = [
     "preset",
     "PAPER_PRIOR",
     "scale_free_variance",
+    "stick_variance",
 ]
 
 #: The paper's prior of the observation variance, sigma^2 ~ IG(shape 2, rate 1e-3).
@@ -39,6 +40,8 @@ PAPER_PRIOR: tuple[float, float] = (2.0, 1e-3)
 Trend = Literal["level", "linear", "exponential"]
 _TRENDS = ("level", "linear", "exponential")
 _TRANSFORMS = ("none", "log")
+_NAMED_PRIORS = ("scale-free", "stick")
+_EXP_FORMS = ("positive", "paper")
 
 
 def _check_positive(name: str, value: float, *, strict: bool = True) -> float:
@@ -74,14 +77,24 @@ class ModelSpec:
         Discount factor in (0, 1]; the evolution covariance is the whole-matrix
         discount ``W_t = (1 - delta)/delta G C_{t-1} G'`` (eq. 5). 1 means no
         evolution noise.
-    prior : (float, float) or "scale-free"
+    prior : (float, float), "scale-free" or "stick"
         ``(shape, rate)`` of the inverse-gamma prior of the observation variance,
         default the paper's IG(2, 1e-3). This prior is *not* scale-free: in raw
         units the NME's spread depends on the data's units (the paper's T_e values
-        assume it). ``"scale-free"`` uses IG(2, 2 s^2) with ``s^2`` a robust
-        variance of the first differences of the calibration window
-        (:func:`scale_free_variance`), which makes the NME invariant under
-        ``y -> c y``.
+        assume it), and when the data's variance is far below its mean ``5e-4`` the
+        estimate ``S_t`` shrinks like ``1e-3 / (2 + t/2)``, so the NME grows like
+        ``sqrt(t)`` over a run (measured in ``benchmarks/results/models_long.md``).
+        ``"scale-free"`` uses IG(2, 2 s^2) with ``s^2`` a robust variance of the
+        first differences of the calibration window (:func:`scale_free_variance`),
+        which makes the NME invariant under ``y -> c y``; ``"stick"`` uses IG(2, 2 v)
+        with ``v`` the robust variance of the calibration window itself
+        (:func:`stick_variance`).
+    variance_discount : float
+        Discount factor in (0, 1] of the observation-variance posterior (West &
+        Harrison sec. 10.8, pybats' ``delVar``): after each update ``alpha`` and
+        ``beta`` are multiplied by it, so ``S_t`` is a weighted mean of the recent
+        scaled squared errors with memory ``1 / (1 - variance_discount)`` samples and
+        forgets its prior. 1 (default, the paper): no discount.
     transform : {"none", "log"}
         ``"log"`` models ``log(y)`` (non-positive samples become missing). With
         ``trend="linear"`` this is the exact linear alternative to the exponential
@@ -101,10 +114,11 @@ class ModelSpec:
     calibration : float
         Fraction of the series (from its start) used for ``omega="auto"`` and for the
         scale-free prior. Paper: 0.1.
-    max_period : float or None
+    max_period : float, "auto" or None
         ``omega="auto"`` only: longest period (samples) the FFT search considers, so
         that slips and trends in the calibration window do not pass for the dominant
-        oscillation (see :func:`grandata.models.dominant_frequency`). None: no limit.
+        oscillation (see :func:`grandata.models.dominant_frequency`). ``"auto"``
+        (default) derives it from the calibration window; None: no limit.
     omega_search : {"robust", "power"}
         ``omega="auto"`` only: the median-of-segments periodogram peak refined at full
         resolution (default, robust to slips in the window) or the plain largest power
@@ -113,10 +127,30 @@ class ModelSpec:
         Divergence guard: the filter re-initializes when a diagonal entry of the
         scaled prior covariance R exceeds ``cov_cap`` times the same entry of the
         initial covariance (also when R is non-finite or not positive on its
-        diagonal). Long NaN gaps trigger it too,
-        since the discount inflates R by 1/delta per missing step.
+        diagonal). Long NaN gaps trigger it: the discount inflates R by 1/delta per
+        missing step, a data-independent geometric growth.
+    exponential : {"positive", "paper"}
+        Trend "exponential" only: which extended Kalman filter runs eqs. (10a-b).
+        ``"positive"`` (default) is well-posed by construction: the level stays > 0
+        (its Kalman step lowers it multiplicatively, ``level * exp(d / level)``,
+        equal to the additive step to first order), and the log-rate's prior
+        variance never exceeds ``mu_var_max`` times its initial value (the paper's
+        form lets it grow like ``delta^-t`` once the level carries no information
+        about it, which amplifies round-off without bound). ``"paper"`` is the
+        paper's EKF as written, kept for comparison: on the real W2B0 of the demo it
+        takes its level negative and re-initializes where round-off decides
+        (``benchmarks/results/models_long.md``).
+    mu_var_max : float
+        ``exponential="positive"``: ceiling of the log-rate's scaled prior variance,
+        in units of its initial value ``C0[mu, mu]``.
+    level_floor : float
+        ``exponential="positive"``: the divergence rule. The filter re-initializes
+        (cause "exponential level lost") when the forecast level falls below
+        ``level_floor`` times the last positive sample: a level that small carries
+        no information about the rate (the Jacobian of eq. 10b is proportional to
+        it). The level decays geometrically there, so the crossing is decisive.
     ekf_floor : float
-        Exponential trend: re-initialize when ``|theta6|`` falls below
+        ``exponential="paper"``: re-initialize when ``|theta6|`` falls below
         ``ekf_floor * |theta6|`` at the last (re-)initialization (the paper's
         "rounded to zero").
     name : str
@@ -133,10 +167,14 @@ class ModelSpec:
     mu_prior_var: float = 5e-4
     level0: float | None = None
     calibration: float = 0.1
-    max_period: float | None = 200.0
+    max_period: float | str | None = "auto"
     omega_search: str = "robust"
     cov_cap: float = 1e10
     ekf_floor: float = 1e-12
+    exponential: str = "positive"
+    mu_var_max: float = 10.0
+    level_floor: float = 1e-6
+    variance_discount: float = 1.0
     name: str = ""
 
     def __post_init__(self) -> None:
@@ -160,8 +198,8 @@ class ModelSpec:
             raise ValueError(f"ModelSpec.delta must be in (0, 1], got {d}")
         object.__setattr__(self, "delta", d)
         if isinstance(self.prior, str):
-            if self.prior != "scale-free":
-                raise ValueError(f"ModelSpec.prior must be (shape, rate) or 'scale-free', got {self.prior!r}")
+            if self.prior not in _NAMED_PRIORS:
+                raise ValueError(f"ModelSpec.prior must be (shape, rate), 'scale-free' or 'stick', got {self.prior!r}")
         else:
             try:
                 a, b = self.prior
@@ -174,10 +212,21 @@ class ModelSpec:
         if self.transform == "log" and self.trend == "exponential":
             raise ValueError("ModelSpec: transform='log' with trend='exponential' models log(y) as an exponential; "
                              "use trend='linear' for the log-linear model")
-        for name in ("c0", "mu_prior_var", "cov_cap"):
+        for name in ("c0", "mu_prior_var", "cov_cap", "mu_var_max"):
             object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
         object.__setattr__(self, "ekf_floor", _check_positive("ekf_floor", self.ekf_floor, strict=False))
-        if self.max_period is not None:
+        object.__setattr__(self, "level_floor", _check_positive("level_floor", self.level_floor, strict=False))
+        if self.exponential not in _EXP_FORMS:
+            raise ValueError(f"ModelSpec.exponential must be one of {_EXP_FORMS}, got {self.exponential!r}")
+        vd = _check_positive("variance_discount", self.variance_discount)
+        if vd > 1.0:
+            raise ValueError(f"ModelSpec.variance_discount must be in (0, 1], got {vd}")
+        object.__setattr__(self, "variance_discount", vd)
+        if isinstance(self.max_period, str):
+            if self.max_period != "auto":
+                raise ValueError(f"ModelSpec.max_period must be a number of samples, 'auto' or None, "
+                                 f"got {self.max_period!r}")
+        elif self.max_period is not None:
             mp = _check_positive("max_period", self.max_period)
             if mp <= 2:
                 raise ValueError(f"ModelSpec.max_period must be > 2 samples or None, got {mp}")
@@ -261,6 +310,7 @@ class ModelSpec:
         y = np.asarray(y, dtype=float)
         omega_method = "given"
         resolution = float("nan")
+        peak: dict[str, Any] = {}
         if isinstance(self.omega, str):
             if self.harmonics == 0:
                 omega, omega_method = 1.0, "unused (no harmonics)"
@@ -272,21 +322,30 @@ class ModelSpec:
                                          search=self.omega_search)
                 omega, resolution = est.omega, est.resolution
                 omega_method = est.method
+                peak = {"omega_bound": est.bound, "omega_at_bound": int(est.at_bound),
+                        "omega_prominence": est.prominence, "omega_q": est.q_factor}
         else:
             omega = float(self.omega)
         if isinstance(self.prior, str):
-            s2 = scale_free_variance(y, fraction=self.calibration)
             shape = PAPER_PRIOR[0]
+            if self.prior == "scale-free":
+                s2 = scale_free_variance(y, fraction=self.calibration)
+                prior_method = (f"scale-free: IG({shape:g}, {shape:g} s^2), s^2 = {s2:.6g} (robust variance of the "
+                                f"first differences of the first {self.calibration:g} of the series)")
+            else:
+                s2 = stick_variance(y, fraction=self.calibration)
+                prior_method = (f"stick: IG({shape:g}, {shape:g} v), v = {s2:.6g} (robust variance of the first "
+                                f"{self.calibration:g} of the series)")
             prior = (shape, shape * s2)
-            prior_method = (f"scale-free: IG({shape:g}, {shape:g} s^2), s^2 = {s2:.6g} from the first "
-                            f"{self.calibration:g} of the series")
         else:
             prior = tuple(self.prior)  # type: ignore[assignment]
             s2 = float("nan")
             prior_method = f"IG({prior[0]:g}, {prior[1]:g}) on the series' own units"
+        if self.variance_discount != 1.0:
+            prior_method += f"; variance discount {self.variance_discount:g}"
         return ResolvedSpec(spec=self, omega=omega, alpha0=prior[0], beta0=prior[1],
                             omega_method=omega_method, omega_resolution=resolution,
-                            prior_method=prior_method, scale_variance=s2)
+                            prior_method=prior_method, scale_variance=s2, extra=peak)
 
 
 @dataclass(frozen=True)
@@ -321,6 +380,7 @@ class ResolvedSpec:
 
     @property
     def scale_free(self) -> bool:
+        """True for a data-derived prior ("scale-free" or "stick"): it scales with the data."""
         return isinstance(self.spec.prior, str)
 
     def to_attrs(self) -> dict[str, Any]:
@@ -332,6 +392,8 @@ class ResolvedSpec:
         a["prior"] = np.asarray([self.alpha0, self.beta0])
         a["prior_method"] = self.prior_method
         a["prior_spec"] = self.spec.prior if isinstance(self.spec.prior, str) else "shape, rate"
+        for k, v in self.extra.items():
+            a[k] = v
         return a
 
 
@@ -365,6 +427,30 @@ def scale_free_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int =
         if m > 0:
             return (1e-6 * m) ** 2
     return 1.0
+
+
+def stick_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) -> float:
+    """Data scale ``v`` of the ``prior="stick"`` option: the series' stick-regime variance.
+
+    ``v = (1.4826 MAD(y_w))^2`` over the calibration window ``y_w`` (as in
+    :func:`scale_free_variance`), the median absolute deviation taken about the window's
+    median: a robust variance of the series itself that slips (a minority of the
+    samples) do not move, where :func:`scale_free_variance` measures the sample-to-sample
+    noise. Falls back like :func:`scale_free_variance`; scales as ``c^2`` under
+    ``y -> c y``.
+    """
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    if n == 0:
+        return 1.0
+    L = max(int(math.ceil(fraction * n)), min(n, min_samples))
+    w = y[:L]
+    w = w[np.isfinite(w)]
+    if w.size >= 3:
+        s = 1.4826 * float(np.median(np.abs(w - np.median(w))))
+        if s > 0:
+            return s * s
+    return scale_free_variance(y, fraction=fraction, min_samples=min_samples)
 
 
 PRESETS: dict[str, ModelSpec] = {

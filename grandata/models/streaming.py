@@ -19,7 +19,7 @@ import numpy as np
 
 from .components import build_state_space
 from .discount import new_state, run_kernel
-from .dlm import as_series, as_spec, model_input
+from .dlm import as_series, as_spec, filter_options, model_input
 from .spec import ModelSpec, ResolvedSpec
 
 __all__ = ["StreamingFilter", "Forecast"]
@@ -40,6 +40,8 @@ class Forecast(NamedTuple):
     """degrees of freedom of the Student-t forecast"""
     reinit: int
     """1 if the filter re-initialized before forecasting this sample"""
+    reinit_cause: int = 0
+    """why (0: no re-initialization; codes of :data:`grandata.models.discount.REINIT_CAUSES`)"""
 
 
 class StreamingFilter:
@@ -82,9 +84,7 @@ class StreamingFilter:
         self.resolved = rs
         self.spec = rs.spec
         ss = build_state_space(rs)
-        self._state = new_state(ss, delta=self.spec.delta, alpha0=rs.alpha0, beta0=rs.beta0,
-                                cov_cap=self.spec.cov_cap, ekf_floor=self.spec.ekf_floor,
-                                started=self.spec.level0 is not None)
+        self._state = new_state(ss, started=self.spec.level0 is not None, **filter_options(rs))
         self._log = self.spec.transform == "log"
         self._y = np.empty(1)
         self._f = np.empty(1)
@@ -111,8 +111,9 @@ class StreamingFilter:
         run_kernel(self._y, st.m, st.C, ss.m0, ss.C0, st.capv, st.G, ss.gc, st.gv, st.W, ss.fidx, ss.fval,
              st.ip, st.fp, st.st, self._f, self._q, self._e, self._s, self._dof, self._flag)
         self.t += 1
+        cause = int(self._flag[0])
         return Forecast(float(self._f[0]), float(self._q[0]), float(self._e[0]), float(self._s[0]),
-                        float(self._dof[0]), int(self._flag[0]))
+                        float(self._dof[0]), int(cause > 0), cause)
 
     # -------------------------------------------------------------- state access
     @property
