@@ -148,8 +148,48 @@ def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x"
     x, n_nonpos = model_input(arr, base)
     if rs is None:
         rs = base.resolve(x)
+    check_identifiable(rs, name or (str(da.name) if da is not None and da.name is not None else "y"))
     out, ss = _filter(x, rs)
     return _to_dataset(out, ss, rs, da, arr.size, name=name, n_nonpos=n_nonpos)
+
+
+#: below this angle (rad) turned by the fundamental within the filter's memory
+#: ``1 / (1 - delta)``, an exponential level and the harmonics cannot be told apart
+MIN_TURN_IN_MEMORY = 0.6
+
+
+def turn_in_memory(rs: ResolvedSpec) -> float:
+    """``omega / (1 - delta)``: the angle (rad) the fundamental turns within the filter's memory."""
+    spec = rs.spec
+    if spec.harmonics == 0 or spec.delta >= 1.0:
+        return float("inf")
+    return float(rs.omega) / (1.0 - spec.delta)
+
+
+def check_identifiable(rs: ResolvedSpec, measure: str = "y") -> None:
+    """Warn when an exponential level cannot be told apart from the harmonics.
+
+    Within the filter's memory (``1 / (1 - delta)`` samples) a harmonic that turns by
+    less than :data:`MIN_TURN_IN_MEMORY` rad looks like a constant, so the split of the
+    signal between it and the level is not determined by the data. The linear models do
+    not mind (their forecast is a linear function of the data whatever the split), but
+    the exponential level then wanders, is lost and the filter re-initializes (measured
+    on the demo's W2B0: 1,700-1,950 re-initializations in 50,000 samples for turns of
+    0.09-0.36 rad, 4 at 0.6 and none above; ``benchmarks/results/models_long.md``).
+    """
+    spec = rs.spec
+    if spec.trend != "exponential":
+        return
+    turn = turn_in_memory(rs)
+    if turn < MIN_TURN_IN_MEMORY:
+        import warnings
+
+        warnings.warn(
+            f"{measure}: the exponential level cannot be told apart from the harmonics: omega = {rs.omega:.4g} "
+            f"rad/sample turns by {turn:.2g} rad within the filter's memory 1/(1 - delta) = "
+            f"{1 / (1 - spec.delta):.3g} samples (< {MIN_TURN_IN_MEMORY} rad). Expect the level to be lost and the "
+            "filter to re-initialize often; a larger delta, fewer harmonics or grandata.models.select_model "
+            "give an identifiable model.", stacklevel=3)
 
 
 _CAUSE_WORDS = {0: "none", 1: "nonfinite_mean", 2: "covariance_bound", 3: "covariance_not_positive_definite",
@@ -231,6 +271,7 @@ def _to_dataset(out: FilterOutput, ss: StateSpace, rs: ResolvedSpec, da: xr.Data
                 coords[k] = c
     attrs = rs.to_attrs()
     attrs.update({"path": "dlm", "measure": measure, "method": method, "n_reinit": st.n_reinit,
+                  "turn_in_memory": turn_in_memory(rs),
                   "n_observed": st.n_obs, "n_nonpositive_as_missing": n_nonpos,
                   "reinit_summary": reinit_summary(out.reinit_cause)})
     ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)

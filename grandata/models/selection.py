@@ -1,8 +1,8 @@
-"""Model selection over (number of harmonics, discount factor) by NME diagnostics.
+"""Model selection over (trend, number of harmonics, discount factor) by NME diagnostics.
 
 The paper: "the final choice of the parameters for each model was guided by diagnostics
 of the NME ... We chose the models that yield the best diagnostics during the stick
-regimes." :func:`select_model` runs the DLM for every pair of the grid (cheap: the
+regimes." :func:`select_model` runs the DLM for every point of the grid (cheap: the
 filter runs at millions of samples per second) and ranks them by
 
 1. the pooled Ljung-Box ratio ``Q / df`` over stick windows (lower: less autocorrelation),
@@ -13,6 +13,7 @@ best model.
 """
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -27,8 +28,8 @@ __all__ = ["select_model"]
 
 def select_model(y: Any, spec: ModelSpec | str | Mapping[str, Any], stick: Any = None, *,
                  harmonics: Iterable[int] = (1, 2, 3), deltas: Iterable[float] = (0.5, 0.6, 0.67, 0.8, 0.9, 0.93, 0.97),
-                 lags: int = 20, burn_in: int = 0, skip: int = 0):
-    """Rank ``(harmonics, delta)`` variants of a model by NME diagnostics on stick windows.
+                 trends: Iterable[str] | None = None, lags: int = 20, burn_in: int = 0, skip: int = 0):
+    """Rank ``(trend, harmonics, delta)`` variants of a model by NME diagnostics on stick windows.
 
     Parameters
     ----------
@@ -40,15 +41,22 @@ def select_model(y: Any, spec: ModelSpec | str | Mapping[str, Any], stick: Any =
         Stick mask (default: the whole series).
     harmonics, deltas : iterables
         The grid.
+    trends : iterable of {"level", "linear", "exponential"}, optional
+        Trends to try (default: the base spec's only). The NME scale differs between
+        trends; the ranking uses scale-free diagnostics (Ljung-Box ratio, Shapiro-Wilk
+        W), so trends compete fairly.
     lags, burn_in, skip : int
         Passed to :func:`grandata.models.diagnostics`.
 
     Returns
     -------
     pandas.DataFrame
-        One row per model, sorted best first, columns ``harmonics``, ``delta``,
+        One row per model, sorted best first, columns ``harmonics``, ``delta``, ``trend``,
         ``lb_ratio``, ``lb_pvalue``, ``sw_stat``, ``sw_pvalue``, ``nme_std``,
-        ``n_reinit``, ``score`` (sum of ranks) and ``rank``.
+        ``n_reinit``, ``turn_in_memory`` (``omega / (1 - delta)``, the angle the
+        fundamental turns within the filter's memory: below ~0.6 rad the exponential
+        level cannot be told apart from the harmonics), ``score`` (sum of ranks) and
+        ``rank``.
     """
     import pandas as pd
 
@@ -61,14 +69,24 @@ def select_model(y: Any, spec: ModelSpec | str | Mapping[str, Any], stick: Any =
         omega = base.replace(harmonics=max(base.harmonics, 1)).resolve(x).omega
         base = base.replace(omega=omega)
     rows = []
-    for h in harmonics:
-        for d in deltas:
-            sp = base.replace(harmonics=int(h), delta=float(d))
+    trend_list = tuple(trends) if trends is not None else (base.trend,)
+    for tr in trend_list:
+        if tr not in ("level", "linear", "exponential"):
+            raise ValueError(f"select_model: unknown trend {tr!r}")
+    # the log transform with an exponential trend is not a model (log-linear is linear + log)
+    grid = [(tr, int(h), float(d)) for tr in trend_list for h in harmonics for d in deltas
+            if not (tr == "exponential" and base.transform == "log")]
+    for tr, h, d in grid:
+        sp = base.replace(trend=tr, harmonics=h, delta=d)
+        with warnings.catch_warnings():
+            # a grid visits unidentifiable corners on purpose (see run's warning)
+            warnings.simplefilter("ignore", UserWarning)
             ds = run(arr, sp)
-            r = diagnostics(ds.nme.values, stick, lags=lags, burn_in=burn_in, skip=skip)
-            rows.append({"harmonics": int(h), "delta": float(d), "lb_ratio": r["lb_ratio"],
-                         "lb_pvalue": r["lb_pvalue"], "sw_stat": r["sw_stat"], "sw_pvalue": r["sw_pvalue"],
-                         "nme_std": r["nme_std"], "n_reinit": int(ds.attrs["n_reinit"])})
+        r = diagnostics(ds.nme.values, stick, lags=lags, burn_in=burn_in, skip=skip)
+        rows.append({"harmonics": h, "delta": d, "trend": tr, "lb_ratio": r["lb_ratio"],
+                     "lb_pvalue": r["lb_pvalue"], "sw_stat": r["sw_stat"], "sw_pvalue": r["sw_pvalue"],
+                     "nme_std": r["nme_std"], "n_reinit": int(ds.attrs["n_reinit"]),
+                     "turn_in_memory": float(sp.omega) / (1.0 - d) if d < 1 and h else float("inf")})
     if not rows:
         raise ValueError("select_model: empty grid (harmonics and deltas must not be empty)")
     df = pd.DataFrame(rows)
