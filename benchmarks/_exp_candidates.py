@@ -15,9 +15,13 @@ non-finite mean, a prior covariance that is not positive definite or whose diago
                      times its value at the last start) - the package's ``exponential="paper"``;
 ``paper_bounded``    the same with the log-rate's prior variance capped at ``mu_var_max``
                      times its initial value;
-``positive``         ``paper_bounded`` plus the positivity-preserving level step (lowered
-                     multiplicatively) and the level-loss rule (forecast level below
-                     ``level_floor`` times the last positive sample) - the package's default;
+``positive_unanchored`` ``paper_bounded`` plus the positivity-preserving level step (lowered
+                     multiplicatively, the other states moved by their regression on the
+                     level) and the level-loss rule (forecast level below ``level_floor``
+                     times the last positive sample);
+``positive``         ``positive_unanchored`` plus the level's anchor (after each update, the
+                     pseudo-observation "level = y_t" of scaled variance ``level_anchor``) -
+                     the package's default;
 ``log_ekf``          log-amplitude state ``ell = log theta6``: linear evolution
                      ``ell_t = ell_{t-1} + mu_{t-1}``, observation ``exp(ell)`` linearized at the
                      forecast; bounded log-rate variance; level-loss rule on ``exp(ell)``;
@@ -35,11 +39,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-FORMS = {"paper": 0, "paper_bounded": 1, "positive": 2, "log_ekf": 3, "log_ukf": 4, "truncated": 5}
+FORMS = {"paper": 0, "paper_bounded": 1, "positive": 2, "log_ekf": 3, "log_ukf": 4, "truncated": 5,
+         "positive_unanchored": 6}
 
 
 def candidate_filter(y, C0, f, q, e, cause, form, omega, h, delta, alpha0, beta0, mu_var_max, level_floor,
-                     cov_cap, ekf_floor):
+                     cov_cap, ekf_floor, level_anchor):
     """Run one candidate over ``y`` into ``f, q, e, cause`` (preallocated, the dtype of ``y``).
 
     ``C0`` is the identity in the working dtype (it carries the dtype into the loop, so the
@@ -220,12 +225,20 @@ def candidate_filter(y, C0, f, q, e, cause, form, omega, h, delta, alpha0, beta0
         e[t] = err / np.sqrt(S * qs)
         A = Pxy / qs
         mn = a + A * err
-        if form == 2:
-            d = mn[il] - a[il]
-            if d < zero:
-                mn[il] = a[il] * np.exp(d / a[il])
         C = R - np.outer(A, A) * qs
         C = half * (C + C.T)
+        if form == 2 or form == 6:
+            d = mn[il] - a[il]
+            if d < zero:
+                new = a[il] * np.exp(d / a[il])
+                if C[il, il] > zero:
+                    mn = mn + C[:, il] / C[il, il] * (new - mn[il])
+                mn[il] = new
+            if form == 2:
+                K = C[:, il] / (C[il, il] + level_anchor)
+                mn = mn + K * (yt - mn[il])
+                C = C - np.outer(K, C[il, :])
+                C = half * (C + C.T)
         if form == 5 and C[il, il] > zero:
             sd = np.sqrt(S * C[il, il])
             z = mn[il] / sd
@@ -287,7 +300,7 @@ candidate_filter_jit = _jit()
 
 def run_candidate(y, form: str, omega: float, *, harmonics: int = 2, delta: float = 0.67, prior=(2.0, 1e-3),
                   mu_var_max: float = 10.0, level_floor: float = 1e-6, cov_cap: float = 1e10,
-                  ekf_floor: float = 1e-12, dtype=np.float64):
+                  ekf_floor: float = 1e-12, level_anchor: float = 1e4, dtype=np.float64):
     """Run a candidate; float64 through numba, any other dtype in plain Python.
 
     Returns ``f, q, e, cause`` (arrays of ``dtype``; cause int8, 0 where none).
@@ -299,7 +312,7 @@ def run_candidate(y, form: str, omega: float, *, harmonics: int = 2, delta: floa
     f, q, e = np.empty(N, dtype), np.empty(N, dtype), np.empty(N, dtype)
     cause = np.zeros(N, np.int8)
     args = (FORMS[form], float(omega), int(harmonics), float(delta), float(prior[0]), float(prior[1]),
-            float(mu_var_max), float(level_floor), float(cov_cap), float(ekf_floor))
+            float(mu_var_max), float(level_floor), float(cov_cap), float(ekf_floor), float(level_anchor))
     fn = candidate_filter_jit if dtype is np.float64 else candidate_filter
     fn(x, C0, f, q, e, cause, *args)
     return f, q, e, cause

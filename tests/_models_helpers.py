@@ -174,8 +174,8 @@ def rel_err(a, b):
 
 
 def numpy_exponential(y, omega, harmonics, delta, alpha0, beta0, *, form="positive", dtype=np.float64,
-                      mu_var_max=100.0, level_floor=1e-6, ekf_floor=1e-12, cov_cap=1e10, c0=1.0,
-                      mu_c0=None, variance_discount=1.0):
+                      mu_var_max=10.0, level_floor=1e-6, level_anchor=1e4, ekf_floor=1e-12, cov_cap=1e10,
+                      c0=1.0, mu_c0=None, variance_discount=1.0):
     """The exponential-trend EKF (eqs. 10a-b) written out in numpy, in any float dtype.
 
     Independent of grandata's numba kernel: full-matrix numpy algebra, the Jacobian built
@@ -183,9 +183,12 @@ def numpy_exponential(y, omega, harmonics, delta, alpha0, beta0, *, form="positi
     runs the same equations in 80-bit arithmetic (the reference for round-off).
 
     ``form="positive"``: the level's Kalman step d is applied as ``level * exp(d / level)``
-    when negative, the log-rate's prior variance is capped at ``mu_var_max * C0[mu, mu]``
-    (by scaling its row and column), and the filter restarts when the forecast level is
-    below ``level_floor`` times the last positive sample. ``form="paper"``: the paper's EKF
+    when negative and the other states move by their regression on the level (``C[:, l] /
+    C[l, l]`` times the change), then the level is conditioned on the pseudo-observation
+    ``y_t`` of variance ``level_anchor`` (a second Kalman update on the level alone); the
+    log-rate's prior variance is capped at ``mu_var_max * C0[mu, mu]`` (by scaling its row
+    and column), and the filter restarts when the forecast level is below ``level_floor``
+    times the last positive sample. ``form="paper"``: the paper's EKF
     with the covariance cap and the ``ekf_floor`` rule. Both restart when the prior
     covariance is not positive definite or a diagonal entry exceeds ``cov_cap`` times its
     initial value. The first positive sample sets the level (NaN outputs before and there).
@@ -294,10 +297,18 @@ def numpy_exponential(y, omega, harmonics, delta, alpha0, beta0, *, form="positi
         e[t] = err / np.sqrt(S * qs)
         A = RF / qs
         m = a + A * err
-        if positive and m[il] < a[il]:
-            m[il] = a[il] * np.exp((m[il] - a[il]) / a[il])
         C = R - np.outer(A, A) * qs
         C = dt(0.5) * (C + C.T)
+        if positive:
+            if m[il] < a[il]:
+                new = a[il] * np.exp((m[il] - a[il]) / a[il])
+                m = m + C[:, il] / C[il, il] * (new - m[il])
+                m[il] = new
+            if np.isfinite(level_anchor):
+                K = C[:, il] / (C[il, il] + dt(level_anchor))
+                m = m + K * (yt - m[il])
+                C = C - np.outer(K, C[il, :])
+                C = dt(0.5) * (C + C.T)
         if vd != 1:
             alpha = vd * (alpha + dt(0.5))
             beta = vd * (beta + err * err / (2 * qs))

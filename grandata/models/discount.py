@@ -71,7 +71,7 @@ __all__ = ["FilterOutput", "discount_filter", "kalman_filter", "new_state", "REI
 # integer parameters (ip)
 _IP_N, _IP_KIND, _IP_IMU, _IP_ILVL, _IP_DENSE, _IP_FIXEDW, _IP_UNKNOWN, _IP_NF, _IP_EXPFORM = range(9)
 # float parameters (fp)
-_FP_DELTA, _FP_V, _FP_FLOOR, _FP_MUCAP, _FP_LFLOOR, _FP_VDISC = range(6)
+_FP_DELTA, _FP_V, _FP_FLOOR, _FP_MUCAP, _FP_LFLOOR, _FP_VDISC, _FP_ANCHOR = range(7)
 # scalar state (st)
 _ST_ALPHA, _ST_BETA, _ST_STARTED, _ST_LASTY, _ST_REF, _ST_NREINIT, _ST_NOBS, _ST_LASTPOS = range(8)
 _N_ST = 8
@@ -118,6 +118,7 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
     mu_cap = fp[_FP_MUCAP]
     lfloor = fp[_FP_LFLOOR]
     vdisc = fp[_FP_VDISC]
+    anchor = fp[_FP_ANCHOR]
     discount_var = vdisc != 1.0
     alpha = st[_ST_ALPHA]
     beta = st[_ST_BETA]
@@ -292,19 +293,46 @@ def _run(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, q, e, 
         g = err * inv_qs
         for i in range(n):
             m[i] = a[i] + A[i] * g
-        if positive:
-            # positivity-preserving level step: the Kalman step d raises the level as it
-            # is and lowers it multiplicatively, level * exp(d / level) (equal to first
-            # order, C1 in d): the level stays > 0
-            d = m[i_lv] - a[i_lv]
-            if d < 0.0:
-                m[i_lv] = a[i_lv] * math.exp(d / a[i_lv])
         for j in range(n):
             Aj = A[j] * inv_qs
             for i in range(j + 1):
                 c = R[i, j] - A[i] * Aj
                 C[i, j] = c
                 C[j, i] = c
+        if positive:
+            # positivity-preserving level step: the Kalman step d raises the level as it
+            # is and lowers it multiplicatively, level * exp(d / level) (equal to first
+            # order, C1 in d): the level stays > 0. What the level does not take, the
+            # other states take through their posterior regression on it (the estimate
+            # projection of constrained Kalman filtering), so the forecast stays that of
+            # the Kalman step.
+            d = m[i_lv] - a[i_lv]
+            if d < 0.0:
+                new = a[i_lv] * math.exp(d / a[i_lv])
+                shift = new - m[i_lv]
+                cll = C[i_lv, i_lv]
+                if cll > 0.0:
+                    for i in range(n):
+                        m[i] += C[i, i_lv] / cll * shift
+                m[i_lv] = new
+            if anchor < np.inf:
+                # the level is the value the signal oscillates around (sec. II.C.3): a
+                # weak pseudo-observation "level = y_t" of scaled variance `anchor`
+                # (a rank-one update), which ties the level to the data where the
+                # harmonics alone cannot (a fundamental that turns little within the
+                # filter's memory looks like a constant)
+                g = 1.0 / (C[i_lv, i_lv] + anchor)
+                r = yt - m[i_lv]
+                for i in range(n):
+                    A[i] = C[i, i_lv] * g
+                for i in range(n):
+                    m[i] += A[i] * r
+                for j in range(n):
+                    cj = C[i_lv, j]
+                    for i in range(j + 1):
+                        c = C[i, j] - A[i] * cj
+                        C[i, j] = c
+                        C[j, i] = c
         if unknown:
             if discount_var:
                 # variance discount (West & Harrison 10.8; pybats' delVar)
@@ -376,14 +404,15 @@ def new_state(ss: StateSpace, *, delta: float = 1.0, alpha0: float = 1.0, beta0:
               W: np.ndarray | None = None, V: float | None = None, cov_cap: float = 1e10,
               ekf_floor: float = 1e-12, started: bool = False, exponential: str = "positive",
               mu_var_max: float = 10.0, level_floor: float = 1e-6,
-              variance_discount: float = 1.0) -> FilterState:
+              variance_discount: float = 1.0, level_anchor: float = 1e4) -> FilterState:
     """Allocate the state of a filter on ``ss``.
 
     Unknown-variance discount filter when ``W`` and ``V`` are None; fixed-parameter
     Kalman filter (known evolution covariance W and observation variance V) otherwise.
     ``started=True`` uses ``ss.m0`` as it is instead of taking the level from the first
-    finite sample. ``exponential`` (``"paper"`` or ``"positive"``), ``mu_var_max`` and
-    ``level_floor`` apply to the exponential trend only (see the module docstring);
+    finite sample. ``exponential`` (``"paper"`` or ``"positive"``), ``mu_var_max``,
+    ``level_floor`` and ``level_anchor`` apply to the exponential trend only (see the
+    module docstring);
     ``variance_discount`` in (0, 1] discounts the variance posterior (1: none).
     """
     n = ss.n
@@ -406,10 +435,11 @@ def new_state(ss: StateSpace, *, delta: float = 1.0, alpha0: float = 1.0, beta0:
         Wm = np.ascontiguousarray(W, dtype=float)
         if Wm.shape != (n, n):
             raise ValueError(f"W must be ({n}, {n}), got {Wm.shape}")
-        fp = np.array([1.0, Vf, ekf_floor, np.inf, 0.0, 1.0])
+        fp = np.array([1.0, Vf, ekf_floor, np.inf, 0.0, 1.0, np.inf])
     else:
         Wm = np.zeros((1, 1))
-        fp = np.array([float(delta), 1.0, ekf_floor, mu_cap, float(level_floor), float(variance_discount)])
+        fp = np.array([float(delta), 1.0, ekf_floor, mu_cap, float(level_floor), float(variance_discount),
+                       float(level_anchor)])
     st = np.zeros(_N_ST)
     st[_ST_ALPHA] = alpha0
     st[_ST_BETA] = beta0
@@ -463,7 +493,7 @@ def run_state(y: np.ndarray, state: FilterState) -> FilterOutput:
 def discount_filter(y: np.ndarray, ss: StateSpace, *, delta: float, alpha0: float, beta0: float,
                     cov_cap: float = 1e10, ekf_floor: float = 1e-12, started: bool = False,
                     exponential: str = "positive", mu_var_max: float = 10.0, level_floor: float = 1e-6,
-                    variance_discount: float = 1.0) -> FilterOutput:
+                    variance_discount: float = 1.0, level_anchor: float = 1e4) -> FilterOutput:
     """Discount-factor filter with unknown variance on a state space (numpy in, numpy out).
 
     Most users want :func:`grandata.models.run`, which builds ``ss`` from a
@@ -486,9 +516,10 @@ def discount_filter(y: np.ndarray, ss: StateSpace, *, delta: float, alpha0: floa
         the first finite sample sets the level's prior mean and gets NaN f, q, nme.
     exponential : {"positive", "paper"}
         Exponential trend only: the well-posed EKF (default) or the paper's.
-    mu_var_max, level_floor : float
+    mu_var_max, level_floor, level_anchor : float
         Exponential trend, ``"positive"`` form: the log-rate's variance ceiling (times
-        its prior variance) and the level's floor (times the last positive sample).
+        its prior variance), the level's floor (times the last positive sample) and
+        the scaled variance of the level's anchor (inf: none); see the module docstring.
     variance_discount : float
         Discount of the variance posterior in (0, 1] (1: none, the paper).
 
@@ -502,7 +533,7 @@ def discount_filter(y: np.ndarray, ss: StateSpace, *, delta: float, alpha0: floa
         raise ValueError(f"the variance prior needs shape > 0 and rate > 0, got ({alpha0!r}, {beta0!r})")
     state = new_state(ss, delta=delta, alpha0=alpha0, beta0=beta0, cov_cap=cov_cap, ekf_floor=ekf_floor,
                       started=started, exponential=exponential, mu_var_max=mu_var_max,
-                      level_floor=level_floor, variance_discount=variance_discount)
+                      level_floor=level_floor, variance_discount=variance_discount, level_anchor=level_anchor)
     return run_state(y, state)
 
 

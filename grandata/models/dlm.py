@@ -17,6 +17,7 @@ Edge cases (all tested):
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -96,7 +97,7 @@ def filter_options(rs: ResolvedSpec) -> dict[str, Any]:
     spec = rs.spec
     return dict(delta=spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=spec.cov_cap, ekf_floor=spec.ekf_floor,
                 exponential=spec.exponential, mu_var_max=spec.mu_var_max, level_floor=spec.level_floor,
-                variance_discount=spec.variance_discount)
+                variance_discount=spec.variance_discount, level_anchor=spec.level_anchor)
 
 
 def _filter(x: np.ndarray, rs: ResolvedSpec) -> tuple[FilterOutput, StateSpace]:
@@ -167,18 +168,21 @@ def turn_in_memory(rs: ResolvedSpec) -> float:
 
 
 def check_identifiable(rs: ResolvedSpec, measure: str = "y") -> None:
-    """Warn when an exponential level cannot be told apart from the harmonics.
+    """Warn when an unanchored exponential level cannot be told apart from the harmonics.
 
     Within the filter's memory (``1 / (1 - delta)`` samples) a harmonic that turns by
-    less than :data:`MIN_TURN_IN_MEMORY` rad looks like a constant, so the split of the
-    signal between it and the level is not determined by the data. The linear models do
-    not mind (their forecast is a linear function of the data whatever the split), but
-    the exponential level then wanders, is lost and the filter re-initializes (measured
-    on the demo's W2B0: 1,700-1,950 re-initializations in 50,000 samples for turns of
-    0.09-0.36 rad, 4 at 0.6 and none above; ``benchmarks/results/models_long.md``).
+    less than :data:`MIN_TURN_IN_MEMORY` rad looks like a constant, so the data do not
+    decide how the signal splits between it and the level. The linear models do not mind
+    (their forecast is a linear function of the data whatever the split), but an
+    exponential level then wanders far from the data (1,000 times the demo's W2B0 at
+    0.11 rad), crosses zero (paper's form) or is lost, and the filter turns chaotic: a
+    1e-12 perturbation of the input moves the NME by O(1). The positive form's level
+    anchor (``ModelSpec.level_anchor``, on by default) ties the level to the data and
+    removes the problem, so this warns only for ``exponential="paper"`` or an anchor set
+    to ``inf`` (measured in ``benchmarks/results/models_long.md``).
     """
     spec = rs.spec
-    if spec.trend != "exponential":
+    if spec.trend != "exponential" or (spec.exponential == "positive" and math.isfinite(spec.level_anchor)):
         return
     turn = turn_in_memory(rs)
     if turn < MIN_TURN_IN_MEMORY:
@@ -187,9 +191,9 @@ def check_identifiable(rs: ResolvedSpec, measure: str = "y") -> None:
         warnings.warn(
             f"{measure}: the exponential level cannot be told apart from the harmonics: omega = {rs.omega:.4g} "
             f"rad/sample turns by {turn:.2g} rad within the filter's memory 1/(1 - delta) = "
-            f"{1 / (1 - spec.delta):.3g} samples (< {MIN_TURN_IN_MEMORY} rad). Expect the level to be lost and the "
-            "filter to re-initialize often; a larger delta, fewer harmonics or grandata.models.select_model "
-            "give an identifiable model.", stacklevel=3)
+            f"{1 / (1 - spec.delta):.3g} samples (< {MIN_TURN_IN_MEMORY} rad), and this form has no level anchor: "
+            "expect a chaotic NME and re-initializations; exponential='positive' with its level anchor (the "
+            "default), a larger delta or fewer harmonics give a well-posed model.", stacklevel=3)
 
 
 _CAUSE_WORDS = {0: "none", 1: "nonfinite_mean", 2: "covariance_bound", 3: "covariance_not_positive_definite",

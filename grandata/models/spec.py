@@ -131,24 +131,35 @@ class ModelSpec:
         missing step, a data-independent geometric growth.
     exponential : {"positive", "paper"}
         Trend "exponential" only: which extended Kalman filter runs eqs. (10a-b).
-        ``"positive"`` (default) is well-posed by construction: the level stays > 0
-        (its Kalman step lowers it multiplicatively, ``level * exp(d / level)``,
-        equal to the additive step to first order), and the log-rate's prior
-        variance never exceeds ``mu_var_max`` times its initial value (the paper's
-        form lets it grow like ``delta^-t`` once the level carries no information
-        about it, which amplifies round-off without bound). ``"paper"`` is the
-        paper's EKF as written, kept for comparison: on the real W2B0 of the demo it
-        takes its level negative and re-initializes where round-off decides
+        ``"positive"`` (default) is well-posed by construction
+        (:mod:`grandata.models.discount`): the level stays > 0 (its Kalman step
+        lowers it multiplicatively, ``level * exp(d / level)``, equal to the additive
+        step to first order, the other states taking the rest by regression), it is
+        anchored to the data (``level_anchor``) so that it cannot wander off where the
+        harmonics would absorb it, and the log-rate's prior variance never exceeds
+        ``mu_var_max`` times its initial value. ``"paper"`` is the paper's EKF as
+        written, kept for comparison: on the real W2B0 of the demo and of the paper
+        scene it takes its level negative, lets the log-rate's variance grow like
+        ``delta^-t`` and re-initializes where round-off decides
         (``benchmarks/results/models_long.md``).
     mu_var_max : float
         ``exponential="positive"``: ceiling of the log-rate's scaled prior variance,
         in units of its initial value ``C0[mu, mu]``.
+    level_anchor : float
+        ``exponential="positive"``: variance, in units of the observation variance, of
+        the pseudo-observation "level = y_t" made after each update (the paper's level
+        is "the value around which the signal oscillates"). Default 1e4 (the level
+        within ~100 noise standard deviations of the data): it changes nothing where
+        the harmonics and the level are told apart by the data (the NME of the
+        paper's omega on real W2B0 moves by < 1 %) and ties the level to the data
+        where they are not. ``math.inf``: no anchor.
     level_floor : float
         ``exponential="positive"``: the divergence rule. The filter re-initializes
         (cause "exponential level lost") when the forecast level falls below
-        ``level_floor`` times the last positive sample: a level that small carries
-        no information about the rate (the Jacobian of eq. 10b is proportional to
-        it). The level decays geometrically there, so the crossing is decisive.
+        ``level_floor`` times the last positive sample: the level is then following
+        the data to zero (W2B0 = 0: two identical consecutive diagrams), which a
+        positive exponential cannot represent. The level decays geometrically there,
+        so the crossing is decisive.
     ekf_floor : float
         ``exponential="paper"``: re-initialize when ``|theta6|`` falls below
         ``ekf_floor * |theta6|`` at the last (re-)initialization (the paper's
@@ -174,6 +185,7 @@ class ModelSpec:
     exponential: str = "positive"
     mu_var_max: float = 10.0
     level_floor: float = 1e-6
+    level_anchor: float = 1e4
     variance_discount: float = 1.0
     name: str = ""
 
@@ -212,6 +224,10 @@ class ModelSpec:
         if self.transform == "log" and self.trend == "exponential":
             raise ValueError("ModelSpec: transform='log' with trend='exponential' models log(y) as an exponential; "
                              "use trend='linear' for the log-linear model")
+        la = float(self.level_anchor) if isinstance(self.level_anchor, (int, float, np.floating)) else None
+        if la is None or not la > 0 or math.isnan(la):
+            raise ValueError(f"ModelSpec.level_anchor must be a number > 0 (inf: no anchor), got {self.level_anchor!r}")
+        object.__setattr__(self, "level_anchor", la)
         for name in ("c0", "mu_prior_var", "cov_cap", "mu_var_max"):
             object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
         object.__setattr__(self, "ekf_floor", _check_positive("ekf_floor", self.ekf_floor, strict=False))
