@@ -300,7 +300,7 @@ candidate_filter_jit = _jit()
 
 def run_candidate(y, form: str, omega: float, *, harmonics: int = 2, delta: float = 0.67, prior=(2.0, 1e-3),
                   mu_var_max: float = 10.0, level_floor: float = 1e-6, cov_cap: float = 1e10,
-                  ekf_floor: float = 1e-12, level_anchor: float = 1e4, dtype=np.float64):
+                  ekf_floor: float = 1e-12, level_anchor: float = 100.0, dtype=np.float64):
     """Run a candidate; float64 through numba, any other dtype in plain Python.
 
     Returns ``f, q, e, cause`` (arrays of ``dtype``; cause int8, 0 where none).

@@ -174,7 +174,7 @@ def rel_err(a, b):
 
 
 def numpy_exponential(y, omega, harmonics, delta, alpha0, beta0, *, form="positive", dtype=np.float64,
-                      mu_var_max=10.0, level_floor=1e-6, level_anchor=1e4, ekf_floor=1e-12, cov_cap=1e10,
+                      mu_var_max=10.0, level_floor=1e-6, level_anchor=100.0, ekf_floor=1e-12, cov_cap=1e10,
                       c0=1.0, mu_c0=None, variance_discount=1.0):
     """The exponential-trend EKF (eqs. 10a-b) written out in numpy, in any float dtype.
 

@@ -41,17 +41,63 @@ unchanged): f and q are still the forecast, the NME is NaN. Because the discount
 by 1/delta each missing step, a long gap (at delta = 0.6, ~45 samples: the filter's memory
 ``delta^k`` is then below 1e-10) triggers the divergence guard below.
 
+Variance discount (``variance_discount`` = beta_v < 1, West & Harrison sec. 10.8, pybats'
+``delVar``): after each update ``alpha_t = beta_v (alpha_{t-1} + 1/2)`` and ``beta_t =
+beta_v (beta_{t-1} + (y_t - f_t)^2 / (2 Qs_t))``, so S_t is a weighted mean of the recent
+scaled squared errors (memory ``1 / (1 - beta_v)``) and forgets the prior.
+
+The exponential level (eqs. 10a-b): two forms (``ModelSpec.exponential``).
+
+* ``"paper"``: the EKF as the paper writes it. Measured on real W2B0 (demo, paper scene):
+  theta6 goes negative, the log-rate becomes unobservable there and its prior variance
+  grows like ``delta^-t``; the NME then depends on round-off (a 1e-12 perturbation of the
+  input moves it by O(1e4) of itself) and so does when the covariance guard fires.
+* ``"positive"`` (default), well-posed by construction:
+
+  1. *positive level*: a negative Kalman step ``d`` of the level is applied as
+     ``level * exp(d / level)`` (equal to ``level + d`` to first order; the map is C1), and
+     what the level does not take the other states take by their posterior regression on
+     it, ``m += C[:, l] / C[l, l] * (new - (level + d))`` (the estimate projection of
+     constrained Kalman filtering), so the level stays > 0 and the forecast that of the
+     Kalman step;
+  2. *level anchor*: then the pseudo-observation "level = y_t" with scaled variance
+     ``level_anchor`` (default 100: ~10 noise standard deviations) updates the state
+     (rank one). Where the fundamental
+     turns by less than ~0.6 rad within the filter's memory ``1 / (1 - delta)`` (the
+     paper's delta 0.67 with the slow oscillations of our scenes), the harmonics and the
+     level are not told apart by the data: unanchored, the level wanders to 1,000 times
+     the data and back and the filter is chaotic; anchored, it stays the value the signal
+     oscillates around, as the paper defines it. Where they are told apart, the anchor
+     moves the median |NME| by at most 2 %;
+  3. *bounded log-rate variance*: the prior variance of mu never exceeds ``mu_var_max``
+     times its initial value (the row and column are scaled, a congruence that keeps R
+     positive definite), so a level that carries little information about mu cannot let
+     its variance grow like ``delta^-t``.
+
 Divergence guard and re-initialization (the paper: "we re-initialize the filter upon
-encountering filter divergence"): before each forecast the kernel checks that the prior
-mean ``a_t`` is finite, every ``R_t[i, i]`` is positive, finite and at most ``cov_cap``
-times ``C_0[i, i]`` and, for the exponential model, that R_t is positive definite (a
-Cholesky factorization succeeds) and ``|level| >= ekf_floor * |level at the last
-(re-)initialization|``. When one fails, the
-state restarts from the prior (``m_0`` with the level at the last finite sample,
-``C_0``), the variance posterior (alpha, beta) is kept, the forecast for that sample
-is made from the restarted state and ``reinit`` is 1 there. For the EKF this is the
-blow-up described in DESIGN.md: once ``level`` decays to ~0, the log-rate is unobservable
-and its variance grows like ``delta^-t``.
+encountering filter divergence"): before each forecast the kernel tests, in this order of
+precedence, and records the first failing test as the cause (``reinit_cause``; see
+:data:`REINIT_CAUSES`):
+
+1. the prior mean ``a_t`` is not finite (cause 1);
+2. a diagonal entry of R_t is not positive (3) or above ``cov_cap`` times the same entry of
+   ``C_0`` (2). In the linear models and the positive form no state's variance can grow
+   without bound while data arrive, so this fires only in a run of missing samples, where
+   R grows like ``delta^-k``, independent of the data: at delta 0.67 and cov_cap 1e10
+   after about ``log(1e10) / log(1 / 0.67) = 58`` missing samples in a row (tested:
+   exactly where an independent implementation says);
+3. exponential trend: the level. Positive form: the forecast level is below
+   ``level_floor`` times the last positive sample (4), i.e. the level follows the data
+   down to zero (W2B0 = 0 when two consecutive diagrams are equal), which a positive
+   exponential cannot represent; it decays geometrically there, so the crossing is
+   decisive (tested: exactly where an independent implementation of the rule says).
+   Paper's form: ``|level| < ekf_floor * |level at the last (re-)initialization|`` (4);
+4. exponential trend: R_t is not positive definite (a Cholesky factorization fails) (3).
+
+When one fails, the state restarts from the prior (``m_0`` with the level at the last
+finite sample, for the positive form the last positive one; ``C_0``), the variance
+posterior (alpha, beta) is kept, the forecast for that sample is made from the restarted
+state, ``reinit`` is 1 and ``reinit_cause`` the cause there.
 
 The same kernel runs a fixed-parameter Kalman filter (known W and V, no discount, no
 variance learning): :func:`kalman_filter`, the form tested against statsmodels.
@@ -404,7 +450,7 @@ def new_state(ss: StateSpace, *, delta: float = 1.0, alpha0: float = 1.0, beta0:
               W: np.ndarray | None = None, V: float | None = None, cov_cap: float = 1e10,
               ekf_floor: float = 1e-12, started: bool = False, exponential: str = "positive",
               mu_var_max: float = 10.0, level_floor: float = 1e-6,
-              variance_discount: float = 1.0, level_anchor: float = 1e4) -> FilterState:
+              variance_discount: float = 1.0, level_anchor: float = 100.0) -> FilterState:
     """Allocate the state of a filter on ``ss``.
 
     Unknown-variance discount filter when ``W`` and ``V`` are None; fixed-parameter
@@ -493,7 +539,7 @@ def run_state(y: np.ndarray, state: FilterState) -> FilterOutput:
 def discount_filter(y: np.ndarray, ss: StateSpace, *, delta: float, alpha0: float, beta0: float,
                     cov_cap: float = 1e10, ekf_floor: float = 1e-12, started: bool = False,
                     exponential: str = "positive", mu_var_max: float = 10.0, level_floor: float = 1e-6,
-                    variance_discount: float = 1.0, level_anchor: float = 1e4) -> FilterOutput:
+                    variance_discount: float = 1.0, level_anchor: float = 100.0) -> FilterOutput:
     """Discount-factor filter with unknown variance on a state space (numpy in, numpy out).
 
     Most users want :func:`grandata.models.run`, which builds ``ss`` from a

@@ -148,11 +148,12 @@ class ModelSpec:
     level_anchor : float
         ``exponential="positive"``: variance, in units of the observation variance, of
         the pseudo-observation "level = y_t" made after each update (the paper's level
-        is "the value around which the signal oscillates"). Default 1e4 (the level
-        within ~100 noise standard deviations of the data): it changes nothing where
-        the harmonics and the level are told apart by the data (the NME of the
-        paper's omega on real W2B0 moves by < 1 %) and ties the level to the data
-        where they are not. ``math.inf``: no anchor.
+        is "the value around which the signal oscillates"). Default 100 (the level
+        within ~10 noise standard deviations of the data): where the harmonics and the
+        level are told apart by the data (the paper's omega) it moves the median |NME|
+        by at most 2 % (synthetic, demo and paper-scale W2B0), and where they are not
+        it ties the level to the data (1e3 and 1e4 are not enough on synthetic W2B0:
+        the NME stays chaotic). ``math.inf``: no anchor.
     level_floor : float
         ``exponential="positive"``: the divergence rule. The filter re-initializes
         (cause "exponential level lost") when the forecast level falls below
@@ -185,7 +186,7 @@ class ModelSpec:
     exponential: str = "positive"
     mu_var_max: float = 10.0
     level_floor: float = 1e-6
-    level_anchor: float = 1e4
+    level_anchor: float = 100.0
     variance_discount: float = 1.0
     name: str = ""
 
