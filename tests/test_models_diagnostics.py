@@ -94,3 +94,16 @@ def test_plot_diagnostics_returns_a_figure_without_pyplot():
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     assert buf.getvalue()[:4] == b"\x89PNG"
+
+
+def test_select_model_over_trends_prefers_the_true_trend():
+    from grandata.models.synthetic import stick_slip_series
+
+    s = stick_slip_series(30_000, "f_plr", seed=2)
+    table = select_model(s.y, ModelSpec(trend="level", omega=s.omega), s.stick, harmonics=(2,), deltas=(0.93,),
+                         trends=("level", "linear"), burn_in=50)
+    assert set(table.trend) == {"level", "linear"}
+    assert "turn_in_memory" in table.columns
+    assert table.iloc[0]["trend"] == "linear"
+    with pytest.raises(ValueError, match="unknown trend"):
+        select_model(s.y, ModelSpec(trend="level", omega=s.omega), trends=("cubic",))

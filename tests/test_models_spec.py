@@ -118,3 +118,47 @@ def test_scale_free_variance_scales_as_c_squared():
     assert scale_free_variance(y * 1e6) == pytest.approx(s2 * 1e12, rel=1e-12)
     assert scale_free_variance(np.full(100, 3.0)) == pytest.approx((3e-6) ** 2)
     assert scale_free_variance(np.zeros(100)) == 1.0
+
+
+def test_stick_variance_is_the_robust_variance_of_the_series():
+    from grandata.models import stick_variance
+
+    rng = np.random.default_rng(3)
+    y = 2.0 + 0.5 * rng.standard_normal(20_000)
+    y[1000:1100] += 50.0  # a slip in the calibration window: the MAD does not see it
+    v = stick_variance(y)
+    assert v == pytest.approx(0.25, rel=0.2)  # 5 % of the window in the slip: +13 % (MAD quantile shift)
+    assert v < 0.3 and np.var(y[:2000]) > 100 * v  # the plain variance sees the slip
+    assert stick_variance(y * 1e-7) == pytest.approx(v * 1e-14, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["v_x", "f_plr", "w2b0"])
+def test_stick_prior_nme_is_unit_free(name):
+    from grandata.models.synthetic import stick_slip_series
+
+    s = stick_slip_series(6000, name, seed=4)
+    a = run(s.y, preset(name, prior="stick")).nme.values
+    b = run(s.y * 1e6, preset(name, prior="stick")).nme.values
+    assert np.nanmax(np.abs(a - b)) < 1e-8 * np.nanmax(np.abs(a))
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"exponential": "log"}, "exponential"), ({"variance_discount": 0.0}, "variance_discount"),
+    ({"variance_discount": 1.2}, "variance_discount"), ({"level_anchor": -1.0}, "level_anchor"),
+    ({"mu_var_max": 0.0}, "mu_var_max"), ({"level_floor": -1e-6}, "level_floor"),
+    ({"max_period": "long"}, "max_period"), ({"prior": "vague"}, "stick"),
+])
+def test_new_spec_options_validated(kwargs, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        ModelSpec(**kwargs)
+
+
+def test_spec_defaults_and_attrs():
+    s = preset("w2b0")
+    assert s.exponential == "positive" and s.max_period == "auto" and s.variance_discount == 1.0
+    assert preset("w2b0", level_anchor=np.inf).level_anchor == np.inf
+    ds = run(np.sin(0.3 * np.arange(4000)) * 0.1 + 2.0, preset("w2b0"))
+    for k in ("omega_bound", "omega_prominence", "omega_q", "omega_at_bound", "exponential", "turn_in_memory",
+              "reinit_summary"):
+        assert k in ds.attrs, k
+    assert ds.attrs["omega_at_bound"] == 0 and ds.attrs["omega_prominence"] > 100

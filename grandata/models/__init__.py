@@ -52,7 +52,7 @@ from .discount import discount_filter, kalman_filter
 from .dlm import resolve, run
 from .frequency import DominantFrequency, dominant_frequency
 from .selection import select_model
-from .spec import PAPER_PRIOR, PRESETS, ModelSpec, ResolvedSpec, preset, scale_free_variance
+from .spec import PAPER_PRIOR, PRESETS, ModelSpec, ResolvedSpec, preset, scale_free_variance, stick_variance
 from .streaming import StreamingFilter
 from .results import ModelResults, filter
 from .uc import fit_uc, run_uc
@@ -75,6 +75,7 @@ __all__ = [
     "dominant_frequency",
     "DominantFrequency",
     "scale_free_variance",
+    "stick_variance",
     "discount_filter",
     "kalman_filter",
     "build_state_space",

@@ -39,11 +39,14 @@ class DominantFrequency:
     prominence : float
         Sharpness of the peak: its power over the median power of the octave on either
         side (``omega/2 .. 2 omega``, the peak's own three bins left out), in the
-        spectrum that located it. About 1 for a noise bump; a resolved oscillation
-        stands 10-10^4 times above its background.
+        spectrum that located it. The largest maximum of white noise stands 2-5 times
+        above its background; a resolved oscillation 10-10^4 times (measured: 2,400
+        for a sine in noise, 6.5 for the paper-scale run's W2B0, 1.3 for the demo's).
     q_factor : float
         ``omega / FWHM``, FWHM the full width at half power of the peak (linear
-        interpolation between bins); NaN if the half-power points are not both found.
+        interpolation between bins; limited by the resolution: a line at bin k of the
+        segment has Q of about k / 1.4 with the Hann taper); NaN if the half-power
+        points are not both found.
     """
 
     omega: float
