@@ -32,6 +32,8 @@ __all__ = [
     "PAPER_PRIOR",
     "scale_free_variance",
     "stick_variance",
+    "stick_error_variance",
+    "STICK_SHAPE",
 ]
 
 #: The paper's prior of the observation variance, sigma^2 ~ IG(shape 2, rate 1e-3).
@@ -86,9 +88,13 @@ class ModelSpec:
         ``sqrt(t)`` over a run (measured in ``benchmarks/results/models_long.md``).
         ``"scale-free"`` uses IG(2, 2 s^2) with ``s^2`` a robust variance of the
         first differences of the calibration window (:func:`scale_free_variance`),
-        which makes the NME invariant under ``y -> c y``; ``"stick"`` uses IG(2, 2 v)
-        with ``v`` the robust variance of the calibration window itself
-        (:func:`stick_variance`).
+        which makes the NME invariant under ``y -> c y``; it is soon forgotten, and
+        S_t then averages every squared error so far, slips included, so the NME
+        shrinks as slips accumulate. ``"stick"`` fixes S at the stick regime's own
+        scale (:func:`stick_error_variance`: the robust mean of the scaled squared
+        one-step errors over the calibration window, a prior of shape
+        :data:`STICK_SHAPE`): the stick NME then has unit spread from the first
+        sample to the last, in any unit.
     variance_discount : float
         Discount factor in (0, 1] of the observation-variance posterior (West &
         Harrison sec. 10.8, pybats' ``delVar``): after each update ``alpha`` and
@@ -347,13 +353,15 @@ class ModelSpec:
             shape = PAPER_PRIOR[0]
             if self.prior == "scale-free":
                 s2 = scale_free_variance(y, fraction=self.calibration)
+                prior = (shape, shape * s2)
                 prior_method = (f"scale-free: IG({shape:g}, {shape:g} s^2), s^2 = {s2:.6g} (robust variance of the "
                                 f"first differences of the first {self.calibration:g} of the series)")
             else:
-                s2 = stick_variance(y, fraction=self.calibration)
-                prior_method = (f"stick: IG({shape:g}, {shape:g} v), v = {s2:.6g} (robust variance of the first "
-                                f"{self.calibration:g} of the series)")
-            prior = (shape, shape * s2)
+                s2 = stick_error_variance(y, self.replace(omega=omega, prior=PAPER_PRIOR))
+                prior = (STICK_SHAPE, STICK_SHAPE * s2)
+                prior_method = (f"stick: S fixed at v = {s2:.6g}, the robust mean of the scaled squared one-step "
+                                f"errors over the first {self.calibration:g} of the series (IG({STICK_SHAPE:g}, "
+                                f"{STICK_SHAPE:g} v))")
         else:
             prior = tuple(self.prior)  # type: ignore[assignment]
             s2 = float("nan")
@@ -444,6 +452,45 @@ def scale_free_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int =
         if m > 0:
             return (1e-6 * m) ** 2
     return 1.0
+
+
+#: shape of the ``prior="stick"`` inverse gamma: so many pseudo-observations that S_t stays
+#: at its prior mean over any run
+STICK_SHAPE = 1e12
+
+
+def stick_error_variance(y: np.ndarray, spec: "ModelSpec", burn_in: int = 100) -> float:
+    """The stick regime's scale of a model's one-step errors: the ``prior="stick"`` value v.
+
+    Runs the model (``spec`` with a numeric omega; any prior: the scaled recursion does
+    not depend on it) over the calibration window and returns ``median(u_t) / 0.45494``
+    over its samples after ``burn_in``, with ``u_t = (y_t - f_t)^2 / Qs_t`` the scaled
+    squared one-step errors: the mean of u for the Gaussian errors of the stick regime
+    (0.45494 is the median of chi^2 with one degree of freedom), which slips (a minority
+    of the window) do not move. Scales as ``c^2`` under ``y -> c y``. Falls back to
+    :func:`scale_free_variance` when fewer than 10 errors exist.
+    """
+    from .components import build_state_space
+    from .discount import discount_filter
+
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    L = max(int(math.ceil(spec.calibration * n)), min(n, 64))
+    # a data-scaled pilot prior, so that the log-rate's prior variance scales like the final run's
+    s2 = scale_free_variance(y, fraction=spec.calibration)
+    rs = ResolvedSpec(spec=spec.replace(prior="scale-free"), omega=float(spec.omega), alpha0=2.0, beta0=2.0 * s2)
+    ss = build_state_space(rs)
+    out = discount_filter(y[:L], ss, delta=spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=spec.cov_cap,
+                          ekf_floor=spec.ekf_floor, started=spec.level0 is not None, exponential=spec.exponential,
+                          mu_var_max=spec.mu_var_max, level_floor=spec.level_floor,
+                          variance_discount=1.0, level_anchor=spec.level_anchor)
+    s_prev = np.r_[s2, out.s[:-1]]
+    u = (y[:L] - out.f) ** 2 * s_prev / out.q
+    u = u[burn_in:]
+    u = u[np.isfinite(u)]
+    if u.size < 10 or not np.median(u) > 0:
+        return scale_free_variance(y, fraction=spec.calibration)
+    return float(np.median(u) / 0.454936423119572)
 
 
 def stick_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) -> float:
