@@ -6,8 +6,9 @@ Prints the tables and writes ``benchmarks/results/models.json`` and ``models.md`
 Throughput (samples/s, median of ``--repeat`` runs for grandata, fewer for slow peers):
 
 * grandata's discount filter, v_x model (level + 2 harmonics, n = 5, delta 0.6) and f_plr
-  model (linear trend + 2 harmonics, n = 6), the EKF (exponential, W2B0) and the log-linear
-  alternative, and the streaming filter (one Python call per sample);
+  model (linear trend + 2 harmonics, n = 6), the EKF (exponential, W2B0; the default
+  well-posed form and the paper's) and the log-linear alternative, and the streaming filter
+  (one Python call per sample);
 * statsmodels ``UnobservedComponents`` filtering with fixed parameters (the same
   structure: local level + freq_seasonal with 2 harmonics; ``mod.filter(params)`` as
   grandata's UC path calls it), on the whole series;
@@ -20,8 +21,8 @@ Throughput (samples/s, median of ``--repeat`` runs for grandata, fewer for slow 
 Measured choices (synthetic stick-slip series of :mod:`grandata.models.synthetic`, 5e5
 samples, ground-truth stick windows; diagnostics skip the first 50 samples of each window):
 
-* W2B0: the paper's EKF (exponential level) beside the log-linear model (log y, linear
-  trend, delta 0.67);
+* W2B0: the EKF (exponential level, default form and the paper's) beside the log-linear
+  model (log y, linear trend, delta 0.67);
 * the paper's prior IG(2, 1e-3) beside ``prior="scale-free"`` for v_x, f_plr, W2B0, in raw
   units and with the data multiplied by 1e3.
 
@@ -56,6 +57,7 @@ from grandata.models import (  # noqa: E402
 )
 from grandata.models.components import build_state_space  # noqa: E402
 from grandata.models.discount import discount_filter  # noqa: E402
+from grandata.models.dlm import filter_options  # noqa: E402
 from grandata.models.synthetic import stick_slip_series  # noqa: E402
 
 N = 500_000
@@ -77,8 +79,7 @@ def ours_case(y: np.ndarray, spec):
     rs = resolve(y, spec)
     ss = build_state_space(rs)
     x = np.log(np.where(y > 0, y, np.nan)) if rs.spec.transform == "log" else y
-    kw = dict(delta=rs.spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=rs.spec.cov_cap,
-              ekf_floor=rs.spec.ekf_floor)
+    kw = filter_options(rs)
     discount_filter(x[:1000], ss, **kw)  # compile / load the numba cache
     out = {}
 
@@ -214,7 +215,7 @@ def write_md(r: dict, path: Path) -> None:
           "DESIGN.md; `tests/test_models_references.py` reproduces it with a plain numpy filter).",
           "* streaming: one `StreamingFilter.update` Python call per sample (same kernel, same numbers as the batch run).",
           f"* statsmodels UC MLE fit on 5,000 stick samples (v_x model): {r['uc_fit_seconds_5000_stick_samples']:.1f} s CPU.",
-          "", "## W2B0: the paper's EKF beside the log-linear model", "",
+          "", "## W2B0: the EKF (default well-posed form, the paper's form) beside the log-linear model", "",
           "Synthetic W2B0 (exponential decay in sticks times (1 + 0.15 sin + 0.05 sin 2), lognormal bursts in slips), "
           "ground-truth stick windows, diagnostics skip 50 samples after each slip. *contrast* = median |NME| in slips / "
           "median |NME| in sticks; *AUC*: |NME| as a slip-vs-stick classifier.", "",
@@ -224,8 +225,8 @@ def write_md(r: dict, path: Path) -> None:
         L.append(f"| {k} | {m['n_reinit']} | {m['stick_std']:.4g} | {m['lb_ratio']:.1f} | {m['sw_W']:.3f} | "
                  f"{m['contrast']:.1f} | {m['auc']:.3f} |")
     e = r["w2b0_ekf_vs_loglinear"]
-    L += ["", f"Reading: both whiten the stick signal about as well (Ljung-Box); neither re-initialized here (the EKF "
-          "restarts when the level collapses, see `tests/test_models_stability.py`). The log-linear NME is much closer to "
+    L += ["", f"Reading: all whiten the stick signal about as well (Ljung-Box); none re-initialized here (on real W2B0 "
+          "the paper's form does and the default does not: `models_long.md`). The log-linear NME is much closer to "
           f"normal (W {e['w2b0_loglinear']['sw_W']:.3f} vs {e['w2b0']['sw_W']:.3f}) and near unit scale; the EKF's stick "
           f"NME is {e['w2b0_loglinear']['stick_std'] / e['w2b0']['stick_std']:.0f}x smaller (the prior-dominated scale the "
           f"paper's T_e = 0.4 assumes) and separates slips better on this data (AUC {e['w2b0']['auc']:.3f} vs "
@@ -272,6 +273,7 @@ def main() -> int:
         "grandata v_x (level+2h, n=5)": ours_case(vx.y, preset("v_x")),
         "grandata f_plr (trend+2h, n=6)": ours_case(series["f_plr"].y, preset("f_plr")),
         "grandata w2b0 EKF (exp+2h, n=6)": ours_case(series["w2b0"].y, preset("w2b0")),
+        "grandata w2b0 EKF, paper's form": ours_case(series["w2b0"].y, preset("w2b0", exponential="paper")),
         "grandata w2b0 log-linear (n=6)": ours_case(series["w2b0"].y, preset("w2b0_loglinear")),
     }
     omega = resolve(vx.y, "v_x").omega
@@ -321,8 +323,9 @@ def main() -> int:
     # ------------------------------------------------------------ EKF vs log-linear
     w = series["w2b0"]
     choice = {}
-    for name in ("w2b0", "w2b0_loglinear"):
-        ds = run(w.y, preset(name))
+    for name, sp in (("w2b0", preset("w2b0")), ("w2b0, paper's form", preset("w2b0", exponential="paper")),
+                     ("w2b0_loglinear", preset("w2b0_loglinear"))):
+        ds = run(w.y, sp)
         choice[name] = metrics(ds.nme.values, w.stick, ds.attrs["n_reinit"])
     res["w2b0_ekf_vs_loglinear"] = choice
 

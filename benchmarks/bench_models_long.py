@@ -213,7 +213,10 @@ def candidates_section(run_: dict, repeat: int, quick: bool) -> dict:
     b = run(yp, sp)
     row = {"form": "log-linear (exact, linear: log y, linear trend)", "prior": [2.0, 1e-3],
            "reinit": int(a.attrs["n_reinit"]), "reinit_per_1e5": 1e5 * a.attrs["n_reinit"] / n,
-           "reinit_causes": {}, "perturbation_max_rel_change": rel_change(b.nme.values, a.nme.values),
+           "reinit_causes": {REINIT_CAUSES[int(k)]: int((a.reinit_cause.values == k).sum())
+                             for k in np.unique(a.reinit_cause.values) if k > 0},
+           "reinit_same_when_perturbed": bool(np.array_equal(a.reinit_cause.values, b.reinit_cause.values)),
+           "perturbation_max_rel_change": rel_change(b.nme.values, a.nme.values),
            "long_double_max_rel_diff": None, "cost_ns_per_sample": _time_it(lambda: run(y, sp), repeat) / n * 1e9,
            "finite_fraction": float(np.isfinite(a.nme.values).mean())}
     row.update(nme_quality(a.nme.values, stick))
@@ -337,21 +340,25 @@ def write_md(res: dict, path: Path) -> None:
           "(after 100 samples); *80-bit*: largest relative difference from the same equations in long double over "
           "the whole run; *stick |NME|*: median over stick samples; *AUC*: |NME| separating slip from stick "
           "samples; LB: Ljung-Box Q/df, SW: Shapiro-Wilk W, over stick windows (50 samples after each slip "
-          "dropped); cost: ns per sample, numba (the package kernel where given).", ""]
+          "dropped); cost: ns per sample, the candidate source compiled by numba (numpy array operations: "
+          "comparable between candidates) and the package's hand-written kernel where it has the form.", ""]
     for lab, r in res["runs"].items():
         c = r.get("candidates")
         if not c:
             continue
         L += [f"### {lab} (omega {c['omega']:.4f} rad/sample, prominence {_f(c['omega_prominence'])}, "
               f"turn in memory {c['turn_in_memory']:.2f} rad)", "",
-              "| candidate | re-inits /1e5 | causes | pert. | 80-bit | stick \\|NME\\| | AUC | LB | SW | cost ns |",
-              "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+              "| candidate | re-inits /1e5 | causes | pert. | 80-bit | stick \\|NME\\| | AUC | LB | SW | cost ns "
+              "(source) | cost ns (package) |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for name, row in c["rows"].items():
             causes = ", ".join(f"{k.split(' (')[0]}: {v}" for k, v in row["reinit_causes"].items()) or "-"
-            cost = row.get("package_cost_ns_per_sample", row["cost_ns_per_sample"])
+            pc = row.get("package_cost_ns_per_sample")
+            src = "-" if name.startswith("log-linear") else f"{row['cost_ns_per_sample']:.0f}"
+            pkg = f"{pc:.0f}" if pc is not None else ("-" if not name.startswith("log-linear")
+                                                      else f"{row['cost_ns_per_sample']:.0f}")
             L.append(f"| {name} | {row['reinit_per_1e5']:.0f} | {causes} | {_f(row['perturbation_max_rel_change'], '.1e')} "
                      f"| {_f(row['long_double_max_rel_diff'], '.1e')} | {_f(row['stick_median_abs'])} | "
-                     f"{_f(row['auc'])} | {_f(row['lb_ratio'])} | {_f(row['sw_W'])} | {cost:.0f} |")
+                     f"{_f(row['auc'])} | {_f(row['lb_ratio'])} | {_f(row['sw_W'])} | {src} | {pkg} |")
         pv = c["rows"]["positive"].get("package_vs_candidate_max_rel_diff")
         pp = c["rows"]["paper"].get("package_vs_candidate_max_rel_diff")
         L += ["", f"Package kernel against the candidate source: positive {_f(pv, '.1e')}, paper {_f(pp, '.1e')} "

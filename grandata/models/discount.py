@@ -81,11 +81,17 @@ precedence, and records the first failing test as the cause (``reinit_cause``; s
 
 1. the prior mean ``a_t`` is not finite (cause 1);
 2. a diagonal entry of R_t is not positive (3) or above ``cov_cap`` times the same entry of
-   ``C_0`` (2). In the linear models and the positive form no state's variance can grow
-   without bound while data arrive, so this fires only in a run of missing samples, where
-   R grows like ``delta^-k``, independent of the data: at delta 0.67 and cov_cap 1e10
-   after about ``log(1e10) / log(1 / 0.67) = 58`` missing samples in a row (tested:
-   exactly where an independent implementation says);
+   ``C_0`` (2). In the linear models R is a function of the model alone (not of the data),
+   so where it crosses the bound is decided by the model and the missing samples, never
+   by round-off: in a run of missing samples R grows like ``delta^-k`` (at delta 0.67 and
+   cov_cap 1e10 after about ``log(1e10) / log(1 / 0.67) = 58`` of them; tested exactly
+   where an independent implementation says), and in a model whose harmonics cannot be
+   told apart from the trend (e.g. 3 harmonics at a period of 250 samples at delta 0.67)
+   the variance of the unidentified split settles above the bound, and the filter
+   restarts periodically. In the positive form the level is anchored and the log-rate
+   capped, so the only split left unidentified is between slow harmonics: measured, no
+   re-initialization on the demo's and the paper scene's W2B0
+   (``benchmarks/results/models_long.md``);
 3. exponential trend: the level. Positive form: the forecast level is below
    ``level_floor`` times the last positive sample (4), i.e. the level follows the data
    down to zero (W2B0 = 0 when two consecutive diagrams are equal), which a positive
