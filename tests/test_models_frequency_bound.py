@@ -27,11 +27,11 @@ def test_resolved_oscillation_does_not_warn() -> None:
     assert abs(r.omega - 0.2476) <= r.resolution
 
 
-def test_auto_bound_grows_with_the_window_and_is_reported() -> None:
+def test_auto_bound_follows_the_window_and_is_reported() -> None:
     from grandata.models.frequency import auto_segment
 
-    assert auto_segment(5000) == 1024 and auto_segment(10_000) == 1024 and auto_segment(50_000) == 4096
-    assert auto_segment(1000) == 250
+    assert auto_segment(5000) == 1024 and auto_segment(10_000) == 1024 and auto_segment(50_000) == 1024
+    assert auto_segment(1000) == 250 and dominant_frequency(np.sin(0.5 * np.arange(20_000))).bound == 500 / 3  # window 2,000
     t = np.arange(100_000)
     y = np.sin(0.0251 * t) + 0.3 * np.random.default_rng(5).normal(size=t.size)
     r = dominant_frequency(y)  # window 10,000 samples: bound 341 samples (0.0184 rad/sample)

@@ -31,12 +31,16 @@ Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
 * Speed (CPU time): the discount filter runs at ~7.5e6 samples/s (v_x model), the EKF
   at ~4.3e6: ~70x statsmodels' UC filter (1.1e5/s) and ~140x pybats (5.3e4/s) on the
   same model; the streaming filter at ~3.5e5 updates/s (one Python call each).
-* W2B0, the paper's EKF vs the log-linear model (``preset("w2b0_loglinear")``: log y,
-  linear trend, delta 0.67): same whiteness (Ljung-Box Q/df ~80 vs ~79), no
-  re-initialization for either on healthy decays; the log-linear NME is near-normal
-  (Shapiro-Wilk W 0.997 vs 0.64) and ~8x larger in the stick regime; the EKF separates
-  slips better (AUC of |NME| 0.989 vs 0.933). The log-linear model is exact, linear and
-  cannot diverge; the EKF stays the default because the paper's T_e = 0.4 belongs to it.
+* W2B0: the exponential trend runs a well-posed EKF by default (``exponential="positive"``:
+  a positive level anchored to the data, a bounded log-rate variance; see
+  :mod:`grandata.models.discount`). On the real W2B0 of the demo (5e4 outputs) and of the
+  paper scene (1e5 outputs) it never re-initializes, a 1e-12 relative perturbation of the
+  input moves its NME by < 2e-7 relative per sample and an 80-bit run of the same
+  equations agrees to < 6e-8; the paper's form (``exponential="paper"``, kept for
+  comparison) re-initializes 60 and 21 times per 1e5 outputs where round-off decides, and
+  the same perturbation moves its NME by 5e4 times itself
+  (``benchmarks/results/models_long.md``, with the other candidates: log-amplitude EKF
+  and UKF, truncated-Gaussian update, the exact log-linear model).
 * The paper's prior IG(2, 1e-3) vs ``prior="scale-free"``: under the paper's prior the
   stick-regime NME of v_x grows 2.8x when the data's unit shrinks 1000x; the scale-free
   prior gives the same NME in any unit (to 1e-9 for inputs x1e-9 and x1e9, tested),

@@ -87,14 +87,15 @@ def _sharpness(p: np.ndarray, k: int, dw: float) -> tuple[float, float]:
 
 
 def auto_segment(L: int, segment: int = 1024) -> int:
-    """Segment length of the robust search: ``min(L // 4, max(segment, 2^floor(log2(L / 8))))``.
+    """Segment length of the robust search: ``max(16, min(segment, L // 4))``.
 
-    At least four segments (their median is the robust spectrum), ``segment`` samples
-    for calibration windows up to 8 ``segment``, longer ones (eight segments or more)
-    for longer windows, so that the longest period searched grows with the window.
+    At least four segments (their median is the robust spectrum) and at most ``segment``
+    samples: longer segments resolve the recurrence of the slips, which the median then
+    takes for the dominant oscillation (measured on the synthetic stick-slip series of
+    :mod:`grandata.models.synthetic`, 5e5 samples: 9 of 24 v_x and W2B0 series with
+    segments growing to L/8, none with 1024).
     """
-    big = 2 ** int(math.floor(math.log2(max(L / 8.0, 1.0))))
-    return max(16, min(L // 4, max(segment, big)))
+    return max(16, min(segment, L // 4))
 
 
 def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "mean",
@@ -111,7 +112,7 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
       periodogram ``|FFT|^2`` with the largest power (the literal "largest Fourier
       coefficient");
     * ``search="robust"`` (default): the window is cut into segments of ``seg``
-      samples (:func:`auto_segment`: at least four, 1024 samples for windows up to 8192),
+      samples (:func:`auto_segment`: at least four, at most 1024),
       each Hann-tapered and FFT'd, and the *median* periodogram over segments (a
       median Welch estimate: slips occupy a minority of segments and cannot move it)
       locates the peak: its largest *local maximum* in the search range, so a spectrum
@@ -122,9 +123,8 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
 
     ``max_period="auto"`` (default) derives the bound from the window: a third of the
     robust search's segment (three cycles per segment, outside the Hann main lobe of the
-    removed mean), i.e. 341 samples for calibration windows of 4,096 to 16,383 samples,
-    and longer for longer windows; a third of the window itself for windows shorter than
-    1,024 samples. The result reports the bound, whether the peak sits
+    removed mean), i.e. a twelfth of windows of 1,024 to 4,095 samples and 341 samples
+    for longer ones; a third of the window itself for windows shorter than 1,024. The result reports the bound, whether the peak sits
     on it, and how sharp the peak is (prominence over its background, Q factor).
 
     Parameters
