@@ -1,7 +1,7 @@
 """``grandata models MEASURES.nc -o NME.nc [--scene SCENE.toml] [--only ...] [--paths dlm,uc]``.
 
 A thin front of :func:`grandata.models.model_file`: NME.nc = the measures plus
-``nme_M, f_M, q_M, s_M, reinit_M`` (discount path), ``nme_uc_M, f_uc_M, q_uc_M``
+``nme_M, f_M, q_M, s_M, reinit_M, reinit_cause_M`` (discount path), ``nme_uc_M, f_uc_M, q_uc_M``
 (statsmodels path) and the stick windows the statsmodels fit used.
 
 Which models, in increasing priority: the paper's presets for the measures present
