@@ -194,8 +194,9 @@ def numpy_exponential(y, omega, harmonics, delta, alpha0, beta0, *, form="positi
     initial value. The first positive sample sets the level (NaN outputs before and there).
 
     Returns f, q, e (arrays of ``dtype``), the re-initialization cause per sample (int8:
-    1 non-finite mean, 2 covariance bound, 3 not PD, 4 level lost) and the forecast level
-    ``a_level`` per sample (the quantity the level rule tests).
+    1 non-finite mean, 2 covariance bound, 3 not PD, 4 level lost) and, per sample, the
+    quantity the level rule tests *before* any restart there: the forecast level over the
+    last positive sample (positive form) or over the level at the last start (paper's).
     """
     dt = dtype
     y = np.asarray(y, dtype=dt)
@@ -258,6 +259,7 @@ def numpy_exponential(y, omega, harmonics, delta, alpha0, beta0, *, form="positi
                 started = True
             continue
         a, R = predict(m, C)
+        lev[t] = a[il] / (last_pos if positive else ref)
         d = np.diag(R)
         c = 0
         if not np.all(d > 0):
@@ -284,7 +286,6 @@ def numpy_exponential(y, omega, harmonics, delta, alpha0, beta0, *, form="positi
             C = C0.copy()
             ref = abs(m[il])
             a, R = predict(m, C)
-        lev[t] = a[il]
         ft = F @ a
         RF = R @ F
         qs = F @ RF + 1

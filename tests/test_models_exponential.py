@@ -121,12 +121,14 @@ def test_level_lost_reinitializes_exactly_where_the_rule_says():
     got = np.flatnonzero(ds.reinit_cause.values)
     assert got.size >= 1 and np.all(ds.reinit_cause.values[got] == 4)
     assert np.array_equal(got, np.flatnonzero(cause))
-    first = got[0]
-    assert 1200 < first < 1500
-    last_pos = y[1199]
-    # the rule's quantity: above the floor the sample before, below it at the restart
-    assert lev[first - 1] >= spec.level_floor * last_pos
-    # (the reference records the restarted level; recompute the crossing from its trend)
+    assert 1200 < got[0] < 1500
+    # the rule's quantity (forecast level / last positive sample) is below the floor at
+    # every restart and above it everywhere else
+    assert np.all(lev[got] < spec.level_floor)
+    others = np.setdiff1d(np.flatnonzero(np.isfinite(lev)), got)
+    assert np.all(lev[others] >= spec.level_floor)
+    # and it got there geometrically: the decisive crossing the rule needs
+    assert lev[got[0] - 1] < 1e3 * spec.level_floor
     assert ds.attrs["reinit_summary"].startswith("exponential level lost")
 
 
