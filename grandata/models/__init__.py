@@ -28,9 +28,10 @@ Quick start::
 Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
 :mod:`grandata.models.synthetic`, 5e5 samples, ground-truth stick windows):
 
-* Speed (CPU time): the discount filter runs at ~7.5e6 samples/s (v_x model), the EKF
-  at ~4.3e6: ~70x statsmodels' UC filter (1.1e5/s) and ~140x pybats (5.3e4/s) on the
-  same model; the streaming filter at ~3.5e5 updates/s (one Python call each).
+* Speed (CPU time): the discount filter runs at ~7.4e6 samples/s (v_x model), the EKF
+  at ~3.4e6 (the paper's form ~4.1e6): ~70x statsmodels' UC filter (1.1e5/s) and ~135x
+  pybats (5.4e4/s) on the same model; the streaming filter at ~3.4e5 updates/s (one
+  Python call each).
 * W2B0: the exponential trend runs a well-posed EKF by default (``exponential="positive"``:
   a positive level anchored to the data, a bounded log-rate variance; see
   :mod:`grandata.models.discount`). On the real W2B0 of the demo (5e4 outputs) and of the
