@@ -29,7 +29,7 @@ def test_both_paths_give_the_same_variables(measures):
     np.testing.assert_array_equal(uc.f.values, ref.f_uc.values)
     # NME.nc names come from grandata.naming
     assert set(uc.variables()) == {"nme_uc_v_x", "f_uc_v_x", "q_uc_v_x"}
-    assert {"nme_v_x", "f_v_x", "q_v_x", "s_v_x", "reinit_v_x"} == set(dlm.variables())
+    assert {"nme_v_x", "f_v_x", "q_v_x", "s_v_x", "reinit_v_x", "reinit_cause_v_x"} == set(dlm.variables())
     with pytest.raises(ValueError, match="path"):
         filter(measures.v_x, "v_x", path="kalman")
 
