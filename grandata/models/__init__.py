@@ -34,7 +34,7 @@ Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
   Python call each).
 * W2B0: the exponential trend runs a well-posed EKF by default (``exponential="positive"``:
   a positive level anchored to the data, a bounded log-rate variance; see
-  :mod:`grandata.models.discount`). On the real W2B0 of the demo (5e4 outputs) and of the
+  :mod:`grandata.models.kernel`). On the real W2B0 of the demo (5e4 outputs) and of the
   paper scene (1e5 outputs) it never re-initializes, a 1e-12 relative perturbation of the
   input moves its NME by < 2e-7 relative per sample and an 80-bit run of the same
   equations agrees to < 6e-8; the paper's form (``exponential="paper"``, kept for

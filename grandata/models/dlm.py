@@ -28,9 +28,10 @@ from grandata import units
 
 from .components import StateSpace, build_state_space
 from .discount import REINIT_CAUSES, FilterOutput, discount_filter
-from .spec import ModelSpec, ResolvedSpec, preset
+from .spec import ModelSpec, ResolvedSpec, preset, scale_free_variance
 
-__all__ = ["run", "resolve", "as_spec", "as_series", "model_input", "filter_options"]
+__all__ = ["run", "resolve", "resolve_input", "as_spec", "as_series", "model_input", "filter_options",
+           "stick_error_variance"]
 
 
 def as_spec(spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any]) -> ModelSpec | ResolvedSpec:
@@ -78,6 +79,48 @@ def model_input(y: np.ndarray, spec: ModelSpec) -> tuple[np.ndarray, int]:
     return y, 0
 
 
+def stick_error_variance(y: np.ndarray, spec: ModelSpec, burn_in: int = 100) -> float:
+    """The stick regime's scale of a model's one-step errors: the ``prior="stick"`` value v.
+
+    Runs the model (``spec`` with a numeric omega; any prior: the scaled recursion does
+    not depend on it) over the calibration window and returns ``median(u_t) / 0.45494``
+    over its samples after ``burn_in``, with ``u_t = (y_t - f_t)^2 / Qs_t`` the scaled
+    squared one-step errors: the mean of u for the Gaussian errors of the stick regime
+    (0.45494 is the median of chi^2 with one degree of freedom), which slips (a minority
+    of the window) do not move. Scales as ``c^2`` under ``y -> c y``. Falls back to
+    :func:`scale_free_variance` when fewer than 10 errors exist.
+    """
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    L = max(int(math.ceil(spec.calibration * n)), min(n, 64))
+    # a data-scaled pilot prior, so that the log-rate's prior variance scales like the final run's
+    s2 = scale_free_variance(y, fraction=spec.calibration)
+    rs = ResolvedSpec(spec=spec.replace(prior="scale-free"), omega=float(spec.omega), alpha0=2.0, beta0=2.0 * s2)
+    ss = build_state_space(rs)
+    out = discount_filter(y[:L], ss, delta=spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=spec.cov_cap,
+                          ekf_floor=spec.ekf_floor, started=spec.level0 is not None, exponential=spec.exponential,
+                          mu_var_max=spec.mu_var_max, level_floor=spec.level_floor,
+                          variance_discount=1.0, level_anchor=spec.level_anchor)
+    s_prev = np.r_[s2, out.s[:-1]]
+    u = (y[:L] - out.f) ** 2 * s_prev / out.q
+    u = u[burn_in:]
+    u = u[np.isfinite(u)]
+    if u.size < 10 or not np.median(u) > 0:
+        return s2
+    return float(np.median(u) / 0.454936423119572)
+
+
+def resolve_input(x: np.ndarray, spec: ModelSpec) -> ResolvedSpec:
+    """Resolve a spec on the series as the filter sees it (``x``, after the transform).
+
+    :meth:`ModelSpec.resolve`, with the pilot run that ``prior="stick"`` needs.
+    """
+    if spec.prior == "stick":
+        pilot = spec.replace(prior="scale-free").resolve(x)
+        return spec.resolve(x, stick_scale=stick_error_variance(x, spec.replace(omega=pilot.omega)))
+    return spec.resolve(x)
+
+
 def resolve(y: Any, spec: ModelSpec | str | Mapping[str, Any]) -> ResolvedSpec:
     """Resolve ``omega="auto"`` and a scale-free prior on a series (after its transform).
 
@@ -89,7 +132,7 @@ def resolve(y: Any, spec: ModelSpec | str | Mapping[str, Any]) -> ResolvedSpec:
         return s
     arr, _ = as_series(y)
     x, _ = model_input(arr, s)
-    return s.resolve(x)
+    return resolve_input(x, s)
 
 
 def filter_options(rs: ResolvedSpec) -> dict[str, Any]:
@@ -148,7 +191,7 @@ def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x"
     base = rs.spec if rs is not None else s
     x, n_nonpos = model_input(arr, base)
     if rs is None:
-        rs = base.resolve(x)
+        rs = resolve_input(x, base)
     check_identifiable(rs, name or (str(da.name) if da is not None and da.name is not None else "y"))
     out, ss = _filter(x, rs)
     return _to_dataset(out, ss, rs, da, arr.size, name=name, n_nonpos=n_nonpos)

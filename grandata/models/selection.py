@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .diagnostics import diagnostics
-from .dlm import as_series, as_spec, model_input, run
+from .dlm import as_series, as_spec, model_input, resolve_input, run
 from .spec import ModelSpec, ResolvedSpec
 
 __all__ = ["select_model"]
@@ -66,7 +66,7 @@ def select_model(y: Any, spec: ModelSpec | str | Mapping[str, Any], stick: Any =
     x = model_input(arr, base)[0]
     if isinstance(base.omega, str):
         # resolve omega once, with the base spec's harmonics (>= 1 so that it is estimated)
-        omega = base.replace(harmonics=max(base.harmonics, 1)).resolve(x).omega
+        omega = resolve_input(x, base.replace(harmonics=max(base.harmonics, 1))).omega
         base = base.replace(omega=omega)
     rows = []
     trend_list = tuple(trends) if trends is not None else (base.trend,)

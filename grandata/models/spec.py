@@ -32,7 +32,6 @@ __all__ = [
     "PAPER_PRIOR",
     "scale_free_variance",
     "stick_variance",
-    "stick_error_variance",
     "STICK_SHAPE",
 ]
 
@@ -91,7 +90,7 @@ class ModelSpec:
         which makes the NME invariant under ``y -> c y``; it is soon forgotten, and
         S_t then averages every squared error so far, slips included, so the NME
         shrinks as slips accumulate. ``"stick"`` fixes S at the stick regime's own
-        scale (:func:`stick_error_variance`: the robust mean of the scaled squared
+        scale (:func:`grandata.models.dlm.stick_error_variance`: the robust mean of the scaled squared
         one-step errors over the calibration window, a prior of shape
         :data:`STICK_SHAPE`): the stick NME then has unit spread from the first
         sample to the last, in any unit.
@@ -138,7 +137,7 @@ class ModelSpec:
     exponential : {"positive", "paper"}
         Trend "exponential" only: which extended Kalman filter runs eqs. (10a-b).
         ``"positive"`` (default) is well-posed by construction
-        (:mod:`grandata.models.discount`): the level stays > 0 (its Kalman step
+        (:mod:`grandata.models.kernel`): the level stays > 0 (its Kalman step
         lowers it multiplicatively, ``level * exp(d / level)``, equal to the additive
         step to first order, the other states taking the rest by regression), it is
         anchored to the data (``level_anchor``) so that it cannot wander off where the
@@ -319,14 +318,18 @@ class ModelSpec:
         out["state_dimension"] = self.n_state
         return out
 
-    def resolve(self, y: np.ndarray) -> ResolvedSpec:
-        """Compute ``omega="auto"`` and the scale-free prior from the calibration window.
+    def resolve(self, y: np.ndarray, *, stick_scale: float | None = None) -> ResolvedSpec:
+        """Compute ``omega="auto"`` and a data-derived prior from the calibration window.
 
         Parameters
         ----------
         y : ndarray
             The series as the filter sees it (already log-transformed if
             ``transform="log"``); NaNs allowed.
+        stick_scale : float, optional
+            ``prior="stick"`` only, and required there: the value v of
+            :func:`grandata.models.dlm.stick_error_variance` (a pilot run of the filter,
+            which :func:`grandata.models.resolve` does).
         """
         from .frequency import dominant_frequency
 
@@ -357,7 +360,10 @@ class ModelSpec:
                 prior_method = (f"scale-free: IG({shape:g}, {shape:g} s^2), s^2 = {s2:.6g} (robust variance of the "
                                 f"first differences of the first {self.calibration:g} of the series)")
             else:
-                s2 = stick_error_variance(y, self.replace(omega=omega, prior=PAPER_PRIOR))
+                if stick_scale is None:
+                    raise ValueError("ModelSpec.resolve: prior='stick' takes its scale from a pilot run of the "
+                                     "filter; use grandata.models.resolve(y, spec) (or pass stick_scale)")
+                s2 = float(stick_scale)
                 prior = (STICK_SHAPE, STICK_SHAPE * s2)
                 prior_method = (f"stick: S fixed at v = {s2:.6g}, the robust mean of the scaled squared one-step "
                                 f"errors over the first {self.calibration:g} of the series (IG({STICK_SHAPE:g}, "
@@ -457,40 +463,6 @@ def scale_free_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int =
 #: shape of the ``prior="stick"`` inverse gamma: so many pseudo-observations that S_t stays
 #: at its prior mean over any run
 STICK_SHAPE = 1e12
-
-
-def stick_error_variance(y: np.ndarray, spec: "ModelSpec", burn_in: int = 100) -> float:
-    """The stick regime's scale of a model's one-step errors: the ``prior="stick"`` value v.
-
-    Runs the model (``spec`` with a numeric omega; any prior: the scaled recursion does
-    not depend on it) over the calibration window and returns ``median(u_t) / 0.45494``
-    over its samples after ``burn_in``, with ``u_t = (y_t - f_t)^2 / Qs_t`` the scaled
-    squared one-step errors: the mean of u for the Gaussian errors of the stick regime
-    (0.45494 is the median of chi^2 with one degree of freedom), which slips (a minority
-    of the window) do not move. Scales as ``c^2`` under ``y -> c y``. Falls back to
-    :func:`scale_free_variance` when fewer than 10 errors exist.
-    """
-    from .components import build_state_space
-    from .discount import discount_filter
-
-    y = np.asarray(y, dtype=float)
-    n = y.size
-    L = max(int(math.ceil(spec.calibration * n)), min(n, 64))
-    # a data-scaled pilot prior, so that the log-rate's prior variance scales like the final run's
-    s2 = scale_free_variance(y, fraction=spec.calibration)
-    rs = ResolvedSpec(spec=spec.replace(prior="scale-free"), omega=float(spec.omega), alpha0=2.0, beta0=2.0 * s2)
-    ss = build_state_space(rs)
-    out = discount_filter(y[:L], ss, delta=spec.delta, alpha0=rs.alpha0, beta0=rs.beta0, cov_cap=spec.cov_cap,
-                          ekf_floor=spec.ekf_floor, started=spec.level0 is not None, exponential=spec.exponential,
-                          mu_var_max=spec.mu_var_max, level_floor=spec.level_floor,
-                          variance_discount=1.0, level_anchor=spec.level_anchor)
-    s_prev = np.r_[s2, out.s[:-1]]
-    u = (y[:L] - out.f) ** 2 * s_prev / out.q
-    u = u[burn_in:]
-    u = u[np.isfinite(u)]
-    if u.size < 10 or not np.median(u) > 0:
-        return scale_free_variance(y, fraction=spec.calibration)
-    return float(np.median(u) / 0.454936423119572)
 
 
 def stick_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) -> float:

@@ -19,7 +19,7 @@ import numpy as np
 
 from .components import build_state_space
 from .discount import new_state, run_kernel
-from .dlm import as_series, as_spec, filter_options, model_input
+from .dlm import as_series, as_spec, filter_options, model_input, resolve_input
 from .spec import ModelSpec, ResolvedSpec
 
 __all__ = ["StreamingFilter", "Forecast"]
@@ -41,7 +41,7 @@ class Forecast(NamedTuple):
     reinit: int
     """1 if the filter re-initialized before forecasting this sample"""
     reinit_cause: int = 0
-    """why (0: no re-initialization; codes of :data:`grandata.models.discount.REINIT_CAUSES`)"""
+    """why (0: no re-initialization; codes of :data:`grandata.models.kernel.REINIT_CAUSES`)"""
 
 
 class StreamingFilter:
@@ -73,7 +73,7 @@ class StreamingFilter:
             rs = s
         elif calibration is not None:
             arr, _ = as_series(calibration, "calibration")
-            rs = s.resolve(model_input(arr, s)[0])
+            rs = resolve_input(model_input(arr, s)[0], s)
         elif s.is_resolved:
             rs = s.resolve(np.empty(0))
         else:

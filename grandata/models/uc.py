@@ -48,7 +48,7 @@ import xarray as xr
 
 from grandata import units
 
-from .dlm import as_series, as_spec, model_input
+from .dlm import as_series, as_spec, model_input, resolve_input
 from .spec import ModelSpec, ResolvedSpec, scale_free_variance
 
 __all__ = ["UCFit", "uc_model", "fit_uc", "run_uc", "DEFAULT_MAX_FIT_SAMPLES"]
@@ -120,7 +120,7 @@ def _transformed(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any
     base = s.spec if isinstance(s, ResolvedSpec) else s
     x_dlm = model_input(arr, base)[0]
     # omega as on the DLM path (resolved on the DLM's input: raw y for the exponential trend)
-    rs = s if isinstance(s, ResolvedSpec) else base.resolve(x_dlm)
+    rs = s if isinstance(s, ResolvedSpec) else resolve_input(x_dlm, base)
     if base.trend == "exponential":
         x = model_input(arr, base.replace(transform="log", trend="linear"))[0]
     else:
