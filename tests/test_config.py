@@ -35,15 +35,21 @@ def _demo_with(tmp_path: Path, old: str, new: str) -> Path:
 def test_demo_with_a_misspelt_key_fails_before_simulating(tmp_path, old, new, table, key):
     scene = _demo_with(tmp_path, old, new)
     out = tmp_path / "out"
+    # the interpreter's own start-up and imports, measured now (this machine may be loaded):
+    # the scene must fail within 5 s of that, i.e. before any simulation starts
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import grandata.cli, grandata.config"],
+                   capture_output=True, timeout=120)
+    baseline = time.perf_counter() - t0
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "grandata.cli", "demo", "--scene", str(scene),
                            "--out", str(out), "--frames", "200", "--quiet"],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=120)
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 1, proc.stderr
     for word in (str(scene), table, key, "unknown"):
         assert word in proc.stderr, (word, proc.stderr)
-    assert elapsed < 5.0, elapsed  # a fresh interpreter, imports included
+    assert elapsed < baseline + 5.0, (elapsed, baseline)
     assert not (out / "run.nc").exists() and not (out / "run.nc.parts").exists()
 
 

@@ -14,18 +14,24 @@ SCENES = Path(__file__).resolve().parent.parent / "grandata" / "scenes"
 
 def test_shipped_scenes_load_with_the_papers_values():
     paper = load_scene(SCENES / "paper.toml")
+    literal = load_scene(SCENES / "paper_b905932.toml")
     demo = load_scene(SCENES / "demo.toml")
     assert paper.geometry.n_particles == 2500 and paper.geometry.width == 50.0
     assert paper.protocol.frames == 500_000
-    for s in (paper, demo):
+    # the calibrated paper scene reads two things the paper leaves open or states otherwise
+    # (benchmarks/results/paper_scene.md): one output every 2 tau_c, a top wall of 1 m
+    assert (paper.protocol.output_every, paper.geometry.wall_mass) == (100, 1.0)
+    assert (literal.protocol.output_every, literal.geometry.wall_mass) == (10, 50.0)
+    for s in (paper, literal, demo):
         m, ld, pr = s.material, s.loading, s.protocol
         # the paper's non-dimensional values (sec. II.A), written by hand here
         assert (m.e_n, m.mu, m.mu_wall) == (0.5, 0.7, 2.0)
         assert m.k_t == pytest.approx(6 / 7 * m.k_n, rel=1e-15)
         assert ld.k_spring == pytest.approx(m.k_n / 400, rel=1e-15)
-        assert (ld.pressure, ld.v_spring, pr.dt, pr.output_every) == (0.02, 1.5e-3, 0.02, 10)
+        assert (ld.pressure, ld.v_spring, pr.dt) == (0.02, 1.5e-3, 0.02)
         assert s.geometry.large_fraction == 0.25 and s.geometry.size_ratio == 1.25
         assert m.collision_time == pytest.approx(1.0, abs=1e-12)
+    assert literal.protocol.output_every == demo.protocol.output_every == 10
     assert demo.n_total < paper.n_total
     # names of shipped scenes work too
     assert load_scene("demo").name == "demo"

@@ -5,12 +5,25 @@
   outputs) and :func:`open_live` for the streamed values of a run, finished or not;
 * :mod:`.api` -- :func:`live_config` (from a scene), :func:`run` (callback),
   :func:`warnings` (iterator), :func:`watch` (follow a run started elsewhere).
+
+The names are loaded on first use, so that reading a scene's ``[live]`` table (the
+configuration does) imports neither dask nor the measures.
 """
 from __future__ import annotations
 
-from .analysis import LiveAnalysis, LiveWarning, calibration_length
-from .api import live_config, needs_live, run, warnings, watch
-from .writer import LiveConfig, live_paths, open_live
+import importlib
+from typing import Any
 
-__all__ = ["LiveAnalysis", "LiveWarning", "LiveConfig", "calibration_length", "live_config",
-           "live_paths", "needs_live", "open_live", "run", "warnings", "watch"]
+_WHERE = {
+    "LiveAnalysis": "analysis", "LiveWarning": "analysis", "calibration_length": "analysis",
+    "live_config": "api", "needs_live": "api", "run": "api", "warnings": "api", "watch": "api",
+    "LiveConfig": "writer", "live_paths": "writer", "open_live": "writer",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -33,10 +33,12 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from grandata.live.analysis import LiveWarning
 from grandata.live.writer import LiveConfig, live_paths
+
+if TYPE_CHECKING:
+    from grandata.live.analysis import LiveWarning
 
 __all__ = ["live_config", "run", "warnings", "watch", "needs_live"]
 
@@ -124,6 +126,8 @@ def _read_new(path: Path, pos: int) -> tuple[list[LiveWarning], int]:
             data = fh.read()
     except FileNotFoundError:
         return [], pos
+    from grandata.live.analysis import LiveWarning  # noqa: PLC0415 - lazy: imports dask
+
     end = data.rfind(b"\n") + 1  # only whole lines
     out = []
     for line in data[:end].splitlines():
