@@ -268,6 +268,44 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
     return obs
 
 
+#: what the table says, in words (measured 2026-12-15; the numbers are the table's)
+FINDINGS = """
+## What the readings show
+
+* **Two time scales set the stick regime, and the paper's numbers constrain them
+  inconsistently.** After each slip the top wall swings on the spring. With the 50 m wall of
+  release b905932 that swing has nearly the free period 2 pi sqrt(M / k_s) = 390 tau_c
+  (~1,700 outputs at delta t = 0.2 tau_c) and it dominates the stick spectrum of v_x (67 % of
+  its power below 0.05 rad/output, the peak at the search floor). The wall's contact mode is
+  there too, as a line at 0.26-0.27 rad/output three times above the background -- the
+  paper's v_x frequency, 0.2476 -- but it carries 4 % of the power, and f_plr and W2B0 show
+  no line near 0.54.
+* **Slip rate.** At the literal delta t = 10 dt = 0.2 tau_c the layer slips 1.4 times per 1e4
+  outputs (70 per 5e5; the paper: "hundreds"), with slips ~1,700 outputs long; a narrower box
+  (25 d, half the load) doubles that (2.0 per 1e4, slips ~700 outputs); without tangential
+  damping it slips less (0.6). At delta t = 2 tau_c (one output every 100 steps) the same
+  layer slips 12 times per 1e4 (600 per 5e5) with slips ~110 outputs long, and the wall's
+  x position over 10,000 outputs looks like the paper's fig. 1b.
+* **A light wall.** With a top wall of 1 m (the paper does not give its mass) and
+  delta t = 2 tau_c the slips are short (median 38 outputs), 15.5 per 1e4, and the stick rings
+  after each slip; f_plr and W2B0 then have a sharp line at 0.172 rad/output (59 and 10
+  times the background) at 1.6 times the v_x line (0.110), as the paper's measures sit at
+  2.2 times v_x's -- but 2-3 times below the paper's frequencies. This is the reading
+  closest to the paper's stick-slip regime, and the one `grandata/scenes/paper.toml` uses.
+* **Why the paper's frequencies cannot be reached.** Read as the spring swing, a
+  25-output period needs a swinging mass M = k_s (25 delta t / 2 pi)^-2: 0.008 m at the
+  literal delta t (less than a particle), 0.85 m at delta t = 2 tau_c; the 1 m wall swings
+  with an effective ~4 m (the top particles move with it). Read as the wall's contact mode
+  (the line we do see at 0.27), it would have to dominate the stick spectrum, which no
+  reading measured makes it do. A stiffer spring (k_n / 400 on every wall particle) moves
+  the swing to the right period but turns the layer into continuous stick-slip chatter
+  (87 slips per 1e4 outputs, sticks of 47 outputs): the spring stiffness the paper gives is
+  what makes stick-slip.
+* **Overlap.** The mean overlap of touching particles is 0.005 d in every reading with p as
+  a force per length (the paper: "of the same order of magnitude" as p = 0.02).
+"""
+
+
 def _fmt(x: float, spec: str = ".3g") -> str:
     return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
@@ -418,7 +456,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{ {m: round(v['omega'], 4) for m, v in obs['frequency'].items()} }", flush=True)
     if a.table or not names:
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "paper_scene.md").write_text(table() + "\n![stick-window spectra](paper_scene_spectra.png)\n\n![traces](paper_scene_traces.png)\n")
+        (RESULTS / "paper_scene.md").write_text(table() + FINDINGS + "\n![stick-window spectra](paper_scene_spectra.png)\n\n![traces](paper_scene_traces.png)\n")
         figure(RESULTS / "paper_scene_spectra.png")
         traces(RESULTS / "paper_scene_traces.png")
         rows = [json.loads(p.read_text()) for p in sorted(OUT.glob("*.json"))]
