@@ -299,7 +299,7 @@ FINDINGS = """
   (the line we do see at 0.27), it would have to dominate the stick spectrum, which no
   reading measured makes it do. A stiffer spring (k_n / 400 on every wall particle) moves
   the swing to the right period but turns the layer into continuous stick-slip chatter
-  (87 slips per 1e4 outputs, sticks of 47 outputs): the spring stiffness the paper gives is
+  (87 slips per 1e4 outputs, sticks of 44 outputs): the spring stiffness the paper gives is
   what makes stick-slip.
 * **Overlap.** The mean overlap of touching particles is 0.005 d in every reading with p as
   a force per length (the paper: "of the same order of magnitude" as p = 0.02).
