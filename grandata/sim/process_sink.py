@@ -220,7 +220,19 @@ class ProcessSink:
             except BrokenPipeError:
                 pass  # the process is gone: _reply says why
             self._ended = True
-            msg = self._reply()
+            try:
+                msg = self._reply()
+            except BaseException as first:
+                # the error of a frame the recording has not seen yet: the process still
+                # appends the frames before it and says "aborted"; wait for that, so that
+                # they are on disk before its pipes close, then raise the error
+                if isinstance(first, RuntimeError) and "writer process died" in str(first):
+                    raise
+                try:
+                    self._reply()
+                except BaseException:  # noqa: BLE001 - the first error is the one to say
+                    pass
+                raise first
         finally:
             appended = int(self.ctrl[_APPENDED])
             self.bar.update(appended - self._reported)
