@@ -1,17 +1,92 @@
-"""Atomic writes: fsync a file and its folder, and rename a finished temporary file.
+"""Writing outputs safely: one lock per output, a unique temporary name, an atomic rename,
+and plain sentences for a full disk or a folder that cannot be written.
 
-Every file grandata writes appears under its name only when complete: it is written to a
-temporary name, fsync'ed, renamed (:func:`atomic_replace`) and its folder fsync'ed, so a
-killed process leaves either the old file or the new one, never half of one.
+Every file or folder grandata writes goes through :func:`atomic_output`:
+
+* **a lock on the output** (:func:`output_lock`): an exclusive ``flock`` on a hidden file
+  beside it (``.NAME.lock``, holding the owner's pid and command). A second process writing
+  the same output is refused at once (:class:`OutputBusy`: "another grandata process (pid
+  N, ...) is writing it"); the kernel releases the lock when its holder dies, even by
+  ``kill -9``, so a crash never leaves a stale lock. Locks are re-entrant within a process.
+* **a unique temporary name** beside the output (``NAME.tmp-<pid>-<random>``): two writers
+  never share one, and the holder of the lock removes what a killed writer left;
+* **an atomic rename**: the temporary file is fsync'ed, renamed over the output and its
+  folder fsync'ed (:func:`atomic_replace`), so the output is either the old file or the new
+  one, never half of one; on any error the temporary is removed;
+* **plain sentences** (:func:`write_errors`): a full disk (``ENOSPC``, or netCDF's bare
+  "NetCDF: HDF error" on a disk that has no space left), a permission error or a read-only
+  file system become an :class:`OutputError` naming the output, the folder, the free space
+  and what to do.
+
+:func:`check_free_space` refuses a run whose estimated output does not fit on the disk.
 """
 from __future__ import annotations
 
+import errno
 import os
+import secrets
+import shutil
+import sys
+import time
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
-__all__ = ["fsync_file", "fsync_dir", "atomic_replace"]
+try:  # POSIX; elsewhere outputs are written without a lock
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None  # type: ignore[assignment]
+
+__all__ = ["fsync_file", "fsync_dir", "atomic_replace", "atomic_output", "output_lock",
+           "write_errors", "plain_write_error", "check_free_space", "temp_path", "lock_path",
+           "OutputError", "OutputBusy", "disk_free", "human_bytes"]
+
+#: a netCDF/HDF5 write error on a disk with less free space than this is a full disk
+LOW_SPACE = 16 * 2**20
 
 
+class OutputError(OSError):
+    """An output cannot be written (full disk, permission, read-only file system, busy).
+
+    ``errno`` is the system's (``ENOSPC``, ``EACCES``, ``EROFS``, ``EBUSY``); the message is
+    a plain sentence naming the output, the folder and what to do.
+    """
+
+    def __str__(self) -> str:
+        return str(self.strerror) if self.strerror else super().__str__()
+
+
+class OutputBusy(OutputError):
+    """Another process holds the lock on the output."""
+
+
+def human_bytes(n: float) -> str:
+    """``1234567`` -> ``"1.2 MB"`` (decimal units, as ``df -H``)."""
+    n = float(n)
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB", "EB"):
+        if abs(n) < 1000 or unit == "EB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
+    return f"{n:.1f} EB"  # pragma: no cover
+
+
+def _existing_folder(path: Path) -> Path:
+    p = path.parent if not path.is_dir() else path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def disk_free(path: str | os.PathLike) -> int | None:
+    """Bytes available to this user on the file system holding ``path`` (None if unknown)."""
+    try:
+        st = os.statvfs(_existing_folder(Path(path).absolute()))
+    except (OSError, AttributeError):  # pragma: no cover - no statvfs
+        return None
+    return int(st.f_bavail) * int(st.f_frsize)
+
+
+# ---------------------------------------------------------------------------- fsync
 def fsync_file(path: Path) -> None:
     """Flush a file's data to disk."""
     fd = os.open(path, os.O_RDONLY)
@@ -29,6 +104,8 @@ def fsync_dir(path: Path) -> None:
         return
     try:
         os.fsync(fd)
+    except OSError:  # pragma: no cover - file systems that cannot fsync a folder
+        pass
     finally:
         os.close(fd)
 
@@ -38,3 +115,264 @@ def atomic_replace(tmp: Path, final: Path) -> None:
     fsync_file(tmp)
     os.replace(tmp, final)
     fsync_dir(final.parent)
+
+
+# ---------------------------------------------------------------------------- names
+def temp_path(path: str | os.PathLike, tag: str = "tmp") -> Path:
+    """A fresh temporary name beside ``path``: ``NAME.tmp-<pid>-<random>``."""
+    p = Path(path)
+    return p.with_name(f"{p.name}.{tag}-{os.getpid()}-{secrets.token_hex(3)}")
+
+
+def lock_path(path: str | os.PathLike) -> Path:
+    """The lock file of an output: ``.NAME.lock`` beside it."""
+    p = Path(path)
+    return p.with_name(f".{p.name}.lock")
+
+
+def _remove(p: Path) -> None:
+    try:
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
+def _remove_stale(path: Path) -> None:
+    """Remove what killed writers of ``path`` left (call with the lock held)."""
+    folder = path.parent
+    if not folder.is_dir():
+        return
+    for p in folder.glob(f"{_glob_escape(path.name)}.tmp-*"):
+        _remove(p)
+    legacy = path.with_name(path.name + ".tmp")  # the single name of grandata < 0.2
+    if legacy.exists():
+        _remove(legacy)
+
+
+def _glob_escape(name: str) -> str:
+    return "".join(f"[{c}]" if c in "*?[]" else c for c in name)
+
+
+# ---------------------------------------------------------------------------- errors
+def _netcdf_error(exc: BaseException) -> bool:
+    text = str(exc)
+    return ("NetCDF" in text or "HDF" in text) and (
+        isinstance(exc, RuntimeError) or (isinstance(exc, OSError) and (exc.errno or 0) < 0))
+
+
+def plain_write_error(exc: BaseException, path: str | os.PathLike) -> OutputError | None:
+    """The plain sentence of a failed write of ``path``, or None if ``exc`` is another fault.
+
+    Recognized: a full disk or quota (``ENOSPC``, ``EDQUOT``, ``EFBIG``), permission denied
+    (``EACCES``, ``EPERM``), a read-only file system (``EROFS``), and the errors netCDF and
+    HDF5 raise without an ``errno`` ("NetCDF: HDF error"): when the disk then has less than
+    :data:`LOW_SPACE` free, it is full; otherwise the sentence says what netCDF said.
+    """
+    if isinstance(exc, OutputError):
+        return exc
+    p = Path(path)
+    folder = _existing_folder(p.absolute())
+    free = disk_free(folder)
+    free_s = "unknown space" if free is None else human_bytes(free)
+    code = getattr(exc, "errno", None) if isinstance(exc, OSError) else None
+    netcdf = _netcdf_error(exc)
+    full = code in (errno.ENOSPC, getattr(errno, "EDQUOT", -1), errno.EFBIG) or (
+        netcdf and free is not None and free < LOW_SPACE)
+    if full:
+        return OutputError(errno.ENOSPC,
+                           f"{p}: cannot be written: the disk holding {folder} is full "
+                           f"({free_s} free); the partial output was removed: free some "
+                           f"space or write elsewhere (-o)")
+    if code in (errno.EACCES, errno.EPERM):
+        return OutputError(code, f"{p}: cannot be written: permission denied in {folder}; "
+                                 f"write to a folder you may write to (-o), or change its "
+                                 f"permissions")
+    if code == errno.EROFS:
+        return OutputError(code, f"{p}: cannot be written: {folder} is on a read-only file "
+                                 f"system; write elsewhere (-o)")
+    if netcdf:
+        return OutputError(errno.EIO, f"{p}: netCDF could not write it ({_one_line(exc)}); "
+                                      f"the disk holding {folder} has {free_s} free; the "
+                                      f"partial output was removed")
+    return None
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+@contextmanager
+def write_errors(path: str | os.PathLike) -> Iterator[None]:
+    """Turn a failed write of ``path`` into an :class:`OutputError` (:func:`plain_write_error`)."""
+    try:
+        yield
+    except (OSError, RuntimeError) as exc:
+        new = plain_write_error(exc, path)
+        if new is None or new is exc:
+            raise
+        raise new from exc
+
+
+# ---------------------------------------------------------------------------- locks
+_HELD: dict[str, list[int]] = {}  # lock file -> [fd, depth]
+
+
+def _owner() -> str:
+    cmd = " ".join([Path(sys.argv[0]).name] + sys.argv[1:]) if sys.argv else "python"
+    return " ".join(cmd.split())[:200]
+
+
+def _acquire(lock: Path, path: Path) -> int:
+    while True:
+        with write_errors(path):
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            try:
+                who = os.read(fd, 1024).decode("utf-8", "replace").strip()
+            except OSError:  # pragma: no cover
+                who = ""
+            os.close(fd)
+            pid, _, rest = who.partition(" ")
+            since, _, cmd = rest.partition(" ")
+            whom = (f"pid {pid}, '{cmd}', since {since}" if pid.isdigit() else "pid unknown")
+            raise OutputBusy(errno.EBUSY, f"{path}: another grandata process is writing it "
+                                          f"({whom}); wait for it to finish, or write "
+                                          f"elsewhere (-o)") from None
+        except OSError:  # pragma: no cover - a file system without flock: go on unlocked
+            return fd
+        # its previous holder may have removed the file between our open and flock
+        try:
+            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
+    os.ftruncate(fd, 0)
+    os.write(fd, f"{os.getpid()} {stamp} {_owner()}\n".encode())
+    return fd
+
+
+@contextmanager
+def output_lock(path: str | os.PathLike) -> Iterator[Path]:
+    """Hold the exclusive lock of an output for the duration of the block.
+
+    Raises :class:`OutputBusy` at once if another process holds it (a second run into the
+    same place), and :class:`OutputError` if the folder cannot be written. Re-entrant within
+    a process. Yields the lock file.
+    """
+    p = Path(path)
+    lock = lock_path(p)
+    if fcntl is None:  # pragma: no cover - Windows
+        yield lock
+        return
+    if not p.parent.exists():
+        with write_errors(p):
+            p.parent.mkdir(parents=True, exist_ok=True)
+    key = str(lock.absolute())
+    entry = _HELD.get(key)
+    if entry is None:
+        entry = _HELD[key] = [_acquire(lock, p), 0]
+    entry[1] += 1
+    try:
+        yield lock
+    finally:
+        entry[1] -= 1
+        if entry[1] == 0 and _HELD.get(key) is entry:  # the last holder in this process
+            del _HELD[key]
+            try:
+                os.unlink(lock)
+            except OSError:
+                pass
+            os.close(entry[0])
+
+
+def is_locked_here(path: str | os.PathLike) -> bool:
+    """Whether this process holds the lock of ``path``."""
+    return str(lock_path(Path(path)).absolute()) in _HELD
+
+
+# ---------------------------------------------------------------------------- writing
+@contextmanager
+def atomic_output(path: str | os.PathLike, *, overwrite: bool = False, lock: bool = True,
+                  folder: bool = False, inputs: Iterable[str | os.PathLike] = ()
+                  ) -> Iterator[Path]:
+    """Write an output through a unique temporary name; rename it into place on success.
+
+    Parameters
+    ----------
+    path
+        The output (a file, or a folder with ``folder=True``).
+    overwrite
+        Replace an existing output (``--force``); else an existing one raises
+        ``FileExistsError``. The old output stays in place until the new one is complete.
+    lock
+        Hold the output's lock while writing (:func:`output_lock`); ``False`` when the
+        caller already holds it in another process (the recorder's writer process).
+    folder
+        The output is a folder: the temporary is created as an empty folder and renamed
+        into place whole (an existing one is moved aside and removed after the rename).
+    inputs
+        Files the output must not be (grandata never writes over an input).
+
+    Yields
+    ------
+    Path
+        The temporary path to write to.
+    """
+    p = Path(path)
+    for src in inputs:
+        s = Path(src)
+        if s.exists() and p.exists() and s.resolve() == p.resolve():
+            raise ValueError(f"{p}: is an input of this step; grandata never overwrites an "
+                             f"input: write elsewhere (-o)")
+    with output_lock(p) if lock else nullcontext():
+        if p.exists() and not overwrite:
+            raise FileExistsError(f"{p}: exists (use --force to replace it)")
+        if lock:
+            _remove_stale(p)
+        tmp = temp_path(p)
+        try:
+            with write_errors(p):
+                if folder:
+                    tmp.mkdir(parents=True)
+                yield tmp
+                if folder:
+                    _replace_folder(tmp, p)
+                else:
+                    atomic_replace(tmp, p)
+        except BaseException:
+            _remove(tmp)
+            raise
+
+
+def _replace_folder(tmp: Path, final: Path) -> None:
+    if final.exists():
+        old = temp_path(final, "old")
+        os.rename(final, old)
+        os.rename(tmp, final)
+        _remove(old)
+    else:
+        os.rename(tmp, final)
+    fsync_dir(final.parent)
+
+
+def check_free_space(path: str | os.PathLike, need: float, what: str) -> None:
+    """Raise :class:`OutputError` (``ENOSPC``) if ``need`` bytes do not fit beside ``path``.
+
+    ``what`` says where the estimate comes from (e.g. "3,000 frames of 220 particles").
+    """
+    free = disk_free(path)
+    if free is not None and need > free:
+        folder = _existing_folder(Path(path).absolute())
+        raise OutputError(errno.ENOSPC,
+                          f"{path}: needs about {human_bytes(need)} ({what}) but the disk "
+                          f"holding {folder} has {human_bytes(free)} free; record fewer "
+                          f"frames ([protocol] frames or --frames), store fewer variables "
+                          f"([store]) or write elsewhere (-o)")

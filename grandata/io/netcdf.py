@@ -7,8 +7,9 @@
   is (every frame of every completed chunk), with ``attrs["grandata_partial"] = 1``.
 * :func:`load_dataset` reads a whole measures, NME or events file into memory (the one way
   the later stages open their inputs).
-* :func:`write_dataset` writes any Dataset to ``PATH.tmp``, computing dask variables chunk by
-  chunk, then renames it: the file appears under its name only when complete, and an
+* :func:`write_dataset` writes any Dataset through :func:`grandata.io.atomic.atomic_output`
+  (a lock on the output, a unique temporary name, fsync and rename), computing dask
+  variables chunk by chunk: the file appears under its name only when complete, and an
   existing file is never overwritten unless asked.
 """
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any, Mapping
 import numpy as np
 import xarray as xr
 
-from grandata.io.atomic import fsync_dir, fsync_file
+from grandata.io.atomic import atomic_output
 from grandata.schema import ENGINE, UNMASKED, fills_to_encoding, open_file, resolve_path
 from grandata.schema import validate as _validate
 
@@ -121,31 +122,57 @@ def default_encoding(ds: xr.Dataset, time_chunk: int | None = None) -> dict[str,
     return enc
 
 
+#: a global attribute longer than this (characters or elements) is not carried into an output
+MAX_ATTR_SIZE = 256 * 1024
+
+
+def _drop_huge_attrs(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` without global attributes over :data:`MAX_ATTR_SIZE` (with a warning naming them).
+
+    An input's attributes are carried from stage to stage; a huge one (a whole log pasted
+    into a run, a crafted file) would be copied into every output and held in memory by
+    every stage. grandata's own attributes are a few kB.
+    """
+    big = {k: v for k, v in ds.attrs.items()
+           if (len(v) if isinstance(v, (str, bytes)) else np.size(v)) > MAX_ATTR_SIZE}
+    if not big:
+        return ds
+    import warnings
+
+    warnings.warn("left out global attribute(s) of the input larger than "
+                  f"{MAX_ATTR_SIZE // 1024} k: " + ", ".join(
+                      f"{k!r} ({len(v) if isinstance(v, (str, bytes)) else np.size(v)})"
+                      for k, v in big.items()), UserWarning, stacklevel=3)
+    out = ds.copy(deep=False)
+    out.attrs = {k: v for k, v in ds.attrs.items() if k not in big}
+    return out
+
+
 def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = False,
                   encoding: Mapping[str, Mapping[str, Any]] | None = None,
                   time_chunk: int | None = None, progress: bool = False) -> Path:
-    """Write ``ds`` to ``path`` atomically (``path.tmp``, fsync, rename).
+    """Write ``ds`` to ``path`` atomically (:func:`grandata.io.atomic.atomic_output`).
 
+    The output's lock is held while writing (a second writer of ``path`` is refused), the
+    data goes to a unique temporary name that is fsync'ed and renamed, and a full disk or a
+    folder that cannot be written becomes a plain :class:`~grandata.io.atomic.OutputError`.
     Dask-backed variables are computed chunk by chunk while writing, so a lazy measures
-    graph never sits whole in memory. ``progress=True`` shows a dask progress bar.
+    graph never sits whole in memory. ``progress=True`` shows a dask progress bar. Global
+    attributes over :data:`MAX_ATTR_SIZE` are left out, with a warning.
     """
     path = Path(path)
     src = ds.encoding.get("source")
-    if src and Path(src).resolve() == path.resolve():
+    if src and Path(src).exists() and path.exists() and Path(src).resolve() == path.resolve():
         raise FileExistsError(f"{path}: is the input of this dataset; grandata never "
                               f"overwrites an input")
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: exists; pass overwrite=True (--overwrite) to replace it")
+    ds = _drop_huge_attrs(ds)
     enc = default_encoding(ds, time_chunk)
     if encoding:
         for k, v in encoding.items():
             enc.setdefault(k, {}).update(v)
-    tmp = path.with_name(path.name + ".tmp")
-    if tmp.exists():
-        tmp.unlink()
     # compute=True: dask writes chunk by chunk as results come (a delayed write followed by
     # .compute() lets the scheduler read inputs far ahead, and memory grow with the run)
-    try:
+    with atomic_output(path, overwrite=overwrite) as tmp:
         if progress:
             from dask.diagnostics import ProgressBar
 
@@ -153,11 +180,4 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = 
                 ds.to_netcdf(tmp, engine=ENGINE, encoding=enc)
         else:
             ds.to_netcdf(tmp, engine=ENGINE, encoding=enc)
-    except BaseException:
-        if tmp.exists():
-            tmp.unlink()
-        raise
-    fsync_file(tmp)
-    os.replace(tmp, path)
-    fsync_dir(path.parent)
     return path

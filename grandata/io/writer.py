@@ -25,6 +25,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import shutil
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -32,7 +33,7 @@ import netCDF4
 import numpy as np
 
 from grandata import units as _units
-from grandata.io.atomic import atomic_replace
+from grandata.io.atomic import atomic_output, atomic_replace, output_lock, write_errors
 from grandata.schema import load_schema, parts_dir
 
 __all__ = ["RunWriter", "parts_dir", "OPTIONAL_VARIABLES"]
@@ -117,6 +118,10 @@ class RunWriter:
         need no wall, only ``v_x`` does.
     spring
         Whether the spring anchor ``spring_x`` is stored (default: ``top_wall``).
+    lock
+        Hold the lock of ``path`` (:func:`grandata.io.atomic.output_lock`) from here to
+        :meth:`close`: a second writer of the same run is refused. ``False`` when the caller
+        holds it already in another process (the recorder's writer process).
 
     Notes
     -----
@@ -130,8 +135,21 @@ class RunWriter:
                  role: np.ndarray, attrs: Mapping[str, Any], max_contacts: int,
                  optional: Iterable[str] = (), chunk_frames: int = 100,
                  top_wall: bool | None = None, spring: bool | None = None,
-                 _resume: bool = False) -> None:
+                 lock: bool = True, _resume: bool = False) -> None:
         self.path = Path(path)
+        self._lock = ExitStack()
+        self._own_lock = bool(lock)
+        if lock:
+            self._lock.enter_context(output_lock(self.path))
+        try:
+            self._setup(radius, mass, role, attrs, max_contacts, optional, chunk_frames,
+                        top_wall, spring, _resume)
+        except BaseException:
+            self._lock.close()
+            raise
+
+    def _setup(self, radius, mass, role, attrs, max_contacts, optional, chunk_frames,
+               top_wall, spring, _resume) -> None:
         self.parts = parts_dir(self.path)
         self.schema = load_schema("raw")
         self.optional = tuple(o for o in OPTIONAL_VARIABLES if o in set(optional))
@@ -180,7 +198,8 @@ class RunWriter:
         if self.parts.exists():
             raise FileExistsError(f"{self.parts}: an unfinished run is there; resume it with "
                                   f"RunWriter.resume({str(self.path)!r}) or remove the folder")
-        self.parts.mkdir(parents=True)
+        with write_errors(self.parts):
+            self.parts.mkdir(parents=True)
         self._parts_list = []
         self.frames_done = 0
         self._last_time = -np.inf
@@ -199,18 +218,20 @@ class RunWriter:
 
     def _write_static(self) -> None:
         tmp = self.parts / "static.nc.tmp"
-        with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
-            nc.createDimension("particle", self.n_particles)
-            spec = self.schema["variables"]
-            for name, arr in (("particle", np.arange(self.n_particles, dtype=np.int32)),
-                              ("radius", self.radius), ("mass", self.mass), ("role", self.role)):
-                _define(nc, name, spec[name], compress=False)[:] = arr
-            nc.setncatts({k: self._attr(v) for k, v in self.attrs.items()})
-            nc.setncatts({"_writer_max_contacts": self.max_contacts,
-                          "_writer_chunk_frames": self.chunk_frames,
-                          "_writer_optional": ",".join(self.optional),
-                          "_writer_walls": f"{int(self.top_wall)}{int(self.spring)}"})
-        atomic_replace(tmp, self.parts / "static.nc")
+        with write_errors(self.parts / "static.nc"):
+            with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
+                nc.createDimension("particle", self.n_particles)
+                spec = self.schema["variables"]
+                for name, arr in (("particle", np.arange(self.n_particles, dtype=np.int32)),
+                                  ("radius", self.radius), ("mass", self.mass),
+                                  ("role", self.role)):
+                    _define(nc, name, spec[name], compress=False)[:] = arr
+                nc.setncatts({k: self._attr(v) for k, v in self.attrs.items()})
+                nc.setncatts({"_writer_max_contacts": self.max_contacts,
+                              "_writer_chunk_frames": self.chunk_frames,
+                              "_writer_optional": ",".join(self.optional),
+                              "_writer_walls": f"{int(self.top_wall)}{int(self.spring)}"})
+            atomic_replace(tmp, self.parts / "static.nc")
 
     @staticmethod
     def _attr(v: Any) -> Any:
@@ -219,12 +240,17 @@ class RunWriter:
         return v
 
     @classmethod
-    def resume(cls, path: str | os.PathLike) -> "RunWriter":
+    def resume(cls, path: str | os.PathLike, *, lock: bool = True) -> "RunWriter":
         """Reopen the unfinished run of ``path`` to append more frames.
 
         ``frames_done`` then says how many frames are already safe on disk; the caller
-        restarts its engine from the state of that frame.
+        restarts its engine from the state of that frame. ``lock`` as for the constructor.
         """
+        with output_lock(path) if lock else ExitStack():
+            return cls._resume(path, lock)
+
+    @classmethod
+    def _resume(cls, path: str | os.PathLike, lock: bool) -> "RunWriter":
         parts = parts_dir(path)
         static = parts / "static.nc"
         if not static.exists():
@@ -246,7 +272,7 @@ class RunWriter:
             tmp.unlink()
         return cls(path, radius=radius, mass=mass, role=role, attrs=attrs,
                    max_contacts=max_contacts, optional=optional, chunk_frames=chunk_frames,
-                   top_wall=walls[0] == "1", spring=walls[1] == "1", _resume=True)
+                   top_wall=walls[0] == "1", spring=walls[1] == "1", lock=lock, _resume=True)
 
     @staticmethod
     def _part_len(p: Path) -> int:
@@ -338,8 +364,14 @@ class RunWriter:
         k = len(self._parts_list)
         final = self.parts / f"part-{k:06d}.nc"
         tmp = final.with_suffix(".nc.tmp")
-        self._write_frames(tmp, frames, compress=False)
-        atomic_replace(tmp, final)
+        with write_errors(final):
+            try:
+                self._write_frames(tmp, frames, compress=False)
+                atomic_replace(tmp, final)
+            except BaseException:
+                tmp.unlink(missing_ok=True)
+                self._buffer = frames + self._buffer  # not on disk: keep them
+                raise
         self._parts_list.append(final)
         self.frames_done += len(frames)
 
@@ -417,12 +449,21 @@ class RunWriter:
                              f"(the parts folder {self.parts} is kept)")
         if self.path.exists():
             raise FileExistsError(f"{self.path}: exists; grandata never overwrites a file")
-        tmp = self.path.with_name(self.path.name + ".tmp")
         spec = self.schema["variables"]
         stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
         line = f"{stamp}: written by grandata.io.RunWriter ({self.frames_done} frames)"
         hist = self.attrs.get("history", "")
         hist = (hist + "\n" if hist else "") + line + ("\n" + history if history else "")
+        # the lock is ours (re-entrant) or, lock=False, the recording process's
+        with atomic_output(self.path, lock=self._own_lock) as tmp:
+            self._merge(tmp, spec, hist)
+        shutil.rmtree(self.parts)
+        self._closed = True
+        self._lock.close()
+        return self.path
+
+    def _merge(self, tmp: Path, spec: Mapping[str, Any], hist: str) -> None:
+        """Write every part, chunk by chunk, into ``tmp`` with the final encoding."""
         with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
             nc.createDimension("time", None)
             nc.createDimension("particle", self.n_particles)
@@ -450,10 +491,6 @@ class RunWriter:
                     for name in ["time"] + self._frame_vars():
                         nc[name][start:start + n] = src[name][:]
                 start += n
-        atomic_replace(tmp, self.path)
-        shutil.rmtree(self.parts)
-        self._closed = True
-        return self.path
 
     def __enter__(self) -> "RunWriter":
         return self
@@ -463,5 +500,12 @@ class RunWriter:
             self.close()
         else:
             # keep everything done so far readable and resumable
-            self.flush()
-            self._closed = True
+            try:
+                self.flush()
+            finally:
+                self._closed = True
+                self._lock.close()
+
+    def release(self) -> None:
+        """Release the lock of an unfinished run (its parts stay for :meth:`resume`)."""
+        self._lock.close()

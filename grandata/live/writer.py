@@ -93,12 +93,11 @@ def live_paths(run: str | os.PathLike) -> dict[str, Path]:
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    from grandata.io.atomic import atomic_output  # noqa: PLC0415
+
+    # lock=False: the recording process holds the run's lock, which covers RUN.nc.live/
+    with atomic_output(path, overwrite=True, lock=False) as tmp:
+        tmp.write_bytes(data)
 
 
 class LiveWriter:
@@ -144,7 +143,7 @@ class LiveWriter:
                        **{f"values_{k}": v for k, v in analysis.values.items()},
                        **{f"nme_{k}": v for k, v in analysis.nme.items()}}
             _load_parts(paths["state"], st["frames_done"], targets)
-            raw = RunWriter.resume(spec["path"])
+            raw = RunWriter.resume(spec["path"], lock=False)  # simulate holds the lock
             _truncate_warnings(paths["warnings"], st["frames_done"])
             # raw parts flushed after the state was saved hold frames the resumed run makes
             # again: they are skipped by time

@@ -209,13 +209,18 @@ def prepare_state(scene: Scene | str | os.PathLike, *, cache_dir: str | os.PathL
             return PreparedState(restart=restart, meta=meta, cached=True)
         except (OSError, ValueError):
             pass  # unreadable metadata: prepare again
-    folder.mkdir(parents=True, exist_ok=True)
+    from grandata.io.atomic import write_errors  # noqa: PLC0415
+
+    with write_errors(folder):
+        folder.mkdir(parents=True, exist_ok=True)
     meta = _prepare(scene, restart, progress=progress, log=log)
     meta["key"] = key
     meta["preparation"] = json.loads(json.dumps(scene.sim_dict(), default=str))
-    tmp = meta_path.with_name(meta_path.name + ".tmp")
-    tmp.write_text(json.dumps(meta, indent=1, default=str))
-    os.replace(tmp, meta_path)
+    from grandata.io.atomic import atomic_output  # noqa: PLC0415
+
+    # lock=False: two runs preparing the same state both write it whole; the last one stays
+    with atomic_output(meta_path, overwrite=True, lock=False) as tmp:
+        tmp.write_text(json.dumps(meta, indent=1, default=str))
     return PreparedState(restart=restart, meta=meta, cached=False)
 
 
