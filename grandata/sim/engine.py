@@ -18,7 +18,7 @@ from functools import lru_cache
 from typing import Any
 
 __all__ = ["LammpsNotAvailable", "load_lammps", "new_instance", "lammps_version",
-           "INSTALL_HINT"]
+           "INSTALL_HINT", "lammps_path"]
 
 INSTALL_HINT = (
     'install the LAMMPS Python module with MPI support into this environment: '
@@ -90,7 +90,7 @@ def new_instance(*, log: str | None = None, screen: bool = False) -> Any:
         If LAMMPS is not importable, or has no ``pair_style granular``.
     """
     mod = load_lammps()
-    args = ["-nocite", "-log", log if log else "none"]
+    args = ["-nocite", "-log", lammps_path(log, quote=False) if log else "none"]
     if not screen:
         args += ["-screen", "none"]
     lmp = mod.lammps(cmdargs=args)
@@ -109,3 +109,85 @@ def lammps_version() -> str:
         return f"LAMMPS {lmp.version()}"
     finally:
         lmp.close()
+
+
+# ---------------------------------------------------------------------- paths
+_ALIASES: dict[str, str] = {}  # real path -> its ASCII alias (a symlink)
+
+
+def _alias_dir() -> str:
+    """A private folder with an ASCII name for the aliases of this process's paths."""
+    import atexit  # noqa: PLC0415
+    import shutil  # noqa: PLC0415
+    import tempfile  # noqa: PLC0415
+
+    if "" in _ALIASES:
+        return _ALIASES[""]
+    for base in (tempfile.gettempdir(), "/tmp", "/dev/shm", "/var/tmp"):
+        if base.isascii() and os.path.isdir(base) and not set(base) & set("'\"$#\n"):
+            try:
+                folder = tempfile.mkdtemp(prefix="grandata-lammps-", dir=base)
+            except OSError:
+                continue
+            atexit.register(shutil.rmtree, folder, ignore_errors=True)
+            _ALIASES[""] = folder
+            return folder
+    raise OSError("LAMMPS can only open files whose paths are plain ASCII, and no "
+                  "ASCII-named temporary folder is writable here for an alias (set TMPDIR to "
+                  "one, e.g. TMPDIR=/tmp)")
+
+
+def lammps_path(path: str | os.PathLike, *, quote: bool = True) -> str:
+    """A path as one argument of a LAMMPS command: the one way grandata passes paths to it.
+
+    LAMMPS splits its input lines at spaces, treats ``#`` as a comment and ``$`` as a
+    variable unless they are quoted, and mangles non-ASCII bytes (``é`` reaches ``fopen``
+    as a lone byte, "Cannot open restart file"). So:
+
+    * a path that is not plain ASCII is replaced by an alias, a symbolic link with an ASCII
+      name (in a private temporary folder of this process, removed at exit) pointing to it;
+      a link to a file that does not exist yet works for writing too (the file is created
+      where the link points);
+    * the result is quoted (``quote=True``, for input commands): in double quotes, or
+      single ones if it holds a double quote, or triple quotes if it holds both; a line
+      break cannot be quoted and raises ``ValueError``. ``quote=False`` gives the bare
+      path, for the command-line arguments of :func:`new_instance` (``-log``), which LAMMPS
+      does not parse.
+
+    Parameters
+    ----------
+    path
+        Any path; it is made absolute.
+    quote
+        Quote it for an input command.
+
+    Returns
+    -------
+    str
+    """
+    import hashlib  # noqa: PLC0415
+
+    s = os.path.abspath(os.fspath(path))
+    if any(c in s for c in "\n\r\0"):
+        raise ValueError(f"{s!r}: a path with a line break cannot be given to LAMMPS; "
+                         f"rename the folder or write elsewhere")
+    if not s.isascii():
+        alias = _ALIASES.get(s)
+        if alias is None:
+            name = hashlib.sha256(s.encode("utf-8", "surrogateescape")).hexdigest()[:16]
+            suffix = "".join(c for c in os.path.splitext(s)[1] if c.isascii() and c.isalnum())
+            alias = os.path.join(_alias_dir(), name + (f".{suffix}" if suffix else ""))
+            if not os.path.lexists(alias):
+                os.symlink(s, alias)
+            _ALIASES[s] = alias
+        s = alias
+    if not quote:
+        return s
+    if '"' not in s:
+        return f'"{s}"'
+    if "'" not in s:
+        return f"'{s}'"
+    if '"""' not in s and not s.endswith('"'):
+        return f'"""{s}"""'
+    raise ValueError(f"{s!r}: a path holding both kinds of quotes cannot be given to LAMMPS; "
+                     f"rename it")

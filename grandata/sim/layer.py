@@ -27,7 +27,8 @@ import numpy as np
 
 from grandata import schema
 from grandata.sim import setup
-from grandata.sim.engine import new_instance
+from grandata.sim.checks import SimulationError
+from grandata.sim.engine import lammps_path, new_instance
 from grandata.sim.frames import Frame, FrameAssembler, RawFrame, Slot, SlotLayout
 from grandata.sim.scene import Scene
 
@@ -114,6 +115,19 @@ class _Direct:
         return nrows
 
 
+def _commands(lmp: Any, cmds: list[str], what: str) -> None:
+    """Run LAMMPS commands; a LAMMPS error becomes a :class:`SimulationError` saying ``what``.
+
+    The LAMMPS module raises a bare ``Exception("ERROR: ...")`` (and, when the message
+    holds bytes that are not UTF-8, a ``UnicodeDecodeError``).
+    """
+    try:
+        lmp.commands_list(cmds)
+    except Exception as exc:  # noqa: BLE001 - see above
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        raise SimulationError(f"{what}: LAMMPS refused it: {text}") from exc
+
+
 class Layer:
     """A scene's layer in a LAMMPS instance.
 
@@ -166,12 +180,14 @@ class Layer:
         try:
             with tempfile.TemporaryDirectory(prefix="grandata-") as tmp:
                 data = setup.write_data_file(packing, Path(tmp) / "packing.data")
-                lmp.commands_list(setup.base_commands() + [f"read_data {data}"])
-            lmp.commands_list(setup.interaction_commands(scene) + setup.integration_commands(scene))
+                _commands(lmp, setup.base_commands() + [f"read_data {lammps_path(data)}"],
+                          f"scene {scene.name!r}: reading the initial packing")
+            _commands(lmp, setup.interaction_commands(scene) + setup.integration_commands(scene),
+                      f"scene {scene.name!r}: setting up the contact model")
             layer = cls(scene, lmp)
             layer._define_computes()
             return layer
-        except Exception:
+        except BaseException:
             lmp.close()
             raise
 
@@ -181,14 +197,16 @@ class Layer:
         """Create the layer from a restart file; start the spring if ``anchor0`` is given."""
         lmp = new_instance(log=log)
         try:
-            lmp.commands_list(["atom_modify map array", f"read_restart {os.fspath(path)}"])
-            lmp.commands_list(setup.interaction_commands(scene) + setup.integration_commands(scene))
+            _commands(lmp, ["atom_modify map array", f"read_restart {lammps_path(path)}"],
+                      f"scene {scene.name!r}: reading the state {os.fspath(path)}")
+            _commands(lmp, setup.interaction_commands(scene) + setup.integration_commands(scene),
+                      f"scene {scene.name!r}: setting up the contact model")
             layer = cls(scene, lmp)
             layer._define_computes()
             if anchor0 is not None:
                 layer.start_spring(anchor0, reset=False)
             return layer
-        except Exception:
+        except BaseException:
             lmp.close()
             raise
 
@@ -261,10 +279,12 @@ class Layer:
 
     def write_restart(self, path: str | os.PathLike) -> Path:
         """Write the full state (atoms, velocities, contact history) to ``path`` atomically."""
+        from grandata.io.atomic import atomic_output  # noqa: PLC0415
+
         p = Path(path)
-        tmp = p.with_name(p.name + ".tmp")
-        self.lmp.command(f"write_restart {os.fspath(tmp)}")
-        os.replace(tmp, p)
+        with atomic_output(p, overwrite=True, lock=False) as tmp:
+            _commands(self.lmp, [f"write_restart {lammps_path(tmp)}"],
+                      f"scene {self.scene.name!r}: writing the state {p}")
         return p
 
     def close(self) -> None:
