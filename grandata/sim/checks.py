@@ -112,7 +112,7 @@ def new_or_resumed_writer(spec: dict[str, Any]) -> Any:
         # needs no import of it
         return spec["live"].open_writer(spec)
     if spec.get("resume"):
-        return RunWriter.resume(spec["path"])
+        return RunWriter.resume(spec["path"], lock=False)  # simulate holds the lock
     return RunWriter(**spec["kwargs"])
 
 

@@ -59,7 +59,7 @@ from grandata.sim.engine import lammps_version
 from grandata.schema import max_contacts
 from grandata.sim.layer import Layer
 from grandata.sim.recorder import MAX_STEP_DISPLACEMENT, SimulationError, open_sink
-from grandata.sim.scene import Scene, load_scene
+from grandata.sim.scene import Scene, SceneError, load_scene
 from grandata.sim.prepare import (
     RELAX_CHECK_TIME,
     PreparedState,
@@ -70,7 +70,8 @@ from grandata.sim.prepare import (
 )
 
 __all__ = ["SimulationError", "PreparedState", "prepare_state", "simulate", "state_cache_dir",
-           "checkpoint_dir", "MAX_STEP_DISPLACEMENT", "RELAX_CHECK_TIME"]
+           "checkpoint_dir", "MAX_STEP_DISPLACEMENT", "RELAX_CHECK_TIME", "estimate_output",
+           "OutputEstimate"]
 
 def checkpoint_dir(out: str | os.PathLike) -> Path:
     """Folder beside ``RUN.nc`` holding the LAMMPS checkpoints of an unfinished run."""
@@ -179,6 +180,12 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
+    if scene.path is not None and not scene.written:
+        raise SceneError(
+            f"{scene.path}: sets no simulation table ([geometry], [material], [loading], "
+            f"[protocol] or [store]), so it would simulate grandata's defaults without "
+            f"saying so; write the tables you mean (grandata/scenes/paper.toml lists every "
+            f"key), or simulate a shipped scene (demo, paper)")
     out = Path(out)
     n_frames = int(frames if frames is not None else scene.protocol.frames)
     if n_frames < 1:
@@ -188,17 +195,112 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                          f"some frames, which needs the live analysis (the measures of the frames "
                          f"not kept are computed while they exist): pass live="
                          f"grandata.live.live_config(scene), or --live on the command line")
-    writer = _WriterSpec(scene, out, extra_attrs, live, n_frames)
-    if resume:
-        begin = _resume_point(scene, out, writer, log)
-    else:
-        begin = _fresh_start(scene, out, writer, log, cache_dir=cache_dir,
-                             use_cache=use_cache, progress=progress, timings=timings)
-    _record(scene, out, begin, n_frames, recorder=recorder, progress=progress, timings=timings)
-    if timings is not None:
-        timings.setdefault("prepare", 0.0)
-    shutil.rmtree(checkpoint_dir(out), ignore_errors=True)
+    from grandata.io.atomic import check_free_space, output_lock  # noqa: PLC0415
+
+    est = estimate_output(scene, n_frames, live=live)
+    with output_lock(out):  # one run per output: a second one is refused at once
+        if not resume:
+            check_free_space(out, est.recording, est.what)
+        est.check_memory()
+        writer = _WriterSpec(scene, out, extra_attrs, live, n_frames)
+        if resume:
+            begin = _resume_point(scene, out, writer, log)
+        else:
+            begin = _fresh_start(scene, out, writer, log, cache_dir=cache_dir,
+                                 use_cache=use_cache, progress=progress, timings=timings)
+        _record(scene, out, begin, n_frames, recorder=recorder, progress=progress,
+                timings=timings)
+        if timings is not None:
+            timings.setdefault("prepare", 0.0)
+        shutil.rmtree(checkpoint_dir(out), ignore_errors=True)
     return out
+
+
+#: raw runs compress about this much (zlib 4 + shuffle; measured on the demo run)
+RAW_COMPRESSION = 3.3
+
+
+@dataclass(frozen=True)
+class OutputEstimate:
+    """What a run will write, estimated before it starts (:func:`estimate_output`).
+
+    Attributes
+    ----------
+    frames, kept
+        Frames simulated and frames the raw run keeps (``[store] frames``; for
+        ``"events"`` an upper bound: all of them).
+    recording
+        Bytes on disk while recording: the uncompressed part files, plus the finished run
+        while they are merged.
+    final
+        Bytes of the finished run (compressed by about :data:`RAW_COMPRESSION`), the live
+        analysis' files included.
+    memory
+        Bytes the live analysis holds in memory (its series of every frame); 0 without.
+    what
+        The estimate in words, e.g. "3,000 frames of 220 particles".
+    """
+
+    frames: int
+    kept: int
+    recording: float
+    final: float
+    memory: float
+    what: str
+
+    def line(self) -> str:
+        """One sentence for the terminal."""
+        from grandata.io.atomic import human_bytes  # noqa: PLC0415
+
+        mem = f", {human_bytes(self.memory)} of memory for the live analysis" if self.memory else ""
+        return (f"{self.what}: about {human_bytes(self.recording)} on disk while recording, "
+                f"{human_bytes(self.final)} once finished{mem}")
+
+    def check_memory(self) -> None:
+        """Refuse a live analysis that would not fit in this machine's memory."""
+        if not self.memory:
+            return
+        try:
+            total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        except (ValueError, OSError, AttributeError):  # pragma: no cover
+            return
+        if self.memory > 0.5 * total:
+            from grandata.io.atomic import human_bytes  # noqa: PLC0415
+
+            raise ValueError(f"{self.what}: the live analysis would hold "
+                             f"{human_bytes(self.memory)} in memory, more than half of this "
+                             f"machine's {human_bytes(total)}; record fewer frames "
+                             f"([protocol] frames or --frames)")
+
+
+def estimate_output(scene: Scene, n_frames: int, *, live: Any = None) -> OutputEstimate:
+    """Estimate the disk (and, live, memory) a run of ``n_frames`` frames of ``scene`` needs.
+
+    Per kept frame: positions (and the velocities, rotations, tangential forces the scene
+    stores) of every particle, the top wall and the padded contacts
+    (:func:`grandata.schema.max_contacts` slots: two int32 ids and the forces); the part
+    files are uncompressed, the finished run about :data:`RAW_COMPRESSION` times smaller.
+    A live run adds its measures and NME: 8 bytes per frame and series, on disk and in
+    memory.
+    """
+    st = scene.store
+    n, c = scene.n_total, _max_contacts(scene)
+    per_particle = 2 + sum(v in st.optional for v in ("vx", "vy", "omega"))
+    per_frame = 8 * (1 + 5) + 4 + 8 * per_particle * n + c * (4 + 4 + 8 + 8 * ("ft" in st.optional))
+    if st.frames == "every":
+        kept = 1 + (n_frames - 1) // st.every
+    else:  # "all", or "events": at most all of them
+        kept = n_frames
+    raw = float(per_frame) * kept
+    series = 0
+    if live is not None:
+        series = 1 + len(getattr(live, "measures", ()) or ()) + len(getattr(live, "models", {}) or {})
+    live_bytes = 8.0 * series * n_frames
+    bound = "at most " if st.frames == "events" else ""
+    what = (f"{n_frames:,} frames of {n:,} particles ({bound}{kept:,} kept)" if kept != n_frames
+            or st.frames == "events" else f"{n_frames:,} frames of {n:,} particles")
+    return OutputEstimate(n_frames, kept, raw * (1 + 1 / RAW_COMPRESSION) + live_bytes,
+                          raw / RAW_COMPRESSION + live_bytes, live_bytes, what)
 
 
 @dataclass
@@ -239,9 +341,10 @@ class _WriterSpec:
             "prepared_state_key": str(meta.get("preparation_key")),
         })
         attrs.update(self.extra_attrs or {})
+        # lock=False: the recording process holds the run's lock (simulate)
         kwargs = dict(path=self.out, radius=layer.radius, mass=layer.mass, role=_roles(layer),
                       attrs=attrs, max_contacts=_max_contacts(scene), optional=st.optional,
-                      chunk_frames=st.chunk_frames)
+                      chunk_frames=st.chunk_frames, lock=False)
         return {"path": self.out, "max_contacts": kwargs["max_contacts"],
                 "optional": tuple(st.optional), "kwargs": kwargs, "live": self.live,
                 "n_frames": self.n_frames}
@@ -269,7 +372,7 @@ def _resume_point(scene: Scene, out: Path, writer: _WriterSpec, log: str | None)
         done = int(writer.live.frames_done(out))
         spec = {"resume": True, "live": writer.live, "n_frames": writer.n_frames}
     elif parts_dir(out).exists():
-        w = RunWriter.resume(out)  # how many frames are safe; the sink reopens it
+        w = RunWriter.resume(out, lock=False)  # how many frames are safe; the sink reopens it
         done = int(w.frames_done)
         spec = {"path": out, "max_contacts": w.max_contacts, "optional": w.optional,
                 "resume": True}
@@ -297,6 +400,8 @@ def _fresh_start(scene: Scene, out: Path, writer: _WriterSpec, log: str | None,
     if ck.exists():
         raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
                               f"--resume (resume=True) or remove {ck} and {out}.parts")
+    from grandata.io.atomic import atomic_output, write_errors  # noqa: PLC0415
+
     t_prep = _time.perf_counter()
     state = prepare_state(scene, cache_dir=cache_dir, use_cache=use_cache,
                           progress=progress, log=None)
@@ -305,20 +410,26 @@ def _fresh_start(scene: Scene, out: Path, writer: _WriterSpec, log: str | None,
         timings["prepare_cached"] = float(state.cached)
     anchor0 = float(state.meta["anchor0"])
     step0 = int(state.meta["step"])
-    ck.mkdir(parents=True)
-    shutil.copyfile(state.restart, ck / _ckpt_name(0))
-    meta = {"scene": json.loads(json.dumps(scene.sim_dict(), default=str)),
-            "anchor0": anchor0, "step0": step0, "output_every": scene.protocol.output_every,
-            "chunk_frames": scene.store.chunk_frames,
-            "preparation_key": state.meta.get("key"), "engine": lammps_version()}
-    tmp = ck / "meta.json.tmp"
-    tmp.write_text(json.dumps(meta, indent=1))
-    os.replace(tmp, ck / "meta.json")
-    layer = Layer.from_restart(scene, ck / _ckpt_name(0), anchor0=anchor0, log=log)
+    try:
+        with write_errors(ck):
+            ck.mkdir(parents=True)
+            shutil.copyfile(state.restart, ck / _ckpt_name(0))
+        meta = {"scene": json.loads(json.dumps(scene.sim_dict(), default=str)),
+                "anchor0": anchor0, "step0": step0, "output_every": scene.protocol.output_every,
+                "chunk_frames": scene.store.chunk_frames,
+                "preparation_key": state.meta.get("key"), "engine": lammps_version()}
+        with atomic_output(ck / "meta.json", overwrite=True, lock=False) as tmp:
+            tmp.write_text(json.dumps(meta, indent=1))
+        layer = Layer.from_restart(scene, ck / _ckpt_name(0), anchor0=anchor0, log=log)
+    except BaseException:
+        # nothing was recorded: leave no checkpoint folder that would ask for --resume
+        shutil.rmtree(ck, ignore_errors=True)
+        raise
     try:
         spec = writer(layer, meta)
-    except Exception:
+    except BaseException:
         layer.close()
+        shutil.rmtree(ck, ignore_errors=True)
         raise
     return _Begin(layer, spec, 0, 0, step0)
 

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from grandata.sim import contact
-from grandata.sim.tables import SceneError, build_table, check, json_default, plain, read_document
+from grandata.sim.tables import SceneError, build_table, check, check_finite, json_default, plain, read_document
 
 __all__ = ["SceneError", "Geometry", "Material", "Loading", "Protocol", "Store", "Scene",
            "load_scene", "PIPELINE_TABLES", "PRESSURE_UNITS"]
@@ -72,6 +72,7 @@ class Geometry:
         "of small particles of mass m each"))
 
     def __post_init__(self) -> None:
+        check_finite(self, "geometry", nan_ok=("wall_mass",))  # nan: the default
         check(self.n_particles >= 2, "geometry", "n_particles", f"must be >= 2, got {self.n_particles}")
         check(self.width > 2.0, "geometry", "width", f"must be > 2 d, got {self.width}")
         check(0.0 <= self.large_fraction <= 1.0, "geometry", "large_fraction",
@@ -86,8 +87,7 @@ class Geometry:
                f"width / wall_spacing = {n:.6g} must be an integer (periodic walls)")
         if math.isnan(self.wall_mass):
             object.__setattr__(self, "wall_mass", float(self.n_wall))
-        check(math.isfinite(self.wall_mass) and self.wall_mass > 0, "geometry", "wall_mass",
-               f"must be a finite number > 0 (m), got {self.wall_mass}")
+        check(self.wall_mass > 0, "geometry", "wall_mass", f"must be > 0 (m), got {self.wall_mass}")
 
     @property
     def n_wall(self) -> int:
@@ -132,10 +132,10 @@ class Material:
             object.__setattr__(self, "k_t", 6.0 / 7.0 * self.k_n)
         check(math.isfinite(self.k_n) and self.k_n > 0, "material", "k_n", f"must be > 0, got {self.k_n}")
         check(math.isfinite(self.k_t) and self.k_t >= 0, "material", "k_t", f"must be >= 0, got {self.k_t}")
-        check(self.gamma_t_ratio >= 0, "material", "gamma_t_ratio",
-               f"must be >= 0, got {self.gamma_t_ratio}")
+        check(self.gamma_t_ratio >= 0, "material", "gamma_t_ratio", f"must be >= 0, got {self.gamma_t_ratio}")
         check(self.mu >= 0, "material", "mu", f"must be >= 0, got {self.mu}")
         check(self.mu_wall >= 0, "material", "mu_wall", f"must be >= 0, got {self.mu_wall}")
+        check_finite(self, "material")
 
     @property
     def zeta(self) -> float:
@@ -177,14 +177,11 @@ class Loading:
     def __post_init__(self) -> None:
         check(self.pressure_unit in PRESSURE_UNITS, "loading", "pressure_unit",
                f"must be one of {PRESSURE_UNITS}, got {self.pressure_unit!r}")
-        check(math.isfinite(self.pressure) and self.pressure > 0, "loading", "pressure",
-               f"must be > 0, got {self.pressure}")
-        check(math.isnan(self.k_spring) or (math.isfinite(self.k_spring) and self.k_spring >= 0),
-               "loading", "k_spring", f"must be >= 0, got {self.k_spring}")
-        check(math.isfinite(self.v_spring) and self.v_spring >= 0, "loading", "v_spring",
-               f"must be >= 0, got {self.v_spring}")
-        check(math.isfinite(self.preload) and self.preload >= 0, "loading", "preload",
-               f"must be >= 0, got {self.preload}")
+        check_finite(self, "loading", nan_ok=("k_spring",))  # nan: k_n / 400 (Scene)
+        check(self.pressure > 0, "loading", "pressure", f"must be > 0, got {self.pressure}")
+        check(not self.k_spring < 0, "loading", "k_spring", f"must be >= 0, got {self.k_spring}")
+        check(self.v_spring >= 0, "loading", "v_spring", f"must be >= 0, got {self.v_spring}")
+        check(self.preload >= 0, "loading", "preload", f"must be >= 0, got {self.preload}")
 
 
 @dataclass(frozen=True)
@@ -215,16 +212,15 @@ class Protocol:
         "shearing time dropped after the spring starts (tau_c)"))
 
     def __post_init__(self) -> None:
-        check(math.isfinite(self.dt) and self.dt > 0, "protocol", "dt", f"must be > 0, got {self.dt}")
+        check_finite(self, "protocol")
+        check(self.dt > 0, "protocol", "dt", f"must be > 0, got {self.dt}")
         check(self.output_every >= 1, "protocol", "output_every", f"must be >= 1, got {self.output_every}")
         check(self.frames >= 1, "protocol", "frames", f"must be >= 1, got {self.frames}")
         check(self.seed >= 0, "protocol", "seed", f"must be >= 0, got {self.seed}")
         check(self.compress_drag >= 0, "protocol", "compress_drag", f"must be >= 0, got {self.compress_drag}")
         check(self.relax_ratio > 0, "protocol", "relax_ratio", f"must be > 0, got {self.relax_ratio}")
-        check(self.max_relax_time >= 0, "protocol", "max_relax_time",
-               f"must be >= 0, got {self.max_relax_time}")
-        check(math.isfinite(self.transient) and self.transient >= 0, "protocol", "transient",
-               f"must be >= 0, got {self.transient}")
+        check(self.max_relax_time >= 0, "protocol", "max_relax_time", f"must be >= 0, got {self.max_relax_time}")
+        check(self.transient >= 0, "protocol", "transient", f"must be >= 0, got {self.transient}")
 
 
 @dataclass(frozen=True)
@@ -295,6 +291,9 @@ class Scene:
         verb and the pipeline read them only from there.
     path
         The file the scene was read from, if any.
+    written
+        The simulation tables the file wrote (all for a scene built in Python); a file
+        without any cannot be simulated (:func:`grandata.sim.simulate` refuses it).
     """
 
     name: str = "scene"
@@ -310,6 +309,8 @@ class Scene:
     report: dict[str, Any] | None = None
     live: dict[str, Any] | None = None
     path: str | None = None
+    written: tuple[str, ...] = field(default=("geometry", "material", "loading", "protocol", "store"),
+                                     compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if math.isnan(self.loading.k_spring):
@@ -461,7 +462,8 @@ class Scene:
         if extra:
             raise SceneError(f"{where}[scene]: unknown key(s) {extra}; allowed: ['description', 'name']")
         kw: dict[str, Any] = {"name": str(head.get("name", Path(path).stem if path else "scene")),
-                              "description": str(head.get("description", "")), "path": path}
+                              "description": str(head.get("description", "")), "path": path,
+                              "written": tuple(t for t in _SIM_TABLES if t in data)}
         try:
             for tname, klass in _SIM_TABLES.items():
                 table = data.get(tname, {})

@@ -14,8 +14,8 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SceneError", "check", "json_default", "plain", "build_table", "coerce", "read_document",
-           "SCENES"]
+__all__ = ["SceneError", "check", "check_finite", "json_default", "plain", "build_table", "coerce",
+           "read_document", "SCENES"]
 
 #: the scenes shipped with grandata (``load_scene("demo")``)
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
@@ -29,6 +29,23 @@ def check(ok: bool, table: str, key: str, msg: str) -> None:
     """Raise ``SceneError("[table] key: msg")`` unless ``ok``."""
     if not ok:
         raise SceneError(f"[{table}] {key}: {msg}")
+
+
+def check_finite(obj: Any, table: str, nan_ok: tuple[str, ...] = ()) -> None:
+    """Raise SceneError unless every float field of the table ``obj`` is a finite number.
+
+    Every number of the simulation tables enters the physics (a stiffness, a friction
+    coefficient, a time, a width): ``inf`` or ``nan`` there would reach LAMMPS, fail
+    later, or run to a meaningless result. ``nan_ok`` names the fields whose ``nan``
+    means "derive the default" (resolved by the caller).
+    """
+    for f in fields(obj):
+        kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+        if kind == "float":
+            val = getattr(obj, f.name)
+            if f.name in nan_ok and math.isnan(val):
+                continue
+            check(math.isfinite(val), table, f.name, f"must be a finite number, got {val}")
 
 
 def json_default(obj: Any) -> Any:
@@ -79,8 +96,8 @@ def coerce(tname: str, key: str, kind: str, val: Any) -> Any:
         if isinstance(val, bool) or not isinstance(val, (int, float)):
             hint = ' (or "collision")' if (tname, key) == ("material", "k_n") else ""
             raise SceneError(f"[{tname}] {key}: must be a number{hint}, got {val!r}")
-        if math.isnan(float(val)):
-            raise SceneError(f"[{tname}] {key}: must be a number, got nan")
+        if not math.isfinite(float(val)):
+            raise SceneError(f"[{tname}] {key}: must be a finite number, got {val}")
         return float(val)
     if kind == "str":
         if not isinstance(val, str):
@@ -108,8 +125,18 @@ def read_document(source: str | os.PathLike | Mapping[str, Any]) -> tuple[Mappin
     if not p.exists():
         raise FileNotFoundError(f"{p}: no such scene file (shipped scenes: "
                                 f"{sorted(q.stem for q in SCENES.glob('*.toml'))})")
+    if p.is_dir():
+        raise SceneError(f"{p}: is a folder, not a scene file (TOML)")
     try:
         with open(p, "rb") as fh:
-            return tomllib.load(fh), str(p)
+            data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{p}: not valid TOML: {exc}") from None
+        raise SceneError(f"{p}: not valid TOML: {' '.join(str(exc).split())}") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{p}: not a scene file: not UTF-8 text (byte "
+                         f"{exc.object[exc.start:exc.start + 1]!r} at offset {exc.start})") from None
+    if not data:
+        raise SceneError(f"{p}: the scene file is empty; write the tables you mean "
+                         f"(grandata/scenes/paper.toml lists every key), or use a shipped "
+                         f"scene ({', '.join(sorted(q.stem for q in SCENES.glob('*.toml')))})")
+    return data, str(p)
