@@ -3,8 +3,10 @@
 Each verb is a module of this package (``grandata.cli.<verb>``) with
 ``add_arguments(parser)`` and ``run(args) -> int``: a thin front of one library function
 (``grandata.measures.stage.measure_file``, ``grandata.models.model_file``, ...), reading the
-scene only through :func:`grandata.config.load_config` and turning user-facing errors into a
-message and exit code 1 in one place (:mod:`grandata.cli.errors`), on the one convention of
+scene only through :func:`grandata.config.load_config`. :func:`main` runs every verb through
+the one error handler (:func:`grandata.cli.errors.guard`: a user-facing error is one line
+and exit code 1, a bug one line and exit code 70, a traceback only with ``--debug``), on the
+one convention of
 every verb (``-o``, ``--force``, ``-q``, ``--version``, one success line on stdout:
 :mod:`grandata.cli.common`). The CLI is the top layer
 of the architecture (``pyproject.toml``, ``[tool.importlinter]``): nothing in the library
@@ -70,15 +72,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     if verb not in VERBS:
         print(f"grandata: unknown verb {verb!r}\n\n{_usage()}", file=sys.stderr)
         return 2
-    add, run_verb = _load(verb)
+    from grandata.cli.errors import debug_requested, guard
+
+    debug = debug_requested(rest)
+    try:
+        add, run_verb = _load(verb)
+    except ImportError as exc:  # a broken installation: say so in one line
+        if debug:
+            raise
+        print(f"grandata {verb}: error: cannot import what this verb needs ({exc}); "
+              f"reinstall grandata (pip install -e .)", file=sys.stderr)
+        return 1
     from grandata import __version__
     from grandata.cli.common import start_clock
 
     parser = argparse.ArgumentParser(prog=f"grandata {verb}", description=VERBS[verb][1])
     add(parser)
     parser.add_argument("--version", action="version", version=f"grandata {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an error, show the Python traceback (also GRANDATA_DEBUG=1)")
     args = parser.parse_args(rest)
     args._verb = verb
+    args._guarded = True
+    args.debug = debug or args.debug
     start_clock()
-    return int(run_verb(args) or 0)
+    return guard(verb, run_verb, args, debug=args.debug)
 

@@ -6,8 +6,9 @@
 * ``-q/--quiet``: no progress bars and no notes (errors are still printed).
 * ``--version``: ``grandata X.Y.Z`` (added by :func:`grandata.cli.main` to every verb).
 * On success, exactly one line on stdout: ``grandata VERB: wrote PATH[, PATH...]: DETAIL
-  (S s)``; progress and notes go to stderr. On bad input: ``grandata VERB: error: ...``
-  on stderr and exit code 1.
+  (S s)``; progress and notes go to stderr. On bad input: one line
+  ``grandata VERB: error: ...`` on stderr and exit code 1 (:mod:`grandata.cli.errors`).
+* ``--debug``: a traceback instead of the one-line message.
 
 Verbs call :func:`add_common` in their ``add_arguments``, then :func:`done` or
 :func:`fail` at the end of their ``run``.
@@ -67,11 +68,13 @@ def done(args: argparse.Namespace, paths: Path | str | Iterable[Path | str],
 def fail(verb: str | argparse.Namespace, exc: BaseException | str) -> int:
     """Print ``grandata VERB: error: ...`` on stderr and return exit code 1."""
     name = verb if isinstance(verb, str) else _verb(verb)
-    print(f"grandata {name}: error: {exc}", file=sys.stderr, flush=True)
+    text = " ".join(str(exc).split())  # one line, whatever the message
+    print(f"grandata {name}: error: {text}", file=sys.stderr, flush=True)
     return 1
 
 
 def note(args: argparse.Namespace, text: str) -> None:
     """A note on stderr (what was left out and why, ...), unless ``--quiet``."""
     if not getattr(args, "quiet", False):
-        print(f"grandata {_verb(args)}: note: {text}", file=sys.stderr, flush=True)
+        print(f"grandata {_verb(args)}: note: {' '.join(str(text).split())}", file=sys.stderr,
+              flush=True)

@@ -1,40 +1,164 @@
-"""The one place where the verbs turn user-facing errors into a message and an exit code.
+"""The one place where the verbs turn errors into a message and an exit code.
 
-A verb's ``run(args)`` is wrapped with :func:`user_errors`: an exception of one of
-:data:`USER_ERRORS` (a bad scene, a missing file, an invalid dataset, an output that exists)
-is printed as ``grandata VERB: error: MESSAGE`` on stderr and the verb exits 1; anything
-else is a bug and propagates with its traceback. Extend :data:`USER_ERRORS` (or the
-formatting in :func:`report`) here, once, for every verb.
+:func:`grandata.cli.main` runs every verb through :func:`guard`:
+
+* a **user-facing error** (:data:`USER_ERRORS`: a bad scene, an invalid or missing input, an
+  output that exists, is busy or cannot be written, a simulation that stopped) is printed as
+  one line on stderr, ``grandata VERB: error: FILE: what: why; what to do``, and the verb
+  exits **1**;
+* anything else is a bug: one line, ``grandata VERB: internal error (a bug in grandata):
+  TYPE: ...; rerun with --debug for the traceback``, and exit code **70** (``EX_SOFTWARE``);
+* ``Ctrl-C``: one line, exit code **130**;
+* with ``--debug`` (or ``GRANDATA_DEBUG=1``) errors propagate with their traceback.
+
+Python warnings raised while a verb runs are printed as one-line notes
+(``grandata VERB: note: ...``, not with ``-q``). The messages themselves come from where the
+fault is found (the schema, the scene, the writer helper); this module only adds what to do
+where the message does not say it, and keeps it on one line.
 """
 from __future__ import annotations
 
+import errno
 import functools
+import os
+import sys
+import warnings
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["USER_ERRORS", "user_errors", "report"]
+__all__ = ["USER_ERRORS", "EXIT_USER", "EXIT_BUG", "EXIT_INTERRUPTED", "guard", "message",
+           "report", "user_errors", "debug_requested"]
 
-#: exceptions that mean bad input, not a bug (SceneError, SchemaError, DumpError and
-#: SimulationError are ValueErrors; FileExistsError and FileNotFoundError are OSErrors)
-USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, TypeError, KeyError, OSError)
+EXIT_USER = 1
+#: ``EX_SOFTWARE`` of sysexits.h: an internal error
+EXIT_BUG = 70
+EXIT_INTERRUPTED = 130
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """Exceptions that mean bad input or a fault of the environment, not a bug.
+
+    SceneError, SchemaError and DumpError are ValueErrors; FileExistsError,
+    FileNotFoundError and grandata.io.atomic.OutputError are OSErrors; a stopped simulation
+    is a SimulationError; a missing LAMMPS module is LammpsNotAvailable. The simulation's
+    classes are looked up lazily (importing them must not import LAMMPS).
+    """
+    out: list[type[BaseException]] = [ValueError, OSError]
+    mods = {"grandata.sim.checks": "SimulationError", "grandata.sim.engine": "LammpsNotAvailable"}
+    for mod, name in mods.items():
+        m = sys.modules.get(mod)
+        if m is not None:
+            out.append(getattr(m, name))
+    return tuple(out)
+
+
+#: the classes of :func:`_user_errors` known at import (the simulation's are added lazily)
+USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError)
+
+
+def debug_requested(argv: list[str]) -> bool:
+    """``--debug`` among the arguments, or ``GRANDATA_DEBUG`` set to a true value."""
+    return "--debug" in argv or os.environ.get("GRANDATA_DEBUG", "").lower() in ("1", "yes", "true")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _hint(exc: BaseException, text: str, verb: str | None) -> str:
+    """What to do, when the message does not say it already."""
+    low = text.lower()
+    if isinstance(exc, FileExistsError) and "--force" not in text and "input" not in low:
+        return "use --force to replace it"
+    if isinstance(exc, FileNotFoundError) and "no such" not in low:
+        return "check the path"
+    if type(exc).__name__ == "SchemaError" and "grandata validate" not in text \
+            and verb != "validate":
+        file = getattr(exc, "file", None)
+        return (f"grandata validate {file} says what else is wrong" if file
+                else "grandata validate FILE says what else is wrong")
+    return ""
+
+
+def message(exc: BaseException, verb: str | None = None) -> str:
+    """The one-line message of a user-facing error (file, what, why, what to do)."""
+    from grandata.io.atomic import plain_write_error
+
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EACCES, errno.EPERM,
+                                                  errno.EROFS, getattr(errno, "EDQUOT", -1)):
+        plain = plain_write_error(exc, exc.filename or ".")
+        if plain is not None and plain is not exc:
+            exc = plain
+    if isinstance(exc, KeyError) and exc.args:
+        text = str(exc.args[0])
+    elif isinstance(exc, OSError) and exc.strerror and exc.filename and \
+            type(exc).__str__ is OSError.__str__:
+        text = f"{exc.filename}: {exc.strerror}"
+    else:
+        text = str(exc) or type(exc).__name__
+    text = _one_line(text)
+    hint = _hint(exc, text, verb)
+    return f"{text}; {hint}" if hint else text
 
 
 def report(verb: str, exc: BaseException) -> int:
-    """Print ``exc`` for the user of ``grandata VERB`` (:func:`grandata.cli.common.fail`);
-    return the exit code (1)."""
-    from grandata.cli.common import fail
+    """Print the user-facing error ``exc`` of ``grandata VERB``; return exit code 1."""
+    print(f"grandata {verb}: error: {message(exc, verb)}", file=sys.stderr, flush=True)
+    return EXIT_USER
 
-    return fail(verb, exc.args[0] if isinstance(exc, KeyError) and exc.args else exc)
+
+def _bug(verb: str, exc: BaseException) -> int:
+    where = ""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    if tb is not None:
+        code = tb.tb_frame.f_code
+        where = f" (in {code.co_name}, {os.path.basename(code.co_filename)}:{tb.tb_lineno})"
+    print(f"grandata {verb}: internal error (a bug in grandata): {type(exc).__name__}: "
+          f"{_one_line(str(exc))}{where}; rerun with --debug for the traceback",
+          file=sys.stderr, flush=True)
+    return EXIT_BUG
+
+
+def _notes(verb: str, quiet: bool) -> Callable[..., None]:
+    def show(msg: Any, category: type, filename: str, lineno: int, file: Any = None,
+             line: Any = None) -> None:
+        if not quiet:
+            print(f"grandata {verb}: note: {_one_line(str(msg))}", file=sys.stderr, flush=True)
+    return show
+
+
+def guard(verb: str, run: Callable[[Any], int], args: Any, *, debug: bool = False) -> int:
+    """Run a verb's ``run(args)``: the exit code, with every error reported as above."""
+    with warnings.catch_warnings():
+        if not debug:
+            warnings.showwarning = _notes(verb, bool(getattr(args, "quiet", False)))
+        try:
+            return int(run(args) or 0)
+        except KeyboardInterrupt:
+            if debug:
+                raise
+            print(f"grandata {verb}: interrupted", file=sys.stderr, flush=True)
+            return EXIT_INTERRUPTED
+        except SystemExit:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the one place that reports every error
+            if debug:
+                raise
+            if isinstance(exc, _user_errors()):
+                return report(verb, exc)
+            return _bug(verb, exc)
 
 
 def user_errors(verb: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
-    """Decorate a verb's ``run``: user-facing errors become a message and exit code 1."""
+    """Decorate a verb's ``run`` for callers that bypass :func:`grandata.cli.main` (tests
+    calling ``grandata.cli.<verb>.run(args)``): the same reporting as :func:`guard`."""
     def wrap(fn: Callable[..., int]) -> Callable[..., int]:
         @functools.wraps(fn)
-        def run(*args: Any, **kwargs: Any) -> int:
-            try:
-                return fn(*args, **kwargs)
-            except USER_ERRORS as exc:
-                return report(verb, exc)
+        def run(args: Any) -> int:
+            if getattr(args, "_guarded", False):
+                return fn(args)
+            return guard(verb, fn, args, debug=bool(getattr(args, "debug", False)))
         return run
     return wrap

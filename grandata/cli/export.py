@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
+
+from grandata.cli.errors import user_errors
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,19 +24,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common(parser, output="OUT")
 
 
+@user_errors("export")
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata export``; 0 on success, 1 on bad input."""
-    from grandata.cli.common import done, fail
+    from grandata.cli.common import done
     from grandata.io.export import export_run
-    from grandata.schema import SchemaError
 
-    try:
-        paths = export_run(args.input, args.output, args.to, frames=args.frames,
-                           overwrite=args.force, progress=not args.quiet)
-    except (SchemaError, ValueError, FileExistsError, FileNotFoundError, OSError) as exc:
-        return fail("export", exc)
+    paths = export_run(args.input, args.output, args.to, frames=args.frames,
+                       overwrite=args.force, progress=not args.quiet)
     return done(args, paths)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(1)

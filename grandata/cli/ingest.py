@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from grandata.cli.errors import user_errors
+
 
 def _pairs(text: str, what: str) -> dict[str, str]:
     out: dict[str, str] = {}
@@ -55,36 +57,41 @@ def _number(v: str):
     return v
 
 
+@user_errors("ingest")
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata ingest``; 0 on success, 1 on bad input."""
     from pathlib import Path
 
-    from grandata.cli.common import done, fail, note
-    from grandata.io.lammps_dump import DumpError, ingest_lammps
+    from grandata.cli.common import done, note
+    from grandata.io.lammps_dump import ingest_lammps
     from grandata.schema import notes
 
-    try:
-        out = Path(args.output)
-        if args.force and out.exists():
-            if any(Path(f).resolve() == out.resolve() for f in (args.atoms, args.contacts)):
-                raise ValueError(f"{out}: is an input; grandata never overwrites an input")
-            out.unlink()
-        attrs = {k: _number(v) for a in args.attr for k, v in _pairs(a, "--attr").items()}
-        types = None
-        if args.types:
+    out = Path(args.output)
+    if any(Path(f).exists() and out.exists() and Path(f).resolve() == out.resolve()
+           for f in (args.atoms, args.contacts)):
+        raise ValueError(f"{out}: is an input; grandata never overwrites an input")
+    if out.exists() and not args.force:
+        raise FileExistsError(f"{out}: exists (use --force to replace it)")
+    attrs = {k: _number(v) for a in args.attr for k, v in _pairs(a, "--attr").items()}
+    types = None
+    if args.types:
+        try:
             types = {int(k): int(v) for k, v in _pairs(args.types, "--types").items()}
-        cols = _pairs(args.contact_columns, "--contact-columns") if args.contact_columns else None
-        scene = None
-        if args.scene:
-            from grandata.config import load_config
+        except ValueError:
+            raise ValueError(f"--types: expected TYPE:ROLE integers, e.g. '1:0,2:0,3:1,4:2', "
+                             f"got {args.types!r}") from None
+    cols = _pairs(args.contact_columns, "--contact-columns") if args.contact_columns else None
+    scene = None
+    if args.scene:
+        from grandata.config import load_config
 
-            scene = load_config(args.scene).scene
-        out = ingest_lammps(args.atoms, args.contacts, args.output, scene=scene, attrs=attrs,
-                            spring_x0=args.spring_x0, dt=args.dt, types=types,
-                            contact_columns=cols, clip_attractive=args.clip_attractive,
-                            chunk_frames=args.chunk_frames, progress=not args.quiet)
-    except (DumpError, ValueError, FileNotFoundError, FileExistsError) as exc:
-        return fail("ingest", exc)
+        scene = load_config(args.scene).scene
+    if args.force and out.exists():
+        out.unlink()
+    out = ingest_lammps(args.atoms, args.contacts, args.output, scene=scene, attrs=attrs,
+                        spring_x0=args.spring_x0, dt=args.dt, types=types,
+                        contact_columns=cols, clip_attractive=args.clip_attractive,
+                        chunk_frames=args.chunk_frames, progress=not args.quiet)
     import xarray as xr
 
     with xr.open_dataset(out) as ds:

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from grandata.cli.errors import user_errors
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from grandata.cli.common import add_common
@@ -18,18 +20,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="check in headless Chromium that every figure loads")
 
 
+@user_errors("report")
 def run(args: argparse.Namespace) -> int:
+    """Run ``grandata report``; 0 on success, 1 on bad input (or a figure that did not load)."""
     from grandata.cli.common import done, fail
     from grandata.report.build import build_report
 
-    out = Path(args.output)
-    if (out / "report.html").exists() and not args.force:
-        return fail("report", f"{out / 'report.html'}: exists (use --force to replace it)")
-    try:
-        html = build_report(args.run, args.events, out, options={"frame": args.frame},
-                            progress=not args.quiet)
-    except (ValueError, KeyError, OSError) as exc:
-        return fail("report", exc)
+    html = build_report(args.run, args.events, Path(args.output), options={"frame": args.frame},
+                        progress=not args.quiet, overwrite=args.force)
     detail = ""
     if args.check:
         from grandata.report.browser import check_report
@@ -37,5 +35,5 @@ def run(args: argparse.Namespace) -> int:
         res = check_report(html, html.with_name("screenshot.png"))
         detail = f"chromium: {res['loaded']}/{res['total']} figures loaded"
         if res["loaded"] != res["total"]:
-            return fail("report", detail)
+            return fail("report", f"{html}: {detail}")
     return done(args, html, detail)

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from grandata.cli.errors import user_errors
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``grandata simulate``."""
@@ -37,44 +39,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "scene whose [store] frames is not \"all\"")
 
 
+@user_errors("simulate")
 def run(args: argparse.Namespace) -> int:
-    """Run ``grandata simulate``; 0 on success, 1 on a bad scene or a failed run."""
+    """Run ``grandata simulate``; 0 on success, 1 on a bad scene or a failed run (the
+    message is printed by the CLI's error handler, :mod:`grandata.cli.errors`)."""
     from pathlib import Path
 
-    from grandata.cli.common import done, fail
+    from grandata.cli.common import done, note
     from grandata.config import load_config
-    from grandata.sim.engine import LammpsNotAvailable
-    from grandata.sim.scene import SceneError
 
-    try:
-        config = load_config(args.scene)  # every table checked before anything runs
-    except (SceneError, FileNotFoundError) as exc:
-        return fail("simulate", exc)
+    config = load_config(args.scene)  # every table checked before anything runs
     scene = config.scene
     out_path = Path(args.output)
-    if args.force and not args.resume and out_path.exists():
-        out_path.unlink()  # --force: a finished run of that name is replaced
-    from grandata.sim.driver import SimulationError, simulate
+    from grandata.io.atomic import output_lock
+    from grandata.sim.driver import estimate_output, simulate
 
+    if args.frames is not None and args.frames < 1:
+        raise ValueError(f"--frames: must be >= 1, got {args.frames}")
     live = config.live
     if live is None and args.live:
         from grandata.live import live_config
 
-        try:
-            live = live_config(scene)
-        except ValueError as exc:
-            return fail("simulate", exc)
+        live = live_config(scene)
+    n_frames = args.frames if args.frames is not None else scene.protocol.frames
+    note(args, estimate_output(scene, n_frames, live=live).line())
+    if args.force and not args.resume and out_path.exists():
+        with output_lock(out_path):  # never under a run that is writing it
+            out_path.unlink()  # --force: a finished run of that name is replaced
     try:
         out = simulate(scene, args.output, frames=args.frames, resume=args.resume,
                        cache_dir=args.cache_dir, use_cache=not args.no_cache,
                        progress=not args.quiet, log=args.log, recorder=args.recorder,
                        live=live)
-    except LammpsNotAvailable as exc:
-        return fail("simulate", exc)
-    except (SimulationError, SceneError, FileExistsError, FileNotFoundError, ValueError) as exc:
-        if isinstance(exc, FileExistsError) and "exists" in str(exc) and not args.force:
-            exc = FileExistsError(f"{exc} (use --force to replace it)")
-        return fail("simulate", exc)
     except KeyboardInterrupt:
         print(f"grandata simulate: interrupted; the frames written so far are kept; continue "
               f"with: grandata simulate {args.scene} -o {args.output} --resume", file=sys.stderr)
@@ -91,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         from grandata.live import live_paths
 
         p = live_paths(out)
-        n = sum(1 for _ in open(p["warnings"], encoding="utf-8"))
+        n = sum(1 for _ in open(p["warnings"], encoding="utf-8")) if p["warnings"].exists() else 0
         detail += f"; live: {n} warnings"
         written += [p["warnings"], p["measures"], p["nme"], p["events"]]
         written = [w for w in written if Path(w).exists()]

@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
+
+from grandata.cli.errors import user_errors
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -14,15 +15,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print nothing on success (the exit code says it), no notes")
 
 
+@user_errors("validate")
 def run(args: argparse.Namespace) -> int:
-    """Exit 0 for a valid file, 1 naming the variable and the fault."""
-    from grandata.schema import SchemaError, notes, validate
+    """Exit 0 for a valid file; an invalid one is reported by the CLI's error handler
+    (``grandata validate: error: FILE: variable 'x': fault``, exit code 1)."""
+    from grandata.schema import notes, validate
 
-    try:
-        ds = validate(args.file, full=not args.quick)
-    except (SchemaError, FileNotFoundError) as exc:
-        print(f"invalid: {exc}", file=sys.stderr)
-        return 1
+    ds = validate(args.file, full=not args.quick)
     partial = " (unfinished run: completed chunks only)" if ds.attrs.get("grandata_partial") else ""
     if args.quiet:
         return 0
