@@ -33,7 +33,8 @@ if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only t
 
 __all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind",
            "max_contacts", "notes", "TOP_WALL_VARS", "SPRING_VARS",
-           "parts_dir", "resolve_path", "open_file", "fills_to_encoding", "ENGINE", "UNMASKED"]
+           "parts_dir", "resolve_path", "open_file", "fills_to_encoding", "ENGINE", "UNMASKED",
+           "check_netcdf"]
 
 #: raw variables that exist only when the run has a top wall (role 2) / a spring
 TOP_WALL_VARS = ("wall_x", "wall_y", "wall_vx", "wall_vy")
@@ -130,6 +131,9 @@ def resolve_path(path: str | os.PathLike) -> tuple[Path, bool]:
     p = Path(path)
     if p.is_dir() and p.name.endswith(".parts"):
         return p, True
+    if p.is_dir():
+        raise SchemaError("is a folder, not a netCDF file (give a grandata file, or the "
+                          "RUN.nc of an unfinished run)", file=str(p))
     if p.exists():
         return p, False
     if parts_dir(p).exists():
@@ -137,7 +141,7 @@ def resolve_path(path: str | os.PathLike) -> tuple[Path, bool]:
     raise FileNotFoundError(f"{p}: no such file (and no unfinished run {parts_dir(p)})")
 
 
-def _check_netcdf(path: Path) -> None:
+def check_netcdf(path: Path) -> None:
     """Raise SchemaError if ``path`` is not a readable netCDF/HDF5 file."""
     import netCDF4  # noqa: PLC0415
 
@@ -146,8 +150,9 @@ def _check_netcdf(path: Path) -> None:
             pass
     except (OSError, RuntimeError) as exc:
         size = path.stat().st_size if path.exists() else 0
-        raise SchemaError(f"not a readable netCDF file ({size} bytes; truncated or another "
-                          f"format?): {exc}", file=str(path)) from None
+        what = "empty" if size == 0 else f"{size} bytes: truncated, or another format?"
+        raise SchemaError(f"not a readable netCDF file ({what}): "
+                          f"{' '.join(str(exc).split())}", file=str(path)) from None
 
 
 def fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
@@ -161,7 +166,7 @@ def fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
 def _open_one(path: Path, chunks: Any) -> xr.Dataset:
     import xarray as xr  # noqa: PLC0415
 
-    _check_netcdf(path)
+    check_netcdf(path)
     try:
         ds = xr.open_dataset(path, engine=ENGINE, chunks=chunks, mask_and_scale=UNMASKED,
                              decode_times=False)
@@ -204,8 +209,10 @@ def open_file(target: Path, chunks: Any = None, *, partial: bool = False) -> xr.
 
 
 def _open_for_validation(path: Path) -> xr.Dataset:
+    # a finished file without dask (lazily indexed: each block read when checked, whatever
+    # the file's chunking); the parts of an unfinished run with dask (one chunk per part)
     target, partial = resolve_path(path)
-    ds = open_file(target, {}, partial=partial)
+    ds = open_file(target, {} if partial else None, partial=partial)
     ds.encoding.setdefault("source", str(target))
     return ds
 
@@ -339,8 +346,7 @@ def _values(da: xr.DataArray) -> np.ndarray:
     return np.asarray(da.values)
 
 
-def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | None,
-                      full: bool) -> None:
+def _check_time(ds: xr.Dataset, file: str | None) -> None:
     t = _values(ds["time"])
     if not np.all(np.isfinite(t)):
         k = int(np.flatnonzero(~np.isfinite(t))[0])
@@ -351,6 +357,11 @@ def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | Non
         what = "duplicated" if dt[k] == 0 else "decreasing"
         raise SchemaError(f"time is {what} at index {k + 1} ({t[k]} then {t[k + 1]}); it must "
                           f"be strictly increasing", file=file, variable="time")
+
+
+def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | None,
+                      full: bool) -> None:
+    _check_time(ds, file)
     n = ds.sizes["particle"]
     if not np.array_equal(_values(ds["particle"]), np.arange(n)):
         raise SchemaError(f"particle must be 0..{n - 1}", file=file, variable="particle")
@@ -386,10 +397,14 @@ def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | Non
 
 
 def _time_chunk(ds: xr.Dataset) -> int:
-    """Frames per chunk: the dask chunks, else the on-disk chunks of ``x``, else all frames."""
-    chunks = ds.chunks.get("time") if ds.chunks else None
+    """Frames per chunk: the dask chunks of ``x``, else its on-disk chunks, else all frames.
+
+    Per variable: a file whose variables are chunked differently along time (re-saved by
+    another tool) is valid, and ``Dataset.chunks`` would refuse it.
+    """
+    chunks = ds["x"].chunks if "x" in ds.variables else None
     if chunks:
-        return max(int(chunks[0]), 1)
+        return max(int(chunks[0][0]), 1)
     disk = ds["x"].encoding.get("chunksizes") if "x" in ds.variables else None
     if disk:
         return max(int(disk[0]), 1)
@@ -460,10 +475,12 @@ def _check_raw_block(blk: xr.Dataset, offset: int, n: int, file: str | None) -> 
 
 
 def _check_measures_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | None) -> None:
-    t = _values(ds["time"])
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise SchemaError("time must be finite and strictly increasing", file=file,
-                          variable="time")
+    listed = [n for n in str(ds.attrs.get("grandata_measures", "")).split(",") if n]
+    for name in listed:
+        if name not in ds.variables:
+            raise SchemaError("listed in the global attribute 'grandata_measures' but missing",
+                              file=file, variable=name)
+    _check_time(ds, file)
     for name, spec in schema["variables"].items():
         if name not in ds.variables or name == "time":
             continue

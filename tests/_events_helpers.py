@@ -155,5 +155,6 @@ def synthetic_dataset(n: int = 6000, seed: int = 0, n_slips: int = 6) -> xr.Data
         if k != "v_x":
             vu[-1] = np.nan
         ds[f"nme_uc_{k}"] = ("time", vu, {"units": "1", "long_name": f"NME of {k} (UC)", "path": "uc"})
-    ds.attrs.update({"Conventions": "CF-1.11", "grandata_schema": "grandata-measures 1.0", "dt": 0.02, "output_every": 10})
+    ds.attrs.update({"Conventions": "CF-1.11", "grandata_schema": "grandata-measures 1.0", "dt": 0.02, "output_every": 10,
+                     "history": "tests/_events_helpers.py: synthetic_dataset"})
     return ds

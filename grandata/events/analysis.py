@@ -249,7 +249,9 @@ def analyze_file(src: Any, dst: Any, params: EventParams | None = None, *,
     """The events stage on files: NME.nc -> EVENTS.nc (what ``grandata events`` runs).
 
     ``params`` are the analysis' parameters (a scene's ``[events]``); ``tag`` is applied to
-    the dataset just before it is written (atomically, never over the input).
+    the dataset just before it is written (atomically, never over the input). The input is
+    validated in full first (:func:`grandata.io.load_dataset` with ``stage="nme"``): a
+    measures file is refused saying that it is one.
     """
     from pathlib import Path
 
@@ -260,9 +262,11 @@ def analyze_file(src: Any, dst: Any, params: EventParams | None = None, *,
         raise ValueError(f"{dst}: the output must not be the input file")
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")
-    ds = load_dataset(src)
-    result = analyze(ds, params=params)
-    out = result.to_dataset(ds)
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
+    from grandata.io.atomic import output_lock
+
+    ds = load_dataset(src, stage="nme")  # validated in full: an NME file (or an events file)
+    with output_lock(dst):
+        result = analyze(ds, params=params)
+        out = result.to_dataset(ds)
+        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
     return result

@@ -276,8 +276,25 @@ class EventAnalysis:
         The scans are rebuilt from the stored events and the NME variables, so figures
         and tables can be made from the file alone.
         """
+        from grandata.schema import SchemaError
+
+        src = ds.encoding.get("source")
         if "slip_start" not in ds or "events_keys" not in ds.attrs:
-            raise ValueError("ds: not an events dataset (no 'slip_start' variable / 'events_keys' attribute)")
+            raise SchemaError("not an events dataset (no 'slip_start' variable / 'events_keys' "
+                              "attribute); grandata events NME.nc -o EVENTS.nc writes one",
+                              file=src or "ds")
+        try:
+            _check_tables(ds)
+            return cls._read(ds)
+        except (KeyError, ValueError, IndexError, TypeError) as exc:
+            if isinstance(exc, SchemaError):
+                raise
+            what = (f"missing variable or attribute {exc.args[0]!r}" if isinstance(exc, KeyError)
+                    else " ".join(str(exc).split()))
+            raise SchemaError(f"not a complete events file: {what}", file=src or "ds") from None
+
+    @classmethod
+    def _read(cls, ds: xr.Dataset) -> EventAnalysis:
         time = ds["time"].values if "time" in ds.coords else None
         sl = make_table(ds["slip_start"].values, ds["slip_end"].values, time, extra={
             "trigger": ds["slip_trigger"].values.astype(np.int64),
@@ -317,6 +334,37 @@ class EventAnalysis:
             vx[k] = ds[f"{k}_slip_vx"].values
             tem[k] = ds[f"{k}_slip_Te_m"].values
         return cls(sl, scans, Te_c, rates, events, ta, vx, tem, params, ds)
+
+
+def _check_tables(ds: xr.Dataset) -> None:
+    """Raise ValueError where the event tables of an events file do not hold together:
+    sample indices outside the series or an interval ending before it starts, a threshold
+    index outside the scan, a class code that is not one."""
+    n = ds.sizes.get("time", 0)
+
+    def interval(a: str, b: str) -> None:
+        s, e = np.asarray(ds[a].values), np.asarray(ds[b].values)
+        if s.dtype.kind not in "iu" or e.dtype.kind not in "iu":
+            raise ValueError(f"variable {a!r} / {b!r}: sample indices must be integers, got "
+                             f"{s.dtype} / {e.dtype}")
+        bad = (s < 0) | (e >= n) | (e < s)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"variable {a!r} / {b!r}: interval {s[k]}..{e[k]} (entry {k}) is "
+                             f"not inside the {n} samples")
+
+    interval("slip_start", "slip_end")
+    for k in str(ds.attrs["events_keys"]).split():
+        interval(f"{k}_event_start", f"{k}_event_end")
+        interval(f"{k}_scan_start", f"{k}_scan_end")
+        idx = np.asarray(ds[f"{k}_scan_Te_index"].values)
+        nth = ds.sizes[naming.te_dim(k)]
+        if idx.dtype.kind not in "iu" or (idx.size and (idx.min() < 0 or idx.max() >= nth)):
+            raise ValueError(f"variable '{k}_scan_Te_index': threshold indices must lie in "
+                             f"0..{nth - 1}")
+        cls_ = np.asarray(ds[f"{k}_event_class"].values)
+        if cls_.size and (cls_.dtype.kind not in "iu" or not np.isin(cls_, np.arange(len(CLASSES))).all()):
+            raise ValueError(f"variable '{k}_event_class': codes must be among 0..{len(CLASSES) - 1}")
 
 
 def strip_events(ds: xr.Dataset) -> xr.Dataset:

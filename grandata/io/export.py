@@ -161,40 +161,33 @@ def export_run(run: str | os.PathLike | Any, out: str | os.PathLike, fmt: str, *
 
     if fmt not in FORMATS:
         raise ValueError(f"unknown export format {fmt!r}; choose among {', '.join(FORMATS)}")
-    ds = open_run(run) if isinstance(run, (str, os.PathLike)) else run
-    if ds.attrs.get("grandata_schema", "").split(" ")[0] != "grandata-raw":
-        raise ValueError(f"{ds.encoding.get('source', 'dataset')}: not a raw run "
-                         f"(grandata_schema = {ds.attrs.get('grandata_schema')!r}); export "
-                         f"reads run.nc files")
+    from contextlib import ExitStack
+
+    from grandata.io.atomic import atomic_output
+    from grandata.io.inputs import check_stage
+    from grandata.schema import validate
+
+    ds = open_run(run, stage="raw") if isinstance(run, (str, os.PathLike)) else run
+    src = ds.encoding.get("source")
+    check_stage(ds, "raw", src)
     sel = frames if isinstance(frames, range) else parse_frames(frames, ds.sizes["time"])
+    if len(sel):
+        # every frame exported is checked first (the contacts, finite positions, ...)
+        validate(ds.isel(time=slice(sel.start, sel.stop, sel.step)), full=True, kind="raw")
     out = Path(out)
     targets = [out] + ([contacts_path(out)] if fmt == "lammps-dump" else [])
-    src = ds.encoding.get("source")
-    for t in targets:
-        if src and Path(src).resolve() == t.resolve():
-            raise FileExistsError(f"{t}: is the input run; grandata never overwrites an input")
-        if t.exists() and not overwrite:
-            raise FileExistsError(f"{t}: exists (use --force to replace it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmps = [t.with_name(t.name + ".tmp") for t in targets]
     writer = {"extxyz": _write_extxyz, "lammps-dump": _write_lammps,
               "amber-nc": _write_amber}[fmt]
     from grandata.progress import tqdm
 
     bar = tqdm(total=len(sel), unit="frame", desc=f"export {fmt}", disable=not progress,
                mininterval=0.5)
-    try:
+    with ExitStack() as stack, bar:
+        # each output locked, written to a unique temporary name, renamed when all are done
+        tmps = [stack.enter_context(atomic_output(t, overwrite=overwrite,
+                                                  inputs=[src] if src else []))
+                for t in targets]
         writer(ds, sel, tmps, bar.update)
-        from grandata.io.atomic import atomic_replace
-
-        for tmp, t in zip(tmps, targets):
-            atomic_replace(tmp, t)
-    except BaseException:
-        for tmp in tmps:
-            tmp.unlink(missing_ok=True)
-        raise
-    finally:
-        bar.close()
     return targets
 
 

@@ -28,7 +28,7 @@ from grandata.schema import validate as _validate
 __all__ = ["open_run", "load_dataset", "write_dataset", "default_encoding"]
 
 def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = None, *,
-             validate: bool | str = "sample") -> xr.Dataset:
+             validate: bool | str = "sample", stage: str | None = None) -> xr.Dataset:
     """Open a grandata netCDF file lazily.
 
     Parameters
@@ -42,6 +42,9 @@ def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = N
         ``"sample"`` (default): metadata and a sample of frames; ``"full"``: every frame;
         ``False``: nothing. Sample validation reads frames through the netCDF backend, not
         through dask, so the returned dataset has not been computed.
+    stage
+        ``"raw"``: refuse a file of another stage, saying what it is
+        (:func:`grandata.io.inputs.check_stage`); what the measures and export read.
 
     Returns
     -------
@@ -57,6 +60,10 @@ def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = N
         xchunks = dict(chunks)
     ds = open_file(target, xchunks, partial=partial)
     ds.encoding.setdefault("source", str(target))
+    if stage is not None:
+        from grandata.io.inputs import check_stage
+
+        check_stage(ds, stage, target)
     if validate == "full":
         _validate(ds, full=True)
     elif validate:
@@ -64,20 +71,20 @@ def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = N
     return ds
 
 
-def load_dataset(path: str | os.PathLike) -> xr.Dataset:
+def load_dataset(path: str | os.PathLike, stage: str | None = None) -> xr.Dataset:
     """Read a whole (small) grandata file into memory and close it: measures, NME, events.
 
     The one way the later stages open their inputs; raw runs, which do not fit in memory,
     are opened lazily with :func:`open_run`. ``ds.encoding["source"]`` names the file, so
-    :func:`write_dataset` refuses to write over it.
+    :func:`write_dataset` refuses to write over it. A folder, an empty, truncated or
+    non-netCDF file raises :class:`~grandata.schema.SchemaError` saying so.
+
+    ``stage`` (``"measures"``, ``"nme"``, ``"events"``): also validate the file in full and
+    check that it is the input of that stage (:func:`grandata.io.inputs.read_input`).
     """
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"{p}: no such file")
-    with xr.open_dataset(p, engine=ENGINE) as src:
-        ds = src.load()
-    ds.encoding["source"] = str(p)
-    return ds
+    from grandata.io.inputs import read_file, read_input
+
+    return read_input(path, stage) if stage is not None else read_file(path)
 
 
 def _validate_sample(target: Path, lazy: xr.Dataset, partial: bool) -> None:

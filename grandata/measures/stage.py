@@ -70,6 +70,9 @@ def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
     ----------
     src, dst
         The raw run (or an unfinished run's ``RUN.nc``) and the measures file to write.
+        A file of another stage is refused saying what it is; a fault in a frame (bad
+        contacts, NaN positions) raises :class:`~grandata.schema.SchemaError` naming the
+        file and the frame. ``dst`` is locked while the measures are computed.
     names
         Measures (default: :data:`grandata.measures.DEFAULT_MEASURES`).
     chunks
@@ -103,17 +106,25 @@ def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
         raise ValueError(f"workers: must be >= 1, got {workers}")
     if dst.exists() and src.exists() and dst.resolve() == src.resolve():
         raise ValueError(f"{dst}: the output must not be the input file")
-    bound_chunk_cache(chunk_cache_mb)
-    ds = open_run(src)
-    if chunks is None:
-        chunks = auto_chunk_frames(ds, names)
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")
-    dst.parent.mkdir(parents=True, exist_ok=True)
+    bound_chunk_cache(chunk_cache_mb)
+    ds = open_run(src, stage="raw")  # a raw run; metadata and a sample of frames checked
+    if chunks is None:
+        chunks = auto_chunk_frames(ds, names)
     config: dict[str, object] = {"scheduler": "threads"}
     if workers:
         config["num_workers"] = workers
-    with dask.config.set(config):
-        measures = evaluate(ds, names, chunks=chunks, progress=progress)
-    write_dataset(tag(measures) if tag is not None else measures, dst, overwrite=overwrite)
+    from grandata.io.atomic import output_lock
+    from grandata.schema import SchemaError
+
+    with output_lock(dst), dask.config.set(config):
+        try:
+            # every chunk read is checked by the kernels (contacts, finite positions)
+            measures = evaluate(ds, names, chunks=chunks, progress=progress)
+        except ValueError as exc:
+            if isinstance(exc, SchemaError) or str(src) in str(exc):
+                raise
+            raise SchemaError(" ".join(str(exc).split()), file=str(src)) from exc
+        write_dataset(tag(measures) if tag is not None else measures, dst, overwrite=overwrite)
     return measures

@@ -205,7 +205,9 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     Parameters
     ----------
     src, dst
-        Measures file in, NME file out (never the input; atomic write).
+        Measures file in (validated in full before anything is computed:
+        :func:`grandata.io.load_dataset` with ``stage="measures"``), NME file out (never
+        the input; atomic write).
     models
         ``{measure: ModelTable or spec}`` (a scene's ``[models.*]``, typed by
         :func:`grandata.config.load_config`); default the paper's presets for the measures
@@ -240,8 +242,8 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     if dst.exists() and dst.resolve() == src.resolve():
         raise ValueError(f"{dst}: the output must not be the input")
     if dst.exists() and not overwrite:
-        raise FileExistsError(f"{dst} exists (use --force to replace it)")
-    ds = load_dataset(src)
+        raise FileExistsError(f"{dst}: exists (use --force to replace it)")
+    ds = load_dataset(src, stage="measures")  # validated in full: a measures file or later
     tables = dict(models or {})
     specs = {m: getattr(t, "spec", t) for m, t in tables.items()} or dict(default_specs(ds))
     per = {m: tuple(t.paths) for m, t in tables.items() if hasattr(t, "paths")}
@@ -264,10 +266,13 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
         stick = _stick_from_v_x(ds, dict(rule or {}))
     from grandata.progress import tqdm
 
+    from grandata.io.atomic import output_lock
+
     jobs = [(m, p) for m in specs for p in _PATHS if p in per[m]]
     out = ds
-    for m, p in tqdm(jobs, desc="models", unit="model", disable=not progress):
-        out = run_dataset(out, {m: specs[m]}, paths={m: (p,)}, stick=stick,
-                          uc_max_fit_samples=uc_max_fit_samples)
-    write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
+    with output_lock(dst):  # a second models run into dst is refused before it computes
+        for m, p in tqdm(jobs, desc="models", unit="model", disable=not progress):
+            out = run_dataset(out, {m: specs[m]}, paths={m: (p,)}, stick=stick,
+                              uc_max_fit_samples=uc_max_fit_samples)
+        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
     return out, [str(v) for v in out.data_vars if v not in ds.data_vars]

@@ -1,0 +1,146 @@
+"""The input of each stage, checked before anything is computed: :func:`read_input`.
+
+A grandata file belongs to a stage of the flow (:data:`STAGES`): a raw run (schema
+``grandata-raw``), or a file of the ``grandata-measures`` schema holding the measures, then
+the models' NME (``nme_*``), then the event analysis (``events_keys``, ``slip_*``, ...).
+Every stage reads its input through :func:`read_input` (the raw run through
+:func:`grandata.io.open_run` with ``stage="raw"``), which
+
+1. opens it (a missing file, a folder, an empty, truncated or non-netCDF file is a
+   :class:`~grandata.schema.SchemaError` saying so);
+2. validates it against its schema in full (:func:`grandata.schema.validate`: the dtype,
+   dims, units and values of every variable, e.g. a duplicated time or a float32 ``v_x``);
+3. checks that it is a file of the stage asked for, or of a later one (:func:`check_stage`):
+   ``grandata events`` given a measures file says that it is one and which verb makes what it
+   needs, instead of failing on a missing variable.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from grandata import naming
+from grandata.schema import ENGINE, SchemaError, check_netcdf, schema_kind, validate
+
+__all__ = ["STAGES", "stage_of", "check_stage", "read_input", "read_file"]
+
+#: the stages of the flow whose files grandata reads, in order
+STAGES = ("raw", "measures", "nme", "events")
+_WHAT = {"raw": "a raw run", "measures": "a measures file", "nme": "an NME file",
+         "events": "an events file"}
+#: the verb that makes the next stage's file from one of this stage
+_NEXT = {"raw": "grandata measures {f} -o MEASURES.nc", "measures": "grandata models {f} -o NME.nc",
+         "nme": "grandata events {f} -o EVENTS.nc"}
+
+
+def stage_of(ds: xr.Dataset, file: str | None = None) -> str:
+    """The stage a grandata dataset belongs to (``"raw"``, ``"measures"``, ``"nme"``,
+    ``"events"``), from its schema and the variables the later stages add."""
+    if schema_kind(ds, file) == "raw":
+        return "raw"
+    if "events_keys" in ds.attrs:
+        return "events"
+    if naming.nme_keys(ds.data_vars):
+        return "nme"
+    return "measures"
+
+
+def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = None) -> str:
+    """Raise SchemaError unless ``ds`` is a file of ``stage`` or of a later stage.
+
+    Also checks what the stage's readers rely on beyond the schema: the NME variables of an
+    NME file are 1-D float series along ``time`` and never infinite (NaN is "unknown"), and an
+    events file names its keys. Returns the dataset's own stage.
+    """
+    if stage not in STAGES:
+        raise ValueError(f"stage: one of {STAGES}, got {stage!r}")
+    file = None if file is None else str(file)
+    have = stage_of(ds, file)
+    tag = ds.attrs.get("grandata_schema")
+    if stage == "raw" and have != "raw":
+        raise SchemaError(f"is {_WHAT[have]} ({tag}), not a raw run: this step reads a run "
+                          f"written by grandata simulate or grandata ingest", file=file)
+    if STAGES.index(have) < STAGES.index(stage):
+        steps = STAGES[STAGES.index(have):STAGES.index(stage)]
+        chain = " then ".join(_NEXT[st].format(f=(file or "FILE") if k == 0 else
+                                               {"measures": "MEASURES.nc", "nme": "NME.nc"}[st])
+                              for k, st in enumerate(steps))
+        raise SchemaError(f"is {_WHAT[have]} ({tag}), not {_WHAT[stage]}: make one first "
+                          f"with {chain}", file=file)
+    if STAGES.index(stage) >= STAGES.index("nme"):
+        for key in naming.nme_keys(ds.data_vars):
+            var = ds[f"nme_{key}"]
+            if var.dims != ("time",) or var.dtype.kind != "f":
+                raise SchemaError(f"must be a float series along time, got dims {var.dims} "
+                                  f"and dtype {var.dtype}", file=file, variable=f"nme_{key}")
+            v = np.asarray(var.values)
+            if np.isinf(v).any():
+                k = int(np.flatnonzero(np.isinf(v))[0])
+                raise SchemaError(f"infinite at time index {k} (an NME is finite, or NaN where "
+                                  f"unknown)", file=file, variable=f"nme_{key}")
+    if stage == "events":
+        keys = str(ds.attrs.get("events_keys", "")).split()
+        missing = [k for k in keys if f"nme_{k}" not in ds.variables]
+        if not keys or missing:
+            raise SchemaError(f"the event analysis names NME key(s) {missing or keys} that "
+                              f"the file does not hold", file=file,
+                              variable="attribute events_keys")
+    return have
+
+
+def read_input(path: str | os.PathLike, stage: str) -> xr.Dataset:
+    """Read the whole input file of a stage into memory, checked (see the module's notes).
+
+    Parameters
+    ----------
+    path
+        A measures, NME or events file (raw runs do not fit in memory: open them with
+        :func:`grandata.io.open_run`, whose ``stage="raw"`` does the same checks lazily).
+    stage
+        What the caller reads: ``"measures"``, ``"nme"`` or ``"events"``.
+
+    Returns
+    -------
+    xarray.Dataset
+        In memory; ``ds.encoding["source"]`` names the file.
+
+    Raises
+    ------
+    SchemaError
+        Naming the file, the variable and the fault (and, for a file of another stage, what
+        it is and which verb makes the input needed).
+    FileNotFoundError
+        If ``path`` does not exist.
+    """
+    if stage == "raw":
+        raise ValueError("read_input: a raw run is opened lazily, with "
+                         "grandata.io.open_run(path, stage='raw')")
+    ds = read_file(path)
+    check_stage(ds, stage, path)
+    validate(ds, full=True)
+    return ds
+
+
+def read_file(path: str | os.PathLike) -> xr.Dataset:
+    """Read a whole grandata file into memory (``grandata.io.load_dataset`` without a stage).
+
+    A folder, a missing, empty, truncated or non-netCDF file raises saying so
+    (:class:`~grandata.schema.SchemaError`, ``FileNotFoundError``).
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise SchemaError("is a folder, not a netCDF file", file=str(p))
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: no such file")
+    check_netcdf(p)
+    try:
+        with xr.open_dataset(p, engine=ENGINE) as src:
+            ds = src.load()
+    except (OSError, ValueError, RuntimeError, KeyError, TypeError, IndexError) as exc:
+        raise SchemaError(f"cannot be read ({' '.join(str(exc).split())}); truncated, or "
+                          f"not written by grandata?", file=str(p)) from None
+    ds.encoding["source"] = str(p)
+    return ds
