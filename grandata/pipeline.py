@@ -270,7 +270,8 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
         from grandata.report.build import build_report
 
         html = build_report(run_path, last, out / "report", timings=results,
-                            options=p.report, scene_path=p.scene_path, progress=not quiet)
+                            options=p.report, scene_path=p.scene_path, progress=not quiet,
+                            overwrite=True)  # the pipeline's own report, redone every run
         results.append(StageResult("report", html, False, time.perf_counter() - t0))
         _say(f"[report] {html}", quiet)
     _write_manifest(out, p, results)

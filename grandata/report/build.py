@@ -195,7 +195,8 @@ def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int
 def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.PathLike,
                  out_dir: str | os.PathLike, *, timings: Sequence[Any] = (),
                  options: ReportOptions | Mapping[str, Any] | None = None,
-                 scene_path: str | os.PathLike | None = None, progress: bool = False) -> Path:
+                 scene_path: str | os.PathLike | None = None, progress: bool = False,
+                 overwrite: bool = False) -> Path:
     """Write ``out_dir/report.html`` for an analysed run (EVENTS.nc, or NME.nc).
 
     Parameters
@@ -210,6 +211,9 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         :class:`grandata.pipeline.StageResult` of each stage, shown as a table.
     progress
         Show a progress bar while the figures are saved.
+    overwrite
+        Replace an existing report (``--force``); else an existing ``report.html`` raises
+        ``FileExistsError``.
     options
         The scene's ``[report]`` table (:class:`grandata.report.options.ReportOptions`, or
         a mapping of its keys; ``frame``: snapshot frame for fig. 1a).
@@ -226,13 +230,16 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
 
     if not isinstance(options, ReportOptions):
         options = ReportOptions.from_mapping(options or {})
-    ds = load_dataset(analysed_path)
+    html = Path(out_dir) / "report.html"
+    if html.exists() and not overwrite:  # before any work
+        raise FileExistsError(f"{html}: exists (use --force to replace it)")
+    ds = load_dataset(analysed_path, stage="events")  # validated in full: an events file
     an = EventAnalysis.from_dataset(ds)
     raw = None
     if run_path is not None and Path(run_path).exists():
         from grandata.io import open_run
 
-        raw = open_run(run_path)
+        raw = open_run(run_path, stage="raw")
     sections: list[Section] = []
 
     head = headline_table(an, ds)
@@ -291,7 +298,8 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         sections.append(Section("Timings", tables={"Wall time of each stage": tt}))
     title = "grandata report"
     sub = f"Scene {scene_path}." if scene_path else ""
-    return write_report(out_dir, title, sections, subtitle=sub, progress=progress)
+    return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
+                        overwrite=overwrite)
 
 
 _CAPTIONS = {

@@ -3,19 +3,70 @@
 The report is a folder: ``report.html`` plus ``figures/*.png``; it opens from disk in any
 browser, without a server. Nothing in it is typed in by hand except the paper's own numbers,
 which are labelled as such next to ours.
+
+Every string that reaches the page comes from the data (variable names of the input file,
+attributes, numbers) and passes through one helper, :func:`element`, which escapes text and
+attribute values (``&``, ``<``, ``>``, ``"`` and ``'``) and double-quotes attributes; the page
+is built only from its :class:`Markup`. Figure files are named by :func:`figure_file` (safe
+characters only, whatever the figure's key), so a variable named ``nme_a' onerror='...``
+is text on the page and never markup or script. The page and its figures are written
+through :func:`grandata.io.atomic.atomic_output` (unique temporary names, then renamed):
+a report on disk is complete, and a failed one (a full disk) leaves the old one.
 """
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import html
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import pandas as pd
 
-__all__ = ["Section", "write_report"]
+__all__ = ["Section", "write_report", "Markup", "element", "escape", "figure_file"]
+
+
+class Markup(str):
+    """A piece of HTML that is safe to put on the page as is (built by :func:`element`)."""
+
+
+def escape(value: object) -> Markup:
+    """``value`` as text for the page, in element content or in a quoted attribute value."""
+    if isinstance(value, Markup):
+        return value
+    return Markup(html.escape(str(value), quote=True))
+
+
+def element(tag: str, *children: object, **attrs: object) -> Markup:
+    """``<tag attr="value">children</tag>``: every child that is not :class:`Markup`, and
+    every attribute value, escaped. Attribute names are Python keywords (``class_`` gives
+    ``class``); ``None`` leaves an attribute out. Void tags (``img``, ``meta``) get no
+    closing tag."""
+    if not re.fullmatch(r"[a-z][a-z0-9]*", tag):
+        raise ValueError(f"element: bad tag name {tag!r}")
+    parts = [tag]
+    for name, val in attrs.items():
+        name = name.rstrip("_").replace("_", "-")
+        if not re.fullmatch(r"[a-z][a-z0-9-]*", name) or name.startswith("on"):
+            raise ValueError(f"element: attribute {name!r} is not allowed")
+        if val is not None:
+            parts.append(f'{name}="{escape(val)}"')
+    body = "".join(escape(c) for c in children)
+    if tag in ("img", "meta", "br", "hr"):
+        return Markup(f"<{' '.join(parts)}>")
+    return Markup(f"<{' '.join(parts)}>{body}</{tag}>")
+
+
+def figure_file(stem: str) -> str:
+    """The PNG name of a figure: its key in safe characters (``[A-Za-z0-9._-]``, at most 80),
+    with a short hash of the key when anything had to be replaced (names stay unique)."""
+    safe = re.sub(r"[^A-Za-z0-9._-]", "_", str(stem))[:80].lstrip(".") or "figure"
+    if safe != stem:
+        safe += "-" + hashlib.sha256(str(stem).encode("utf-8", "surrogatepass")).hexdigest()[:8]
+    return safe + ".png"
 
 
 @dataclass
@@ -99,58 +150,88 @@ def human(name: object) -> str:
     return HEADERS.get(text, text.replace("_", " "))
 
 
-def _table_html(caption: str, df: pd.DataFrame) -> str:
+def _table_html(caption: str, df: pd.DataFrame) -> Markup:
     # human headers; the index name goes into the header row's first cell (pandas puts it
     # on a row of its own otherwise: the "stray index row")
     df = df.rename(columns=human)
     df.columns.name = human(df.index.name) if df.index.name is not None else None
     df.index.name = None
-    body = df.to_html(index=True, escape=True, na_rep="—", float_format=lambda v: f"{v:.4g}",
-                      border=0)
-    return f"<div class='table'><p><b>{html.escape(caption)}</b></p>{body}</div>"
+    df = df.rename(index=str)
+    # pandas escapes every cell, index and header (escape=True); its own markup is fixed
+    body = Markup(df.to_html(index=True, escape=True, na_rep="—",
+                             float_format=lambda v: f"{v:.4g}", border=0))
+    return element("div", element("p", element("b", caption)), body, class_="table")
 
 
 def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Section], *,
-                 subtitle: str = "", dpi: int = 110, progress: bool = False) -> Path:
-    """Write ``out_dir/report.html`` and its figures; return the HTML path.
+                 subtitle: str = "", dpi: int = 110, progress: bool = False,
+                 overwrite: bool = False) -> Path:
+    """Write ``out_dir/report.html`` and ``out_dir/figures/``; return the HTML path.
 
-    The HTML is written to a temporary name and renamed, so a report on disk is complete.
-    Figures are closed after saving.
+    Both are written to unique temporary names and renamed into place once both are
+    complete (:func:`grandata.io.atomic.atomic_output`, which also locks them): a report on
+    disk is complete, a failed one leaves the previous one (or nothing). An existing
+    report is replaced only with ``overwrite`` (``--force``). Figures are closed after
+    saving.
     """
+    from contextlib import ExitStack
+
     import matplotlib.pyplot as plt
+    from grandata.io.atomic import atomic_output, write_errors
     from grandata.progress import tqdm
 
+    out = Path(out_dir)
+    path = out / "report.html"
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path}: exists (use --force to replace it)")
+    created = not out.exists()
+    with write_errors(out):
+        out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=sum(len(s.figures) for s in sections), desc="report", unit="figure",
                disable=not progress)
-    out = Path(out_dir)
-    figdir = out / "figures"
-    figdir.mkdir(parents=True, exist_ok=True)
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
-             f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
-             f"<h1>{html.escape(title)}</h1>"]
+    try:
+        with ExitStack() as stack:
+            figdir = stack.enter_context(atomic_output(out / "figures", folder=True,
+                                                       overwrite=True))
+            tmp = stack.enter_context(atomic_output(path, overwrite=overwrite))
+            page = _page(title, subtitle, sections, figdir, dpi, bar, plt)
+            tmp.write_text(page, encoding="utf-8")
+    except BaseException:
+        if created:
+            import shutil
+
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+    finally:
+        bar.close()
+    return path
+
+
+def _page(title: str, subtitle: str, sections: Sequence[Section], figdir: Path, dpi: int,
+          bar: Any, plt: Any) -> str:
+    """The HTML of the page; saves each figure into ``figdir`` on the way."""
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    parts.append(f"<p>{html.escape(subtitle)} <i>Generated {stamp} by grandata.</i></p>")
-    parts.append("<ul>" + "".join(f"<li><a href='#s{k}'>{html.escape(s.title)}</a></li>"
-                                  for k, s in enumerate(sections)) + "</ul>")
+    head = element("head", element("meta", charset="utf-8"), element("title", title),
+                   element("style", Markup(_CSS)))
+    body: list[Markup] = [element("h1", title),
+                          element("p", f"{subtitle} ", element("i", f"Generated {stamp} by grandata.")),
+                          element("ul", *(element("li", element("a", s.title, href=f"#s{k}"))
+                                          for k, s in enumerate(sections)))]
+    used: set[str] = set()
     for k, sec in enumerate(sections):
-        parts.append(f"<h2 id='s{k}'>{html.escape(sec.title)}</h2>")
-        parts += [f"<p>{html.escape(t)}</p>" for t in sec.text]
-        parts += [f"<div class='note'>{html.escape(n)}</div>" for n in sec.notes]
-        for cap, df in sec.tables.items():
-            parts.append(_table_html(cap, df))
+        body.append(element("h2", sec.title, id=f"s{k}"))
+        body += [element("p", t) for t in sec.text]
+        body += [element("div", n, class_="note") for n in sec.notes]
+        body += [_table_html(cap, df) for cap, df in sec.tables.items()]
         for stem, fig in sec.figures.items():
-            png = figdir / f"{stem}.png"
-            fig.savefig(png, dpi=dpi, bbox_inches="tight")
+            name = figure_file(stem)
+            while name in used:  # two keys that differ only in unsafe characters
+                name = name[:-4] + "_.png"
+            used.add(name)
+            fig.savefig(figdir / name, dpi=dpi, bbox_inches="tight")
             plt.close(fig)
             bar.update()
-            cap = sec.captions.get(stem, stem)
-            parts.append(f"<figure><img src='figures/{png.name}' alt='{html.escape(stem)}'>"
-                         f"<figcaption>{html.escape(cap)}</figcaption></figure>")
-    bar.close()
-    parts.append(_IMAGE_CHECK)
-    parts.append("</body></html>")
-    path = out / "report.html"
-    tmp = out / "report.html.tmp"
-    tmp.write_text("\n".join(parts), encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+            body.append(element("figure", element("img", src=f"figures/{name}", alt=stem),
+                                element("figcaption", sec.captions.get(stem, stem))))
+    body.append(Markup(_IMAGE_CHECK))
+    return "<!DOCTYPE html>\n" + element("html", head, element("body", *body), lang="en")
