@@ -27,7 +27,7 @@ from grandata.regime import StickWindows
 
 from grandata import naming
 
-from .dlm import as_spec, run
+from .dlm import as_spec, check_samples, run
 from .results import ModelResults
 from .spec import ModelSpec, ResolvedSpec, preset
 from .uc import DEFAULT_MAX_FIT_SAMPLES, run_uc
@@ -173,6 +173,8 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
         da = measures[name]
         if da.ndim != 1:
             raise ValueError(f"run_dataset: {name} must be one-dimensional (time), got dims {da.dims}")
+        src = measures.encoding.get("source")
+        check_samples(np.asarray(da.values, dtype=float), f"{src}: {name}" if src else name)
         da = da.load() if hasattr(da, "load") else da
         base = spec.spec if isinstance(spec, ResolvedSpec) else spec
         for path in (p for p in _PATHS if p in mpaths):

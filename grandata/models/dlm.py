@@ -66,6 +66,29 @@ def as_series(y: Any, name: str = "y") -> tuple[np.ndarray, xr.DataArray | None]
     return arr, da
 
 
+def check_samples(x: np.ndarray, name: str, n_nonpos: int = 0, *, strict: bool = True) -> bool:
+    """Whether the series the filter sees has at least 2 finite samples; say it if not.
+
+    A forecast needs a sample to start from and one to compare with: an empty, all-NaN or
+    length-1 series gives no NME at all (only NaN). ``strict`` raises ``ValueError`` then
+    (the statsmodels path, and :func:`~grandata.models.run_dataset`, which models the
+    measures of a file); otherwise a ``UserWarning`` says so and the caller goes on
+    (:func:`run` returns its all-NaN result, as for any missing sample).
+    """
+    n_ok = int(np.count_nonzero(np.isfinite(x)))
+    if n_ok >= 2:
+        return True
+    extra = f", {n_nonpos} not positive (log transform)" if n_nonpos else ""
+    msg = (f"{name}: {n_ok} finite sample(s) of {x.size}{extra}; the model needs at least 2 "
+           f"(NaN marks a missing sample), so it gives no NME")
+    if strict:
+        raise ValueError(msg)
+    import warnings
+
+    warnings.warn(msg, UserWarning, stacklevel=3)
+    return False
+
+
 def model_input(y: np.ndarray, spec: ModelSpec) -> tuple[np.ndarray, int]:
     """The series the filter sees: ``log(y)`` for ``transform="log"`` (y <= 0 -> NaN).
 
@@ -157,7 +180,8 @@ def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x"
     ----------
     y : array_like or xarray.DataArray, shape (N,)
         The measure; NaN = missing sample. A DataArray keeps its dimension, coordinates
-        and ``units``.
+        and ``units``. Fewer than 2 finite samples (an empty, all-NaN or length-1 series)
+        give an all-NaN result with a ``UserWarning`` saying so (:func:`check_samples`).
     spec : ModelSpec, ResolvedSpec, str or mapping
         The model (a preset name such as ``"v_x"``, ``"f_plr"``, ``"w2b0"``,
         ``"w2b0_loglinear"``, or a mapping of ModelSpec keys).
@@ -190,6 +214,8 @@ def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x"
     rs = s if isinstance(s, ResolvedSpec) else None
     base = rs.spec if rs is not None else s
     x, n_nonpos = model_input(arr, base)
+    check_samples(x, name or (str(da.name) if da is not None and da.name is not None else "y"),
+                  n_nonpos, strict=False)
     if rs is None:
         rs = resolve_input(x, base)
     check_identifiable(rs, name or (str(da.name) if da is not None and da.name is not None else "y"))

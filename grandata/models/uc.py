@@ -48,7 +48,7 @@ import xarray as xr
 
 from grandata import units
 
-from .dlm import as_series, as_spec, model_input, resolve_input
+from .dlm import as_series, as_spec, check_samples, model_input, resolve_input
 from .spec import ModelSpec, ResolvedSpec, scale_free_variance
 
 __all__ = ["UCFit", "uc_model", "fit_uc", "run_uc", "DEFAULT_MAX_FIT_SAMPLES"]
@@ -118,7 +118,8 @@ def _transformed(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any
     s = as_spec(spec)
     arr, da = as_series(y)
     base = s.spec if isinstance(s, ResolvedSpec) else s
-    x_dlm = model_input(arr, base)[0]
+    x_dlm, n_nonpos = model_input(arr, base)
+    check_samples(x_dlm, str(da.name) if da is not None and da.name is not None else "y", n_nonpos)
     # omega as on the DLM path (resolved on the DLM's input: raw y for the exponential trend)
     rs = s if isinstance(s, ResolvedSpec) else resolve_input(x_dlm, base)
     if base.trend == "exponential":
