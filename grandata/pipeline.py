@@ -213,7 +213,8 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
     scene_path
         The scene file (TOML).
     out_dir
-        Where the outputs go (created).
+        Where the outputs go (created). The folder is locked while the pipeline runs: a
+        second pipeline into it is refused (:class:`grandata.io.atomic.OutputBusy`).
     force
         Recompute every stage even if its output is up to date.
     quiet
@@ -221,9 +222,17 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
     frames
         Override the scene's number of output frames (quick looks, tests).
     """
+    from grandata.io.atomic import output_lock, write_errors
+
     p = plan(scene_path)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    with write_errors(out):
+        out.mkdir(parents=True, exist_ok=True)
+    with output_lock(out):  # one pipeline per folder: a second one is refused at once
+        return _run(p, out, force=force, quiet=quiet, frames=frames)
+
+
+def _run(p: Plan, out: Path, *, force: bool, quiet: bool, frames: int | None) -> list[StageResult]:
     results: list[StageResult] = []
 
     sim_params = dict(p.simulation)
@@ -284,9 +293,10 @@ def _write_manifest(out: Path, p: Plan, results: list[StageResult]) -> None:
                 "stages": [{"name": r.name, "path": str(r.path), "reused": r.reused,
                             "seconds": round(r.seconds, 3), "detail": r.detail}
                            for r in results]}
-    tmp = out / "pipeline.json.tmp"
-    tmp.write_text(json.dumps(manifest, indent=1, default=_json_default))
-    os.replace(tmp, out / "pipeline.json")
+    from grandata.io.atomic import atomic_output
+
+    with atomic_output(out / "pipeline.json", overwrite=True) as tmp:
+        tmp.write_text(json.dumps(manifest, indent=1, default=_json_default))
 
 
 def _tag(ds: xr.Dataset, fp: str, params: Mapping[str, Any], stage: str) -> xr.Dataset:
@@ -305,6 +315,10 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
 
     from grandata.sim import simulate
 
+    from grandata.sim.driver import estimate_output
+
+    _say(f"[simulate] {estimate_output(p.config.scene, frames or p.config.scene.protocol.frames).line()}",
+         quiet)
     # a run killed earlier (pipeline interrupted) left its parts and checkpoints: continue it
     # (simulate refuses if the scene differs from the one the run was started with)
     scene = p.config.scene

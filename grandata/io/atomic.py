@@ -221,7 +221,9 @@ _HELD: dict[str, list[int]] = {}  # lock file -> [fd, depth]
 
 
 def _owner() -> str:
-    cmd = " ".join([Path(sys.argv[0]).name] + sys.argv[1:]) if sys.argv else "python"
+    prog = Path(sys.argv[0]).name if sys.argv else "python"
+    prog = "grandata" if prog in ("__main__.py", "grandata") else prog
+    cmd = " ".join([prog] + sys.argv[1:])
     return " ".join(cmd.split())[:200]
 
 
