@@ -72,11 +72,10 @@ def _hint(exc: BaseException, text: str, verb: str | None) -> str:
         return "use --force to replace it"
     if isinstance(exc, FileNotFoundError) and "no such" not in low:
         return "check the path"
-    if type(exc).__name__ == "SchemaError" and "grandata validate" not in text \
-            and verb != "validate":
-        file = getattr(exc, "file", None)
-        return (f"grandata validate {file} says what else is wrong" if file
-                else "grandata validate FILE says what else is wrong")
+    if type(exc).__name__ == "SchemaError" and getattr(exc, "variable", None) \
+            and verb != "validate" and getattr(exc, "file", None):
+        # a fault in a variable: the file cannot be used as it is
+        return f"regenerate it with the verb that wrote it (grandata validate {exc.file} checks it)"
     return ""
 
 

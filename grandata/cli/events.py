@@ -95,19 +95,27 @@ def run(args: argparse.Namespace) -> int:
         out.attrs["history"] = (str(out.attrs.get("history", "")) + f"\n{stamp} {cmd}").strip()
         return out
 
+    if args.tables and (Path(args.tables) / "slips.csv").exists() and not args.force:
+        raise FileExistsError(f"{Path(args.tables) / 'slips.csv'}: exists (use --force to "
+                              f"replace the tables)")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = analyze_file(src, dst, params, overwrite=args.force, tag=tag)
     for w in caught:
         note(args, str(w.message))
     if args.tables:
+        from grandata.io.atomic import atomic_output, write_errors
+
         tdir = Path(args.tables)
-        tdir.mkdir(parents=True, exist_ok=True)
-        result.slips.to_csv(tdir / "slips.csv")
-        result.summary().to_csv(tdir / "summary.csv")
+        with write_errors(tdir):
+            tdir.mkdir(parents=True, exist_ok=True)
+        tables = {"slips.csv": result.slips, "summary.csv": result.summary()}
         for k in result.keys:
-            result.events[k].to_csv(tdir / f"events_{k}.csv")
-            result.rates[k].to_csv(tdir / f"rates_{k}.csv")
+            tables[f"events_{k}.csv"] = result.events[k]
+            tables[f"rates_{k}.csv"] = result.rates[k]
+        for name, table in tables.items():
+            with atomic_output(tdir / name, overwrite=args.force) as tmp:
+                table.to_csv(tmp)
     summary = result.summary()
     if not args.quiet:
         cols = ["Te_c", "n_events", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a"]
