@@ -134,8 +134,12 @@ def _remove(p: Path) -> None:
     try:
         if p.is_dir() and not p.is_symlink():
             shutil.rmtree(p, ignore_errors=True)
-        else:
-            p.unlink(missing_ok=True)
+            return
+        if p.is_file() and not p.is_symlink():
+            # emptied first: a library that failed to close it (HDF5 after a full disk
+            # keeps its file open) would otherwise hold its blocks until the process ends
+            os.truncate(p, 0)
+        p.unlink(missing_ok=True)
     except OSError:
         pass
 
@@ -186,6 +190,9 @@ def plain_write_error(exc: BaseException, path: str | os.PathLike) -> OutputErro
                            f"{p}: cannot be written: the disk holding {folder} is full "
                            f"({free_s} free); the partial output was removed: free some "
                            f"space or write elsewhere (-o)")
+    if code in (errno.EACCES, errno.EPERM) and free is not None and free < LOW_SPACE \
+            and os.access(folder, os.W_OK):  # netCDF says "permission denied" on a full disk
+        return plain_write_error(OSError(errno.ENOSPC, "No space left on device"), p)
     if code in (errno.EACCES, errno.EPERM):
         return OutputError(code, f"{p}: cannot be written: permission denied in {folder}; "
                                  f"write to a folder you may write to (-o), or change its "
@@ -194,9 +201,10 @@ def plain_write_error(exc: BaseException, path: str | os.PathLike) -> OutputErro
         return OutputError(code, f"{p}: cannot be written: {folder} is on a read-only file "
                                  f"system; write elsewhere (-o)")
     if netcdf:
-        return OutputError(errno.EIO, f"{p}: netCDF could not write it ({_one_line(exc)}); "
-                                      f"the disk holding {folder} has {free_s} free; the "
-                                      f"partial output was removed")
+        # a bare "HDF error" may still be the disk; another netCDF error says what it is
+        disk = f"; the disk holding {folder} has {free_s} free" if "HDF error" in str(exc) else ""
+        return OutputError(errno.EIO, f"{p}: netCDF could not write it ({_one_line(exc)})"
+                                      f"{disk}; the partial output was removed")
     return None
 
 
@@ -256,8 +264,11 @@ def _acquire(lock: Path, path: Path) -> int:
             break
         os.close(fd)
     stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
-    os.ftruncate(fd, 0)
-    os.write(fd, f"{os.getpid()} {stamp} {_owner()}\n".encode())
+    try:  # who holds it, for the message of a second writer (not needed for the lock)
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()} {stamp} {_owner()}\n".encode())
+    except OSError:
+        pass
     return fd
 
 
