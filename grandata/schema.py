@@ -34,7 +34,7 @@ if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only t
 __all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind",
            "max_contacts", "notes", "TOP_WALL_VARS", "SPRING_VARS",
            "parts_dir", "resolve_path", "open_file", "fills_to_encoding", "ENGINE", "UNMASKED",
-           "check_netcdf"]
+           "check_netcdf", "damaged"]
 
 #: raw variables that exist only when the run has a top wall (role 2) / a spring
 TOP_WALL_VARS = ("wall_x", "wall_y", "wall_vx", "wall_vy")
@@ -217,7 +217,7 @@ def _open_for_validation(path: Path) -> xr.Dataset:
     return ds
 
 
-def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,
+def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool | range = True,
              kind: str | None = None) -> xr.Dataset:
     """Check a dataset (or a file, or the parts folder of an unfinished run) against its schema.
 
@@ -228,7 +228,8 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,
         ``RUN.nc`` whose ``RUN.nc.parts/`` exists is opened as the partial run it is).
     full
         Check every frame (default). ``False`` checks metadata and a sample of frames only
-        (the first and the last chunk), which is what :func:`grandata.open_run` does.
+        (the first and the last chunk), which is what :func:`grandata.open_run` does; a
+        ``range`` of frames checks those (a raw run; what ``grandata export`` reads).
     kind
         Force the schema kind instead of reading ``grandata_schema``.
 
@@ -257,11 +258,23 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,
     kind = kind or schema_kind(ds, file)
     schema = load_schema(kind)
     _check_metadata(ds, schema, file)
-    if kind == "raw":
-        _check_raw_values(ds, schema, file, full)
-    else:
-        _check_measures_values(ds, schema, file)
+    try:
+        if kind == "raw":
+            _check_raw_values(ds, schema, file, full)
+        else:
+            _check_measures_values(ds, schema, file)
+    except (RuntimeError, OSError) as exc:
+        raise damaged(exc, file) from None
     return ds
+
+
+def damaged(exc: BaseException, file: str | os.PathLike | None) -> BaseException:
+    """The SchemaError of a file whose data netCDF/HDF5 cannot read (``exc`` if it is
+    another fault): the file is damaged (truncated or corrupted) after its header."""
+    text = " ".join(str(exc).split())
+    return exc if "NetCDF" not in text and "HDF" not in text else SchemaError(
+        f"its data cannot be read ({text}): the file is damaged (truncated or corrupted); "
+        f"write it again", file=file)
 
 
 def notes(ds: xr.Dataset) -> list[str]:
@@ -360,7 +373,7 @@ def _check_time(ds: xr.Dataset, file: str | None) -> None:
 
 
 def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | None,
-                      full: bool) -> None:
+                      full: bool | range) -> None:
     _check_time(ds, file)
     n = ds.sizes["particle"]
     if not np.array_equal(_values(ds["particle"]), np.arange(n)):
@@ -386,7 +399,9 @@ def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | Non
             raise SchemaError(f"not finite at time index {k}", file=file, variable=name)
     nt = ds.sizes["time"]
     step = _time_chunk(ds)
-    if full:
+    if isinstance(full, range):  # only these frames (what an export reads)
+        blocks = [(s, min(s + step, full.stop)) for s in range(full.start, full.stop, step)]
+    elif full:
         blocks = [(s, min(s + step, nt)) for s in range(0, nt, step)]
     else:
         blocks = [(0, min(step, nt))]
@@ -481,6 +496,14 @@ def _check_measures_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str 
             raise SchemaError("listed in the global attribute 'grandata_measures' but missing",
                               file=file, variable=name)
     _check_time(ds, file)
+    for name, var in ds.variables.items():  # NaN may mark an unknown value; inf never does
+        if var.dtype.kind == "f" and var.size:
+            inf = np.isinf(_values(var))
+            if inf.any():
+                k = np.unravel_index(int(np.flatnonzero(inf)[0]), inf.shape)
+                raise SchemaError(f"infinite at index {tuple(int(i) for i in k)} (NaN marks an "
+                                  f"unknown value; infinity is never one)", file=file,
+                                  variable=str(name))
     for name, spec in schema["variables"].items():
         if name not in ds.variables or name == "time":
             continue

@@ -173,7 +173,7 @@ def export_run(run: str | os.PathLike | Any, out: str | os.PathLike, fmt: str, *
     sel = frames if isinstance(frames, range) else parse_frames(frames, ds.sizes["time"])
     if len(sel):
         # every frame exported is checked first (the contacts, finite positions, ...)
-        validate(ds.isel(time=slice(sel.start, sel.stop, sel.step)), full=True, kind="raw")
+        validate(ds, full=range(sel.start, sel[-1] + 1), kind="raw")
     out = Path(out)
     targets = [out] + ([contacts_path(out)] if fmt == "lammps-dump" else [])
     writer = {"extxyz": _write_extxyz, "lammps-dump": _write_lammps,

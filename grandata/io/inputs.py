@@ -17,9 +17,9 @@ Every stage reads its input through :func:`read_input` (the raw run through
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
-import numpy as np
 import xarray as xr
 
 from grandata import naming
@@ -52,8 +52,8 @@ def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = Non
     """Raise SchemaError unless ``ds`` is a file of ``stage`` or of a later stage.
 
     Also checks what the stage's readers rely on beyond the schema: the NME variables of an
-    NME file are 1-D float series along ``time`` and never infinite (NaN is "unknown"), and an
-    events file names its keys. Returns the dataset's own stage.
+    NME file are 1-D float series along ``time``, and an events file names keys it holds.
+    Returns the dataset's own stage.
     """
     if stage not in STAGES:
         raise ValueError(f"stage: one of {STAGES}, got {stage!r}")
@@ -72,15 +72,16 @@ def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = Non
                           f"with {chain}", file=file)
     if STAGES.index(stage) >= STAGES.index("nme"):
         for key in naming.nme_keys(ds.data_vars):
+            if not re.match(r"[A-Za-z0-9_]|[^\x00-\x7f]", key) or re.search(r"\s", key):
+                raise SchemaError(f"its key {key!r} cannot name the event variables "
+                                  f"('{key}_count', ...) nor be listed in 'events_keys': a key "
+                                  f"starts with a letter, a digit, '_' or a non-ASCII character "
+                                  f"and holds no space; rename the variable", file=file,
+                                  variable=f"nme_{key}")
             var = ds[f"nme_{key}"]
             if var.dims != ("time",) or var.dtype.kind != "f":
                 raise SchemaError(f"must be a float series along time, got dims {var.dims} "
                                   f"and dtype {var.dtype}", file=file, variable=f"nme_{key}")
-            v = np.asarray(var.values)
-            if np.isinf(v).any():
-                k = int(np.flatnonzero(np.isinf(v))[0])
-                raise SchemaError(f"infinite at time index {k} (an NME is finite, or NaN where "
-                                  f"unknown)", file=file, variable=f"nme_{key}")
     if stage == "events":
         keys = str(ds.attrs.get("events_keys", "")).split()
         missing = [k for k in keys if f"nme_{k}" not in ds.variables]
@@ -139,8 +140,8 @@ def read_file(path: str | os.PathLike) -> xr.Dataset:
     try:
         with xr.open_dataset(p, engine=ENGINE) as src:
             ds = src.load()
-    except (OSError, ValueError, RuntimeError, KeyError, TypeError, IndexError) as exc:
-        raise SchemaError(f"cannot be read ({' '.join(str(exc).split())}); truncated, or "
-                          f"not written by grandata?", file=str(p)) from None
+    except Exception as exc:  # noqa: BLE001 - netCDF, HDF5 and xarray raise many kinds
+        raise SchemaError(f"cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())}"
+                          f"): damaged, or not written by grandata", file=str(p)) from None
     ds.encoding["source"] = str(p)
     return ds

@@ -116,7 +116,7 @@ def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
     if workers:
         config["num_workers"] = workers
     from grandata.io.atomic import output_lock
-    from grandata.schema import SchemaError
+    from grandata.schema import SchemaError, damaged
 
     with output_lock(dst), dask.config.set(config):
         try:
@@ -126,5 +126,7 @@ def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
             if isinstance(exc, SchemaError) or str(src) in str(exc):
                 raise
             raise SchemaError(" ".join(str(exc).split()), file=str(src)) from exc
+        except (RuntimeError, OSError) as exc:  # netCDF cannot read a chunk: a damaged file
+            raise damaged(exc, src) from exc
         write_dataset(tag(measures) if tag is not None else measures, dst, overwrite=overwrite)
     return measures

@@ -31,6 +31,15 @@ def _pct(x: float) -> str:
     return "—" if x is None or not np.isfinite(x) else f"{100 * x:.0f} %"
 
 
+def _float(x: Any) -> float | None:
+    """A finite number from an attribute, or None (a file may hold anything there)."""
+    try:
+        v = float(np.asarray(x).item())
+    except (TypeError, ValueError):
+        return None
+    return v if np.isfinite(v) else None
+
+
 def _num(x: Any, fmt: str = "{:.3g}") -> str:
     if x is None:
         return "—"
@@ -155,8 +164,8 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
                              f"{LABEL[b]} (DLM), against {_pct(pv)} in the paper.")
     for m, pw in paper.OMEGA.items():
         var = f"nme_{m}"
-        om = ds[var].attrs.get("omega") if var in ds else None
-        if om is not None and not (0.5 * pw <= float(om) <= 2 * pw):
+        om = _float(ds[var].attrs.get("omega")) if var in ds else None
+        if om is not None and om > 0 and not (0.5 * pw <= om <= 2 * pw):
             notes.append(f"{LABEL[m]}: dominant frequency {float(om):.4f} rad/output against "
                          f"the paper's {pw} (period {2 * np.pi / float(om):.0f} against "
                          f"{2 * np.pi / pw:.0f} outputs); the harmonics of this run's models "
