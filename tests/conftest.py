@@ -26,3 +26,21 @@ def short_demo(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("short_demo")
     pipeline.run(DEMO_SCENE, out, quiet=True, frames=3000)
     return out
+
+
+@pytest.fixture(scope="session")
+def small_flow(tmp_path_factory) -> dict[str, Path]:
+    """A small valid flow without the report: 600 frames of the demo scene (a real LAMMPS
+    run) and its ``run``, ``measures``, ``nme`` and ``events`` files, by the pipeline; the
+    hardening tests and the fuzz test mutate copies of them."""
+    from grandata import pipeline
+
+    out = tmp_path_factory.mktemp("small_flow")
+    scene = out / "scene.toml"
+    scene.write_text(DEMO_SCENE.read_text() + "\n[report]\nenabled = false\n")
+    pipeline.run(scene, out, quiet=True, frames=600)
+    files = {"run": out / "run.nc", "measures": out / "measures.nc", "nme": out / "nme.nc",
+             "events": out / "events.nc", "scene": scene}
+    for p in files.values():
+        assert p.is_file(), p
+    return files
