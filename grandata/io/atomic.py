@@ -151,6 +151,9 @@ def _remove_stale(path: Path) -> None:
         return
     for p in folder.glob(f"{_glob_escape(path.name)}.tmp-*"):
         _remove(p)
+    if path.exists():  # a folder moved aside while it was replaced, if killed right then
+        for p in folder.glob(f"{_glob_escape(path.name)}.old-*"):
+            _remove(p)
     legacy = path.with_name(path.name + ".tmp")  # the single name of grandata < 0.2
     if legacy.exists():
         _remove(legacy)
