@@ -246,6 +246,20 @@ def test_simulate_and_demo_with_spaces_and_non_ascii_in_output_and_cache(tmp_pat
     assert validate(folder / "démo dir" / "measures.nc").sizes["time"] == 40
 
 
+def test_a_run_that_fails_before_recording_leaves_nothing(tmp_path, monkeypatch) -> None:
+    from grandata.sim.checks import SimulationError
+    from grandata.sim.layer import Layer
+
+    def refuse(cls, *a, **k):
+        raise SimulationError("scene 'demo': reading the state: LAMMPS refused it: ERROR: test")
+
+    monkeypatch.setattr(Layer, "from_restart", classmethod(refuse))
+    rc, _, err = cli("simulate", "demo", "-o", tmp_path / "run.nc", "--frames", "10", "-q")
+    assert rc == 1
+    one_error("simulate", err, "LAMMPS refused it")
+    assert list(tmp_path.iterdir()) == []  # no RUN.nc.lammps/ asking for --resume
+
+
 def test_validate_reads_any_hdf5_chunking(flow, tmp_path) -> None:
     src = flow["run"]
     with xr.open_dataset(src, decode_cf=False) as f:
