@@ -228,7 +228,7 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
     out = Path(out_dir)
     with write_errors(out):
         out.mkdir(parents=True, exist_ok=True)
-    with output_lock(out):  # one pipeline per folder: a second one is refused at once
+    with output_lock(out, folder=True):  # one pipeline per folder: a second one is refused
         return _run(p, out, force=force, quiet=quiet, frames=frames)
 
 

@@ -84,6 +84,12 @@ def _mount(path: Path, *opts: str) -> bool:
     return r.returncode == 0
 
 
+def _umount(path: Path) -> None:
+    # lazily if busy: HDF5 keeps the file of a failed write open until this process ends
+    if subprocess.run(["umount", str(path)], capture_output=True).returncode:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
 @pytest.fixture()
 def full_disk(tmp_path):
     """A real 192 kB tmpfs (skipped where this process cannot mount one)."""
@@ -91,7 +97,7 @@ def full_disk(tmp_path):
     if not _mount(mnt, "size=192k"):
         pytest.skip("cannot mount a tmpfs here (not root); see test_full_disk_by_monkeypatch")
     yield mnt
-    subprocess.run(["umount", str(mnt)], check=False)
+    _umount(mnt)
 
 
 @pytest.fixture()
@@ -101,7 +107,7 @@ def read_only(tmp_path):
     mnt = tmp_path / "read only"
     if _mount(mnt, "ro", "size=64k"):
         yield mnt
-        subprocess.run(["umount", str(mnt)], check=False)
+        _umount(mnt)
         return
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         pytest.skip("root ignores permissions and cannot mount here")
@@ -304,6 +310,7 @@ def test_bad_scenes_are_refused_before_anything_runs(tmp_path, text, words) -> N
 @pytest.mark.parametrize("content, words", [
     (None, ["no such file"]),
     (b"", ["not a readable netCDF file", "empty"]),
+    (b"time,v_x\n0,1e-3\n", ["not a readable netCDF file", "another format"]),
     ("truncate", ["not a readable netCDF file", "truncated"]),
     ("run", ["is a raw run", "not an events file", "grandata measures"]),
     ("nme", ["is an NME file", "not an events file", "grandata events"]),
@@ -320,7 +327,7 @@ def test_report_and_models_answer_bad_inputs_in_one_line(flow, tmp_path, content
     assert rc == 1
     one_error("report", err, "input.nc", *words)
     assert not (tmp_path / "rep").exists()
-    if content in (b"", "truncate"):
+    if content not in (None, "run", "nme"):
         rc, _, err = cli("models", bad, "-o", tmp_path / "n.nc", "-q")
         one_error("models", err, "input.nc", *words)
 
@@ -408,6 +415,25 @@ def test_a_second_run_into_the_same_place_says_so_and_exits(tmp_path) -> None:
 
     assert validate(out).sizes["time"] == 5000
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.nc"]  # no lock, no temporary
+
+
+def test_a_second_pipeline_into_the_same_folder_says_so(small_flow, tmp_path) -> None:
+    folder = tmp_path / "demo"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\nfrom grandata.io.atomic import output_lock\n"
+         f"with output_lock({str(folder)!r}, folder=True):\n    print('held', flush=True)\n"
+         "    time.sleep(60)"], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        rc, _, err = cli("demo", "--scene", small_flow["scene"], "-o", folder, "--frames", "10",
+                         "-q")
+        assert rc == 1
+        one_error("demo", err, "demo", "another grandata process", f"pid {holder.pid}")
+        assert sorted(p.name for p in folder.iterdir()) == [".grandata.lock"]  # nothing else
+    finally:
+        holder.kill()
+        holder.wait()
 
 
 def test_temporary_names_are_unique_and_leftovers_are_removed(tmp_path) -> None:

@@ -124,10 +124,11 @@ def temp_path(path: str | os.PathLike, tag: str = "tmp") -> Path:
     return p.with_name(f"{p.name}.{tag}-{os.getpid()}-{secrets.token_hex(3)}")
 
 
-def lock_path(path: str | os.PathLike) -> Path:
-    """The lock file of an output: ``.NAME.lock`` beside it."""
-    p = Path(path)
-    return p.with_name(f".{p.name}.lock")
+def lock_path(path: str | os.PathLike, *, folder: bool = False) -> Path:
+    """The lock file of an output: ``.NAME.lock`` beside it, or, for an output folder (the
+    pipeline's, a report's; possibly ``.``), ``.grandata.lock`` inside it."""
+    p = Path(path).absolute()
+    return p / ".grandata.lock" if folder else p.with_name(f".{p.name}.lock")
 
 
 def _remove(p: Path) -> None:
@@ -276,21 +277,22 @@ def _acquire(lock: Path, path: Path) -> int:
 
 
 @contextmanager
-def output_lock(path: str | os.PathLike) -> Iterator[Path]:
+def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Path]:
     """Hold the exclusive lock of an output for the duration of the block.
 
     Raises :class:`OutputBusy` at once if another process holds it (a second run into the
     same place), and :class:`OutputError` if the folder cannot be written. Re-entrant within
-    a process. Yields the lock file.
+    a process. ``folder=True``: the output is a folder (created if need be), locked from
+    inside. Yields the lock file.
     """
     p = Path(path)
-    lock = lock_path(p)
+    lock = lock_path(p, folder=folder)
     if fcntl is None:  # pragma: no cover - Windows
         yield lock
         return
-    if not p.parent.exists():
+    if not lock.parent.exists():
         with write_errors(p):
-            p.parent.mkdir(parents=True, exist_ok=True)
+            lock.parent.mkdir(parents=True, exist_ok=True)
     key = str(lock.absolute())
     entry = _HELD.get(key)
     if entry is None:
@@ -317,8 +319,8 @@ def is_locked_here(path: str | os.PathLike) -> bool:
 # ---------------------------------------------------------------------------- writing
 @contextmanager
 def atomic_output(path: str | os.PathLike, *, overwrite: bool = False, lock: bool = True,
-                  folder: bool = False, inputs: Iterable[str | os.PathLike] = ()
-                  ) -> Iterator[Path]:
+                  folder: bool = False, inputs: Iterable[str | os.PathLike] = (),
+                  clean: bool | None = None) -> Iterator[Path]:
     """Write an output through a unique temporary name; rename it into place on success.
 
     Parameters
@@ -330,7 +332,11 @@ def atomic_output(path: str | os.PathLike, *, overwrite: bool = False, lock: boo
         ``FileExistsError``. The old output stays in place until the new one is complete.
     lock
         Hold the output's lock while writing (:func:`output_lock`); ``False`` when the
-        caller already holds it in another process (the recorder's writer process).
+        caller holds it already, or holds a lock that covers it (its folder's), possibly in
+        another process (the recorder's writer process).
+    clean
+        Remove what killed writers of ``path`` left (default: ``lock``); only safe under a
+        lock that covers ``path``.
     folder
         The output is a folder: the temporary is created as an empty folder and renamed
         into place whole (an existing one is moved aside and removed after the rename).
@@ -351,7 +357,7 @@ def atomic_output(path: str | os.PathLike, *, overwrite: bool = False, lock: boo
     with output_lock(p) if lock else nullcontext():
         if p.exists() and not overwrite:
             raise FileExistsError(f"{p}: exists (use --force to replace it)")
-        if lock:
+        if lock if clean is None else clean:
             _remove_stale(p)
         tmp = temp_path(p)
         try:

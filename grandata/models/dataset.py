@@ -274,7 +274,12 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     out = ds
     with output_lock(dst):  # a second models run into dst is refused before it computes
         for m, p in tqdm(jobs, desc="models", unit="model", disable=not progress):
-            out = run_dataset(out, {m: specs[m]}, paths={m: (p,)}, stick=stick,
-                              uc_max_fit_samples=uc_max_fit_samples)
+            try:
+                out = run_dataset(out, {m: specs[m]}, paths={m: (p,)}, stick=stick,
+                                  uc_max_fit_samples=uc_max_fit_samples)
+            except ValueError as exc:  # say which file, measure and path could not be modelled
+                if str(src) in str(exc):
+                    raise
+                raise ValueError(f"{src}: {m} ({p} path): {exc}") from exc
         write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
     return out, [str(v) for v in out.data_vars if v not in ds.data_vars]

@@ -169,15 +169,15 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
     """Write ``out_dir/report.html`` and ``out_dir/figures/``; return the HTML path.
 
     Both are written to unique temporary names and renamed into place once both are
-    complete (:func:`grandata.io.atomic.atomic_output`, which also locks them): a report on
-    disk is complete, a failed one leaves the previous one (or nothing). An existing
-    report is replaced only with ``overwrite`` (``--force``). Figures are closed after
-    saving.
+    complete (:func:`grandata.io.atomic.atomic_output`), while the folder is locked (a
+    second report into it is refused): a report on disk is complete, a failed one leaves
+    the previous one (or nothing). An existing report is replaced only with ``overwrite``
+    (``--force``). Figures are closed after saving.
     """
     from contextlib import ExitStack
 
     import matplotlib.pyplot as plt
-    from grandata.io.atomic import atomic_output, write_errors
+    from grandata.io.atomic import atomic_output, output_lock, write_errors
     from grandata.progress import tqdm
 
     out = Path(out_dir)
@@ -191,9 +191,11 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
                disable=not progress)
     try:
         with ExitStack() as stack:
+            stack.enter_context(output_lock(out, folder=True))  # covers both outputs
             figdir = stack.enter_context(atomic_output(out / "figures", folder=True,
-                                                       overwrite=True))
-            tmp = stack.enter_context(atomic_output(path, overwrite=overwrite))
+                                                       overwrite=True, lock=False, clean=True))
+            tmp = stack.enter_context(atomic_output(path, overwrite=overwrite, lock=False,
+                                                    clean=True))
             page = _page(title, subtitle, sections, figdir, dpi, bar, plt)
             tmp.write_text(page, encoding="utf-8")
     except BaseException:
