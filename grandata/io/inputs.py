@@ -51,9 +51,10 @@ def stage_of(ds: xr.Dataset, file: str | None = None) -> str:
 def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = None) -> str:
     """Raise SchemaError unless ``ds`` is a file of ``stage`` or of a later stage.
 
-    Also checks what the stage's readers rely on beyond the schema: the NME variables of an
-    NME file are 1-D float series along ``time``, and an events file names keys it holds.
-    Returns the dataset's own stage.
+    Also checks what the later stages rely on beyond the schema, for the stage the file is
+    (whichever stage reads it): its NME variables are 1-D float series along ``time`` whose
+    keys can name the event variables, and an events file names keys it holds. Returns the
+    dataset's own stage.
     """
     if stage not in STAGES:
         raise ValueError(f"stage: one of {STAGES}, got {stage!r}")
@@ -70,7 +71,8 @@ def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = Non
                               for k, st in enumerate(steps))
         raise SchemaError(f"is {_WHAT[have]} ({tag}), not {_WHAT[stage]}: make one first "
                           f"with {chain}", file=file)
-    if STAGES.index(stage) >= STAGES.index("nme"):
+    # what the file holds must be readable by the stages after it, whoever reads it now
+    if STAGES.index(have) >= STAGES.index("nme"):
         for key in naming.nme_keys(ds.data_vars):
             if not re.match(r"[A-Za-z0-9_]|[^\x00-\x7f]", key) or re.search(r"\s", key):
                 raise SchemaError(f"its key {key!r} cannot name the event variables "
@@ -82,7 +84,7 @@ def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = Non
             if var.dims != ("time",) or var.dtype.kind != "f":
                 raise SchemaError(f"must be a float series along time, got dims {var.dims} "
                                   f"and dtype {var.dtype}", file=file, variable=f"nme_{key}")
-    if stage == "events":
+    if have == "events":
         keys = str(ds.attrs.get("events_keys", "")).split()
         missing = [k for k in keys if f"nme_{k}" not in ds.variables]
         if not keys or missing:
