@@ -78,6 +78,7 @@ def test_fuzz_every_verb_answers_rc0_valid_or_rc1_one_line(base, tmp_path) -> No
     weights = {"measures": 3, "export": 1, "validate": 3, "models": 3, "models_uc": 0.5,
                "events": 3, "events_again": 1, "report": 0.5}
     problems, seen = _fuzz(base, tmp_path, seed=16, n=60, weights=weights)
+    print(f"fuzz outcomes (exit code: cases): {seen}")
     assert not problems, "\n".join(problems)
     # the mutations do reach both outcomes
     assert seen.get(0, 0) >= 5 and seen.get(1, 0) >= 20, seen
@@ -88,4 +89,5 @@ def test_fuzz_every_verb_answers_rc0_valid_or_rc1_one_line(base, tmp_path) -> No
 def test_fuzz_long(base, tmp_path, seed) -> None:
     weights = {v: 1.0 for v in VERBS}
     problems, seen = _fuzz(base, tmp_path, seed=seed, n=150, weights=weights)
+    print(f"fuzz outcomes (exit code: cases): {seen}")
     assert not problems, "\n".join(problems)
