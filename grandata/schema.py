@@ -33,7 +33,8 @@ if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only t
 
 __all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind",
            "max_contacts", "notes", "TOP_WALL_VARS", "SPRING_VARS",
-           "parts_dir", "resolve_path", "open_file", "fills_to_encoding", "ENGINE", "UNMASKED"]
+           "parts_dir", "resolve_path", "open_file", "fills_to_encoding", "ENGINE", "UNMASKED",
+           "check_netcdf", "damaged"]
 
 #: raw variables that exist only when the run has a top wall (role 2) / a spring
 TOP_WALL_VARS = ("wall_x", "wall_y", "wall_vx", "wall_vy")
@@ -130,6 +131,9 @@ def resolve_path(path: str | os.PathLike) -> tuple[Path, bool]:
     p = Path(path)
     if p.is_dir() and p.name.endswith(".parts"):
         return p, True
+    if p.is_dir():
+        raise SchemaError("is a folder, not a netCDF file (give a grandata file, or the "
+                          "RUN.nc of an unfinished run)", file=str(p))
     if p.exists():
         return p, False
     if parts_dir(p).exists():
@@ -137,7 +141,7 @@ def resolve_path(path: str | os.PathLike) -> tuple[Path, bool]:
     raise FileNotFoundError(f"{p}: no such file (and no unfinished run {parts_dir(p)})")
 
 
-def _check_netcdf(path: Path) -> None:
+def check_netcdf(path: Path) -> None:
     """Raise SchemaError if ``path`` is not a readable netCDF/HDF5 file."""
     import netCDF4  # noqa: PLC0415
 
@@ -146,8 +150,9 @@ def _check_netcdf(path: Path) -> None:
             pass
     except (OSError, RuntimeError) as exc:
         size = path.stat().st_size if path.exists() else 0
-        raise SchemaError(f"not a readable netCDF file ({size} bytes; truncated or another "
-                          f"format?): {exc}", file=str(path)) from None
+        what = "empty" if size == 0 else f"{size} bytes: truncated, or another format?"
+        raise SchemaError(f"not a readable netCDF file ({what}): "
+                          f"{' '.join(str(exc).split())}", file=str(path)) from None
 
 
 def fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
@@ -161,7 +166,7 @@ def fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
 def _open_one(path: Path, chunks: Any) -> xr.Dataset:
     import xarray as xr  # noqa: PLC0415
 
-    _check_netcdf(path)
+    check_netcdf(path)
     try:
         ds = xr.open_dataset(path, engine=ENGINE, chunks=chunks, mask_and_scale=UNMASKED,
                              decode_times=False)
@@ -204,13 +209,15 @@ def open_file(target: Path, chunks: Any = None, *, partial: bool = False) -> xr.
 
 
 def _open_for_validation(path: Path) -> xr.Dataset:
+    # a finished file without dask (lazily indexed: each block read when checked, whatever
+    # the file's chunking); the parts of an unfinished run with dask (one chunk per part)
     target, partial = resolve_path(path)
-    ds = open_file(target, {}, partial=partial)
+    ds = open_file(target, {} if partial else None, partial=partial)
     ds.encoding.setdefault("source", str(target))
     return ds
 
 
-def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,
+def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool | range = True,
              kind: str | None = None) -> xr.Dataset:
     """Check a dataset (or a file, or the parts folder of an unfinished run) against its schema.
 
@@ -221,7 +228,8 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,
         ``RUN.nc`` whose ``RUN.nc.parts/`` exists is opened as the partial run it is).
     full
         Check every frame (default). ``False`` checks metadata and a sample of frames only
-        (the first and the last chunk), which is what :func:`grandata.open_run` does.
+        (the first and the last chunk), which is what :func:`grandata.open_run` does; a
+        ``range`` of frames checks those (a raw run; what ``grandata export`` reads).
     kind
         Force the schema kind instead of reading ``grandata_schema``.
 
@@ -250,11 +258,23 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool = True,
     kind = kind or schema_kind(ds, file)
     schema = load_schema(kind)
     _check_metadata(ds, schema, file)
-    if kind == "raw":
-        _check_raw_values(ds, schema, file, full)
-    else:
-        _check_measures_values(ds, schema, file)
+    try:
+        if kind == "raw":
+            _check_raw_values(ds, schema, file, full)
+        else:
+            _check_measures_values(ds, schema, file)
+    except (RuntimeError, OSError) as exc:
+        raise damaged(exc, file) from None
     return ds
+
+
+def damaged(exc: BaseException, file: str | os.PathLike | None) -> BaseException:
+    """The SchemaError of a file whose data netCDF/HDF5 cannot read (``exc`` if it is
+    another fault): the file is damaged (truncated or corrupted) after its header."""
+    text = " ".join(str(exc).split())
+    return exc if "NetCDF" not in text and "HDF" not in text else SchemaError(
+        f"its data cannot be read ({text}): the file is damaged (truncated or corrupted); "
+        f"write it again", file=file)
 
 
 def notes(ds: xr.Dataset) -> list[str]:
@@ -339,8 +359,7 @@ def _values(da: xr.DataArray) -> np.ndarray:
     return np.asarray(da.values)
 
 
-def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | None,
-                      full: bool) -> None:
+def _check_time(ds: xr.Dataset, file: str | None) -> None:
     t = _values(ds["time"])
     if not np.all(np.isfinite(t)):
         k = int(np.flatnonzero(~np.isfinite(t))[0])
@@ -351,6 +370,11 @@ def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | Non
         what = "duplicated" if dt[k] == 0 else "decreasing"
         raise SchemaError(f"time is {what} at index {k + 1} ({t[k]} then {t[k + 1]}); it must "
                           f"be strictly increasing", file=file, variable="time")
+
+
+def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | None,
+                      full: bool | range) -> None:
+    _check_time(ds, file)
     n = ds.sizes["particle"]
     if not np.array_equal(_values(ds["particle"]), np.arange(n)):
         raise SchemaError(f"particle must be 0..{n - 1}", file=file, variable="particle")
@@ -375,7 +399,9 @@ def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | Non
             raise SchemaError(f"not finite at time index {k}", file=file, variable=name)
     nt = ds.sizes["time"]
     step = _time_chunk(ds)
-    if full:
+    if isinstance(full, range):  # only these frames (what an export reads)
+        blocks = [(s, min(s + step, full.stop)) for s in range(full.start, full.stop, step)]
+    elif full:
         blocks = [(s, min(s + step, nt)) for s in range(0, nt, step)]
     else:
         blocks = [(0, min(step, nt))]
@@ -386,10 +412,14 @@ def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | Non
 
 
 def _time_chunk(ds: xr.Dataset) -> int:
-    """Frames per chunk: the dask chunks, else the on-disk chunks of ``x``, else all frames."""
-    chunks = ds.chunks.get("time") if ds.chunks else None
+    """Frames per chunk: the dask chunks of ``x``, else its on-disk chunks, else all frames.
+
+    Per variable: a file whose variables are chunked differently along time (re-saved by
+    another tool) is valid, and ``Dataset.chunks`` would refuse it.
+    """
+    chunks = ds["x"].chunks if "x" in ds.variables else None
     if chunks:
-        return max(int(chunks[0]), 1)
+        return max(int(chunks[0][0]), 1)
     disk = ds["x"].encoding.get("chunksizes") if "x" in ds.variables else None
     if disk:
         return max(int(disk[0]), 1)
@@ -460,10 +490,20 @@ def _check_raw_block(blk: xr.Dataset, offset: int, n: int, file: str | None) -> 
 
 
 def _check_measures_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | None) -> None:
-    t = _values(ds["time"])
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise SchemaError("time must be finite and strictly increasing", file=file,
-                          variable="time")
+    listed = [n for n in str(ds.attrs.get("grandata_measures", "")).split(",") if n]
+    for name in listed:
+        if name not in ds.variables:
+            raise SchemaError("listed in the global attribute 'grandata_measures' but missing",
+                              file=file, variable=name)
+    _check_time(ds, file)
+    for name, var in ds.variables.items():  # NaN may mark an unknown value; inf never does
+        if var.dtype.kind == "f" and var.size:
+            inf = np.isinf(_values(var))
+            if inf.any():
+                k = np.unravel_index(int(np.flatnonzero(inf)[0]), inf.shape)
+                raise SchemaError(f"infinite at index {tuple(int(i) for i in k)} (NaN marks an "
+                                  f"unknown value; infinity is never one)", file=file,
+                                  variable=str(name))
     for name, spec in schema["variables"].items():
         if name not in ds.variables or name == "time":
             continue

@@ -27,7 +27,7 @@ from grandata.regime import StickWindows
 
 from grandata import naming
 
-from .dlm import as_spec, run
+from .dlm import as_spec, check_samples, run
 from .results import ModelResults
 from .spec import ModelSpec, ResolvedSpec, preset
 from .uc import DEFAULT_MAX_FIT_SAMPLES, run_uc
@@ -173,6 +173,8 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
         da = measures[name]
         if da.ndim != 1:
             raise ValueError(f"run_dataset: {name} must be one-dimensional (time), got dims {da.dims}")
+        src = measures.encoding.get("source")
+        check_samples(np.asarray(da.values, dtype=float), f"{src}: {name}" if src else name)
         da = da.load() if hasattr(da, "load") else da
         base = spec.spec if isinstance(spec, ResolvedSpec) else spec
         for path in (p for p in _PATHS if p in mpaths):
@@ -205,7 +207,9 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     Parameters
     ----------
     src, dst
-        Measures file in, NME file out (never the input; atomic write).
+        Measures file in (validated in full before anything is computed:
+        :func:`grandata.io.load_dataset` with ``stage="measures"``), NME file out (never
+        the input; atomic write).
     models
         ``{measure: ModelTable or spec}`` (a scene's ``[models.*]``, typed by
         :func:`grandata.config.load_config`); default the paper's presets for the measures
@@ -240,8 +244,8 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     if dst.exists() and dst.resolve() == src.resolve():
         raise ValueError(f"{dst}: the output must not be the input")
     if dst.exists() and not overwrite:
-        raise FileExistsError(f"{dst} exists (use --force to replace it)")
-    ds = load_dataset(src)
+        raise FileExistsError(f"{dst}: exists (use --force to replace it)")
+    ds = load_dataset(src, stage="measures")  # validated in full: a measures file or later
     tables = dict(models or {})
     specs = {m: getattr(t, "spec", t) for m, t in tables.items()} or dict(default_specs(ds))
     per = {m: tuple(t.paths) for m, t in tables.items() if hasattr(t, "paths")}
@@ -264,10 +268,18 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
         stick = _stick_from_v_x(ds, dict(rule or {}))
     from grandata.progress import tqdm
 
+    from grandata.io.atomic import output_lock
+
     jobs = [(m, p) for m in specs for p in _PATHS if p in per[m]]
     out = ds
-    for m, p in tqdm(jobs, desc="models", unit="model", disable=not progress):
-        out = run_dataset(out, {m: specs[m]}, paths={m: (p,)}, stick=stick,
-                          uc_max_fit_samples=uc_max_fit_samples)
-    write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
+    with output_lock(dst):  # a second models run into dst is refused before it computes
+        for m, p in tqdm(jobs, desc="models", unit="model", disable=not progress):
+            try:
+                out = run_dataset(out, {m: specs[m]}, paths={m: (p,)}, stick=stick,
+                                  uc_max_fit_samples=uc_max_fit_samples)
+            except ValueError as exc:  # say which file, measure and path could not be modelled
+                if str(src) in str(exc):
+                    raise
+                raise ValueError(f"{src}: {m} ({p} path): {exc}") from exc
+        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
     return out, [str(v) for v in out.data_vars if v not in ds.data_vars]

@@ -31,6 +31,15 @@ def _pct(x: float) -> str:
     return "—" if x is None or not np.isfinite(x) else f"{100 * x:.0f} %"
 
 
+def _float(x: Any) -> float | None:
+    """A finite number from an attribute, or None (a file may hold anything there)."""
+    try:
+        v = float(np.asarray(x).item())
+    except (TypeError, ValueError):
+        return None
+    return v if np.isfinite(v) else None
+
+
 def _num(x: Any, fmt: str = "{:.3g}") -> str:
     if x is None:
         return "—"
@@ -155,8 +164,8 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
                              f"{LABEL[b]} (DLM), against {_pct(pv)} in the paper.")
     for m, pw in paper.OMEGA.items():
         var = f"nme_{m}"
-        om = ds[var].attrs.get("omega") if var in ds else None
-        if om is not None and not (0.5 * pw <= float(om) <= 2 * pw):
+        om = _float(ds[var].attrs.get("omega")) if var in ds else None
+        if om is not None and om > 0 and not (0.5 * pw <= om <= 2 * pw):
             notes.append(f"{LABEL[m]}: dominant frequency {float(om):.4f} rad/output against "
                          f"the paper's {pw} (period {2 * np.pi / float(om):.0f} against "
                          f"{2 * np.pi / pw:.0f} outputs); the harmonics of this run's models "
@@ -195,7 +204,8 @@ def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int
 def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.PathLike,
                  out_dir: str | os.PathLike, *, timings: Sequence[Any] = (),
                  options: ReportOptions | Mapping[str, Any] | None = None,
-                 scene_path: str | os.PathLike | None = None, progress: bool = False) -> Path:
+                 scene_path: str | os.PathLike | None = None, progress: bool = False,
+                 overwrite: bool = False) -> Path:
     """Write ``out_dir/report.html`` for an analysed run (EVENTS.nc, or NME.nc).
 
     Parameters
@@ -210,6 +220,9 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         :class:`grandata.pipeline.StageResult` of each stage, shown as a table.
     progress
         Show a progress bar while the figures are saved.
+    overwrite
+        Replace an existing report (``--force``); else an existing ``report.html`` raises
+        ``FileExistsError``.
     options
         The scene's ``[report]`` table (:class:`grandata.report.options.ReportOptions`, or
         a mapping of its keys; ``frame``: snapshot frame for fig. 1a).
@@ -226,13 +239,16 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
 
     if not isinstance(options, ReportOptions):
         options = ReportOptions.from_mapping(options or {})
-    ds = load_dataset(analysed_path)
+    html = Path(out_dir) / "report.html"
+    if html.exists() and not overwrite:  # before any work
+        raise FileExistsError(f"{html}: exists (use --force to replace it)")
+    ds = load_dataset(analysed_path, stage="events")  # validated in full: an events file
     an = EventAnalysis.from_dataset(ds)
     raw = None
     if run_path is not None and Path(run_path).exists():
         from grandata.io import open_run
 
-        raw = open_run(run_path)
+        raw = open_run(run_path, stage="raw")
     sections: list[Section] = []
 
     head = headline_table(an, ds)
@@ -291,7 +307,8 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         sections.append(Section("Timings", tables={"Wall time of each stage": tt}))
     title = "grandata report"
     sub = f"Scene {scene_path}." if scene_path else ""
-    return write_report(out_dir, title, sections, subtitle=sub, progress=progress)
+    return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
+                        overwrite=overwrite)
 
 
 _CAPTIONS = {
