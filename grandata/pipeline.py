@@ -205,7 +205,8 @@ def _stage(name: str, out: Path, fp: str, make: Callable[[], str], results: list
 
 
 def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: bool = False,
-        quiet: bool = False, frames: int | None = None) -> list[StageResult]:
+        quiet: bool = False, frames: int | None = None, scheduler: Any = None,
+        workers: int | None = None, chunk_cache_mb: float | None = None) -> list[StageResult]:
     """Execute the plan of a scene in ``out_dir``; return what each stage did.
 
     Parameters
@@ -220,7 +221,33 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
         No progress messages.
     frames
         Override the scene's number of output frames (quick looks, tests).
+    scheduler, workers
+        Where the measures (time chunks) and the models (one task per measure and path)
+        run (:func:`grandata.scheduler.use_scheduler`): None keeps each stage's default
+        (threads for the measures, one fit after the other for the models); else
+        ``"threads"``, ``"synchronous"``, ``"processes"``, ``"local"``, an address
+        ``"tcp://HOST:PORT"``, a :class:`dask.distributed.Client`, or a
+        :class:`~grandata.scheduler.Scheduler` in use. One scheduler serves both stages
+        (a LocalCluster is started once). The simulation runs here (``grandata simulate``
+        under MPI for large layers); the events and the report are quick.
+    chunk_cache_mb
+        HDF5 chunk cache per variable read by the measures (default
+        :data:`grandata.scheduler.DEFAULT_CHUNK_CACHE_MB`), here and in every worker.
     """
+    from contextlib import nullcontext
+
+    from grandata.scheduler import DEFAULT_CHUNK_CACHE_MB, WorkerSettings, use_scheduler
+
+    settings = WorkerSettings(chunk_cache_mb=chunk_cache_mb or DEFAULT_CHUNK_CACHE_MB)
+    ctx = (nullcontext(None) if scheduler is None and workers is None
+           else use_scheduler(scheduler, workers, settings=settings))
+    with ctx as sch:
+        return _run(scene_path, out_dir, force=force, quiet=quiet, frames=frames, sch=sch,
+                    settings=settings)
+
+
+def _run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: bool,
+         quiet: bool, frames: int | None, sch: Any, settings: Any) -> list[StageResult]:
     p = plan(scene_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -237,7 +264,8 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
     fp_meas = fingerprint("measures", p.params("measures"), fp_run)
     meas_path = out / "measures.nc"
     _stage("measures", meas_path, fp_meas,
-           lambda: _measures(p, run_path, meas_path, fp_meas, quiet), results, quiet, force)
+           lambda: _measures(p, run_path, meas_path, fp_meas, quiet, sch, settings), results,
+           quiet, force)
     last, fp_last = meas_path, fp_meas
 
     if p.events is not None and p.events.needs_period:
@@ -254,7 +282,7 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
         fp_mod = fingerprint("models", p.params("models"), fp_meas)
         nme_path = out / "nme.nc"
         _stage("models", nme_path, fp_mod,
-               lambda: _models(p, meas_path, nme_path, fp_mod, quiet), results, quiet,
+               lambda: _models(p, meas_path, nme_path, fp_mod, quiet, sch), results, quiet,
                force)
         last, fp_last = nme_path, fp_mod
 
@@ -324,13 +352,15 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
         return f"{len(nc.dimensions['time'])} frames, {len(nc.dimensions['particle'])} particles"
 
 
-def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool) -> str:
+def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool, sch: Any,
+              settings: Any) -> str:
     from grandata.measures.stage import measure_file
 
     if p.config.scene.store.frames != "all":
         return _live_measures(p, run_path, out, fp)
 
-    ds = measure_file(run_path, out, p.measures, progress=not quiet,
+    ds = measure_file(run_path, out, p.measures, progress=not quiet, scheduler=sch,
+                      chunk_cache_mb=settings.chunk_cache_mb,
                       tag=lambda m: _tag(m, fp, p.params("measures"), "measures"))
     return f"{', '.join(p.measures)} over {ds.sizes['time']} frames"
 
@@ -356,11 +386,11 @@ def _live_measures(p: Plan, run_path: Path, out: Path, fp: str) -> str:
     return f"{', '.join(p.measures)} over {ds.sizes['time']} frames (computed live)"
 
 
-def _models(p: Plan, meas_path: Path, out: Path, fp: str, quiet: bool) -> str:
+def _models(p: Plan, meas_path: Path, out: Path, fp: str, quiet: bool, sch: Any) -> str:
     from grandata.models import model_file
 
     rule = (p.events or EventParams()).offline_rule
-    model_file(meas_path, out, models=p.models, rule=rule, progress=not quiet,
+    model_file(meas_path, out, models=p.models, rule=rule, progress=not quiet, scheduler=sch,
                tag=lambda ds: _tag(ds, fp, p.params("models"), "models"))
     return ", ".join(f"{m} ({'+'.join(t.paths)})" for m, t in p.models.items())
 

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Iterable
 
-__all__ = ["add_common", "done", "fail", "note", "start_clock"]
+__all__ = ["add_common", "add_scheduler", "done", "fail", "note", "start_clock"]
 
 _T0 = [time.perf_counter()]
 
@@ -46,6 +46,24 @@ def add_common(parser: argparse.ArgumentParser, *, output: str = "OUT", required
                         help=force_help or "replace the output if it exists (default: refuse)")
     parser.add_argument("-q", "--quiet", action="store_true",
                         help="no progress bars and no notes (errors are still printed)")
+
+
+def add_scheduler(parser: argparse.ArgumentParser, *, default: str | None, what: str,
+                  default_help: str | None = None) -> None:
+    """``--scheduler`` and ``--workers`` (:func:`grandata.scheduler.use_scheduler`).
+
+    ``what`` says what runs on the workers (e.g. "the time chunks of the measures");
+    ``default=None`` leaves the choice to the library (``default_help`` says what it is).
+    """
+    parser.add_argument(
+        "--scheduler", default=default, metavar="SCHEDULER",
+        help=f"where {what} run: threads, synchronous, processes, local (a dask.distributed "
+             f"LocalCluster started here) or tcp://HOST:PORT (a dask scheduler started "
+             f"elsewhere, e.g. by dask-jobqueue); default {default_help or default}")
+    parser.add_argument(
+        "--workers", type=int, metavar="N",
+        help="threads (threads) or processes (processes, local); default one per core; a "
+             "scheduler at an address has its own workers")
 
 
 def _verb(args: argparse.Namespace | None) -> str:

@@ -29,6 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="scene file (default: the packaged demo scene)")
     parser.add_argument("--frames", type=int, default=None,
                         help="record this many frames instead of the scene's (quick look)")
+    from grandata.cli.common import add_scheduler
+
+    add_scheduler(parser, default=None, what="the measures' time chunks and the model fits",
+                  default_help="threads for the measures, one fit after the other for the "
+                               "models")
     parser.add_argument("--check", action="store_true",
                         help="open the report in headless Chromium and check every figure "
                              "loaded (needs Debian's chromium)")
@@ -41,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     results = pipeline.run(args.scene, Path(args.output), force=args.force, quiet=args.quiet,
-                           frames=args.frames)
+                           frames=args.frames, scheduler=args.scheduler, workers=args.workers)
     total = time.perf_counter() - t0
     from grandata.cli.common import done, fail
 

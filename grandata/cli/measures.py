@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         + ". Lazy: each time chunk is read once and only the variables the requested "
         "measures need are read; the measures dataset is written chunk by chunk."
     )
-    from grandata.cli.common import add_common
+    from grandata.cli.common import add_common, add_scheduler
 
     parser.add_argument("input", metavar="RUN.nc", help="raw run (or RUN.nc of an unfinished run)")
     add_common(parser, output="MEASURES.nc")
@@ -34,10 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--chunk-frames", type=int, metavar="N",
                         help="frames per time chunk of the computation (default: the file's chunks, "
                         "merged up to ~8 MiB in flight per chunk)")
-    parser.add_argument("--workers", type=int, metavar="N",
-                        help="dask threads (default: one per core)")
+    add_scheduler(parser, default="threads", what="the time chunks of the measures")
     parser.add_argument("--chunk-cache-mb", type=float, default=DEFAULT_CHUNK_CACHE_MB, metavar="MB",
-                        help=f"HDF5 chunk cache per netCDF variable read (default "
+                        help=f"HDF5 chunk cache per netCDF variable read, in this process and "
+                        f"in every worker (default "
                         f"{DEFAULT_CHUNK_CACHE_MB:g} MB; the library default, 64 MB per variable, "
                         "makes memory grow with the length of the run until it is full)")
     parser.add_argument("--no-progress", action="store_true", dest="quiet",
@@ -63,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeasureLeftOut)  # said below, as a note
         measures = measure_file(args.input, args.output, names, chunks=args.chunk_frames,
-                                workers=args.workers, chunk_cache_mb=args.chunk_cache_mb,
+                                scheduler=args.scheduler, workers=args.workers,
+                                chunk_cache_mb=args.chunk_cache_mb,
                                 overwrite=args.force, progress=not args.quiet)
     if measures.attrs.get("grandata_left_out"):
         note(args, f"left out: {measures.attrs['grandata_left_out']}")

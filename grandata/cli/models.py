@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "statsmodels UnobservedComponents; write the normalized model errors (NME). "
         "Default models: the paper's presets v_x (level + 2 harmonics, delta 0.6), f_plr "
         "(linear trend + 2 harmonics, delta 0.93), w2b0 (exponential + 2 harmonics, delta 0.67).")
-    from grandata.cli.common import add_common
+    from grandata.cli.common import add_common, add_scheduler
 
     parser.add_argument("input", metavar="MEASURES.nc", help="measures dataset")
     add_common(parser, output="NME.nc")
@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "offline rule of the stick windows from its [events])")
     parser.add_argument("--only", metavar="NAMES", help="comma-separated measures to model (default: all with a model)")
     parser.add_argument("--paths", metavar="PATHS", help="comma-separated paths: dlm, uc (default: the scene's, else both)")
+    add_scheduler(parser, default="synchronous",
+                  what="the fits (one task per measure and path)")
     parser.add_argument("--uc-fit-samples", type=int, default=DEFAULT_UC_FIT_SAMPLES, metavar="N",
                         help=f"stick samples used by the statsmodels MLE fit (default {DEFAULT_UC_FIT_SAMPLES})")
 
@@ -57,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
                                 only=only, paths=paths,
                                 rule=config.event_params.offline_rule if config is not None else None,
                                 uc_max_fit_samples=args.uc_fit_samples, overwrite=args.force,
-                                progress=not args.quiet)
+                                progress=not args.quiet, scheduler=args.scheduler,
+                                workers=args.workers)
     for w in caught:
         note(args, str(w.message))
     return done(args, args.output, f"{len(added)} variables ({', '.join(added)})")

@@ -24,7 +24,8 @@ Measure metadata: :data:`REGISTRY` (name -> :class:`Measure`), :data:`DEFAULT_ME
 from __future__ import annotations
 
 from grandata.measures.contacts import broken_contact_force
-from grandata.measures.core import MEASURES_SCHEMA, compute, default_chunk_frames, evaluate
+from grandata.measures.core import MEASURES_SCHEMA, compute, default_chunk_frames
+from grandata.measures.windowed import evaluate
 from grandata.measures.network import (
     ContactValidationError,
     differential_force_network,

@@ -10,7 +10,6 @@ a requested measure needs enter the graph; building it reads no data.
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -18,7 +17,6 @@ import dask.array as da
 import numpy as np
 import xarray as xr
 from dask.base import tokenize
-from dask.callbacks import Callback
 from numpy.typing import NDArray
 
 from grandata.measures.attrs import (
@@ -31,8 +29,8 @@ from grandata.measures.attrs import (
 from grandata.measures.network import as_contact_block
 from grandata.measures.registry import PARAM_ATTRS, Measure, get, resolve_names
 
-__all__ = ["compute", "evaluate", "MEASURES_SCHEMA", "default_chunk_frames", "run_block",
-           "measure_attrs", "measures_attrs", "time_attrs"]
+__all__ = ["compute", "build_measures", "MEASURES_SCHEMA", "default_chunk_frames", "run_block",
+           "measure_attrs", "measures_attrs", "time_attrs", "MeasureLeftOut"]
 
 
 def _why_missing(ds: xr.Dataset, m: Measure) -> str | None:
@@ -336,7 +334,7 @@ def compute(
         raise ValueError("the run has no 'time' coordinate")
     needed = sorted({v for n in sel for v in get(n).frame_vars if v in ds.variables})
     tchunks = _time_chunks(ds, needed, chunks, sel)
-    out = _build(ds, sel, tchunks, frame_offset=0)
+    out = build_measures(ds, sel, tchunks, frame_offset=0)
     if left_out:
         out.attrs["grandata_left_out"] = "; ".join(f"{n}: {w}" for n, w in left_out.items())
     return out
@@ -346,9 +344,11 @@ class MeasureLeftOut(UserWarning):
     """A default measure the run cannot give (e.g. ``v_x`` of a run without a top wall)."""
 
 
-def _build(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
-           frame_offset: int) -> xr.Dataset:
-    """The lazy measures dataset; frames are numbered from ``frame_offset`` in messages."""
+def build_measures(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...],
+                   frame_offset: int) -> xr.Dataset:
+    """The lazy measures dataset of the checked measures ``sel``, chunked ``tchunks`` along
+    time (what :func:`compute` returns, and one window of :func:`grandata.measures.evaluate`);
+    frames are numbered from ``frame_offset`` in messages."""
     measures = [get(n) for n in sel]
     nt = ds.sizes["time"]
     tvals = np.asarray(ds["time"].values, dtype=np.float64)
@@ -394,125 +394,3 @@ def _gaps(ds: xr.Dataset, tvals: NDArray[np.float64]) -> NDArray[np.bool_] | Non
     if not g.any():
         return None
     return np.append(g, False)
-
-
-class _WindowProgress(Callback):
-    """A dask callback drawing one progress bar over all the windows of :func:`evaluate`."""
-
-    def __init__(self, total_frames: int) -> None:
-        super().__init__()
-        from grandata.progress import tqdm
-
-        self.bar = tqdm(total=total_frames, unit="frame", desc="measures", smoothing=0.1)
-        self.base = 0
-        self.frames = 0
-        self.state: dict[str, Any] | None = None
-
-    def window(self, done: int, frames: int) -> None:
-        self.base, self.frames = done, frames
-
-    def _start_state(self, dsk, state) -> None:
-        self.state = state
-
-    def _posttask(self, key, result, dsk, state, worker_id) -> None:
-        ndone = len(state["finished"])
-        ntotal = ndone + len(state["ready"]) + len(state["waiting"]) + len(state["running"])
-        frac = ndone / ntotal if ntotal else 1.0
-        self._advance(self.base + int(frac * self.frames))
-
-    def _advance(self, n: int) -> None:
-        n = min(n, self.bar.total)
-        if n > self.bar.n:
-            self.bar.update(n - self.bar.n)  # tqdm throttles the redraws
-
-    def _finish(self, dsk, state, errored) -> None:
-        if not errored:
-            self._advance(self.base + self.frames)
-
-    def close(self) -> None:
-        self.bar.close()
-
-
-def evaluate(
-    ds: xr.Dataset,
-    names: str | Iterable[str] | None = None,
-    *,
-    chunks: int | None = None,
-    window_chunks: int | None = None,
-    progress: bool = False,
-) -> xr.Dataset:
-    """Compute the measures of a whole run into memory, with memory bounded by a window.
-
-    The same values as ``compute(ds, names, chunks=chunks).load()``, but evaluated window
-    by window: each window is ``window_chunks`` time chunks (plus the one frame pair
-    measures need after it), built into its own small dask graph and computed on the
-    current scheduler before the next one is read. Peak memory therefore depends on the
-    chunk and window sizes, not on the length of the run -- one big graph lets dask read
-    input chunks far ahead of the (slower) kernels. The results weigh 8 bytes per frame
-    and measure.
-
-    Parameters
-    ----------
-    ds, names, chunks
-        As :func:`compute`.
-    window_chunks : int, optional
-        Time chunks per window (default: 3 per dask worker thread, at least 4).
-    progress : bool, default False
-        Draw one progress bar (tqdm, fed by a dask callback) over the whole run.
-
-    Returns
-    -------
-    xarray.Dataset
-        The measures dataset, numpy-backed, with the attributes of :func:`compute`.
-
-    Raises
-    ------
-    As :func:`compute`; frame-level faults name the frame's position in ``ds``.
-    """
-    import dask
-
-    lazy = compute(ds, names, chunks=chunks)
-    sel = tuple(lazy.data_vars)
-    tchunks = lazy[sel[0]].data.chunks[0]
-    if window_chunks is None:
-        workers = dask.config.get("num_workers", None) or os.cpu_count() or 1
-        window_chunks = max(4, 3 * int(workers))
-    if window_chunks < 1:
-        raise ValueError(f"window_chunks must be >= 1, got {window_chunks}")
-    nt = ds.sizes["time"]
-    starts = np.concatenate([[0], np.cumsum(tchunks)])
-    values = {n: np.empty(nt, np.float64) for n in sel}
-    if progress:
-        # compile the numba kernels (first run on a machine: tens of seconds) on two frames
-        # before the bar starts, so that its rate and ETA are those of the computation
-        from grandata.progress import ticker
-
-        with ticker("measures: compiling the kernels (first run only)"):
-            warm = compute(ds.isel(time=slice(0, min(2, nt))), sel)
-            dask.compute(*[warm[n].data for n in sel], scheduler="synchronous")
-    bar = _WindowProgress(nt) if progress else None
-    try:
-        for w in range(0, len(tchunks), window_chunks):
-            a = int(starts[w])
-            b = int(starts[min(w + window_chunks, len(tchunks))])
-            stop = min(b + 1, nt)  # one more frame for the pair measures at b - 1
-            wchunks = tuple(int(c) for c in tchunks[w:w + window_chunks])
-            if stop > b:
-                wchunks = wchunks[:-1] + (wchunks[-1] + 1,)
-            part = _build(ds.isel(time=slice(a, stop)), sel, wchunks, frame_offset=a)
-            arrays = [part[n].data for n in sel]
-            if bar is not None:
-                bar.window(a, b - a)
-                with bar:
-                    res = dask.compute(*arrays)
-            else:
-                res = dask.compute(*arrays)
-            for n, r in zip(sel, res):
-                values[n][a:b] = r[: b - a]
-    finally:
-        if bar is not None:
-            bar.close()
-    out = lazy.copy()
-    for n in sel:
-        out[n] = xr.Variable(("time",), values[n], attrs=lazy[n].attrs)
-    return out

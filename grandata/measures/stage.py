@@ -1,40 +1,26 @@
 """The measures stage on files: RUN.nc -> MEASURES.nc, memory bounded whatever the run's length.
 
 :func:`measure_file` is what ``grandata measures`` and :func:`grandata.pipeline.run` both
-call: it caps the HDF5 chunk cache of the inputs (:func:`bound_chunk_cache`), opens the run
-lazily (:func:`grandata.io.open_run`, metadata and a sample of frames validated), picks the
-computation's time chunks (:func:`auto_chunk_frames`), computes the measures window by
-window (:func:`grandata.measures.evaluate`, dask's threaded scheduler) and writes them
-atomically (:func:`grandata.io.write_dataset`).
+call: it caps the HDF5 chunk cache of the inputs (:func:`grandata.scheduler.bound_chunk_cache`,
+in this process and in every worker), opens the run lazily (:func:`grandata.io.open_run`,
+metadata and a sample of frames validated), picks the computation's time chunks
+(:func:`auto_chunk_frames`), computes the measures window by window
+(:func:`grandata.measures.evaluate`, on the scheduler asked for: dask's threaded one by
+default, or processes, a ``dask.distributed`` cluster, ...; :mod:`grandata.scheduler`) and
+writes them atomically (:func:`grandata.io.write_dataset`).
 """
 from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
 
 import xarray as xr
 
+from grandata.scheduler import DEFAULT_CHUNK_CACHE_MB, WorkerSettings, bound_chunk_cache, use_scheduler
+
 __all__ = ["measure_file", "bound_chunk_cache", "auto_chunk_frames", "DEFAULT_CHUNK_CACHE_MB"]
-
-#: HDF5 chunk cache per netCDF variable read (MB); the library default is 64 MB
-DEFAULT_CHUNK_CACHE_MB = 8.0
-
-
-def bound_chunk_cache(mb: float = DEFAULT_CHUNK_CACHE_MB) -> None:
-    """Cap the HDF5 chunk cache of the netCDF variables opened from now on.
-
-    netCDF-C gives every variable a 64 MB chunk cache by default: reading a long run it
-    fills up, so the peak memory would grow with the number of frames (to ~6 x 64 MB for
-    the variables the measures read). The computation reads whole file chunks, so a cache
-    of a few file chunks loses nothing.
-    """
-    import netCDF4
-
-    if not (mb > 0):
-        raise ValueError(f"chunk cache: must be > 0 MB, got {mb}")
-    _, nelems, preemption = netCDF4.get_chunk_cache()
-    netCDF4.set_chunk_cache(int(mb * 2**20), nelems, preemption)
 
 
 def auto_chunk_frames(ds: xr.Dataset, names: Iterable[str] | None) -> int | None:
@@ -61,7 +47,8 @@ def auto_chunk_frames(ds: xr.Dataset, names: Iterable[str] | None) -> int | None
 
 def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
                  names: Iterable[str] | None = None, *, chunks: int | None = None,
-                 workers: int | None = None, chunk_cache_mb: float = DEFAULT_CHUNK_CACHE_MB,
+                 scheduler: Any = None, workers: int | None = None,
+                 chunk_cache_mb: float = DEFAULT_CHUNK_CACHE_MB, window_chunks: int | None = None,
                  overwrite: bool = False, progress: bool = False,
                  tag: Callable[[xr.Dataset], xr.Dataset] | None = None) -> xr.Dataset:
     """Compute the measures of the run ``src`` and write them to ``dst``.
@@ -74,10 +61,19 @@ def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
         Measures (default: :data:`grandata.measures.DEFAULT_MEASURES`).
     chunks
         Frames per computation chunk (default :func:`auto_chunk_frames`).
+    scheduler
+        Where the measures are computed (:func:`grandata.scheduler.use_scheduler`):
+        ``"threads"`` (default), ``"synchronous"``, ``"processes"``, ``"local"``, an
+        address ``"tcp://HOST:PORT"`` or a :class:`dask.distributed.Client`. The file must
+        be readable at the same path by every worker.
     workers
-        dask threads (default: one per core).
+        Threads or processes (default: one per core; a cluster has its own).
     chunk_cache_mb
-        See :func:`bound_chunk_cache`.
+        HDF5 chunk cache per variable read (:func:`grandata.scheduler.bound_chunk_cache`),
+        applied here and in every worker.
+    window_chunks
+        Time chunks in flight at once (:func:`grandata.measures.evaluate`; default 3 per
+        worker, at least 4).
     overwrite
         Replace ``dst`` if it exists.
     progress
@@ -91,29 +87,24 @@ def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
     xarray.Dataset
         The measures, in memory.
     """
-    import dask
-
     from grandata.io import open_run, write_dataset
-    from grandata.measures.core import evaluate
+    from grandata.measures.windowed import evaluate
 
     src, dst = Path(src), Path(dst)
     if chunks is not None and chunks < 1:
         raise ValueError(f"chunks: must be >= 1 frames, got {chunks}")
-    if workers is not None and workers < 1:
-        raise ValueError(f"workers: must be >= 1, got {workers}")
     if dst.exists() and src.exists() and dst.resolve() == src.resolve():
         raise ValueError(f"{dst}: the output must not be the input file")
-    bound_chunk_cache(chunk_cache_mb)
+    settings = WorkerSettings(chunk_cache_mb=chunk_cache_mb)
+    settings.apply()  # before the file is opened here
     ds = open_run(src)
     if chunks is None:
         chunks = auto_chunk_frames(ds, names)
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")
     dst.parent.mkdir(parents=True, exist_ok=True)
-    config: dict[str, object] = {"scheduler": "threads"}
-    if workers:
-        config["num_workers"] = workers
-    with dask.config.set(config):
-        measures = evaluate(ds, names, chunks=chunks, progress=progress)
+    with use_scheduler(scheduler, workers, settings=settings) as sch:
+        measures = evaluate(ds, names, chunks=chunks, progress=progress, scheduler=sch,
+                            window_chunks=window_chunks)
     write_dataset(tag(measures) if tag is not None else measures, dst, overwrite=overwrite)
     return measures

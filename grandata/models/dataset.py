@@ -35,7 +35,7 @@ from .uc import DEFAULT_MAX_FIT_SAMPLES, run_uc
 #: stick samples of the statsmodels fit in :func:`run_dataset` and ``grandata models``
 DEFAULT_UC_FIT_SAMPLES = DEFAULT_MAX_FIT_SAMPLES
 
-__all__ = ["run_dataset", "model_file", "stick_mask_from_windows", "stick_from_offline_slips",
+__all__ = ["run_dataset", "model_file", "fit_path", "stick_mask_from_windows", "stick_from_offline_slips",
            "default_specs", "DEFAULT_UC_FIT_SAMPLES"]
 
 _PATHS = naming.PATHS
@@ -174,32 +174,82 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
         if da.ndim != 1:
             raise ValueError(f"run_dataset: {name} must be one-dimensional (time), got dims {da.dims}")
         da = da.load() if hasattr(da, "load") else da
-        base = spec.spec if isinstance(spec, ResolvedSpec) else spec
         for path in (p for p in _PATHS if p in mpaths):
-            # the two paths of grandata.models.filter, called here by name so that each
-            # can be watched (the pipeline's tests check that a dlm-only scene fits no UC)
-            if path == "dlm":
-                res = ModelResults.from_path("dlm", name, run(da, spec, name=name))
-            else:
-                res = ModelResults.from_path("uc", name, run_uc(da, base, mask, name=name,
-                                                                max_fit_samples=uc_max_fit_samples))
-            for var, values in res.variables().items():
-                out[var] = (da.dims, values.values, values.attrs)
-            sa = res.attrs
-            history.append(f"{name}: dlm ({sa['trend']}, h={sa['harmonics']}, delta={sa['delta']:g}, "
-                           f"omega={sa['omega']:.5g})" if path == "dlm"
-                           else f"{name}: uc ({sa['uc_level']}, n_fit={sa['uc_n_fit']})")
-    line = "grandata.models.run_dataset: " + "; ".join(history)
-    prev = out.attrs.get("history", "")
-    out.attrs["history"] = f"{prev}\n{line}" if prev else line
+            variables, done = fit_path(da, spec, path, mask, name=name,
+                                       uc_max_fit_samples=uc_max_fit_samples)
+            for var, value in variables.items():
+                out[var] = value
+            history.append(done)
+    _add_history(out, history)
     return out
+
+
+def _add_history(ds: xr.Dataset, entries: list[str]) -> None:
+    line = "grandata.models.run_dataset: " + "; ".join(entries)
+    prev = ds.attrs.get("history", "")
+    ds.attrs["history"] = f"{prev}\n{line}" if prev else line
+
+
+def fit_path(da: xr.DataArray, spec: Any, path: str, mask: np.ndarray | None, *, name: str,
+             uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES
+             ) -> tuple[dict[str, tuple[Any, ...]], str]:
+    """One measure on one model path: its output variables and a line of history.
+
+    The one fit of :func:`run_dataset` and of each task of :func:`model_file` (so a fit
+    gives the same numbers wherever it runs).
+
+    Parameters
+    ----------
+    da
+        The measure (1-D, in memory).
+    spec
+        Its model (a :class:`ModelSpec`, a preset name, or a resolved spec).
+    path
+        ``"dlm"`` (discount filter / EKF) or ``"uc"`` (statsmodels).
+    mask
+        Stick mask of the UC fit (None: its default window).
+    name
+        The measure's name (variable names).
+    uc_max_fit_samples
+        Stick samples of the UC fit.
+
+    Returns
+    -------
+    variables, history
+        ``{variable: (dims, values, attrs)}`` and ``"v_x: dlm (level, h=2, ...)"``.
+    """
+    spec = as_spec(spec)
+    base = spec.spec if isinstance(spec, ResolvedSpec) else spec
+    # the two paths of grandata.models.filter, called here by name so that each can be
+    # watched (the pipeline's tests check that a dlm-only scene fits no UC)
+    if path == "dlm":
+        res = ModelResults.from_path("dlm", name, run(da, spec, name=name))
+    elif path == "uc":
+        res = ModelResults.from_path("uc", name, run_uc(da, base, mask, name=name,
+                                                        max_fit_samples=uc_max_fit_samples))
+    else:
+        raise ValueError(f"unknown model path {path!r}; known: {_PATHS}")
+    variables = {var: (da.dims, values.values, values.attrs)
+                 for var, values in res.variables().items()}
+    sa = res.attrs
+    line = (f"{name}: dlm ({sa['trend']}, h={sa['harmonics']}, delta={sa['delta']:g}, "
+            f"omega={sa['omega']:.5g})" if path == "dlm"
+            else f"{name}: uc ({sa['uc_level']}, n_fit={sa['uc_n_fit']})")
+    return variables, line
+
+
+def _fit_task(job: tuple[Any, ...]) -> tuple[dict[str, tuple[Any, ...]], str]:
+    """A task of :func:`model_file` (module level: it is pickled to process workers)."""
+    da, spec, path, mask, name, uc_max = job
+    return fit_path(da, spec, path, mask, name=name, uc_max_fit_samples=uc_max)
 
 
 def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
                only: Iterable[str] | None = None, paths: Iterable[str] | None = None,
                rule: Mapping[str, Any] | None = None,
                uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES, overwrite: bool = False,
-               progress: bool = False, tag: Any = None) -> tuple[xr.Dataset, list[str]]:
+               progress: bool = False, tag: Any = None, scheduler: Any = None,
+               workers: int | None = None) -> tuple[xr.Dataset, list[str]]:
     """The models stage on files: MEASURES.nc -> NME.nc (what ``grandata models`` runs).
 
     Parameters
@@ -218,10 +268,18 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
         The offline rule (``v_l``, ``v_s``, ``window``) of the stick windows, e.g. the
         scene's ``EventParams.offline_rule``; default the paper's.
     progress
-        A bar over the models (one measure on one path at a time: statsmodels' MLE fits
-        take seconds each).
+        A bar over the models (one measure on one path each: statsmodels' MLE fits take
+        seconds each).
     tag
         Applied to the dataset just before writing.
+    scheduler, workers
+        Where the fits run, one task per measure and path
+        (:func:`grandata.scheduler.use_scheduler`): ``"synchronous"`` (default: one after
+        the other in this process, as before), ``"threads"``, ``"processes"``,
+        ``"local"``, an address ``"tcp://HOST:PORT"`` or a
+        :class:`dask.distributed.Client`. The results are the same on every scheduler
+        (each fit is one call of :func:`fit_path`) and are assembled in the order of the
+        models.
 
     Returns
     -------
@@ -262,12 +320,33 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     stick = None
     if any("uc" in p for p in per.values()):
         stick = _stick_from_v_x(ds, dict(rule or {}))
+        if stick is None:  # as run_dataset: the windows stored in the input, if any
+            stick = StickWindows.from_dataset(ds)
     from grandata.progress import tqdm
+    from grandata.scheduler import use_scheduler
 
     jobs = [(m, p) for m in specs for p in _PATHS if p in per[m]]
-    out = ds
-    for m, p in tqdm(jobs, desc="models", unit="model", disable=not progress):
-        out = run_dataset(out, {m: specs[m]}, paths={m: (p,)}, stick=stick,
-                          uc_max_fit_samples=uc_max_fit_samples)
+    for m, _ in jobs:
+        if m not in ds:
+            raise ValueError(f"run_dataset: measure {m!r} is not in the dataset (variables: "
+                             f"{list(ds.data_vars)})")
+        if ds[m].ndim != 1:
+            raise ValueError(f"run_dataset: {m} must be one-dimensional (time), got dims {ds[m].dims}")
+    mask = stick.mask if stick is not None else None
+    tasks = [(ds[m].load(), specs[m], p, mask if p == "uc" else None, m, uc_max_fit_samples)
+             for m, p in jobs]
+    out = ds.copy()
+    if stick is not None:
+        out = stick.add_to(out)
+    with tqdm(total=len(jobs), desc="models", unit="model", disable=not progress) as bar, \
+            use_scheduler(scheduler, workers, default="synchronous") as sch:
+        results = sch.map(_fit_task, tasks, on_done=lambda i, r: bar.update(1))
+    history = []
+    for variables, line in results:  # in the order of the jobs, wherever they ran
+        for var, value in variables.items():
+            out[var] = value
+        history.append(line)
+    for line in history:  # one line per model, as run_dataset writes it
+        _add_history(out, [line])
     write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
     return out, [str(v) for v in out.data_vars if v not in ds.data_vars]
