@@ -43,6 +43,7 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = ["Scheduler", "WorkerSettings", "use_scheduler", "SCHEDULERS", "bound_chunk_cache",
+           "die_with_parent",
            "DEFAULT_CHUNK_CACHE_MB", "describe_choices", "chunk_cache_bytes"]
 
 #: the scheduler names (besides an address ``tcp://...`` or a Client)
@@ -98,15 +99,36 @@ class WorkerSettings:
             bound_chunk_cache(self.chunk_cache_mb)
 
 
-def _apply_settings(settings: WorkerSettings) -> None:
-    """Initializer of a process pool's workers."""
+def die_with_parent() -> None:
+    """Ask Linux to SIGKILL the calling process when the thread that started it ends.
+
+    The workers of a pool or a LocalCluster started here run simulations (a LAMMPS run and
+    its writer process, :mod:`grandata.sim.recorder`); if the process that started them is
+    killed (``kill -9`` of a sweep), they must not go on writing beside the resumed run.
+    Elsewhere than Linux this does nothing (the point locks of a sweep still hold).
+    """
+    import sys  # noqa: PLC0415
+
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes  # noqa: PLC0415
+    import signal  # noqa: PLC0415
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        pass
+
+
+def _pool_worker_setup(settings: WorkerSettings) -> None:
+    die_with_parent()
     settings.apply()
 
 
 def _init_pool_worker(settings: WorkerSettings) -> None:
     from dask.multiprocessing import initialize_worker_process  # noqa: PLC0415
 
-    initialize_worker_process(user_initializer=lambda: _apply_settings(settings))
+    initialize_worker_process(user_initializer=lambda: _pool_worker_setup(settings))
 
 
 def chunk_cache_bytes() -> int:
@@ -117,21 +139,24 @@ def chunk_cache_bytes() -> int:
     return int(netCDF4.get_chunk_cache()[0])
 
 
-def _plugin(settings: WorkerSettings) -> Any:
+def _plugin(settings: WorkerSettings, *, die_with_client: bool = False) -> Any:
     from distributed.diagnostics.plugin import WorkerPlugin  # noqa: PLC0415
 
     class GrandataSettings(WorkerPlugin):
-        """Applies grandata's WorkerSettings in every worker, also in those joining later."""
+        """Applies grandata's WorkerSettings in every worker, also in those joining later
+        (and, for a LocalCluster started by grandata, makes the worker die with it)."""
 
         name = "grandata-settings"
 
-        def __init__(self, s: WorkerSettings) -> None:
-            self.settings = s
+        def __init__(self, s: WorkerSettings, die: bool) -> None:
+            self.settings, self.die = s, die
 
         def setup(self, worker: Any) -> None:
+            if self.die:
+                die_with_parent()
             self.settings.apply()
 
-    return GrandataSettings(settings)
+    return GrandataSettings(settings, die_with_client)
 
 
 @dataclass
@@ -307,7 +332,8 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
     spec = default if scheduler is None else scheduler
     ncpu = os.cpu_count() or 1
     if _is_client(spec):
-        spec.register_plugin(_plugin(settings), name="grandata-settings")
+        spec.register_plugin(_plugin(settings, die_with_client=getattr(spec, "_grandata_own", False)),
+                             name="grandata-settings")
         sch = Scheduler("distributed", _cluster_threads(spec), settings, client=spec,
                         label=f"dask.distributed at {spec.scheduler.address}")
         with dask.config.set(sch.dask_config()):
@@ -333,9 +359,14 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
         from distributed import Client, LocalCluster  # noqa: PLC0415
 
         n = workers or ncpu
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+        # the workers' statistical profiler samples the task threads every 10 ms; with the
+        # numba kernels holding the GIL it made each chunk of the measures ~1.3x slower
+        # (measured: 0.21 vs 0.30 s per chunk): off, for the cluster grandata starts
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
         client = Client(cluster, set_as_default=False)
+        client._grandata_own = True  # its workers die with this process (die_with_parent)
         try:
             with use_scheduler(client, settings=settings) as sch:
                 sch.label = f"dask.distributed LocalCluster ({n} worker processes)"

@@ -41,11 +41,10 @@ def test_measures_on_a_local_cluster_equal_the_synchronous_scheduler(short_demo,
     _same(ref, got)
     assert set(ref.data_vars) >= {"v_x", "f_plr", "w2b0", "f_bc"}
     assert np.isfinite(ref["w2b0"].values[:-1]).all()
-    # the workers really computed it: their logs of finished tasks hold measure chunks
-    keys = [k for log in cluster.run(lambda dask_worker: [str(t[0]) for t in
-                                                         dask_worker.state.log]).values()
-            for k in log]
-    assert any("grandata-measure-w2b0" in k for k in keys)
+    # the workers really computed it, both of them: one chunk_measures task per chunk
+    logs = cluster.run(lambda dask_worker: [str(t[0]) for t in dask_worker.state.log])
+    per_worker = [sum("chunk_measures" in k for k in set(log)) for log in logs.values()]
+    assert len(per_worker) == 2 and min(per_worker) >= 1, per_worker
 
 
 def test_models_on_a_local_cluster_equal_the_synchronous_scheduler(short_demo, cluster, tmp_path):

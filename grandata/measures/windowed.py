@@ -17,7 +17,7 @@ from dask.callbacks import Callback
 
 from grandata.measures.core import build_measures, compute
 
-__all__ = ["evaluate"]
+__all__ = ["evaluate", "chunk_measures"]
 
 
 class _WindowProgress(Callback):
@@ -75,9 +75,12 @@ def evaluate(
     scheduler before the next one is read. Peak memory therefore depends on the chunk and
     window sizes, not on the length of the run -- one big graph lets dask read input chunks
     far ahead of the (slower) kernels. The results weigh 8 bytes per frame and measure.
-    The values do not depend on the scheduler: every chunk is computed by the same kernel
-    call wherever it runs (tests/test_scheduler.py compares a LocalCluster with the
-    synchronous scheduler).
+    On process pools and clusters (``"processes"``, ``"local"``, an address, a Client) each
+    chunk is one task, :func:`chunk_measures`, that reads its frames from the file in the
+    worker and returns only the measures, so that no frame data crosses processes; a window
+    is then ``window_chunks`` such tasks in flight. The values do not depend on the
+    scheduler: every chunk is computed by the same kernel call wherever it runs
+    (tests/test_scheduler.py compares a LocalCluster with the synchronous scheduler).
 
     Parameters
     ----------
@@ -86,8 +89,8 @@ def evaluate(
     window_chunks : int, optional
         Time chunks per window (default: 3 per worker of the scheduler, at least 4).
     progress : bool, default False
-        Draw one progress bar (tqdm) over the whole run: fed by a dask callback on the
-        local schedulers, window by window on a cluster.
+        Draw one progress bar (tqdm) over the whole run (fed by a dask callback, or chunk
+        by chunk on process pools and clusters).
     scheduler, workers
         Where the windows are computed (:func:`grandata.scheduler.use_scheduler`): None
         uses the current dask scheduler (``dask.config``; the threaded one unless set),
@@ -129,7 +132,6 @@ def _evaluate(ds: xr.Dataset, names: str | Iterable[str] | None, chunks: int | N
         window_chunks = max(4, 3 * int(workers))
     if window_chunks < 1:
         raise ValueError(f"window_chunks must be >= 1, got {window_chunks}")
-    local = sch is None or sch.kind != "distributed"
     nt = ds.sizes["time"]
     starts = np.concatenate([[0], np.cumsum(tchunks)])
     values = {n: np.empty(nt, np.float64) for n in sel}
@@ -142,24 +144,27 @@ def _evaluate(ds: xr.Dataset, names: str | Iterable[str] | None, chunks: int | N
             warm = compute(ds.isel(time=slice(0, min(2, nt))), sel)
             dask.compute(*[warm[n].data for n in sel], scheduler="synchronous")
     bar = _WindowProgress(nt) if progress else None
+    tasks = sch is not None and sch.kind in ("processes", "distributed")
     try:
         for w in range(0, len(tchunks), window_chunks):
             a = int(starts[w])
             b = int(starts[min(w + window_chunks, len(tchunks))])
+            if tasks:
+                _window_as_tasks(ds, sel, starts, w, min(w + window_chunks, len(tchunks)),
+                                 values, sch, bar)
+                continue
             stop = min(b + 1, nt)  # one more frame for the pair measures at b - 1
             wchunks = tuple(int(c) for c in tchunks[w:w + window_chunks])
             if stop > b:
                 wchunks = wchunks[:-1] + (wchunks[-1] + 1,)
             part = build_measures(ds.isel(time=slice(a, stop)), sel, wchunks, frame_offset=a)
             arrays = [part[n].data for n in sel]
-            if bar is not None and local:
+            if bar is not None:
                 bar.window(a, b - a)
                 with bar:
                     res = dask.compute(*arrays)
             else:
                 res = dask.compute(*arrays)
-                if bar is not None:
-                    bar._advance(b)
             for n, r in zip(sel, res):
                 values[n][a:b] = r[: b - a]
     finally:
@@ -169,3 +174,40 @@ def _evaluate(ds: xr.Dataset, names: str | Iterable[str] | None, chunks: int | N
     for n in sel:
         out[n] = xr.Variable(("time",), values[n], attrs=lazy[n].attrs)
     return out
+
+
+def chunk_measures(job: tuple[xr.Dataset, tuple[str, ...], int, int]) -> list[np.ndarray]:
+    """The measures ``sel`` of the frames ``[a, b)`` of a run, in the calling process.
+
+    ``job = (part, sel, a, b)`` where ``part`` is the run's frames ``[a, b]`` (one more
+    frame than the chunk, when there is one, for the pair measures at ``b - 1``). A task of
+    :func:`evaluate` on process pools and clusters: the worker reads its chunk from the file
+    itself and sends back only the measures (8 bytes per frame and measure), so no frame
+    data moves between processes. The kernel call is the one of the threaded path
+    (:func:`grandata.measures.core.run_block` on the same chunk), hence the same values.
+    """
+    import dask
+
+    part, sel, a, b = job
+    lazy = build_measures(part, sel, (part.sizes["time"],), frame_offset=a)
+    res = dask.compute(*[lazy[n].data for n in sel], scheduler="synchronous")
+    return [np.asarray(r[: b - a]) for r in res]
+
+
+def _window_as_tasks(ds: xr.Dataset, sel: tuple[str, ...], starts: np.ndarray, w0: int,
+                     w1: int, values: dict[str, np.ndarray], sch: Any, bar: Any) -> None:
+    """Chunks ``w0 .. w1 - 1`` as :func:`chunk_measures` tasks on ``sch``; fill ``values``."""
+    nt = ds.sizes["time"]
+    jobs = []
+    for k in range(w0, w1):
+        a, b = int(starts[k]), int(starts[k + 1])
+        jobs.append((ds.isel(time=slice(a, min(b + 1, nt))), sel, a, b))
+
+    def done(i: int, res: list[np.ndarray]) -> None:
+        if bar is not None:
+            bar._advance(bar.bar.n + jobs[i][3] - jobs[i][2])
+
+    results = sch.map(chunk_measures, jobs, on_done=done)
+    for (_, _, a, b), res in zip(jobs, results):
+        for n, r in zip(sel, res):
+            values[n][a:b] = r
