@@ -331,9 +331,11 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
     import netCDF4
 
     from grandata.sim import simulate
+    from grandata.sim.driver import checkpoint_dir
 
-    # a run killed earlier (pipeline interrupted) left its parts and checkpoints: continue it
-    # (simulate refuses if the scene differs from the one the run was started with)
+    # a run killed earlier (pipeline interrupted) left its parts and checkpoints (or only its
+    # checkpoints, if killed before the first frame): continue it (simulate refuses if the
+    # scene differs from the one the run was started with)
     scene = p.config.scene
     live = None
     if scene.store.frames != "all":
@@ -345,7 +347,7 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
         live.measures = list(p.measures)  # every measure the later stages read
         resume = live.frames_done(run_path) > 0
     else:
-        resume = parts_dir(run_path).exists()
+        resume = parts_dir(run_path).exists() or checkpoint_dir(run_path).exists()
     simulate(scene, run_path, frames=frames, progress=not quiet, resume=resume,
              extra_attrs={"grandata_fingerprint": fp}, live=live)
     with netCDF4.Dataset(run_path) as nc:

@@ -37,6 +37,8 @@ VERBS: dict[str, tuple[str, str]] = {
     "events": ("grandata.cli.events", "offline slips, online events, T_e scans, matching, "
                                        "rates and advance notice"),
     "report": ("grandata.cli.report", "figures and tables (HTML) of an analysed run"),
+    "sweep": ("grandata.cli.sweep", "simulate and analyse a grid of scenes on a cluster "
+                                     "(resumable); one dataset and the stick-slip map"),
     "bench": ("grandata.cli.bench", "run the benchmarks in benchmarks/ (side-by-side with "
                                      "the peers; prints tables, writes JSON)"),
 }

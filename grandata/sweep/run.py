@@ -1,0 +1,220 @@
+"""Running a sweep: one task per grid point on a scheduler, resumable point by point.
+
+Each task (:func:`run_point`) simulates and analyses one point with
+:func:`grandata.pipeline.run` in the point's folder ``OUT/points/<name>/`` (the scene's
+stages, without the report), on one core of its worker (the sweep's parallelism is across
+points), and writes the point's numbers (:func:`grandata.sweep.summary.summarize_point`) to
+``summary.json`` -- atomically, last. Resuming is therefore point by point:
+
+* a point whose ``summary.json`` matches its scene (fingerprint of the scene document and
+  the frame count) is not redone;
+* a point killed half-way is continued by the pipeline: the simulation from its last
+  checkpoint (``run.nc.parts/``, ``run.nc.lammps/``), every later stage whose output is not
+  complete from the start (the outputs are written atomically);
+* a point is locked while it runs (``fcntl.flock`` of ``POINT/.lock``): a task that finds
+  it locked -- e.g. an orphan of a killed sweep still running on a remote cluster -- waits
+  for it instead of writing beside it.
+
+On a ``local`` cluster the workers die with the process that started them (Linux
+``PR_SET_PDEATHSIG``, see :mod:`grandata.scheduler`), so a killed sweep leaves nothing
+running.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import socket
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import xarray as xr
+
+from .grid import check_points, dump_toml, grid_points, parse_vary, read_base
+from .summary import summarize_point, sweep_dataset
+
+__all__ = ["sweep", "run_point", "PointTask", "SWEEP_FILES"]
+
+#: the files a sweep writes in its folder
+SWEEP_FILES = {"dataset": "sweep.nc", "figure": "sweep.png", "manifest": "sweep.json",
+               "points": "points"}
+
+
+@dataclass(frozen=True)
+class PointTask:
+    """What a worker needs to run one point (plain, picklable values)."""
+
+    name: str
+    folder: str
+    document: dict[str, Any]
+    frames: int | None
+    force: bool = False
+
+    @property
+    def fingerprint(self) -> str:
+        blob = json.dumps({"scene": self.document, "frames": self.frames}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """Hold ``folder/.lock`` (an exclusive ``flock``; released when the process dies)."""
+    import fcntl  # noqa: PLC0415 - POSIX
+
+    fh = open(folder / ".lock", "a+")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fcntl.flock(fh, fcntl.LOCK_EX)  # another task runs this point: wait for it
+        yield
+    finally:
+        fh.close()
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def run_point(task: PointTask) -> dict[str, Any]:
+    """Simulate and analyse one point, or read it back if it is done (a sweep's task).
+
+    Returns
+    -------
+    dict
+        The point's summary (:func:`~grandata.sweep.summary.summarize_point`) with
+        ``point``, ``fingerprint``, ``seconds`` (0 when reused), ``reused``, ``host`` and
+        ``stages`` (what the pipeline did: each stage reused or computed).
+    """
+    from grandata import pipeline  # noqa: PLC0415
+
+    folder = Path(task.folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    with _locked(folder):
+        done = folder / "summary.json"
+        if done.exists() and not task.force:
+            try:
+                old = json.loads(done.read_text())
+            except ValueError:
+                old = {}
+            if old.get("fingerprint") == task.fingerprint:
+                return {**old, "reused": True, "seconds": 0.0}
+        done.unlink(missing_ok=True)
+        scene = folder / "scene.toml"
+        _write_atomic(scene, dump_toml(task.document))
+        t0 = time.perf_counter()
+        stages = pipeline.run(scene, folder, frames=task.frames, quiet=True, force=task.force,
+                              scheduler="synchronous")
+        summary = summarize_point(folder)
+        summary.update(point=task.name, fingerprint=task.fingerprint,
+                       seconds=time.perf_counter() - t0, host=socket.gethostname(),
+                       stages=[{"name": s.name, "reused": s.reused, "seconds": round(s.seconds, 2)}
+                               for s in stages])
+        _write_atomic(done, json.dumps(summary, indent=1, default=float))
+    return {**summary, "reused": False}
+
+
+def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[str, Sequence[Any]],
+          *, frames: int | None = None, scheduler: Any = "local", workers: int | None = None,
+          force: bool = False, progress: bool = True, figure: bool = True) -> xr.Dataset:
+    """Simulate and analyse every point of a grid of scenes; one tidy Dataset of the results.
+
+    Parameters
+    ----------
+    scene
+        The base scene (a TOML file, a shipped scene name, a dict of tables or a Scene).
+    out_dir
+        The sweep's folder: ``sweep.nc`` (the Dataset), ``sweep.png`` (the stick-slip
+        map, :func:`grandata.sweep.plot_sweep`), ``sweep.json`` (what each point did) and
+        ``points/<name>/`` (each point's scene and pipeline outputs).
+    vary
+        ``["loading.pressure=0.01,0.02", "v_spring=1e-3,2e-3"]`` or ``{key: values}``
+        (:func:`grandata.sweep.grid.parse_vary`).
+    frames
+        Frames per point (default: the scene's ``[protocol] frames``).
+    scheduler, workers
+        Where the points run (:func:`grandata.scheduler.use_scheduler`): ``"local"``
+        (default: a LocalCluster of ``workers`` processes, one per core), an address
+        ``"tcp://HOST:PORT"``, a :class:`dask.distributed.Client`, ``"processes"``,
+        ``"threads"`` or ``"synchronous"``. One task per point.
+    force
+        Redo every point (and every stage of it).
+    progress
+        A bar over the points.
+    figure
+        Draw ``sweep.png``.
+
+    Returns
+    -------
+    xarray.Dataset
+        See :func:`grandata.sweep.summary.sweep_dataset`.
+
+    Raises
+    ------
+    grandata.sim.SceneError
+        If a point's scene is invalid (checked for every point before anything runs).
+    ValueError
+        On a malformed ``vary``.
+    """
+    import grandata  # noqa: PLC0415
+    from grandata.io import write_dataset  # noqa: PLC0415
+    from grandata.progress import tqdm  # noqa: PLC0415
+    from grandata.scheduler import use_scheduler  # noqa: PLC0415
+
+    base, name = read_base(scene)
+    axes = parse_vary(vary, base)
+    points = grid_points(axes)
+    docs = check_points(base, axes, points, extra={"report": {"enabled": False}}, where=name)
+    out = Path(out_dir)
+    folder = out / SWEEP_FILES["points"]
+    folder.mkdir(parents=True, exist_ok=True)
+    tasks = [PointTask(p.name, str(folder / p.name), d, frames, force)
+             for p, d in zip(points, docs)]
+    bar = tqdm(total=len(tasks), desc=f"sweep {name}", unit="point", disable=not progress)
+    reused = [0]
+
+    def on_done(i: int, s: dict[str, Any]) -> None:
+        reused[0] += bool(s.get("reused"))
+        bar.set_postfix_str(f"{reused[0]} reused", refresh=False)
+        bar.update(1)
+
+    t0 = time.perf_counter()
+    with bar, use_scheduler(scheduler, workers, default="local") as sch:
+        where = sch.describe()
+        summaries = sch.map(run_point, tasks, on_done=on_done)
+    seconds = time.perf_counter() - t0
+    vary_text = "; ".join(f"{a.path} = {list(a.values)}" for a in axes)
+    ds = sweep_dataset(axes, points, summaries, base, attrs={
+        "scene": name, "scene_document": json.dumps(base, sort_keys=True),
+        "sweep_vary": vary_text, "frames_per_point": -1 if frames is None else int(frames),
+        "source": f"grandata {grandata.__version__} grandata.sweep",
+        "history": f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}: grandata sweep "
+                   f"{name} ({vary_text}) on {where}"})
+    write_dataset(ds, out / SWEEP_FILES["dataset"], overwrite=True)
+    manifest = {"scene": name, "vary": {a.path: list(a.values) for a in axes},
+                "frames": frames, "scheduler": where, "seconds": round(seconds, 2),
+                "points": [{"point": t.name, "reused": bool(s["reused"]),
+                            "seconds": round(float(s["seconds"]), 2), "regime": s["regime"],
+                            "n_slips": s["n_slips"], "stages": s.get("stages", [])}
+                           for t, s in zip(tasks, summaries)]}
+    _write_atomic(out / SWEEP_FILES["manifest"], json.dumps(manifest, indent=1))
+    if figure:
+        from .figure import plot_sweep  # noqa: PLC0415
+
+        fig = plot_sweep(ds)
+        tmp = out / (SWEEP_FILES["figure"] + ".tmp.png")
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, out / SWEEP_FILES["figure"])
+        import matplotlib.pyplot as plt  # noqa: PLC0415
+
+        plt.close(fig)
+    return ds

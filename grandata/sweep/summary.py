@@ -1,0 +1,229 @@
+"""What one sweep point did, in numbers; and the sweep's tidy Dataset of them all.
+
+:func:`summarize_point` reads a point's outputs (``events.nc`` when the scene has models,
+else ``measures.nc``) and returns plain numbers:
+
+* the offline slips (:func:`grandata.regime.offline_slips`, the scene's ``[events]`` rule,
+  the ones the events stage stored): their count and rate, and the mean and spread
+  (standard deviation) of their size (top-wall displacement,
+  :func:`grandata.regime.slip_displacement`) and duration, over the complete slips;
+* the stick regime (:class:`grandata.regime.StickWindows`, the windows the models stage
+  stored): the share of the run it covers and, per measure, the dominant angular frequency
+  of its stick-window spectrum (:func:`grandata.regime.stick_frequency`);
+* per measure and model path, the critical threshold T_e^c and the median advance notice
+  at T_e^c (:meth:`grandata.events.EventAnalysis.summary`);
+* the regime: ``no_slip`` (no complete slip), ``sliding`` (stick windows cover less than
+  :data:`SLIDING_BELOW` of the run: the wall mostly moves above v_l) or ``stick_slip``.
+
+:func:`sweep_dataset` turns the summaries of a grid into one Dataset with a dimension per
+varied key (coordinates = the values), plus ``measure`` and ``path`` where a variable has
+one; every variable carries ``long_name`` and CF ``units`` (``grandata_unit`` for the
+paper's scales, :mod:`grandata.units`).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from grandata import naming
+from grandata.events.params import EventParams
+from grandata.events.results import EventAnalysis
+from grandata.io import load_dataset
+from grandata.regime import StickWindows, offline_slips, slip_displacement, stick_frequency
+from grandata.units import var_attrs
+
+from .grid import KEY_UNITS, Axis, GridPoint
+
+__all__ = ["summarize_point", "sweep_dataset", "REGIMES", "SLIDING_BELOW", "STICK_SEGMENT"]
+
+#: the regimes of a point, in the order of their flag values
+REGIMES: tuple[str, ...] = ("no_slip", "stick_slip", "sliding")
+#: a run whose stick windows cover less than this share of it is sliding, not stick-slip
+SLIDING_BELOW = 0.5
+#: segment (outputs) of the stick-window spectra: frequency resolution 2 pi / 512
+STICK_SEGMENT = 512
+#: measures whose stick frequency is reported, when the point computed them
+_SPECTRA: tuple[str, ...] = (*naming.PAPER_MEASURES, "f_bc")
+
+
+def _nan_stats(x: np.ndarray) -> tuple[float, float]:
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return math.nan, math.nan
+    return float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else math.nan
+
+
+def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The numbers of one finished point (see the module docstring).
+
+    Parameters
+    ----------
+    point_dir
+        The point's folder (``measures.nc``, and ``nme.nc`` / ``events.nc`` if the scene
+        has models).
+    rule
+        The offline rule (``v_l``, ``v_s``, ``window``) when there is no events file
+        (default: the paper's).
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``frames``, ``duration``, ``n_slips``, ``slip_rate``,
+        ``slip_size_mean``/``_std``, ``slip_duration_mean``/``_std``, ``stick_fraction``,
+        ``regime``, ``stick_omega`` {measure: rad/output}, ``Te_c`` and ``ta_median``
+        {measure: {path: value}} (``ta_median`` in tau_c).
+    """
+    d = Path(point_dir)
+    events = d / "events.nc"
+    ds = load_dataset(events if events.exists() else d / "measures.nc")
+    dt_out = float(ds.attrs["dt"]) * float(ds.attrs["output_every"])
+    n = int(ds.sizes["time"])
+    Te_c: dict[str, dict[str, float]] = {}
+    ta: dict[str, dict[str, float]] = {}
+    if events.exists():
+        an = EventAnalysis.from_dataset(ds)
+        slips = an.slips
+        for key, row in an.summary().iterrows():
+            measure, path = naming.split_key(str(key))
+            Te_c.setdefault(measure, {})[path] = float(row["Te_c"])
+            ta.setdefault(measure, {})[path] = float(row["ta_median"]) * dt_out
+        windows = StickWindows.from_dataset(ds)
+        rule = dict(v_l=an.params["v_l"], v_s=an.params["v_s"], window=an.params["window"])
+    else:
+        rule = dict(rule or EventParams().offline_rule)
+        slips = offline_slips(ds["v_x"], **rule)
+        windows = None
+    if windows is None:
+        windows = StickWindows.from_v_x(ds["v_x"], **rule)
+    done = slips[slips["complete"].astype(bool)]
+    size = slip_displacement(done, ds["wall_x"]) if len(done) else np.empty(0)
+    duration = (np.asarray(done["end"]) - np.asarray(done["start"]) + 1) * dt_out
+    stick_fraction = float(windows.mask.mean()) if n else math.nan
+    if len(done) == 0:
+        regime = "no_slip"
+    elif stick_fraction < SLIDING_BELOW:
+        regime = "sliding"
+    else:
+        regime = "stick_slip"
+    omega = {}
+    for m in [m for m in _SPECTRA if m in ds]:
+        y = ds[m].values.astype(float)
+        last = n
+        while last and not np.isfinite(y[last - 1]):  # pair measures: NaN at the last frame
+            last -= 1
+        w = np.clip(windows.windows, 0, last)
+        try:
+            omega[m] = stick_frequency(y, w[w[:, 1] > w[:, 0]], segment=STICK_SEGMENT).omega
+        except ValueError:  # NaN inside a stick segment (e.g. f_plr not percolating)
+            omega[m] = math.nan
+    s_mean, s_std = _nan_stats(size)
+    d_mean, d_std = _nan_stats(duration)
+    return {"frames": n, "duration": n * dt_out, "output_interval": dt_out,
+            "n_slips": int(len(done)), "slip_rate": len(done) / (n * dt_out),
+            "slip_size_mean": s_mean, "slip_size_std": s_std,
+            "slip_duration_mean": d_mean, "slip_duration_std": d_std,
+            "stick_fraction": stick_fraction, "regime": regime, "stick_omega": omega,
+            "Te_c": Te_c, "ta_median": ta, "rule": rule}
+
+
+def _var(dims: tuple[str, ...], data: Any, long_name: str, unit: str, **attrs: Any) -> xr.Variable:
+    return xr.Variable(dims, data, attrs={"long_name": long_name, **var_attrs(unit), **attrs})
+
+
+def _coord(axis: Axis, base: Mapping[str, Any]) -> xr.Variable:
+    unit = KEY_UNITS.get(axis.path, "1")
+    if axis.path == "loading.pressure":
+        reading = base.get("loading", {}).get("pressure_unit", "m d/tau_c^2")
+        unit = "m tau_c-2" if reading != "k_n" else "1"
+    values = list(axis.values)
+    doc = axis.doc()
+    long_name = f"[{axis.table}] {axis.key}" + (f": {doc}" if doc else "")
+    return xr.Variable((axis.name,), np.asarray(values), attrs={
+        "long_name": long_name, **var_attrs(unit), "grandata_scene_key": axis.path})
+
+
+def sweep_dataset(axes: Sequence[Axis], points: Sequence[GridPoint],
+                  summaries: Sequence[Mapping[str, Any]], base: Mapping[str, Any],
+                  attrs: Mapping[str, Any] | None = None) -> xr.Dataset:
+    """The tidy Dataset of a sweep: one dimension per varied key (see the module docstring)."""
+    dims = tuple(a.name for a in axes)
+    shape = tuple(len(a.values) for a in axes)
+    measures = [m for m in _SPECTRA if any(m in s["stick_omega"] for s in summaries)]
+    keyed = sorted({m for s in summaries for m in s["Te_c"]},
+                   key=lambda m: naming.PAPER_MEASURES.index(m) if m in naming.PAPER_MEASURES else 99)
+    paths = [p for p in naming.PATHS if any(p in s["Te_c"].get(m, {}) for s in summaries
+                                             for m in keyed)]
+
+    def grid(key: str, dtype: Any = float) -> np.ndarray:
+        out = np.full(shape, np.nan if dtype is float else 0, dtype=dtype)
+        for p, s in zip(points, summaries):
+            out[p.index] = s[key]
+        return out
+
+    data: dict[str, xr.Variable] = {
+        "n_slips": _var(dims, grid("n_slips", np.int64), "number of complete offline slips", "1"),
+        "slip_rate": _var(dims, grid("slip_rate"), "offline slips per unit time", "tau_c-1"),
+        "slip_size_mean": _var(dims, grid("slip_size_mean"),
+                               "mean top-wall displacement during a slip", "d"),
+        "slip_size_std": _var(dims, grid("slip_size_std"),
+                              "standard deviation of the top-wall displacement during a slip",
+                              "d"),
+        "slip_duration_mean": _var(dims, grid("slip_duration_mean"), "mean duration of a slip",
+                                   "tau_c"),
+        "slip_duration_std": _var(dims, grid("slip_duration_std"),
+                                  "standard deviation of the duration of a slip", "tau_c"),
+        "stick_fraction": _var(dims, grid("stick_fraction"),
+                               "share of the run inside stick windows", "1"),
+    }
+    reg = np.zeros(shape, dtype=np.int8)
+    for p, s in zip(points, summaries):
+        reg[p.index] = REGIMES.index(s["regime"])
+    data["regime"] = xr.Variable(dims, reg, attrs={
+        "long_name": "regime of the layer", "units": "1",
+        "flag_values": np.arange(len(REGIMES), dtype=np.int8), "flag_meanings": " ".join(REGIMES),
+        "comment": f"no_slip: no complete offline slip; sliding: stick windows cover less than "
+                   f"{SLIDING_BELOW:g} of the run; stick_slip: otherwise"})
+    if measures:
+        om = np.full(shape + (len(measures),), np.nan)
+        for p, s in zip(points, summaries):
+            for j, m in enumerate(measures):
+                om[p.index + (j,)] = s["stick_omega"].get(m, np.nan)
+        data["stick_omega"] = _var(dims + ("measure",), om,
+                                   "dominant angular frequency in the stick windows (per output "
+                                   "interval)", "rad", method=f"grandata.regime.stick_frequency, "
+                                   f"Welch segments of {STICK_SEGMENT} outputs")
+    if keyed and paths:
+        te = np.full(shape + (len(keyed), len(paths)), np.nan)
+        tan = np.full_like(te, np.nan)
+        for p, s in zip(points, summaries):
+            for j, m in enumerate(keyed):
+                for k, path in enumerate(paths):
+                    te[p.index + (j, k)] = s["Te_c"].get(m, {}).get(path, np.nan)
+                    tan[p.index + (j, k)] = s["ta_median"].get(m, {}).get(path, np.nan)
+        data["Te_c"] = _var(dims + ("nme_measure", "path"), te,
+                            "critical threshold T_e^c of the NME", "1")
+        data["ta_median"] = _var(dims + ("nme_measure", "path"), tan,
+                                 "median advance notice at T_e^c", "tau_c",
+                                 comment="NaN where no slip was detected in advance")
+    coords: dict[str, Any] = {a.name: _coord(a, base) for a in axes}
+    if measures:
+        coords["measure"] = xr.Variable(("measure",), np.asarray(measures, dtype=object),
+                                        attrs={"long_name": "measure"})
+    if keyed and paths:
+        coords["nme_measure"] = xr.Variable(("nme_measure",), np.asarray(keyed, dtype=object),
+                                            attrs={"long_name": "modelled measure"})
+        coords["path"] = xr.Variable(("path",), np.asarray(paths, dtype=object),
+                                     attrs={"long_name": "model path (dlm: discount filter / "
+                                                         "EKF; uc: statsmodels)"})
+    ds = xr.Dataset(data, coords=coords)
+    ds.attrs.update({"Conventions": "CF-1.11", "title": "grandata sweep",
+                     "grandata_schema": "grandata-sweep 1.0", **(attrs or {})})
+    from grandata.units import global_attrs
+
+    ds.attrs.update(global_attrs())
+    return ds
