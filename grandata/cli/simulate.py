@@ -29,6 +29,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recorder", choices=("process", "thread"), default="process",
                         help="assemble and write frames in a writer process fed through shared "
                              "memory (default, fastest) or in a thread of this process")
+    parser.add_argument("--ranks", type=int, default=None, metavar="N",
+                        help="run LAMMPS on N MPI ranks (its own domain decomposition; frames "
+                             "gathered to rank 0, which records them): re-runs this command "
+                             "under the mpiexec of the lammps[mpi] install. Under an MPI "
+                             "launcher already (mpiexec -n N grandata simulate ..., srun), the "
+                             "ranks are the launcher's")
     parser.add_argument("--live", action="store_true",
                         help="analyse every frame while it is simulated (measures, NME, "
                              "warnings as events start; grandata.live): warnings go to the "
@@ -37,8 +43,62 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "scene whose [store] frames is not \"all\"")
 
 
+def _relaunch_argv(args: argparse.Namespace) -> list[str]:
+    """The command line of this run without ``--ranks`` (for mpiexec)."""
+    argv = ["simulate", args.scene, "-o", args.output]
+    for flag, on in (("--resume", args.resume), ("--no-cache", args.no_cache),
+                     ("--live", args.live), ("--force", args.force), ("-q", args.quiet)):
+        if on:
+            argv.append(flag)
+    for flag, val in (("--frames", args.frames), ("--cache-dir", args.cache_dir),
+                      ("--log", args.log), ("--recorder", args.recorder)):
+        if val is not None:
+            argv += [flag, str(val)]
+    return argv
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata simulate``; 0 on success, 1 on a bad scene or a failed run."""
+    from grandata.sim.parallel import launch, world_size_from_env
+
+    if args.ranks is not None and args.ranks < 1:
+        from grandata.cli.common import fail
+
+        return fail("simulate", f"--ranks: must be >= 1, got {args.ranks}")
+    under_mpi = world_size_from_env()
+    if args.ranks is not None and args.ranks > 1 and under_mpi == 1:
+        try:
+            return launch(args.ranks, _relaunch_argv(args))
+        except FileNotFoundError as exc:
+            from grandata.cli.common import fail
+
+            return fail("simulate", exc)
+    if args.ranks is not None and under_mpi > 1 and args.ranks != under_mpi:
+        from grandata.cli.common import fail
+
+        return fail("simulate", f"--ranks {args.ranks}, but the MPI launcher started "
+                                f"{under_mpi} ranks")
+    if under_mpi > 1:
+        return _run_on_ranks(args)
+    return _run(args)
+
+
+def _run_on_ranks(args: argparse.Namespace) -> int:
+    """One rank of ``grandata simulate`` under MPI: rank 0 speaks, the others are quiet."""
+    import contextlib
+    import io
+
+    from grandata.sim.parallel import world
+
+    ranks = world()
+    if ranks.root:
+        return _run(args)
+    quiet = argparse.Namespace(**{**vars(args), "quiet": True})
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        return _run(quiet)
+
+
+def _run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from grandata.cli.common import done, fail
@@ -52,8 +112,10 @@ def run(args: argparse.Namespace) -> int:
         return fail("simulate", exc)
     scene = config.scene
     out_path = Path(args.output)
-    if args.force and not args.resume and out_path.exists():
-        out_path.unlink()  # --force: a finished run of that name is replaced
+    from grandata.sim.parallel import world
+
+    if args.force and not args.resume and out_path.exists() and world().root:
+        out_path.unlink()  # --force: a finished run of that name is replaced (by rank 0)
     from grandata.sim.driver import SimulationError, simulate
 
     live = config.live

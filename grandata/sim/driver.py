@@ -58,6 +58,7 @@ import numpy as np
 from grandata.sim.engine import lammps_version
 from grandata.schema import max_contacts
 from grandata.sim.layer import Layer
+from grandata.sim.parallel import FollowerSink, Ranks, layer_class, world
 from grandata.sim.recorder import MAX_STEP_DISPLACEMENT, SimulationError, open_sink
 from grandata.sim.scene import Scene, load_scene
 from grandata.sim.prepare import (
@@ -167,6 +168,13 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     Path
         The finished file.
 
+    Notes
+    -----
+    Under an MPI launcher with several ranks (``grandata simulate --ranks N``, ``mpiexec
+    -n N ...``) every rank calls this function: LAMMPS decomposes the layer, the frames are
+    gathered to rank 0, which alone records them, and rank 0 returns the path (see
+    :mod:`grandata.sim.parallel`). The file is the same as a 1-rank run's.
+
     Raises
     ------
     SimulationError
@@ -188,16 +196,48 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                          f"some frames, which needs the live analysis (the measures of the frames "
                          f"not kept are computed while they exist): pass live="
                          f"grandata.live.live_config(scene), or --live on the command line")
+    ranks = world()
+    if ranks.size == 1:
+        return _simulate(scene, out, n_frames, resume, cache_dir, use_cache, progress, log,
+                         extra_attrs, timings, recorder, live, ranks)
+    lammps_version()  # a collective call (a LAMMPS instance): every rank, here, first
+    try:
+        return _simulate(scene, out, n_frames, resume, cache_dir, use_cache,
+                         progress and ranks.root, log,
+                         {**(extra_attrs or {}), "mpi_ranks": ranks.size}, timings, recorder,
+                         live, ranks)
+    except BaseException as exc:
+        if getattr(exc, "grandata_collective", False):
+            raise  # raised on every rank alike: each stops by itself
+        # an error of some ranks only (rank 0's writer, a LAMMPS error on one rank, Ctrl-C):
+        # the others wait in a collective call; rank 0 has kept every frame written
+        import sys  # noqa: PLC0415
+
+        print(f"grandata simulate (rank {ranks.rank} of {ranks.size}): "
+              f"{type(exc).__name__}: {exc}", file=sys.__stderr__, flush=True)
+        ranks.abort(130 if isinstance(exc, KeyboardInterrupt) else 1)
+        raise
+
+
+def _simulate(scene: Scene, out: Path, n_frames: int, resume: bool, cache_dir: Any,
+              use_cache: bool, progress: bool, log: str | None,
+              extra_attrs: dict[str, Any] | None, timings: dict[str, float] | None,
+              recorder: str, live: Any, ranks: Ranks) -> Path:
+    """:func:`simulate` once its arguments are checked (on every rank of an MPI run)."""
     writer = _WriterSpec(scene, out, extra_attrs, live, n_frames)
     if resume:
-        begin = _resume_point(scene, out, writer, log)
+        begin = _resume_point(scene, out, writer, log, ranks)
     else:
         begin = _fresh_start(scene, out, writer, log, cache_dir=cache_dir,
-                             use_cache=use_cache, progress=progress, timings=timings)
-    _record(scene, out, begin, n_frames, recorder=recorder, progress=progress, timings=timings)
+                             use_cache=use_cache, progress=progress, timings=timings,
+                             ranks=ranks)
+    _record(scene, out, begin, n_frames, recorder=recorder, progress=progress, timings=timings,
+            ranks=ranks)
     if timings is not None:
         timings.setdefault("prepare", 0.0)
-    shutil.rmtree(checkpoint_dir(out), ignore_errors=True)
+    ranks.barrier()
+    if ranks.root:
+        shutil.rmtree(checkpoint_dir(out), ignore_errors=True)
     return out
 
 
@@ -247,8 +287,24 @@ class _WriterSpec:
                 "n_frames": self.n_frames}
 
 
-def _resume_point(scene: Scene, out: Path, writer: _WriterSpec, log: str | None) -> _Begin:
+def _resume_point(scene: Scene, out: Path, writer: _WriterSpec, log: str | None,
+                  ranks: Ranks) -> _Begin:
     """Step 1 of a resumed run: the last checkpoint at or before the frames on disk."""
+    meta, spec, done, start = ranks.decide(_resume_files, scene, out, writer)
+    ck = checkpoint_dir(out)
+    layer = layer_class().from_restart(scene, ck / _ckpt_name(start),
+                                       anchor0=float(meta["anchor0"]), log=log)
+    if spec is None:
+        spec = writer(layer, meta)
+    elif writer.live is not None:
+        spec = {**writer(layer, meta), "resume": True}
+    return _Begin(layer, spec, start, done, int(meta["step0"]))
+
+
+def _resume_files(scene: Scene, out: Path, writer: _WriterSpec
+                  ) -> tuple[dict[str, Any], dict[str, Any] | None, int, int]:
+    """What the files of an unfinished run say: its metadata, the writer to reopen, the
+    frames safe on disk and the checkpoint to restart from (rank 0's decision)."""
     from grandata.io import RunWriter, parts_dir  # noqa: PLC0415 - lazy: imports netCDF4
 
     ck = checkpoint_dir(out)
@@ -278,25 +334,15 @@ def _resume_point(scene: Scene, out: Path, writer: _WriterSpec, log: str | None)
     cks = [c for c in _checkpoints(ck) if c <= done]
     if not cks:
         raise SimulationError(f"{ck}: no checkpoint at or before frame {done}; cannot resume")
-    layer = Layer.from_restart(scene, ck / _ckpt_name(cks[-1]),
-                               anchor0=float(meta["anchor0"]), log=log)
-    if spec is None:
-        spec = writer(layer, meta)
-    elif writer.live is not None:
-        spec = {**writer(layer, meta), "resume": True}
-    return _Begin(layer, spec, cks[-1], done, int(meta["step0"]))
+    return meta, spec, done, cks[-1]
 
 
 def _fresh_start(scene: Scene, out: Path, writer: _WriterSpec, log: str | None,
                  *, cache_dir: str | os.PathLike | None, use_cache: bool, progress: bool,
-                 timings: dict[str, float] | None) -> _Begin:
+                 timings: dict[str, float] | None, ranks: Ranks) -> _Begin:
     """Step 1 of a new run: the prepared state (cached), saved as checkpoint 0."""
     ck = checkpoint_dir(out)
-    if out.exists():
-        raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
-    if ck.exists():
-        raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
-                              f"--resume (resume=True) or remove {ck} and {out}.parts")
+    ranks.decide(_check_fresh, out, ck)
     t_prep = _time.perf_counter()
     state = prepare_state(scene, cache_dir=cache_dir, use_cache=use_cache,
                           progress=progress, log=None)
@@ -305,16 +351,12 @@ def _fresh_start(scene: Scene, out: Path, writer: _WriterSpec, log: str | None,
         timings["prepare_cached"] = float(state.cached)
     anchor0 = float(state.meta["anchor0"])
     step0 = int(state.meta["step"])
-    ck.mkdir(parents=True)
-    shutil.copyfile(state.restart, ck / _ckpt_name(0))
     meta = {"scene": json.loads(json.dumps(scene.sim_dict(), default=str)),
             "anchor0": anchor0, "step0": step0, "output_every": scene.protocol.output_every,
             "chunk_frames": scene.store.chunk_frames,
             "preparation_key": state.meta.get("key"), "engine": lammps_version()}
-    tmp = ck / "meta.json.tmp"
-    tmp.write_text(json.dumps(meta, indent=1))
-    os.replace(tmp, ck / "meta.json")
-    layer = Layer.from_restart(scene, ck / _ckpt_name(0), anchor0=anchor0, log=log)
+    ranks.decide(_save_meta, ck, state.restart, meta)
+    layer = layer_class().from_restart(scene, ck / _ckpt_name(0), anchor0=anchor0, log=log)
     try:
         spec = writer(layer, meta)
     except Exception:
@@ -323,8 +365,25 @@ def _fresh_start(scene: Scene, out: Path, writer: _WriterSpec, log: str | None,
     return _Begin(layer, spec, 0, 0, step0)
 
 
+def _check_fresh(out: Path, ck: Path) -> None:
+    if out.exists():
+        raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
+    if ck.exists():
+        raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
+                              f"--resume (resume=True) or remove {ck} and {out}.parts")
+
+
+def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:
+    """Checkpoint 0 (the prepared state) and the run's metadata, in ``RUN.nc.lammps/``."""
+    ck.mkdir(parents=True)
+    shutil.copyfile(restart, ck / _ckpt_name(0))
+    tmp = ck / "meta.json.tmp"
+    tmp.write_text(json.dumps(meta, indent=1))
+    os.replace(tmp, ck / "meta.json")
+
+
 def _record(scene: Scene, out: Path, begin: _Begin, n_frames: int, *, recorder: str,
-            progress: bool, timings: dict[str, float] | None) -> None:
+            progress: bool, timings: dict[str, float] | None, ranks: Ranks) -> None:
     """Step 2: run LAMMPS frame by frame into the sink, checkpointing every chunk."""
     from grandata.io import parts_dir  # noqa: PLC0415
 
@@ -336,8 +395,11 @@ def _record(scene: Scene, out: Path, begin: _Begin, n_frames: int, *, recorder: 
     try:
         with layer, bar:
             t_rec, c_rec = _time.perf_counter(), _time.process_time()
-            sink = open_sink(recorder, layer, begin.spec, start, done, pr.dt, what, bar,
-                             maxsize=2 * cf)
+            if ranks.root:
+                sink = open_sink(recorder, layer, begin.spec, start, done, pr.dt, what, bar,
+                                 maxsize=2 * cf)
+            else:
+                sink = FollowerSink(layer, omega="omega" in scene.store.optional)
             try:
                 _record_frames(layer, sink, checkpoint_dir(out), start, n_frames,
                                pr.output_every, cf, begin.step0, what)

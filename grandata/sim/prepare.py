@@ -19,6 +19,7 @@ from typing import Any, Callable
 
 from grandata.sim.engine import lammps_version
 from grandata.sim.layer import Layer
+from grandata.sim.parallel import layer_class, world
 from grandata.sim.checks import MAX_STEP_DISPLACEMENT, SimulationError
 from grandata.sim.scene import Scene, load_scene
 from grandata.sim.setup import initial_packing
@@ -138,7 +139,7 @@ def _prepare(scene: Scene, restart: Path, *, progress: bool, log: str | None) ->
     # refresh on every report (one per RELAX_CHECK_TIME of simulated time): the elapsed time
     # and the phase's state (KE/PE, transient time) stay live during a long preparation
     report = (lambda s: bar.set_postfix_str(s, refresh=True)) if progress else (lambda s: None)
-    with bar, Layer.from_packing(scene, initial_packing(scene), log=log) as layer:
+    with bar, layer_class().from_packing(scene, initial_packing(scene), log=log) as layer:
         if pr.compress_drag > 0:
             layer.set_drag(pr.compress_drag)
         comp = relax_layer(layer, pr.relax_ratio, pr.max_relax_time, "compression", report)
@@ -203,20 +204,34 @@ def prepare_state(scene: Scene | str | os.PathLike, *, cache_dir: str | os.PathL
     stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in scene.name)
     restart = folder / f"{stem}-{key}.restart"
     meta_path = restart.with_suffix(".json")
-    if use_cache and restart.exists() and meta_path.exists():
-        try:
-            meta = json.loads(meta_path.read_text())
-            return PreparedState(restart=restart, meta=meta, cached=True)
-        except (OSError, ValueError):
-            pass  # unreadable metadata: prepare again
-    folder.mkdir(parents=True, exist_ok=True)
-    meta = _prepare(scene, restart, progress=progress, log=log)
+    ranks = world()  # on several MPI ranks, rank 0 reads and writes the cache
+    meta = ranks.decide(_cached_meta, restart, meta_path) if use_cache else None
+    if meta is not None:
+        return PreparedState(restart=restart, meta=meta, cached=True)
+    ranks.decide(folder.mkdir, parents=True, exist_ok=True)
+    meta = _prepare(scene, restart, progress=progress and ranks.root, log=log)
     meta["key"] = key
     meta["preparation"] = json.loads(json.dumps(scene.sim_dict(), default=str))
+    if ranks.size > 1:
+        meta["mpi_ranks"] = ranks.size
+    ranks.decide(_write_meta, meta_path, meta)
+    return PreparedState(restart=restart, meta=meta, cached=False)
+
+
+def _cached_meta(restart: Path, meta_path: Path) -> dict[str, Any] | None:
+    """The metadata of a cached state, or None (absent or unreadable: prepare again)."""
+    if restart.exists() and meta_path.exists():
+        try:
+            return json.loads(meta_path.read_text())
+        except (OSError, ValueError):
+            return None
+    return None
+
+
+def _write_meta(meta_path: Path, meta: dict[str, Any]) -> None:
     tmp = meta_path.with_name(meta_path.name + ".tmp")
     tmp.write_text(json.dumps(meta, indent=1, default=str))
     os.replace(tmp, meta_path)
-    return PreparedState(restart=restart, meta=meta, cached=False)
 
 
 # ---------------------------------------------------------------------- recording
