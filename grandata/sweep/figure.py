@@ -8,7 +8,8 @@ of a sweep's Dataset (for the paper's question: ``pressure`` x ``v_spring``):
     ``no_slip``, hatching ``sliding``) coloured by the slip rate, with the number of slips;
 (b) the mean slip size (top-wall displacement) with its spread;
 (c) the dominant stick-regime frequency of v_x (rad per output), the paper's 0.2476 for
-    reference in the title.
+    reference in the title; "≤" marks a spectrum that rises to the lowest frequency
+    searched (no oscillation resolved above it).
 
 A sweep of one key gets the same three panels as curves; further keys are fixed at their
 first value (said in the title).
@@ -92,9 +93,10 @@ def plot_sweep(ds: xr.Dataset, dims: tuple[str, str] | None = None) -> Any:
     nsl = sub["n_slips"].values
     size = sub["slip_size_mean"].values
     spread = sub["slip_size_std"].values
-    omega = (sub["stick_omega"].sel(measure="v_x").values
-             if "stick_omega" in sub and "v_x" in sub["measure"].values
-             else np.full((ny, nx), np.nan))
+    has_vx = "stick_omega" in sub and "v_x" in sub["measure"].values
+    omega = sub["stick_omega"].sel(measure="v_x").values if has_vx else np.full((ny, nx), np.nan)
+    floor = (sub["stick_omega_at_floor"].sel(measure="v_x").values.astype(bool)
+             if has_vx and "stick_omega_at_floor" in sub else np.zeros((ny, nx), bool))
 
     def panel(ax: Any, values: np.ndarray, cmap: str, label: str, texts: list[list[str]]) -> None:
         finite = values[np.isfinite(values)]
@@ -128,7 +130,8 @@ def plot_sweep(ds: xr.Dataset, dims: tuple[str, str] | None = None) -> Any:
             for i in range(nx)] for j in range(ny)])
     axes[1].set_title("(b) slip size: mean ± std")
     panel(axes[2], omega, "cividis", "rad / output",
-          [[("-" if not np.isfinite(omega[j, i]) else f"{omega[j, i]:.3f}")
+          [[("-" if not np.isfinite(omega[j, i]) else
+             ("≤ " if floor[j, i] else "") + f"{omega[j, i]:.3f}")
             for i in range(nx)] for j in range(ny)])
     axes[2].set_title(f"(c) v_x stick frequency (paper: {_PAPER_OMEGA_VX})")
     frames = ds.attrs.get("frames_per_point", -1)

@@ -35,7 +35,7 @@ from typing import Any
 import xarray as xr
 
 from .grid import check_points, dump_toml, grid_points, parse_vary, read_base
-from .summary import summarize_point, sweep_dataset
+from .summary import SUMMARY_VERSION, summarize_point, sweep_dataset
 
 __all__ = ["sweep", "run_point", "PointTask", "SWEEP_FILES"]
 
@@ -106,8 +106,11 @@ def run_point(task: PointTask) -> dict[str, Any]:
                 old = json.loads(done.read_text())
             except ValueError:
                 old = {}
-            if old.get("fingerprint") == task.fingerprint:
+            if (old.get("fingerprint") == task.fingerprint
+                    and old.get("summary_version") == SUMMARY_VERSION):
                 return {**old, "reused": True, "seconds": 0.0}
+            # a summary of another version: the pipeline below reuses every stage whose
+            # output is up to date, so only the summary is computed again
         done.unlink(missing_ok=True)
         scene = folder / "scene.toml"
         _write_atomic(scene, dump_toml(task.document))
@@ -116,6 +119,7 @@ def run_point(task: PointTask) -> dict[str, Any]:
                               scheduler="synchronous")
         summary = summarize_point(folder)
         summary.update(point=task.name, fingerprint=task.fingerprint,
+                       summary_version=SUMMARY_VERSION,
                        seconds=time.perf_counter() - t0, host=socket.gethostname(),
                        stages=[{"name": s.name, "reused": s.reused, "seconds": round(s.seconds, 2)}
                                for s in stages])

@@ -39,7 +39,12 @@ from grandata.units import var_attrs
 
 from .grid import KEY_UNITS, Axis, GridPoint
 
-__all__ = ["summarize_point", "sweep_dataset", "REGIMES", "SLIDING_BELOW", "STICK_SEGMENT"]
+__all__ = ["summarize_point", "sweep_dataset", "REGIMES", "SLIDING_BELOW", "STICK_SEGMENT",
+           "SUMMARY_VERSION"]
+
+#: bump when :func:`summarize_point` changes: the points' summaries are then computed again
+#: (from their outputs, which are reused)
+SUMMARY_VERSION = 2
 
 #: the regimes of a point, in the order of their flag values
 REGIMES: tuple[str, ...] = ("no_slip", "stick_slip", "sliding")
@@ -110,7 +115,7 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
         regime = "sliding"
     else:
         regime = "stick_slip"
-    omega = {}
+    omega, floor = {}, {}
     for m in [m for m in _SPECTRA if m in ds]:
         y = ds[m].values.astype(float)
         last = n
@@ -118,9 +123,10 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
             last -= 1
         w = np.clip(windows.windows, 0, last)
         try:
-            omega[m] = stick_frequency(y, w[w[:, 1] > w[:, 0]], segment=STICK_SEGMENT).omega
+            sf = stick_frequency(y, w[w[:, 1] > w[:, 0]], segment=STICK_SEGMENT)
+            omega[m], floor[m] = sf.omega, bool(sf.at_floor)
         except ValueError:  # NaN inside a stick segment (e.g. f_plr not percolating)
-            omega[m] = math.nan
+            omega[m], floor[m] = math.nan, False
     s_mean, s_std = _nan_stats(size)
     d_mean, d_std = _nan_stats(duration)
     return {"frames": n, "duration": n * dt_out, "output_interval": dt_out,
@@ -128,6 +134,7 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
             "slip_size_mean": s_mean, "slip_size_std": s_std,
             "slip_duration_mean": d_mean, "slip_duration_std": d_std,
             "stick_fraction": stick_fraction, "regime": regime, "stick_omega": omega,
+            "stick_omega_at_floor": floor,
             "Te_c": Te_c, "ta_median": ta, "rule": rule}
 
 
@@ -197,6 +204,16 @@ def sweep_dataset(axes: Sequence[Axis], points: Sequence[GridPoint],
                                    "dominant angular frequency in the stick windows (per output "
                                    "interval)", "rad", method=f"grandata.regime.stick_frequency, "
                                    f"Welch segments of {STICK_SEGMENT} outputs")
+        fl = np.zeros(shape + (len(measures),), dtype=np.int8)
+        for p, s in zip(points, summaries):
+            for j, m in enumerate(measures):
+                fl[p.index + (j,)] = bool(s.get("stick_omega_at_floor", {}).get(m, False))
+        data["stick_omega_at_floor"] = xr.Variable(dims + ("measure",), fl, attrs={
+            "long_name": "stick_omega is the lowest frequency searched (the spectrum rises "
+                         "towards low frequencies: no oscillation resolved above it)",
+            "units": "1", "flag_values": np.array([0, 1], dtype=np.int8),
+            "flag_meanings": "resolved at_floor",
+            "comment": f"lowest frequency searched: 3 x 2 pi / {STICK_SEGMENT} rad per output"})
     if keyed and paths:
         te = np.full(shape + (len(keyed), len(paths)), np.nan)
         tan = np.full_like(te, np.nan)
