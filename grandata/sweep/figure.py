@@ -7,9 +7,9 @@ of a sweep's Dataset (for the paper's question: ``pressure`` x ``v_spring``):
 (a) the regime of each point (:data:`grandata.sweep.summary.REGIMES`; a cross marks
     ``no_slip``, hatching ``sliding``) coloured by the slip rate, with the number of slips;
 (b) the mean slip size (top-wall displacement) with its spread;
-(c) the dominant stick-regime frequency of v_x (rad per output), the paper's 0.2476 for
-    reference in the title; "≤" marks a spectrum that rises to the lowest frequency
-    searched (no oscillation resolved above it).
+(c) the share of the run in stick windows, with the dominant stick-regime frequency of
+    v_x (rad per output; the paper's 0.2476 in the title); "≤" marks a spectrum that rises
+    to the lowest frequency searched (no oscillation resolved above it).
 
 A sweep of one key gets the same three panels as curves; further keys are fixed at their
 first value (said in the title).
@@ -129,11 +129,13 @@ def plot_sweep(ds: xr.Dataset, dims: tuple[str, str] | None = None) -> Any:
              f"{size[j, i]:.2g}" + (f" ± {spread[j, i]:.1g}" if np.isfinite(spread[j, i]) else ""))
             for i in range(nx)] for j in range(ny)])
     axes[1].set_title("(b) slip size: mean ± std")
-    panel(axes[2], omega, "cividis", "rad / output",
-          [[("-" if not np.isfinite(omega[j, i]) else
-             ("≤ " if floor[j, i] else "") + f"{omega[j, i]:.3f}")
+    share = sub["stick_fraction"].values
+    panel(axes[2], share, "cividis", "share of the run in stick windows",
+          [[f"{share[j, i]:.2f}\n" + ("ω -" if not np.isfinite(omega[j, i]) else
+                                        "ω " + ("≤ " if floor[j, i] else "") + f"{omega[j, i]:.3f}")
             for i in range(nx)] for j in range(ny)])
-    axes[2].set_title(f"(c) v_x stick frequency (paper: {_PAPER_OMEGA_VX})")
+    axes[2].set_title(f"(c) stick share; v_x stick ω (rad/output; paper {_PAPER_OMEGA_VX})",
+                      fontsize=10)
     frames = ds.attrs.get("frames_per_point", -1)
     fig.suptitle(title + (f", {frames} frames per point" if frames and frames > 0 else "")
                  + "  —  x: no slip, hatched: sliding")
