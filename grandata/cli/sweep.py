@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=None,
                         help="frames per point (default: the scene's [protocol] frames)")
     add_scheduler(parser, default="local", what="the points (one task each)")
+    parser.add_argument("--chunk-cache-mb", type=float, default=None, metavar="MB",
+                        help="HDF5 chunk cache per netCDF variable read by each point's "
+                             "measures, in the worker that runs it (default 8 MB)")
 
 
 @user_errors("sweep")
@@ -46,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.output)
     ds = sweep(args.scene, out, args.vary, frames=args.frames, scheduler=args.scheduler,
-               workers=args.workers, force=args.force, progress=not args.quiet)
+               workers=args.workers, force=args.force, progress=not args.quiet,
+               chunk_cache_mb=args.chunk_cache_mb)
     manifest = json.loads((out / SWEEP_FILES["manifest"]).read_text())
     n = len(manifest["points"])
     reused = sum(p["reused"] for p in manifest["points"])

@@ -53,6 +53,7 @@ class PointTask:
     document: dict[str, Any]
     frames: int | None
     force: bool = False
+    chunk_cache_mb: float | None = None
 
     @property
     def fingerprint(self) -> str:
@@ -116,7 +117,7 @@ def run_point(task: PointTask) -> dict[str, Any]:
         _write_atomic(scene, dump_toml(task.document))
         t0 = time.perf_counter()
         stages = pipeline.run(scene, folder, frames=task.frames, quiet=True, force=task.force,
-                              scheduler="synchronous")
+                              scheduler="synchronous", chunk_cache_mb=task.chunk_cache_mb)
         summary = summarize_point(folder)
         summary.update(point=task.name, fingerprint=task.fingerprint,
                        summary_version=SUMMARY_VERSION,
@@ -129,7 +130,8 @@ def run_point(task: PointTask) -> dict[str, Any]:
 
 def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[str, Sequence[Any]],
           *, frames: int | None = None, scheduler: Any = "local", workers: int | None = None,
-          force: bool = False, progress: bool = True, figure: bool = True) -> xr.Dataset:
+          force: bool = False, progress: bool = True, figure: bool = True,
+          chunk_cache_mb: float | None = None) -> xr.Dataset:
     """Simulate and analyse every point of a grid of scenes; one tidy Dataset of the results.
 
     Parameters
@@ -156,6 +158,10 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
         A bar over the points.
     figure
         Draw ``sweep.png``.
+    chunk_cache_mb
+        HDF5 chunk cache per variable read by each point's measures (default
+        :data:`grandata.scheduler.DEFAULT_CHUNK_CACHE_MB`), applied in the worker that runs
+        the point (each point computes its measures there, one chunk window at a time).
 
     Returns
     -------
@@ -181,7 +187,7 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
     out = Path(out_dir)
     folder = out / SWEEP_FILES["points"]
     folder.mkdir(parents=True, exist_ok=True)
-    tasks = [PointTask(p.name, str(folder / p.name), d, frames, force)
+    tasks = [PointTask(p.name, str(folder / p.name), d, frames, force, chunk_cache_mb)
              for p, d in zip(points, docs)]
     bar = tqdm(total=len(tasks), desc=f"sweep {name}", unit="point", disable=not progress)
     reused = [0]
@@ -192,7 +198,10 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
         bar.update(1)
 
     t0 = time.perf_counter()
-    with bar, use_scheduler(scheduler, workers, default="local") as sch:
+    from grandata.scheduler import WorkerSettings  # noqa: PLC0415
+
+    settings = WorkerSettings() if chunk_cache_mb is None else WorkerSettings(chunk_cache_mb)
+    with bar, use_scheduler(scheduler, workers, default="local", settings=settings) as sch:
         where = sch.describe()
         summaries = sch.map(run_point, tasks, on_done=on_done)
     seconds = time.perf_counter() - t0
