@@ -25,6 +25,16 @@ its frames are not those of a 1-rank run -- its statistics are (measured in
 scatter of 1-rank runs of several seeds). A frame gathered from N ranks right after a
 restart is bit for bit the 1-rank frame (tests/test_sim_mpi.py).
 
+One difference is LAMMPS' own and worth knowing: ``compute pair/local`` evaluates the
+contact force of a pair at output time from the current positions and velocities, and the
+velocity of a *ghost* atom (an image owned by another rank, or across the periodic
+boundary) is the one last communicated, at the half step. On one rank only the pairs across
+the periodic boundary see it; on N ranks the pairs across the sub-domain boundaries too, so
+their stored ``fn`` differs in its damping part (measured on a 60-disk layer: 7 of 61
+pairs, by ~1e-3 of fn, positions identical to the last bit). The dynamics are not affected:
+the forces that move the atoms are computed during the step, when every velocity, ghosts
+included, is the half-step one.
+
 Launch: ``grandata simulate SCENE -o RUN.nc --ranks N`` (re-runs itself under the wheel's
 ``mpiexec -n N``), or ``mpiexec -n N grandata simulate SCENE -o RUN.nc`` / ``srun -n N ...``
 with any launcher of the same MPI. A script calling :func:`grandata.sim.simulate` works the
