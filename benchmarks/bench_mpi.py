@@ -177,7 +177,9 @@ def stats_of(path: Path) -> dict:
     slips = offline_slips(vx)
     done = slips[slips["complete"]]
     sw = StickWindows.from_v_x(vx)
-    sf = stick_frequency(vx, sw.windows)
+    # segments of 1024 outputs: the demo's stick oscillation lies below the 512 segments'
+    # lowest searched frequency (3 x 2 pi / 512 = 0.037 rad/output)
+    sf = stick_frequency(vx, sw.windows, segment=1024)
     size = slip_displacement(done, wall)
     return {"ranks": ranks, "frames": int(vx.size), "slips": int(len(done)),
             "slip_rate_per_1000_tau": 1e3 * len(done) / (vx.size * dt_out),
@@ -219,7 +221,7 @@ def table(speed: list[dict], stats: list[dict]) -> str:
         L.append("")
     if stats:
         L += ["| run | seed | slips | slips / 1000 tau_c | mean slip size (d) | stick share | "
-              "v_x stick omega (rad/output) | std of v_x in stick |",
+              "v_x stick omega (rad/output, 1024-output segments) | std of v_x in stick |",
               "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
         for s in stats:
             L.append(f"| {s['ranks']} rank{'s' if s['ranks'] > 1 else ''} | {s['seed']} | "
@@ -258,6 +260,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-speed", action="store_true")
     p.add_argument("--no-stats", action="store_true")
     p.add_argument("--no-save", action="store_true")
+    p.add_argument("--keep-speed", action="store_true",
+                   help="take the speed rows from the saved mpi.json (with --no-speed: redo "
+                        "only the statistics, from the runs kept in the work folder)")
     p.add_argument("--worker", nargs=5, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.worker:
@@ -268,6 +273,8 @@ def main(argv: list[str] | None = None) -> int:
     load0 = _load()
     t0 = time.perf_counter()
     speed = [] if a.no_speed else bench_speed(a.quick)
+    if a.keep_speed and not speed:
+        speed = json.loads((RESULTS / "mpi.json").read_text())["speed"]
     seeds = [int(s) for s in a.seeds.split(",") if s]
     mseeds = [int(s) for s in a.mpi_seeds.split(",") if s]
     stats = [] if a.no_stats else bench_stats(seeds, mseeds,

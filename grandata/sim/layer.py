@@ -379,7 +379,7 @@ class Layer:
 
     def kinetic_energy(self) -> float:
         """Translational + rotational kinetic energy of the moving particles (m d^2/tau_c^2)."""
-        nl = self.nlocal
+        nl = self._direct.nlocal()  # this process's atoms (a ParallelLayer sums the ranks)
         v = self.lmp.numpy.extract_atom("v")[:nl]
         om = self.lmp.numpy.extract_atom("omega")[:nl]
         m = self.lmp.numpy.extract_atom("rmass")[:nl]
@@ -401,7 +401,7 @@ class Layer:
 
     def max_speed(self) -> float:
         """Largest particle speed (d/tau_c); NaN if any velocity is not finite."""
-        v = self.lmp.numpy.extract_atom("v")[: self.nlocal]
+        v = self.lmp.numpy.extract_atom("v")[: self._direct.nlocal()]
         s2 = v[:, 0] ** 2 + v[:, 1] ** 2
         return float(np.sqrt(np.max(s2))) if np.all(np.isfinite(s2)) else float("nan")
 

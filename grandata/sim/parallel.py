@@ -283,36 +283,19 @@ class ParallelLayer(Layer):
 
     # ------------------------------------------------------------------ reductions
     def kinetic_energy(self) -> float:
-        nl = self._direct.nlocal()
-        v = self.lmp.numpy.extract_atom("v")[:nl]
-        om = self.lmp.numpy.extract_atom("omega")[:nl]
-        m = self.lmp.numpy.extract_atom("rmass")[:nl]
-        r = self.lmp.numpy.extract_atom("radius")[:nl]
-        trans = 0.5 * np.sum(m * (v[:, 0] ** 2 + v[:, 1] ** 2))
-        rot = 0.5 * np.sum(0.5 * m * r * r * om[:, 2] ** 2)
-        return self.ranks.sum(float(trans + rot))
+        return self.ranks.sum(super().kinetic_energy())
 
     def elastic_energy(self) -> float:
-        dist = self.lmp.numpy.extract_compute("overlaps", self._LOCAL, self._VECTOR)
-        pairs = self.lmp.numpy.extract_compute("pairs", self._LOCAL, self._ARRAY)
-        local = 0.0
-        if dist is not None and pairs is not None and len(pairs):
-            dist = np.asarray(dist).reshape(-1)
-            ij = pairs.astype(np.int64) - 1
-            delta = self.radius[ij[:, 0]] + self.radius[ij[:, 1]] - dist
-            local = float(0.5 * self.scene.material.k_n * np.sum(np.clip(delta, 0, None) ** 2))
-        return self.ranks.sum(local)
+        return self.ranks.sum(super().elastic_energy())
 
     def max_speed(self) -> float:
         from mpi4py import MPI  # noqa: PLC0415
 
-        v = self.lmp.numpy.extract_atom("v")[: self._direct.nlocal()]
-        s2 = v[:, 0] ** 2 + v[:, 1] ** 2
-        bad = 0 if np.all(np.isfinite(s2)) else 1
-        top = float(np.max(s2)) if s2.size and not bad else 0.0
-        bad = self.ranks.comm.allreduce(bad, op=MPI.MAX)
-        top = self.ranks.comm.allreduce(top, op=MPI.MAX)
-        return float("nan") if bad else float(np.sqrt(top))
+        # NaN if a velocity of this rank is not finite; 0 for a rank without atoms
+        mine = super().max_speed() if self._direct.nlocal() else 0.0
+        bad = self.ranks.comm.allreduce(int(mine != mine), op=MPI.MAX)
+        top = self.ranks.comm.allreduce(0.0 if mine != mine else mine, op=MPI.MAX)
+        return float("nan") if bad else float(top)
 
     def wall_position(self) -> tuple[float, float]:
         nl = self._direct.nlocal()
