@@ -243,11 +243,18 @@ def table(speed: list[dict], stats: list[dict]) -> str:
                 m, sd = statistics.mean(v1), statistics.stdev(v1)
                 inside = all(lo - 1e-12 <= s[key] <= hi + 1e-12 for s in two)
                 z = [abs(s[key] - m) / sd if sd > 0 else 0.0 for s in two]
+                v2 = [s[key] for s in two]
+                pval = float("nan")
+                if sd > 0 and len(v2) > 1:
+                    from scipy.stats import ttest_ind
+
+                    pval = float(ttest_ind(v1, v2, equal_var=False).pvalue)
                 L.append(f"* {label}: 1 rank {m:.4g} ± {sd:.2g} (range {lo:.4g}-{hi:.4g}, "
                          f"{len(v1)} seeds); 2 ranks "
                          + ", ".join(f"{s[key]:.4g}" for s in two)
                          + f" -> {'inside the range' if inside else 'outside the range'}, "
-                         f"|z| = {', '.join(f'{x:.1f}' for x in z)}")
+                         f"|z| = {', '.join(f'{x:.1f}' for x in z)}"
+                         + (f", Welch t-test p = {pval:.2f}" if pval == pval else ""))
     return "\n".join(L)
 
 
