@@ -83,14 +83,22 @@ def main(argv: list[str] | None = None) -> int:
     t_kill = time.perf_counter() - t0
     done = {q.parent.name: (q.stat().st_mtime_ns, q.read_text())
             for q in (a.out / "points").glob("*/summary.json")}
-    partial = sorted(q.parent.name for q in (a.out / "points").glob("*/run.nc.parts")
-                     if not (q.parent / "summary.json").exists())
+    # the points under way at the kill, and how far each had come (the outputs it had)
+    stages = ("run.nc", "measures.nc", "nme.nc", "events.nc")
+    partial = {}
+    for q in sorted((a.out / "points").iterdir()):
+        if (q / "summary.json").exists():
+            continue
+        have = [f for f in stages if (q / f).exists()]
+        if (q / "run.nc.parts").exists() and "run.nc" not in have:
+            have = ["run.nc (part-way)"]
+        partial[q.name] = have
     deadline = time.monotonic() + 30
     while _alive(family) and time.monotonic() < deadline:
         time.sleep(0.2)
     orphans = _alive(family)
     print(f"killed after {t_kill:.0f} s with {len(done)} points done ({sorted(done)}), "
-          f"{len(partial)} simulations part-way ({partial}); {len(family)} processes of the "
+          f"{len(partial)} under way ({partial}); {len(family)} processes of the "
           f"sweep, {len(orphans)} left alive after the kill", flush=True)
     t1 = time.perf_counter()
     res = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True)
@@ -103,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
                     for n, (m, t) in done.items())
     manifest = json.loads((a.out / "sweep.json").read_text())
     reused = sorted(q["point"] for q in manifest["points"] if q["reused"])
+    continued = {q["point"]: [st["name"] for st in q["stages"] if st["reused"]]
+                 for q in manifest["points"] if q["point"] in partial}
     ok = untouched and reused == sorted(done) and not orphans
     import xarray as xr
 
@@ -128,13 +138,17 @@ def main(argv: list[str] | None = None) -> int:
         f"loading.v_spring={V_SPRINGS} -o DIR --workers 2 --frames {a.frames}` "
         f"(9 points, {a.frames} frames = {a.frames * 0.2:.0f} tau_c each, on a LocalCluster of "
         f"2 worker processes).", "",
-        f"* SIGKILLed after {t_kill:.0f} s, with {len(done)} points done and {len(partial)} "
-        f"simulations part-way; {len(family)} processes belonged to the sweep (workers, writer "
-        f"processes), {len(orphans)} were still alive 30 s after the kill.",
+        f"* SIGKILLed after {t_kill:.0f} s, with {len(done)} points done and "
+        f"{sum(bool(v) for v in partial.values())} under way with some outputs ("
+        + "; ".join(f"{k}: {', '.join(v)}" for k, v in partial.items() if v)
+        + f"); {len(family)} processes belonged to the sweep (workers, writer processes), "
+        f"{len(orphans)} were still alive 30 s after the kill.",
         f"* The same command resumed it in {t_resume:.0f} s: {len(reused)} points reused "
         f"({', '.join(reused)}), their summary.json untouched: "
-        f"{'yes' if untouched else 'NO'}; {9 - len(reused)} computed (the part-way ones "
-        f"continued from their checkpoints).",
+        f"{'yes' if untouched else 'NO'}; {9 - len(reused)} computed, the ones under way "
+        f"reusing the stages they had finished ("
+        + "; ".join(f"{k}: {', '.join(v) or 'none'}" for k, v in continued.items())
+        + ").",
         f"* Check: {'passed' if ok else 'FAILED'}.", "",
         *rows, "",
         "Slip size = top-wall displacement during a slip, mean ± standard deviation over the "
@@ -154,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         (RESULTS / "sweep.json").write_text(json.dumps({
             "benchmark": "sweep", "revision": rev, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
             "frames": a.frames, "killed_after_s": t_kill, "done_before_kill": sorted(done),
-            "partial_at_kill": partial, "processes": len(family), "orphans": len(orphans),
+            "under_way_at_kill": partial, "stages_reused_on_resume": continued,
+            "processes": len(family), "orphans": len(orphans),
             "resume_s": t_resume, "reused": reused, "untouched": untouched, "ok": ok,
             "load_average": [load0, load1], "manifest": manifest}, indent=1))
         (RESULTS / "sweep.md").write_text(
