@@ -185,7 +185,8 @@ def stats_of(path: Path) -> dict:
             "slip_rate_per_1000_tau": 1e3 * len(done) / (vx.size * dt_out),
             "slip_size_mean": float(np.mean(size)) if len(size) else float("nan"),
             "stick_fraction": float(sw.mask.mean()), "stick_omega_vx": sf.omega,
-            "stick_omega_at_floor": bool(sf.at_floor),
+            "stick_omega_at_floor": bool(sf.at_floor), "stick_line_omega": sf.line_omega,
+            "stick_line_ratio": sf.line_ratio,
             "vx_stick_std": float(np.std(vx[sw.mask]))}
 
 
@@ -221,13 +222,15 @@ def table(speed: list[dict], stats: list[dict]) -> str:
         L.append("")
     if stats:
         L += ["| run | seed | slips | slips / 1000 tau_c | mean slip size (d) | stick share | "
-              "v_x stick omega (rad/output, 1024-output segments) | std of v_x in stick |",
-              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+              "v_x stick omega (rad/output, 1024-output segments) | its most prominent line "
+              "(rad/output, height) | std of v_x in stick |",
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
         for s in stats:
             L.append(f"| {s['ranks']} rank{'s' if s['ranks'] > 1 else ''} | {s['seed']} | "
                      f"{s['slips']} | {s['slip_rate_per_1000_tau']:.2f} | {s['slip_size_mean']:.2f} "
                      f"| {s['stick_fraction']:.3f} | "
                      f"{'≤ ' if s['stick_omega_at_floor'] else ''}{s['stick_omega_vx']:.4f} | "
+                     f"{s['stick_line_omega']:.4f} ({s['stick_line_ratio']:.1f}) | "
                      f"{s['vx_stick_std']:.2e} |")
         one = [s for s in stats if s["ranks"] == 1]
         two = [s for s in stats if s["ranks"] == 2]
@@ -237,6 +240,7 @@ def table(speed: list[dict], stats: list[dict]) -> str:
                                ("slip_size_mean", "mean slip size"),
                                ("stick_fraction", "stick share"),
                                ("stick_omega_vx", "v_x stick omega"),
+                               ("stick_line_omega", "v_x stick line"),
                                ("vx_stick_std", "std of v_x in stick")):
                 v1 = [s[key] for s in one]
                 lo, hi = min(v1), max(v1)

@@ -9,7 +9,9 @@ else ``measures.nc``) and returns plain numbers:
   :func:`grandata.regime.slip_displacement`) and duration, over the complete slips;
 * the stick regime (:class:`grandata.regime.StickWindows`, the windows the models stage
   stored): the share of the run it covers and, per measure, the dominant angular frequency
-  of its stick-window spectrum (:func:`grandata.regime.stick_frequency`);
+  of its stick-window spectrum (:func:`grandata.regime.stick_frequency`; whether it sits at
+  the lowest frequency searched) and the spectrum's most prominent line with its height
+  over the local background (where a red spectrum shows an oscillation);
 * per measure and model path, the critical threshold T_e^c and the median advance notice
   at T_e^c (:meth:`grandata.events.EventAnalysis.summary`);
 * the regime: ``no_slip`` (no complete slip), ``sliding`` (stick windows cover less than
@@ -44,7 +46,7 @@ __all__ = ["summarize_point", "sweep_dataset", "REGIMES", "SLIDING_BELOW", "STIC
 
 #: bump when :func:`summarize_point` changes: the points' summaries are then computed again
 #: (from their outputs, which are reused)
-SUMMARY_VERSION = 2
+SUMMARY_VERSION = 3
 
 #: the regimes of a point, in the order of their flag values
 REGIMES: tuple[str, ...] = ("no_slip", "stick_slip", "sliding")
@@ -115,7 +117,7 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
         regime = "sliding"
     else:
         regime = "stick_slip"
-    omega, floor = {}, {}
+    omega, floor, line, ratio = {}, {}, {}, {}
     for m in [m for m in _SPECTRA if m in ds]:
         y = ds[m].values.astype(float)
         last = n
@@ -125,8 +127,9 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
         try:
             sf = stick_frequency(y, w[w[:, 1] > w[:, 0]], segment=STICK_SEGMENT)
             omega[m], floor[m] = sf.omega, bool(sf.at_floor)
+            line[m], ratio[m] = sf.line_omega, sf.line_ratio
         except ValueError:  # NaN inside a stick segment (e.g. f_plr not percolating)
-            omega[m], floor[m] = math.nan, False
+            omega[m], floor[m], line[m], ratio[m] = math.nan, False, math.nan, math.nan
     s_mean, s_std = _nan_stats(size)
     d_mean, d_std = _nan_stats(duration)
     return {"frames": n, "duration": n * dt_out, "output_interval": dt_out,
@@ -134,7 +137,8 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
             "slip_size_mean": s_mean, "slip_size_std": s_std,
             "slip_duration_mean": d_mean, "slip_duration_std": d_std,
             "stick_fraction": stick_fraction, "regime": regime, "stick_omega": omega,
-            "stick_omega_at_floor": floor,
+            "stick_omega_at_floor": floor, "stick_line_omega": line,
+            "stick_line_ratio": ratio,
             "Te_c": Te_c, "ta_median": ta, "rule": rule}
 
 
@@ -214,6 +218,17 @@ def sweep_dataset(axes: Sequence[Axis], points: Sequence[GridPoint],
             "units": "1", "flag_values": np.array([0, 1], dtype=np.int8),
             "flag_meanings": "resolved at_floor",
             "comment": f"lowest frequency searched: 3 x 2 pi / {STICK_SEGMENT} rad per output"})
+        for key, long_name, unit in (
+                ("stick_line_omega", "most prominent line of the stick-window spectrum (per "
+                                     "output interval)", "rad"),
+                ("stick_line_ratio", "power of that line over the local background of the "
+                                     "spectrum (a few: a clear line; ~1: none)", "1")):
+            v = np.full(shape + (len(measures),), np.nan)
+            for p, s in zip(points, summaries):
+                for j, m in enumerate(measures):
+                    v[p.index + (j,)] = s.get(key, {}).get(m, np.nan)
+            data[key] = _var(dims + ("measure",), v, long_name, unit,
+                             method="grandata.regime.stick_frequency (line_omega, line_ratio)")
     if keyed and paths:
         te = np.full(shape + (len(keyed), len(paths)), np.nan)
         tan = np.full_like(te, np.nan)
