@@ -31,6 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recorder", choices=("process", "thread"), default="process",
                         help="assemble and write frames in a writer process fed through shared "
                              "memory (default, fastest) or in a thread of this process")
+    parser.add_argument("--ranks", type=int, default=None, metavar="N",
+                        help="run LAMMPS on N MPI ranks (its own domain decomposition; frames "
+                             "gathered to rank 0, which records them): re-runs this command "
+                             "under the mpiexec of the lammps[mpi] install. Under an MPI "
+                             "launcher already (mpiexec -n N grandata simulate ..., srun), the "
+                             "ranks are the launcher's")
     parser.add_argument("--live", action="store_true",
                         help="analyse every frame while it is simulated (measures, NME, "
                              "warnings as events start; grandata.live): warnings go to the "
@@ -39,10 +45,54 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "scene whose [store] frames is not \"all\"")
 
 
+def _relaunch_argv(args: argparse.Namespace) -> list[str]:
+    """The command line of this run without ``--ranks`` (for mpiexec)."""
+    argv = ["simulate", args.scene, "-o", args.output]
+    for flag, on in (("--resume", args.resume), ("--no-cache", args.no_cache),
+                     ("--live", args.live), ("--force", args.force), ("-q", args.quiet)):
+        if on:
+            argv.append(flag)
+    for flag, val in (("--frames", args.frames), ("--cache-dir", args.cache_dir),
+                      ("--log", args.log), ("--recorder", args.recorder)):
+        if val is not None:
+            argv += [flag, str(val)]
+    return argv
+
+
 @user_errors("simulate")
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata simulate``; 0 on success, 1 on a bad scene or a failed run (the
     message is printed by the CLI's error handler, :mod:`grandata.cli.errors`)."""
+    from grandata.sim.parallel import launch, world_size_from_env
+
+    if args.ranks is not None and args.ranks < 1:
+        raise ValueError(f"--ranks: must be >= 1, got {args.ranks}")
+    under_mpi = world_size_from_env()
+    if args.ranks is not None and args.ranks > 1 and under_mpi == 1:
+        return launch(args.ranks, _relaunch_argv(args))  # FileNotFoundError: said in a line
+    if args.ranks is not None and under_mpi > 1 and args.ranks != under_mpi:
+        raise ValueError(f"--ranks {args.ranks}, but the MPI launcher started {under_mpi} ranks")
+    if under_mpi > 1:
+        return _run_on_ranks(args)
+    return _run(args)
+
+
+def _run_on_ranks(args: argparse.Namespace) -> int:
+    """One rank of ``grandata simulate`` under MPI: rank 0 speaks, the others are quiet."""
+    import contextlib
+    import io
+
+    from grandata.sim.parallel import world
+
+    ranks = world()
+    if ranks.root:
+        return _run(args)
+    quiet = argparse.Namespace(**{**vars(args), "quiet": True})
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        return _run(quiet)
+
+
+def _run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from grandata.cli.common import done, note
@@ -53,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
     out_path = Path(args.output)
     from grandata.io.atomic import output_lock
     from grandata.sim.driver import estimate_output, simulate
+    from grandata.sim.parallel import world
 
     if args.frames is not None and args.frames < 1:
         raise ValueError(f"--frames: must be >= 1, got {args.frames}")
@@ -63,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
         live = live_config(scene)
     n_frames = args.frames if args.frames is not None else scene.protocol.frames
     note(args, estimate_output(scene, n_frames, live=live).line())
-    if args.force and not args.resume and out_path.exists():
+    if args.force and not args.resume and out_path.exists() and world().root:
         with output_lock(out_path):  # never under a run that is writing it
             out_path.unlink()  # --force: a finished run of that name is replaced
     try:
