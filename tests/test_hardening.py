@@ -493,7 +493,7 @@ def test_internal_errors_are_one_line_and_debug_shows_the_traceback(flow, tmp_pa
     def boom(*a, **k):
         raise KeyError("a bug")
 
-    monkeypatch.setattr(dataset, "run_dataset", boom)
+    monkeypatch.setattr(dataset, "fit_path", boom)  # every model fit goes through it
     args = ["models", flow["measures"], "-o", tmp_path / "n.nc", "-q"]
     rc, _, err = cli(*args)
     assert rc == 70 and len(err) == 1

@@ -89,7 +89,10 @@ def _run_on_ranks(args: argparse.Namespace) -> int:
         return _run(args)
     quiet = argparse.Namespace(**{**vars(args), "quiet": True})
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        return _run(quiet)
+        try:
+            return _run(quiet)
+        except Exception:  # noqa: BLE001 - rank 0 says it (an error of every rank is raised
+            return 1       # on rank 0 too; one of this rank only aborts all, naming the rank)
 
 
 def _run(args: argparse.Namespace) -> int:

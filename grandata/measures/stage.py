@@ -108,11 +108,12 @@ def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
     from grandata.io.atomic import output_lock
     from grandata.schema import SchemaError, damaged
 
-    with output_lock(dst), use_scheduler(scheduler, workers, settings=settings) as sch:
+    with output_lock(dst):
         try:
-            # every chunk read is checked by the kernels (contacts, finite positions)
-            measures = evaluate(ds, names, chunks=chunks, progress=progress, scheduler=sch,
-                                window_chunks=window_chunks)
+            with use_scheduler(scheduler, workers, settings=settings) as sch:
+                # every chunk read is checked by the kernels (contacts, finite positions)
+                measures = evaluate(ds, names, chunks=chunks, progress=progress,
+                                    scheduler=sch, window_chunks=window_chunks)
         except ValueError as exc:
             if isinstance(exc, SchemaError) or str(src) in str(exc):
                 raise

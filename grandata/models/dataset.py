@@ -350,11 +350,11 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     out = ds.copy()
     if stick is not None:
         out = stick.add_to(out)
-    with output_lock(dst), \
-            tqdm(total=len(jobs), desc="models", unit="model", disable=not progress) as bar, \
-            use_scheduler(scheduler, workers, default="synchronous") as sch:
-        # a second models run into dst is refused (the lock) before anything is computed
-        results = sch.map(_fit_task, tasks, on_done=lambda i, r: bar.update(1))
+    # a second models run into dst is refused (the lock) before anything is computed
+    with output_lock(dst):
+        with tqdm(total=len(jobs), desc="models", unit="model", disable=not progress) as bar, \
+                use_scheduler(scheduler, workers, default="synchronous") as sch:
+            results = sch.map(_fit_task, tasks, on_done=lambda i, r: bar.update(1))
         history = []
         for variables, line in results:  # in the order of the jobs, wherever they ran
             for var, value in variables.items():
@@ -362,5 +362,6 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
             history.append(line)
         for line in history:  # one line per model, as run_dataset writes it
             _add_history(out, [line])
+        # written here, not on the cluster (a dask-distributed client would take the write)
         write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
     return out, [str(v) for v in out.data_vars if v not in ds.data_vars]
