@@ -337,7 +337,8 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
     import netCDF4
 
     from grandata.sim import simulate
-    from grandata.sim.driver import checkpoint_dir, estimate_output
+    from grandata.sim.driver import checkpoint_dir
+    from grandata.sim.estimate import estimate_output
 
     _say(f"[simulate] {estimate_output(p.config.scene, frames or p.config.scene.protocol.frames).line()}",
          quiet)

@@ -105,7 +105,8 @@ def _run(args: argparse.Namespace) -> int:
     scene = config.scene
     out_path = Path(args.output)
     from grandata.io.atomic import output_lock
-    from grandata.sim.driver import estimate_output, simulate
+    from grandata.sim.driver import simulate
+    from grandata.sim.estimate import estimate_output
     from grandata.sim.parallel import world
 
     if args.frames is not None and args.frames < 1:
