@@ -100,13 +100,13 @@ def _kill_when(out: Path, frames_done: int, code: str, extra_path: Path,
     proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": path})
     state = live_paths(out)["state"] / "state.pkl"
     t0 = time.time()
-    import pickle
+    from grandata.live.state import load_state
 
     try:
         while time.time() - t0 < timeout:
             if state.exists():
                 try:
-                    if pickle.loads(state.read_bytes())["frames_done"] >= frames_done:
+                    if load_state(state)["frames_done"] >= frames_done:
                         break
                 except Exception:  # noqa: BLE001 - caught mid-rename: try again
                     pass

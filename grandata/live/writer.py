@@ -28,16 +28,16 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import pickle
 import sys
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from grandata.sim.scene import Store
+from grandata.live.state import dump_state, load_state
 
 __all__ = ["LiveConfig", "LiveWriter", "live_paths", "open_live", "write_outputs"]
 
@@ -79,7 +79,7 @@ class LiveConfig:
         state = live_paths(run)["state"] / "state.pkl"
         if not state.exists():
             return 0
-        return int(pickle.loads(state.read_bytes())["frames_done"])
+        return int(load_state(state)["frames_done"])
 
 
 def live_paths(run: str | os.PathLike) -> dict[str, Path]:
@@ -134,7 +134,7 @@ class LiveWriter:
         paths["state"].mkdir(parents=True, exist_ok=True)
         state_file = paths["state"] / "state.pkl"
         if spec.get("resume") and state_file.exists():
-            st = pickle.loads(state_file.read_bytes())
+            st = load_state(state_file)
             analysis = st["analysis"]
             analysis.values = {k: np.full(analysis.n_frames, np.nan) for k in analysis.values}
             analysis.nme = {k: np.full(analysis.n_frames, np.nan) for k in analysis.nme}
@@ -283,7 +283,7 @@ class LiveWriter:
         big = (a.values, a.nme, a.times)  # in the part files, not in the state
         a.values, a.nme, a.times = {k: None for k in a.values}, {k: None for k in a.nme}, None
         try:
-            blob = pickle.dumps({"analysis": a, "frames_done": stop, "chunk_frames": self.chunk_frames,
+            blob = dump_state({"analysis": a, "frames_done": stop, "chunk_frames": self.chunk_frames,
                                  "raw_attrs": self.raw_attrs, "raw_units": self.raw_units,
                                  "last_raw_time": self._last_raw_time, "saved": self._saved})
         finally:
@@ -383,7 +383,7 @@ def open_live(run: str | os.PathLike) -> Any:
     state = paths["state"] / "state.pkl"
     if not state.exists():
         raise FileNotFoundError(f"{paths['state']}: no live analysis of {run} (was it run with --live?)")
-    st = pickle.loads(state.read_bytes())
+    st = load_state(state)
     a = st["analysis"]
     n = int(st["frames_done"])
     targets = {"times": np.full(n, np.nan)}
