@@ -290,7 +290,10 @@ FINDINGS = """
   delta t = 2 tau_c the slips are short (median 38 outputs), 15.5 per 1e4, and the stick rings
   after each slip; f_plr and W2B0 then have a sharp line at 0.172 rad/output (59 and 10
   times the background) at 1.6 times the v_x line (0.110), as the paper's measures sit at
-  2.2 times v_x's -- but 2-3 times below the paper's frequencies. This is the reading
+  2.2 times v_x's -- but 2-3 times below the paper's frequencies. The v_x line is weak (6
+  times the background over these 2e4 outputs; 3 times, and at 0.086, over the first 1e4 in
+  the slow test), so the stable observables of this reading are f_plr's line and how v_x's
+  stick power spreads over the bands (87 % below 0.05 rad/output, 1 % in 0.15-0.35). This is the reading
   closest to the paper's stick-slip regime, and the one `grandata/scenes/paper.toml` uses.
 * **Why the paper's frequencies cannot be reached.** Read as the spring swing, a
   25-output period needs a swinging mass M = k_s (25 delta t / 2 pi)^-2: 0.008 m at the

@@ -3,7 +3,7 @@
 ``grandata/scenes/paper.toml`` is the reading ``CALIBRATION_READING`` of
 ``benchmarks/results/paper_scene.md``. This runs it for 1e4 outputs (live measures, no raw
 store) and checks the raw run's stick-regime observables against that row of the table:
-the spectral lines of v_x and f_plr in the stick windows, the 99th percentile of the stick
+f_plr's spectral line and v_x's spectral bands in the stick windows, the 99th percentile of the stick
 |v_x| (below v_l, and of the table's size), and that the layer slips.
 """
 from __future__ import annotations
@@ -58,8 +58,18 @@ def test_paper_scene_stick_regime_matches_its_calibration(tmp_path):
     p99 = stick_quantile(vx, w, 0.99)
     assert p99 < 2e-3
     assert 0.5 * row["stick_vx_p99"] < p99 < 2 * row["stick_vx_p99"]
-    for m in ("v_x", "f_plr"):
-        f = stick_frequency(ds[m].values, w, segment=256)
-        want = row["frequency"][m]["line_omega"]
-        # within two bins of the 512-output segments of the table (or one of these)
-        assert abs(f.line_omega - want) <= max(2 * 2 * math.pi / 512, f.resolution), (m, f, want)
+    # the table's segments (512 outputs); what is stable from one stretch of the run to the
+    # next (measured): f_plr's sharp line (59 times the background) and how v_x's stick power
+    # is spread over the bands. v_x's own secondary line is weak (6 times the background in
+    # the table's 2e4 outputs, 3 times in the first 1e4, at 0.110 and 0.086 rad/output): it is
+    # not checked.
+    f = stick_frequency(ds["f_plr"].values, w, segment=row["segment"])
+    want = row["frequency"]["f_plr"]
+    assert abs(f.line_omega - want["line_omega"]) <= 2 * f.resolution, (f, want)
+    assert f.line_ratio > 10, f
+    f = stick_frequency(vx, w, segment=row["segment"])
+    want = row["frequency"]["v_x"]["band_share"]
+    for band, share in want.items():
+        assert abs(f.band_share[band] - share) < 0.1, (band, f.band_share, want)
+    # and no stick oscillation of v_x near the paper's 0.2476 rad/output (the table's finding)
+    assert f.band_share["0.15-0.35"] < 0.05, f.band_share
