@@ -6,7 +6,7 @@ Run: ``nice .venv/bin/python benchmarks/bench_live.py [--scenes demo,paper] [--r
 ``live.json``.
 
 For each scene, in one process and interleaved repeat by repeat (this machine is shared:
-medians of ratios taken within a repeat), the same frames are recorded four ways:
+medians of ratios taken within a repeat), the same frames are recorded five ways:
 
 * ``record``: :func:`grandata.sim.simulate` storing every frame (positions and contacts),
   no analysis -- the baseline;
@@ -14,7 +14,10 @@ medians of ratios taken within a repeat), the same frames are recorded four ways
   v_x, f_plr, W2B0, f_bc and its three discount-filter models, thresholds learned on the
   calibration window), every frame stored;
 * ``live every``: live, keeping frame 0 and every 100th frame;
-* ``live events``: live, keeping frame 0 and 200 frames before / after each detected event.
+* ``live events``: live, keeping frame 0 and 200 frames before / after each slip (whole
+  slips: ``span = "event"``, the defaults);
+* ``live onsets``: live, keeping frame 0 and 10 frames before / after each slip's start
+  (``span = "onset"``).
 
 Reported: wall seconds of the recording (LAMMPS + extraction + writer, the final merge
 excluded) and its ratio to ``record``; the whole call with the merge and the outputs; disk
@@ -47,6 +50,13 @@ from grandata.sim import load_scene, simulate  # noqa: E402
 from grandata.sim.driver import prepare_state  # noqa: E402
 
 FRAMES = {"demo": 5000, "paper": 3000}
+#: the live variants' [store] tables (``record`` stores every frame, no analysis)
+VARIANTS = {
+    "live all": {"frames": "all"},
+    "live every": {"frames": "every", "every": 100},
+    "live events": {"frames": "events", "before": 200, "after": 200, "span": "event"},
+    "live onsets": {"frames": "events", "before": 10, "after": 10, "span": "onset"},
+}
 STORE = {"velocities": False, "rotations": False, "tangential_forces": False}
 
 
@@ -87,8 +97,7 @@ def _variant(scene, kind: str, frames: int, work: Path) -> dict:
     if kind == "record":
         sc, live = scene.replace(store={"frames": "all"}), None
     else:
-        mode = kind.split()[1]
-        sc = scene.replace(store={"frames": mode, "every": 100, "before": 200, "after": 200})
+        sc = scene.replace(store=VARIANTS[kind])
         live = live_config(sc, echo=False)
     timings: dict = {}
     disk = _PeakDisk(folder)
@@ -121,7 +130,7 @@ def bench(name: str, repeats: int, work: Path) -> dict:
     scene = base.replace(store=STORE)
     frames = FRAMES[name]
     prepare_state(scene)  # cached: not in the timings
-    kinds = ["record", "live all", "live every", "live events"]
+    kinds = ["record", *VARIANTS]
     runs: dict[str, list] = {k: [] for k in kinds}
     for r in range(repeats):
         for k in (kinds if r % 2 == 0 else kinds[::-1]):

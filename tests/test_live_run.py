@@ -92,6 +92,19 @@ def test_store_modes_keep_what_they_say(tmp_path, live_all):
         expect[max(0, t - 20): t + 21] = True
     assert np.array_equal(idx, np.flatnonzero(expect))
     grandata.validate(evs)
+    # span = "onset": only the frames around each slip's first frame (hand-computed set)
+    ons = tmp_path / "onsets.nc"
+    simulate("demo", ons, frames=3000, progress=False,
+             live=_config("events", v_l=5e-4, before=20, after=20, span="onset"))
+    idx = np.round(grandata.open_run(ons)["time"].values / 0.2).astype(np.int64) - t0
+    starts = np.flatnonzero(slipping & ~np.r_[False, slipping[:-1]])
+    expect = np.zeros(vx.size, bool)
+    expect[: 21] = True
+    for t in starts:
+        expect[max(0, t - 20): t + 21] = True
+    assert np.array_equal(idx, np.flatnonzero(expect))
+    assert idx.size < kept.size
+    grandata.validate(ons)
 
 
 def _kill_when(out: Path, frames_done: int, code: str, extra_path: Path,

@@ -241,7 +241,7 @@ class LiveWriter:
                 if fr["_t"] >= first - pol.before:
                     self._raw_append(fr)
             self._ring.clear()
-        if t == 0 or busy or warnings:
+        if t == 0 or warnings or (busy and pol.span == "event"):
             self._keep_until = max(self._keep_until, t + pol.after)
         if t <= self._keep_until:
             self._raw_append(frame)

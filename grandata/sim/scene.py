@@ -43,6 +43,7 @@ PREPARATION_VERSION = 1
 PIPELINE_TABLES = ("measures", "models", "events", "report", "live")
 #: accepted values of ``[store] frames`` (see :class:`Store`)
 STORE_FRAMES = ("all", "every", "events")
+STORE_SPANS = ("event", "onset")
 #: accepted readings of ``loading.pressure`` (see :class:`Loading`)
 PRESSURE_UNITS = ("m d/tau_c^2", "k_n")
 
@@ -246,6 +247,11 @@ class Store:
         'what opens a window, for frames = "events": "slips" (|v_x| above the offline '
         "threshold v_l of [events], i.e. the wall slipping) or a modelled measure's name "
         "(its live detector's events)"))
+    span: str = field(default="event", **_meta(
+        'what a window covers, for frames = "events": "event" (from `before` frames before '
+        "its start to `after` frames after its end: whole slips) or \"onset\" (`before` "
+        "frames before its start to `after` frames after its start: the onsets only, the "
+        "smallest store that still shows how each event began)"))
 
     def __post_init__(self) -> None:
         check(self.chunk_frames >= 1, "store", "chunk_frames", f"must be >= 1, got {self.chunk_frames}")
@@ -254,6 +260,8 @@ class Store:
         check(self.every >= 1, "store", "every", f"must be >= 1, got {self.every}")
         check(self.before >= 0, "store", "before", f"must be >= 0, got {self.before}")
         check(self.after >= 0, "store", "after", f"must be >= 0, got {self.after}")
+        check(self.span in STORE_SPANS, "store", "span",
+               f"must be one of {STORE_SPANS}, got {self.span!r}")
 
     @property
     def optional(self) -> tuple[str, ...]:
