@@ -32,7 +32,9 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from grandata.sim import contact
-from grandata.sim.tables import SceneError, build_table, check, check_finite, json_default, plain, read_document
+from grandata.sim.store import STORE_FRAMES, STORE_SPANS, Store  # noqa: F401 - re-exported
+from grandata.sim.tables import (SceneError, build_table, check, check_finite, field_doc,
+                                  json_default, plain, read_document)
 
 __all__ = ["SceneError", "Geometry", "Material", "Loading", "Protocol", "Store", "Scene",
            "load_scene", "PIPELINE_TABLES", "PRESSURE_UNITS"]
@@ -41,15 +43,11 @@ __all__ = ["SceneError", "Geometry", "Material", "Loading", "Protocol", "Store",
 PREPARATION_VERSION = 1
 #: optional tables that belong to the pipeline (measures, models, events, report)
 PIPELINE_TABLES = ("measures", "models", "events", "report", "live")
-#: accepted values of ``[store] frames`` (see :class:`Store`)
-STORE_FRAMES = ("all", "every", "events")
-STORE_SPANS = ("event", "onset")
 #: accepted readings of ``loading.pressure`` (see :class:`Loading`)
 PRESSURE_UNITS = ("m d/tau_c^2", "k_n")
 
 
-def _meta(doc: str, **kw: Any) -> dict[str, Any]:
-    return {"metadata": {"doc": doc, **kw}}
+_meta = field_doc
 
 
 @dataclass(frozen=True)
@@ -222,58 +220,6 @@ class Protocol:
         check(self.relax_ratio > 0, "protocol", "relax_ratio", f"must be > 0, got {self.relax_ratio}")
         check(self.max_relax_time >= 0, "protocol", "max_relax_time", f"must be >= 0, got {self.max_relax_time}")
         check(self.transient >= 0, "protocol", "transient", f"must be >= 0, got {self.transient}")
-
-
-@dataclass(frozen=True)
-class Store:
-    """What each frame stores beyond positions, wall and normal contact forces."""
-
-    velocities: bool = field(default=True, **_meta("store vx, vy of every particle"))
-    rotations: bool = field(default=False, **_meta("store omega (angular velocity) of every particle"))
-    tangential_forces: bool = field(default=True, **_meta("store ft, the tangential force magnitude"))
-    chunk_frames: int = field(default=100, **_meta(
-        "frames per time chunk of the netCDF file (and per checkpoint of --resume)"))
-    frames: str = field(default="all", **_meta(
-        'which frames keep positions and contacts: "all", "every" (frame 0 and every '
-        '`every`-th), or "events" (frame 0 and windows of `before` / `after` frames around '
-        "each event the live detectors find); anything but \"all\" runs the live analysis "
-        "(grandata.live), which computes the measures, NME and events of every frame"))
-    every: int = field(default=100, **_meta('frames between kept frames, for frames = "every"'))
-    before: int = field(default=200, **_meta(
-        'frames kept before each event start, for frames = "events"'))
-    after: int = field(default=200, **_meta(
-        'frames kept after each event (while it runs and after), for frames = "events"'))
-    trigger: str = field(default="slips", **_meta(
-        'what opens a window, for frames = "events": "slips" (|v_x| above the offline '
-        "threshold v_l of [events], i.e. the wall slipping) or a modelled measure's name "
-        "(its live detector's events)"))
-    span: str = field(default="event", **_meta(
-        'what a window covers, for frames = "events": "event" (from `before` frames before '
-        "its start to `after` frames after its end: whole slips) or \"onset\" (`before` "
-        "frames before its start to `after` frames after its start: the onsets only, the "
-        "smallest store that still shows how each event began)"))
-
-    def __post_init__(self) -> None:
-        check(self.chunk_frames >= 1, "store", "chunk_frames", f"must be >= 1, got {self.chunk_frames}")
-        check(self.frames in STORE_FRAMES, "store", "frames",
-               f"must be one of {STORE_FRAMES}, got {self.frames!r}")
-        check(self.every >= 1, "store", "every", f"must be >= 1, got {self.every}")
-        check(self.before >= 0, "store", "before", f"must be >= 0, got {self.before}")
-        check(self.after >= 0, "store", "after", f"must be >= 0, got {self.after}")
-        check(self.span in STORE_SPANS, "store", "span",
-               f"must be one of {STORE_SPANS}, got {self.span!r}")
-
-    @property
-    def optional(self) -> tuple[str, ...]:
-        """Optional raw-schema variables this run stores (``RunWriter(optional=...)``)."""
-        out: list[str] = []
-        if self.velocities:
-            out += ["vx", "vy"]
-        if self.rotations:
-            out.append("omega")
-        if self.tangential_forces:
-            out.append("ft")
-        return tuple(out)
 
 
 _SIM_TABLES: dict[str, type] = {"geometry": Geometry, "material": Material, "loading": Loading,

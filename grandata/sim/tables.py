@@ -140,3 +140,9 @@ def read_document(source: str | os.PathLike | Mapping[str, Any]) -> tuple[Mappin
                          f"(grandata/scenes/paper.toml lists every key), or use a shipped "
                          f"scene ({', '.join(sorted(q.stem for q in SCENES.glob('*.toml')))})")
     return data, str(p)
+
+
+def field_doc(doc: str, **kw: Any) -> dict[str, Any]:
+    """``dataclasses.field`` keywords carrying a key's documentation (``grandata scene``
+    and the error messages read it)."""
+    return {"metadata": {"doc": doc, **kw}}
