@@ -318,8 +318,12 @@ def write_md(res: dict, path: Path) -> None:
         i = r["info"]
         L.append(f"| {i['label']} | `{i['path']}` | {i['n']:,} | {i['n_slips']} | {i['slip_fraction']:.3f} | "
                  f"{i.get('mtime', '')} | {i.get('fingerprint', '')} |")
-    L += ["", "The paper-scale file is the paper scene as it stood at release b905932 (before its "
-          "recalibration): re-run this script on the calibrated scene's measures to refresh every table.", ""]
+    if "paper" in res["runs"]:  # the label of the run of release b905932 in models_long.md
+        L += ["", "The run labelled `paper` is the paper scene as it stood at release b905932 "
+              "(before its calibration); models_long_calibrated.md has the calibrated scene's "
+              "1e5-output run (benchmarks/paper_run.py).", ""]
+    else:
+        L += [""]
     # omega
     L += ["## omega = \"auto\"", "",
           "Bound: the longest period searched, derived from the calibration window (the first 10 %): a third of "
