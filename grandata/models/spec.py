@@ -437,13 +437,9 @@ def scale_free_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int =
     deviation of the differences, then to ``1e-6 * max|y_w|``, then to 1 (an all-zero
     window), so ``s^2`` scales exactly as ``c^2`` under ``y -> c y``.
     """
-    y = np.asarray(y, dtype=float)
-    n = y.size
-    if n == 0:
+    w = _calibration_window(y, fraction, min_samples)
+    if w is None:
         return 1.0
-    L = max(int(math.ceil(fraction * n)), min(n, min_samples))
-    w = y[:L]
-    w = w[np.isfinite(w)]
     if w.size >= 3:
         d = np.diff(w)
         mad = float(np.median(np.abs(d - np.median(d))))
@@ -458,6 +454,18 @@ def scale_free_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int =
         if m > 0:
             return (1e-6 * m) ** 2
     return 1.0
+
+
+def _calibration_window(y: np.ndarray, fraction: float, min_samples: int) -> np.ndarray | None:
+    """The finite samples of the calibration window (the first ``fraction`` of ``y``, at
+    least ``min_samples``), or None for an empty series."""
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    if n == 0:
+        return None
+    L = max(int(math.ceil(fraction * n)), min(n, min_samples))
+    w = y[:L]
+    return w[np.isfinite(w)]
 
 
 #: shape of the ``prior="stick"`` inverse gamma: so many pseudo-observations that S_t stays
@@ -475,13 +483,9 @@ def stick_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) 
     noise. Falls back like :func:`scale_free_variance`; scales as ``c^2`` under
     ``y -> c y``.
     """
-    y = np.asarray(y, dtype=float)
-    n = y.size
-    if n == 0:
+    w = _calibration_window(y, fraction, min_samples)
+    if w is None:
         return 1.0
-    L = max(int(math.ceil(fraction * n)), min(n, min_samples))
-    w = y[:L]
-    w = w[np.isfinite(w)]
     if w.size >= 3:
         s = 1.4826 * float(np.median(np.abs(w - np.median(w))))
         if s > 0:
