@@ -1,6 +1,6 @@
 """Benchmark of grandata.events at paper scale (5e5 outputs).
 
-Run: ``/work/main/.venv/bin/python benchmarks/bench_events.py [--repeat 5]``.
+Run: ``.venv/bin/python benchmarks/bench_events.py [--repeat 5]``.
 Prints one side-by-side table and writes ``benchmarks/results/events.json``.
 
 Cases

@@ -1,6 +1,6 @@
 """Benchmark of grandata.measures against its peers, on realistic force networks.
 
-Run: ``/work/main/.venv/bin/python benchmarks/bench_measures.py [--run RUN.nc] [--quick]``
+Run: ``.venv/bin/python benchmarks/bench_measures.py [--run RUN.nc] [--quick]``
 
 Prints one side-by-side table and writes ``benchmarks/results/measures.json``:
 

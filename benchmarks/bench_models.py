@@ -1,6 +1,6 @@
 """Benchmark of grandata.models on a 5e5-sample series, and the two measured model choices.
 
-Run: ``/work/main/.venv/bin/python benchmarks/bench_models.py [--repeat 5] [--quick]``.
+Run: ``.venv/bin/python benchmarks/bench_models.py [--repeat 5] [--quick]``.
 Prints the tables and writes ``benchmarks/results/models.json`` and ``models.md``.
 
 Throughput (samples/s, median of ``--repeat`` runs for grandata, fewer for slow peers):
@@ -194,7 +194,7 @@ def write_md(r: dict, path: Path) -> None:
     c = r["checks"]
     lo, hi = r["ratio_spread_vs_uc"]
     L = ["# grandata.models benchmark", "",
-         f"`/work/main/.venv/bin/python benchmarks/bench_models.py --repeat {r['repeat']}` (one run on "
+         f"`.venv/bin/python benchmarks/bench_models.py --repeat {r['repeat']}` (one run on "
          f"{r['machine']['cpus']} CPUs shared with the team; times are process CPU time, grandata and statsmodels in "
          f"{r['repeat']} interleaved rounds, medians). Series: {r['n']:,} samples of the synthetic stick-slip measures "
          "of `grandata.models.synthetic` (seed 11).", "",

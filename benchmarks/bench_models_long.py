@@ -2,9 +2,8 @@
 
 Run::
 
-    /work/main/.venv/bin/python benchmarks/bench_models_long.py \\
-        --measures demo=/work/scratch/models/demo/measures.nc \\
-        --measures paper=/work/scratch/paper_scene/b905932/measures.nc [--select paper] [--quick]
+    .venv/bin/python benchmarks/bench_models_long.py \\
+        --measures demo=DEMO/measures.nc --measures paper=PAPER/measures.nc [--select paper] [--quick]
 
 Each ``--measures LABEL=PATH`` is a measures file (``v_x``, ``f_plr``, ``w2b0``); the
 default is the two paths above when they exist. A synthetic W2B0 of
@@ -64,8 +63,11 @@ from grandata.models import diagnostics, preset, resolve, run, scale_free_varian
 from grandata.models.discount import REINIT_CAUSES  # noqa: E402
 from grandata.models.synthetic import stick_slip_series  # noqa: E402
 
-DEFAULTS = {"demo": "/work/scratch/models/demo/measures.nc",
-            "paper": "/work/scratch/paper_scene/b905932/measures.nc"}
+from _scratch import scratch, shown  # noqa: E402
+
+#: measures files used when no --measures is given (if they exist)
+DEFAULTS = {"demo": str(scratch("models", "demo", "measures.nc")),
+            "paper": str(scratch("paper_scene", "b905932", "measures.nc"))}
 BURN_IN = 100
 CLOCK = time.process_time
 PRIORS = {
@@ -122,7 +124,7 @@ def load(label: str, path: str) -> dict:
     for s, e in zip(slips["start"], slips["end"]):
         slip[int(s) : int(e) + 1] = True
     st = os.stat(path)
-    info = {"label": label, "path": str(path), "n": int(n), "bytes": st.st_size,
+    info = {"label": label, "path": shown(path), "n": int(n), "bytes": st.st_size,
             "mtime": time.strftime("%Y-%m-%d %H:%M", time.localtime(st.st_mtime)),
             "fingerprint": str(ds.attrs.get("grandata_fingerprint", "")),
             "n_slips": int(len(slips)), "slip_fraction": float(slip.mean())}

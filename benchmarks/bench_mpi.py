@@ -33,7 +33,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-WORK = Path(os.environ.get("GRANDATA_BENCH_MPI", "/work/scratch/scaleout/mpi_bench"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _scratch import scratch  # noqa: E402
+
+WORK = Path(os.environ.get("GRANDATA_BENCH_MPI") or scratch("mpi_bench"))
 #: the speed scenes: (name, tables merged into the shipped scene, frames, repeats)
 SPEED = [
     ("paper 2,600", "paper", {"protocol": {"transient": 0.0}}, 1000, 3),

@@ -19,8 +19,8 @@ observables measured (never the analysis' results):
 Run: ``nice .venv/bin/python benchmarks/bench_paper_scene.py READING [READING ...]`` runs
 those readings (``--list`` shows them; ``all`` runs every one not yet measured), then
 ``--table`` writes ``benchmarks/results/paper_scene.md`` and ``paper_scene.json`` from every
-reading measured so far. Runs live in ``$GRANDATA_SCRATCH`` (default ``/work/scratch``,
-outside the repository): the raw run (~160 KB per output while recording) is deleted once
+reading measured so far. Runs live in ``$GRANDATA_SCRATCH`` (default: ``grandata-scratch`` in
+the system's temporary folder, outside the repository): the raw run (~160 KB per output while recording) is deleted once
 its measures and observables are written; ``measures.nc`` (a few MB) is kept there. A
 reading interrupted at any point resumes where it stopped (``simulate(resume=True)``).
 """
@@ -41,6 +41,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _scratch import scratch as _scratch  # noqa: E402
 #: where the table and the per-reading JSON go (GRANDATA_CALIB_RESULTS overrides, e.g. to
 #: run the calibration from a frozen checkout while the repository moves on)
 RESULTS = Path(os.environ.get("GRANDATA_CALIB_RESULTS", ROOT / "benchmarks" / "results"))
@@ -94,7 +96,7 @@ READINGS: dict[str, tuple[str, dict[str, Any], int]] = {
 
 
 def scratch() -> Path:
-    return Path(os.environ.get("GRANDATA_SCRATCH", "/work/scratch")) / "paper_scene"
+    return _scratch("paper_scene")
 
 
 def scene_of(name: str, frames: int | None = None):

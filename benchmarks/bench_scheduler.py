@@ -35,7 +35,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-DEFAULT_RUNS = Path(os.environ.get("GRANDATA_BENCH_RUNS", "/work/scratch/scaleout/runs"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _scratch import scratch  # noqa: E402
+
+DEFAULT_RUNS = Path(os.environ.get("GRANDATA_BENCH_RUNS") or scratch("scheduler_runs"))
 CASES = ("threads", "local", "processes")
 
 

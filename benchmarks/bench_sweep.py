@@ -25,6 +25,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _scratch import scratch  # noqa: E402
+
 PRESSURES = "0.01,0.02,0.04"
 V_SPRINGS = "7.5e-4,1.5e-3,3e-3"
 
@@ -55,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--frames", type=int, default=15000)
     p.add_argument("--kill-after", type=int, default=3)
-    p.add_argument("--out", type=Path, default=Path("/work/scratch/scaleout/sweep_demo"))
+    p.add_argument("--out", type=Path, default=scratch("sweep_demo"))
     p.add_argument("--no-save", action="store_true")
     a = p.parse_args(argv)
     if a.out.exists():

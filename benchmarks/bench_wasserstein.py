@@ -1,6 +1,6 @@
 """Benchmark of the exact W2 distance between consecutive PD0 diagrams against its peers.
 
-Run: ``/work/main/.venv/bin/python benchmarks/bench_wasserstein.py [--run RUN.nc]
+Run: ``.venv/bin/python benchmarks/bench_wasserstein.py [--run RUN.nc]
 [--start S] [--pairs N] [--quick]``
 
 Compares, on the same consecutive pairs (PD0(t), PD0(t+1)) (best of 3 runs per pair for

@@ -1,7 +1,7 @@
 """The paper-scale run of the paper scene, analysed end to end (issue 11).
 
 Run: ``nice .venv/bin/python benchmarks/paper_run.py [--scene grandata/scenes/paper.toml]
-[--frames 100000] [--work /work/scratch/paper_run]``.
+[--frames 100000] [--work $GRANDATA_SCRATCH/paper_run]``.
 
 The scene is run through :func:`grandata.pipeline.run` with ``[store] frames = "events"``
 (positions and contacts kept only around slips; the measures of every frame computed live,
@@ -25,6 +25,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _scratch import scratch  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results" / "paper_run"
 
 
@@ -66,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default=str(ROOT / "grandata" / "scenes" / "paper.toml"))
     ap.add_argument("--frames", type=int, default=100_000)
-    ap.add_argument("--work", default=os.environ.get("GRANDATA_SCRATCH", "/work/scratch") + "/paper_run")
+    ap.add_argument("--work", default=str(scratch("paper_run")))
     a = ap.parse_args(argv)
     from grandata import pipeline
     from grandata.events import EventAnalysis

@@ -4,8 +4,8 @@ Every comparison is with :func:`_models_helpers.numpy_exponential`, an independe
 implementation of the same equations that also runs in 80-bit arithmetic
 (``np.longdouble``). The fast tests use synthetic W2B0 of :mod:`grandata.models.synthetic`;
 the slow ones the demo run and the paper-scale run when their measures files exist
-(``GRANDATA_DEMO_MEASURES``, ``GRANDATA_PAPER_MEASURES``, default paths under
-/work/scratch).
+(``GRANDATA_DEMO_MEASURES``, ``GRANDATA_PAPER_MEASURES``; default paths under
+``$GRANDATA_SCRATCH``, where the benchmarks keep their runs: benchmarks/_scratch.py).
 """
 from __future__ import annotations
 
@@ -169,7 +169,10 @@ def test_reinit_cause_written_down_in_the_dataset():
 
 
 def _measures(env: str, default: str) -> Path:
-    p = Path(os.environ.get(env, default))
+    import tempfile
+
+    root = os.environ.get("GRANDATA_SCRATCH") or os.path.join(tempfile.gettempdir(), "grandata-scratch")
+    p = Path(os.environ.get(env) or Path(root) / default)
     if not p.exists():
         pytest.skip(f"{p} not found (set {env})")
     return p
@@ -182,8 +185,8 @@ def test_real_w2b0_well_posed(which):
     moves by < 1e-6 relative under a 1e-12 perturbation and agrees with the 80-bit run."""
     import xarray as xr
 
-    path = (_measures("GRANDATA_DEMO_MEASURES", "/work/scratch/models/demo/measures.nc") if which == "demo"
-            else _measures("GRANDATA_PAPER_MEASURES", "/work/scratch/paper_scene/b905932/measures.nc"))
+    path = (_measures("GRANDATA_DEMO_MEASURES", "models/demo/measures.nc") if which == "demo"
+            else _measures("GRANDATA_PAPER_MEASURES", "paper_scene/b905932/measures.nc"))
     y = xr.open_dataset(path)["w2b0"].values
     spec = resolve(y, preset("w2b0"))
     a = run(y, spec)
