@@ -378,10 +378,15 @@ class Layer:
         npairs = self._direct.local_array_into(b"pairs", slot.pairs)
         if npairs != nf:  # pragma: no cover - LAMMPS guarantees it
             raise RuntimeError(f"LAMMPS listed {nf} contact forces but {npairs} contact pairs")
+        self._fill_header(slot, nf)
+
+    def _fill_header(self, slot: Any, n_contacts: int) -> None:
+        """The slot's header: step, number of contacts, spring anchor (NaN before the
+        spring starts) and the wall-clock time the frame left LAMMPS (live latency)."""
         step = self.step
         h = slot.header
         h[0] = step
-        h[1] = nf
+        h[1] = n_contacts
         h[2] = self.anchor(step) if self.spring_on else float("nan")
         h[3] = _time.time()
 

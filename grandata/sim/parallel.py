@@ -48,7 +48,6 @@ from __future__ import annotations
 import os
 import shutil
 import sys
-import time as _time
 from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
@@ -265,12 +264,7 @@ class ParallelLayer(Layer):
             slot.omega[:] = buf_a[:, 6]
         slot.pairs[:total_c] = buf_c[:total_c, :2]
         slot.forces[:total_c] = buf_c[:total_c, 2:]
-        step = self.step
-        h = slot.header
-        h[0] = step
-        h[1] = total_c
-        h[2] = self.anchor(step) if self.spring_on else float("nan")
-        h[3] = _time.time()
+        self._fill_header(slot, total_c)
 
     _omega = False  # whether follower ranks pack the spins (set by FollowerSink)
 
