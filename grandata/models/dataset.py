@@ -166,16 +166,9 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
             out = sw.add_to(out)
     history = []
     for name, raw in specs.items():
-        if name not in measures:
-            raise ValueError(f"run_dataset: measure {name!r} is not in the dataset (variables: {list(measures.data_vars)})")
+        da = _checked_measure(measures, name, measures.encoding.get("source"))
         mpaths = per[name]
         spec = as_spec({k: v for k, v in raw.items() if k != "paths"} if isinstance(raw, Mapping) else raw)
-        da = measures[name]
-        if da.ndim != 1:
-            raise ValueError(f"run_dataset: {name} must be one-dimensional (time), got dims {da.dims}")
-        src = measures.encoding.get("source")
-        check_samples(np.asarray(da.values, dtype=float), f"{src}: {name}" if src else name)
-        da = da.load() if hasattr(da, "load") else da
         for path in (p for p in _PATHS if p in mpaths):
             variables, done = fit_path(da, spec, path, mask, name=name,
                                        uc_max_fit_samples=uc_max_fit_samples)
@@ -184,6 +177,18 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
             history.append(done)
     _add_history(out, history)
     return out
+
+
+def _checked_measure(ds: xr.Dataset, name: str, src: Any) -> xr.DataArray:
+    """Measure ``name`` of ``ds``, in memory, once it is there, 1-D and has at least two
+    finite samples (:func:`~grandata.models.dlm.check_samples`); errors name ``src``."""
+    if name not in ds:
+        raise ValueError(f"run_dataset: measure {name!r} is not in the dataset (variables: {list(ds.data_vars)})")
+    da = ds[name]
+    if da.ndim != 1:
+        raise ValueError(f"run_dataset: {name} must be one-dimensional (time), got dims {da.dims}")
+    check_samples(np.asarray(da.values, dtype=float), f"{src}: {name}" if src else name)
+    return da.load() if hasattr(da, "load") else da
 
 
 def _add_history(ds: xr.Dataset, entries: list[str]) -> None:
@@ -244,7 +249,6 @@ def _fit_task(job: tuple[Any, ...]) -> tuple[dict[str, tuple[Any, ...]], str]:
     """A task of :func:`model_file` (module level: it is pickled to process workers)."""
     da, spec, path, mask, name, uc_max, src = job
     try:
-        check_samples(np.asarray(da.values, dtype=float), f"{src}: {name}")
         return fit_path(da, spec, path, mask, name=name, uc_max_fit_samples=uc_max)
     except ValueError as exc:  # say which file, measure and path could not be modelled
         if src in str(exc):
@@ -338,14 +342,9 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     from grandata.io.atomic import output_lock
 
     jobs = [(m, p) for m in specs for p in _PATHS if p in per[m]]
-    for m, _ in jobs:
-        if m not in ds:
-            raise ValueError(f"run_dataset: measure {m!r} is not in the dataset (variables: "
-                             f"{list(ds.data_vars)})")
-        if ds[m].ndim != 1:
-            raise ValueError(f"run_dataset: {m} must be one-dimensional (time), got dims {ds[m].dims}")
+    series = {m: _checked_measure(ds, m, src) for m in dict.fromkeys(m for m, _ in jobs)}
     mask = stick.mask if stick is not None else None
-    tasks = [(ds[m].load(), specs[m], p, mask if p == "uc" else None, m, uc_max_fit_samples,
+    tasks = [(series[m], specs[m], p, mask if p == "uc" else None, m, uc_max_fit_samples,
               str(src)) for m, p in jobs]
     out = ds.copy()
     if stick is not None:
@@ -355,13 +354,10 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
         with tqdm(total=len(jobs), desc="models", unit="model", disable=not progress) as bar, \
                 use_scheduler(scheduler, workers, default="synchronous") as sch:
             results = sch.map(_fit_task, tasks, on_done=lambda i, r: bar.update(1))
-        history = []
         for variables, line in results:  # in the order of the jobs, wherever they ran
             for var, value in variables.items():
                 out[var] = value
-            history.append(line)
-        for line in history:  # one line per model, as run_dataset writes it
-            _add_history(out, [line])
+            _add_history(out, [line])  # one line per model, as run_dataset writes it
         # written here, not on the cluster (a dask-distributed client would take the write)
         write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
     return out, [str(v) for v in out.data_vars if v not in ds.data_vars]
