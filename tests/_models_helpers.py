@@ -95,11 +95,12 @@ def numpy_dlm(y, G, F, m0, C0_scaled, delta, alpha0, beta0, *, exponential=False
 
 
 def pybats_filter(y, trend: str, harmonics: int, period: int, delta: float, alpha0: float, beta0: float,
-                  level0: float):
+                  level0: float, *, delVar: float = 1.0, full: bool = False):
     """pybats' normal DLM (own G and F) with ``Discount = full(delta)``; sample 0 forecast.
 
     Our state order is (harmonics, trend); pybats' is (trend, harmonics) and its linear
-    trend is (level, slope): the prior is permuted accordingly. Returns f, q, e.
+    trend is (level, slope): the prior is permuted accordingly. ``delVar``: pybats' variance
+    discount. Returns f, q, e (and pybats' model after the last update if ``full``).
     """
     from pybats.dglm import dlm
 
@@ -123,7 +124,7 @@ def pybats_filter(y, trend: str, harmonics: int, period: int, delta: float, alph
         warnings.simplefilter("ignore")
         mod = dlm(P @ a1, P @ R1 @ P.T, ntrend=1 if trend == "level" else 2, seasPeriods=[period],
                   seasHarmComponents=[list(range(1, h + 1))], deltrend=delta, delseas=delta,
-                  n0=2 * alpha0, s0=S0)
+                  n0=2 * alpha0, s0=S0, delVar=delVar)
         mod.Discount = np.full((n, n), delta)
         N = len(y)
         f = np.empty(N)
@@ -135,7 +136,7 @@ def pybats_filter(y, trend: str, harmonics: int, period: int, delta: float, alph
     # sanity: pybats built the same G up to the permutation
     assert np.allclose(P.T @ mod.G @ P, G_ours, atol=1e-12)
     e = (np.asarray(y) - f) / np.sqrt(q)
-    return f, q, e
+    return (f, q, e, mod) if full else (f, q, e)
 
 
 def statsmodels_fixed(y, G, F, W, V, a1, P1):

@@ -165,37 +165,13 @@ def test_textbook_update_without_symmetrization_blows_up_but_ours_does_not():
 @pytest.mark.parametrize("trend,delta,vd", [("level", 0.6, 0.99), ("linear", 0.93, 0.95)])
 def test_variance_discount_matches_pybats_delvar(trend, delta, vd):
     """variance_discount = pybats' delVar: f, q and NME equal pybats' to 1e-10 relative."""
-    import warnings
-
-    from pybats.dglm import dlm
-
     period = 20
     omega = 2 * math.pi / period
     y = oscillating(3000, omega=omega, seed=9, trend=-1e-5 if trend == "linear" else 0.0)
     spec = ModelSpec(trend=trend, harmonics=2, omega=omega, delta=delta, level0=float(y[0]), variance_discount=vd)
     ds = run(y, spec)
-    # pybats, set up as in pybats_filter but with delVar
-    h, n = 2, 5 if trend == "level" else 6
-    G, _ = paper_matrices(trend, h, omega)
-    m0 = np.zeros(n)
-    m0[-1] = y[0]
-    S0 = 1e-3 / 2.0
-    a1, R1 = G @ m0, G @ (S0 * np.eye(n)) @ G.T / delta
-    perm = ([2 * h] if trend == "level" else [2 * h + 1, 2 * h]) + list(range(2 * h))
-    P = np.zeros((n, n))
-    for i, j in enumerate(perm):
-        P[i, j] = 1.0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        mod = dlm(P @ a1, P @ R1 @ P.T, ntrend=1 if trend == "level" else 2, seasPeriods=[period],
-                  seasHarmComponents=[[1, 2]], deltrend=delta, delseas=delta, n0=4.0, s0=S0, delVar=vd)
-        mod.Discount = np.full((n, n), delta)
-        f = np.empty(y.size)
-        q = np.empty(y.size)
-        for t in range(y.size):
-            mod.update(y[t])
-            f[t] = np.ravel(mod.param1)[0]
-            q[t] = np.ravel(mod.param2)[0]
+    f, q, _, mod = pybats_filter(y, trend, 2, period, delta, 2.0, 1e-3, float(y[0]), delVar=vd,
+                                 full=True)
     assert rel_err(ds.f.values, f) < 1e-10
     assert rel_err(ds.q.values, q) < 1e-10
     # degrees of freedom: ours at the last forecast, pybats' n after the last update,
