@@ -39,6 +39,7 @@ from grandata.events import StreamingDetector, scan_thresholds
 from grandata.measures.stream import MeasureStream
 from grandata.models import ModelSpec, StreamingFilter, resolve
 from grandata.models.dlm import as_spec
+from grandata.models.frequency import calibration_length as _calibration_length
 
 __all__ = ["LiveAnalysis", "LiveWarning", "calibration_length"]
 
@@ -51,7 +52,7 @@ def calibration_length(n_frames: int, fraction: float = 0.1, min_samples: int = 
     """
     if n_frames < 1:
         raise ValueError(f"n_frames must be >= 1, got {n_frames}")
-    return max(int(math.ceil(fraction * n_frames)), min(n_frames, min_samples))
+    return _calibration_length(n_frames, fraction, min_samples)
 
 
 @dataclass(frozen=True)

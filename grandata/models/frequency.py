@@ -15,6 +15,16 @@ __all__ = ["DominantFrequency", "dominant_frequency", "auto_segment"]
 
 
 
+
+def calibration_length(n: int, fraction: float = 0.1, min_samples: int = 64) -> int:
+    """Samples of the calibration window of a series of ``n`` samples: the first
+    ``max(ceil(fraction n), min(n, min_samples))`` (the paper's first 10 %, at least 64).
+
+    The one rule of :func:`dominant_frequency`, the scale-free and stick priors
+    (:mod:`grandata.models.spec`) and the live analysis (:mod:`grandata.live`).
+    """
+    return max(int(math.ceil(fraction * n)), min(n, min_samples))
+
 @dataclass(frozen=True)
 class DominantFrequency:
     """Result of :func:`dominant_frequency`.
@@ -184,8 +194,7 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
         raise ValueError(f"max_period must be > 2 samples, 'auto' or None, got {max_period!r}")
     if segment < 16:
         raise ValueError(f"segment must be >= 16 samples, got {segment}")
-    n = y.size
-    L = max(int(math.ceil(fraction * n)), min(n, min_samples))
+    L = calibration_length(y.size, fraction, min_samples)
     w = y[:L].copy()
     ok = np.isfinite(w)
     if np.count_nonzero(ok) < 4:

@@ -24,6 +24,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .frequency import calibration_length
+
 __all__ = [
     "ModelSpec",
     "ResolvedSpec",
@@ -463,8 +465,7 @@ def _calibration_window(y: np.ndarray, fraction: float, min_samples: int) -> np.
     n = y.size
     if n == 0:
         return None
-    L = max(int(math.ceil(fraction * n)), min(n, min_samples))
-    w = y[:L]
+    w = y[:calibration_length(n, fraction, min_samples)]
     return w[np.isfinite(w)]
 
 
