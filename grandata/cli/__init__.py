@@ -38,6 +38,8 @@ VERBS: dict[str, tuple[str, str]] = {
                                        "write the normalized one-step errors (NME)"),
     "events": ("grandata.cli.events", "offline slips, online events, T_e scans, matching, "
                                        "rates and advance notice"),
+    "skill": ("grandata.cli.skill", "forecast skill of the warnings: Molchan diagrams, area "
+                                     "skill vs null models, operating curves, matched points"),
     "report": ("grandata.cli.report", "figures and tables (HTML) of an analysed run"),
     "sweep": ("grandata.cli.sweep", "simulate and analyse a grid of scenes on a cluster "
                                      "(resumable); one dataset and the stick-slip map"),

@@ -1,0 +1,336 @@
+"""SKILL.nc: the forecast skill of every NME of an events file, in labelled dims.
+
+:func:`skill_dataset` turns an events dataset (EVENTS.nc) into one Dataset:
+
+* dims ``measure``, ``path`` (the NME keys, as labels: never parsed from variable names by a
+  reader), ``horizon`` (H in outputs: 25, 50, 100, 200 and the scene's own stick-slip
+  period, the median interval between slip starts), ``score`` (the reference scores:
+  ``renewal`` in-sample hazard, ``abs_v_x`` = |v_x| itself, ``random`` iid alarms), ``tau``
+  (a grid of alarm fractions for the Molchan curves), ``te_index`` (the T_e scan),
+  ``attribution`` (``leader``, ``paper``), ``end_rule`` (``paper``: t_1; ``authors``: last
+  exceedance + 1) and ``operating_point``;
+* ``area_skill`` (+ ``_low``/``_high``: the block-bootstrap CI) per measure, path and
+  horizon, ``null_area_skill`` per score and horizon; ``molchan_nu`` / ``null_molchan_nu``
+  on the tau grid; the operating curves (``r_tp``, ``r_fp``, ``r_fp_authors``,
+  ``ta_median``, ``ta_q25``, ``ta_q75``, ``r_a``, ``follower_share``; ``alarm_fraction``:
+  the Molchan tau of |NME| at T_e for the reference horizon) and the same quantities at the
+  matched operating points (``point_*``).
+
+The score of a measure is |NME| of that measure and path as stored (NaN: no alarm).
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from grandata import naming
+from grandata.events.results import EventAnalysis
+
+from .bootstrap import bootstrap_area
+from .curves import ATTRIBUTIONS, END_RULES, OPERATING_POINTS, matched_points, operating_curves
+from .molchan import alarm_windows, molchan, nu_on_tau_grid
+from .nulls import random_score, renewal_score, slip_period
+
+__all__ = ["SKILL_VERSION", "DEFAULT_HORIZONS", "NULLS", "skill_dataset", "skill_file", "check_skill", "area_table"]
+
+SKILL_VERSION = "1.0"
+#: the fixed horizons (outputs); the scene's period is added to them
+DEFAULT_HORIZONS = (25, 50, 100, 200)
+NULLS = ("renewal", "abs_v_x", "random")
+_CURVE_VARS = {
+    "r_tp": ("true positive rate r_tp", "credited slips / all slips"),
+    "r_fp": ("false positive rate r_fp (paper)", "events matching no slip / events"),
+    "r_fp_authors": ("false positive rate of the authors' code", "1 - slips matched / events"),
+    "ta_median": ("median advance notice of the credited slips", "t0_offline - t0_online, output intervals"),
+    "ta_q25": ("first quartile of the advance notice", "over credited slips"),
+    "ta_q75": ("third quartile of the advance notice", "over credited slips"),
+    "r_a": ("share of slips credited in advance r_a", "credited slips with t_a > 0 / all slips"),
+    "follower_share": ("share of the overlapped slips that are followers",
+                       "slips overlapped only by events whose first slip is earlier / slips overlapped"),
+}
+
+
+def _var(dims, data, long_name, units="1", **attrs) -> xr.Variable:
+    return xr.Variable(dims, data, {"units": units, "long_name": long_name, **attrs})
+
+
+def _area(score, slips, h, n_boot, level, seed):
+    try:
+        w = alarm_windows(score, slips, h)
+    except ValueError:
+        return None, (np.nan, np.nan, np.nan)
+    return w, bootstrap_area(w, n_boot=n_boot, level=level, seed=seed)
+
+
+def skill_dataset(
+    events: xr.Dataset | EventAnalysis,
+    *,
+    horizons: Sequence[int] = DEFAULT_HORIZONS,
+    period: bool = True,
+    n_boot: int = 2000,
+    level: float = 0.9,
+    seed: int = 0,
+    tau_target: float = 0.1,
+    tau_horizon: int = 50,
+    r_fp_target: float = 0.5,
+    r_tp_target: float = 0.95,
+    n_tau: int = 201,
+) -> xr.Dataset:
+    """Forecast skill of every NME of an events dataset (see the module docstring).
+
+    Parameters
+    ----------
+    events
+        EVENTS.nc as a Dataset (with its ``nme_*`` and ``v_x`` variables) or an
+        :class:`~grandata.events.EventAnalysis` made from one.
+    horizons
+        Alarm horizons H in outputs.
+    period
+        Also use the scene's own period (median interval between slip starts) as a horizon.
+    n_boot, level, seed
+        Block bootstrap over slip cycles (:func:`grandata.skill.bootstrap_area`).
+    tau_target, tau_horizon
+        The matched alarm-fraction point: the smallest T_e whose Molchan tau at
+        ``tau_horizon`` is <= ``tau_target``.
+    r_fp_target, r_tp_target
+        The other matched points (r_fp paper definition <= target; r_tp >= target).
+    n_tau
+        Points of the tau grid of the stored Molchan curves.
+    """
+    ea = events if isinstance(events, EventAnalysis) else EventAnalysis.from_dataset(events)
+    ds = ea.source if isinstance(events, EventAnalysis) else events
+    if ds is None:
+        raise ValueError("events: the analysis has no source dataset (NME values); pass EVENTS.nc")
+    n = int(ds.sizes["time"])
+    slips_t = ea.slips
+    slips = slips_t[["start", "end"]].to_numpy(np.int64)
+    hs = [int(h) for h in horizons]
+    per = None
+    if period and len(slips) >= 2:
+        per = slip_period(slips, n)
+        if per not in hs and per < n:
+            hs.append(per)
+    if not hs:
+        raise ValueError("horizons: give at least one horizon")
+    keys = ea.keys
+    pairs = [naming.split_key(k) for k in keys]
+    measures = list(dict.fromkeys(m for m, _ in pairs))
+    paths = [p for p in naming.PATHS if any(pp == p for _, pp in pairs)]
+    M, P, Hn = len(measures), len(paths), len(hs)
+    tau_grid = np.linspace(0.0, 1.0, n_tau)
+    area = np.full((M, P, Hn, 3), np.nan)
+    nu_grid = np.full((M, P, Hn, n_tau), np.nan)
+    K = max(ea.scans[k].thresholds.size for k in keys)
+    A, E = len(ATTRIBUTIONS), len(END_RULES)
+    Te = np.full((M, P, K), np.nan)
+    count = np.full((M, P, E, K), -1, np.int64)
+    alarm = np.full((M, P, K), np.nan)
+    curves = {c: np.full((M, P, A, E, K), np.nan) for c in _CURVE_VARS}
+    O = len(OPERATING_POINTS)
+    pt_idx = np.full((M, P, A, E, O), -1, np.int64)
+    pts = {c: np.full((M, P, A, E, O), np.nan) for c in ("T_e", "tau", *_CURVE_VARS)}
+    Te_c = np.full((M, P), np.nan)
+    for k, (meas, path) in zip(keys, pairs):
+        i, j = measures.index(meas), paths.index(path)
+        score = np.abs(np.asarray(ds[naming.nme_variable(meas, path)].values, float))
+        for h_i, h in enumerate(hs):
+            w, (a, lo, hi) = _area(score, slips, h, n_boot, level, seed)
+            area[i, j, h_i] = (a, lo, hi)
+            if w is not None:
+                nu_grid[i, j, h_i] = nu_on_tau_grid(molchan(score, slips, h), tau_grid)
+        sc = ea.scans[k]
+        kk = sc.thresholds.size
+        Te[i, j, :kk] = sc.thresholds
+        Te_c[i, j] = ea.Te_c[k]
+        k_c = int(np.searchsorted(sc.thresholds, ea.Te_c[k]))
+        k_c = min(k_c, kk - 1)
+        try:
+            w = alarm_windows(score, slips, tau_horizon)
+            ms = np.sort(w.m_stick)
+            alarm[i, j, :kk] = (ms.size - np.searchsorted(ms, sc.thresholds, side="left")) / ms.size
+        except ValueError:
+            pass
+        for e_i, rule in enumerate(END_RULES):
+            for a_i, attr in enumerate(ATTRIBUTIONS):
+                cv = operating_curves(sc, slips_t, attribution=attr, end_rule=rule)
+                count[i, j, e_i, :kk] = cv["count"].to_numpy()
+                for c in _CURVE_VARS:
+                    curves[c][i, j, a_i, e_i, :kk] = cv[c].to_numpy()
+                idx = matched_points(cv, k_c, alarm[i, j, :kk], r_fp_target=r_fp_target,
+                                     r_tp_target=r_tp_target, tau_target=tau_target)
+                pt_idx[i, j, a_i, e_i] = idx
+                ok = idx >= 0
+                pts["T_e"][i, j, a_i, e_i, ok] = sc.thresholds[idx[ok]]
+                pts["tau"][i, j, a_i, e_i, ok] = alarm[i, j, idx[ok]]
+                for c in _CURVE_VARS:
+                    pts[c][i, j, a_i, e_i, ok] = cv[c].to_numpy()[idx[ok]]
+    # the reference scores
+    null_area = np.full((len(NULLS), Hn, 3), np.nan)
+    null_nu = np.full((len(NULLS), Hn, n_tau), np.nan)
+    for h_i, h in enumerate(hs):
+        for s_i, name in enumerate(NULLS):
+            if name == "renewal":
+                if len(slips) < 2:
+                    continue
+                score = renewal_score(n, slips, h)
+            elif name == "abs_v_x":
+                if "v_x" not in ds:
+                    continue
+                score = np.abs(np.asarray(ds["v_x"].values, float))
+            else:
+                score = random_score(n, seed)
+            w, res = _area(score, slips, h, n_boot, level, seed)
+            null_area[s_i, h_i] = res
+            if w is not None:
+                null_nu[s_i, h_i] = nu_on_tau_grid(molchan(score, slips, h), tau_grid)
+    boot = (f"block bootstrap over slip cycles (stick run + slip), {n_boot} resamples, "
+            f"percentile interval at level {level}, seed {seed}")
+    mp, mph, mpa = ("measure", "path"), ("measure", "path", "horizon"), ("measure", "path", "attribution", "end_rule")
+    out = xr.Dataset(coords={
+        "measure": _var(("measure",), np.array(measures, dtype=object), "measure (NME of its model)"),
+        "path": _var(("path",), np.array(paths, dtype=object), "model path: dlm (discount filter), uc (statsmodels)"),
+        "horizon": _var(("horizon",), np.array(hs, np.int64), "alarm horizon H: outputs an alarm stays on",
+                        comment="the last one is the scene's stick-slip period" if per is not None and per == hs[-1] else ""),
+        "score": _var(("score",), np.array(NULLS, dtype=object), "reference score",
+                      comment="renewal: in-sample empirical hazard of a slip start within H vs outputs since "
+                              "the previous slip's end; abs_v_x: |v_x|; random: iid uniform"),
+        "tau": _var(("tau",), tau_grid, "fraction of stick outputs with the alarm on"),
+        "te_index": _var(("te_index",), np.arange(K, dtype=np.int64), "index along the T_e scan"),
+        "attribution": _var(("attribution",), np.array(ATTRIBUTIONS, dtype=object), "how an event credits slips",
+                            comment="leader: only its first slip; paper: every slip it overlaps"),
+        "end_rule": _var(("end_rule",), np.array(END_RULES, dtype=object), "end of an online event",
+                         comment="paper: t_1 (m + 1 samples below T_e); authors: last exceedance + 1"),
+        "operating_point": _var(("operating_point",), np.array(OPERATING_POINTS, dtype=object), "operating point",
+                                comment=f"Te_c: count peak; r_fp_0.5: smallest T_e with r_fp <= {r_fp_target}; "
+                                        f"r_tp_0.95: largest T_e with r_tp >= {r_tp_target}; tau: smallest T_e with "
+                                        f"alarm_fraction <= {tau_target} (H = {tau_horizon})"),
+    })
+    out["area_skill"] = _var(mph, area[..., 0], "area skill of |NME| (1 - area under the Molchan curve)",
+                             method="grandata.skill.area_skill of grandata.skill.molchan(|nme|, slips, H)")
+    out["area_skill_low"] = _var(mph, area[..., 1], "lower end of the area skill's confidence interval", method=boot)
+    out["area_skill_high"] = _var(mph, area[..., 2], "upper end of the area skill's confidence interval", method=boot)
+    out["molchan_nu"] = _var((*mph, "tau"), nu_grid, "miss rate nu of |NME| at the alarm fraction tau")
+    sh = ("score", "horizon")
+    out["null_area_skill"] = _var(sh, null_area[..., 0], "area skill of the reference score")
+    out["null_area_skill_low"] = _var(sh, null_area[..., 1], "lower end of its confidence interval", method=boot)
+    out["null_area_skill_high"] = _var(sh, null_area[..., 2], "upper end of its confidence interval", method=boot)
+    out["null_molchan_nu"] = _var((*sh, "tau"), null_nu, "miss rate nu of the reference score at tau")
+    out["T_e"] = _var((*mp, "te_index"), Te, "NME threshold T_e of the scan")
+    out["Te_c"] = _var(mp, Te_c, "critical threshold T_e^c (count peak)")
+    out["count"] = _var(("measure", "path", "end_rule", "te_index"), count, "events detected at T_e", _FillValue=-1)
+    out["alarm_fraction"] = _var((*mp, "te_index"), alarm, "Molchan tau of |NME| at threshold T_e",
+                                 horizon=tau_horizon)
+    for c, (ln, meth) in _CURVE_VARS.items():
+        out[c] = _var((*mpa, "te_index"), curves[c], ln, method=meth)
+    out["point_te_index"] = _var((*mpa, "operating_point"), pt_idx, "T_e grid index of the operating point",
+                                 comment="-1: the curve never reaches the target")
+    out["point_T_e"] = _var((*mpa, "operating_point"), pts["T_e"], "T_e at the operating point")
+    out["point_tau"] = _var((*mpa, "operating_point"), pts["tau"], "alarm fraction at the operating point",
+                            horizon=tau_horizon)
+    for c, (ln, meth) in _CURVE_VARS.items():
+        out[f"point_{c}"] = _var((*mpa, "operating_point"), pts[c], f"{ln} at the operating point", method=meth)
+    out.attrs.update({
+        "grandata_skill": SKILL_VERSION,
+        "title": "forecast skill of the slip warnings (Molchan diagrams, operating curves)",
+        "Conventions": "CF-1.8",
+        "skill_definition": ("alarm at t on iff score[t'] >= T for some t' in [t-H, t-1]; tau over stick "
+                             "outputs t >= H outside every slip's closed [start, end]; nu over slips "
+                             "starting at s >= H; area skill = 1 - area under nu(tau) with (0,1), (1,0)"),
+        "skill_score": "|NME| of the measure and path, as stored (NaN raises no alarm)",
+        "skill_renewal": "in-sample (the run's own slips); no training seeds",
+        "skill_n_slips": int(len(slips)),
+        "skill_n_outputs": n,
+        "skill_period": -1 if per is None else int(per),
+        "skill_level": float(level),
+        "skill_n_boot": int(n_boot),
+        "skill_seed": int(seed),
+        "skill_tau_target": float(tau_target),
+        "skill_tau_horizon": int(tau_horizon),
+        "skill_default_attribution": "leader",
+        "skill_default_end_rule": "paper",
+    })
+    return out
+
+
+def check_skill(ds: xr.Dataset, file: str | None = None) -> xr.Dataset:
+    """Raise :class:`grandata.schema.SchemaError` unless ``ds`` is a complete SKILL.nc:
+    its dims and variables present, CF ``units`` and ``long_name`` on every variable,
+    areas and rates in [0, 1], every CI around its estimate."""
+    from grandata.schema import SchemaError
+
+    file = file or ds.encoding.get("source")
+    if "grandata_skill" not in ds.attrs:
+        raise SchemaError("not a skill file (no 'grandata_skill' attribute); grandata skill EVENTS.nc -o SKILL.nc writes one", file=file)
+    need = ["area_skill", "area_skill_low", "area_skill_high", "null_area_skill", "molchan_nu",
+            "null_molchan_nu", "T_e", "alarm_fraction", *(_CURVE_VARS), "point_T_e"]
+    for v in need:
+        if v not in ds:
+            raise SchemaError("missing variable", file=file, variable=v)
+    for d in ("measure", "path", "horizon", "score", "tau", "attribution", "end_rule", "operating_point"):
+        if d not in ds.dims:
+            raise SchemaError(f"missing dimension {d!r}", file=file)
+    for v in ds.variables:
+        for a in ("units", "long_name"):
+            if a not in ds[v].attrs:
+                raise SchemaError(f"no {a!r} attribute", file=file, variable=str(v))
+    unit = ["area_skill", "area_skill_low", "area_skill_high", "null_area_skill", "molchan_nu",
+            "alarm_fraction", "r_tp", "r_fp", "follower_share", "r_a"]
+    for v in unit:
+        x = np.asarray(ds[v].values, float)
+        if np.any((x < -1e-12) | (x > 1 + 1e-12)):
+            raise SchemaError("values outside [0, 1]", file=file, variable=v)
+    a, lo, hi = (np.asarray(ds[v].values, float) for v in ("area_skill", "area_skill_low", "area_skill_high"))
+    ok = np.isfinite(a)
+    if np.any(np.isfinite(lo[ok]) & (lo[ok] > hi[ok])) or np.any(~np.isfinite(lo[ok])):
+        raise SchemaError("confidence interval missing or reversed", file=file, variable="area_skill_low")
+    return ds
+
+
+def area_table(sk: xr.Dataset, horizons: Sequence[int] = (50, 100), attribution: str = "leader") -> pd.DataFrame:
+    """The area-skill table of a SKILL dataset: one row per score (measure/path, then the
+    references), columns ``H=<h>`` formatted ``a [lo, hi]``."""
+    rows: dict[str, dict[str, Any]] = {}
+    hs = [h for h in horizons if h in sk["horizon"].values]
+    for m in sk["measure"].values:
+        for p in sk["path"].values:
+            r = {}
+            for h in hs:
+                s = sk.sel(measure=m, path=p, horizon=h)
+                r[f"H={h}"] = _fmt(s["area_skill"], s["area_skill_low"], s["area_skill_high"])
+            rows[f"{m} ({p})"] = r
+    for sc in sk["score"].values:
+        s0 = sk.sel(score=sc)
+        rows[str(sc)] = {f"H={h}": _fmt(s0["null_area_skill"].sel(horizon=h), s0["null_area_skill_low"].sel(horizon=h),
+                                        s0["null_area_skill_high"].sel(horizon=h)) for h in hs}
+    return pd.DataFrame(rows).T
+
+
+def _fmt(a, lo, hi) -> str:
+    a, lo, hi = float(a), float(lo), float(hi)
+    return "n/a" if not np.isfinite(a) else f"{a:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def skill_file(src: Any, dst: Any, *, overwrite: bool = False, tag: Any = None, **kw: Any) -> xr.Dataset:
+    """EVENTS.nc -> SKILL.nc (what ``grandata skill`` runs): the input validated as an
+    events file (:func:`grandata.io.load_dataset` with ``stage="events"``), the output
+    written atomically, never over the input. ``kw`` go to :func:`skill_dataset`."""
+    from pathlib import Path
+
+    from grandata.io import load_dataset, write_dataset
+    from grandata.io.atomic import output_lock
+
+    src, dst = Path(src), Path(dst)
+    if dst.exists() and src.exists() and dst.resolve() == src.resolve():
+        raise ValueError(f"{dst}: the output must not be the input file")
+    if dst.exists() and not overwrite:
+        raise FileExistsError(f"{dst}: exists (use --force to replace it)")
+    ds = load_dataset(src, stage="events")
+    with output_lock(dst):
+        out = skill_dataset(ds, **kw)
+        out.attrs["source"] = str(src)
+        check_skill(out, str(dst))
+        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
+    return out
