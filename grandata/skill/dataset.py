@@ -5,7 +5,7 @@
 * dims ``measure``, ``path`` (the NME keys, as labels: never parsed from variable names by a
   reader), ``horizon`` (H in outputs: 25, 50, 100, 200 and the scene's own stick-slip
   period, the median interval between slip starts), ``score`` (the reference scores:
-  ``renewal`` in-sample hazard, ``abs_v_x`` = |v_x| itself, ``random`` iid alarms), ``tau``
+  ``renewal`` in-sample hazard, ``renewal_loo`` its leave-one-gap-out version, ``abs_v_x`` = |v_x| itself, ``random`` iid alarms), ``tau``
   (a grid of alarm fractions for the Molchan curves), ``te_index`` (the T_e scan),
   ``attribution`` (``leader``, ``paper``), ``end_rule`` (``paper``: t_1; ``authors``: last
   exceedance + 1) and ``operating_point``;
@@ -39,7 +39,7 @@ __all__ = ["SKILL_VERSION", "DEFAULT_HORIZONS", "NULLS", "skill_dataset", "skill
 SKILL_VERSION = "1.0"
 #: the fixed horizons (outputs); the scene's period is added to them
 DEFAULT_HORIZONS = (25, 50, 100, 200)
-NULLS = ("renewal", "abs_v_x", "random")
+NULLS = ("renewal", "renewal_loo", "abs_v_x", "random")
 _CURVE_VARS = {
     "r_tp": ("true positive rate r_tp", "credited slips / all slips"),
     "r_fp": ("false positive rate r_fp (paper)", "events matching no slip / events"),
@@ -172,10 +172,10 @@ def skill_dataset(
     null_nu = np.full((len(NULLS), Hn, n_tau), np.nan)
     for h_i, h in enumerate(hs):
         for s_i, name in enumerate(NULLS):
-            if name == "renewal":
-                if len(slips) < 2:
+            if name in ("renewal", "renewal_loo"):
+                if len(slips) < (2 if name == "renewal" else 3):
                     continue
-                score = renewal_score(n, slips, h)
+                score = renewal_score(n, slips, h, leave_one_out=name == "renewal_loo")
             elif name == "abs_v_x":
                 if "v_x" not in ds:
                     continue
@@ -196,7 +196,8 @@ def skill_dataset(
                         comment="the last one is the scene's stick-slip period" if per is not None and per == hs[-1] else ""),
         "score": _var(("score",), np.array(NULLS, dtype=object), "reference score",
                       comment="renewal: in-sample empirical hazard of a slip start within H vs outputs since "
-                              "the previous slip's end; abs_v_x: |v_x|; random: iid uniform"),
+                              "the previous slip's end; renewal_loo: the same, each gap forecast by the "
+                              "hazard of the other gaps; abs_v_x: |v_x|; random: iid uniform"),
         "tau": _var(("tau",), tau_grid, "fraction of stick outputs with the alarm on"),
         "te_index": _var(("te_index",), np.arange(K, dtype=np.int64), "index along the T_e scan"),
         "attribution": _var(("attribution",), np.array(ATTRIBUTIONS, dtype=object), "how an event credits slips",
@@ -240,7 +241,7 @@ def skill_dataset(
                              "outputs t >= H outside every slip's closed [start, end]; nu over slips "
                              "starting at s >= H; area skill = 1 - area under nu(tau) with (0,1), (1,0)"),
         "skill_score": "|NME| of the measure and path, as stored (NaN raises no alarm)",
-        "skill_renewal": "in-sample (the run's own slips); no training seeds",
+        "skill_renewal": "in-sample (the run's own slips; renewal_loo leaves the forecast gap out); no training seeds",
         "skill_n_slips": int(len(slips)),
         "skill_n_outputs": n,
         "skill_period": -1 if per is None else int(per),

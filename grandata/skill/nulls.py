@@ -3,7 +3,7 @@ r"""Null scores on the Molchan axes: random alarms and the renewal hazard.
 * **random**: an iid uniform score (seeded). Its Molchan curve follows the diagonal
   (area skill 0.5 in expectation); its bootstrap CI shows the spread a score *without*
   skill has on this slip layout.
-* **renewal**: the empirical hazard of a slip starting within the alarm's horizon, as a
+* **renewal** (and **renewal_loo**, leave one gap out): the empirical hazard of a slip starting within the alarm's horizon, as a
   function of the outputs since the previous slip's end (:func:`renewal_score`). It
   knows only the slip history, so it covers quasi-periodic recurrence (high hazard late
   in a cycle) and clustering (high hazard right after a slip) alike. A measure's warning
@@ -39,7 +39,20 @@ def slip_period(slips: Any, n: int) -> int:
     return int(round(float(np.median(np.diff(sl[:, 0])))))
 
 
-def renewal_score(n: int, slips: Any, horizon: int, gaps: Any = None) -> np.ndarray:
+def _hazard(g: np.ndarray, censored: int | None, H: int, size: int) -> np.ndarray:
+    """h_H(u) for u = 0..size-1 from gaps ``g`` (NaN where no gap is at risk)."""
+    cnt = np.bincount(g, minlength=size + H + 2).astype(float)
+    cum = np.concatenate([[0.0], np.cumsum(cnt)])  # cum[k] = #{g < k}
+    u = np.arange(size)
+    events = cum[u + H + 1] - cum[u + 1]  # g in [u+1, u+H]
+    at_risk = g.size - cum[u + 1]  # g >= u+1
+    if censored is not None:
+        at_risk = at_risk + (u + H <= censored)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(at_risk > 0, events / np.where(at_risk > 0, at_risk, 1.0), np.nan)
+
+
+def renewal_score(n: int, slips: Any, horizon: int, gaps: Any = None, *, leave_one_out: bool = False) -> np.ndarray:
     r"""The renewal null: the empirical hazard of a slip starting within the next
     ``horizon`` outputs, given the outputs since the previous slip's end.
 
@@ -48,9 +61,9 @@ def renewal_score(n: int, slips: Any, horizon: int, gaps: Any = None) -> np.ndar
 
     .. math:: h_H(u) = \#\{g : u + 1 \le g \le u + H\} / \#\{g : g \ge u + 1\},
 
-    over the gaps g = (next start) - (previous end), i.e. the probability that the next
-    slip starts in :math:`(t', t' + H]`, the outputs an alarm raised at t' covers. The
-    score is NaN (no alarm) before the first slip's end, inside a slip before its last
+    over the gaps g = (next start) - (previous end) >= 1, i.e. the probability that the
+    next slip starts in :math:`(t', t' + H]`, the outputs an alarm raised at t' covers.
+    The score is NaN (no alarm) before the first slip's end, inside a slip before its last
     output (a slip is under way), and at ages where no gap is at risk.
 
     Parameters
@@ -67,6 +80,10 @@ def renewal_score(n: int, slips: Any, horizon: int, gaps: Any = None) -> np.ndar
         last slip counted at risk for every age whose window it covers without a slip
         (a censored gap). The in-sample null sees the very gaps it forecasts: it is
         optimistic, an upper bound for a renewal forecaster.
+    leave_one_out
+        In-sample only: the outputs between slip k's end and slip k+1's start are scored
+        with the hazard of the *other* gaps (a cross-validated renewal forecaster, the
+        honest stand-in for training seeds when a run has only its own slips).
 
     Returns
     -------
@@ -82,22 +99,16 @@ def renewal_score(n: int, slips: Any, horizon: int, gaps: Any = None) -> np.ndar
     if gaps is None:
         g, censored = slip_gaps(sl, n)
     else:
+        if leave_one_out:
+            raise ValueError("leave_one_out: only for the in-sample estimate (gaps=None)")
         g = np.asarray(gaps, dtype=float)
         if g.ndim != 1 or not np.all(np.isfinite(g)) or np.any(g < 1) or np.any(g != np.round(g)):
             raise ValueError("gaps: expected whole numbers of outputs >= 1")
         g, censored = g.astype(np.int64), None
-    if g.size == 0:
-        raise ValueError("slips: the renewal hazard needs at least one gap between slips (two slips)")
-    umax = int(max(g.max(), censored or 0, n)) + H + 2
-    cnt = np.bincount(g, minlength=umax + 1).astype(float)
-    cum = np.concatenate([[0.0], np.cumsum(cnt)])  # cum[k] = #{g < k}
-    u = np.arange(umax - H)
-    events = cum[u + H + 1] - cum[u + 1]  # g in [u+1, u+H]
-    at_risk = g.size - cum[u + 1]  # g >= u+1
-    if censored is not None:
-        at_risk = at_risk + (u + H <= censored)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        h = np.where(at_risk > 0, events / np.where(at_risk > 0, at_risk, 1.0), np.nan)
+    if g.size == 0 or (leave_one_out and g.size < 2):
+        raise ValueError("slips: the renewal hazard needs gaps between slips (two slips, three to leave one out)")
+    size = int(max(g.max(), censored or 0)) + H + 2
+    h = _hazard(g, censored, H, size)
     t = np.arange(n)
     k = np.searchsorted(sl[:, 1], t, side="right") - 1  # last slip with end <= t
     ok = k >= 0
@@ -105,8 +116,13 @@ def renewal_score(n: int, slips: Any, horizon: int, gaps: Any = None) -> np.ndar
     # inside a slip (start <= t < end): under way, no forecast
     j = np.searchsorted(sl[:, 0], t, side="right") - 1
     inside = (j >= 0) & (t < sl[np.maximum(j, 0), 1]) & (t >= sl[np.maximum(j, 0), 0])
-    good = ok & ~inside & (age < h.size)
+    good = ok & ~inside & (age < size)
     out[good] = h[age[good]]
+    if leave_one_out:
+        for i in range(g.size):  # the segment forecasting gap i: ages from slip i's end
+            seg = good & (k == i)
+            hi = _hazard(np.delete(g, i), censored, H, size)
+            out[seg] = hi[age[seg]]
     return out
 
 
