@@ -14,6 +14,13 @@ cycle multiplicities :math:`w` has area
 :math:`w^\top A w / ((w \cdot n_{slip})(w \cdot n_{stick}))` with :math:`A_{cc'}` the
 (slip of c, stick output of c') pair score: one matrix of C x C pair counts, then every
 resample is a quadratic form (no Molchan curve is rebuilt per resample).
+
+Coverage, measured on synthetic series of independent cycles (tests/test_skill_nulls.py):
+the 90 % percentile interval covers the true area 87.5 % of the time with 40 cycles at
+area 0.74; at area 0.88 (a strong precursor seen through H = 10 windows) it covers 85 %
+with 40 cycles, 86 % with 120 and about 81 % with 18 (the demo's slip count): the spread is
+underestimated by ~10 % when the per-cycle influence is skewed. Read the CIs of an
+18-slip run as slightly optimistic.
 """
 from __future__ import annotations
 
