@@ -1,5 +1,6 @@
 """``grandata validate FILE``: check a grandata netCDF file against its schema.
 
+A SKILL.nc (``grandata skill``) is checked by :func:`grandata.skill.dataset.check_skill`.
 Beyond the schema (:func:`grandata.schema.validate`) it checks what the next stage reads:
 the NME keys of an NME file, and that the event tables of an events file hold together
 (:meth:`grandata.events.EventAnalysis.from_dataset`), so that a file ``validate`` accepts
@@ -21,6 +22,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print nothing on success (the exit code says it), no notes")
 
 
+def _is_skill(path) -> bool:
+    """A SKILL.nc (global attribute ``grandata_skill``), read from its header only."""
+    from pathlib import Path
+
+    if not Path(path).is_file():
+        return False
+    try:
+        import netCDF4
+
+        with netCDF4.Dataset(path) as nc:
+            return "grandata_skill" in nc.ncattrs()
+    except OSError:
+        return False
+
+
 @user_errors("validate")
 def run(args: argparse.Namespace) -> int:
     """Exit 0 for a valid file; an invalid one is reported by the CLI's error handler
@@ -28,6 +44,16 @@ def run(args: argparse.Namespace) -> int:
     from grandata.io.inputs import check_stage, stage_of
     from grandata.schema import notes, validate
 
+    if _is_skill(args.file):  # SKILL.nc (grandata skill): its own checks
+        from grandata.skill.dataset import check_skill
+        import xarray as xr
+
+        with xr.open_dataset(args.file) as sk:
+            check_skill(sk.load(), str(args.file))
+        if not args.quiet:
+            print(f"valid: {args.file}: grandata-skill {sk.attrs['grandata_skill']}, "
+                  f"{sk.sizes['measure']} measures x {sk.sizes['path']} paths")
+        return 0
     ds = validate(args.file, full=not args.quick)
     stage = stage_of(ds, args.file)
     check_stage(ds, stage, args.file)  # what the next stage relies on (NME keys, events keys)
