@@ -107,3 +107,31 @@ def test_bootstrap_ci_covers_the_true_area_at_its_level():
     lo_ok, hi_ok = binom.ppf(0.0015, R, level), binom.ppf(0.9985, R, level)
     assert abs((lo_ok / R) - (level - 3 * sd)) < 0.02  # the tolerance is the binomial's
     assert lo_ok <= covered <= hi_ok, covered / R
+
+
+def test_renewal_scores_against_the_formula_written_out():
+    """In-sample and leave-one-out hazards against h_H(u) computed by loops over gaps."""
+    rng = np.random.default_rng(4)
+    st = np.cumsum(rng.integers(30, 300, 25))
+    slips = np.c_[st, st + rng.integers(1, 25, 25)]
+    n = int(slips[-1, 1] + 150)
+    H = 20
+    g = [int(slips[i + 1, 0] - slips[i, 1]) for i in range(len(slips) - 1)]
+    cens = n - 1 - int(slips[-1, 1])
+    for loo in (False, True):
+        s = renewal_score(n, slips, H, leave_one_out=loo)
+        for t in range(n):
+            ends = [i for i in range(len(slips)) if slips[i, 1] <= t]
+            inside = any(a <= t < b for a, b in slips)
+            if not ends or inside:
+                assert np.isnan(s[t])
+                continue
+            i = ends[-1]
+            u = t - int(slips[i, 1])
+            gs = [x for j, x in enumerate(g) if not (loo and j == i)]
+            ev = sum(u + 1 <= x <= u + H for x in gs)
+            risk = sum(x >= u + 1 for x in gs) + (u + H <= cens)
+            if risk == 0:
+                assert np.isnan(s[t])
+            else:
+                assert s[t] == pytest.approx(ev / risk, abs=1e-15), (t, loo)

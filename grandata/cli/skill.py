@@ -26,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="alarm horizons H in outputs, comma-separated (default 25,50,100,200); "
                              "the scene's stick-slip period is added unless --no-period")
     parser.add_argument("--no-period", action="store_true", help="do not add the stick-slip period as a horizon")
-    parser.add_argument("--n-boot", type=int, default=2000, help="bootstrap resamples (default 2000)")
+    parser.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
     parser.add_argument("--level", type=float, default=0.9, help="confidence level of the CIs (default 0.9)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and of the random null")
     parser.add_argument("--tau", type=float, default=0.1, dest="tau_target",

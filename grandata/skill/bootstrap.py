@@ -55,7 +55,10 @@ class PairCounts:
         if w is None:
             w = np.ones(self.n_slip.size)
         w = np.asarray(w, float)
-        num = np.einsum("...i,ij,...j->...", w, self.A, w)
+        if w.ndim == 2:  # resamples: float32 BLAS (pair counts < 2^24 per entry: exact enough)
+            num = np.sum((w.astype(np.float32) @ self.A.astype(np.float32)) * w, axis=-1, dtype=np.float64)
+        else:
+            num = w @ self.A @ w
         den = (w @ self.n_slip) * (w @ self.n_stick)
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
@@ -87,7 +90,7 @@ def pair_counts(w: AlarmWindows) -> PairCounts:
 
 def bootstrap_area(
     w: AlarmWindows,
-    n_boot: int = 2000,
+    n_boot: int = 1000,
     level: float = 0.9,
     seed: int = 0,
 ) -> tuple[float, float, float]:
@@ -122,7 +125,8 @@ def bootstrap_area(
     step = max(1, int(2e7 // max(C * C, 1)))  # keep the (B, C) x (C, C) products small
     for b0 in range(0, int(n_boot), step):
         nb = min(step, int(n_boot) - b0)
-        wts = rng.multinomial(C, np.full(C, 1.0 / C), size=nb).astype(float)
+        draws = rng.integers(0, C, size=(nb, C)) + C * np.arange(nb)[:, None]  # C cycles per resample
+        wts = np.bincount(draws.ravel(), minlength=nb * C).reshape(nb, C).astype(float)
         areas[b0:b0 + nb] = pc.area(wts)
     areas = areas[np.isfinite(areas)]
     a = float(pc.area())

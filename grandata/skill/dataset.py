@@ -31,7 +31,7 @@ from grandata.events.results import EventAnalysis
 
 from .bootstrap import bootstrap_area
 from .curves import ATTRIBUTIONS, END_RULES, OPERATING_POINTS, matched_points, operating_curves
-from .molchan import alarm_windows, molchan, nu_on_tau_grid
+from .molchan import alarm_windows, molchan_of, nu_on_tau_grid
 from .nulls import random_score, renewal_score, slip_period
 
 __all__ = ["SKILL_VERSION", "DEFAULT_HORIZONS", "NULLS", "skill_dataset", "skill_file", "check_skill", "area_table"]
@@ -70,7 +70,7 @@ def skill_dataset(
     *,
     horizons: Sequence[int] = DEFAULT_HORIZONS,
     period: bool = True,
-    n_boot: int = 2000,
+    n_boot: int = 1000,
     level: float = 0.9,
     seed: int = 0,
     tau_target: float = 0.1,
@@ -140,7 +140,7 @@ def skill_dataset(
             w, (a, lo, hi) = _area(score, slips, h, n_boot, level, seed)
             area[i, j, h_i] = (a, lo, hi)
             if w is not None:
-                nu_grid[i, j, h_i] = nu_on_tau_grid(molchan(score, slips, h), tau_grid)
+                nu_grid[i, j, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
         sc = ea.scans[k]
         kk = sc.thresholds.size
         Te[i, j, :kk] = sc.thresholds
@@ -185,7 +185,7 @@ def skill_dataset(
             w, res = _area(score, slips, h, n_boot, level, seed)
             null_area[s_i, h_i] = res
             if w is not None:
-                null_nu[s_i, h_i] = nu_on_tau_grid(molchan(score, slips, h), tau_grid)
+                null_nu[s_i, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
     boot = (f"block bootstrap over slip cycles (stick run + slip), {n_boot} resamples, "
             f"percentile interval at level {level}, seed {seed}")
     mp, mph, mpa = ("measure", "path"), ("measure", "path", "horizon"), ("measure", "path", "attribution", "end_rule")

@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-__all__ = ["molchan", "area_skill", "alarm_windows", "AlarmWindows", "check_slips",
+__all__ = ["molchan", "molchan_of", "area_skill", "alarm_windows", "AlarmWindows", "check_slips",
            "window_max", "nu_on_tau_grid"]
 
 
@@ -201,7 +201,11 @@ def molchan(score: Any, slips: Any, horizon: int) -> xr.Dataset:
         tau = 0: no alarm time, the gain is undefined); attributes ``horizon``,
         ``n_slips`` (slips with s >= H) and ``n_stick``.
     """
-    w = alarm_windows(score, slips, horizon)
+    return molchan_of(alarm_windows(score, slips, horizon))
+
+
+def molchan_of(w: AlarmWindows) -> xr.Dataset:
+    """:func:`molchan` from window maxima already computed (:func:`alarm_windows`)."""
     th = w.thresholds
     tau = _tail_counts(np.sort(w.m_stick), th) / w.m_stick.size
     nu = 1.0 - _tail_counts(np.sort(w.m_slip), th) / w.m_slip.size
@@ -227,7 +231,8 @@ def _curve(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray]:
     for v in ("tau", "nu"):
         if v not in ds:
             raise ValueError(f"area_skill: the dataset has no {v!r} variable (pass molchan's result)")
-    order = np.argsort(-np.asarray(ds["threshold"].values)) if "threshold" in ds.coords else slice(None, None, -1)
+    th = np.asarray(ds["threshold"].values) if "threshold" in ds.coords else None
+    order = slice(None, None, -1) if th is None or np.all(th[1:] > th[:-1]) else np.argsort(-th, kind="stable")
     tau = np.asarray(ds["tau"].values, float)[order]
     nu = np.asarray(ds["nu"].values, float)[order]
     if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(nu))):

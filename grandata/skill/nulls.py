@@ -39,8 +39,8 @@ def slip_period(slips: Any, n: int) -> int:
     return int(round(float(np.median(np.diff(sl[:, 0])))))
 
 
-def _hazard(g: np.ndarray, censored: int | None, H: int, size: int) -> np.ndarray:
-    """h_H(u) for u = 0..size-1 from gaps ``g`` (NaN where no gap is at risk)."""
+def _hazard_parts(g: np.ndarray, censored: int | None, H: int, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(#{g in [u+1, u+H]}, #{g at risk at u}) for u = 0..size-1."""
     cnt = np.bincount(g, minlength=size + H + 2).astype(float)
     cum = np.concatenate([[0.0], np.cumsum(cnt)])  # cum[k] = #{g < k}
     u = np.arange(size)
@@ -48,6 +48,10 @@ def _hazard(g: np.ndarray, censored: int | None, H: int, size: int) -> np.ndarra
     at_risk = g.size - cum[u + 1]  # g >= u+1
     if censored is not None:
         at_risk = at_risk + (u + H <= censored)
+    return events, at_risk
+
+
+def _ratio(events: np.ndarray, at_risk: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(at_risk > 0, events / np.where(at_risk > 0, at_risk, 1.0), np.nan)
 
@@ -108,7 +112,8 @@ def renewal_score(n: int, slips: Any, horizon: int, gaps: Any = None, *, leave_o
     if g.size == 0 or (leave_one_out and g.size < 2):
         raise ValueError("slips: the renewal hazard needs gaps between slips (two slips, three to leave one out)")
     size = int(max(g.max(), censored or 0)) + H + 2
-    h = _hazard(g, censored, H, size)
+    events, at_risk = _hazard_parts(g, censored, H, size)
+    h = _ratio(events, at_risk)
     t = np.arange(n)
     k = np.searchsorted(sl[:, 1], t, side="right") - 1  # last slip with end <= t
     ok = k >= 0
@@ -119,10 +124,15 @@ def renewal_score(n: int, slips: Any, horizon: int, gaps: Any = None, *, leave_o
     good = ok & ~inside & (age < size)
     out[good] = h[age[good]]
     if leave_one_out:
+        bounds = np.searchsorted(k, np.arange(g.size + 1), side="left")  # k is non-decreasing in t
         for i in range(g.size):  # the segment forecasting gap i: ages from slip i's end
-            seg = good & (k == i)
-            hi = _hazard(np.delete(g, i), censored, H, size)
-            out[seg] = hi[age[seg]]
+            sl_i = slice(bounds[i], bounds[i + 1])
+            seg = good[sl_i]
+            a = age[sl_i][seg]
+            gi = g[i]  # remove gap i from the counts at these ages
+            ev_i = events[a] - ((a + 1 <= gi) & (gi <= a + H))
+            ar_i = at_risk[a] - (gi >= a + 1)
+            out[sl_i][seg] = _ratio(ev_i, ar_i)
     return out
 
 
