@@ -93,7 +93,8 @@ def bootstrap_area(
     n_boot: int = 1000,
     level: float = 0.9,
     seed: int = 0,
-) -> tuple[float, float, float]:
+    return_samples: bool = False,
+) -> tuple[float, float, float] | tuple[float, float, float, np.ndarray]:
     """Area skill with a percentile confidence interval from a block bootstrap over slip
     cycles.
 
@@ -108,9 +109,15 @@ def bootstrap_area(
     seed
         Seed of the resampling (numpy default_rng): the same inputs give the same CI.
 
+    return_samples
+        Also return the resampled areas. Two scores of the same slips and horizon have the
+        same cycles, so with one seed they are resampled with the same cycle
+        multiplicities: the difference of their samples is the paired bootstrap of the
+        difference of their areas (what "a measure beats the null" is read from).
+
     Returns
     -------
-    (area, low, high)
+    (area, low, high[, samples])
         The area skill of the data and the ``(1 - level)/2``, ``(1 + level)/2``
         percentiles of the resampled areas.
     """
@@ -128,7 +135,9 @@ def bootstrap_area(
         draws = rng.integers(0, C, size=(nb, C)) + C * np.arange(nb)[:, None]  # C cycles per resample
         wts = np.bincount(draws.ravel(), minlength=nb * C).reshape(nb, C).astype(float)
         areas[b0:b0 + nb] = pc.area(wts)
-    areas = areas[np.isfinite(areas)]
     a = float(pc.area())
-    lo, hi = np.quantile(areas, [(1 - level) / 2, (1 + level) / 2])
+    ok = areas[np.isfinite(areas)]
+    lo, hi = np.quantile(ok, [(1 - level) / 2, (1 + level) / 2])
+    if return_samples:
+        return a, float(lo), float(hi), areas
     return a, float(lo), float(hi)

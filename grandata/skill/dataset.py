@@ -58,11 +58,14 @@ def _var(dims, data, long_name, units="1", **attrs) -> xr.Variable:
 
 
 def _area(score, slips, h, n_boot, level, seed):
+    """(windows, (area, low, high), resampled areas) or (None, NaN, None) when the score
+    cannot be judged (no finite value, no slip after H)."""
     try:
         w = alarm_windows(score, slips, h)
     except ValueError:
-        return None, (np.nan, np.nan, np.nan)
-    return w, bootstrap_area(w, n_boot=n_boot, level=level, seed=seed)
+        return None, (np.nan, np.nan, np.nan), None
+    a, lo, hi, samples = bootstrap_area(w, n_boot=n_boot, level=level, seed=seed, return_samples=True)
+    return w, (a, lo, hi), samples
 
 
 def skill_dataset(
@@ -133,12 +136,14 @@ def skill_dataset(
     pt_idx = np.full((M, P, A, E, O), -1, np.int64)
     pts = {c: np.full((M, P, A, E, O), np.nan) for c in ("T_e", "tau", *_CURVE_VARS)}
     Te_c = np.full((M, P), np.nan)
+    samples: dict[tuple, Any] = {}
     for k, (meas, path) in zip(keys, pairs):
         i, j = measures.index(meas), paths.index(path)
         score = np.abs(np.asarray(ds[naming.nme_variable(meas, path)].values, float))
         for h_i, h in enumerate(hs):
-            w, (a, lo, hi) = _area(score, slips, h, n_boot, level, seed)
+            w, (a, lo, hi), smp = _area(score, slips, h, n_boot, level, seed)
             area[i, j, h_i] = (a, lo, hi)
+            samples[(i, j, h_i)] = smp
             if w is not None:
                 nu_grid[i, j, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
         sc = ea.scans[k]
@@ -170,6 +175,7 @@ def skill_dataset(
     # the reference scores
     null_area = np.full((len(NULLS), Hn, 3), np.nan)
     null_nu = np.full((len(NULLS), Hn, n_tau), np.nan)
+    null_samples: dict[tuple, Any] = {}
     for h_i, h in enumerate(hs):
         for s_i, name in enumerate(NULLS):
             if name in ("renewal", "renewal_loo"):
@@ -182,10 +188,22 @@ def skill_dataset(
                 score = np.abs(np.asarray(ds["v_x"].values, float))
             else:
                 score = random_score(n, seed)
-            w, res = _area(score, slips, h, n_boot, level, seed)
+            w, res, smp = _area(score, slips, h, n_boot, level, seed)
             null_area[s_i, h_i] = res
+            null_samples[(s_i, h_i)] = smp
             if w is not None:
                 null_nu[s_i, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
+    # paired differences measure - reference (same cycles, same seed: same multiplicities)
+    delta = np.full((M, P, Hn, len(NULLS), 3), np.nan)
+    q = [(1 - level) / 2, (1 + level) / 2]
+    for (i, j, h_i), smp in samples.items():
+        for s_i in range(len(NULLS)):
+            ref = null_samples.get((s_i, h_i))
+            if smp is None or ref is None:
+                continue
+            d = smp - ref
+            d = d[np.isfinite(d)]
+            delta[i, j, h_i, s_i] = (area[i, j, h_i, 0] - null_area[s_i, h_i, 0], *np.quantile(d, q))
     boot = (f"block bootstrap over slip cycles (stick run + slip), {n_boot} resamples, "
             f"percentile interval at level {level}, seed {seed}")
     mp, mph, mpa = ("measure", "path"), ("measure", "path", "horizon"), ("measure", "path", "attribution", "end_rule")
@@ -218,6 +236,12 @@ def skill_dataset(
     out["null_area_skill"] = _var(sh, null_area[..., 0], "area skill of the reference score")
     out["null_area_skill_low"] = _var(sh, null_area[..., 1], "lower end of its confidence interval", method=boot)
     out["null_area_skill_high"] = _var(sh, null_area[..., 2], "upper end of its confidence interval", method=boot)
+    dd = (*mph, "score")
+    out["area_skill_minus_null"] = _var(dd, delta[..., 0], "area skill of |NME| minus that of the reference score")
+    out["area_skill_minus_null_low"] = _var(dd, delta[..., 1], "lower end of the paired CI of the difference",
+                                            method="paired " + boot)
+    out["area_skill_minus_null_high"] = _var(dd, delta[..., 2], "upper end of the paired CI of the difference",
+                                             method="paired " + boot)
     out["null_molchan_nu"] = _var((*sh, "tau"), null_nu, "miss rate nu of the reference score at tau")
     out["T_e"] = _var((*mp, "te_index"), Te, "NME threshold T_e of the scan")
     out["Te_c"] = _var(mp, Te_c, "critical threshold T_e^c (count peak)")
