@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from grandata.skill import skill_file  # noqa: E402
-from grandata.skill.dataset import area_table  # noqa: E402
+from grandata.skill.tables import area_table  # noqa: E402
 
 NAMES = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "W2B0"}
 

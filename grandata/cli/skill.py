@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata skill``; 0 on success, 1 on bad input."""
     from grandata.cli.common import done
-    from grandata.skill.dataset import area_table, skill_file
+    from grandata.skill.dataset import skill_file
+    from grandata.skill.tables import area_table
 
     try:
         horizons = [int(h) for h in str(args.horizons).split(",") if h.strip()]

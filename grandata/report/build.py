@@ -284,6 +284,8 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
             figures=uc, captions={s: _caption(s[3:]) + " (UC path)" for s in uc},
             notes=[f"{s} not drawn: {w}" for s, w in uc_skip.items()]))
 
+    sections.append(_skill_section(ds, an))
+
     burn_in = int(an.params["burn_in"])
     windows = StickWindows.from_dataset(ds)
     if windows is None:  # an NME file from before the stick windows were stored
@@ -309,6 +311,43 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
     sub = f"Scene {scene_path}." if scene_path else ""
     return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
                         overwrite=overwrite)
+
+
+def _skill_section(ds: xr.Dataset, an: Any) -> Section:
+    """Forecast skill (issue 23): Molchan diagram, area skill against H, operating curves
+    and the matched-point table, from :func:`grandata.skill.skill_dataset`."""
+    from grandata.report import figures_skill as fs
+    from grandata.skill import area_table, minus_null_table, points_table, skill_dataset
+
+    title = "Forecast skill: Molchan diagrams, null models, matched operating points"
+    try:
+        sk = skill_dataset(an)
+    except ValueError as exc:
+        return Section(title, notes=[f"not computed: {exc}"])
+    figs = {"skill_molchan_H50": fs.molchan_figure(sk, 50), "skill_area_vs_horizon": fs.area_vs_horizon_figure(sk),
+            "skill_operating_curves_dlm": fs.operating_curves_figure(sk, "dlm")}
+    if "uc" in sk["path"].values:
+        figs["skill_operating_curves_uc"] = fs.operating_curves_figure(sk, "uc")
+    text = [
+        "Score of a measure = |NME| of that measure and path. An alarm raised at t' (score >= T) covers the next H "
+        "outputs; tau = fraction of stick outputs in alarm, nu = fraction of slips missed, over every threshold; area "
+        "skill = 1 - area under nu(tau) (random alarms 0.5). CIs: 90 % block bootstrap over slip cycles.",
+        "References: renewal = the in-sample empirical hazard of a slip start within H given the outputs since the "
+        "previous slip's end (it sees the gaps it forecasts); renewal_loo = the same forecasting each gap from the "
+        "others; abs_v_x = |v_x|; random = iid alarms.",
+        "Matched points: an event credits only its first slip (leader); Te_c = count peak, r_fp_0.5 = smallest T_e "
+        "with r_fp <= 0.5, r_tp_0.95 = largest T_e with r_tp >= 0.95, tau = smallest T_e with an alarm fraction "
+        "<= 0.1 at H = 50. The advance notice at T_e^c alone says little: read it at the matched points.",
+    ]
+    tables = {"Area skill [90 % CI]": area_table(sk, list(sk["horizon"].values)),
+              "Area skill minus the renewal nulls [paired 90 % CI]": minus_null_table(sk),
+              "Matched operating points (leader attribution, paper end rule)": points_table(sk, "leader", "paper"),
+              "The same points, paper's attribution (every overlapped slip)": points_table(sk, "paper", "paper")}
+    return Section(title, text=text, figures=figs, tables=tables,
+                   captions={"skill_molchan_H50": "Molchan diagram at H = 50 (legend: area skill).",
+                             "skill_area_vs_horizon": "Area skill against the horizon, per score, with CIs.",
+                             "skill_operating_curves_dlm": "Operating curves, discount path.",
+                             "skill_operating_curves_uc": "Operating curves, statsmodels path."})
 
 
 _CAPTIONS = {

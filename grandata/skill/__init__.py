@@ -13,11 +13,12 @@ from __future__ import annotations
 
 from .bootstrap import bootstrap_area, pair_counts
 from .curves import authors_end, matched_points, operating_curves
-from .dataset import area_table, check_skill, skill_dataset, skill_file
+from .dataset import check_skill, skill_dataset, skill_file
+from .tables import area_table, minus_null_table, points_table
 from .molchan import alarm_windows, area_skill, molchan, nu_on_tau_grid, window_max
 from .nulls import random_score, renewal_score, slip_gaps, slip_period
 
 __all__ = ["alarm_windows", "area_skill", "area_table", "authors_end", "bootstrap_area",
-           "check_skill", "matched_points", "molchan", "nu_on_tau_grid", "operating_curves",
-           "pair_counts", "random_score", "renewal_score", "skill_dataset", "skill_file",
+           "check_skill", "matched_points", "minus_null_table", "molchan", "nu_on_tau_grid", "operating_curves",
+           "pair_counts", "points_table", "random_score", "renewal_score", "skill_dataset", "skill_file",
            "slip_gaps", "slip_period", "window_max"]

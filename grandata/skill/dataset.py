@@ -23,7 +23,6 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import numpy as np
-import pandas as pd
 import xarray as xr
 
 from grandata import naming
@@ -34,7 +33,7 @@ from .curves import ATTRIBUTIONS, END_RULES, OPERATING_POINTS, matched_points, o
 from .molchan import alarm_windows, molchan_of, nu_on_tau_grid
 from .nulls import random_score, renewal_score, slip_period
 
-__all__ = ["SKILL_VERSION", "DEFAULT_HORIZONS", "NULLS", "skill_dataset", "skill_file", "check_skill", "area_table"]
+__all__ = ["SKILL_VERSION", "DEFAULT_HORIZONS", "NULLS", "skill_dataset", "skill_file", "check_skill"]
 
 SKILL_VERSION = "1.0"
 #: the fixed horizons (outputs); the scene's period is added to them
@@ -312,30 +311,6 @@ def check_skill(ds: xr.Dataset, file: str | None = None) -> xr.Dataset:
     if np.any(np.isfinite(lo[ok]) & (lo[ok] > hi[ok])) or np.any(~np.isfinite(lo[ok])):
         raise SchemaError("confidence interval missing or reversed", file=file, variable="area_skill_low")
     return ds
-
-
-def area_table(sk: xr.Dataset, horizons: Sequence[int] = (50, 100), attribution: str = "leader") -> pd.DataFrame:
-    """The area-skill table of a SKILL dataset: one row per score (measure/path, then the
-    references), columns ``H=<h>`` formatted ``a [lo, hi]``."""
-    rows: dict[str, dict[str, Any]] = {}
-    hs = [h for h in horizons if h in sk["horizon"].values]
-    for m in sk["measure"].values:
-        for p in sk["path"].values:
-            r = {}
-            for h in hs:
-                s = sk.sel(measure=m, path=p, horizon=h)
-                r[f"H={h}"] = _fmt(s["area_skill"], s["area_skill_low"], s["area_skill_high"])
-            rows[f"{m} ({p})"] = r
-    for sc in sk["score"].values:
-        s0 = sk.sel(score=sc)
-        rows[str(sc)] = {f"H={h}": _fmt(s0["null_area_skill"].sel(horizon=h), s0["null_area_skill_low"].sel(horizon=h),
-                                        s0["null_area_skill_high"].sel(horizon=h)) for h in hs}
-    return pd.DataFrame(rows).T
-
-
-def _fmt(a, lo, hi) -> str:
-    a, lo, hi = float(a), float(lo), float(hi)
-    return "n/a" if not np.isfinite(a) else f"{a:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
 def skill_file(src: Any, dst: Any, *, overwrite: bool = False, tag: Any = None, **kw: Any) -> xr.Dataset:
