@@ -28,7 +28,7 @@ def area_table(sk: xr.Dataset, horizons: Sequence[int] = (50, 100), attribution:
         s0 = sk.sel(score=sc)
         rows[str(sc)] = {f"H={h}": _fmt(s0["null_area_skill"].sel(horizon=h), s0["null_area_skill_low"].sel(horizon=h),
                                         s0["null_area_skill_high"].sel(horizon=h)) for h in hs}
-    return pd.DataFrame(rows).T
+    return pd.DataFrame(rows).T.rename_axis("score")
 
 
 def _fmt(a, lo, hi) -> str:
@@ -46,9 +46,10 @@ def points_table(sk: xr.Dataset, attribution: str = "leader", end_rule: str = "p
         for p in sk["path"].values:
             for op in sk["operating_point"].values:
                 q = s.sel(measure=m, path=p, operating_point=op)
-                row: dict[str, Any] = {"measure (path)": f"{LABEL.get(str(m), m)} ({p})", "point": str(op)}
+                row: dict[str, Any] = {"measure (path), point": f"{LABEL.get(str(m), m)} ({p}), {op}"}
                 if int(q["point_te_index"]) < 0:
-                    row.update({"T_e": "not reached"})
+                    row.update({"T_e": "not reached", "tau": "", "r_tp": "", "r_fp": "", "followers": "",
+                                "t_a median [IQR]": "", "r_a": ""})
                 else:
                     row.update({
                         "T_e": f"{float(q['point_T_e']):.3g}", "tau": _n(q["point_tau"]), "r_tp": _n(q["point_r_tp"]),
@@ -57,7 +58,7 @@ def points_table(sk: xr.Dataset, attribution: str = "leader", end_rule: str = "p
                                             f"{_n(q['point_ta_q75'], 0)}]",
                         "r_a": _n(q["point_r_a"])})
                 rows.append(row)
-    return pd.DataFrame(rows).set_index(["measure (path)", "point"]).fillna("")
+    return pd.DataFrame(rows).set_index("measure (path), point")
 
 
 def minus_null_table(sk: xr.Dataset, horizons: Sequence[int] = (50, 100),
@@ -75,7 +76,7 @@ def minus_null_table(sk: xr.Dataset, horizons: Sequence[int] = (50, 100),
                                                       "area_skill_minus_null_high"))
                     r[f"H={h} - {n}"] = "n/a" if not np.isfinite(d) else f"{d:+.2f} [{lo:+.2f}, {hi:+.2f}]"
             rows[f"{LABEL.get(str(m), m)} ({p})"] = r
-    return pd.DataFrame(rows).T
+    return pd.DataFrame(rows).T.rename_axis("measure (path)")
 
 
 def _n(x: Any, nd: int = 2) -> str:
