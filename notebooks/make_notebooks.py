@@ -146,6 +146,24 @@ for stem in ("fig07_detection_counts", "fig09_rates", "fig12_advance_notice"):
         display(figs[stem])
     else:
         print(stem, "skipped:", skipped[stem])"""),
+("md", """## 6. Forecast skill: every threshold, against null models
+
+$T_e^c$ is one operating point. `grandata.skill` judges each |NME| as a forecaster over every
+threshold: an alarm raised when the score is $\ge T$ covers the next $H$ outputs; the
+Molchan diagram plots the fraction of slips missed $\nu$ against the fraction of stick time
+in alarm $\tau$; the area skill is $1 -$ the area under it (random alarms: 0.5). The
+renewal null knows only the time since the last slip. An event credits only its first
+slip (its leader); the matched-point table reads every quantity at equal $r_{fp}$, $r_{tp}$
+or alarm fraction. (`grandata skill EVENTS.nc -o SKILL.nc` writes the same dataset.)"""),
+("code", """from grandata import skill
+
+sk = skill.skill_dataset(an, n_boot=500)
+skill.area_table(sk, horizons=list(sk["horizon"].values))"""),
+("code", """skill.points_table(sk, "leader", "paper")"""),
+("fig", """from grandata.report import figures_skill
+
+display(figures_skill.molchan_figure(sk, 50))
+display(figures_skill.area_vs_horizon_figure(sk))"""),
 ("md", """The same analysis as a netCDF file (an `event_*` dimension per table), for other tools:"""),
 ("code", """out = RUN.with_name(RUN.stem + "_events.nc")
 if out.exists():

@@ -108,3 +108,32 @@ def test_grandata_skill_on_an_events_file(tmp_path):
     assert main(["validate", str(out), "-q"]) == 0
     assert main(["skill", str(ev), "-o", str(out), "-q"]) == 1  # exists
     assert main(["skill", str(nme), "-o", str(tmp_path / "x.nc"), "-q"]) == 1  # not an events file
+
+
+def test_check_skill_names_the_fault(tmp_path):
+    """A SKILL file with a broken variable is refused, naming it; so is a file that is not one."""
+    import xarray as xr
+
+    from _events_helpers import synthetic_dataset
+    import grandata.events as ev
+    from grandata.schema import SchemaError
+    from grandata.skill import check_skill, skill_dataset
+
+    ds = synthetic_dataset(n=6000, n_slips=6)
+    sk = skill_dataset(ev.analyze(ds, ["v_x", "f_plr"]).to_dataset(ds), n_boot=50, horizons=(10,))
+    check_skill(sk)
+    bad = sk.copy()
+    bad["area_skill_low"] = sk["area_skill_low"].copy(data=sk["area_skill_high"].values)
+    bad["area_skill_high"] = sk["area_skill_high"].copy(data=sk["area_skill_low"].values)
+    with pytest.raises(SchemaError, match="confidence interval"):
+        check_skill(bad)
+    bad = sk.copy()
+    del bad["r_tp"].attrs["units"]
+    with pytest.raises(SchemaError, match="units"):
+        check_skill(bad)
+    bad = sk.copy()
+    bad["r_fp"] = sk["r_fp"].copy(data=sk["r_fp"].values * 3 + 0.5)
+    with pytest.raises(SchemaError, match="outside"):
+        check_skill(bad)
+    with pytest.raises(SchemaError, match="not a skill file"):
+        check_skill(xr.Dataset())
