@@ -165,6 +165,12 @@ Slips overlapped only by an event that began at an earlier slip, over the slips 
 {chr(10).join(fs_lines)}
 """
     out = ROOT / "benchmarks" / "results"
+    from grandata.report.figures_skill import area_vs_horizon_figure, molchan_figure
+
+    molchan_figure(sk, 50).savefig(out / f"{args.name}_molchan_H50.png", dpi=90)
+    area_vs_horizon_figure(sk).savefig(out / f"{args.name}_area_vs_horizon.png", dpi=90)
+    md += (f"\n## Figures\n\n![Molchan diagram, H = 50]({args.name}_molchan_H50.png)\n\n"
+           f"![Area skill against the horizon]({args.name}_area_vs_horizon.png)\n")
     (out / f"{args.name}.md").write_text(md)
     (out / f"{args.name}.json").write_text(json.dumps(res, indent=1) + "\n")
     print(md)

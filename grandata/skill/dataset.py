@@ -109,6 +109,8 @@ def skill_dataset(
     n = int(ds.sizes["time"])
     slips_t = ea.slips
     slips = slips_t[["start", "end"]].to_numpy(np.int64)
+    if len(slips) == 0:
+        raise ValueError("events: the run has no offline slip; there is nothing to forecast (forecast skill undefined)")
     hs = [int(h) for h in horizons]
     per = None
     if period and len(slips) >= 2:
@@ -138,7 +140,10 @@ def skill_dataset(
     samples: dict[tuple, Any] = {}
     for k, (meas, path) in zip(keys, pairs):
         i, j = measures.index(meas), paths.index(path)
-        score = np.abs(np.asarray(ds[naming.nme_variable(meas, path)].values, float))
+        var = naming.nme_variable(meas, path)
+        score = np.abs(np.asarray(ds[var].values, float))
+        if not np.isfinite(score).any():
+            raise ValueError(f"variable {var!r}: no finite value; its forecast skill is undefined (drop the key)")
         for h_i, h in enumerate(hs):
             w, (a, lo, hi), smp = _area(score, slips, h, n_boot, level, seed)
             area[i, j, h_i] = (a, lo, hi)
@@ -329,7 +334,10 @@ def skill_file(src: Any, dst: Any, *, overwrite: bool = False, tag: Any = None, 
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")
     ds = load_dataset(src, stage="events")
     with output_lock(dst):
-        out = skill_dataset(ds, **kw)
+        try:
+            out = skill_dataset(ds, **kw)
+        except ValueError as exc:
+            raise ValueError(f"{src}: {exc}") from None
         out.attrs["source"] = str(src)
         check_skill(out, str(dst))
         write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
