@@ -90,7 +90,9 @@ def main(argv: list[str] | None = None) -> int:
         shutil.copytree(rep, dst)
     ds = load_dataset(out / "events.nc")
     an = EventAnalysis.from_dataset(ds)
-    head = headline_table(an, ds)
+    from grandata.skill import skill_dataset
+
+    head = headline_table(an, ds, skill_dataset(an))
     notes = differences(an, ds)
     timing = {r.name: {"seconds": round(r.seconds, 1), "reused": r.reused, "detail": r.detail}
               for r in stages}
@@ -121,6 +123,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"~{info['extrapolated_5e5_hours']:.1f} h here.")
     (RESULTS / "headline.md").write_text("\n".join(md) + "\n")
     print((RESULTS / "headline.md").read_text())
+    # the forecast skill of the run, the same tables as the demo's (issue 23)
+    import skill_run
+
+    skill_run.main([str(out), "--name", "skill_paper"])
     return 0
 
 

@@ -57,12 +57,12 @@ def point_table(sk: xr.Dataset, attribution: str, end_rule: str) -> str:
     return "\n".join(lines)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path, help="run folder with events.nc")
     ap.add_argument("--name", default="skill_demo", help="results name (benchmarks/results/NAME.md/.json)")
     ap.add_argument("--n-boot", type=int, default=2000)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     ev = args.run / "events.nc"
     dst = args.run / "skill.nc"
     sk = skill_file(ev, dst, overwrite=True, n_boot=args.n_boot)

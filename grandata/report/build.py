@@ -50,12 +50,15 @@ def _num(x: Any, fmt: str = "{:.3g}") -> str:
     return "—" if not np.isfinite(xf) else fmt.format(xf)
 
 
-def headline_table(an: Any, ds: xr.Dataset) -> pd.DataFrame:
+def headline_table(an: Any, ds: xr.Dataset, skill: xr.Dataset | None = None) -> pd.DataFrame:
     """The paper's headline numbers side by side with ours (both model paths).
 
     Rows: quantities; columns: ``paper`` and, per measure and path, ``ours``. Every "ours"
     cell is computed from the analysis; "—" where a quantity does not apply or could not be
-    computed (e.g. no slip was detected).
+    computed (e.g. no slip was detected). With ``skill`` (:func:`grandata.skill.skill_dataset`)
+    the advance notice is also given at the matched operating points, each slip credited
+    to the first event matching it only (leader), with the follower share at T_e^c and the
+    area skill at H = 50.
     """
     summ = an.summary()
     rows: list[dict[str, Any]] = []
@@ -83,6 +86,8 @@ def headline_table(an: Any, ds: xr.Dataset) -> pd.DataFrame:
         {cols[k]: _num(summ.loc[k, "ta_median"], "{:.1f}") for k in keys})
     add("r_a at T_e^c (slips detected in advance)", "W2B0 close to 1",
         {cols[k]: _pct(summ.loc[k, "r_a"]) for k in keys})
+    if skill is not None:
+        _matched_rows(add, skill, cols, keys)
     # cross detection, per path (tables indexed by measure name)
     cross = {}
     for path in ("dlm", "uc"):
@@ -118,6 +123,39 @@ def headline_table(an: Any, ds: xr.Dataset) -> pd.DataFrame:
             {cols[k]: str(int(np.asarray(ds["reinit_w2b0"]).astype(bool).sum()))})
     df = pd.DataFrame(rows).set_index("quantity")
     return df.fillna("—")
+
+
+def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[str, str], keys: Sequence[str]) -> None:
+    """Headline rows at the matched operating points (leader attribution, paper end rule)."""
+    from grandata.naming import split_key
+
+    s = sk.sel(attribution="leader", end_rule="paper")
+
+    def cell(k: str, var: str, op: str, fmt: str) -> str:
+        m, p = split_key(k)
+        if m not in sk["measure"].values or p not in sk["path"].values:
+            return "—"
+        q = s.sel(measure=m, path=p, operating_point=op)
+        return "not reached" if int(q["point_te_index"]) < 0 else _num(q[var], fmt)
+
+    add("follower share at T_e^c (slips credited to an event begun at an earlier slip)", "—",
+        {cols[k]: _pct(float(cell(k, "point_follower_share", "Te_c", "{:.6f}").replace("—", "nan")))
+         for k in keys})
+    for op, what in (("Te_c", "T_e^c"), ("r_fp_0.5", "r_fp = 0.5"), ("r_tp_0.95", "r_tp = 0.95"),
+                     ("tau", f"alarm fraction {sk.attrs.get('skill_tau_target', 0.1):g}")):
+        add(f"median advance notice at {what}, leader-credited (outputs)", "—",
+            {cols[k]: cell(k, "point_ta_median", op, "{:.1f}") for k in keys})
+    h = 50 if 50 in sk["horizon"].values else int(sk["horizon"].values[0])
+    vals = {}
+    for k in keys:
+        m, p = split_key(k)
+        if m in sk["measure"].values and p in sk["path"].values:
+            q = sk.sel(measure=m, path=p, horizon=h)
+            vals[cols[k]] = (f"{_num(q['area_skill'], '{:.2f}')} [{_num(q['area_skill_low'], '{:.2f}')}, "
+                             f"{_num(q['area_skill_high'], '{:.2f}')}]")
+    r = sk.sel(score="renewal", horizon=h)
+    add(f"area skill of |NME| at H = {h} [90 % CI] (renewal null: {_num(r['null_area_skill'], '{:.2f}')})",
+        "—", vals)
 
 
 def _key_of(an: Any, measure: str, path: str) -> str | None:
@@ -251,7 +289,15 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         raw = open_run(run_path, stage="raw")
     sections: list[Section] = []
 
-    head = headline_table(an, ds)
+    try:
+        from grandata.skill import skill_dataset
+
+        sk = skill_dataset(an)
+    except ValueError as exc:  # no slip, an NME without a finite value: said in the section
+        sk, sk_error = None, str(exc)
+    else:
+        sk_error = ""
+    head = headline_table(an, ds, sk)
     sections.append(Section(
         "Headline numbers: the paper and this run",
         text=["Each 'ours' column is computed from this run by the model path named in its "
@@ -284,7 +330,7 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
             figures=uc, captions={s: _caption(s[3:]) + " (UC path)" for s in uc},
             notes=[f"{s} not drawn: {w}" for s, w in uc_skip.items()]))
 
-    sections.append(_skill_section(ds, an))
+    sections.append(_skill_section(sk, sk_error))
 
     burn_in = int(an.params["burn_in"])
     windows = StickWindows.from_dataset(ds)
@@ -313,17 +359,15 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
                         overwrite=overwrite)
 
 
-def _skill_section(ds: xr.Dataset, an: Any) -> Section:
+def _skill_section(sk: xr.Dataset | None, error: str = "") -> Section:
     """Forecast skill (issue 23): Molchan diagram, area skill against H, operating curves
     and the matched-point table, from :func:`grandata.skill.skill_dataset`."""
     from grandata.report import figures_skill as fs
-    from grandata.skill import area_table, minus_null_table, points_table, skill_dataset
+    from grandata.skill import area_table, minus_null_table, points_table
 
     title = "Forecast skill: Molchan diagrams, null models, matched operating points"
-    try:
-        sk = skill_dataset(an)
-    except ValueError as exc:
-        return Section(title, notes=[f"not computed: {exc}"])
+    if sk is None:
+        return Section(title, notes=[f"not computed: {error}"])
     figs = {"skill_molchan_H50": fs.molchan_figure(sk, 50), "skill_area_vs_horizon": fs.area_vs_horizon_figure(sk),
             "skill_operating_curves_dlm": fs.operating_curves_figure(sk, "dlm")}
     if "uc" in sk["path"].values:
