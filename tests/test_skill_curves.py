@@ -137,3 +137,29 @@ def test_check_skill_names_the_fault(tmp_path):
         check_skill(bad)
     with pytest.raises(SchemaError, match="not a skill file"):
         check_skill(xr.Dataset())
+
+
+def test_report_headline_rows_and_r_fp_definition():
+    """The headline table gains the matched-point rows; the authors' r_fp moves the
+    r_fp = 0.5 point to the grid index the authors' curve says."""
+    from _events_helpers import synthetic_dataset
+    import grandata.events as ev
+    from grandata.report.build import headline_table
+    from grandata.skill import skill_dataset
+
+    ds = synthetic_dataset(n=6000, n_slips=6)
+    an = ev.analyze(ds, ["v_x", "f_plr", "uc_v_x"])
+    sk = skill_dataset(an, n_boot=50, horizons=(10, 20))
+    head = headline_table(an, ds, sk)
+    rows = [r for r in head.index if "leader-credited" in r]
+    assert len(rows) == 4 and any("follower share" in r for r in head.index)
+    assert "area skill" in head.index[-1] or any("area skill" in r for r in head.index)
+    sa = skill_dataset(an, n_boot=50, horizons=(10,), r_fp_definition="authors")
+    for m, p in (("v_x", "dlm"), ("f_plr", "dlm"), ("v_x", "uc")):
+        q = sa.sel(measure=m, path=p, attribution="leader", end_rule="paper")
+        k = int(q["point_te_index"].sel(operating_point="r_fp_0.5"))
+        r = q["r_fp_authors"].values
+        expect = int(np.flatnonzero(r <= 0.5)[0]) if (r <= 0.5).any() else -1
+        assert k == expect
+    with pytest.raises(ValueError, match="r_fp_definition"):
+        skill_dataset(an, r_fp_definition="x")

@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and of the random null")
     parser.add_argument("--tau", type=float, default=0.1, dest="tau_target",
                         help="matched alarm fraction tau of the operating-point table (default 0.1)")
+    parser.add_argument("--r-fp", choices=("paper", "authors"), default="paper", dest="r_fp",
+                        help="r_fp of the r_fp = 0.5 point: paper (events matching no slip / events, "
+                             "default) or authors (1 - slips matched / events)")
     parser.add_argument("--tau-horizon", type=int, default=50,
                         help="horizon of that alarm fraction (default 50)")
 
@@ -56,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     out = skill_file(Path(args.input), Path(args.output), overwrite=args.force, tag=tag,
                      horizons=horizons, period=not args.no_period, n_boot=args.n_boot,
                      level=args.level, seed=args.seed, tau_target=args.tau_target,
-                     tau_horizon=args.tau_horizon)
+                     tau_horizon=args.tau_horizon, r_fp_definition=args.r_fp)
     if not args.quiet:
         print("area skill [CI] of |NME| and of the reference scores:\n"
               + area_table(out, horizons=list(out["horizon"].values)).to_string(), file=sys.stderr)

@@ -79,6 +79,7 @@ def skill_dataset(
     tau_horizon: int = 50,
     r_fp_target: float = 0.5,
     r_tp_target: float = 0.95,
+    r_fp_definition: str = "paper",
     n_tau: int = 201,
 ) -> xr.Dataset:
     """Forecast skill of every NME of an events dataset (see the module docstring).
@@ -98,10 +99,15 @@ def skill_dataset(
         The matched alarm-fraction point: the smallest T_e whose Molchan tau at
         ``tau_horizon`` is <= ``tau_target``.
     r_fp_target, r_tp_target
-        The other matched points (r_fp paper definition <= target; r_tp >= target).
+        The other matched points (r_fp <= target; r_tp >= target).
+    r_fp_definition
+        Which r_fp the r_fp point reads: ``"paper"`` (events matching no slip / events) or
+        ``"authors"`` (1 - slips matched / events, the authors' code).
     n_tau
         Points of the tau grid of the stored Molchan curves.
     """
+    if r_fp_definition not in ("paper", "authors"):
+        raise ValueError(f"r_fp_definition: 'paper' or 'authors', got {r_fp_definition!r}")
     ea = events if isinstance(events, EventAnalysis) else EventAnalysis.from_dataset(events)
     ds = ea.source if isinstance(events, EventAnalysis) else events
     if ds is None:
@@ -169,7 +175,8 @@ def skill_dataset(
                 for c in _CURVE_VARS:
                     curves[c][i, j, a_i, e_i, :kk] = cv[c].to_numpy()
                 idx = matched_points(cv, k_c, alarm[i, j, :kk], r_fp_target=r_fp_target,
-                                     r_tp_target=r_tp_target, tau_target=tau_target)
+                                     r_tp_target=r_tp_target, tau_target=tau_target,
+                                     r_fp_column="r_fp" if r_fp_definition == "paper" else "r_fp_authors")
                 pt_idx[i, j, a_i, e_i] = idx
                 ok = idx >= 0
                 pts["T_e"][i, j, a_i, e_i, ok] = sc.thresholds[idx[ok]]
@@ -227,7 +234,7 @@ def skill_dataset(
         "end_rule": _var(("end_rule",), np.array(END_RULES, dtype=object), "end of an online event",
                          comment="paper: t_1 (m + 1 samples below T_e); authors: last exceedance + 1"),
         "operating_point": _var(("operating_point",), np.array(OPERATING_POINTS, dtype=object), "operating point",
-                                comment=f"Te_c: count peak; r_fp_0.5: smallest T_e with r_fp <= {r_fp_target}; "
+                                comment=f"Te_c: count peak; r_fp_0.5: smallest T_e with r_fp ({r_fp_definition}) <= {r_fp_target}; "
                                         f"r_tp_0.95: largest T_e with r_tp >= {r_tp_target}; tau: smallest T_e with "
                                         f"alarm_fraction <= {tau_target} (H = {tau_horizon})"),
     })
@@ -280,6 +287,7 @@ def skill_dataset(
         "skill_tau_horizon": int(tau_horizon),
         "skill_default_attribution": "leader",
         "skill_default_end_rule": "paper",
+        "skill_r_fp_definition": r_fp_definition,
     })
     return out
 
