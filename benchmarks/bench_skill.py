@@ -112,11 +112,23 @@ def main() -> int:
             return sk.skill_dataset(evds.load())
 
     t_s, out = timeit(whole, args.repeat)
+    # the verb itself (reads and validates the events file, writes SKILL.nc): wall and CPU time
+    import resource
+    import subprocess
+
+    exe = Path(sys.executable).with_name("grandata")
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([str(exe), "skill", str(path), "-o", str(args.tmp / "skill_5e5.nc"), "--force", "-q"], check=True,
+                   stdout=subprocess.DEVNULL)
+    t_cli = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu_cli = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     res = {
         "n_outputs": N, "horizon": H, "n_slips": int(len(slips)), "n_thresholds": int(K),
         "molchan_s": t_m, "naive_200_thresholds_s": t_n, "naive_all_thresholds_s_scaled": t_naive_all,
         "naive_over_grandata": t_naive_all / t_m, "bootstrap_1000_s": t_b,
-        "skill_dataset_s": t_s, "skill_dataset_horizons": [int(h) for h in out["horizon"].values],
+        "skill_dataset_s": t_s, "cli_wall_s": t_cli, "cli_cpu_s": cpu_cli, "skill_dataset_horizons": [int(h) for h in out["horizon"].values],
         "repeat": args.repeat, "machine": platform.platform(), "cpus": os.cpu_count(),
         "load_average": os.getloadavg()[0],
     }
@@ -127,6 +139,8 @@ def main() -> int:
         ("bootstrap, 1,000 resamples, 300 cycles", "grandata `bootstrap_area` (pair-count quadratic forms)", f"{t_b:.3f} s", "—"),
         ("`grandata skill` work on a 5e5-output events file", "grandata `skill_dataset` (6 NME x 5 H, nulls, curves)",
          f"{t_s:.1f} s", "—"),
+        ("`grandata skill EVENTS.nc -o SKILL.nc`, 5e5 outputs", "the verb (read + validate, compute, write)",
+         f"{t_cli:.1f} s wall, {cpu_cli:.1f} s CPU", "—"),
     ]
     table = "| case | method | median | vs grandata |\n|---|---|---:|---:|\n" + "\n".join(
         f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows)
@@ -138,7 +152,8 @@ def main() -> int:
           f"`benchmarks/results/skill.json`. The peer's tau and nu are checked equal to grandata's first.\n\n"
           f"Score: 5e5 outputs of |Student t| rounded to 1e-4 (ties), 1 % NaN, {K} distinct thresholds; "
           f"300 slips.\n\n{table}\n\n**Goal (issue 23): `grandata skill` on 5e5 outputs in seconds — "
-          f"{t_s:.1f} s** for the whole SKILL dataset (6 NME keys x {len(res['skill_dataset_horizons'])} horizons "
+          f"{t_cli:.1f} s wall, {cpu_cli:.1f} s of CPU** for the verb (the wall time is the CPU time times the load of the shared machine), "
+          f"{t_s:.1f} s for the whole SKILL dataset (6 NME keys x {len(res['skill_dataset_horizons'])} horizons "
           f"with 1,000-resample CIs, 4 reference scores, operating curves under 2 attributions x 2 end rules).\n")
     (out_dir / "skill.md").write_text(md)
     return 0
