@@ -98,5 +98,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args._guarded = True
     args.debug = debug or args.debug
     start_clock()
-    return guard(verb, run_verb, args, debug=args.debug)
+
+    def checked(a: argparse.Namespace) -> int:
+        from grandata.cli.common import check_outputs_are_not_inputs
+
+        check_outputs_are_not_inputs(a)  # before anything is touched
+        return run_verb(a)
+
+    return guard(verb, checked, args, debug=args.debug)
 

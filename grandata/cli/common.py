@@ -21,7 +21,11 @@ import time
 from pathlib import Path
 from typing import Iterable
 
-__all__ = ["add_common", "add_scheduler", "done", "fail", "note", "start_clock"]
+__all__ = ["add_common", "add_scheduler", "done", "fail", "note", "start_clock",
+           "check_outputs_are_not_inputs"]
+
+#: options that name what a verb writes (every other path given is one it reads)
+_OUTPUT_OPTIONS = ("output", "log", "tables", "cache_dir")
 
 _T0 = [time.perf_counter()]
 
@@ -96,3 +100,22 @@ def note(args: argparse.Namespace, text: str) -> None:
     if not getattr(args, "quiet", False):
         print(f"grandata {_verb(args)}: note: {' '.join(str(text).split())}", file=sys.stderr,
               flush=True)
+
+
+def check_outputs_are_not_inputs(args: argparse.Namespace) -> None:
+    """Refuse, before anything is touched, a verb whose output is one of its inputs.
+
+    The inputs are every other file named on the command line (the positional files,
+    ``--scene``, ``--run``, ...); "the same" is after resolving links, or a hard link
+    (:func:`grandata.io.atomic.refuse_inputs`): ``grandata models M.nc -o S.toml --scene
+    S.toml --force`` is refused in one line, rc 1, and ``S.toml`` is untouched.
+    """
+    import os
+
+    from grandata.io.atomic import refuse_inputs
+
+    outputs = [getattr(args, k, None) for k in _OUTPUT_OPTIONS]
+    inputs = [v for k, v in vars(args).items()
+              if k not in _OUTPUT_OPTIONS and not k.startswith("_")
+              and isinstance(v, (str, Path)) and str(v) and os.path.isfile(v)]
+    refuse_inputs([o for o in outputs if isinstance(o, (str, Path))], inputs)

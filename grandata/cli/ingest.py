@@ -66,12 +66,17 @@ def run(args: argparse.Namespace) -> int:
     from grandata.io.lammps_dump import ingest_lammps
     from grandata.schema import notes
 
+    from grandata.io.atomic import refuse_inputs, staged_output
+    from grandata.schema import parts_dir
+
     out = Path(args.output)
-    if any(Path(f).exists() and out.exists() and Path(f).resolve() == out.resolve()
-           for f in (args.atoms, args.contacts)):
-        raise ValueError(f"{out}: is an input; grandata never overwrites an input")
+    refuse_inputs([out], [args.atoms, args.contacts, args.scene])
     if out.exists() and not args.force:
         raise FileExistsError(f"{out}: exists (use --force to replace it)")
+    if parts_dir(out).exists() and not args.force:
+        raise FileExistsError(f"{parts_dir(out)}: the parts of an unfinished run of {out} are "
+                              f"there (a killed grandata simulate or ingest); use --force to "
+                              f"replace them with this ingest")
     attrs = {k: _number(v) for a in args.attr for k, v in _pairs(a, "--attr").items()}
     types = None
     if args.types:
@@ -86,12 +91,13 @@ def run(args: argparse.Namespace) -> int:
         from grandata.config import load_config
 
         scene = load_config(args.scene).scene
-    if args.force and out.exists():
-        out.unlink()
-    out = ingest_lammps(args.atoms, args.contacts, args.output, scene=scene, attrs=attrs,
-                        spring_x0=args.spring_x0, dt=args.dt, types=types,
-                        contact_columns=cols, clip_attractive=args.clip_attractive,
-                        chunk_frames=args.chunk_frames, progress=not args.quiet)
+    # built in a hidden folder beside the output, moved into place when complete: a failed
+    # ingest leaves nothing (no RUN.nc.parts/), and --force keeps the old run until then
+    with staged_output(out, overwrite=args.force) as new:
+        ingest_lammps(args.atoms, args.contacts, new, scene=scene, attrs=attrs,
+                      spring_x0=args.spring_x0, dt=args.dt, types=types,
+                      contact_columns=cols, clip_attractive=args.clip_attractive,
+                      chunk_frames=args.chunk_frames, progress=not args.quiet)
     import xarray as xr
 
     with xr.open_dataset(out) as ds:

@@ -104,10 +104,9 @@ def _run(args: argparse.Namespace) -> int:
     config = load_config(args.scene)  # every table checked before anything runs
     scene = config.scene
     out_path = Path(args.output)
-    from grandata.io.atomic import output_lock
-    from grandata.sim.driver import simulate
+    from grandata.schema import parts_dir
+    from grandata.sim.driver import checkpoint_dir, simulate
     from grandata.sim.estimate import estimate_output
-    from grandata.sim.parallel import world
 
     if args.frames is not None and args.frames < 1:
         raise ValueError(f"--frames: must be >= 1, got {args.frames}")
@@ -118,17 +117,22 @@ def _run(args: argparse.Namespace) -> int:
         live = live_config(scene)
     n_frames = args.frames if args.frames is not None else scene.protocol.frames
     note(args, estimate_output(scene, n_frames, live=live).line())
-    if args.force and not args.resume and out_path.exists() and world().root:
-        with output_lock(out_path):  # never under a run that is writing it
-            out_path.unlink()  # --force: a finished run of that name is replaced
+    # --force: the new run is built beside the old one and replaces it only when complete
+    replacing = args.force and not args.resume and any(
+        p.exists() for p in (out_path, parts_dir(out_path), checkpoint_dir(out_path)))
     try:
         out = simulate(scene, args.output, frames=args.frames, resume=args.resume,
                        cache_dir=args.cache_dir, use_cache=not args.no_cache,
                        progress=not args.quiet, log=args.log, recorder=args.recorder,
-                       live=live)
+                       live=live, overwrite=args.force)
     except KeyboardInterrupt:
-        print(f"grandata simulate: interrupted; the frames written so far are kept; continue "
-              f"with: grandata simulate {args.scene} -o {args.output} --resume", file=sys.stderr)
+        if replacing:
+            print(f"grandata simulate: interrupted; {args.output} is as it was (the new run "
+                  f"was discarded)", file=sys.stderr)
+        else:
+            print(f"grandata simulate: interrupted; the frames written so far are kept; "
+                  f"continue with: grandata simulate {args.scene} -o {args.output} --resume",
+                  file=sys.stderr)
         return 130
     import netCDF4
 

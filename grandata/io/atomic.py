@@ -3,13 +3,18 @@ and plain sentences for a full disk or a folder that cannot be written.
 
 Every file or folder grandata writes goes through :func:`atomic_output`:
 
-* **a lock on the output** (:func:`output_lock`): an exclusive ``flock`` on a hidden file
-  beside it (``.NAME.lock``, holding the owner's pid and command). A second process writing
-  the same output is refused at once (:class:`OutputBusy`: "another grandata process (pid
-  N, ...) is writing it"); the kernel releases the lock when its holder dies, even by
-  ``kill -9``, so a crash never leaves a stale lock. Locks are re-entrant within a process.
-* **a unique temporary name** beside the output (``NAME.tmp-<pid>-<random>``): two writers
-  never share one, and the holder of the lock removes what a killed writer left;
+* **a lock on the output** (:func:`output_lock`): an exclusive ``flock`` (through
+  ``filelock``, which falls back to a soft lock where ``flock`` is not supported) on a hidden
+  file beside it (``.NAME.lock``, holding the owner's pid and command). A second process
+  writing the same output is refused at once (:class:`OutputBusy`: "another grandata
+  process (pid N, ...) is writing it"); the kernel releases the lock when its holder dies,
+  even by ``kill -9``, so a crash never leaves a stale lock. Locks are re-entrant within a
+  process. The lock file is opened with ``O_NOFOLLOW`` and must be a regular file with one
+  link: a planted symbolic (or hard) link ``.NAME.lock`` is refused, never written through;
+* **a unique temporary name** beside the output (``NAME.tmp-<pid>-<random>``, created by
+  :func:`tempfile.mkstemp` / :func:`tempfile.mkdtemp`: ``O_CREAT|O_EXCL``, so never a name
+  someone planted): two writers never share one, and the holder of the lock removes what a
+  killed writer left;
 * **an atomic rename**: the temporary file is fsync'ed, renamed over the output and its
   folder fsync'ed (:func:`atomic_replace`), so the output is either the old file or the new
   one, never half of one; on any error the temporary is removed;
@@ -19,16 +24,25 @@ Every file or folder grandata writes goes through :func:`atomic_output`:
   and what to do.
 
 :func:`check_free_space` refuses a run whose estimated output does not fit on the disk.
+
+Outputs made of several files (a simulation: ``RUN.nc`` and, for a live run,
+``RUN.measures.nc``, ...) are built in a fresh hidden folder beside them
+(:func:`staged_output`) and moved into place when complete, so that ``--force`` keeps the
+old output until the new one exists. :func:`refuse_inputs` refuses an output that is one of
+the inputs (the same file after resolving links, or a hard link of it) before anything is
+touched.
 """
 from __future__ import annotations
 
 import errno
 import os
-import secrets
 import shutil
+import stat
 import sys
+import tempfile
 import time
 from collections.abc import Iterable, Iterator
+from typing import Any
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
@@ -39,7 +53,8 @@ except ImportError:  # pragma: no cover - Windows
 
 __all__ = ["fsync_file", "fsync_dir", "atomic_replace", "atomic_output", "output_lock",
            "write_errors", "plain_write_error", "check_free_space", "temp_path", "lock_path",
-           "OutputError", "OutputBusy", "disk_free", "human_bytes"]
+           "OutputError", "OutputBusy", "disk_free", "human_bytes", "refuse_inputs",
+           "same_file", "staged_output", "is_locked_here"]
 
 #: a netCDF/HDF5 write error on a disk with less free space than this is a full disk
 LOW_SPACE = 16 * 2**20
@@ -118,10 +133,51 @@ def atomic_replace(tmp: Path, final: Path) -> None:
 
 
 # ---------------------------------------------------------------------------- names
-def temp_path(path: str | os.PathLike, tag: str = "tmp") -> Path:
-    """A fresh temporary name beside ``path``: ``NAME.tmp-<pid>-<random>``."""
+def temp_path(path: str | os.PathLike, tag: str = "tmp", *, folder: bool = False) -> Path:
+    """Create a fresh temporary file (``folder=True``: folder) beside ``path`` and return it:
+    ``NAME.tmp-<pid>-<random>``.
+
+    Created with ``O_CREAT|O_EXCL`` (:func:`tempfile.mkstemp`, mode 0600;
+    :func:`tempfile.mkdtemp`, mode 0700): the name is new, never a link someone planted, and
+    the writer that fills it (netCDF, matplotlib, LAMMPS) opens a file that is ours.
+    """
     p = Path(path)
-    return p.with_name(f"{p.name}.{tag}-{os.getpid()}-{secrets.token_hex(3)}")
+    prefix = f"{p.name}.{tag}-{os.getpid()}-"
+    if folder:
+        return Path(tempfile.mkdtemp(prefix=prefix, dir=p.parent))
+    fd, name = tempfile.mkstemp(prefix=prefix, dir=p.parent)
+    os.close(fd)
+    return Path(name)
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether ``a`` and ``b`` are one file: the same path once links are resolved
+    (:func:`os.path.realpath`), or the same inode (a hard link, :func:`os.path.samefile`)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist
+        return False
+
+
+def refuse_inputs(outputs: Iterable[str | os.PathLike | None],
+                  inputs: Iterable[str | os.PathLike | None]) -> None:
+    """Raise :class:`OutputError` if an output is one of the inputs (:func:`same_file`).
+
+    Called before anything is written: grandata never writes over an input, even with
+    ``--force`` (``grandata models S.nc -o S.toml --scene S.toml``).
+    """
+    ins = [i for i in inputs if i is not None and str(i) != ""]
+    for out in outputs:
+        if out is None or str(out) == "":
+            continue
+        for src in ins:
+            if same_file(out, src):
+                raise OutputError(errno.EINVAL,
+                                  f"{out}: is an input of this step ({src}); grandata never "
+                                  f"writes over an input, even with --force: write elsewhere "
+                                  f"(-o)")
 
 
 def lock_path(path: str | os.PathLike, *, folder: bool = False) -> Path:
@@ -151,6 +207,8 @@ def _remove_stale(path: Path) -> None:
     if not folder.is_dir():
         return
     for p in folder.glob(f"{_glob_escape(path.name)}.tmp-*"):
+        _remove(p)
+    for p in folder.glob(f".{_glob_escape(path.name)}.new-*"):  # a killed staged_output
         _remove(p)
     if path.exists():  # a folder moved aside while it was replaced, if killed right then
         for p in folder.glob(f"{_glob_escape(path.name)}.old-*"):
@@ -229,7 +287,7 @@ def write_errors(path: str | os.PathLike) -> Iterator[None]:
 
 
 # ---------------------------------------------------------------------------- locks
-_HELD: dict[str, list[int]] = {}  # lock file -> [fd, depth]
+_HELD: dict[str, list[Any]] = {}  # lock file -> [filelock, depth]
 
 
 def _owner() -> str:
@@ -239,41 +297,90 @@ def _owner() -> str:
     return " ".join(cmd.split())[:200]
 
 
-def _acquire(lock: Path, path: Path) -> int:
-    while True:
-        with write_errors(path):
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+def _checked_lock_file(fd: int, lock: Path, path: Path) -> None:
+    """Refuse a lock file that is not a regular file with one link (a planted hard link)."""
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:
+        raise OutputError(errno.EEXIST, f"{path}: its lock file {lock} is not a plain file of "
+                                        f"its own (a link to another file?); grandata does not "
+                                        f"write through it: remove {lock}, or write elsewhere "
+                                        f"(-o)")
+
+
+def _busy(lock: Path, path: Path) -> OutputBusy:
+    try:
+        fd = os.open(lock, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            try:
-                who = os.read(fd, 1024).decode("utf-8", "replace").strip()
-            except OSError:  # pragma: no cover
-                who = ""
+            who = os.read(fd, 1024).decode("utf-8", "replace").strip()
+        finally:
             os.close(fd)
-            pid, _, rest = who.partition(" ")
-            since, _, cmd = rest.partition(" ")
-            whom = (f"pid {pid}, '{cmd}', since {since}" if pid.isdigit() else "pid unknown")
-            raise OutputBusy(errno.EBUSY, f"{path}: another grandata process is writing it "
-                                          f"({whom}); wait for it to finish, or write "
-                                          f"elsewhere (-o)") from None
-        except OSError:  # pragma: no cover - a file system without flock: go on unlocked
-            return fd
+    except OSError:  # pragma: no cover
+        who = ""
+    pid, _, rest = who.partition(" ")
+    since, _, cmd = rest.partition(" ")
+    whom = (f"pid {pid}, '{cmd}', since {since}" if pid.isdigit() else "pid unknown")
+    return OutputBusy(errno.EBUSY, f"{path}: another grandata process is writing it "
+                                   f"({whom}); wait for it to finish, or write elsewhere (-o)")
+
+
+def _acquire(lock: Path, path: Path) -> Any:
+    """Take the lock file ``lock`` of ``path`` (a ``filelock.UnixFileLock``, which opens it
+    with ``O_NOFOLLOW``: a planted symbolic link is refused with ``ELOOP``)."""
+    import filelock  # noqa: PLC0415
+
+    if lock.is_symlink():
+        raise OutputError(errno.ELOOP, f"{path}: its lock file {lock} is a symbolic link; "
+                                       f"grandata does not follow it: remove {lock}, or write "
+                                       f"elsewhere (-o)")
+    while True:
+        fl = filelock.UnixFileLock(str(lock), timeout=0, mode=0o644, thread_local=False)
+        try:
+            with write_errors(path):
+                fl.acquire()
+        except filelock.Timeout:
+            raise _busy(lock, path) from None
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:  # planted between the check above and the open
+                raise OutputError(errno.ELOOP, f"{path}: its lock file {lock} is a symbolic "
+                                               f"link; grandata does not follow it: remove "
+                                               f"{lock}, or write elsewhere (-o)") from None
+            raise
         # its previous holder may have removed the file between our open and flock
         try:
-            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+            same = os.stat(lock, follow_symlinks=False).st_ino == _lock_inode(fl)
         except FileNotFoundError:
             same = False
         if same:
-            break
+            try:
+                _write_holder(lock, path)
+            except BaseException:
+                fl.release(force=True)
+                raise
+            return fl
+        fl.release(force=True)
+
+
+def _write_holder(lock: Path, path: Path) -> None:
+    """Write who holds the lock into it (for the message of a second writer), through a
+    descriptor opened with ``O_NOFOLLOW`` and checked to be a plain file of its own."""
+    fd = os.open(lock, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0))
+    try:
+        _checked_lock_file(fd, lock, path)
+        stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()} {stamp} {_owner()}\n".encode())
+        except OSError:  # pragma: no cover - not needed for the lock
+            pass
+    finally:
         os.close(fd)
-    stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
-    try:  # who holds it, for the message of a second writer (not needed for the lock)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()} {stamp} {_owner()}\n".encode())
-    except OSError:
-        pass
-    return fd
+
+
+def _lock_inode(fl: Any) -> int | None:
+    fd = getattr(getattr(fl, "_context", None), "lock_file_fd", None)
+    if fd is None:  # pragma: no cover - a soft lock (no descriptor kept)
+        return os.stat(fl.lock_file, follow_symlinks=False).st_ino
+    return os.fstat(fd).st_ino
 
 
 @contextmanager
@@ -305,10 +412,10 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
         if entry[1] == 0 and _HELD.get(key) is entry:  # the last holder in this process
             del _HELD[key]
             try:
-                os.unlink(lock)
+                os.unlink(lock)  # never follows a link; removed while still held
             except OSError:
                 pass
-            os.close(entry[0])
+            entry[0].release(force=True)
 
 
 def is_locked_here(path: str | os.PathLike) -> bool:
@@ -349,34 +456,32 @@ def atomic_output(path: str | os.PathLike, *, overwrite: bool = False, lock: boo
         The temporary path to write to.
     """
     p = Path(path)
-    for src in inputs:
-        s = Path(src)
-        if s.exists() and p.exists() and s.resolve() == p.resolve():
-            raise ValueError(f"{p}: is an input of this step; grandata never overwrites an "
-                             f"input: write elsewhere (-o)")
+    refuse_inputs([p], inputs)
     with output_lock(p) if lock else nullcontext():
         if p.exists() and not overwrite:
             raise FileExistsError(f"{p}: exists (use --force to replace it)")
         if lock if clean is None else clean:
             _remove_stale(p)
-        tmp = temp_path(p)
+        tmp = None
         try:
             with write_errors(p):
                 if folder:
-                    tmp.mkdir(parents=True)
+                    p.parent.mkdir(parents=True, exist_ok=True)
+                tmp = temp_path(p, folder=folder)
                 yield tmp
                 if folder:
                     _replace_folder(tmp, p)
                 else:
                     atomic_replace(tmp, p)
         except BaseException:
-            _remove(tmp)
+            if tmp is not None:
+                _remove(tmp)
             raise
 
 
 def _replace_folder(tmp: Path, final: Path) -> None:
-    if final.exists():
-        old = temp_path(final, "old")
+    if final.exists() and not final.is_symlink():
+        old = temp_path(final, "old", folder=True)  # an empty folder: renamed over
         os.rename(final, old)
         os.rename(tmp, final)
         _remove(old)
@@ -398,3 +503,64 @@ def check_free_space(path: str | os.PathLike, need: float, what: str) -> None:
                           f"holding {folder} has {human_bytes(free)} free; record fewer "
                           f"frames ([protocol] frames or --frames), store fewer variables "
                           f"([store]) or write elsewhere (-o)")
+
+
+# ---------------------------------------------------------------------------- staged outputs
+@contextmanager
+def staged_output(path: str | os.PathLike, *, overwrite: bool = False,
+                  inputs: Iterable[str | os.PathLike] = (), lock: bool = True,
+                  stale: Iterable[str] = (".parts", ".lammps", ".live")) -> Iterator[Path]:
+    """Build ``path`` and the files named after it in a fresh folder beside it; move them
+    into place only when the block completes.
+
+    The block gets ``STAGE/NAME`` where ``STAGE`` is a new hidden folder ``.NAME.new-...``
+    in the output's folder (same file system: every move is a rename). Whatever the block
+    writes in ``STAGE`` (``NAME``, ``NAME.parts/``, ``STEM.measures.nc``, ...) is renamed
+    into the output's folder when it returns, ``NAME`` last; the old files of those names
+    stay in place until then. On an error, a refused run or Ctrl-C the stage is removed and
+    the old output is untouched. After a successful replacement the side folders of an
+    unfinished run of the old output (``NAME`` + each of ``stale``) are removed: they were
+    grandata's own and belong to a run that no longer exists.
+
+    Parameters
+    ----------
+    path
+        The output.
+    overwrite
+        Replace an existing output (``--force``); else an existing one raises
+        ``FileExistsError`` before anything is written.
+    inputs
+        Files the output must not be (:func:`refuse_inputs`).
+    lock
+        Hold the output's lock for the whole block (:func:`output_lock`).
+    """
+    p = Path(path)
+    refuse_inputs([p], inputs)
+    with output_lock(p) if lock else nullcontext():
+        if p.exists() and not overwrite:
+            raise FileExistsError(f"{p}: exists (use --force to replace it)")
+        if lock:
+            _remove_stale(p)
+        with write_errors(p):
+            stage = Path(tempfile.mkdtemp(prefix=f".{p.name}.new-{os.getpid()}-", dir=p.parent))
+        try:
+            yield stage / p.name
+            with write_errors(p):
+                # hidden entries (the locks of the stage's own writers) stay in the stage
+                made = sorted((q for q in stage.iterdir() if not q.name.startswith(".")),
+                              key=lambda q: (q.name == p.name, q.name))
+                if not any(q.name == p.name for q in made):
+                    raise FileNotFoundError(f"{p}: was not written (nothing to move into place)")
+                for q in made:
+                    dest = p.parent / q.name
+                    if q.is_dir() and not q.is_symlink():
+                        _replace_folder(q, dest)
+                    else:
+                        os.replace(q, dest)
+                fsync_dir(p.parent)
+                for suffix in stale:
+                    side = p.with_name(p.name + suffix)
+                    if side.exists() and not any(q.name == side.name for q in made):
+                        _remove(side)
+        finally:
+            _remove(stage)

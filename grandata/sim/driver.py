@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from grandata.sim.engine import lammps_version
-from grandata.schema import max_contacts
+from grandata.schema import max_contacts, parts_dir
 from grandata.sim.estimate import estimate_output
 from grandata.sim.layer import Layer
 from grandata.sim.parallel import FollowerSink, Ranks, layer_class, world
@@ -125,7 +125,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
              progress: bool = True, log: str | None = None,
              extra_attrs: dict[str, Any] | None = None,
              timings: dict[str, float] | None = None, recorder: str = "process",
-             live: Any = None) -> Path:
+             live: Any = None, overwrite: bool = False) -> Path:
     """Simulate a scene on LAMMPS and stream its frames into a raw netCDF run.
 
     Parameters
@@ -164,6 +164,12 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         store policy asks for. The outputs appear beside ``out``
         (:func:`grandata.live.writer.live_paths`). A scene whose ``[store] frames`` is not
         ``"all"`` needs one (``grandata.live.live_config(scene)``).
+    overwrite
+        Replace an existing ``out`` (``--force``), or an unfinished run of that name: the
+        new run is built in a hidden folder beside it (:func:`grandata.io.atomic.staged_output`)
+        and replaces the old one only when complete; a refused run (disk or memory
+        estimate), a failed one or Ctrl-C leaves the old output as it was (and discards the
+        new frames: such a run cannot be resumed).
 
     Returns
     -------
@@ -196,6 +202,9 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
             f"saying so; write the tables you mean (grandata/scenes/paper.toml lists every "
             f"key), or simulate a shipped scene (demo, paper)")
     out = Path(out)
+    from grandata.io.atomic import refuse_inputs  # noqa: PLC0415
+
+    refuse_inputs([out, log], [scene.path] if scene.path else [])
     n_frames = int(frames if frames is not None else scene.protocol.frames)
     if n_frames < 1:
         raise ValueError(f"frames: must be >= 1, got {n_frames}")
@@ -205,6 +214,10 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                          f"not kept are computed while they exist): pass live="
                          f"grandata.live.live_config(scene), or --live on the command line")
     ranks = world()
+    if overwrite and not resume and (out.exists() or parts_dir(out).exists()
+                                     or checkpoint_dir(out).exists()):
+        return _simulate_replacing(scene, out, n_frames, cache_dir, use_cache, progress, log,
+                                   extra_attrs, timings, recorder, live, ranks)
     if ranks.size == 1:
         return _simulate(scene, out, n_frames, resume, cache_dir, use_cache, progress, log,
                          extra_attrs, timings, recorder, live, ranks)
@@ -225,6 +238,27 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
               f"{type(exc).__name__}: {exc}", file=sys.__stderr__, flush=True)
         ranks.abort(130 if isinstance(exc, KeyboardInterrupt) else 1)
         raise
+
+
+def _simulate_replacing(scene: Scene, out: Path, n_frames: int, cache_dir: Any,
+                        use_cache: bool, progress: bool, log: str | None,
+                        extra_attrs: dict[str, Any] | None, timings: dict[str, float] | None,
+                        recorder: str, live: Any, ranks: Ranks) -> Path:
+    """:func:`simulate` with ``overwrite``: the new run in a stage beside ``out`` (rank 0
+    holds ``out``'s lock and moves the stage into place), the old one kept until then."""
+    from contextlib import ExitStack  # noqa: PLC0415
+
+    from grandata.io.atomic import staged_output  # noqa: PLC0415
+
+    with ExitStack() as stack:
+        new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
+        inner = simulate(scene, new, frames=n_frames, cache_dir=cache_dir,
+                         use_cache=use_cache, progress=progress, log=log,
+                         extra_attrs=extra_attrs, timings=timings, recorder=recorder,
+                         live=live)
+        if inner is None:  # pragma: no cover - the other ranks of an MPI run
+            return out
+    return out
 
 
 def _simulate(scene: Scene, out: Path, n_frames: int, resume: bool, cache_dir: Any,
@@ -333,7 +367,7 @@ def _resume_files(scene: Scene, out: Path, writer: _WriterSpec
                   ) -> tuple[dict[str, Any], dict[str, Any] | None, int, int]:
     """What the files of an unfinished run say: its metadata, the writer to reopen, the
     frames safe on disk and the checkpoint to restart from (rank 0's decision)."""
-    from grandata.io import RunWriter, parts_dir  # noqa: PLC0415 - lazy: imports netCDF4
+    from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
 
     ck = checkpoint_dir(out)
     meta_path = ck / "meta.json"
@@ -423,7 +457,6 @@ def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:
 def _record(scene: Scene, out: Path, begin: _Begin, n_frames: int, *, recorder: str,
             progress: bool, timings: dict[str, float] | None, ranks: Ranks) -> None:
     """Step 2: run LAMMPS frame by frame into the sink, checkpointing every chunk."""
-    from grandata.io import parts_dir  # noqa: PLC0415
 
     pr, cf = scene.protocol, scene.store.chunk_frames
     layer, start, done = begin.layer, begin.start, begin.done
