@@ -195,8 +195,8 @@ def _stage(name: str, out: Path, fp: str, make: Callable[[], str], results: list
         _say(f"[{name}] up to date: {out}", quiet)
         return
     if out.exists():
+        # the old output stays in place until the new one replaces it, complete
         _say(f"[{name}] inputs or parameters changed: recomputing {out}", quiet)
-        out.unlink()
     _say(f"[{name}] computing {out.name} ...", quiet)
     detail = make()
     dt = time.perf_counter() - t0
@@ -242,7 +242,10 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
     settings = WorkerSettings(chunk_cache_mb=chunk_cache_mb or DEFAULT_CHUNK_CACHE_MB)
     p = plan(scene_path)  # the scene checked before a cluster is started
     out = Path(out_dir)
-    from grandata.io.atomic import output_lock, write_errors
+    from grandata.io.atomic import output_lock, refuse_inputs, write_errors
+
+    refuse_inputs([out / n for n in ("run.nc", "measures.nc", "nme.nc", "events.nc",
+                                     "pipeline.json")], [p.scene_path])
 
     with write_errors(out):
         out.mkdir(parents=True, exist_ok=True)
@@ -357,8 +360,11 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
         resume = live.frames_done(run_path) > 0
     else:
         resume = parts_dir(run_path).exists() or checkpoint_dir(run_path).exists()
+    if run_path.exists():
+        resume = False  # a finished run of other parameters: replaced once the new one is
+    # complete (overwrite: built beside it; refused, failed or interrupted: the old one kept)
     simulate(scene, run_path, frames=frames, progress=not quiet, resume=resume,
-             extra_attrs={"grandata_fingerprint": fp}, live=live)
+             extra_attrs={"grandata_fingerprint": fp}, live=live, overwrite=True)
     with netCDF4.Dataset(run_path) as nc:
         return f"{len(nc.dimensions['time'])} frames, {len(nc.dimensions['particle'])} particles"
 
@@ -371,7 +377,7 @@ def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool, sch: Any
         return _live_measures(p, run_path, out, fp)
 
     ds = measure_file(run_path, out, p.measures, progress=not quiet, scheduler=sch,
-                      chunk_cache_mb=settings.chunk_cache_mb,
+                      chunk_cache_mb=settings.chunk_cache_mb, overwrite=True,
                       tag=lambda m: _tag(m, fp, p.params("measures"), "measures"))
     return f"{', '.join(p.measures)} over {ds.sizes['time']} frames"
 
@@ -402,13 +408,13 @@ def _models(p: Plan, meas_path: Path, out: Path, fp: str, quiet: bool, sch: Any)
 
     rule = (p.events or EventParams()).offline_rule
     model_file(meas_path, out, models=p.models, rule=rule, progress=not quiet, scheduler=sch,
-               tag=lambda ds: _tag(ds, fp, p.params("models"), "models"))
+               overwrite=True, tag=lambda ds: _tag(ds, fp, p.params("models"), "models"))
     return ", ".join(f"{m} ({'+'.join(t.paths)})" for m, t in p.models.items())
 
 
 def _events(p: Plan, in_path: Path, out: Path, fp: str) -> str:
     from grandata.events.analysis import analyze_file
 
-    result = analyze_file(in_path, out, p.events,
+    result = analyze_file(in_path, out, p.events, overwrite=True,
                           tag=lambda ds: _tag(ds, fp, p.params("events"), "events"))
     return f"{len(result.slips)} offline slips; NME keys {', '.join(result.keys)}"

@@ -54,7 +54,7 @@ except ImportError:  # pragma: no cover - Windows
 __all__ = ["fsync_file", "fsync_dir", "atomic_replace", "atomic_output", "output_lock",
            "write_errors", "plain_write_error", "check_free_space", "temp_path", "lock_path",
            "OutputError", "OutputBusy", "disk_free", "human_bytes", "refuse_inputs",
-           "same_file", "staged_output", "is_locked_here"]
+           "same_file", "staged_output", "is_locked_here", "remove_path", "remove_leftovers"]
 
 #: a netCDF/HDF5 write error on a disk with less free space than this is a full disk
 LOW_SPACE = 16 * 2**20
@@ -187,13 +187,14 @@ def lock_path(path: str | os.PathLike, *, folder: bool = False) -> Path:
     return p / ".grandata.lock" if folder else p.with_name(f".{p.name}.lock")
 
 
-def _remove(p: Path) -> None:
+def remove_path(p: Path) -> None:
+    """Remove a file or folder grandata wrote (a link itself, never what it points to)."""
     try:
         if p.is_dir() and not p.is_symlink():
             shutil.rmtree(p, ignore_errors=True)
             return
-        if p.is_file() and not p.is_symlink():
-            # emptied first: a library that failed to close it (HDF5 after a full disk
+        if p.is_file() and not p.is_symlink() and os.stat(p).st_nlink == 1:
+            # emptied first (never a file with another name: a planted hard link): a library that failed to close it (HDF5 after a full disk
             # keeps its file open) would otherwise hold its blocks until the process ends
             os.truncate(p, 0)
         p.unlink(missing_ok=True)
@@ -201,21 +202,21 @@ def _remove(p: Path) -> None:
         pass
 
 
-def _remove_stale(path: Path) -> None:
+def remove_leftovers(path: Path) -> None:
     """Remove what killed writers of ``path`` left (call with the lock held)."""
     folder = path.parent
     if not folder.is_dir():
         return
     for p in folder.glob(f"{_glob_escape(path.name)}.tmp-*"):
-        _remove(p)
+        remove_path(p)
     for p in folder.glob(f".{_glob_escape(path.name)}.new-*"):  # a killed staged_output
-        _remove(p)
+        remove_path(p)
     if path.exists():  # a folder moved aside while it was replaced, if killed right then
         for p in folder.glob(f"{_glob_escape(path.name)}.old-*"):
-            _remove(p)
+            remove_path(p)
     legacy = path.with_name(path.name + ".tmp")  # the single name of grandata < 0.2
     if legacy.exists():
-        _remove(legacy)
+        remove_path(legacy)
 
 
 def _glob_escape(name: str) -> str:
@@ -461,7 +462,7 @@ def atomic_output(path: str | os.PathLike, *, overwrite: bool = False, lock: boo
         if p.exists() and not overwrite:
             raise FileExistsError(f"{p}: exists (use --force to replace it)")
         if lock if clean is None else clean:
-            _remove_stale(p)
+            remove_leftovers(p)
         tmp = None
         try:
             with write_errors(p):
@@ -475,7 +476,7 @@ def atomic_output(path: str | os.PathLike, *, overwrite: bool = False, lock: boo
                     atomic_replace(tmp, p)
         except BaseException:
             if tmp is not None:
-                _remove(tmp)
+                remove_path(tmp)
             raise
 
 
@@ -484,7 +485,7 @@ def _replace_folder(tmp: Path, final: Path) -> None:
         old = temp_path(final, "old", folder=True)  # an empty folder: renamed over
         os.rename(final, old)
         os.rename(tmp, final)
-        _remove(old)
+        remove_path(old)
     else:
         os.rename(tmp, final)
     fsync_dir(final.parent)
@@ -540,7 +541,7 @@ def staged_output(path: str | os.PathLike, *, overwrite: bool = False,
         if p.exists() and not overwrite:
             raise FileExistsError(f"{p}: exists (use --force to replace it)")
         if lock:
-            _remove_stale(p)
+            remove_leftovers(p)
         with write_errors(p):
             stage = Path(tempfile.mkdtemp(prefix=f".{p.name}.new-{os.getpid()}-", dir=p.parent))
         try:
@@ -561,6 +562,6 @@ def staged_output(path: str | os.PathLike, *, overwrite: bool = False,
                 for suffix in stale:
                     side = p.with_name(p.name + suffix)
                     if side.exists() and not any(q.name == side.name for q in made):
-                        _remove(side)
+                        remove_path(side)
         finally:
-            _remove(stage)
+            remove_path(stage)

@@ -308,7 +308,8 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
     title = "grandata report"
     sub = f"Scene {scene_path}." if scene_path else ""
     return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
-                        overwrite=overwrite)
+                        overwrite=overwrite,
+                        inputs=[f for f in (run_path, analysed_path, scene_path) if f])
 
 
 _CAPTIONS = {

@@ -11,7 +11,9 @@ is built only from its :class:`Markup`. Figure files are named by :func:`figure_
 characters only, whatever the figure's key), so a variable named ``nme_a' onerror='...``
 is text on the page and never markup or script. The page and its figures are written
 through :func:`grandata.io.atomic.atomic_output` (unique temporary names, then renamed):
-a report on disk is complete, and a failed one (a full disk) leaves the old one.
+a report on disk is complete, and a failed one (a full disk) leaves the old one. A report
+removes or replaces only the files it wrote itself (its manifest, :data:`MANIFEST`), and
+only with ``--force``.
 """
 from __future__ import annotations
 
@@ -26,7 +28,8 @@ from typing import Any, Mapping, Sequence
 
 import pandas as pd
 
-__all__ = ["Section", "write_report", "Markup", "element", "escape", "figure_file"]
+__all__ = ["Section", "write_report", "Markup", "element", "escape", "figure_file",
+           "MANIFEST", "own_files"]
 
 
 class Markup(str):
@@ -163,46 +166,112 @@ def _table_html(caption: str, df: pd.DataFrame) -> Markup:
     return element("div", element("p", element("b", caption)), body, class_="table")
 
 
+#: the report's own list of the files it wrote in its folder (what ``--force`` may replace)
+MANIFEST = ".grandata-report-manifest.json"
+
+
+def own_files(out: Path) -> set[str]:
+    """The files (relative to ``out``) an earlier report wrote there: its manifest's list, or,
+    for a report of an older grandata (no manifest), ``report.html`` and the figures its page
+    shows (``src="figures/NAME"``). Nothing else in ``out`` is the report's."""
+    import json
+
+    man = out / MANIFEST
+    if man.is_file() and not man.is_symlink():
+        try:
+            files = json.loads(man.read_text(encoding="utf-8")).get("files", [])
+            return {str(f) for f in files if isinstance(f, str)}
+        except (ValueError, OSError, AttributeError):
+            return set()
+    page = out / "report.html"
+    if page.is_file() and not page.is_symlink():
+        text = page.read_text(encoding="utf-8", errors="replace")
+        if "by grandata" in text:
+            return {"report.html"} | {f"figures/{n}" for n in
+                                      re.findall(r'src="figures/([A-Za-z0-9_.\-]+)"', text)}
+    return set()
+
+
 def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Section], *,
                  subtitle: str = "", dpi: int = 110, progress: bool = False,
-                 overwrite: bool = False) -> Path:
-    """Write ``out_dir/report.html`` and ``out_dir/figures/``; return the HTML path.
+                 overwrite: bool = False, inputs: Sequence[str | os.PathLike] = ()) -> Path:
+    """Write ``out_dir/report.html`` and its figures ``out_dir/figures/*.png``; return the
+    HTML path.
 
-    Both are written to unique temporary names and renamed into place once both are
-    complete (:func:`grandata.io.atomic.atomic_output`), while the folder is locked (a
-    second report into it is refused): a report on disk is complete, a failed one leaves
-    the previous one (or nothing). An existing report is replaced only with ``overwrite``
-    (``--force``). Figures are closed after saving.
+    The figures are drawn into a unique temporary folder, then each is renamed into
+    ``figures/``, and the page is written to a unique temporary name and renamed
+    (:func:`grandata.io.atomic.atomic_output`), while the folder is locked (a second report
+    into it is refused). The report removes or replaces only what it wrote itself: the files
+    listed in its manifest (:data:`MANIFEST`, see :func:`own_files`), and only with
+    ``overwrite`` (``--force``). Any other file in the folder or in ``figures/`` is kept; one
+    that a figure of the new report would replace is refused before anything is moved. An
+    existing report is replaced only with ``overwrite``. ``inputs`` (the files the report
+    reads) are never written. Figures are closed after saving.
     """
+    import json
     from contextlib import ExitStack
 
     import matplotlib.pyplot as plt
-    from grandata.io.atomic import atomic_output, output_lock, write_errors
+    from grandata.io.atomic import (atomic_output, output_lock, remove_leftovers, remove_path,
+                                    refuse_inputs, temp_path, write_errors)
     from grandata.progress import tqdm
 
     out = Path(out_dir)
     path = out / "report.html"
+    figs = out / "figures"
+    refuse_inputs([path, out / MANIFEST], inputs)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path}: exists (use --force to replace it)")
+    if figs.is_symlink() or (figs.exists() and not figs.is_dir()):
+        raise FileExistsError(f"{figs}: is not a folder of its own (a link, or a file); the "
+                              f"report does not write through it: write elsewhere (-o)")
     created = not out.exists()
     with write_errors(out):
         out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=sum(len(s.figures) for s in sections), desc="report", unit="figure",
                disable=not progress)
+    made_figs = False
     try:
         with ExitStack() as stack:
-            stack.enter_context(output_lock(out, folder=True))  # covers both outputs
-            figdir = stack.enter_context(atomic_output(out / "figures", folder=True,
-                                                       overwrite=True, lock=False, clean=True))
+            stack.enter_context(output_lock(out, folder=True))  # covers every file below
+            remove_leftovers(figs)
+            old = own_files(out)
+            with write_errors(figs):
+                stage = temp_path(figs, folder=True)
+            stack.callback(remove_path, stage)
             tmp = stack.enter_context(atomic_output(path, overwrite=overwrite, lock=False,
                                                     clean=True))
-            page = _page(title, subtitle, sections, figdir, dpi, bar, plt)
+            page = _page(title, subtitle, sections, stage, dpi, bar, plt)
+            names = sorted(q.name for q in stage.iterdir())
+            refuse_inputs([figs / n for n in names], inputs)
+            for n in names:  # nothing of the user's is replaced: checked before any move
+                dest = figs / n
+                if (dest.exists() or dest.is_symlink()) and f"figures/{n}" not in old:
+                    raise FileExistsError(
+                        f"{dest}: exists and was not written by grandata report (its "
+                        f"manifest does not list it): it is kept; move it, or write the "
+                        f"report elsewhere (-o)")
+            with write_errors(figs):
+                made_figs = not figs.exists()
+                figs.mkdir(exist_ok=True)
+                for n in names:
+                    os.replace(stage / n, figs / n)
             tmp.write_text(page, encoding="utf-8")
+        new = {"report.html"} | {f"figures/{n}" for n in names}
+        with atomic_output(out / MANIFEST, overwrite=True, lock=False) as mtmp:
+            mtmp.write_text(json.dumps({"written_by": "grandata report",
+                                        "files": sorted(new)}, indent=1), encoding="utf-8")
+        for rel in sorted(old - new):  # the old report's own files the new one has not
+            q = out / rel
+            if rel.startswith("figures/") and q.is_file() and not q.is_symlink():
+                q.unlink()
     except BaseException:
         if created:
             import shutil
 
             shutil.rmtree(out, ignore_errors=True)
+        elif made_figs and figs.is_dir() and not any(figs.iterdir()):
+            figs.rmdir()
         raise
     finally:
         bar.close()
