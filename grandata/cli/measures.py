@@ -25,7 +25,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     from grandata.cli.common import add_common, add_scheduler
 
-    parser.add_argument("input", metavar="RUN.nc", help="raw run (or RUN.nc of an unfinished run)")
+    parser.add_argument("input", metavar="RUN.nc",
+                        help="raw run (or, with --partial, RUN.nc of an unfinished run)")
+    parser.add_argument("--partial", action="store_true",
+                        help="accept an unfinished run (RUN.nc.parts/ only): measure its "
+                             "completed chunks (default: refused)")
     add_common(parser, output="MEASURES.nc")
     parser.add_argument("--only", metavar="NAMES",
                         help="comma-separated measures (default: " + ",".join(DEFAULT_MEASURES) + ")")
@@ -55,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
     from grandata.measures.registry import resolve_names
     from grandata.measures.stage import measure_file
 
+    from grandata.io.inputs import check_finished
+
+    check_finished(args.input, partial=args.partial)
     t0 = time.perf_counter()
     names = resolve_names(args.only) if args.only else None
     if names is None and args.scene:

@@ -14,7 +14,11 @@ from grandata.cli.errors import user_errors
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``grandata validate``."""
-    parser.add_argument("file", help="netCDF file (or RUN.nc of an unfinished run)")
+    parser.add_argument("file", help="netCDF file (or, with --partial, RUN.nc of an "
+                                     "unfinished run)")
+    parser.add_argument("--partial", action="store_true",
+                        help="accept an unfinished run (RUN.nc.parts/ only): check its "
+                             "completed chunks (default: an unfinished run is not valid)")
     parser.add_argument("--quick", action="store_true",
                         help="check metadata and a sample of frames only")
     parser.add_argument("-q", "--quiet", action="store_true",
@@ -25,9 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Exit 0 for a valid file; an invalid one is reported by the CLI's error handler
     (``grandata validate: error: FILE: variable 'x': fault``, exit code 1)."""
-    from grandata.io.inputs import check_stage, stage_of
+    from grandata.io.inputs import check_finished, check_stage, stage_of
     from grandata.schema import notes, validate
 
+    check_finished(args.file, partial=args.partial)
     ds = validate(args.file, full=not args.quick)
     stage = stage_of(ds, args.file)
     check_stage(ds, stage, args.file)  # what the next stage relies on (NME keys, events keys)

@@ -46,6 +46,9 @@ from typing import Any
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
+from grandata.io.failures import (LOW_SPACE, OutputBusy, OutputError, check_free_space,
+                                  disk_free, human_bytes, plain_write_error, write_errors)
+
 try:  # POSIX; elsewhere outputs are written without a lock
     import fcntl
 except ImportError:  # pragma: no cover - Windows
@@ -55,51 +58,6 @@ __all__ = ["fsync_file", "fsync_dir", "atomic_replace", "atomic_output", "output
            "write_errors", "plain_write_error", "check_free_space", "temp_path", "lock_path",
            "OutputError", "OutputBusy", "disk_free", "human_bytes", "refuse_inputs",
            "same_file", "staged_output", "is_locked_here", "remove_path", "remove_leftovers"]
-
-#: a netCDF/HDF5 write error on a disk with less free space than this is a full disk
-LOW_SPACE = 16 * 2**20
-
-
-class OutputError(OSError):
-    """An output cannot be written (full disk, permission, read-only file system, busy).
-
-    ``errno`` is the system's (``ENOSPC``, ``EACCES``, ``EROFS``, ``EBUSY``); the message is
-    a plain sentence naming the output, the folder and what to do.
-    """
-
-    def __str__(self) -> str:
-        return str(self.strerror) if self.strerror else super().__str__()
-
-
-class OutputBusy(OutputError):
-    """Another process holds the lock on the output."""
-
-
-def human_bytes(n: float) -> str:
-    """``1234567`` -> ``"1.2 MB"`` (decimal units, as ``df -H``)."""
-    n = float(n)
-    for unit in ("B", "kB", "MB", "GB", "TB", "PB", "EB"):
-        if abs(n) < 1000 or unit == "EB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1000
-    return f"{n:.1f} EB"  # pragma: no cover
-
-
-def _existing_folder(path: Path) -> Path:
-    p = path.parent if not path.is_dir() else path
-    while not p.exists() and p != p.parent:
-        p = p.parent
-    return p
-
-
-def disk_free(path: str | os.PathLike) -> int | None:
-    """Bytes available to this user on the file system holding ``path`` (None if unknown)."""
-    try:
-        st = os.statvfs(_existing_folder(Path(path).absolute()))
-    except (OSError, AttributeError):  # pragma: no cover - no statvfs
-        return None
-    return int(st.f_bavail) * int(st.f_frsize)
-
 
 # ---------------------------------------------------------------------------- fsync
 def fsync_file(path: Path) -> None:
@@ -223,70 +181,6 @@ def _glob_escape(name: str) -> str:
     return "".join(f"[{c}]" if c in "*?[]" else c for c in name)
 
 
-# ---------------------------------------------------------------------------- errors
-def _netcdf_error(exc: BaseException) -> bool:
-    text = str(exc)
-    return ("NetCDF" in text or "HDF" in text) and (
-        isinstance(exc, RuntimeError) or (isinstance(exc, OSError) and (exc.errno or 0) < 0))
-
-
-def plain_write_error(exc: BaseException, path: str | os.PathLike) -> OutputError | None:
-    """The plain sentence of a failed write of ``path``, or None if ``exc`` is another fault.
-
-    Recognized: a full disk or quota (``ENOSPC``, ``EDQUOT``, ``EFBIG``), permission denied
-    (``EACCES``, ``EPERM``), a read-only file system (``EROFS``), and the errors netCDF and
-    HDF5 raise without an ``errno`` ("NetCDF: HDF error"): when the disk then has less than
-    :data:`LOW_SPACE` free, it is full; otherwise the sentence says what netCDF said.
-    """
-    if isinstance(exc, OutputError):
-        return exc
-    p = Path(path)
-    folder = _existing_folder(p.absolute())
-    free = disk_free(folder)
-    free_s = "unknown space" if free is None else human_bytes(free)
-    code = getattr(exc, "errno", None) if isinstance(exc, OSError) else None
-    netcdf = _netcdf_error(exc)
-    full = code in (errno.ENOSPC, getattr(errno, "EDQUOT", -1), errno.EFBIG) or (
-        netcdf and free is not None and free < LOW_SPACE)
-    if full:
-        return OutputError(errno.ENOSPC,
-                           f"{p}: cannot be written: the disk holding {folder} is full "
-                           f"({free_s} free); the partial output was removed: free some "
-                           f"space or write elsewhere (-o)")
-    if code in (errno.EACCES, errno.EPERM) and free is not None and free < LOW_SPACE \
-            and os.access(folder, os.W_OK):  # netCDF says "permission denied" on a full disk
-        return plain_write_error(OSError(errno.ENOSPC, "No space left on device"), p)
-    if code in (errno.EACCES, errno.EPERM):
-        return OutputError(code, f"{p}: cannot be written: permission denied in {folder}; "
-                                 f"write to a folder you may write to (-o), or change its "
-                                 f"permissions")
-    if code == errno.EROFS:
-        return OutputError(code, f"{p}: cannot be written: {folder} is on a read-only file "
-                                 f"system; write elsewhere (-o)")
-    if netcdf:
-        # a bare "HDF error" may still be the disk; another netCDF error says what it is
-        disk = f"; the disk holding {folder} has {free_s} free" if "HDF error" in str(exc) else ""
-        return OutputError(errno.EIO, f"{p}: netCDF could not write it ({_one_line(exc)})"
-                                      f"{disk}; the partial output was removed")
-    return None
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
-
-
-@contextmanager
-def write_errors(path: str | os.PathLike) -> Iterator[None]:
-    """Turn a failed write of ``path`` into an :class:`OutputError` (:func:`plain_write_error`)."""
-    try:
-        yield
-    except (OSError, RuntimeError) as exc:
-        new = plain_write_error(exc, path)
-        if new is None or new is exc:
-            raise
-        raise new from exc
-
-
 # ---------------------------------------------------------------------------- locks
 _HELD: dict[str, list[Any]] = {}  # lock file -> [filelock, depth]
 
@@ -401,6 +295,8 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
     if not lock.parent.exists():
         with write_errors(p):
             lock.parent.mkdir(parents=True, exist_ok=True)
+    if not folder:
+        _check_folder_free(p)
     key = str(lock.absolute())
     entry = _HELD.get(key)
     if entry is None:
@@ -417,6 +313,30 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
             except OSError:
                 pass
             entry[0].release(force=True)
+
+
+def _check_folder_free(path: Path) -> None:
+    """Refuse to write ``path`` while another process holds the lock of its folder (a
+    pipeline, ``grandata demo``, a report writing that folder: :func:`output_lock` with
+    ``folder=True``). The folder's lock is only probed, never created."""
+    folder_lock = lock_path(path.absolute().parent, folder=True)
+    if not os.path.lexists(folder_lock) or any(
+            same_file(k, folder_lock) for k in _HELD):  # this process's own folder lock
+        return
+    try:
+        fd = os.open(folder_lock, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0)
+                     | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError:  # a link, or gone since: not a lock of a grandata process
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        busy = _busy(folder_lock, path.absolute().parent)
+        raise OutputBusy(errno.EBUSY, f"{path}: its folder is being written: {busy}") from None
+    except OSError:  # pragma: no cover - a file system without flock
+        return
+    finally:
+        os.close(fd)  # releases the probe
 
 
 def is_locked_here(path: str | os.PathLike) -> bool:
@@ -489,21 +409,6 @@ def _replace_folder(tmp: Path, final: Path) -> None:
     else:
         os.rename(tmp, final)
     fsync_dir(final.parent)
-
-
-def check_free_space(path: str | os.PathLike, need: float, what: str) -> None:
-    """Raise :class:`OutputError` (``ENOSPC``) if ``need`` bytes do not fit beside ``path``.
-
-    ``what`` says where the estimate comes from (e.g. "3,000 frames of 220 particles").
-    """
-    free = disk_free(path)
-    if free is not None and need > free:
-        folder = _existing_folder(Path(path).absolute())
-        raise OutputError(errno.ENOSPC,
-                          f"{path}: needs about {human_bytes(need)} ({what}) but the disk "
-                          f"holding {folder} has {human_bytes(free)} free; record fewer "
-                          f"frames ([protocol] frames or --frames), store fewer variables "
-                          f"([store]) or write elsewhere (-o)")
 
 
 # ---------------------------------------------------------------------------- staged outputs

@@ -23,9 +23,10 @@ from pathlib import Path
 import xarray as xr
 
 from grandata import naming
-from grandata.schema import ENGINE, SchemaError, check_netcdf, schema_kind, validate
+from grandata.schema import (ENGINE, SchemaError, check_netcdf, parts_dir, resolve_path,
+                             schema_kind, validate)
 
-__all__ = ["STAGES", "stage_of", "check_stage", "read_input", "read_file"]
+__all__ = ["STAGES", "stage_of", "check_stage", "read_input", "read_file", "check_finished"]
 
 #: the stages of the flow whose files grandata reads, in order
 STAGES = ("raw", "measures", "nme", "events")
@@ -147,3 +148,21 @@ def read_file(path: str | os.PathLike) -> xr.Dataset:
                           f"): damaged, or not written by grandata", file=str(p)) from None
     ds.encoding["source"] = str(p)
     return ds
+
+
+def check_finished(path: str | os.PathLike, *, partial: bool = False) -> None:
+    """Raise SchemaError if ``path`` names an unfinished run (only ``RUN.nc.parts/`` is
+    there: the completed chunks of a killed or failed ``grandata simulate`` or ``ingest``),
+    unless ``partial`` (``--partial``: read its completed chunks). A partial run is never a
+    valid run by default: ``validate`` and ``measures`` say what it is and what to do."""
+    p = Path(path)
+    if not p.exists() and not parts_dir(p).exists():
+        return  # the reader says "no such file"
+    where, is_partial = resolve_path(p)
+    if is_partial and not partial:
+        run = p.with_name(p.name[:-len(".parts")]) if p.name.endswith(".parts") else p
+        raise SchemaError(f"is an unfinished run ({where} holds the completed chunks of a "
+                          f"killed or failed grandata simulate or ingest), not a finished "
+                          f"one: continue it with grandata simulate SCENE -o {run} --resume, "
+                          f"or make it again with --force; --partial reads its completed "
+                          f"chunks as they are", file=str(p))

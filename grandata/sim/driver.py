@@ -165,11 +165,9 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         (:func:`grandata.live.writer.live_paths`). A scene whose ``[store] frames`` is not
         ``"all"`` needs one (``grandata.live.live_config(scene)``).
     overwrite
-        Replace an existing ``out`` (``--force``), or an unfinished run of that name: the
-        new run is built in a hidden folder beside it (:func:`grandata.io.atomic.staged_output`)
-        and replaces the old one only when complete; a refused run (disk or memory
-        estimate), a failed one or Ctrl-C leaves the old output as it was (and discards the
-        new frames: such a run cannot be resumed).
+        Replace an existing ``out`` or unfinished run (``--force``): the new run is built
+        beside it (:func:`grandata.io.atomic.staged_output`) and replaces it when complete;
+        refused, failed or interrupted, it is discarded and the old output kept.
 
     Returns
     -------
@@ -214,10 +212,18 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                          f"not kept are computed while they exist): pass live="
                          f"grandata.live.live_config(scene), or --live on the command line")
     ranks = world()
-    if overwrite and not resume and (out.exists() or parts_dir(out).exists()
-                                     or checkpoint_dir(out).exists()):
-        return _simulate_replacing(scene, out, n_frames, cache_dir, use_cache, progress, log,
-                                   extra_attrs, timings, recorder, live, ranks)
+    if overwrite and not resume and any(p.exists() for p in (out, parts_dir(out),
+                                                              checkpoint_dir(out))):
+        from contextlib import ExitStack  # noqa: PLC0415
+
+        from grandata.io.atomic import staged_output  # noqa: PLC0415
+
+        with ExitStack() as stack:  # the new run beside the old one; rank 0 holds the lock
+            new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
+            simulate(scene, new, frames=n_frames, cache_dir=cache_dir, use_cache=use_cache,
+                     progress=progress, log=log, extra_attrs=extra_attrs, timings=timings,
+                     recorder=recorder, live=live)
+        return out
     if ranks.size == 1:
         return _simulate(scene, out, n_frames, resume, cache_dir, use_cache, progress, log,
                          extra_attrs, timings, recorder, live, ranks)
@@ -238,27 +244,6 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
               f"{type(exc).__name__}: {exc}", file=sys.__stderr__, flush=True)
         ranks.abort(130 if isinstance(exc, KeyboardInterrupt) else 1)
         raise
-
-
-def _simulate_replacing(scene: Scene, out: Path, n_frames: int, cache_dir: Any,
-                        use_cache: bool, progress: bool, log: str | None,
-                        extra_attrs: dict[str, Any] | None, timings: dict[str, float] | None,
-                        recorder: str, live: Any, ranks: Ranks) -> Path:
-    """:func:`simulate` with ``overwrite``: the new run in a stage beside ``out`` (rank 0
-    holds ``out``'s lock and moves the stage into place), the old one kept until then."""
-    from contextlib import ExitStack  # noqa: PLC0415
-
-    from grandata.io.atomic import staged_output  # noqa: PLC0415
-
-    with ExitStack() as stack:
-        new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
-        inner = simulate(scene, new, frames=n_frames, cache_dir=cache_dir,
-                         use_cache=use_cache, progress=progress, log=log,
-                         extra_attrs=extra_attrs, timings=timings, recorder=recorder,
-                         live=live)
-        if inner is None:  # pragma: no cover - the other ranks of an MPI run
-            return out
-    return out
 
 
 def _simulate(scene: Scene, out: Path, n_frames: int, resume: bool, cache_dir: Any,
@@ -440,7 +425,8 @@ def _check_fresh(out: Path, ck: Path) -> None:
         raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
     if ck.exists():
         raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
-                              f"--resume (resume=True) or remove {ck} and {out}.parts")
+                              f"--resume, or start it again with --force (the unfinished run "
+                              f"is replaced when the new one is complete)")
 
 
 def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:
