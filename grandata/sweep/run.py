@@ -66,7 +66,10 @@ def _locked(folder: Path) -> Iterator[None]:
     """Hold ``folder/.lock`` (an exclusive ``flock``; released when the process dies)."""
     import fcntl  # noqa: PLC0415 - POSIX
 
-    fh = open(folder / ".lock", "a+")
+    # O_NOFOLLOW: a planted link is refused, never opened (nor locked) in place of the lock
+    fd = os.open(folder / ".lock", os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+                 | getattr(os, "O_CLOEXEC", 0), 0o644)
+    fh = os.fdopen(fd, "a+")
     try:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -78,12 +81,38 @@ def _locked(folder: Path) -> Iterator[None]:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    from grandata.io.atomic import atomic_output  # noqa: PLC0415
+
+    # a unique temporary name (never a link someone planted); the point's lock is held
+    with atomic_output(path, overwrite=True, lock=False) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
+def _check_same_sweep(path: Path, base: Mapping[str, Any], vary_text: str,
+                      frames: int | None, force: bool) -> None:
+    """Refuse (before anything runs) to replace the ``sweep.nc`` of another sweep (another
+    grid, base scene or frame count) without ``force``."""
+    if force or not path.exists():
+        return
+    import netCDF4  # noqa: PLC0415
+
+    try:
+        with netCDF4.Dataset(path) as nc:
+            old = {k: nc.getncattr(k) for k in ("sweep_vary", "scene_document",
+                                               "frames_per_point") if k in nc.ncattrs()}
+    except OSError:
+        old = {}
+    new = {"sweep_vary": vary_text, "scene_document": json.dumps(base, sort_keys=True),
+           "frames_per_point": -1 if frames is None else int(frames)}
+    diff = [k for k in new if str(old.get(k)) != str(new[k])]
+    if diff:
+        what = (f"another grid ({old.get('sweep_vary')})" if "sweep_vary" in diff
+                else "another " + " and ".join({"scene_document": "base scene",
+                                                "frames_per_point": "frame count"}[k]
+                                               for k in diff))
+        raise FileExistsError(f"{path}: holds a sweep of {what}; it is kept: use --force to "
+                              f"replace it (every point is then redone), or write this sweep "
+                              f"elsewhere (-o)")
 
 
 def run_point(task: PointTask) -> dict[str, Any]:
@@ -116,9 +145,13 @@ def run_point(task: PointTask) -> dict[str, Any]:
         scene = folder / "scene.toml"
         _write_atomic(scene, dump_toml(task.document))
         t0 = time.perf_counter()
-        stages = pipeline.run(scene, folder, frames=task.frames, quiet=True, force=task.force,
-                              scheduler="synchronous", chunk_cache_mb=task.chunk_cache_mb)
-        summary = summarize_point(folder)
+        try:
+            stages = pipeline.run(scene, folder, frames=task.frames, quiet=True,
+                                  force=task.force, scheduler="synchronous",
+                                  chunk_cache_mb=task.chunk_cache_mb)
+            summary = summarize_point(folder)
+        except ValueError as exc:  # a layer that slides throughout: no stick window to fit
+            summary, stages = _sliding_point(folder, task, exc), []
         summary.update(point=task.name, fingerprint=task.fingerprint,
                        summary_version=SUMMARY_VERSION,
                        seconds=time.perf_counter() - t0, host=socket.gethostname(),
@@ -126,6 +159,32 @@ def run_point(task: PointTask) -> dict[str, Any]:
                                for s in stages])
         _write_atomic(done, json.dumps(summary, indent=1, default=float))
     return {**summary, "reused": False}
+
+
+def _sliding_point(folder: Path, task: PointTask, exc: ValueError) -> dict[str, Any]:
+    """The summary of a point whose models or events stage failed because its layer slides:
+    its stick windows (the scene's offline rule on its measures) cover less than
+    :data:`~grandata.sweep.summary.SLIDING_BELOW` of the run, e.g. none, so no stick
+    sample is there to fit. Recorded as ``sliding`` from its measures (the sweep goes on);
+    any other failure is raised."""
+    from grandata.events.params import EventParams  # noqa: PLC0415
+
+    from .summary import SLIDING_BELOW  # noqa: PLC0415
+
+    if not (folder / "measures.nc").exists():
+        raise exc
+    ev = EventParams().replace(**{k: v for k, v in (task.document.get("events") or {}).items()
+                                  if k in ("v_l", "v_s", "window")})
+    rule = ev.offline_rule
+    if isinstance(rule.get("window"), str):  # "periods": the paper's window for the check
+        rule["window"] = EventParams().offline_rule["window"]
+    summary = summarize_point(folder, rule=rule, measures_only=True)
+    if not summary["stick_fraction"] < SLIDING_BELOW:
+        raise exc
+    summary.update(regime="sliding", note=f"{' '.join(str(exc).split())} (a sliding layer: "
+                                          f"stick windows cover "
+                                          f"{summary['stick_fraction']:.0%} of the run)")
+    return summary
 
 
 def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[str, Sequence[Any]],
@@ -185,6 +244,8 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
     points = grid_points(axes)
     docs = check_points(base, axes, points, extra={"report": {"enabled": False}}, where=name)
     out = Path(out_dir)
+    vary_text = "; ".join(f"{a.path} = {list(a.values)}" for a in axes)
+    _check_same_sweep(out / SWEEP_FILES["dataset"], base, vary_text, frames, force)
     folder = out / SWEEP_FILES["points"]
     folder.mkdir(parents=True, exist_ok=True)
     tasks = [PointTask(p.name, str(folder / p.name), d, frames, force, chunk_cache_mb)
@@ -205,7 +266,6 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
         where = sch.describe()
         summaries = sch.map(run_point, tasks, on_done=on_done)
     seconds = time.perf_counter() - t0
-    vary_text = "; ".join(f"{a.path} = {list(a.values)}" for a in axes)
     ds = sweep_dataset(axes, points, summaries, base, attrs={
         "scene": name, "scene_document": json.dumps(base, sort_keys=True),
         "sweep_vary": vary_text, "frames_per_point": -1 if frames is None else int(frames),
@@ -223,11 +283,14 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
     if figure:
         from .figure import plot_sweep  # noqa: PLC0415
 
-        fig = plot_sweep(ds)
-        tmp = out / (SWEEP_FILES["figure"] + ".tmp.png")
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, out / SWEEP_FILES["figure"])
-        import matplotlib.pyplot as plt  # noqa: PLC0415
+        from grandata.io.atomic import atomic_output  # noqa: PLC0415
 
-        plt.close(fig)
+        fig = plot_sweep(ds)
+        try:
+            with atomic_output(out / SWEEP_FILES["figure"], overwrite=True) as tmp:
+                fig.savefig(tmp, dpi=110, format="png")
+        finally:
+            import matplotlib.pyplot as plt  # noqa: PLC0415
+
+            plt.close(fig)
     return ds

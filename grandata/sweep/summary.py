@@ -65,7 +65,8 @@ def _nan_stats(x: np.ndarray) -> tuple[float, float]:
     return float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else math.nan
 
 
-def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None, *,
+                    measures_only: bool = False) -> dict[str, Any]:
     """The numbers of one finished point (see the module docstring).
 
     Parameters
@@ -76,6 +77,9 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
     rule
         The offline rule (``v_l``, ``v_s``, ``window``) when there is no events file
         (default: the paper's).
+    measures_only
+        Read ``measures.nc`` even if an events file is there (a point whose later stages
+        failed: a sliding layer, see :func:`grandata.sweep.run.run_point`).
 
     Returns
     -------
@@ -87,12 +91,13 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
     """
     d = Path(point_dir)
     events = d / "events.nc"
-    ds = load_dataset(events if events.exists() else d / "measures.nc")
+    use_events = events.exists() and not measures_only
+    ds = load_dataset(events if use_events else d / "measures.nc")
     dt_out = float(ds.attrs["dt"]) * float(ds.attrs["output_every"])
     n = int(ds.sizes["time"])
     Te_c: dict[str, dict[str, float]] = {}
     ta: dict[str, dict[str, float]] = {}
-    if events.exists():
+    if use_events:
         an = EventAnalysis.from_dataset(ds)
         slips = an.slips
         for key, row in an.summary().iterrows():
