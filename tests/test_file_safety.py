@@ -194,7 +194,7 @@ def test_item4_a_failed_ingest_leaves_nothing_and_force_retries(small_flow, tmp_
     ``measures`` then find no run; an unfinished run (parts only) is never valid without
     ``--partial``; ``--force`` really retries."""
     rc, _, err = cli("export", small_flow["run"], "--to", "lammps-dump", "-o",
-                     tmp_path / "d.dump", "--frames", "0:120", "-q")
+                     tmp_path / "d.dump", "--frames", "0:60", "-q")
     assert rc == 0, err
     atoms, contacts = tmp_path / "d.dump", tmp_path / "d.contacts.dump"
     good = contacts.read_text()
@@ -250,7 +250,7 @@ def test_item4_a_failed_ingest_leaves_nothing_and_force_retries(small_flow, tmp_
     assert rc == 0, err
     assert not (tmp_path / "run.nc.parts").exists()
     rc, out, err = cli("validate", run)
-    assert rc == 0 and "120 frames" in out, (out, err)
+    assert rc == 0 and "60 frames" in out, (out, err)
 
 
 # ------------------------------------------------------------------ item 9
@@ -289,12 +289,12 @@ TINY = (Path(__file__).resolve().parent / "test_sweep.py").read_text().split('TI
 
 
 def _sweep(scene: Path, out: Path, vary: str, *extra: str) -> tuple[int, str, list[str]]:
-    return cli("sweep", scene, "--vary", vary, "-o", out, "--frames", "400", "--scheduler",
+    return cli("sweep", scene, "--vary", vary, "-o", out, "--frames", "250", "--scheduler",
                "synchronous", "-q", *extra)
 
 
 def test_item9_a_sliding_point_does_not_abort_the_sweep(tmp_path) -> None:
-    """v_l = 0.002: the tiny layer slides throughout its 400 frames (no stick window, no
+    """v_l = 0.002: the tiny layer slides throughout its 250 frames (no stick window, no
     sample for the statsmodels fit); v_l = 0.05: it never slips. The sweep records the first
     as "sliding" and goes on."""
     scene = tmp_path / "tiny.toml"

@@ -171,7 +171,8 @@ def test_report_does_not_replace_an_existing_report_without_force(flow, tmp_path
     assert (rep / "report.html").stat().st_mtime_ns == before
     assert cli("report", flow["events"], "-o", rep, "-q", "--force")[0] == 0
     assert (rep / "report.html").stat().st_mtime_ns != before
-    assert sorted(p.name for p in rep.iterdir()) == ["figures", "report.html"]
+    assert sorted(p.name for p in rep.iterdir()) == [".grandata-report-manifest.json", "figures",
+                                                     "report.html"]  # and its manifest
 
 
 @pytest.mark.parametrize("fault, words", [

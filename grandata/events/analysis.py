@@ -258,7 +258,9 @@ def analyze_file(src: Any, dst: Any, params: EventParams | None = None, *,
     from grandata.io import load_dataset, write_dataset
 
     src, dst = Path(src), Path(dst)
-    if dst.exists() and src.exists() and dst.resolve() == src.resolve():
+    from grandata.io.atomic import same_file
+
+    if same_file(dst, src):  # the same file after resolving links, or a hard link
         raise ValueError(f"{dst}: the output must not be the input file")
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")

@@ -301,6 +301,8 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
     entry = _HELD.get(key)
     if entry is None:
         entry = _HELD[key] = [_acquire(lock, p), 0]
+        if folder:  # the processes this one starts (the recorder's writer) write inside it
+            _FOLDERS_ENV.append(key)
     entry[1] += 1
     try:
         yield lock
@@ -308,6 +310,8 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
         entry[1] -= 1
         if entry[1] == 0 and _HELD.get(key) is entry:  # the last holder in this process
             del _HELD[key]
+            if key in _FOLDERS_ENV:
+                _FOLDERS_ENV.remove(key)
             try:
                 os.unlink(lock)  # never follows a link; removed while still held
             except OSError:
@@ -315,13 +319,37 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
             entry[0].release(force=True)
 
 
+class _HeldFolders:
+    """The folder locks this process holds, in ``$GRANDATA_FOLDER_LOCKS`` (inherited by the
+    processes it starts, which write inside those folders on its behalf)."""
+
+    VAR = "GRANDATA_FOLDER_LOCKS"
+
+    def _get(self) -> list[str]:
+        return [k for k in os.environ.get(self.VAR, "").split(os.pathsep) if k]
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._get()
+
+    def append(self, key: str) -> None:
+        os.environ[self.VAR] = os.pathsep.join(self._get() + [key])
+
+    def remove(self, key: str) -> None:
+        keys = self._get()
+        keys.remove(key)
+        os.environ[self.VAR] = os.pathsep.join(keys)
+
+
+_FOLDERS_ENV = _HeldFolders()
+
+
 def _check_folder_free(path: Path) -> None:
     """Refuse to write ``path`` while another process holds the lock of its folder (a
     pipeline, ``grandata demo``, a report writing that folder: :func:`output_lock` with
     ``folder=True``). The folder's lock is only probed, never created."""
     folder_lock = lock_path(path.absolute().parent, folder=True)
-    if not os.path.lexists(folder_lock) or any(
-            same_file(k, folder_lock) for k in _HELD):  # this process's own folder lock
+    if not os.path.lexists(folder_lock) or any(  # this process's, or its parent's
+            same_file(k, folder_lock) for k in [*_HELD, *_FOLDERS_ENV._get()]):
         return
     try:
         fd = os.open(folder_lock, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0)

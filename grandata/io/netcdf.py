@@ -21,7 +21,7 @@ from typing import Any, Mapping
 import numpy as np
 import xarray as xr
 
-from grandata.io.atomic import atomic_output
+from grandata.io.atomic import atomic_output, same_file
 from grandata.schema import ENGINE, UNMASKED, fills_to_encoding, open_file, resolve_path
 from grandata.schema import validate as _validate
 
@@ -169,7 +169,7 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = 
     """
     path = Path(path)
     src = ds.encoding.get("source")
-    if src and Path(src).exists() and path.exists() and Path(src).resolve() == path.resolve():
+    if src and same_file(src, path):  # after resolving links, or a hard link
         raise FileExistsError(f"{path}: is the input of this dataset; grandata never "
                               f"overwrites an input")
     ds = _drop_huge_attrs(ds)

@@ -33,7 +33,8 @@ import netCDF4
 import numpy as np
 
 from grandata import units as _units
-from grandata.io.atomic import atomic_output, atomic_replace, output_lock, write_errors
+from grandata.io.atomic import (atomic_output, atomic_replace, output_lock, temp_path,
+                                write_errors)
 from grandata.schema import load_schema, parts_dir
 
 __all__ = ["RunWriter", "parts_dir", "OPTIONAL_VARIABLES"]
@@ -218,8 +219,8 @@ class RunWriter:
         return names
 
     def _write_static(self) -> None:
-        tmp = self.parts / "static.nc.tmp"
         with write_errors(self.parts / "static.nc"):
+            tmp = temp_path(self.parts / "static.nc")  # unique, created O_EXCL
             with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
                 nc.createDimension("particle", self.n_particles)
                 spec = self.schema["variables"]
@@ -269,7 +270,7 @@ class RunWriter:
         optional = [o for o in str(attrs.pop("_writer_optional")).split(",") if o]
         walls = str(attrs.pop("_writer_walls", "11"))  # parts of older versions: both
         # leftovers of a kill during a part write
-        for tmp in parts.glob("*.tmp"):
+        for tmp in [*parts.glob("*.tmp"), *parts.glob("*.tmp-*")]:
             tmp.unlink()
         return cls(path, radius=radius, mass=mass, role=role, attrs=attrs,
                    max_contacts=max_contacts, optional=optional, chunk_frames=chunk_frames,
@@ -364,13 +365,15 @@ class RunWriter:
         frames, self._buffer = self._buffer, []
         k = len(self._parts_list)
         final = self.parts / f"part-{k:06d}.nc"
-        tmp = final.with_suffix(".nc.tmp")
+        tmp = None
         with write_errors(final):
             try:
+                tmp = temp_path(final)  # unique, created O_EXCL
                 self._write_frames(tmp, frames, compress=False)
                 atomic_replace(tmp, final)
             except BaseException:
-                tmp.unlink(missing_ok=True)
+                if tmp is not None:
+                    tmp.unlink(missing_ok=True)
                 self._buffer = frames + self._buffer  # not on disk: keep them
                 raise
         self._parts_list.append(final)

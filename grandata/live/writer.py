@@ -117,7 +117,10 @@ class LiveWriter:
         self.policy = config.store
         self._ring: deque[dict[str, Any]] = deque(maxlen=max(self.policy.before, 1))
         self._keep_until = -1
-        self._warn_fh = open(paths["warnings"], "a", encoding="utf-8", buffering=1)
+        # O_NOFOLLOW: a planted link in place of the warnings file is refused, not appended to
+        fd = os.open(paths["warnings"], os.O_WRONLY | os.O_APPEND | os.O_CREAT
+                     | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0), 0o644)
+        self._warn_fh = os.fdopen(fd, "a", encoding="utf-8", buffering=1)
         self.n_warnings = len(analysis.warnings)
         self._saved: dict[str, int] = {}  # per series: samples in the part files
         self._slipping = False
@@ -164,7 +167,7 @@ class LiveWriter:
             {k: getattr(cfg.store, k) for k in ("frames", "every", "before", "after")})
         kw["attrs"] = attrs
         raw = RunWriter(**kw)
-        paths["warnings"].write_text("")
+        _atomic_bytes(paths["warnings"], b"")  # a new file (a link there is replaced)
         analysis = LiveAnalysis(cfg.measures, cfg.models, radius=kw["radius"], role=kw["role"],
                                 box_width=float(attrs["box_width"]),
                                 periodic=bool(attrs.get("periodic_x", 1)),

@@ -96,7 +96,9 @@ def measure_file(src: str | os.PathLike, dst: str | os.PathLike,
     src, dst = Path(src), Path(dst)
     if chunks is not None and chunks < 1:
         raise ValueError(f"chunks: must be >= 1 frames, got {chunks}")
-    if dst.exists() and src.exists() and dst.resolve() == src.resolve():
+    from grandata.io.atomic import same_file
+
+    if same_file(dst, src):  # the same file after resolving links, or a hard link
         raise ValueError(f"{dst}: the output must not be the input file")
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")

@@ -309,7 +309,9 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     src, dst = Path(src), Path(dst)
     if not src.exists():
         raise FileNotFoundError(f"{src}: no such file")
-    if dst.exists() and dst.resolve() == src.resolve():
+    from grandata.io.atomic import same_file
+
+    if same_file(dst, src):  # the same file after resolving links, or a hard link
         raise ValueError(f"{dst}: the output must not be the input")
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")
