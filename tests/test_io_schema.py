@@ -176,7 +176,9 @@ def test_killed_writer_leaves_readable_run(tmp_path: Path) -> None:
     ds = open_run(path)  # opens the parts
     n = ds.sizes["time"]
     assert n % 4 == 0 and n >= 20, n  # every complete chunk, nothing half-written
-    assert grandata.cli.main(["validate", str(path)]) == 0
+    # an unfinished run is never valid as a run (issue 21); --partial checks its chunks
+    assert grandata.cli.main(["validate", str(path)]) == 1
+    assert grandata.cli.main(["validate", "--partial", str(path)]) == 0
     expected = tiny_frames(n)
     np.testing.assert_array_equal(ds.x.values, np.stack([f["x"] for f in expected]))
     np.testing.assert_array_equal(ds.time.values, [f["time"] for f in expected])

@@ -295,8 +295,7 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
     if not lock.parent.exists():
         with write_errors(p):
             lock.parent.mkdir(parents=True, exist_ok=True)
-    if not folder:
-        _check_folder_free(p)
+    _check_folder_free(p)  # a file of, or a folder inside, a folder being written
     key = str(lock.absolute())
     entry = _HELD.get(key)
     if entry is None:

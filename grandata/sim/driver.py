@@ -215,14 +215,16 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     if overwrite and not resume and any(p.exists() for p in (out, parts_dir(out),
                                                               checkpoint_dir(out))):
         from contextlib import ExitStack  # noqa: PLC0415
-
         from grandata.io.atomic import staged_output  # noqa: PLC0415
-
-        with ExitStack() as stack:  # the new run beside the old one; rank 0 holds the lock
-            new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
-            simulate(scene, new, frames=n_frames, cache_dir=cache_dir, use_cache=use_cache,
-                     progress=progress, log=log, extra_attrs=extra_attrs, timings=timings,
-                     recorder=recorder, live=live)
+        try:
+            with ExitStack() as stack:  # the new run beside the old one; rank 0 holds the lock
+                new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
+                simulate(scene, new, frames=n_frames, cache_dir=cache_dir, use_cache=use_cache,
+                         progress=progress, log=log, extra_attrs=extra_attrs, timings=timings,
+                         recorder=recorder, live=live)
+        except SimulationError as exc:
+            raise SimulationError(f"{getattr(exc, 'fault', exc)}; the new run was discarded: "
+                                  f"{out} is as it was") from exc
         return out
     if ranks.size == 1:
         return _simulate(scene, out, n_frames, resume, cache_dir, use_cache, progress, log,
@@ -425,8 +427,7 @@ def _check_fresh(out: Path, ck: Path) -> None:
         raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
     if ck.exists():
         raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
-                              f"--resume, or start it again with --force (the unfinished run "
-                              f"is replaced when the new one is complete)")
+                              f"--resume, or start it again with --force")
 
 
 def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:
@@ -483,9 +484,11 @@ def _record(scene: Scene, out: Path, begin: _Begin, n_frames: int, *, recorder: 
                 timings["finalize"] = sink.finalize_s
     except SimulationError as exc:
         kept = sink.frames_done if sink is not None else done
-        raise SimulationError(f"{exc}; the {kept} frames written before are kept in "
-                              f"{parts_dir(out)} (open them with grandata.io.open_run; "
-                              f"continue with --resume once fixed)") from exc.__cause__
+        err = SimulationError(f"{exc}; the {kept} frames written before are kept in "
+                              f"{parts_dir(out)} (read them with --partial; continue with "
+                              f"--resume once fixed)")
+        err.fault = str(exc)  # what a replacing run (overwrite) says instead of "kept"
+        raise err from exc.__cause__
 
 
 def _record_frames(layer: Layer, sink: Any, ck: Path, start: int, n_frames: int, oe: int,
