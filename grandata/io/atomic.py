@@ -102,10 +102,32 @@ def temp_path(path: str | os.PathLike, tag: str = "tmp", *, folder: bool = False
     p = Path(path)
     prefix = f"{p.name}.{tag}-{os.getpid()}-"
     if folder:
-        return Path(tempfile.mkdtemp(prefix=prefix, dir=p.parent))
+        made = Path(tempfile.mkdtemp(prefix=prefix, dir=p.parent))
+        os.chmod(made, 0o777 & ~_UMASK)  # the output's mode, as mkdir would give it
+        return made
     fd, name = tempfile.mkstemp(prefix=prefix, dir=p.parent)
-    os.close(fd)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # the output's mode, as open(..., "w") would give it
+    finally:
+        os.close(fd)
     return Path(name)
+
+
+def _read_umask() -> int:
+    """This process's umask, read once at import (setting it to read it is not thread-safe)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):  # not Linux: set it to read it (still single-threaded)
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
 
 
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
@@ -321,7 +343,6 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
 class _HeldFolders:
     """The folder locks this process holds, in ``$GRANDATA_FOLDER_LOCKS`` (inherited by the
     processes it starts, which write inside those folders on its behalf)."""
-
     VAR = "GRANDATA_FOLDER_LOCKS"
 
     def _get(self) -> list[str]:
