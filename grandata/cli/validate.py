@@ -15,7 +15,11 @@ from grandata.cli.errors import user_errors
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``grandata validate``."""
-    parser.add_argument("file", help="netCDF file (or RUN.nc of an unfinished run)")
+    parser.add_argument("file", help="netCDF file (or, with --partial, RUN.nc of an "
+                                     "unfinished run)")
+    parser.add_argument("--partial", action="store_true",
+                        help="accept an unfinished run (RUN.nc.parts/ only): check its "
+                             "completed chunks (default: an unfinished run is not valid)")
     parser.add_argument("--quick", action="store_true",
                         help="check metadata and a sample of frames only")
     parser.add_argument("-q", "--quiet", action="store_true",
@@ -41,9 +45,10 @@ def _is_skill(path) -> bool:
 def run(args: argparse.Namespace) -> int:
     """Exit 0 for a valid file; an invalid one is reported by the CLI's error handler
     (``grandata validate: error: FILE: variable 'x': fault``, exit code 1)."""
-    from grandata.io.inputs import check_stage, stage_of
+    from grandata.io.inputs import check_finished, check_stage, stage_of
     from grandata.schema import notes, validate
 
+    check_finished(args.file, partial=args.partial)
     if _is_skill(args.file):  # SKILL.nc (grandata skill): its own checks
         from grandata.skill.dataset import check_skill
         import xarray as xr

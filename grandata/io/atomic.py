@@ -3,13 +3,18 @@ and plain sentences for a full disk or a folder that cannot be written.
 
 Every file or folder grandata writes goes through :func:`atomic_output`:
 
-* **a lock on the output** (:func:`output_lock`): an exclusive ``flock`` on a hidden file
-  beside it (``.NAME.lock``, holding the owner's pid and command). A second process writing
-  the same output is refused at once (:class:`OutputBusy`: "another grandata process (pid
-  N, ...) is writing it"); the kernel releases the lock when its holder dies, even by
-  ``kill -9``, so a crash never leaves a stale lock. Locks are re-entrant within a process.
-* **a unique temporary name** beside the output (``NAME.tmp-<pid>-<random>``): two writers
-  never share one, and the holder of the lock removes what a killed writer left;
+* **a lock on the output** (:func:`output_lock`): an exclusive ``flock`` (through
+  ``filelock``, which falls back to a soft lock where ``flock`` is not supported) on a hidden
+  file beside it (``.NAME.lock``, holding the owner's pid and command). A second process
+  writing the same output is refused at once (:class:`OutputBusy`: "another grandata
+  process (pid N, ...) is writing it"); the kernel releases the lock when its holder dies,
+  even by ``kill -9``, so a crash never leaves a stale lock. Locks are re-entrant within a
+  process. The lock file is opened with ``O_NOFOLLOW`` and must be a regular file with one
+  link: a planted symbolic (or hard) link ``.NAME.lock`` is refused, never written through;
+* **a unique temporary name** beside the output (``NAME.tmp-<pid>-<random>``, created by
+  :func:`tempfile.mkstemp` / :func:`tempfile.mkdtemp`: ``O_CREAT|O_EXCL``, so never a name
+  someone planted): two writers never share one, and the holder of the lock removes what a
+  killed writer left;
 * **an atomic rename**: the temporary file is fsync'ed, renamed over the output and its
   folder fsync'ed (:func:`atomic_replace`), so the output is either the old file or the new
   one, never half of one; on any error the temporary is removed;
@@ -19,18 +24,30 @@ Every file or folder grandata writes goes through :func:`atomic_output`:
   and what to do.
 
 :func:`check_free_space` refuses a run whose estimated output does not fit on the disk.
+
+Outputs made of several files (a simulation: ``RUN.nc`` and, for a live run,
+``RUN.measures.nc``, ...) are built in a fresh hidden folder beside them
+(:func:`staged_output`) and moved into place when complete, so that ``--force`` keeps the
+old output until the new one exists. :func:`refuse_inputs` refuses an output that is one of
+the inputs (the same file after resolving links, or a hard link of it) before anything is
+touched.
 """
 from __future__ import annotations
 
 import errno
 import os
-import secrets
 import shutil
+import stat
 import sys
+import tempfile
 import time
 from collections.abc import Iterable, Iterator
+from typing import Any
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
+
+from grandata.io.failures import (LOW_SPACE, OutputBusy, OutputError, check_free_space,
+                                  disk_free, human_bytes, plain_write_error, write_errors)
 
 try:  # POSIX; elsewhere outputs are written without a lock
     import fcntl
@@ -39,52 +56,8 @@ except ImportError:  # pragma: no cover - Windows
 
 __all__ = ["fsync_file", "fsync_dir", "atomic_replace", "atomic_output", "output_lock",
            "write_errors", "plain_write_error", "check_free_space", "temp_path", "lock_path",
-           "OutputError", "OutputBusy", "disk_free", "human_bytes"]
-
-#: a netCDF/HDF5 write error on a disk with less free space than this is a full disk
-LOW_SPACE = 16 * 2**20
-
-
-class OutputError(OSError):
-    """An output cannot be written (full disk, permission, read-only file system, busy).
-
-    ``errno`` is the system's (``ENOSPC``, ``EACCES``, ``EROFS``, ``EBUSY``); the message is
-    a plain sentence naming the output, the folder and what to do.
-    """
-
-    def __str__(self) -> str:
-        return str(self.strerror) if self.strerror else super().__str__()
-
-
-class OutputBusy(OutputError):
-    """Another process holds the lock on the output."""
-
-
-def human_bytes(n: float) -> str:
-    """``1234567`` -> ``"1.2 MB"`` (decimal units, as ``df -H``)."""
-    n = float(n)
-    for unit in ("B", "kB", "MB", "GB", "TB", "PB", "EB"):
-        if abs(n) < 1000 or unit == "EB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1000
-    return f"{n:.1f} EB"  # pragma: no cover
-
-
-def _existing_folder(path: Path) -> Path:
-    p = path.parent if not path.is_dir() else path
-    while not p.exists() and p != p.parent:
-        p = p.parent
-    return p
-
-
-def disk_free(path: str | os.PathLike) -> int | None:
-    """Bytes available to this user on the file system holding ``path`` (None if unknown)."""
-    try:
-        st = os.statvfs(_existing_folder(Path(path).absolute()))
-    except (OSError, AttributeError):  # pragma: no cover - no statvfs
-        return None
-    return int(st.f_bavail) * int(st.f_frsize)
-
+           "OutputError", "OutputBusy", "disk_free", "human_bytes", "refuse_inputs",
+           "same_file", "staged_output", "is_locked_here", "remove_path", "remove_leftovers"]
 
 # ---------------------------------------------------------------------------- fsync
 def fsync_file(path: Path) -> None:
@@ -118,10 +91,73 @@ def atomic_replace(tmp: Path, final: Path) -> None:
 
 
 # ---------------------------------------------------------------------------- names
-def temp_path(path: str | os.PathLike, tag: str = "tmp") -> Path:
-    """A fresh temporary name beside ``path``: ``NAME.tmp-<pid>-<random>``."""
+def temp_path(path: str | os.PathLike, tag: str = "tmp", *, folder: bool = False) -> Path:
+    """Create a fresh temporary file (``folder=True``: folder) beside ``path`` and return it:
+    ``NAME.tmp-<pid>-<random>``.
+
+    Created with ``O_CREAT|O_EXCL`` (:func:`tempfile.mkstemp`, mode 0600;
+    :func:`tempfile.mkdtemp`, mode 0700): the name is new, never a link someone planted, and
+    the writer that fills it (netCDF, matplotlib, LAMMPS) opens a file that is ours.
+    """
     p = Path(path)
-    return p.with_name(f"{p.name}.{tag}-{os.getpid()}-{secrets.token_hex(3)}")
+    prefix = f"{p.name}.{tag}-{os.getpid()}-"
+    if folder:
+        made = Path(tempfile.mkdtemp(prefix=prefix, dir=p.parent))
+        os.chmod(made, 0o777 & ~_UMASK)  # the output's mode, as mkdir would give it
+        return made
+    fd, name = tempfile.mkstemp(prefix=prefix, dir=p.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # the output's mode, as open(..., "w") would give it
+    finally:
+        os.close(fd)
+    return Path(name)
+
+
+def _read_umask() -> int:
+    """This process's umask, read once at import (setting it to read it is not thread-safe)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):  # not Linux: set it to read it (still single-threaded)
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether ``a`` and ``b`` are one file: the same path once links are resolved
+    (:func:`os.path.realpath`), or the same inode (a hard link, :func:`os.path.samefile`)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist
+        return False
+
+
+def refuse_inputs(outputs: Iterable[str | os.PathLike | None],
+                  inputs: Iterable[str | os.PathLike | None]) -> None:
+    """Raise :class:`OutputError` if an output is one of the inputs (:func:`same_file`).
+
+    Called before anything is written: grandata never writes over an input, even with
+    ``--force`` (``grandata models S.nc -o S.toml --scene S.toml``).
+    """
+    ins = [i for i in inputs if i is not None and str(i) != ""]
+    for out in outputs:
+        if out is None or str(out) == "":
+            continue
+        for src in ins:
+            if same_file(out, src):
+                raise OutputError(errno.EINVAL,
+                                  f"{out}: is an input of this step ({src}); grandata never "
+                                  f"writes over an input, even with --force: write elsewhere "
+                                  f"(-o)")
 
 
 def lock_path(path: str | os.PathLike, *, folder: bool = False) -> Path:
@@ -131,13 +167,14 @@ def lock_path(path: str | os.PathLike, *, folder: bool = False) -> Path:
     return p / ".grandata.lock" if folder else p.with_name(f".{p.name}.lock")
 
 
-def _remove(p: Path) -> None:
+def remove_path(p: Path) -> None:
+    """Remove a file or folder grandata wrote (a link itself, never what it points to)."""
     try:
         if p.is_dir() and not p.is_symlink():
             shutil.rmtree(p, ignore_errors=True)
             return
-        if p.is_file() and not p.is_symlink():
-            # emptied first: a library that failed to close it (HDF5 after a full disk
+        if p.is_file() and not p.is_symlink() and os.stat(p).st_nlink == 1:
+            # emptied first (never a file with another name: a planted hard link): a library that failed to close it (HDF5 after a full disk
             # keeps its file open) would otherwise hold its blocks until the process ends
             os.truncate(p, 0)
         p.unlink(missing_ok=True)
@@ -145,91 +182,29 @@ def _remove(p: Path) -> None:
         pass
 
 
-def _remove_stale(path: Path) -> None:
+def remove_leftovers(path: Path) -> None:
     """Remove what killed writers of ``path`` left (call with the lock held)."""
     folder = path.parent
     if not folder.is_dir():
         return
     for p in folder.glob(f"{_glob_escape(path.name)}.tmp-*"):
-        _remove(p)
+        remove_path(p)
+    for p in folder.glob(f".{_glob_escape(path.name)}.new-*"):  # a killed staged_output
+        remove_path(p)
     if path.exists():  # a folder moved aside while it was replaced, if killed right then
         for p in folder.glob(f"{_glob_escape(path.name)}.old-*"):
-            _remove(p)
+            remove_path(p)
     legacy = path.with_name(path.name + ".tmp")  # the single name of grandata < 0.2
     if legacy.exists():
-        _remove(legacy)
+        remove_path(legacy)
 
 
 def _glob_escape(name: str) -> str:
     return "".join(f"[{c}]" if c in "*?[]" else c for c in name)
 
 
-# ---------------------------------------------------------------------------- errors
-def _netcdf_error(exc: BaseException) -> bool:
-    text = str(exc)
-    return ("NetCDF" in text or "HDF" in text) and (
-        isinstance(exc, RuntimeError) or (isinstance(exc, OSError) and (exc.errno or 0) < 0))
-
-
-def plain_write_error(exc: BaseException, path: str | os.PathLike) -> OutputError | None:
-    """The plain sentence of a failed write of ``path``, or None if ``exc`` is another fault.
-
-    Recognized: a full disk or quota (``ENOSPC``, ``EDQUOT``, ``EFBIG``), permission denied
-    (``EACCES``, ``EPERM``), a read-only file system (``EROFS``), and the errors netCDF and
-    HDF5 raise without an ``errno`` ("NetCDF: HDF error"): when the disk then has less than
-    :data:`LOW_SPACE` free, it is full; otherwise the sentence says what netCDF said.
-    """
-    if isinstance(exc, OutputError):
-        return exc
-    p = Path(path)
-    folder = _existing_folder(p.absolute())
-    free = disk_free(folder)
-    free_s = "unknown space" if free is None else human_bytes(free)
-    code = getattr(exc, "errno", None) if isinstance(exc, OSError) else None
-    netcdf = _netcdf_error(exc)
-    full = code in (errno.ENOSPC, getattr(errno, "EDQUOT", -1), errno.EFBIG) or (
-        netcdf and free is not None and free < LOW_SPACE)
-    if full:
-        return OutputError(errno.ENOSPC,
-                           f"{p}: cannot be written: the disk holding {folder} is full "
-                           f"({free_s} free); the partial output was removed: free some "
-                           f"space or write elsewhere (-o)")
-    if code in (errno.EACCES, errno.EPERM) and free is not None and free < LOW_SPACE \
-            and os.access(folder, os.W_OK):  # netCDF says "permission denied" on a full disk
-        return plain_write_error(OSError(errno.ENOSPC, "No space left on device"), p)
-    if code in (errno.EACCES, errno.EPERM):
-        return OutputError(code, f"{p}: cannot be written: permission denied in {folder}; "
-                                 f"write to a folder you may write to (-o), or change its "
-                                 f"permissions")
-    if code == errno.EROFS:
-        return OutputError(code, f"{p}: cannot be written: {folder} is on a read-only file "
-                                 f"system; write elsewhere (-o)")
-    if netcdf:
-        # a bare "HDF error" may still be the disk; another netCDF error says what it is
-        disk = f"; the disk holding {folder} has {free_s} free" if "HDF error" in str(exc) else ""
-        return OutputError(errno.EIO, f"{p}: netCDF could not write it ({_one_line(exc)})"
-                                      f"{disk}; the partial output was removed")
-    return None
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
-
-
-@contextmanager
-def write_errors(path: str | os.PathLike) -> Iterator[None]:
-    """Turn a failed write of ``path`` into an :class:`OutputError` (:func:`plain_write_error`)."""
-    try:
-        yield
-    except (OSError, RuntimeError) as exc:
-        new = plain_write_error(exc, path)
-        if new is None or new is exc:
-            raise
-        raise new from exc
-
-
 # ---------------------------------------------------------------------------- locks
-_HELD: dict[str, list[int]] = {}  # lock file -> [fd, depth]
+_HELD: dict[str, list[Any]] = {}  # lock file -> [filelock, depth]
 
 
 def _owner() -> str:
@@ -239,41 +214,90 @@ def _owner() -> str:
     return " ".join(cmd.split())[:200]
 
 
-def _acquire(lock: Path, path: Path) -> int:
-    while True:
-        with write_errors(path):
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+def _checked_lock_file(fd: int, lock: Path, path: Path) -> None:
+    """Refuse a lock file that is not a regular file with one link (a planted hard link)."""
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:
+        raise OutputError(errno.EEXIST, f"{path}: its lock file {lock} is not a plain file of "
+                                        f"its own (a link to another file?); grandata does not "
+                                        f"write through it: remove {lock}, or write elsewhere "
+                                        f"(-o)")
+
+
+def _busy(lock: Path, path: Path) -> OutputBusy:
+    try:
+        fd = os.open(lock, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            try:
-                who = os.read(fd, 1024).decode("utf-8", "replace").strip()
-            except OSError:  # pragma: no cover
-                who = ""
+            who = os.read(fd, 1024).decode("utf-8", "replace").strip()
+        finally:
             os.close(fd)
-            pid, _, rest = who.partition(" ")
-            since, _, cmd = rest.partition(" ")
-            whom = (f"pid {pid}, '{cmd}', since {since}" if pid.isdigit() else "pid unknown")
-            raise OutputBusy(errno.EBUSY, f"{path}: another grandata process is writing it "
-                                          f"({whom}); wait for it to finish, or write "
-                                          f"elsewhere (-o)") from None
-        except OSError:  # pragma: no cover - a file system without flock: go on unlocked
-            return fd
+    except OSError:  # pragma: no cover
+        who = ""
+    pid, _, rest = who.partition(" ")
+    since, _, cmd = rest.partition(" ")
+    whom = (f"pid {pid}, '{cmd}', since {since}" if pid.isdigit() else "pid unknown")
+    return OutputBusy(errno.EBUSY, f"{path}: another grandata process is writing it "
+                                   f"({whom}); wait for it to finish, or write elsewhere (-o)")
+
+
+def _acquire(lock: Path, path: Path) -> Any:
+    """Take the lock file ``lock`` of ``path`` (a ``filelock.UnixFileLock``, which opens it
+    with ``O_NOFOLLOW``: a planted symbolic link is refused with ``ELOOP``)."""
+    import filelock  # noqa: PLC0415
+
+    if lock.is_symlink():
+        raise OutputError(errno.ELOOP, f"{path}: its lock file {lock} is a symbolic link; "
+                                       f"grandata does not follow it: remove {lock}, or write "
+                                       f"elsewhere (-o)")
+    while True:
+        fl = filelock.UnixFileLock(str(lock), timeout=0, mode=0o644, thread_local=False)
+        try:
+            with write_errors(path):
+                fl.acquire()
+        except filelock.Timeout:
+            raise _busy(lock, path) from None
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:  # planted between the check above and the open
+                raise OutputError(errno.ELOOP, f"{path}: its lock file {lock} is a symbolic "
+                                               f"link; grandata does not follow it: remove "
+                                               f"{lock}, or write elsewhere (-o)") from None
+            raise
         # its previous holder may have removed the file between our open and flock
         try:
-            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+            same = os.stat(lock, follow_symlinks=False).st_ino == _lock_inode(fl)
         except FileNotFoundError:
             same = False
         if same:
-            break
+            try:
+                _write_holder(lock, path)
+            except BaseException:
+                fl.release(force=True)
+                raise
+            return fl
+        fl.release(force=True)
+
+
+def _write_holder(lock: Path, path: Path) -> None:
+    """Write who holds the lock into it (for the message of a second writer), through a
+    descriptor opened with ``O_NOFOLLOW`` and checked to be a plain file of its own."""
+    fd = os.open(lock, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0))
+    try:
+        _checked_lock_file(fd, lock, path)
+        stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()} {stamp} {_owner()}\n".encode())
+        except OSError:  # pragma: no cover - not needed for the lock
+            pass
+    finally:
         os.close(fd)
-    stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
-    try:  # who holds it, for the message of a second writer (not needed for the lock)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()} {stamp} {_owner()}\n".encode())
-    except OSError:
-        pass
-    return fd
+
+
+def _lock_inode(fl: Any) -> int | None:
+    fd = getattr(getattr(fl, "_context", None), "lock_file_fd", None)
+    if fd is None:  # pragma: no cover - a soft lock (no descriptor kept)
+        return os.stat(fl.lock_file, follow_symlinks=False).st_ino
+    return os.fstat(fd).st_ino
 
 
 @contextmanager
@@ -293,10 +317,13 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
     if not lock.parent.exists():
         with write_errors(p):
             lock.parent.mkdir(parents=True, exist_ok=True)
+    _check_folder_free(p)  # a file of, or a folder inside, a folder being written
     key = str(lock.absolute())
     entry = _HELD.get(key)
     if entry is None:
         entry = _HELD[key] = [_acquire(lock, p), 0]
+        if folder:  # the processes this one starts (the recorder's writer) write inside it
+            _FOLDERS_ENV.append(key)
     entry[1] += 1
     try:
         yield lock
@@ -304,11 +331,60 @@ def output_lock(path: str | os.PathLike, *, folder: bool = False) -> Iterator[Pa
         entry[1] -= 1
         if entry[1] == 0 and _HELD.get(key) is entry:  # the last holder in this process
             del _HELD[key]
+            if key in _FOLDERS_ENV:
+                _FOLDERS_ENV.remove(key)
             try:
-                os.unlink(lock)
+                os.unlink(lock)  # never follows a link; removed while still held
             except OSError:
                 pass
-            os.close(entry[0])
+            entry[0].release(force=True)
+
+
+class _HeldFolders:
+    """The folder locks this process holds, in ``$GRANDATA_FOLDER_LOCKS`` (inherited by the
+    processes it starts, which write inside those folders on its behalf)."""
+    VAR = "GRANDATA_FOLDER_LOCKS"
+
+    def _get(self) -> list[str]:
+        return [k for k in os.environ.get(self.VAR, "").split(os.pathsep) if k]
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._get()
+
+    def append(self, key: str) -> None:
+        os.environ[self.VAR] = os.pathsep.join(self._get() + [key])
+
+    def remove(self, key: str) -> None:
+        keys = self._get()
+        keys.remove(key)
+        os.environ[self.VAR] = os.pathsep.join(keys)
+
+
+_FOLDERS_ENV = _HeldFolders()
+
+
+def _check_folder_free(path: Path) -> None:
+    """Refuse to write ``path`` while another process holds the lock of its folder (a
+    pipeline, ``grandata demo``, a report writing that folder: :func:`output_lock` with
+    ``folder=True``). The folder's lock is only probed, never created."""
+    folder_lock = lock_path(path.absolute().parent, folder=True)
+    if not os.path.lexists(folder_lock) or any(  # this process's, or its parent's
+            same_file(k, folder_lock) for k in [*_HELD, *_FOLDERS_ENV._get()]):
+        return
+    try:
+        fd = os.open(folder_lock, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0)
+                     | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError:  # a link, or gone since: not a lock of a grandata process
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        busy = _busy(folder_lock, path.absolute().parent)
+        raise OutputBusy(errno.EBUSY, f"{path}: its folder is being written: {busy}") from None
+    except OSError:  # pragma: no cover - a file system without flock
+        return
+    finally:
+        os.close(fd)  # releases the probe
 
 
 def is_locked_here(path: str | os.PathLike) -> bool:
@@ -349,52 +425,96 @@ def atomic_output(path: str | os.PathLike, *, overwrite: bool = False, lock: boo
         The temporary path to write to.
     """
     p = Path(path)
-    for src in inputs:
-        s = Path(src)
-        if s.exists() and p.exists() and s.resolve() == p.resolve():
-            raise ValueError(f"{p}: is an input of this step; grandata never overwrites an "
-                             f"input: write elsewhere (-o)")
+    refuse_inputs([p], inputs)
     with output_lock(p) if lock else nullcontext():
         if p.exists() and not overwrite:
             raise FileExistsError(f"{p}: exists (use --force to replace it)")
         if lock if clean is None else clean:
-            _remove_stale(p)
-        tmp = temp_path(p)
+            remove_leftovers(p)
+        tmp = None
         try:
             with write_errors(p):
                 if folder:
-                    tmp.mkdir(parents=True)
+                    p.parent.mkdir(parents=True, exist_ok=True)
+                tmp = temp_path(p, folder=folder)
                 yield tmp
                 if folder:
                     _replace_folder(tmp, p)
                 else:
                     atomic_replace(tmp, p)
         except BaseException:
-            _remove(tmp)
+            if tmp is not None:
+                remove_path(tmp)
             raise
 
 
 def _replace_folder(tmp: Path, final: Path) -> None:
-    if final.exists():
-        old = temp_path(final, "old")
+    if final.exists() and not final.is_symlink():
+        old = temp_path(final, "old", folder=True)  # an empty folder: renamed over
         os.rename(final, old)
         os.rename(tmp, final)
-        _remove(old)
+        remove_path(old)
     else:
         os.rename(tmp, final)
     fsync_dir(final.parent)
 
 
-def check_free_space(path: str | os.PathLike, need: float, what: str) -> None:
-    """Raise :class:`OutputError` (``ENOSPC``) if ``need`` bytes do not fit beside ``path``.
+# ---------------------------------------------------------------------------- staged outputs
+@contextmanager
+def staged_output(path: str | os.PathLike, *, overwrite: bool = False,
+                  inputs: Iterable[str | os.PathLike] = (), lock: bool = True,
+                  stale: Iterable[str] = (".parts", ".lammps", ".live")) -> Iterator[Path]:
+    """Build ``path`` and the files named after it in a fresh folder beside it; move them
+    into place only when the block completes.
 
-    ``what`` says where the estimate comes from (e.g. "3,000 frames of 220 particles").
+    The block gets ``STAGE/NAME`` where ``STAGE`` is a new hidden folder ``.NAME.new-...``
+    in the output's folder (same file system: every move is a rename). Whatever the block
+    writes in ``STAGE`` (``NAME``, ``NAME.parts/``, ``STEM.measures.nc``, ...) is renamed
+    into the output's folder when it returns, ``NAME`` last; the old files of those names
+    stay in place until then. On an error, a refused run or Ctrl-C the stage is removed and
+    the old output is untouched. After a successful replacement the side folders of an
+    unfinished run of the old output (``NAME`` + each of ``stale``) are removed: they were
+    grandata's own and belong to a run that no longer exists.
+
+    Parameters
+    ----------
+    path
+        The output.
+    overwrite
+        Replace an existing output (``--force``); else an existing one raises
+        ``FileExistsError`` before anything is written.
+    inputs
+        Files the output must not be (:func:`refuse_inputs`).
+    lock
+        Hold the output's lock for the whole block (:func:`output_lock`).
     """
-    free = disk_free(path)
-    if free is not None and need > free:
-        folder = _existing_folder(Path(path).absolute())
-        raise OutputError(errno.ENOSPC,
-                          f"{path}: needs about {human_bytes(need)} ({what}) but the disk "
-                          f"holding {folder} has {human_bytes(free)} free; record fewer "
-                          f"frames ([protocol] frames or --frames), store fewer variables "
-                          f"([store]) or write elsewhere (-o)")
+    p = Path(path)
+    refuse_inputs([p], inputs)
+    with output_lock(p) if lock else nullcontext():
+        if p.exists() and not overwrite:
+            raise FileExistsError(f"{p}: exists (use --force to replace it)")
+        if lock:
+            remove_leftovers(p)
+        with write_errors(p):
+            stage = Path(tempfile.mkdtemp(prefix=f".{p.name}.new-{os.getpid()}-", dir=p.parent))
+        try:
+            yield stage / p.name
+            with write_errors(p):
+                # hidden entries (the locks of the stage's own writers) stay in the stage
+                made = sorted((q for q in stage.iterdir() if not q.name.startswith(".")),
+                              key=lambda q: (q.name == p.name, q.name))
+                if not any(q.name == p.name for q in made):
+                    raise FileNotFoundError(f"{p}: was not written (nothing to move into place)")
+                for q in made:
+                    dest = p.parent / q.name
+                    if q.is_dir() and not q.is_symlink():
+                        _replace_folder(q, dest)
+                    else:
+                        os.replace(q, dest)
+                fsync_dir(p.parent)
+                for suffix in stale:
+                    side = p.with_name(p.name + suffix)
+                    if side.exists() and not any(q.name == side.name for q in made):
+                        remove_path(side)
+        finally:
+            remove_path(stage)

@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from grandata.sim.engine import lammps_version
-from grandata.schema import max_contacts
+from grandata.schema import max_contacts, parts_dir
 from grandata.sim.estimate import estimate_output
 from grandata.sim.layer import Layer
 from grandata.sim.parallel import FollowerSink, Ranks, layer_class, world
@@ -125,7 +125,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
              progress: bool = True, log: str | None = None,
              extra_attrs: dict[str, Any] | None = None,
              timings: dict[str, float] | None = None, recorder: str = "process",
-             live: Any = None) -> Path:
+             live: Any = None, overwrite: bool = False) -> Path:
     """Simulate a scene on LAMMPS and stream its frames into a raw netCDF run.
 
     Parameters
@@ -164,6 +164,10 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         store policy asks for. The outputs appear beside ``out``
         (:func:`grandata.live.writer.live_paths`). A scene whose ``[store] frames`` is not
         ``"all"`` needs one (``grandata.live.live_config(scene)``).
+    overwrite
+        Replace an existing ``out`` or unfinished run (``--force``): the new run is built
+        beside it (:func:`grandata.io.atomic.staged_output`) and replaces it when complete;
+        refused, failed or interrupted, it is discarded and the old output kept.
 
     Returns
     -------
@@ -196,6 +200,9 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
             f"saying so; write the tables you mean (grandata/scenes/paper.toml lists every "
             f"key), or simulate a shipped scene (demo, paper)")
     out = Path(out)
+    from grandata.io.atomic import refuse_inputs  # noqa: PLC0415
+
+    refuse_inputs([out, log], [scene.path] if scene.path else [])
     n_frames = int(frames if frames is not None else scene.protocol.frames)
     if n_frames < 1:
         raise ValueError(f"frames: must be >= 1, got {n_frames}")
@@ -205,6 +212,20 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
                          f"not kept are computed while they exist): pass live="
                          f"grandata.live.live_config(scene), or --live on the command line")
     ranks = world()
+    if overwrite and not resume and any(p.exists() for p in (out, parts_dir(out),
+                                                              checkpoint_dir(out))):
+        from contextlib import ExitStack  # noqa: PLC0415
+        from grandata.io.atomic import staged_output  # noqa: PLC0415
+        try:
+            with ExitStack() as stack:  # the new run beside the old one; rank 0 holds the lock
+                new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
+                simulate(scene, new, frames=n_frames, cache_dir=cache_dir, use_cache=use_cache,
+                         progress=progress, log=log, extra_attrs=extra_attrs, timings=timings,
+                         recorder=recorder, live=live)
+        except SimulationError as exc:
+            raise SimulationError(f"{getattr(exc, 'fault', exc)}; the new run was discarded: "
+                                  f"{out} is as it was") from exc
+        return out
     if ranks.size == 1:
         return _simulate(scene, out, n_frames, resume, cache_dir, use_cache, progress, log,
                          extra_attrs, timings, recorder, live, ranks)
@@ -333,7 +354,7 @@ def _resume_files(scene: Scene, out: Path, writer: _WriterSpec
                   ) -> tuple[dict[str, Any], dict[str, Any] | None, int, int]:
     """What the files of an unfinished run say: its metadata, the writer to reopen, the
     frames safe on disk and the checkpoint to restart from (rank 0's decision)."""
-    from grandata.io import RunWriter, parts_dir  # noqa: PLC0415 - lazy: imports netCDF4
+    from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
 
     ck = checkpoint_dir(out)
     meta_path = ck / "meta.json"
@@ -406,7 +427,7 @@ def _check_fresh(out: Path, ck: Path) -> None:
         raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
     if ck.exists():
         raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
-                              f"--resume (resume=True) or remove {ck} and {out}.parts")
+                              f"--resume, or start it again with --force")
 
 
 def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:
@@ -423,7 +444,6 @@ def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:
 def _record(scene: Scene, out: Path, begin: _Begin, n_frames: int, *, recorder: str,
             progress: bool, timings: dict[str, float] | None, ranks: Ranks) -> None:
     """Step 2: run LAMMPS frame by frame into the sink, checkpointing every chunk."""
-    from grandata.io import parts_dir  # noqa: PLC0415
 
     pr, cf = scene.protocol, scene.store.chunk_frames
     layer, start, done = begin.layer, begin.start, begin.done
@@ -464,9 +484,11 @@ def _record(scene: Scene, out: Path, begin: _Begin, n_frames: int, *, recorder: 
                 timings["finalize"] = sink.finalize_s
     except SimulationError as exc:
         kept = sink.frames_done if sink is not None else done
-        raise SimulationError(f"{exc}; the {kept} frames written before are kept in "
-                              f"{parts_dir(out)} (open them with grandata.io.open_run; "
-                              f"continue with --resume once fixed)") from exc.__cause__
+        err = SimulationError(f"{exc}; the {kept} frames written before are kept in "
+                              f"{parts_dir(out)} (read them with --partial; continue with "
+                              f"--resume once fixed)")
+        err.fault = str(exc)  # what a replacing run (overwrite) says instead of "kept"
+        raise err from exc.__cause__
 
 
 def _record_frames(layer: Layer, sink: Any, ck: Path, start: int, n_frames: int, oe: int,
