@@ -312,7 +312,18 @@ for ax, key in zip(axes, ("w2b0", "uc_w2b0")):
     ax.legend(loc="upper right", fontsize="small")
 axes[-1].set_xlabel("t (outputs)")
 fig.suptitle("online events at $T_e^c$ (orange)");"""),
-("md", """## 6. Take it to OVITO, ASE or MDAnalysis
+("md", """## 6. The report
+
+The same report as `grandata report` (or the last stage of `grandata demo`) writes: the
+figures and tables this run allows, and, for each one left out, the reason (no top wall,
+so no $v_x$ and no offline slips)."""),
+("code", """from grandata.io import write_dataset
+from grandata.report.build import build_report
+
+write_dataset(an.to_dataset(nme), WORK / "events.nc")
+html = build_report(run_path, WORK / "events.nc", WORK / "report")
+print(html, f"{html.stat().st_size:,} bytes;", "no v_x (no top wall)" in html.read_text())"""),
+("md", """## 7. Take it to OVITO, ASE or MDAnalysis
 
 `grandata export` (or `grandata.io.export.export_run`) writes the run for the tools people
 look at particles with; the contacts come along as a LAMMPS `dump local` that OVITO loads

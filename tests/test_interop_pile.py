@@ -24,7 +24,7 @@ from _measures_helpers import gudhi_pd0, gudhi_w2, ref_dfn, ref_percolation
 WIDTH, N_PILE, EVERY, FRAMES = 20.0, 200, 20, 25
 
 
-def pile_input(d: Path) -> list[str]:
+def pile_input(d: Path, frames: int = FRAMES) -> list[str]:
     """LAMMPS commands: the pile, its settling, then the dumps (types 1, 2 disks, 3 floor)."""
     cmds = ["units lj", "dimension 2", "atom_style sphere", "boundary p f p",
             "atom_modify map array", "comm_modify vel yes",
@@ -58,7 +58,7 @@ def pile_input(d: Path) -> list[str]:
         f"c_forces[1] c_forces[2]",
         "dump_modify atoms    format float %.17g",
         "dump_modify contacts format float %.17g",
-        f"run {EVERY * (FRAMES - 1)}",
+        f"run {EVERY * (frames - 1)}",
     ]
     return cmds
 
@@ -174,3 +174,35 @@ def test_ingest_cli_accepts_a_run_without_wall_or_spring(pile: Path, tmp_path: P
     assert meas.returncode == 0, meas.stderr
     assert "v_x" in meas.stderr and "no top wall" in meas.stderr  # what it left out, and why
     assert "f_plr" in meas.stdout
+
+
+def test_report_of_a_run_without_top_wall(tmp_path: Path) -> None:
+    """The bring-your-own case end to end: no top wall, so no v_x and no offline slip; the
+    report says what it left out and exits 0 (it crashed with KeyError 'v_x', rc 70)."""
+    from grandata.events.analysis import analyze_file
+    from grandata.measures.stage import measure_file
+    from grandata.models import model_file
+    from grandata.sim.engine import new_instance
+
+    lmp = new_instance()
+    try:
+        lmp.commands_list(pile_input(tmp_path, frames=300))
+    finally:
+        lmp.close()
+    run = ingest_lammps(tmp_path / "atoms.dump", tmp_path / "contacts.dump", tmp_path / "p.nc",
+                        attrs={"dt": 0.005})
+    measure_file(run, tmp_path / "m.nc")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model_file(tmp_path / "m.nc", tmp_path / "n.nc")
+        analyze_file(tmp_path / "n.nc", tmp_path / "e.nc")
+    res = subprocess.run([sys.executable, "-m", "grandata.cli", "report", str(tmp_path / "e.nc"),
+                          "-o", str(tmp_path / "rep"), "--run", str(run)],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    html = (tmp_path / "rep" / "report.html").read_text()
+    assert "no v_x (no top wall)" in html and "Model diagnostics (whole run)" in html
+    assert "fig03_vx_samples not drawn" in html
+    # the diagnostics ran on the NME after the burn-in of the whole run: 300 - 100 samples
+    # (minus the last pair frame for the pair measures' NaN)
+    assert "nme_w2b0" in html and "nme_uc_w2b0" in html

@@ -280,13 +280,15 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     if dt is None:
         dt = meta.get("dt")
     if dt is None:
-        raise ValueError("dt: the time step is needed (give dt=, a scene, or attrs['dt'])")
+        raise ValueError("dt: the time step is needed: give --dt, a scene with it (--scene) "
+                         "or --attr dt=VALUE")
     dt = float(dt)
     meta["dt"] = dt
     spring = spring_x0 is not None
     if spring and "v_spring" not in meta:
         raise ValueError("v_spring: needed for spring_x(t) = spring_x0 + v_spring t; give a "
-                         "scene or attrs['v_spring'] (or no --spring-x0: no spring)")
+                         "scene with it (--scene) or --attr v_spring=VALUE (or no "
+                         "--spring-x0: no spring)")
     v_spring = float(meta["v_spring"]) if spring else 0.0
     tmap = dict(DEFAULT_TYPES if types is None else types)
 
@@ -412,8 +414,8 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     raise DumpError(
                         f"{contacts}: step {cf.step}: negative normal force {fn[k]:.4g} between "
                         f"atoms {ci_raw[k]} and {cj_raw[k]} (an attractive damping force: the "
-                        f"run did not use limit_damping). Pass clip_attractive=True "
-                        f"(--clip-attractive) to store max(fn, 0)")
+                        f"run did not use limit_damping): rerun LAMMPS with limit_damping, or "
+                        f"ingest with --clip-attractive to store max(fn, 0)")
                 fn = np.maximum(fn, 0.0)
             ft = cf.columns[cmap["ft"]].copy() if "ft" in cmap else None
             if ft is not None:

@@ -196,8 +196,9 @@ class RunWriter:
             raise FileExistsError(f"{self.path}: exists; grandata never overwrites a file "
                                   f"(remove it or choose another name)")
         if self.parts.exists():
-            raise FileExistsError(f"{self.parts}: an unfinished run is there; resume it with "
-                                  f"RunWriter.resume({str(self.path)!r}) or remove the folder")
+            raise FileExistsError(f"{self.parts}: an unfinished run is there; a simulation "
+                                  f"continues with grandata simulate ... --resume; otherwise "
+                                  f"remove the folder to start again")
         with write_errors(self.parts):
             self.parts.mkdir(parents=True)
         self._parts_list = []

@@ -269,9 +269,10 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
         # the peak sits on the period cap: the spectrum rises towards low frequencies (slips
         # in the calibration window, a drift), so no oscillation was resolved
         warnings.warn(f"dominant_frequency: the peak is at the search bound (period "
-                      f"{2 * math.pi / omega:.0f} samples, max_period={max_period:g}): the "
+                      f"{2 * math.pi / omega:.0f} samples, the longest searched {max_period:g}): the "
                       f"spectrum of the calibration window is red; the harmonics will model "
-                      f"the slowest allowed oscillation. Pass omega explicitly if the stick "
-                      f"regime oscillates at a known frequency.", stacklevel=2)
+                      f"the slowest allowed oscillation. Set omega (a number in rad/output: the "
+                      f"scene's [models.M] omega) if the stick regime oscillates at a known "
+                      f"frequency.", stacklevel=2)
         method += "; at the period cap (spectrum red, no oscillation resolved)"
     return DominantFrequency(omega, res, 2 * math.pi / omega, L, method, bound, at_bound, prom, qf)

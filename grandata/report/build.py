@@ -138,6 +138,10 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
         f"slip events; the paper's has 5e5 outputs of a 2,500-particle layer and hundreds of "
         f"slips. Counts, rates and medians below come from far fewer events than the "
         f"paper's, and slip statistics depend on system size (see the README, 'What is measured').")
+    if "v_x" not in ds:
+        notes.append("This run has no v_x (no top wall), so no offline slips: what needs them "
+                     "(r_tp, advance notice, r_a, |v_x| at detection, the slip samples) is left "
+                     "out; the online events, T_e scans and local changes are computed.")
     for k in summ.index:
         m, path = summ.loc[k, "measure"], summ.loc[k, "path"]
         tec = float(summ.loc[k, "Te_c"])
@@ -286,18 +290,23 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
 
     burn_in = int(an.params["burn_in"])
     windows = StickWindows.from_dataset(ds)
-    if windows is None:  # an NME file from before the stick windows were stored
+    if windows is None and "v_x" in ds:  # an NME file from before the windows were stored
         windows = StickWindows.from_v_x(ds["v_x"], **{k: an.params[k] for k in ("v_l", "v_s", "window")})
-    stick = windows.mask
+    # a run without a top wall has no v_x, so no offline slips and no stick windows: the
+    # diagnostics then cover the whole series (after the burn-in), and the report says so
+    stick = None if windows is None else windows.mask
+    where = ("the stick windows (outside offline slips" if stick is not None else
+             "the whole run (it has no v_x, so no offline slips and no stick windows")
     diag = diagnostics_table(ds, stick, burn_in)
     dfigs = {}
     for var in sorted(f"nme_{k}" for k in nme_keys(ds.data_vars)):
         dfigs[f"diag_{var}"] = plot_diagnostics(ds[var].values, stick, burn_in=burn_in,
                                                 title=var)
     sections.append(Section(
-        "Model diagnostics (stick windows)",
+        "Model diagnostics (stick windows)" if stick is not None else
+        "Model diagnostics (whole run)",
         text=["Ljung-Box (no autocorrelation) and Shapiro-Wilk (normality) of the NME over "
-              f"the stick windows (outside offline slips, after a burn-in of {burn_in} outputs)."],
+              f"{where}, after a burn-in of {burn_in} outputs)."],
         tables={"Diagnostics": diag} if len(diag) else {}, figures=dfigs))
 
     if timings:

@@ -202,8 +202,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     if scene.store.frames != "all" and live is None:
         raise ValueError(f"scene {scene.name!r}: [store] frames = {scene.store.frames!r} keeps only "
                          f"some frames, which needs the live analysis (the measures of the frames "
-                         f"not kept are computed while they exist): pass live="
-                         f"grandata.live.live_config(scene), or --live on the command line")
+                         f"not kept are computed while they exist): add --live")
     ranks = world()
     if ranks.size == 1:
         return _simulate(scene, out, n_frames, resume, cache_dir, use_cache, progress, log,
@@ -406,7 +405,7 @@ def _check_fresh(out: Path, ck: Path) -> None:
         raise FileExistsError(f"{out}: exists; grandata never overwrites a file")
     if ck.exists():
         raise FileExistsError(f"{ck}: an unfinished run of {out} is there; continue it with "
-                              f"--resume (resume=True) or remove {ck} and {out}.parts")
+                              f"--resume or remove {ck} and {out}.parts")
 
 
 def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:

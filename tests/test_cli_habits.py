@@ -1,0 +1,69 @@
+"""The command line speaks in its own terms and keeps the habits of the ecosystem (issue 26).
+
+Messages that reach a CLI user name CLI flags (``--dt``, ``--resume``), never Python
+keyword arguments or calls (``dt=``, ``RunWriter.resume(...)``).
+"""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+GRANDATA = [sys.executable, "-m", "grandata.cli"]
+#: a Python keyword argument or call in a message: ``dt=``, ``clip_attractive=True``,
+#: ``attrs['dt']``, ``RunWriter.resume(``
+PYTHONIC = re.compile(r"(?<![-\w])[a-z_]+=(?:True|False|None|,|\)|$)|\battrs\[|\w\.\w+\(|"
+                      r"\bgive [a-z_]+=")
+
+
+def _cli(*args: str, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run(GRANDATA + [str(a) for a in args], capture_output=True, text=True,
+                          **kw)
+
+
+def _dumps(d: Path) -> tuple[Path, Path]:
+    """Two frames of two touching disks as LAMMPS text dumps (with a negative force)."""
+    atoms, contacts = d / "a.dump", d / "c.dump"
+    a, c = [], []
+    for step in (0, 10):
+        a += ["ITEM: TIMESTEP", str(step), "ITEM: NUMBER OF ATOMS", "2",
+              "ITEM: BOX BOUNDS pp ff pp", "0 4", "0 4", "-0.5 0.5",
+              "ITEM: ATOMS id type radius x y", "1 1 0.5 1.0 1.0", "2 1 0.5 1.99 1.0"]
+        c += ["ITEM: TIMESTEP", str(step), "ITEM: NUMBER OF ENTRIES", "1",
+              "ITEM: BOX BOUNDS pp ff pp", "0 4", "0 4", "-0.5 0.5",
+              "ITEM: ENTRIES c_p[1] c_p[2] c_f[1]", f"1 2 {-0.1 if step else 0.2}"]
+    atoms.write_text("\n".join(a) + "\n")
+    contacts.write_text("\n".join(c) + "\n")
+    return atoms, contacts
+
+
+def test_ingest_messages_name_cli_flags(tmp_path: Path) -> None:
+    atoms, contacts = _dumps(tmp_path)
+    out = tmp_path / "run.nc"
+    res = _cli("ingest", "lammps", atoms, contacts, "-o", out)  # no --dt
+    assert res.returncode == 1 and "--dt" in res.stderr, res.stderr
+    assert not PYTHONIC.search(res.stderr), res.stderr
+    res = _cli("ingest", "lammps", atoms, contacts, "-o", out, "--dt", "0.01")  # fn < 0
+    assert res.returncode == 1 and "--clip-attractive" in res.stderr, res.stderr
+    assert "limit_damping" in res.stderr and not PYTHONIC.search(res.stderr), res.stderr
+    (tmp_path / "run.nc.parts").mkdir()  # what a killed ingest leaves
+    res = _cli("ingest", "lammps", atoms, contacts, "-o", out, "--dt", "0.01",
+               "--clip-attractive")
+    assert res.returncode == 1 and "run.nc.parts" in res.stderr, res.stderr
+    assert "RunWriter" not in res.stderr and not PYTHONIC.search(res.stderr), res.stderr
+
+
+@pytest.mark.parametrize("text", [
+    "give dt=, a scene", "Pass clip_attractive=True", "RunWriter.resume('x.nc')",
+    "attrs['dt']", "--resume (resume=True)"])
+def test_the_pythonic_pattern_catches_keyword_arguments(text: str) -> None:
+    assert PYTHONIC.search(text)
+
+
+@pytest.mark.parametrize("text", ["give --dt, a scene (--scene) or --attr dt=VALUE",
+                                  "--clip-attractive to store max(fn, 0)"])
+def test_the_pythonic_pattern_spares_flags(text: str) -> None:
+    assert not PYTHONIC.search(text)
