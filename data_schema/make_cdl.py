@@ -31,6 +31,8 @@ def cdl(schema: dict) -> str:
            "// scene stores them; wall_* with a top wall, spring_x with a spring).",
            "// units = \"1\": the paper's non-dimensional units; grandata_unit names the unit in",
            "// the scales d, m, tau_c, whose SI values are the global grandata_unit_* attributes.",
+           "// time is the one CF time: stored in tau_c, packed (scale_factor = tau_c in s) to",
+           "// seconds since a nominal epoch, the run's t = 0 (schema 1.2; 1.1 wrote units \"1\").",
            f"netcdf {schema['name'].replace('-', '_')} {{", "dimensions:"]
     for dim, spec in schema["dims"].items():
         size = "UNLIMITED" if spec.get("unlimited") else SIZES.get(dim, "T")
@@ -39,7 +41,12 @@ def cdl(schema: dict) -> str:
     for name, spec in schema["variables"].items():
         opt = "" if spec.get("required", True) else " // optional"
         out.append(f"\t{CDL_TYPES[spec['dtype']]} {name}({', '.join(spec['dims'])}) ;{opt}")
+        if "standard_name" in spec:
+            out.append(f'\t\t{name}:standard_name = "{spec["standard_name"]}" ;')
         out.append(f'\t\t{name}:units = "{spec["units"]}" ;')
+        for key in ("calendar", "units_metadata"):
+            if key in spec:
+                out.append(f'\t\t{name}:{key} = "{spec[key]}" ;')
         if "grandata_unit" in spec:
             out.append(f'\t\t{name}:grandata_unit = "{spec["grandata_unit"]}" ;')
         out.append(f'\t\t{name}:long_name = "{spec["long_name"]}" ;')
@@ -49,6 +56,10 @@ def cdl(schema: dict) -> str:
             out.append(f'\t\t{name}:valid_min = {spec["valid_min"]} ;')
         if "comment" in spec:
             out.append(f'\t\t{name}:comment = "{spec["comment"]}" ;')
+        if name == "time":  # packing to CF seconds: the run's tau_c (grandata.units.time_attrs)
+            out.append(f'\t\t{name}:scale_factor = 0.00125 ; // tau_c in s (the paper\'s); '
+                       f'stored values are in tau_c')
+            out.append(f'\t\t{name}:comment = "..." ; // the reading of the packed time')
         if "fill_value" in spec:
             fv = spec["fill_value"]
             fv = "NaN" if fv == "NaN" else str(fv)

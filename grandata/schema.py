@@ -1,7 +1,7 @@
 """The netCDF schemas of grandata (``data_schema/*.json``) and the validation of datasets.
 
 Every dataset grandata writes names its schema in the global attribute ``grandata_schema``
-(``"grandata-raw 1.1"``, ``"grandata-measures 1.1"``; files of version 1.0 are read too, see :func:`notes`). :func:`validate` checks a dataset or a
+(``"grandata-raw 1.2"``, ``"grandata-measures 1.2"``; files of versions 1.0 and 1.1 are read too, see :func:`notes`). :func:`validate` checks a dataset or a
 file against it and raises :class:`SchemaError` whose message names the file, the variable
 and the fault. It never repairs anything: bad input never produces a number silently.
 
@@ -113,7 +113,9 @@ def schema_kind(ds: xr.Dataset, file: str | None = None) -> str:
 #: the netCDF engine every grandata file is read and written with
 ENGINE = "netcdf4"
 #: integer contact ids keep their fill value -1 (no CF masking into NaN floats)
-UNMASKED = {"contact_i": False, "contact_j": False}
+#: variables read as stored: contact ids (their padding -1 is no fill value) and time (its
+#: stored values are in tau_c; CF readers unpack them to seconds, grandata.units.time_attrs)
+UNMASKED = {"contact_i": False, "contact_j": False, "time": False}
 
 
 def parts_dir(path: str | os.PathLike) -> Path:

@@ -16,6 +16,15 @@ programs read:
   :func:`to_si` uses to convert. A run in other units (e.g. LAMMPS ``lj`` units of another
   material) overrides them.
 
+**Time** (schema 1.2) is the one exception: CF wants a time coordinate in a time unit since
+a reference date, with ``standard_name = "time"``. Its stored values stay the run's numbers
+in tau_c (every stage computes with them), and CF packing gives the physical reading:
+``units = "seconds since 1970-01-01 00:00:00"``, ``scale_factor`` = the value of tau_c in
+seconds (:func:`time_attrs`), so a CF tool reads stored x 1.25e-3 s as the time since the
+start of the run (the epoch is nominal: 1970-01-01 00:00:00 is the run's t = 0). grandata's
+own opener reads the stored numbers (tau_c). A run whose time unit has no SI value (LAMMPS
+``lj``) is read as 1 unit = 1 s, and the time's ``comment`` says so.
+
 Quantities that have a UDUNITS unit (``rad``, ``1``) keep it. This module is the one place
 that spells units: the schemas in ``data_schema/*.json`` carry the ``grandata_unit`` of each
 stored variable, and later stages derive theirs (a forecast variance is the square of its
@@ -28,7 +37,7 @@ from typing import Any, Mapping
 
 __all__ = ["PAPER_SCALES", "BASES", "normalize", "var_attrs", "unit_of", "power",
            "global_attrs", "si_factor", "to_si", "upgrade", "attrs_for", "power_any",
-           "UnitError"]
+           "UnitError", "TIME_UNITS", "time_attrs", "time_scale"]
 
 #: the paper's scales: base -> (value, SI unit, what it is)
 PAPER_SCALES: dict[str, tuple[float, str, str]] = {
@@ -140,6 +149,47 @@ def global_attrs(overrides: Mapping[str, Any] | None = None) -> dict[str, str]:
     return out
 
 
+#: CF units of the time coordinate (schema 1.2): the values are packed, see :func:`time_attrs`
+TIME_UNITS = "seconds since 1970-01-01 00:00:00"
+
+
+def time_scale(scales: Mapping[str, Any] | None = None) -> tuple[float, bool]:
+    """Seconds per time unit of a run, from its ``grandata_unit_tau_c``, and whether that is
+    a real value (False: the unit has no SI value, e.g. LAMMPS ``lj``, read as 1 s)."""
+    try:
+        val, si = _scale(scales or {}, "tau_c")
+    except UnitError:
+        return 1.0, False
+    factor = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9, "ps": 1e-12, "fs": 1e-15}.get(si)
+    if factor is None or not (val > 0) or val != val or val == float("inf"):
+        return 1.0, False
+    return val * factor, True
+
+
+def time_attrs(scales: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """CF attributes of a ``time`` coordinate whose values are in tau_c (schema 1.2).
+
+    ``standard_name = "time"``, ``units`` = :data:`TIME_UNITS`, ``scale_factor`` = tau_c
+    in seconds (from ``scales``, a file's global attributes; default the paper's 1.25e-3 s),
+    ``calendar`` and ``units_metadata`` (CF-1.11), ``axis = "T"``, and ``grandata_unit =
+    "tau_c"``: the stored numbers are in tau_c, a CF reader unpacks them to seconds.
+    """
+    import numpy as np  # noqa: PLC0415
+
+    sec, real = time_scale(scales)
+    out: dict[str, Any] = {
+        "standard_name": "time", "units": TIME_UNITS, "calendar": "standard",
+        "units_metadata": "leap_seconds: none", "axis": "T", "grandata_unit": "tau_c",
+        "scale_factor": np.float64(sec),
+        "comment": ("stored values are the run's time in tau_c (grandata_unit); CF readers "
+                    "unpack them with scale_factor to seconds since the start of the run "
+                    "(the epoch 1970-01-01 00:00:00 is the run's t = 0)" if real else
+                    "stored values are the run's time in its own unit, which has no SI "
+                    "value: CF readers see 1 unit as 1 s (a nominal reading)"),
+    }
+    return out
+
+
 def _scale(attrs: Mapping[str, Any], base: str) -> tuple[float, str]:
     text = str(attrs.get(f"grandata_unit_{base}", global_attrs()[f"grandata_unit_{base}"]))
     val, _, si = text.strip().partition(" ")
@@ -184,19 +234,22 @@ def to_si(da: Any, scales: Mapping[str, Any] | None = None) -> Any:
     """
     factor, si = si_factor(unit_of(da), scales)
     out = da * factor
-    out.attrs = {k: v for k, v in da.attrs.items() if k != "grandata_unit"}
+    # the CF packing of a time coordinate (time_attrs) does not apply to the SI values
+    drop = ("grandata_unit", "scale_factor", "add_offset", "calendar", "units_metadata")
+    out.attrs = {k: v for k, v in da.attrs.items() if k not in drop}
     out.attrs["units"] = si
     return out
 
 
 def upgrade(ds: Any) -> Any:
-    """A copy of a dataset of schema version 1.0 with the CF attributes of version 1.1.
+    """A copy of a dataset of schema version 1.0 or 1.1 with the CF attributes of 1.2.
 
     Every ``units`` written the paper's way (``"d"``, ``"m d tau_c-2"``, ``"d/tau_c"``)
-    becomes ``units = "1"`` plus ``grandata_unit``; the time coordinate gets ``axis = "T"``;
+    becomes ``units = "1"`` plus ``grandata_unit``; the time coordinate gets the CF time
+    attributes of :func:`time_attrs` (its values are not touched);
     contact ids lose their ``_FillValue`` (so that plain xarray keeps them integers) and get
-    ``valid_min = 0``; the scale attributes are added. Values are not touched. Files of
-    version 1.1 come back unchanged (but copied).
+    ``valid_min = 0``; the scale attributes and a ``title`` are added. Values are not
+    touched. Files of version 1.2 come back unchanged (but copied).
     """
     import numpy as np  # noqa: PLC0415
 
@@ -210,8 +263,10 @@ def upgrade(ds: Any) -> Any:
         except UnitError:
             continue  # a UDUNITS unit (or something we do not own): keep it
         var.attrs.update(attrs)
-    if "time" in out.variables:
-        out["time"].attrs.setdefault("axis", "T")
+    if "time" in out.variables and out["time"].attrs.get("units") in (None, "1", "tau_c"):
+        # a time in tau_c written "1" (schema 1.1) or "tau_c" (1.0): the 1.2 CF time
+        out["time"].attrs.update(time_attrs(out.attrs))
+        out["time"].attrs["long_name"] = out["time"].attrs.get("long_name", "simulation time")
     for name in ("contact_i", "contact_j"):
         if name in out.variables:
             out[name].encoding.pop("_FillValue", None)
@@ -219,10 +274,11 @@ def upgrade(ds: Any) -> Any:
             out[name].attrs.setdefault("valid_min", np.asarray(0, out[name].dtype))
             out[name].encoding["_FillValue"] = None
     tag = str(out.attrs.get("grandata_schema", ""))
-    if tag.endswith(" 1.0"):
-        out.attrs["grandata_schema"] = tag[:-3] + "1.1"
+    if tag.endswith((" 1.0", " 1.1")):
+        out.attrs["grandata_schema"] = tag[:-3] + "1.2"
     for k, v in global_attrs(out.attrs).items():
         out.attrs.setdefault(k, v)
+    out.attrs.setdefault("title", f"grandata file ({tag or 'no schema'})")
     return out
 
 

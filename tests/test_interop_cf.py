@@ -1,9 +1,9 @@
 """CF conventions: every file of a short demo passes a CF check made of independent tools.
 
-The check is the one the issue asks for where ``cfchecker`` cannot run offline (it
-downloads the CF standard-name, area-type and region tables): **cf-units** (UDUNITS-2)
-parses every ``units`` attribute -- of every variable, and the scale attributes
-``grandata_unit_*`` -- and **cf-xarray** finds the time axis and the coordinates. On top:
+**compliance-checker** (IOOS, ``--test=cf:1.11``; it runs offline, with the standard-name
+table it ships) finds no error in any of them; **cf-units** (UDUNITS-2) parses every
+``units`` attribute -- of every variable, and the scale attributes ``grandata_unit_*`` --
+and **cf-xarray** finds the time axis and the coordinates. On top:
 coordinate variables for the dims that have one, ids that stay integers under plain
 ``xr.open_dataset``, ``standard_name`` only with units its table allows, and SI
 conversion through the stated scales checked against the paper's numbers by hand.
@@ -11,7 +11,9 @@ conversion through the stated scales checked against the paper's numbers by hand
 from __future__ import annotations
 
 import locale
+import os
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +21,37 @@ import pytest
 import xarray as xr
 
 FILES = ("run.nc", "measures.nc", "nme.nc", "events.nc")
+#: grandata's reading of its files: time as stored (tau_c), not unpacked to CF seconds
+RAW_TIME = {"decode_times": False, "mask_and_scale": {"time": False}}
+
+
+@pytest.mark.parametrize("fname", FILES)
+def test_compliance_checker_finds_no_error(short_demo: Path, fname: str, tmp_path: Path) -> None:
+    """IOOS compliance-checker, CF-1.11: no high-priority failure (its "Errors"), and of the
+    medium ones only §8.1 on the packed time (it wants packed data to be integers; CF-1.11
+    allows a scale_factor of the variable's own type, which is what time uses)."""
+    import json
+    import shutil
+    import subprocess
+
+    exe = shutil.which("compliance-checker", path=str(Path(sys.executable).parent))
+    if exe is None:
+        pytest.skip("compliance-checker is not installed (pip install -e '.[test]')")
+    report = tmp_path / "cc.json"
+    res = subprocess.run([exe, "--test=cf:1.11", "--format=json_new", "-o", str(report),
+                          str(short_demo / fname)], capture_output=True, text=True,
+                         timeout=600, env={**os.environ, "NO_PROXY": "*"})
+    assert report.is_file(), res.stdout + res.stderr
+    r = json.loads(report.read_text())[str(short_demo / fname)]["cf:1.11"]
+    failed = {lvl: [(c["name"], c["msgs"]) for c in r[f"{lvl}_priorities"]
+                    if c["value"][0] < c["value"][1]] for lvl in ("high", "medium", "low")}
+    assert failed["high"] == [], failed["high"]
+    assert [n for n, _ in failed["medium"]] in ([], ["§8.1 Packed Data"]), failed["medium"]
+    for _, msgs in failed["medium"]:
+        assert all("variable time " in m for m in msgs), msgs
+    ds = xr.open_dataset(short_demo / fname, **RAW_TIME)
+    assert ds.attrs["title"]
+    assert ds["time"].attrs["standard_name"] == "time"
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +74,7 @@ def _units_attrs(ds: xr.Dataset):
 def test_every_unit_parses_and_time_axis_is_found(short_demo: Path, fname: str, cf_units) -> None:
     cfx = pytest.importorskip("cf_xarray")  # noqa: F841 - registers the .cf accessor
     path = short_demo / fname
-    ds = xr.open_dataset(path)  # plain xarray, no grandata decoding
+    ds = xr.open_dataset(path, **RAW_TIME)  # plain xarray, no grandata decoding
     errors = []
     for name, u in _units_attrs(ds):
         if u is None:
@@ -54,7 +87,7 @@ def test_every_unit_parses_and_time_axis_is_found(short_demo: Path, fname: str, 
     # the old failure: 'd' parsed as days and 'm' as metres
     for name, var in ds.variables.items():
         u = var.attrs.get("units")
-        if u is not None and u != "1" and not name.startswith(("nme", "reinit")):
+        if u is not None and u != "1" and not name.startswith(("nme", "reinit", "time")):
             unit = cf_units.Unit(u)
             if unit.is_time_reference() or unit.is_convertible("s") or unit.is_convertible("m"):
                 errors.append(f"{name}: units {u!r} are dimensional (the paper's are not)")
@@ -62,6 +95,11 @@ def test_every_unit_parses_and_time_axis_is_found(short_demo: Path, fname: str, 
     assert ds.cf["T"].name == "time"
     assert "time" in ds.cf.axes["T"]
     assert ds["time"].attrs["grandata_unit"] == "tau_c"
+    # the CF time: stored tau_c packed to seconds by the paper's tau_c = 1.25e-3 s
+    assert cf_units.Unit(ds["time"].attrs["units"]).is_time_reference()
+    assert ds["time"].attrs["scale_factor"] == 1.25e-3
+    cf_time = xr.open_dataset(path, decode_times=False)["time"]  # unpacked, not decoded
+    np.testing.assert_allclose(cf_time.values, ds["time"].values * 1.25e-3, rtol=1e-15)
     # coordinate variables for the dims that have one
     for dim in ds.dims:
         if dim == "time" or dim.startswith("Te_") or dim == "particle":
@@ -83,15 +121,18 @@ def test_contact_ids_stay_integers_under_plain_xarray(short_demo: Path) -> None:
 def test_standard_names_agree_with_units(short_demo: Path, cf_units) -> None:
     """A standard_name, where one is set, must come with units its canonical unit allows.
 
-    All quantities are non-dimensional (units "1"), so no dimensional standard name
-    ("time", "projection_x_coordinate") may be set on them.
+    All quantities but time are non-dimensional (units "1"), so no dimensional standard
+    name ("projection_x_coordinate") may be set on them; time has standard_name "time".
     """
-    canonical = {"time": "s", "projection_x_coordinate": "m", "projection_y_coordinate": "m"}
+    canonical = {"projection_x_coordinate": "m", "projection_y_coordinate": "m"}
     for fname in FILES:
-        ds = xr.open_dataset(short_demo / fname)
+        ds = xr.open_dataset(short_demo / fname, **RAW_TIME)
         for name, var in ds.variables.items():
             sn = var.attrs.get("standard_name")
-            if sn in canonical:
+            if sn == "time":  # a time reference in seconds, and only on the time axis
+                assert name == "time", (fname, name)
+                assert cf_units.Unit(var.attrs["units"]).is_time_reference(), (fname, name)
+            elif sn in canonical:
                 assert cf_units.Unit(var.attrs["units"]).is_convertible(canonical[sn]), \
                     (fname, name, sn)
 
@@ -100,7 +141,7 @@ def test_si_conversion_uses_the_papers_scales(short_demo: Path, cf_units) -> Non
     """d = 1.27 cm, m = 1.32 g, tau_c = 1.25e-3 s (paper sec. II.A), by hand."""
     from grandata.units import to_si
 
-    run = xr.open_dataset(short_demo / "run.nc")
+    run = xr.open_dataset(short_demo / "run.nc", **RAW_TIME)
     r = to_si(run.radius, run.attrs)
     assert cf_units.Unit(r.attrs["units"]) == cf_units.Unit("m")
     np.testing.assert_allclose(r.values, run.radius.values * 0.0127, rtol=1e-15)
@@ -124,8 +165,10 @@ def test_old_files_are_read_with_a_note(short_demo: Path, tmp_path: Path) -> Non
     import grandata
     from grandata.units import upgrade
 
-    src = xr.open_dataset(short_demo / "measures.nc").load()
+    src = xr.open_dataset(short_demo / "measures.nc", **RAW_TIME).load()
     old = src.copy()
+    for k in ("standard_name", "calendar", "units_metadata", "scale_factor", "comment"):
+        old["time"].attrs.pop(k, None)
     for name, var in old.variables.items():
         if "grandata_unit" in var.attrs:
             var.attrs["units"] = var.attrs.pop("grandata_unit")
@@ -139,8 +182,35 @@ def test_old_files_are_read_with_a_note(short_demo: Path, tmp_path: Path) -> Non
     assert out.returncode == 0, out.stderr
     assert re.search(r"note: written with schema grandata-measures 1\.0", out.stdout)
     grandata.validate(p)
-    new = upgrade(xr.open_dataset(p))
+    new = upgrade(xr.open_dataset(p, **RAW_TIME))
     for name in ("v_x", "f_plr", "w2b0", "time"):
         assert new[name].attrs["units"] == src[name].attrs["units"]
         assert new[name].attrs["grandata_unit"] == src[name].attrs["grandata_unit"]
-    assert new.attrs["grandata_schema"] == "grandata-measures 1.1"
+    assert new["time"].attrs["scale_factor"] == src["time"].attrs["scale_factor"]
+    assert new.attrs["grandata_schema"] == "grandata-measures 1.2"
+
+
+def test_schema_1_1_files_are_read_as_before(short_demo: Path, tmp_path: Path) -> None:
+    """A run and a measures file written the 1.1 way (time units "1", axis T, no CF time
+    packing, no title) open, validate and analyse with the same time values."""
+    import grandata
+    from grandata import measures
+
+    for fname, tag in (("run.nc", "grandata-raw 1.1"), ("measures.nc", "grandata-measures 1.1")):
+        src = xr.open_dataset(short_demo / fname, **RAW_TIME).load()
+        old = src.copy()
+        old["time"].attrs = {"units": "1", "grandata_unit": "tau_c", "axis": "T",
+                             "long_name": "simulation time"}
+        old["time"].encoding.pop("scale_factor", None)
+        old.attrs["grandata_schema"] = tag
+        old.attrs.pop("title", None)
+        p = tmp_path / fname
+        old.to_netcdf(p)
+        ds = grandata.validate(p)
+        np.testing.assert_array_equal(ds["time"].values, src["time"].values)
+        assert ds["time"].attrs["units"] == "1"
+        if fname == "run.nc":
+            m = measures.compute(grandata.open_run(p), names=["v_x"]).load()
+            np.testing.assert_array_equal(m["time"].values, src["time"].values)
+            ref = xr.open_dataset(short_demo / "measures.nc", **RAW_TIME)
+            np.testing.assert_array_equal(m["v_x"].values, ref["v_x"].values)

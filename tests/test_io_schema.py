@@ -64,7 +64,7 @@ def test_round_trip_values_dtypes_attrs(run_path: Path) -> None:
         if k != "history":
             assert ds.attrs[k] == v, k
     assert ds.attrs["Conventions"] == "CF-1.11"
-    assert ds.attrs["grandata_schema"] == "grandata-raw 1.1"
+    assert ds.attrs["grandata_schema"] == "grandata-raw 1.2"
     for name, var in ds.variables.items():
         assert "units" in var.attrs and "long_name" in var.attrs, name
 
@@ -238,12 +238,12 @@ def _copy(src: Path, dst: Path) -> Path:
 
 def _edit(path: Path, var: str, index, value) -> None:
     with netCDF4.Dataset(path, "a") as nc:
-        nc.set_auto_mask(False)
+        nc.set_auto_maskandscale(False)  # stored values (time: tau_c, not CF seconds)
         nc[var][index] = value
 
 
 def _rewrite(src: Path, dst: Path, fn) -> Path:
-    with xr.open_dataset(src, mask_and_scale=False) as ds:
+    with xr.open_dataset(src, mask_and_scale=False, decode_times=False) as ds:
         ds = fn(ds.load())
         ds.to_netcdf(dst)
     return dst

@@ -46,7 +46,7 @@ def test_writes_measures(run_file, tmp_path, capsys) -> None:
     assert not (tmp_path / "MEASURES.nc.tmp").exists()
     with xr.open_dataset(out) as m:
         assert set(m.data_vars) == set(M.DEFAULT_MEASURES)
-        assert m.attrs["grandata_schema"] == "grandata-measures 1.1"
+        assert m.attrs["grandata_schema"] == "grandata-measures 1.2"
         for v in m.data_vars:
             assert {"units", "long_name", "method"} <= set(m[v].attrs)
         ref = [ref_f_bc(ds, t) for t in range(ds.sizes["time"] - 1)] + [np.nan]

@@ -97,7 +97,7 @@ def test_metadata(run) -> None:
         assert out[v].dtype == np.float64
         for a in ("units", "long_name", "method"):
             assert out[v].attrs.get(a), (v, a)
-    assert out.attrs["grandata_schema"] == "grandata-measures 1.1"
+    assert out.attrs["grandata_schema"] == "grandata-measures 1.2"
     assert out.attrs["box_width"] == run.attrs["box_width"]
     assert "grandata.measures.compute" in out.attrs["history"]
     np.testing.assert_array_equal(out["time"].values, run["time"].values)

@@ -140,7 +140,9 @@ def read_file(path: str | os.PathLike) -> xr.Dataset:
         raise FileNotFoundError(f"{p}: no such file")
     check_netcdf(p)
     try:
-        with xr.open_dataset(p, engine=ENGINE) as src:
+        # time as stored (tau_c; CF readers unpack it to seconds: grandata.units.time_attrs)
+        with xr.open_dataset(p, engine=ENGINE, decode_times=False,
+                             mask_and_scale={"time": False}) as src:
             ds = src.load()
     except Exception as exc:  # noqa: BLE001 - netCDF, HDF5 and xarray raise many kinds
         raise SchemaError(f"cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())}"

@@ -57,7 +57,7 @@ def _fill_value(spec: Mapping[str, Any]) -> Any:
 
 
 def _define(nc: netCDF4.Dataset, name: str, spec: Mapping[str, Any], chunksizes=None,
-            compress: bool = True) -> netCDF4.Variable:
+            compress: bool = True, scales: Mapping[str, Any] | None = None) -> netCDF4.Variable:
     kw: dict[str, Any] = {}
     if compress:
         kw.update(_COMPRESSION)
@@ -68,12 +68,15 @@ def _define(nc: netCDF4.Dataset, name: str, spec: Mapping[str, Any], chunksizes=
                             fill_value=fv if fv is not None else False, **kw)
     var.set_auto_mask(False)
     var.setncatts(cf_attrs(spec))
+    if name == "time":  # CF time: values in tau_c, packed to seconds (schema 1.2)
+        var.set_auto_maskandscale(False)
+        var.setncatts(_units.time_attrs(scales))
     return var
 
 
 #: CF attributes a schema entry puts on its variable, in this order
-_CF_KEYS = ("units", "grandata_unit", "long_name", "axis", "valid_min", "flag_values",
-            "flag_meanings", "comment")
+_CF_KEYS = ("standard_name", "units", "calendar", "units_metadata", "grandata_unit",
+            "long_name", "axis", "valid_min", "flag_values", "flag_meanings", "comment")
 
 
 def cf_attrs(spec: Mapping[str, Any]) -> dict[str, Any]:
@@ -184,6 +187,7 @@ class RunWriter:
             raise ValueError(f"RunWriter: missing global attribute(s) {missing} (required by "
                              f"data_schema/raw.json)")
         self.attrs["Conventions"] = "CF-1.11"
+        self.attrs.setdefault("title", f"grandata raw run: {self.attrs.get('scene') or self.attrs.get('source') or 'a DEM run'}")
         self.attrs["grandata_schema"] = f"{self.schema['name']} {self.schema['version']}"
         self._buffer: list[dict[str, Any]] = []
         self._closed = False
@@ -284,6 +288,7 @@ class RunWriter:
         if not self._parts_list:
             return -np.inf
         with netCDF4.Dataset(self._parts_list[-1]) as nc:
+            nc.set_auto_maskandscale(False)  # the stored tau_c, not the CF seconds
             return float(nc["time"][-1])
 
     @property
@@ -383,8 +388,8 @@ class RunWriter:
             nc.createDimension("time", None)
             nc.createDimension("particle", self.n_particles)
             nc.createDimension("contact", self.max_contacts)
-            _define(nc, "time", spec["time"], chunksizes=(max(t, 1),),
-                    compress=compress)[:] = [f["time"] for f in frames]
+            _define(nc, "time", spec["time"], chunksizes=(max(t, 1),), compress=compress,
+                    scales=self.attrs)[:] = [f["time"] for f in frames]
             block = self._stack(frames)
             for name in self._frame_vars():
                 dims = spec[name]["dims"]
@@ -470,7 +475,7 @@ class RunWriter:
             nc.createDimension("particle", self.n_particles)
             nc.createDimension("contact", self.max_contacts)
             cf = self.chunk_frames
-            _define(nc, "time", spec["time"], chunksizes=(cf,))
+            _define(nc, "time", spec["time"], chunksizes=(cf,), scales=self.attrs)
             for name, arr in (("particle", np.arange(self.n_particles, dtype=np.int32)),
                               ("radius", self.radius), ("mass", self.mass), ("role", self.role)):
                 _define(nc, name, spec[name])[:] = arr
@@ -487,7 +492,7 @@ class RunWriter:
             start = 0
             for part in self._parts_list:
                 with netCDF4.Dataset(part) as src:
-                    src.set_auto_mask(False)
+                    src.set_auto_maskandscale(False)
                     n = len(src.dimensions["time"])
                     for name in ["time"] + self._frame_vars():
                         nc[name][start:start + n] = src[name][:]

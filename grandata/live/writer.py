@@ -354,7 +354,7 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
     names = list(a.stream.names)
     ds = xr.Dataset(
         {k: ("time", a.values[k][:n], measure_attrs(k, raw_units)) for k in names},
-        coords={"time": ("time", time, time_attrs())},
+        coords={"time": ("time", time, time_attrs(raw_attrs))},
         attrs=measures_attrs(raw_attrs, names, "grandata live analysis (grandata.live)"))
     ds.attrs["grandata_live"] = json.dumps(a.summary(), default=str)
     write_dataset(ds, paths["measures"], overwrite=True)

@@ -28,12 +28,13 @@ def _schema_tag() -> str:
 MEASURES_SCHEMA = _schema_tag()
 
 
-def time_attrs() -> dict[str, Any]:
-    """CF attributes of a measures dataset's ``time`` (``data_schema/measures.json``)."""
+def time_attrs(scales: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """CF attributes of a measures dataset's ``time`` (``data_schema/measures.json``), its
+    packing to seconds from the run's scales (:func:`grandata.units.time_attrs`)."""
     from grandata.io.writer import cf_attrs
     from grandata.schema import load_schema
 
-    return cf_attrs(load_schema("measures")["variables"]["time"])
+    return {**cf_attrs(load_schema("measures")["variables"]["time"]), **units.time_attrs(scales)}
 
 
 def variable_attrs(ds: xr.Dataset, m: Measure) -> dict[str, Any]:
@@ -79,6 +80,7 @@ def measures_attrs(run_attrs: Mapping[str, Any], names: Iterable[str], how: str)
     attrs["Conventions"] = attrs.get("Conventions", "CF-1.11")
     attrs["grandata_schema"] = MEASURES_SCHEMA
     attrs["grandata_measures"] = ",".join(names)
+    attrs["title"] = f"grandata analysis of {run_attrs.get('title') or 'a raw run'}"
     for k, v in units.global_attrs(run_attrs).items():  # the scales of the paper's units
         attrs.setdefault(k, v)
     return attrs

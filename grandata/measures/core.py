@@ -286,7 +286,7 @@ def compute(
     xarray.Dataset
         Dim ``time`` (the run's coordinate); one float64, dask-backed variable per
         measure, with ``units``, ``long_name``, ``method`` attributes; the run's global
-        attributes, with ``grandata_schema = "grandata-measures 1.1"`` and a ``history``
+        attributes, with ``grandata_schema = "grandata-measures 1.2"`` and a ``history``
         line. Nothing is computed until you call ``.compute()``, ``.load()`` or write the
         dataset (``grandata.io.write_dataset``); then each time chunk is read once and
         every requested measure computed from it.
@@ -365,7 +365,7 @@ def build_measures(ds: xr.Dataset, sel: tuple[str, ...], tchunks: tuple[int, ...
     attrs = measures_attrs(ds.attrs, sel, f"grandata.measures.compute(names={list(sel)})")
     if ds.attrs.get("grandata_partial"):
         attrs["grandata_source_partial"] = 1
-    time_var = xr.Variable(("time",), tvals, attrs=time_attrs())
+    time_var = xr.Variable(("time",), tvals, attrs=time_attrs(ds.attrs))
     out = xr.Dataset(data_vars, coords={"time": time_var}, attrs=attrs)
     src = ds.encoding.get("source")
     if src:

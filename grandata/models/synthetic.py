@@ -139,7 +139,8 @@ def synthetic_measures(n: int, *, seed: int = 0, dt: float = 0.2, **kwargs) -> "
                                       "method": f"synthetic ({__name__}.stick_slip_series, seed {seed})"})
     out["stick"] = (("time",), truth, {"long_name": "ground-truth stick regime", "units": "1"})
     ds = xr.Dataset(out, coords={"time": ("time", np.arange(n) * dt,
-                                          {**_units.var_attrs("tau_c"), "long_name": "time", "axis": "T"})})
-    ds.attrs = {"Conventions": "CF-1.11", "grandata_schema": "grandata-measures 1.1",
+                                          {**_units.time_attrs(), "long_name": "time"})})
+    ds.attrs = {"Conventions": "CF-1.11", "grandata_schema": "grandata-measures 1.2",
+                "title": "grandata synthetic stick-slip measures",
                 "source": "grandata.models.synthetic", "history": "synthetic stick-slip measures"}
     return ds
