@@ -1,6 +1,6 @@
 """Export a raw run to the files particle tools read: extended XYZ, LAMMPS dump, AMBER NetCDF.
 
-``grandata export RUN.nc --to extxyz|lammps-dump|amber-nc -o OUT [--frames START:STOP]``
+``grandata export RUN.nc --to extxyz|lammps-dump|amber-nc|vtp -o OUT [--slice START:STOP]``
 (or :func:`export_run`) writes the frames of a run so that OVITO (all three formats), ASE
 (extended XYZ, AMBER NetCDF) and MDAnalysis (LAMMPS dump, AMBER NetCDF) open them. The run
 is read one time chunk at a time, so a long run never sits in memory.
@@ -20,7 +20,12 @@ format allows it:
   the two atom ids and ``fn``) -- the pair of files ``grandata ingest lammps`` reads and
   that OVITO loads as bonds;
 * ``extxyz``: one file, a frame per block, ``Lattice`` and ``pbc`` from the box,
-  ``Time`` per frame; per-particle columns only (the format has no bonds);
+  ``Time`` and ``dimension=2`` per frame, ``species`` by type (:data:`SPECIES`: H, He small
+  and large disks, Li, Be bottom and top wall, so that tools keep the types);
+  per-particle columns only (the format has no bonds);
+* ``vtp``: for ParaView, ``OUT.pvd`` and one VTK PolyData file per frame in
+  ``OUT_frames/``: points with radius, role, type, the force network as lines
+  (:mod:`grandata.io.vtk_export`);
 * ``amber-nc``: the AMBER NetCDF trajectory convention 1.0 (netCDF-3 64-bit offset, which
   MDAnalysis requires): ``coordinates``, ``cell_lengths``/``cell_angles``, ``time``,
   ``velocities``, plus per-atom ``radius``, ``type``, ``role`` and per-frame ``fn_sum``,
@@ -43,10 +48,12 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
-__all__ = ["FORMATS", "export_run", "parse_frames", "contacts_path", "particle_types"]
+__all__ = ["FORMATS", "export_run", "parse_frames", "contacts_path", "particle_types",
+           "SPECIES"]
 
 #: format name -> default file suffix
-FORMATS: dict[str, str] = {"extxyz": ".extxyz", "lammps-dump": ".dump", "amber-nc": ".nc"}
+FORMATS: dict[str, str] = {"extxyz": ".extxyz", "lammps-dump": ".dump", "amber-nc": ".nc",
+                           "vtp": ".pvd"}
 
 
 def parse_frames(text: str | None, n_frames: int) -> range:
@@ -61,16 +68,16 @@ def parse_frames(text: str | None, n_frames: int) -> range:
         return range(n_frames)
     parts = str(text).split(":")
     if len(parts) not in (2, 3):
-        raise ValueError(f"--frames {text!r}: expected START:STOP or START:STOP:STEP")
+        raise ValueError(f"--slice {text!r}: expected START:STOP or START:STOP:STEP")
     try:
         vals = [int(p) if p.strip() else None for p in parts]
     except ValueError:
-        raise ValueError(f"--frames {text!r}: START, STOP and STEP must be integers") from None
+        raise ValueError(f"--slice {text!r}: START, STOP and STEP must be integers") from None
     if len(vals) == 3 and vals[2] is not None and vals[2] <= 0:
-        raise ValueError(f"--frames {text!r}: STEP must be > 0")
+        raise ValueError(f"--slice {text!r}: STEP must be > 0")
     sel = range(n_frames)[slice(*vals)]
     if len(sel) == 0:
-        raise ValueError(f"--frames {text!r} selects no frame of the {n_frames} in the run")
+        raise ValueError(f"--slice {text!r} selects no frame of the {n_frames} in the run")
     return sel
 
 
@@ -78,6 +85,11 @@ def contacts_path(out: str | os.PathLike) -> Path:
     """Where ``lammps-dump`` writes the contacts: ``run.dump`` -> ``run.contacts.dump``."""
     p = Path(out)
     return p.with_name(p.stem + ".contacts" + (p.suffix or ".dump"))
+
+
+#: extxyz species of each type: the element of atomic number = type (ASE and OVITO read
+#: them as particle types; 1 H small disk, 2 He large disk, 3 Li bottom wall, 4 Be top wall)
+SPECIES: dict[int, str] = {1: "H", 2: "He", 3: "Li", 4: "Be"}
 
 
 def particle_types(radius: np.ndarray, role: np.ndarray) -> np.ndarray:
@@ -176,8 +188,18 @@ def export_run(run: str | os.PathLike | Any, out: str | os.PathLike, fmt: str, *
         validate(ds, full=range(sel.start, sel[-1] + 1), kind="raw")
     out = Path(out)
     targets = [out] + ([contacts_path(out)] if fmt == "lammps-dump" else [])
-    writer = {"extxyz": _write_extxyz, "lammps-dump": _write_lammps,
-              "amber-nc": _write_amber}[fmt]
+    if fmt == "vtp":  # ParaView: OUT.pvd and its frames in OUT_frames/ (grandata.io.vtk_export)
+        from grandata.io import vtk_export
+
+        vtk_export.vtk_module()  # before any output: say what is missing
+        targets.append(vtk_export.frames_dir(out))
+
+        def writer(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], Any]) -> None:
+            vtk_export.write_vtp(ds, sel, paths, tick, static=_static, frames=_frame_blocks,
+                                 network=_network, final_pvd=out)
+    else:
+        writer = {"extxyz": _write_extxyz, "lammps-dump": _write_lammps,
+                  "amber-nc": _write_amber}[fmt]
     from grandata.progress import tqdm
 
     bar = tqdm(total=len(sel), unit="frame", desc=f"export {fmt}", disable=not progress,
@@ -185,7 +207,9 @@ def export_run(run: str | os.PathLike | Any, out: str | os.PathLike, fmt: str, *
     with ExitStack() as stack, bar:
         # each output locked, written to a unique temporary name, renamed when all are done
         tmps = [stack.enter_context(atomic_output(t, overwrite=overwrite,
-                                                  inputs=[src] if src else []))
+                                                  inputs=[src] if src else [],
+                                                  folder=t.name.endswith("_frames")
+                                                  and fmt == "vtp"))
                 for t in targets]
         writer(ds, sel, tmps, bar.update)
     return targets
@@ -224,8 +248,9 @@ def _write_extxyz(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], 
     props += ":fn_sum:R:1:coordination:I:1"
     pbc = f'pbc="{"T" if st["periodic"] else "F"} F F"'
     note = _header_note(ds).replace('"', "'")
-    row = "X %.17g %.17g %.17g %.17g %d %d" + (" %.17g %.17g %.17g" if st["velocities"] else "") \
+    row = "%s %.17g %.17g %.17g %.17g %d %d" + (" %.17g %.17g %.17g" if st["velocities"] else "") \
         + " %.17g %d"
+    species = np.array([SPECIES[t] for t in st["type"]], dtype=object)
     with open(paths[0], "w") as fh:
         for f, fr in _frame_blocks(ds, sel):
             x = np.asarray(fr["x"].values)
@@ -233,8 +258,9 @@ def _write_extxyz(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], 
             _, _, _, fsum, coord = _network(fr, n)
             lattice = f'Lattice="{w!r} 0.0 0.0 0.0 {yhi - ylo!r} 0.0 0.0 0.0 {2 * zh!r}"'
             fh.write(f"{n}\n{lattice} Origin=\"0.0 {ylo!r} {-zh!r}\" Properties={props} {pbc} "
-                     f"Time={float(fr['time'].values)!r} frame={f} comment=\"{note}\"\n")
-            data = [x, y, np.zeros(n), st["radius"], st["type"], st["role"]]
+                     f"Time={float(fr['time'].values)!r} frame={f} dimension=2 "
+                     f"comment=\"{note}\"\n")
+            data = [species, x, y, np.zeros(n), st["radius"], st["type"], st["role"]]
             if st["velocities"]:
                 data += _velocity(fr, n)
             data += [fsum, coord]
