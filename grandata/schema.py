@@ -113,9 +113,7 @@ def schema_kind(ds: xr.Dataset, file: str | None = None) -> str:
 #: the netCDF engine every grandata file is read and written with
 ENGINE = "netcdf4"
 #: integer contact ids keep their fill value -1 (no CF masking into NaN floats)
-#: variables read as stored: contact ids (their padding -1 is no fill value) and time (its
-#: stored values are in tau_c; CF readers unpack them to seconds, grandata.units.time_attrs)
-UNMASKED = {"contact_i": False, "contact_j": False, "time": False}
+UNMASKED = {"contact_i": False, "contact_j": False, "time": False}  # as stored (time: tau_c)
 
 
 def parts_dir(path: str | os.PathLike) -> Path:

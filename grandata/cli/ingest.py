@@ -46,6 +46,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clip-attractive", action="store_true",
                         help="store max(fn, 0) instead of refusing negative normal forces")
     parser.add_argument("--chunk-frames", type=int, default=100, help="frames per time chunk")
+    parser.add_argument("--lammps-input", metavar="IN.lammps", default=None,
+                        help="the run's LAMMPS input script: its units, timestep and group "
+                             "commands are read")
+    parser.add_argument("--units", default=None,
+                        help="the run's LAMMPS unit system (lj, si, cgs, real, metal, micro, "
+                             "nano, electron); default: the input script's, else the scene's, "
+                             "else LAMMPS' default lj (the file says which)")
+    parser.add_argument("--bottom-wall", metavar="IDS", default=None,
+                        help="atom ids of the bottom wall (role 1): '1,5,8-12', '@FILE' (ids, "
+                             "or a LAMMPS write_dump GROUP custom FILE id) or 'group:NAME' "
+                             "(a group of --lammps-input)")
+    parser.add_argument("--top-wall", metavar="IDS", default=None,
+                        help="atom ids of the top wall (role 2), as --bottom-wall")
 
 
 def _number(v: str):
@@ -91,11 +104,16 @@ def run(args: argparse.Namespace) -> int:
     out = ingest_lammps(args.atoms, args.contacts, args.output, scene=scene, attrs=attrs,
                         spring_x0=args.spring_x0, dt=args.dt, types=types,
                         contact_columns=cols, clip_attractive=args.clip_attractive,
-                        chunk_frames=args.chunk_frames, progress=not args.quiet)
+                        chunk_frames=args.chunk_frames, progress=not args.quiet,
+                        units=args.units, lammps_input=args.lammps_input,
+                        bottom_wall=args.bottom_wall, top_wall=args.top_wall)
     import xarray as xr
 
     with xr.open_dataset(out) as ds:
         for text in notes(ds):
             note(args, text)
+        for key in ("grandata_units_source", "grandata_mass_source"):  # what was assumed
+            if str(ds.attrs.get(key, "")).startswith("assumed"):
+                note(args, f"{key[9:-7]}: {ds.attrs[key]}")
         detail = f"{ds.sizes['time']} frames, {ds.sizes['particle']} particles"
     return done(args, out, detail)

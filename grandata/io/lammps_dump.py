@@ -215,7 +215,9 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                   dt: float | None = None, types: Mapping[int, int] | None = None,
                   contact_columns: Mapping[str, str] | None = None,
                   clip_attractive: bool = False, chunk_frames: int = 100,
-                  max_contacts: int | None = None, progress: bool = False) -> Path:
+                  max_contacts: int | None = None, progress: bool = False,
+                  units: str | None = None, lammps_input: str | os.PathLike | None = None,
+                  bottom_wall: str | None = None, top_wall: str | None = None) -> Path:
     """Convert a LAMMPS atoms dump + contacts dump into a raw grandata run.
 
     Parameters
@@ -251,6 +253,17 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
         Contact slots per frame (default ``3 N``).
     progress
         Show a progress bar.
+    units
+        The run's LAMMPS unit system (``lj``, ``si``, ``real``, ...); default: the input
+        script's ``units``, else the scene's (the paper's units), else LAMMPS' own default
+        ``lj`` -- and the file says which it was (:mod:`grandata.io.lammps_input`).
+    lammps_input
+        The LAMMPS input script of the run: its ``units``, ``timestep`` (when no ``dt``)
+        and ``group`` commands are read.
+    bottom_wall, top_wall
+        Atom ids of the walls (``"1,5,8-12"``, ``"@FILE"``, ``"group:NAME"``:
+        :func:`grandata.io.lammps_input.parse_ids`); they take role 1 / 2 whatever their
+        type.
 
     Returns
     -------
@@ -277,8 +290,10 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
         width_scene = scene.geometry.width
     if attrs:
         meta.update(dict(attrs))
-    if dt is None:
-        dt = meta.get("dt")
+    from grandata.io import lammps_input as _lin  # noqa: PLC0415
+
+    lin, dt = _lin.resolve_units(meta, units=units, lammps_input=lammps_input,
+                                 has_scene=scene is not None, attrs=attrs, dt=dt)
     if dt is None:
         raise ValueError("dt: the time step is needed: give --dt, a scene with it (--scene) "
                          "or --attr dt=VALUE")
@@ -332,6 +347,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     raise DumpError(f"{atoms}: atom type(s) {unknown} have no role in types="
                                     f"{tmap}")
                 role = np.array([tmap[t] for t in atype], dtype=np.int8)
+                _lin.apply_walls(role, ids, atype, bottom_wall, top_wall, lin, meta, atoms)
                 has_wall = bool(np.any(role == 2))
                 if has_wall:
                     for need in ("vx", "vy"):
@@ -348,7 +364,14 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     radius = 0.5 * cols["diameter"]
                 else:
                     raise DumpError(f"{atoms}: column 'radius' (or 'diameter') missing")
-                mass = cols["mass"].copy() if "mass" in cols else (radius / radius.min()) ** 2
+                if "mass" in cols:
+                    mass = cols["mass"].copy()
+                    meta["grandata_mass_source"] = "the mass column of the atoms dump"
+                else:
+                    mass = (radius / radius.min()) ** 2
+                    meta["grandata_mass_source"] = (
+                        "assumed (no mass column in the atoms dump): disks of uniform areal "
+                        "density, m = (r / r_small)^2; dump 'mass' to use LAMMPS' masses")
                 optional = ["vx", "vy"] if "vx" in cols and "vy" in cols else []
                 if "omegaz" in cols:
                     optional.append("omega")
