@@ -67,3 +67,31 @@ def test_the_pythonic_pattern_catches_keyword_arguments(text: str) -> None:
                                   "--clip-attractive to store max(fn, 0)"])
 def test_the_pythonic_pattern_spares_flags(text: str) -> None:
     assert not PYTHONIC.search(text)
+
+
+@pytest.mark.parametrize("code", [
+    "from grandata.sim.lmp import lammps\nlmp = lammps(cmdargs=['-screen', 'none', '-log', 'none'])",
+    "import grandata.sim\nlmp = grandata.sim.lammps(cmdargs=['-screen', 'none', '-log', 'none'])",
+])
+def test_the_packages_lammps_is_importable_for_a_users_script(code: str, tmp_path: Path) -> None:
+    """A fresh interpreter (no grandata loader run before): the user's own LAMMPS script
+    runs -- ``from lammps import lammps`` alone fails in a venv (libmpi.so.12)."""
+    script = code + """
+lmp.commands_string('''
+units lj
+dimension 2
+atom_style sphere
+region box block 0 4 0 4 -0.5 0.5
+create_box 1 box
+create_atoms 1 single 1.0 1.0 0.0
+create_atoms 1 single 2.5 1.0 0.0
+''')
+print(lmp.get_natoms(), lmp.has_style("pair", "granular"))
+import lammps  # the plain module now imports too
+print(lammps.__name__)
+lmp.close()
+"""
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["2", "True", "lammps"]
