@@ -95,3 +95,72 @@ lmp.close()
                          cwd=tmp_path, timeout=300)
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["2", "True", "lammps"]
+
+
+# ------------------------------------------------------------------ the CLI's habits
+def test_bare_grandata_prints_usage_on_stderr_with_rc_2() -> None:
+    res = _cli()
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.startswith("usage: grandata") and "demo" in res.stderr
+    assert _cli("--help").returncode == 0
+
+
+def test_global_options_before_the_verb(tmp_path: Path) -> None:
+    from _io_helpers import write_tiny_run
+
+    run = write_tiny_run(tmp_path / "tiny.nc")
+    for opts in (["-q"], ["--debug"], ["-v"], ["-vv"], ["--log-level", "info"],
+                 ["-q", "--log-level=warning"]):
+        res = _cli(*opts, "export", run, "--to", "extxyz", "-o", tmp_path / "a.xyz", "--force")
+        assert res.returncode == 0, (opts, res.stderr)
+        assert res.stdout.startswith("grandata export: wrote "), opts
+    # -v logs on stderr (Python logging of the libraries), after the verb too
+    res = _cli("export", run, "--to", "extxyz", "-o", tmp_path / "a.xyz", "--force", "-vv")
+    assert res.returncode == 0 and res.stdout.startswith("grandata export: wrote ")
+    assert _cli("--bogus", "demo").returncode == 2
+    assert _cli("--log-level", "loud", "validate", run).returncode == 2
+
+
+def test_shell_completion_knows_every_verb_and_option() -> None:
+    res = _cli("completion", "bash")
+    assert res.returncode == 0, res.stderr
+    from grandata.cli import VERBS
+
+    for word in list(VERBS) + ["--slice", "--bottom-wall", "--lammps-input", "--scheduler",
+                               "--log-level"]:
+        assert word in res.stdout, word
+    assert "_shtab_grandata" in res.stdout
+    assert _cli("completion", "zsh").returncode == 0
+
+
+def test_progress_bars_only_on_a_terminal_and_tqdm_disable(monkeypatch) -> None:
+    from grandata import progress
+
+    class Tty:
+        def __init__(self, tty: bool) -> None:
+            self.tty = tty
+
+        def isatty(self) -> bool:
+            return self.tty
+
+        def write(self, s: str) -> int:
+            return len(s)
+
+        def flush(self) -> None:
+            pass
+
+    monkeypatch.delenv("TQDM_DISABLE", raising=False)
+    assert progress.tqdm(total=3, file=Tty(True)).disable is False
+    assert progress.tqdm(total=3, file=Tty(False)).disable is True  # a pipe, a log file
+    assert progress.tqdm(total=3, file=Tty(True), disable=True).disable is True
+    monkeypatch.setenv("TQDM_DISABLE", "1")
+    assert progress.tqdm(total=3, file=Tty(True)).disable is True
+
+
+def test_no_progress_bar_in_a_pipe(tmp_path: Path) -> None:
+    """stderr is a pipe here: the export says nothing but its result (no bar, no -q)."""
+    from _io_helpers import write_tiny_run
+
+    run = write_tiny_run(tmp_path / "tiny.nc")
+    res = _cli("export", run, "--to", "extxyz", "-o", tmp_path / "a.xyz")
+    assert res.returncode == 0 and res.stderr == "", res.stderr
