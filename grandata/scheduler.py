@@ -44,7 +44,8 @@ from typing import Any
 
 __all__ = ["Scheduler", "WorkerSettings", "use_scheduler", "SCHEDULERS", "bound_chunk_cache",
            "die_with_parent",
-           "DEFAULT_CHUNK_CACHE_MB", "describe_choices", "chunk_cache_bytes"]
+           "DEFAULT_CHUNK_CACHE_MB", "describe_choices", "chunk_cache_bytes",
+           "SchedulerNotice", "scheduler_from_env"]
 
 #: the scheduler names (besides an address ``tcp://...`` or a Client)
 SCHEDULERS: tuple[str, ...] = ("threads", "synchronous", "processes", "local")
@@ -289,6 +290,39 @@ def _check_workers(workers: int | None) -> None:
         raise ValueError(f"workers: must be a whole number >= 1, got {workers!r}")
 
 
+class SchedulerNotice(UserWarning):
+    """Where the work runs, said once per cluster: its address and dashboard (the CLI shows
+    it as a note; ``-q`` hides it)."""
+
+
+def scheduler_from_env() -> str | None:
+    """The scheduler named by the environment: ``GRANDATA_SCHEDULER`` (any name or address
+    ``--scheduler`` takes), else dask's own ``scheduler-address`` config
+    (``DASK_SCHEDULER_ADDRESS``, or dask's YAML config), else None."""
+    env = os.environ.get("GRANDATA_SCHEDULER", "").strip()
+    if env:
+        return env
+    import dask  # noqa: PLC0415
+
+    addr = dask.config.get("scheduler-address", None)
+    return str(addr) if addr else None
+
+
+def _announce(client: Any, label: str) -> None:
+    """Warn (SchedulerNotice) where the cluster is and where its dashboard is, if it has one."""
+    import warnings  # noqa: PLC0415
+
+    link = None
+    try:
+        if "dashboard" in client.scheduler_info().get("services", {}):
+            link = client.dashboard_link
+    except Exception:  # noqa: BLE001 - a notice must never fail the run
+        link = None
+    warnings.warn(f"{label}: dashboard {link}" if link else
+                  f"{label}: no dashboard (install bokeh where the scheduler runs for one)",
+                  SchedulerNotice, stacklevel=3)
+
+
 @contextmanager
 def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
                   settings: WorkerSettings | None = None,
@@ -329,13 +363,15 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
         return
     settings = settings if settings is not None else WorkerSettings()
     settings.apply()
-    spec = default if scheduler is None else scheduler
+    spec = scheduler if scheduler is not None else (scheduler_from_env() or default)
     ncpu = os.cpu_count() or 1
     if _is_client(spec):
         spec.register_plugin(_plugin(settings, die_with_client=getattr(spec, "_grandata_own", False)),
                              name="grandata-settings")
         sch = Scheduler("distributed", _cluster_threads(spec), settings, client=spec,
                         label=f"dask.distributed at {spec.scheduler.address}")
+        if not getattr(spec, "_grandata_own", False):  # grandata's LocalCluster: below
+            _announce(spec, sch.label)
         with dask.config.set(sch.dask_config()):
             yield sch
         return
@@ -362,14 +398,18 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
         # the workers' statistical profiler samples the task threads every 10 ms; with the
         # numba kernels holding the GIL it made each chunk of the measures ~1.3x slower
         # (measured: 0.21 vs 0.30 s per chunk): off, for the cluster grandata starts
+        import importlib.util  # noqa: PLC0415
+
+        board = ":0" if importlib.util.find_spec("bokeh") is not None else None  # a free port
         with dask.config.set({"distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
+                                   dashboard_address=board, silence_logs=40)
         client = Client(cluster, set_as_default=False)
         client._grandata_own = True  # its workers die with this process (die_with_parent)
         try:
             with use_scheduler(client, settings=settings) as sch:
                 sch.label = f"dask.distributed LocalCluster ({n} worker processes)"
+                _announce(client, sch.label)
                 yield sch
         finally:
             client.close()

@@ -164,3 +164,33 @@ def test_no_progress_bar_in_a_pipe(tmp_path: Path) -> None:
     run = write_tiny_run(tmp_path / "tiny.nc")
     res = _cli("export", run, "--to", "extxyz", "-o", tmp_path / "a.xyz")
     assert res.returncode == 0 and res.stderr == "", res.stderr
+
+
+def test_the_environment_names_the_scheduler_and_its_dashboard_is_said(tmp_path: Path) -> None:
+    """GRANDATA_SCHEDULER and dask's own DASK_SCHEDULER_ADDRESS choose where the work runs
+    when --scheduler is not given; a cluster is announced with its dashboard (a note)."""
+    import os
+
+    from distributed import LocalCluster
+    from _io_helpers import write_tiny_run
+
+    run = write_tiny_run(tmp_path / "tiny.nc")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("GRANDATA_SCHEDULER", "DASK_SCHEDULER_ADDRESS")}
+    res = subprocess.run(GRANDATA + ["measures", str(run), "-o", str(tmp_path / "a.nc"),
+                                     "--only", "v_x", "--workers", "1"],
+                         capture_output=True, text=True, env={**env, "GRANDATA_SCHEDULER": "local"})
+    assert res.returncode == 0, res.stderr
+    assert "note: dask.distributed LocalCluster (1 worker processes): " in res.stderr
+    assert "dashboard http" in res.stderr or "no dashboard" in res.stderr
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
+                      host="127.0.0.1", scheduler_port=0, dashboard_address=":0") as cluster:
+        res = subprocess.run(GRANDATA + ["measures", str(run), "-o", str(tmp_path / "b.nc"),
+                                         "--only", "v_x"], capture_output=True, text=True,
+                             env={**env, "DASK_SCHEDULER_ADDRESS": cluster.scheduler_address})
+    assert res.returncode == 0, res.stderr
+    assert f"note: dask.distributed at {cluster.scheduler_address}: " in res.stderr
+    quiet = subprocess.run(GRANDATA + ["measures", str(run), "-o", str(tmp_path / "c.nc"),
+                                       "--only", "v_x", "-q"], capture_output=True, text=True,
+                           env={**env, "GRANDATA_SCHEDULER": "synchronous"})
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr

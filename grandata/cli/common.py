@@ -56,11 +56,14 @@ def add_scheduler(parser: argparse.ArgumentParser, *, default: str | None, what:
     ``what`` says what runs on the workers (e.g. "the time chunks of the measures");
     ``default=None`` leaves the choice to the library (``default_help`` says what it is).
     """
+    # the default is the library's (None), so that GRANDATA_SCHEDULER and dask's
+    # DASK_SCHEDULER_ADDRESS apply when the flag is not given (grandata.scheduler)
     parser.add_argument(
-        "--scheduler", default=default, metavar="SCHEDULER",
+        "--scheduler", default=None, metavar="SCHEDULER",
         help=f"where {what} run: threads, synchronous, processes, local (a dask.distributed "
              f"LocalCluster started here) or tcp://HOST:PORT (a dask scheduler started "
-             f"elsewhere, e.g. by dask-jobqueue); default {default_help or default}")
+             f"elsewhere, e.g. by dask-jobqueue); default $GRANDATA_SCHEDULER, else "
+             f"$DASK_SCHEDULER_ADDRESS, else {default_help or default}")
     parser.add_argument(
         "--workers", type=int, metavar="N",
         help="threads (threads) or processes (processes, local); default one per core; a "
