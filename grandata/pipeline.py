@@ -253,9 +253,33 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
                     settings=settings)
 
 
+#: outputs per offline slip of the shipped scenes, measured (README "What is measured"):
+#: demo 18 slips in 50,000 outputs; paper 15.5 per 1e4 outputs (benchmarks/results)
+OUTPUTS_PER_SLIP: dict[str, int] = {"demo": 2800, "paper": 650}
+#: slips below which the slip-based results (r_tp, advance notice, ...) say little
+MIN_SLIPS = 3
+
+
+def _check_length(p: Plan, frames: int | None) -> None:
+    """Warn before simulating when the run is too short for the slips the analysis needs."""
+    import warnings  # noqa: PLC0415
+
+    name = p.config.scene.name
+    n = int(frames or p.config.scene.protocol.frames)
+    per = OUTPUTS_PER_SLIP.get(name)
+    if per is None or p.events is None or n >= MIN_SLIPS * per:
+        return
+    warnings.warn(f"{n} outputs of the {name} scene: it slips about once per {per} outputs, "
+                  f"so expect {n / per:.1f} offline slip(s) -- too few for the slip-based "
+                  f"results (r_tp, advance notice, r_a, figs. 3-6, 9, 12, 13); record at least "
+                  f"{MIN_SLIPS * per} frames (--frames) for {MIN_SLIPS}", UserWarning,
+                  stacklevel=4)
+
+
 def _run(p: Plan, out: Path, *, force: bool, quiet: bool, frames: int | None, sch: Any,
          settings: Any) -> list[StageResult]:
     results: list[StageResult] = []
+    _check_length(p, frames)
 
     sim_params = dict(p.simulation)
     if frames is not None:
@@ -296,6 +320,15 @@ def _run(p: Plan, out: Path, *, force: bool, quiet: bool, frames: int | None, sc
         _stage("events", ev_path, fp_ev,
                lambda: _events(p, last, ev_path, fp_ev), results, quiet, force)
         last, fp_last = ev_path, fp_ev
+        import xarray as _xr
+
+        with _xr.open_dataset(ev_path, decode_times=False) as _e:
+            if "v_x" in _e and _e.sizes.get("event_slip", 0) == 0:
+                import warnings  # noqa: PLC0415
+
+                warnings.warn(f"no offline slip in the {_e.sizes['time']} outputs of this run: "
+                              f"the slip-based results are empty (see the README, 'How long "
+                              f"a run must be')", UserWarning, stacklevel=3)
 
     if p.report is not None:
         t0 = time.perf_counter()

@@ -194,3 +194,20 @@ def test_the_environment_names_the_scheduler_and_its_dashboard_is_said(tmp_path:
                                        "--only", "v_x", "-q"], capture_output=True, text=True,
                            env={**env, "GRANDATA_SCHEDULER": "synchronous"})
     assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+
+
+def test_a_run_too_short_for_its_analysis_is_said(short_demo: Path) -> None:
+    """`demo --frames 3000` records no offline slip: the pipeline says so before simulating
+    (the scene's measured outputs per slip) and after the events (none found)."""
+    import warnings
+
+    from grandata import pipeline
+    from conftest import DEMO_SCENE
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        pipeline.run(DEMO_SCENE, short_demo, quiet=True, frames=3000)  # every stage reused
+    said = [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
+    assert any("3000 outputs of the demo scene" in m and "expect 1.1 offline slip" in m
+               and "--frames" in m for m in said), said
+    assert any(m.startswith("no offline slip in the 3000 outputs") for m in said), said
