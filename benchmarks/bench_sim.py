@@ -18,7 +18,7 @@ memory    peak RSS of ``simulate`` for 2,000 and 20,000 frames (subprocesses)
 resume    SIGKILL mid-way, validate the parts, --resume, compare bit for bit
 demo      ``grandata simulate grandata/scenes/demo.toml`` from an empty cache and from a
           warm one; slip count by the offline rule; the wall-x figure
-pressure  the two readings of the paper's p (DESIGN.md's open question), demo size
+pressure  the two readings of the paper's p (the paper's open question), demo size
 """
 from __future__ import annotations
 
@@ -429,7 +429,7 @@ def bench_demo(work: Path) -> dict:
 
 # ---------------------------------------------------------------------------- pressure
 def bench_pressure(work: Path, quick: bool) -> dict:
-    """Both readings of p at DESIGN.md's measured scale (400 disks, width 20), same protocol.
+    """Both readings of p at the scale first measured (400 disks, width 20), same protocol.
 
     Counts the slips, the large ones (> 1 d), and the events triggered within 400 tau_c
     (2,000 frames) after a large slip ends: with stick-regime oscillations below v_l (the
@@ -595,8 +595,8 @@ def _md(res: dict) -> str:
               f"{d['slip_sizes_d']}. 99th percentile of |v_x| below v_l: {d['stick_vx_p99']:.1e}.",
               "", "![top wall x, slips marked](sim_demo_wall_x.png)", ""]
     if "pressure" in res:
-        L += ["## Pressure reading (DESIGN.md's open question)", "",
-              "400 disks, width 20 (DESIGN.md's measured scale), the demo's protocol (preload 0.2, "
+        L += ["## Pressure reading (the paper's open question)", "",
+              "400 disks, width 20 (the scale first measured), the demo's protocol (preload 0.2, "
               "3,000 tau_c transient), the two readings of p = 0.02:", "",
               "| reading | normal load p L | window (tau_c) | slips | slips > 1 d | events within "
               "400 tau_c after a large slip | 99th pct of \\|v_x\\| in stick |",

@@ -150,7 +150,7 @@ def test_linear_trend_is_the_fixed_typo():
 
 
 def test_textbook_update_without_symmetrization_blows_up_but_ours_does_not():
-    """The pitfall of DESIGN.md, reproduced: the bare C = R - A A' Q goes NaN at delta 0.6."""
+    """The pitfall of the textbook covariance update, reproduced: the bare C = R - A A' Q goes NaN at delta 0.6."""
     y = oscillating(4000, seed=6)
     G, F = paper_matrices("level", 2, 0.3)
     m0 = np.zeros(5)

@@ -115,8 +115,8 @@ def analyze(
         variance, the discount-path NME is far below 1 in the stick regime. A warning is
         raised when a key's count peaks at an end of its grid.
     Te_c
-        Baseline threshold per key: ``"scan"`` (default: each key's peak, as DESIGN.md
-        asks), ``"paper"`` (:data:`PAPER_TE_C`, discount path only; raises for the
+        Baseline threshold per key: ``"scan"`` (default: each key's peak, the
+        paper's rule), ``"paper"`` (:data:`PAPER_TE_C`, discount path only; raises for the
         statsmodels path) or a mapping key -> value (missing keys use the scan).
         Micro-slips use the ``v_x`` key of the same path, local changes the ``w2b0`` and
         ``f_plr`` keys of the same path, each at its ``Te_c``.

@@ -1,4 +1,4 @@
-"""Force-network measures of a run (paper, section II.B; DESIGN.md, "Measures").
+"""Force-network measures of a run (paper, section II.B; README, "Choices the paper leaves open").
 
 Lazy, dataset-level entry point:
 

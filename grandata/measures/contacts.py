@@ -1,6 +1,6 @@
 """Contact-based measures of the force network: f_bc and n_contacts.
 
-* ``f_bc(t)`` -- broken-contact force (DESIGN.md, "Measures"): the sum of ``fn(t)`` over
+* ``f_bc(t)`` -- broken-contact force (paper, sec. II.B): the sum of ``fn(t)`` over
   the edges of FN(t) that are absent from FN(t + 1). Like every measure of section II.B it
   lives on FN, i.e. on contacts between system particles (contacts with wall particles are
   not counted). A frame without system-system contacts breaks nothing: ``f_bc = 0`` (the
@@ -69,7 +69,7 @@ def broken_contact_force(
     fn_t: tuple[ArrayLike, ArrayLike, ArrayLike],
     fn_next: tuple[ArrayLike, ArrayLike, ArrayLike],
 ) -> float:
-    """Broken-contact force between two force networks (DESIGN.md, section II.B measures).
+    """Broken-contact force between two force networks (paper, section II.B).
 
     ``f_bc(t) = sum of w_t(e) over edges e of FN(t) not in FN(t + 1)``.
 
