@@ -107,3 +107,26 @@ def test_select_model_over_trends_prefers_the_true_trend():
     assert table.iloc[0]["trend"] == "linear"
     with pytest.raises(ValueError, match="unknown trend"):
         select_model(s.y, ModelSpec(trend="level", omega=s.omega), trends=("cubic",))
+
+
+def test_pooled_acf_is_the_hand_loop_of_lag_products() -> None:
+    """The plots' ACF (statsmodels' acf per stick window, weighted by its sum of squares)
+    against the plain loop it replaced: lag products within windows, pooled variance."""
+    from grandata.models.diagnostics import pooled_acf
+
+    rng = np.random.default_rng(3)
+    segs = [rng.standard_normal(n).cumsum() * 0.1 + rng.standard_normal(n)
+            for n in (300, 45, 7, 1, 120)]
+    segs.append(np.full(9, 2.5))  # a constant window: no variance, counts in n
+    lags = 40
+    num, den, n = np.zeros(lags + 1), 0.0, 0
+    for s in segs:
+        c = s - s.mean()
+        den += float(c @ c)
+        n += c.size
+        for k in range(min(lags, c.size - 1) + 1):
+            num[k] += float(c[: c.size - k] @ c[k:])
+    got, n_got = pooled_acf(segs, lags)
+    assert n_got == n
+    np.testing.assert_allclose(got, num / den, rtol=1e-12, atol=1e-14)
+    assert got[0] == pytest.approx(1.0)

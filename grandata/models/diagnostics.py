@@ -21,12 +21,13 @@ slip) and ``skip`` the start of the whole series.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 import xarray as xr
 
-__all__ = ["stick_windows", "ljung_box", "shapiro_wilk", "diagnostics", "plot_diagnostics"]
+__all__ = ["stick_windows", "ljung_box", "shapiro_wilk", "diagnostics", "plot_diagnostics",
+           "pooled_acf"]
 
 
 def _as_1d(x: Any, name: str) -> np.ndarray:
@@ -153,6 +154,28 @@ def diagnostics(nme: Any, stick: Any = None, *, lags: int = 20, burn_in: int = 0
     return out
 
 
+def pooled_acf(segs: Sequence[np.ndarray], lags: int) -> tuple[np.ndarray, int]:
+    """ACF pooled over segments: each segment's lag products (its own mean removed), summed
+    over segments and divided by their summed variance; statsmodels' ``acf`` per segment,
+    weighted by its sum of squares. Returns ``(acf[0..lags], samples)`` (``samples`` 0: no
+    variance at all, ``acf`` zeros)."""
+    from statsmodels.tsa.stattools import acf as sm_acf
+
+    num = np.zeros(lags + 1)
+    den = 0.0
+    n = 0
+    for s in segs:
+        s = np.asarray(s, dtype=np.float64)
+        c = s - s.mean()
+        d = float(c @ c)
+        n += s.size
+        den += d
+        if s.size >= 2 and d > 0:
+            m = min(lags, s.size - 1)
+            num[: m + 1] += sm_acf(s, nlags=m, fft=m > 20) * d
+    return (num / den, n) if den > 0 else (num, 0)
+
+
 def plot_diagnostics(nme: Any, stick: Any = None, *, lags: int = 40, burn_in: int = 0, skip: int = 0,
                      title: str | None = None, max_points: int = 5000):
     """Q-Q plot (against the standard normal) and ACF of the stick-window NME.
@@ -183,17 +206,8 @@ def plot_diagnostics(nme: Any, stick: Any = None, *, lags: int = 40, burn_in: in
     ax1.set_xlabel("standard normal quantile")
     ax1.set_ylabel("standardized NME quantile")
     ax1.set_title(f"Q-Q (std(NME) = {pool.std():.3g})" if pool.size else "Q-Q (no data)")
-    num = np.zeros(lags + 1)
-    den = 0.0
-    n = 0
-    for s in segs:
-        c = s - s.mean()
-        den += float(c @ c)
-        n += c.size
-        for k in range(min(lags, c.size - 1) + 1):
-            num[k] += float(c[: c.size - k] @ c[k:])
-    if den > 0:
-        acf = num / den
+    acf, n = pooled_acf(segs, lags)
+    if n:
         ax2.vlines(np.arange(lags + 1), 0, acf)
         ax2.axhline(0, color="k", lw=0.5)
         band = 1.96 / np.sqrt(n)
