@@ -211,3 +211,29 @@ def test_a_run_too_short_for_its_analysis_is_said(short_demo: Path) -> None:
     assert any("3000 outputs of the demo scene" in m and "expect 1.1 offline slip" in m
                and "--frames" in m for m in said), said
     assert any(m.startswith("no offline slip in the 3000 outputs") for m in said), said
+
+
+def test_a_sweep_shows_what_its_running_points_do(tmp_path: Path) -> None:
+    """The sweep's bar shows progress inside a point, read from the point's folder: the
+    frames its run has recorded so far, then the stage under way."""
+    from _io_helpers import ATTRS, MASS, RADIUS, ROLE, tiny_frames
+    from grandata.io import RunWriter
+    from grandata.sweep.run import point_status
+
+    pt = tmp_path / "p=1"
+    pt.mkdir()
+    assert point_status(pt) is None  # not started
+    (pt / "scene.toml").write_text("")
+    assert point_status(pt) == "simulate: preparing"
+    w = RunWriter(pt / "run.nc", radius=RADIUS, mass=MASS, role=ROLE, attrs=ATTRS,
+                  max_contacts=8, optional=("vx", "vy", "omega", "ft"), chunk_frames=3)
+    for f in tiny_frames(7)[:6]:
+        w.append(**f)  # two chunks of 3 written, none buffered
+    assert point_status(pt) == "simulate: 6 frames"
+    w.append(**tiny_frames(7)[6])
+    w.close()
+    assert point_status(pt) == "measures"
+    (pt / "measures.nc").write_bytes(b"")
+    assert point_status(pt) == "models"
+    (pt / "summary.json").write_text("{}")
+    assert point_status(pt) is None  # done

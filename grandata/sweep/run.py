@@ -86,6 +86,43 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def point_status(folder: str | os.PathLike) -> str | None:
+    """What a running point is doing, read from its folder (the sweep's bar shows it):
+    ``"simulate: N frames"`` while its run is recorded (the completed chunks), then the
+    stage whose output is missing; None for a point not started or done."""
+    folder = Path(folder)
+    if (folder / "summary.json").exists() or not (folder / "scene.toml").exists():
+        return None
+    if not (folder / "run.nc").exists():
+        parts = sorted((folder / "run.nc.parts").glob("part-*.nc"))
+        if not parts:
+            return "simulate: preparing"
+        try:
+            import netCDF4  # noqa: PLC0415
+
+            frames = 0
+            for part in parts:
+                with netCDF4.Dataset(part) as nc:
+                    frames += len(nc.dimensions["time"])
+        except (OSError, KeyError):  # a part being renamed into place
+            return f"simulate: {len(parts)} chunks"
+        return f"simulate: {frames:,} frames"
+    for stage, name in (("measures", "measures.nc"), ("models", "nme.nc"),
+                        ("events", "events.nc")):
+        if not (folder / name).exists():
+            return stage
+    return "summary"
+
+
+def _watch(bar: Any, tasks: Sequence[PointTask], stop: Any, every: float = 2.0) -> None:
+    """Show, on the sweep's bar, what the running points are doing, until ``stop``."""
+    while not stop.wait(every):
+        running = [(t.name, st) for t in tasks if (st := point_status(t.folder))]
+        if running:
+            text = "; ".join(f"{n}: {st}" for n, st in running[:3])
+            bar.set_description_str(f"{bar.desc.split(' [')[0]} [{text}]", refresh=True)
+
+
 def run_point(task: PointTask) -> dict[str, Any]:
     """Simulate and analyse one point, or read it back if it is done (a sweep's task).
 
@@ -201,9 +238,20 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
     from grandata.scheduler import WorkerSettings  # noqa: PLC0415
 
     settings = WorkerSettings() if chunk_cache_mb is None else WorkerSettings(chunk_cache_mb)
+    import threading  # noqa: PLC0415
+
+    stop = threading.Event()
+    watcher = threading.Thread(target=_watch, args=(bar, tasks, stop), daemon=True)
     with bar, use_scheduler(scheduler, workers, default="local", settings=settings) as sch:
         where = sch.describe()
-        summaries = sch.map(run_point, tasks, on_done=on_done)
+        if progress and not bar.disable:  # progress inside the points, from their folders
+            watcher.start()
+        try:
+            summaries = sch.map(run_point, tasks, on_done=on_done)
+        finally:
+            stop.set()
+            if watcher.is_alive():
+                watcher.join()
     seconds = time.perf_counter() - t0
     vary_text = "; ".join(f"{a.path} = {list(a.values)}" for a in axes)
     ds = sweep_dataset(axes, points, summaries, base, attrs={
