@@ -130,3 +130,24 @@ def test_pooled_acf_is_the_hand_loop_of_lag_products() -> None:
     assert n_got == n
     np.testing.assert_allclose(got, num / den, rtol=1e-12, atol=1e-14)
     assert got[0] == pytest.approx(1.0)
+
+
+def test_one_spectrum_kernel_gives_both_spectra_bit_for_bit() -> None:
+    """stick_spectrum (mean over segments) and dominant_frequency's robust spectrum (median)
+    share grandata.regime.windows.segment_power; both equal the plain formula exactly."""
+    from grandata.regime.windows import segment_power, stick_spectrum
+
+    rng = np.random.default_rng(5)
+    y = np.sin(0.3 * np.arange(4096)) + 0.2 * rng.standard_normal(4096)
+    X = y[:4 * 512].reshape(4, 512)
+    t = np.arange(512.0) - 255.5
+    lin = X - X.mean(axis=1, keepdims=True)
+    lin = lin - ((lin @ t) / (t @ t))[:, None] * t[None, :]
+    want_lin = np.abs(np.fft.rfft(lin * np.hanning(512), axis=1)) ** 2
+    want_mean = np.abs(np.fft.rfft((X - X.mean(axis=1, keepdims=True)) * np.hanning(512),
+                                   axis=1)) ** 2
+    np.testing.assert_array_equal(segment_power(X, "mean"), want_mean)
+    np.testing.assert_allclose(segment_power(X, "linear"), want_lin, rtol=1e-12, atol=1e-12)
+    _, p, n = stick_spectrum(y, np.array([[0, 4 * 512]]), segment=512, detrend="mean")
+    assert n == 4
+    np.testing.assert_array_equal(p, want_mean.mean(axis=0))

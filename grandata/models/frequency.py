@@ -239,10 +239,9 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
         prom, qf = _sharpness(p, k, 1.0)
     else:
         ns = L // seg
-        X = w[: ns * seg].reshape(ns, seg)
-        X = X - X.mean(axis=1, keepdims=True)
-        P = np.abs(np.fft.rfft(X * np.hanning(seg), axis=1)) ** 2
-        pm = np.median(P, axis=0)
+        from grandata.regime.windows import segment_power  # noqa: PLC0415
+
+        pm = np.median(segment_power(w[: ns * seg].reshape(ns, seg), "mean"), axis=0)
         ks = first_bin(seg)
         # the largest local maximum at or above the first searched bin, compared with its
         # true neighbours (a bin on the bound with more power just below it is no peak)

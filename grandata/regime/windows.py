@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["stick_windows", "stick_mask", "stick_spectrum", "stick_frequency", "stick_quantile",
-           "StickFrequency", "DEFAULT_BANDS"]
+           "StickFrequency", "DEFAULT_BANDS", "segment_power"]
 
 #: frequency bands (rad/output) of :func:`stick_frequency`'s power shares; 0.15-0.35
 #: holds the paper's v_x frequency (0.2476), 0.35-0.8 its f_plr and W2B0 frequencies (0.54)
@@ -135,15 +135,24 @@ def stick_spectrum(y: Any, windows: np.ndarray, *, segment: int = 512,
         bad = int(np.argwhere(~np.isfinite(X))[0, 0])
         raise ValueError(f"stick_spectrum: non-finite value in the segment "
                          f"[{segs[bad][0]}, {segs[bad][1]})")
-    t = np.arange(segment, dtype=np.float64)
+    return omega, segment_power(X, detrend).mean(axis=0), len(segs)
+
+
+def segment_power(X: np.ndarray, detrend: str = "mean") -> np.ndarray:
+    """Periodogram of each row of ``X`` (segments of equal length): its mean (``"mean"``)
+    or least-squares line (``"linear"``) removed, a Hann taper, ``|rfft|^2``. The one
+    spectrum kernel of grandata: averaged by :func:`stick_spectrum`, its median over
+    segments is the robust spectrum of :func:`grandata.models.dominant_frequency`."""
+    X = np.asarray(X, dtype=np.float64)
+    segment = X.shape[1]
     if detrend == "linear":
-        tc = t - t.mean()
+        tc = np.arange(segment, dtype=np.float64)
+        tc = tc - tc.mean()
         slope = (X - X.mean(axis=1, keepdims=True)) @ tc / (tc @ tc)
         X = X - X.mean(axis=1, keepdims=True) - slope[:, None] * tc[None, :]
     else:
         X = X - X.mean(axis=1, keepdims=True)
-    P = np.abs(np.fft.rfft(X * np.hanning(segment), axis=1)) ** 2
-    return omega, P.mean(axis=0), len(segs)
+    return np.abs(np.fft.rfft(X * np.hanning(segment), axis=1)) ** 2
 
 
 @dataclass(frozen=True)
