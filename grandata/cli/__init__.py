@@ -11,7 +11,10 @@ every verb (``-o``, ``--force``, ``-q``, ``--version``, one success line on stdo
 :mod:`grandata.cli.common`). The CLI is the top layer
 of the architecture (``pyproject.toml``, ``[tool.importlinter]``): nothing in the library
 imports it. This file only finds the verb and imports its module, so that ``grandata
---help`` and ``grandata validate`` start fast and never import the engine.
+--help`` and ``grandata validate`` start fast and never import the engine. The global
+options (``-q``, ``-v``, ``--log-level``, ``--debug``) may come before the verb
+(``grandata -q demo``); :func:`build_parser` is a verb's whole parser (also used by
+``grandata completion``).
 """
 from __future__ import annotations
 
