@@ -215,7 +215,9 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                   dt: float | None = None, types: Mapping[int, int] | None = None,
                   contact_columns: Mapping[str, str] | None = None,
                   clip_attractive: bool = False, chunk_frames: int = 100,
-                  max_contacts: int | None = None, progress: bool = False) -> Path:
+                  max_contacts: int | None = None, progress: bool = False,
+                  units: str | None = None, lammps_input: str | os.PathLike | None = None,
+                  bottom_wall: str | None = None, top_wall: str | None = None) -> Path:
     """Convert a LAMMPS atoms dump + contacts dump into a raw grandata run.
 
     Parameters
@@ -251,6 +253,17 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
         Contact slots per frame (default ``3 N``).
     progress
         Show a progress bar.
+    units
+        The run's LAMMPS unit system (``lj``, ``si``, ``real``, ...); default: the input
+        script's ``units``, else the scene's (the paper's units), else LAMMPS' own default
+        ``lj`` -- and the file says which it was (:mod:`grandata.io.lammps_input`).
+    lammps_input
+        The LAMMPS input script of the run: its ``units``, ``timestep`` (when no ``dt``)
+        and ``group`` commands are read.
+    bottom_wall, top_wall
+        Atom ids of the walls (``"1,5,8-12"``, ``"@FILE"``, ``"group:NAME"``:
+        :func:`grandata.io.lammps_input.parse_ids`); they take role 1 / 2 whatever their
+        type.
 
     Returns
     -------
@@ -277,16 +290,20 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
         width_scene = scene.geometry.width
     if attrs:
         meta.update(dict(attrs))
+    from grandata.io import lammps_input as _lin  # noqa: PLC0415
+
+    lin, dt = _lin.resolve_units(meta, units=units, lammps_input=lammps_input,
+                                 has_scene=scene is not None, attrs=attrs, dt=dt)
     if dt is None:
-        dt = meta.get("dt")
-    if dt is None:
-        raise ValueError("dt: the time step is needed (give dt=, a scene, or attrs['dt'])")
+        raise ValueError("dt: the time step is needed: give --dt, a scene with it (--scene) "
+                         "or --attr dt=VALUE")
     dt = float(dt)
     meta["dt"] = dt
     spring = spring_x0 is not None
     if spring and "v_spring" not in meta:
         raise ValueError("v_spring: needed for spring_x(t) = spring_x0 + v_spring t; give a "
-                         "scene or attrs['v_spring'] (or no --spring-x0: no spring)")
+                         "scene with it (--scene) or --attr v_spring=VALUE (or no "
+                         "--spring-x0: no spring)")
     v_spring = float(meta["v_spring"]) if spring else 0.0
     tmap = dict(DEFAULT_TYPES if types is None else types)
 
@@ -330,6 +347,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     raise DumpError(f"{atoms}: atom type(s) {unknown} have no role in types="
                                     f"{tmap}")
                 role = np.array([tmap[t] for t in atype], dtype=np.int8)
+                _lin.apply_walls(role, ids, atype, bottom_wall, top_wall, lin, meta, atoms)
                 has_wall = bool(np.any(role == 2))
                 if has_wall:
                     for need in ("vx", "vy"):
@@ -346,7 +364,14 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     radius = 0.5 * cols["diameter"]
                 else:
                     raise DumpError(f"{atoms}: column 'radius' (or 'diameter') missing")
-                mass = cols["mass"].copy() if "mass" in cols else (radius / radius.min()) ** 2
+                if "mass" in cols:
+                    mass = cols["mass"].copy()
+                    meta["grandata_mass_source"] = "the mass column of the atoms dump"
+                else:
+                    mass = (radius / radius.min()) ** 2
+                    meta["grandata_mass_source"] = (
+                        "assumed (no mass column in the atoms dump): disks of uniform areal "
+                        "density, m = (r / r_small)^2; dump 'mass' to use LAMMPS' masses")
                 optional = ["vx", "vy"] if "vx" in cols and "vy" in cols else []
                 if "omegaz" in cols:
                     optional.append("omega")
@@ -412,8 +437,8 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     raise DumpError(
                         f"{contacts}: step {cf.step}: negative normal force {fn[k]:.4g} between "
                         f"atoms {ci_raw[k]} and {cj_raw[k]} (an attractive damping force: the "
-                        f"run did not use limit_damping). Pass clip_attractive=True "
-                        f"(--clip-attractive) to store max(fn, 0)")
+                        f"run did not use limit_damping): rerun LAMMPS with limit_damping, or "
+                        f"ingest with --clip-attractive to store max(fn, 0)")
                 fn = np.maximum(fn, 0.0)
             ft = cf.columns[cmap["ft"]].copy() if "ft" in cmap else None
             if ft is not None:

@@ -209,8 +209,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     if scene.store.frames != "all" and live is None:
         raise ValueError(f"scene {scene.name!r}: [store] frames = {scene.store.frames!r} keeps only "
                          f"some frames, which needs the live analysis (the measures of the frames "
-                         f"not kept are computed while they exist): pass live="
-                         f"grandata.live.live_config(scene), or --live on the command line")
+                         f"not kept are computed while they exist): add --live")
     ranks = world()
     if overwrite and not resume and any(p.exists() for p in (out, parts_dir(out),
                                                               checkpoint_dir(out))):
