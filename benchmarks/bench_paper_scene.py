@@ -198,13 +198,18 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
     mpath = work / "measures.nc"
     state_path = work / "state.json"
     state = json.loads(state_path.read_text()) if state_path.exists() else {}
-    if not mpath.exists() and LIVE:
-        # the measures are computed live, in the recorder's writer process, beside LAMMPS;
+    if LIVE and not mpath.exists():
         # the raw run keeps 20 frames (for the overlap), not ~160 KB x every output
+        scene = scene.replace(store={"frames": "every", "every": max(1, scene.protocol.frames // 20)})
+    if "scene" not in state and not mpath.exists():
+        # the scene that runs, recorded before it runs: a row's metadata comes from it,
+        # never from today's base scene (issue 22: two rows recorded another scene)
+        state["scene"] = scene.to_dict()
+        state_path.write_text(json.dumps(state, indent=1, default=str))
+    if not mpath.exists() and LIVE:
+        # the measures are computed live, in the recorder's writer process, beside LAMMPS
         from grandata.live import LiveConfig, live_paths
 
-        n_out = scene.protocol.frames
-        scene = scene.replace(store={"frames": "every", "every": max(1, n_out // 20)})
         cfg = LiveConfig(measures=["v_x", "v_y", "wall_x", "f_plr", "w2b0"], models={},
                          store=scene.store, echo=False)
         timings = {}
@@ -247,13 +252,17 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
             elif p.exists():
                 p.unlink()
     tm = state.get("timings", {})
-    frames_done = scene.protocol.frames
+    if "scene" not in state:
+        raise RuntimeError(f"{state_path}: no record of the scene that ran (measured before the "
+                           f"scene was recorded); re-run the reading")
+    ran = load_scene(state["scene"])
+    frames_done = ran.protocol.frames
     meta = {
         "reading": name, "description": desc, "overrides": over,
-        "output_every": scene.protocol.output_every, "dt": scene.protocol.dt,
-        "wall_mass": scene.geometry.wall_mass, "width": scene.geometry.width,
-        "force_per_length": scene.force_per_length, "k_n": scene.material.k_n,
-        "gamma_t_ratio": scene.material.gamma_t_ratio,
+        "output_every": ran.protocol.output_every, "dt": ran.protocol.dt,
+        "wall_mass": ran.geometry.wall_mass, "width": ran.geometry.width,
+        "force_per_length": ran.force_per_length, "k_n": ran.material.k_n,
+        "gamma_t_ratio": ran.material.gamma_t_ratio, "scene": state["scene"],
         "mean_overlap": state.get("mean_overlap", math.nan),
         "median_overlap": state.get("median_overlap", math.nan),
         "mean_fn": state.get("mean_fn", math.nan),

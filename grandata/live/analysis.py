@@ -251,7 +251,7 @@ class LiveAnalysis:
         spec = self.specs[name]
         window = np.full(self.n_frames, np.nan)
         window[: self.calibration] = self.values[name][: self.calibration]
-        rs = resolve(window, spec)
+        rs = resolve(window, spec, stick=self._stick_windows(spec))
         self.resolved[name] = rs
         self.filters[name] = StreamingFilter(rs)
         T = self.thresholds_given[name]
@@ -261,6 +261,17 @@ class LiveAnalysis:
             T = float(scan_thresholds(e, m=self.m, burn_in=min(self.burn_in, max(0, e.size - 1))).Te_c)
         self.thresholds[name] = float(T)
         self.detectors[name] = StreamingDetector(T_e=float(T), m=self.m, burn_in=self.burn_in)
+
+    def _stick_windows(self, spec: Any) -> np.ndarray | None:
+        """Stick windows of the calibration window (between v_x's offline slips) for a spec
+        with ``omega="stick-line"``; None otherwise (or without v_x)."""
+        if getattr(as_spec(spec), "omega", None) != "stick-line" or "v_x" not in self.values:
+            return None
+        from grandata.regime import offline_slips, stick_windows  # noqa: PLC0415
+
+        vx = np.asarray(self.values["v_x"][: self.calibration], dtype=float)
+        vx = np.where(np.isfinite(vx), vx, 0.0)
+        return stick_windows(offline_slips(vx), vx.size)
 
     # ------------------------------------------------------------------ results
     def resolved_specs(self) -> dict[str, ModelSpec]:

@@ -27,7 +27,7 @@ from grandata.regime import StickWindows
 
 from grandata import naming
 
-from .dlm import as_spec, check_samples, run
+from .dlm import as_spec, check_samples, resolve, run
 from .results import ModelResults
 from .spec import ModelSpec, ResolvedSpec, preset
 from .uc import DEFAULT_MAX_FIT_SAMPLES, run_uc
@@ -94,6 +94,22 @@ def _stick_windows(measures: xr.Dataset, stick: Any) -> StickWindows | None:
     return stored if stored is not None else _stick_from_v_x(measures, {})
 
 
+def _wants_stick(spec: Any) -> bool:
+    """Whether a spec (or its mapping) asks for ``omega="stick-line"``."""
+    om = spec.get("omega") if isinstance(spec, Mapping) else getattr(spec, "omega", None)
+    return isinstance(om, str) and om == "stick-line"
+
+
+def stick_line_ready(da: xr.DataArray, spec: Any, stick: StickWindows | None) -> Any:
+    """``spec`` resolved on ``da`` with the run's stick windows if it asks for
+    ``omega="stick-line"`` (both paths then use that omega), else ``spec`` unchanged."""
+    s = as_spec(spec)
+    if isinstance(s, ResolvedSpec) or not _wants_stick(s):
+        return s
+    return resolve(np.asarray(da.values, dtype=float), s,
+                   stick=None if stick is None else stick.windows)
+
+
 def default_specs(ds: xr.Dataset) -> dict[str, ModelSpec]:
     """The paper's models for the measures present: v_x, f_plr, w2b0 (presets)."""
     return {m: preset(m) for m in naming.PAPER_MEASURES if m in ds}
@@ -155,12 +171,13 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
     out = measures.copy()
     need_uc = any("uc" in ps for ps in per.values())
     mask = None
-    if need_uc or stick is not None:
+    sw = None
+    if need_uc or stick is not None or any(_wants_stick(v) for v in specs.values()):
         if stick is not None and not isinstance(stick, StickWindows):
             m = np.asarray(stick.values if isinstance(stick, xr.DataArray) else stick)
             if m.dtype != bool:
                 raise TypeError(f"stick must be a boolean mask, got dtype {m.dtype}")
-        sw = _stick_windows(measures, stick) if need_uc or stick is not None else None
+        sw = _stick_windows(measures, stick)
         if sw is not None:
             mask = sw.mask
             out = sw.add_to(out)
@@ -169,6 +186,7 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
         da = _checked_measure(measures, name, measures.encoding.get("source"))
         mpaths = per[name]
         spec = as_spec({k: v for k, v in raw.items() if k != "paths"} if isinstance(raw, Mapping) else raw)
+        spec = stick_line_ready(da, spec, sw)
         for path in (p for p in _PATHS if p in mpaths):
             variables, done = fit_path(da, spec, path, mask, name=name,
                                        uc_max_fit_samples=uc_max_fit_samples)
@@ -232,7 +250,9 @@ def fit_path(da: xr.DataArray, spec: Any, path: str, mask: np.ndarray | None, *,
     if path == "dlm":
         res = ModelResults.from_path("dlm", name, run(da, spec, name=name))
     elif path == "uc":
-        res = ModelResults.from_path("uc", name, run_uc(da, base, mask, name=name,
+        # a stick-line omega was resolved with the run's stick windows: the UC path uses it
+        uc_spec = spec if isinstance(spec, ResolvedSpec) and _wants_stick(base) else base
+        res = ModelResults.from_path("uc", name, run_uc(da, uc_spec, mask, name=name,
                                                         max_fit_samples=uc_max_fit_samples))
     else:
         raise ValueError(f"unknown model path {path!r}; known: {_PATHS}")
@@ -332,7 +352,7 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
         per = {m: tuple(paths) for m in specs}
     per = {m: per.get(m, _PATHS) for m in specs}
     stick = None
-    if any("uc" in p for p in per.values()):
+    if any("uc" in p for p in per.values()) or any(_wants_stick(v) for v in specs.values()):
         stick = _stick_from_v_x(ds, dict(rule or {}))
         if stick is None:  # as run_dataset: the windows stored in the input, if any
             stick = StickWindows.from_dataset(ds)
@@ -344,7 +364,9 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     jobs = [(m, p) for m in specs for p in _PATHS if p in per[m]]
     series = {m: _checked_measure(ds, m, src) for m in dict.fromkeys(m for m, _ in jobs)}
     mask = stick.mask if stick is not None else None
-    tasks = [(series[m], specs[m], p, mask if p == "uc" else None, m, uc_max_fit_samples,
+    # omega = "stick-line" resolved once per measure, with the run's stick windows
+    ready = {m: stick_line_ready(series[m], specs[m], stick) for m in series}
+    tasks = [(series[m], ready[m], p, mask if p == "uc" else None, m, uc_max_fit_samples,
               str(src)) for m, p in jobs]
     out = ds.copy()
     if stick is not None:

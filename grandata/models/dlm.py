@@ -133,19 +133,24 @@ def stick_error_variance(y: np.ndarray, spec: ModelSpec, burn_in: int = 100) -> 
     return float(np.median(u) / 0.454936423119572)
 
 
-def resolve_input(x: np.ndarray, spec: ModelSpec) -> ResolvedSpec:
+def resolve_input(x: np.ndarray, spec: ModelSpec, stick: np.ndarray | None = None) -> ResolvedSpec:
     """Resolve a spec on the series as the filter sees it (``x``, after the transform).
 
-    :meth:`ModelSpec.resolve`, with the pilot run that ``prior="stick"`` needs.
+    :meth:`ModelSpec.resolve`, with the pilot run that ``prior="stick"`` needs; ``stick``
+    the run's stick windows (``omega="stick-line"``).
     """
     if spec.prior == "stick":
-        pilot = spec.replace(prior="scale-free").resolve(x)
-        return spec.resolve(x, stick_scale=stick_error_variance(x, spec.replace(omega=pilot.omega)))
-    return spec.resolve(x)
+        pilot = spec.replace(prior="scale-free").resolve(x, stick=stick)
+        return spec.resolve(x, stick_scale=stick_error_variance(x, spec.replace(omega=pilot.omega)),
+                            stick=stick)
+    return spec.resolve(x, stick=stick)
 
 
-def resolve(y: Any, spec: ModelSpec | str | Mapping[str, Any]) -> ResolvedSpec:
-    """Resolve ``omega="auto"`` and a scale-free prior on a series (after its transform).
+def resolve(y: Any, spec: ModelSpec | str | Mapping[str, Any],
+            stick: np.ndarray | None = None) -> ResolvedSpec:
+    """Resolve ``omega="auto"`` / ``"stick-line"`` and a scale-free prior on a series (after
+    its transform); ``stick``: the run's half-open stick windows, ``(k, 2)``, which
+    ``omega="stick-line"`` needs for any measure but v_x.
 
     The result can start a :class:`~grandata.models.StreamingFilter` that reproduces
     :func:`run` on the same series.
@@ -155,7 +160,7 @@ def resolve(y: Any, spec: ModelSpec | str | Mapping[str, Any]) -> ResolvedSpec:
         return s
     arr, _ = as_series(y)
     x, _ = model_input(arr, s)
-    return resolve_input(x, s)
+    return resolve_input(x, s, stick)
 
 
 def filter_options(rs: ResolvedSpec) -> dict[str, Any]:

@@ -11,9 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DominantFrequency", "dominant_frequency", "auto_segment"]
+__all__ = ["DominantFrequency", "dominant_frequency", "auto_segment", "stick_line_frequency",
+           "estimate_omega", "STICK_LINE_SEGMENTS", "OMEGA_ESTIMATORS"]
 
-
+#: the data-derived omegas of a model spec: the literal FFT estimate and the stick line
+OMEGA_ESTIMATORS: tuple[str, ...] = ("auto", "stick-line")
+#: segment lengths tried by :func:`stick_line_frequency`, longest first
+STICK_LINE_SEGMENTS: tuple[int, ...] = (512, 256, 128)
 
 
 def calibration_length(n: int, fraction: float = 0.1, min_samples: int = 64) -> int:
@@ -275,3 +279,112 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
                       f"regime oscillates at a known frequency.", stacklevel=2)
         method += "; at the period cap (spectrum red, no oscillation resolved)"
     return DominantFrequency(omega, res, 2 * math.pi / omega, L, method, bound, at_bound, prom, qf)
+
+
+def stick_line_frequency(y: np.ndarray, v_x: np.ndarray | None = None, fraction: float = 0.1, *,
+                         stick: np.ndarray | None = None, min_samples: int = 64,
+                         min_segments: int = 4) -> DominantFrequency:
+    """The paper's omega: the most prominent line of the calibration window's stick spectrum.
+
+    The paper finds omega = 0.2476 rad/output "from the first 10 % of the data"; on the
+    authors' own v_x the literal estimators (:func:`dominant_frequency`) give 0.008-0.039,
+    and only the stick-window line gives 0.245 (issue 22). This estimator: the calibration
+    window is the first :func:`calibration_length` samples; its stick windows are the
+    stretches between the offline slips of ``v_x`` inside it (or ``stick``, half-open
+    ``(k, 2)`` windows); the Welch spectrum of ``y`` over the Hann-tapered, linearly
+    detrended segments lying wholly inside them (:func:`grandata.regime.stick_line`) gives
+    the line standing highest above its local background. Segments of 512 samples, or the
+    longest of :data:`STICK_LINE_SEGMENTS` that gives ``min_segments`` segments (else the
+    one that gives most).
+
+    Parameters
+    ----------
+    y
+        The series (the model's input); non-finite samples cut the windows.
+    v_x
+        The top-wall velocity of the same run (its offline slips make the stick windows);
+        ignored when ``stick`` is given.
+    fraction, min_samples
+        The calibration window (:func:`calibration_length`).
+    stick
+        Stick windows of the whole series (clipped to the calibration window).
+
+    Returns
+    -------
+    DominantFrequency
+        ``omega`` the line, ``prominence`` its ratio to the local background, ``resolution``
+        ``2 pi / segment``, ``n_window`` the calibration window, ``method`` a description.
+
+    Raises
+    ------
+    ValueError
+        If neither ``v_x`` nor ``stick`` is given, or no stick window of the calibration
+        window holds a segment of 128 samples.
+    """
+    from grandata.regime import offline_slips, stick_line, stick_windows  # noqa: PLC0415
+
+    y = np.asarray(y, dtype=float).ravel()
+    L = calibration_length(y.size, fraction, min_samples)
+    if stick is None:
+        if v_x is None:
+            raise ValueError("omega='stick-line' needs the stick windows: pass v_x (its offline slips) "
+                             "or stick")
+        vx = np.asarray(v_x, dtype=float).ravel()[:L]
+        vx = np.where(np.isfinite(vx), vx, 0.0)
+        wins = stick_windows(offline_slips(vx), L)
+        how = "in the stick windows between the offline slips of v_x"
+    else:
+        w = np.asarray(stick, dtype=np.int64).reshape(-1, 2)
+        wins = np.stack([w[:, 0], np.minimum(w[:, 1], L)], axis=1)
+        wins = wins[wins[:, 1] > wins[:, 0]]
+        how = "in the given stick windows"
+    best = None
+    for seg in STICK_LINE_SEGMENTS:
+        line = stick_line(y[:L], wins, segment=seg)
+        if best is None or line.n_segments > best.n_segments:
+            best = line
+        if line.n_segments >= min_segments:
+            best = line
+            break
+    if best is None or best.n_segments == 0 or not math.isfinite(best.omega):
+        raise ValueError(f"omega='stick-line': no stick window of the calibration window (first {L} "
+                         f"samples) holds a segment of {STICK_LINE_SEGMENTS[-1]} samples with a "
+                         f"spectrum; give omega as a number or use a longer calibration window")
+    method = (f"stick line of the first {L} samples: most prominent line (bin highest above the "
+              f"running median of the log power over +-8 bins) of the Welch spectrum of "
+              f"{best.n_segments} Hann-tapered, linearly detrended segments of {best.segment} "
+              f"samples lying wholly {how}; resolution 2 pi/{best.segment} = "
+              f"{best.resolution:.4g} rad/sample; prominence {best.prominence:.3g}")
+    return DominantFrequency(best.omega, best.resolution, 2 * math.pi / best.omega, L, method,
+                             prominence=best.prominence)
+
+
+def estimate_omega(y: np.ndarray, how: str = "auto", *, fraction: float = 0.1,
+                   max_period: float | str | None = "auto", search: str = "robust",
+                   stick: np.ndarray | None = None, name: str | None = None
+                   ) -> tuple[DominantFrequency, dict]:
+    """omega of a model spec (``omega = "auto"`` or ``"stick-line"``) and its NME attrs.
+
+    ``"auto"``: :func:`dominant_frequency` (the literal "first 10 %" estimate); attrs
+    ``omega_bound``, ``omega_at_bound``, ``omega_prominence``, ``omega_q``.
+    ``"stick-line"``: :func:`stick_line_frequency` on the stick windows ``stick`` (those
+    between the offline slips of v_x; a series named ``"v_x"`` may omit them and use its
+    own slips), the paper's omega (0.245 on the authors' own run, where the literal
+    estimate is 0.02); attrs ``omega_prominence`` (the line's) and the literal estimate
+    beside it, ``omega_literal``, ``omega_literal_method``.
+    """
+    with warnings.catch_warnings():
+        if how == "stick-line":  # the literal estimate is only reported: no warning of it
+            warnings.simplefilter("ignore")
+        est = dominant_frequency(y, fraction=fraction, max_period=max_period, search=search)
+    if how == "auto":
+        return est, {"omega_bound": est.bound, "omega_at_bound": int(est.at_bound),
+                     "omega_prominence": est.prominence, "omega_q": est.q_factor}
+    if how != "stick-line":
+        raise ValueError(f"omega estimator must be 'auto' or 'stick-line', got {how!r}")
+    if stick is None and name != "v_x":
+        raise ValueError(f"{name or 'series'}: omega='stick-line' needs the stick windows of the "
+                         f"run (those of v_x's offline slips): pass stick=")
+    line = stick_line_frequency(y, y if stick is None else None, fraction, stick=stick)
+    return line, {"omega_literal": est.omega, "omega_literal_method": est.method,
+                  "omega_prominence": line.prominence}

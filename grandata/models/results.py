@@ -31,7 +31,8 @@ __all__ = ["ModelResults", "filter", "UC_ATTRS"]
 UC_ATTRS = ("uc_level", "uc_log", "uc_params", "uc_param_names", "uc_n_fit", "uc_fit_end",
             "uc_converged", "uc_burn_in")
 _SPEC_ATTRS = ("trend", "harmonics", "omega", "delta", "prior", "transform", "c0", "omega_method",
-               "omega_bound", "omega_at_bound", "omega_prominence", "omega_q", "exponential",
+               "omega_bound", "omega_at_bound", "omega_prominence", "omega_q", "omega_literal",
+               "omega_literal_method", "exponential",
                "variance_discount", "turn_in_memory", "prior_method", "name")
 _OUTPUTS = {"dlm": ("nme", "f", "q", "s", "reinit", "reinit_cause"), "uc": ("nme", "f", "q")}
 

@@ -17,14 +17,13 @@ holding plain numbers that a streaming filter can use before the data exist.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
 
-from .frequency import calibration_length
+from .frequency import OMEGA_ESTIMATORS, calibration_length
 
 __all__ = [
     "ModelSpec",
@@ -72,10 +71,11 @@ class ModelSpec:
     harmonics : int
         Number of harmonic pairs, at frequencies ``i * omega``, ``i = 1..harmonics``
         (eqs. 7a-b). 0 is allowed.
-    omega : float or "auto"
+    omega : float, "auto" or "stick-line"
         Fundamental angular frequency in radians per sample. ``"auto"`` takes the
         dominant FFT frequency of the first ``calibration`` fraction of the series
-        (:func:`grandata.models.dominant_frequency`).
+        (:func:`grandata.models.dominant_frequency`); ``"stick-line"`` the stick line of that
+        window (:func:`grandata.models.frequency.estimate_omega`; ``stick=`` of :meth:`resolve`).
     delta : float
         Discount factor in (0, 1]; the evolution covariance is the whole-matrix
         discount ``W_t = (1 - delta)/delta G C_{t-1} G'`` (eq. 5). 1 means no
@@ -206,8 +206,8 @@ class ModelSpec:
             raise ValueError(f"ModelSpec.harmonics must be >= 0, got {self.harmonics}")
         object.__setattr__(self, "harmonics", int(self.harmonics))
         if isinstance(self.omega, str):
-            if self.omega != "auto":
-                raise ValueError(f"ModelSpec.omega must be a float (rad/sample) or 'auto', got {self.omega!r}")
+            if self.omega not in OMEGA_ESTIMATORS:
+                raise ValueError(f"ModelSpec.omega must be a float (rad/sample) or one of {OMEGA_ESTIMATORS}, got {self.omega!r}")
         else:
             w = _check_positive("omega", self.omega)
             if w > math.pi:
@@ -320,7 +320,7 @@ class ModelSpec:
         out["state_dimension"] = self.n_state
         return out
 
-    def resolve(self, y: np.ndarray, *, stick_scale: float | None = None) -> ResolvedSpec:
+    def resolve(self, y: np.ndarray, *, stick_scale: float | None = None, stick: np.ndarray | None = None) -> ResolvedSpec:
         """Compute ``omega="auto"`` and a data-derived prior from the calibration window.
 
         Parameters
@@ -332,8 +332,10 @@ class ModelSpec:
             ``prior="stick"`` only, and required there: the value v of
             :func:`grandata.models.dlm.stick_error_variance` (a pilot run of the filter,
             which :func:`grandata.models.resolve` does).
+        stick : (k, 2) int array, optional
+            ``omega="stick-line"``: the run's stick windows (see ``omega``).
         """
-        from .frequency import dominant_frequency
+        from .frequency import estimate_omega
 
         y = np.asarray(y, dtype=float)
         omega_method = "given"
@@ -346,12 +348,11 @@ class ModelSpec:
                 # no forecast is ever made: any finite value will do
                 omega, omega_method = 1.0, "unused (fewer than 2 finite samples)"
             else:
-                est = dominant_frequency(y, fraction=self.calibration, max_period=self.max_period,
-                                         search=self.omega_search)
+                est, peak = estimate_omega(y, self.omega, fraction=self.calibration,
+                                           max_period=self.max_period, search=self.omega_search,
+                                           stick=stick, name=self.name)
                 omega, resolution = est.omega, est.resolution
                 omega_method = est.method
-                peak = {"omega_bound": est.bound, "omega_at_bound": int(est.at_bound),
-                        "omega_prominence": est.prominence, "omega_q": est.q_factor}
         else:
             omega = float(self.omega)
         if isinstance(self.prior, str):

@@ -13,15 +13,21 @@ take plain arrays, so they apply to runs that grandata did not simulate.
   and read back by every later stage;
 * :func:`stick_spectrum`, :func:`stick_frequency`, :func:`stick_quantile` -- what the layer
   does in its stick regime (used to calibrate the paper scene);
+* :func:`layer_observables`, :func:`stick_line`, :func:`observable_noise`
+  (:mod:`grandata.regime.layer`) -- the layer's interval-free observables (its stick line,
+  its slip cycle in stick periods) and their sampling noise;
 * :mod:`grandata.regime.tables` -- event tables and the input checks of every detector.
 """
 from __future__ import annotations
 
 from .offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW, offline_slips, slip_displacement
+from .layer import INTERVAL_FREE, StickLine, layer_observables, observable_noise, slip_cycle, stick_line
 from .stick import STICK_DIM, STICK_VARIABLES, StickWindows
 from .windows import (
     DEFAULT_BANDS,
     StickFrequency,
+    segment_periodograms,
+    spectral_line,
     stick_frequency,
     stick_mask,
     stick_quantile,
@@ -31,4 +37,5 @@ from .windows import (
 
 __all__ = ["StickWindows", "STICK_DIM", "STICK_VARIABLES", "offline_slips", "slip_displacement", "stick_windows", "stick_mask",
            "stick_spectrum", "stick_frequency", "stick_quantile", "StickFrequency",
-           "DEFAULT_BANDS", "DEFAULT_V_L", "DEFAULT_V_S", "DEFAULT_WINDOW"]
+           "DEFAULT_BANDS", "segment_periodograms", "spectral_line", "StickLine", "stick_line",
+           "slip_cycle", "layer_observables", "observable_noise", "INTERVAL_FREE", "DEFAULT_V_L", "DEFAULT_V_S", "DEFAULT_WINDOW"]

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["stick_windows", "stick_mask", "stick_spectrum", "stick_frequency", "stick_quantile",
-           "StickFrequency", "DEFAULT_BANDS"]
+__all__ = ["stick_windows", "stick_mask", "stick_spectrum", "segment_periodograms", "spectral_line",
+           "stick_frequency", "stick_quantile", "StickFrequency", "DEFAULT_BANDS"]
 
 #: frequency bands (rad/output) of :func:`stick_frequency`'s power shares; 0.15-0.35
 #: holds the paper's v_x frequency (0.2476), 0.35-0.8 its f_plr and W2B0 frequencies (0.54)
@@ -121,6 +121,21 @@ def stick_spectrum(y: Any, windows: np.ndarray, *, segment: int = 512,
         Angular frequencies (rad/sample, ``0 .. pi``), the mean periodogram, and the number
         of segments averaged (0: no window holds a segment; ``power`` is then all NaN).
     """
+    omega, P = segment_periodograms(y, windows, segment, detrend=detrend)
+    if P.shape[0] == 0:
+        return omega, np.full(omega.shape, np.nan), 0
+    return omega, P.mean(axis=0), P.shape[0]
+
+
+def segment_periodograms(y: Any, windows: np.ndarray, segment: int = 512, *,
+                         detrend: str = "linear") -> tuple[np.ndarray, np.ndarray]:
+    """The periodograms that :func:`stick_spectrum` averages, one row per segment.
+
+    Returns ``omega`` (rad/sample) and a ``(n_segments, segment // 2 + 1)`` array (no rows
+    when no window holds a segment).
+    """
+    from scipy.signal import detrend as _detrend  # noqa: PLC0415
+
     y = np.asarray(y, dtype=np.float64).ravel()
     if segment < 8:
         raise ValueError(f"segment must be >= 8 samples, got {segment}")
@@ -129,21 +144,14 @@ def stick_spectrum(y: Any, windows: np.ndarray, *, segment: int = 512,
     segs = _segments(windows, segment)
     omega = 2 * np.pi * np.fft.rfftfreq(segment)
     if not segs:
-        return omega, np.full(omega.shape, np.nan), 0
+        return omega, np.empty((0, omega.size))
     X = np.stack([y[a:b] for a, b in segs])
     if not np.all(np.isfinite(X)):
         bad = int(np.argwhere(~np.isfinite(X))[0, 0])
         raise ValueError(f"stick_spectrum: non-finite value in the segment "
                          f"[{segs[bad][0]}, {segs[bad][1]})")
-    t = np.arange(segment, dtype=np.float64)
-    if detrend == "linear":
-        tc = t - t.mean()
-        slope = (X - X.mean(axis=1, keepdims=True)) @ tc / (tc @ tc)
-        X = X - X.mean(axis=1, keepdims=True) - slope[:, None] * tc[None, :]
-    else:
-        X = X - X.mean(axis=1, keepdims=True)
-    P = np.abs(np.fft.rfft(X * np.hanning(segment), axis=1)) ** 2
-    return omega, P.mean(axis=0), len(segs)
+    X = _detrend(X, axis=1, type="linear" if detrend == "linear" else "constant")
+    return omega, np.abs(np.fft.rfft(X * np.hanning(segment), axis=1)) ** 2
 
 
 @dataclass(frozen=True)
@@ -191,8 +199,15 @@ class StickFrequency:
                 "line_omega": self.line_omega, "line_ratio": self.line_ratio}
 
 
-def _line(omega: np.ndarray, power: np.ndarray, sel: np.ndarray, half: int = 8) -> tuple[float, float]:
-    """Most prominent line: max of power / running median (log power, +-half bins)."""
+def spectral_line(omega: np.ndarray, power: np.ndarray, sel: np.ndarray,
+                  half: int = 8) -> tuple[float, float]:
+    """The most prominent line of a spectrum: its frequency and its prominence.
+
+    The bin of ``power`` (among ``sel``) standing highest above its local background, the
+    running median of the log power over +-``half`` bins, and that ratio; bins within
+    ``half // 2`` of either end of the selection are not candidates (their median window
+    is one-sided). NaN, NaN when fewer than ``2 half + 1`` bins have power.
+    """
     idx = np.flatnonzero(sel & (power > 0))
     if idx.size < 2 * half + 1:
         return math.nan, math.nan
@@ -242,7 +257,7 @@ def stick_frequency(y: Any, windows: np.ndarray, *, segment: int = 512,
     med = float(np.median(power[sel])) if np.any(sel) else math.nan
     prom = float(power[k] / med) if med > 0 else math.inf
     kmin = int(np.argmax(sel))
-    lw, lr = _line(omega, power, sel)
+    lw, lr = spectral_line(omega, power, sel)
     return StickFrequency(float(omega[k]), res, nseg, shares, prom, at_floor=(k == kmin),
                           line_omega=lw, line_ratio=lr)
 

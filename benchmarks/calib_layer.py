@@ -1,0 +1,290 @@
+"""Calibration of the paper's layer against the authors' own run (issue 22).
+
+Every *reading* is a full scene: the frozen base ``grandata/scenes/paper_b905932.toml`` (the
+50 m wall, a rigid row of unit masses) at one output every 100 steps, with a few keys
+changed. Each reading is simulated on LAMMPS with the measures computed live (``v_x`` and
+``wall_x`` only: the interval-free observables need ``v_x``), and its observables are
+measured by :func:`grandata.regime.layer_observables` beside the authors' run
+(``tests/data/authors_run``).
+
+Usage (runs live in ``$GRANDATA_SCRATCH/layer``; every run resumes where it stopped)::
+
+    nice -n 5 python benchmarks/calib_layer.py queue wall50 p_kn ... --target 10000
+    python benchmarks/calib_layer.py table        # benchmarks/results/layer_calibration.*
+
+``queue`` runs the readings one after the other, each up to ``--target`` outputs (of its
+planned total, ``OUTPUTS``): it stops a run at the first checkpoint past the target and
+moves on; a second ``queue`` with a larger target continues them (``simulate(resume=True)``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _scratch import scratch as _scratch  # noqa: E402
+
+BASE = ROOT / "grandata" / "scenes" / "paper_b905932.toml"
+#: planned outputs of every reading (a queue target stops earlier; a later one continues)
+OUTPUTS = 30_000
+_OUT100 = {"protocol": {"output_every": 100}}
+
+#: name -> (what it reads differently, overrides of BASE)
+READINGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "wall50": ("the 50 m wall (rigid row of 50 unit masses), p a force per length "
+               "(m d/tau_c^2), gamma_t/gamma_n = 0.5, width 50, one output every 100 steps "
+               "(2 tau_c)", _OUT100),
+    "wall50_p_kn": ("wall50 with p read in units of k_n (force per length p k_n = 0.104, "
+                    "5.2x the load), the spring pre-stretched to 0.2 p L",
+                    {**_OUT100, "loading": {"pressure_unit": "k_n", "preload": 0.2}}),
+    "wall50_gamma_t_0": ("wall50 without tangential damping (gamma_t = 0)",
+                         {**_OUT100, "material": {"gamma_t_ratio": 0.0}}),
+    "wall50_width75": ("wall50 in a box 75 d wide (~33 rows; each wall a row of 75 particles, the top one still 50 m in all)",
+                       {**_OUT100, "geometry": {"width": 75.0}}),
+}
+
+
+def scratch(*parts: str) -> Path:
+    return _scratch("layer", *parts)
+
+
+def scene_of(name: str):
+    """The resolved scene of a reading, as it runs (live v_x and wall_x, 30 raw frames)."""
+    from grandata.sim import load_scene
+
+    _, over = READINGS[name]
+    base = load_scene(str(BASE))
+    tables = {k: dict(v) for k, v in over.items()}
+    tables["protocol"] = {**tables.get("protocol", {}), "frames": OUTPUTS}
+    tables["store"] = {"velocities": False, "rotations": False, "tangential_forces": False,
+                       "chunk_frames": 500, "frames": "every", "every": 1000}
+    return base.replace(name=f"paper-{name}", measures={"names": ["v_x", "wall_x"]},
+                        models={}, **tables)
+
+
+def _live(scene):
+    from grandata.live import LiveConfig
+
+    return LiveConfig(measures=["v_x", "wall_x"], models={}, store=scene.store, echo=False)
+
+
+def run_path(name: str) -> Path:
+    return scratch(name, "run.nc")
+
+
+def frames_done(name: str) -> int:
+    from grandata.live import LiveConfig
+
+    return LiveConfig(measures=[], models={}).frames_done(run_path(name))
+
+
+def simulate_reading(name: str) -> None:
+    """Run (or continue) one reading to its planned outputs; record its resolved scene."""
+    from grandata.sim import simulate
+    from grandata.sim.driver import checkpoint_dir
+
+    scene = scene_of(name)
+    run = run_path(name)
+    run.parent.mkdir(parents=True, exist_ok=True)
+    (run.parent / "scene.json").write_text(json.dumps(scene.to_dict(), indent=1, default=str))
+    if run.exists():
+        return
+    resume = (checkpoint_dir(run) / "meta.json").exists()
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    simulate(scene, run, resume=resume, progress=False, timings=timings, live=_live(scene))
+    log = run.parent / "timings.jsonl"
+    with log.open("a") as fh:
+        fh.write(json.dumps({"wall_s": time.perf_counter() - t0, **timings}) + "\n")
+
+
+def queue(names: list[str], target: int) -> None:
+    """Each reading up to ``target`` outputs, one LAMMPS process at a time."""
+    for name in names:
+        done = frames_done(name)
+        if done >= min(target, OUTPUTS) or run_path(name).exists():
+            print(f"{name}: {done} outputs, nothing to do", flush=True)
+            continue
+        print(f"{name}: from {done} to {target} outputs", flush=True)
+        log = scratch(name, "sim.log")
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with log.open("a") as fh:
+            child = subprocess.Popen([sys.executable, __file__, "sim", name], stdout=fh,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+        while child.poll() is None:
+            time.sleep(15)
+            if target < OUTPUTS and frames_done(name) >= target:
+                os.killpg(child.pid, signal.SIGTERM)  # the group this queue started
+                child.wait()
+                break
+        print(f"{name}: stopped at {frames_done(name)} outputs (rc {child.returncode})",
+              flush=True)
+
+
+AUTHORS = ROOT / "tests" / "data" / "authors_run"
+RESULTS = ROOT / "benchmarks" / "results"
+PAPER_OMEGA = 0.2476
+#: the rows of the table: (key, header, format)
+ROWS = (("slips_per_1e4", "slips / 1e4 outputs", ".1f"), ("median_slip", "median slip", ".0f"),
+        ("median_gap", "median gap", ".0f"), ("line_omega", "line (rad/output)", ".3f"),
+        ("line_prominence", "prominence", ".1f"), ("line_share", "line share", ".2f"),
+        ("periods_per_cycle", "periods / cycle", ".1f"), ("periods_per_slip", "periods / slip", ".2f"))
+
+
+def authors_row() -> dict[str, Any]:
+    """The authors' run (their forecast of v_x and their slips): the target."""
+    import numpy as np
+
+    from grandata.regime import layer_observables, observable_noise
+
+    v = np.load(AUTHORS / "vel_forecast.npz")["vel_forecast"].astype(np.float64)
+    s = np.loadtxt(AUTHORS / "slip_times.csv", delimiter=",", skiprows=1, dtype=np.int64)
+    return {"reading": "authors' run", **layer_observables(v, s),
+            "noise_1e4": observable_noise(v, s, outputs=10_000)}
+
+
+def measured_v_x(name: str):
+    """v_x of a reading's run as far as it got (finished: RUN.measures.nc; else the live state)."""
+    from grandata.live import open_live
+    from grandata.live.writer import live_paths
+
+    run = run_path(name)
+    m = live_paths(run)["measures"]
+    if m.exists():
+        import xarray as xr
+
+        return xr.load_dataset(m)["v_x"].values
+    return open_live(run)["v_x"].values
+
+
+def reading_row(name: str) -> dict[str, Any] | None:
+    """A reading's observables, from the outputs simulated so far, and its resolved scene."""
+    import numpy as np
+
+    from grandata.regime import (layer_observables, observable_noise, offline_slips,
+                                 stick_quantile, stick_windows)
+
+    if not (scratch(name, "scene.json")).exists() or frames_done(name) + run_path(name).exists() == 0:
+        return None
+    vx = np.asarray(measured_v_x(name), dtype=np.float64)
+    scene = json.loads(scratch(name, "scene.json").read_text())  # the scene that ran
+    slips = offline_slips(vx)
+    row = {"reading": name, "description": READINGS[name][0], "overrides": READINGS[name][1],
+           **layer_observables(vx, slips),
+           "stick_vx_p99": stick_quantile(vx, stick_windows(slips, vx.size), 0.99),
+           "scene": scene}
+    try:
+        row["noise_1e4"] = observable_noise(vx, slips, outputs=10_000)
+    except ValueError as exc:  # too few slips or segments for a bootstrap
+        row["noise_1e4"] = {"error": str(exc)}
+    return row
+
+
+def distance(row: dict[str, Any], target: dict[str, Any]) -> float:
+    """Sum of |log(row / target)| over the interval-free rows (NaN rows count as far, 10)."""
+    import math
+
+    from grandata.regime import INTERVAL_FREE
+
+    d = 0.0
+    for k in INTERVAL_FREE:
+        a, b = row.get(k), target[k]
+        d += abs(math.log(a / b)) if a and b and math.isfinite(a) and a > 0 else 10.0
+    return d
+
+
+def write_table() -> None:
+    """benchmarks/results/layer_calibration.md and .json from every reading run so far."""
+    import math
+
+    target = authors_row()
+    rows = [r for r in (reading_row(n) for n in READINGS) if r is not None]
+    for r in rows:
+        r["distance"] = distance(r, target)
+        r["meets_bar"] = bool(r["line_prominence"] >= target["line_prominence"] / 2 and
+                              0.5 <= r["periods_per_cycle"] / target["periods_per_cycle"] <= 2)
+        r["output_every_for_paper_omega"] = (
+            r["scene"]["protocol"]["output_every"] * PAPER_OMEGA / r["line_omega"]
+            if math.isfinite(r["line_omega"]) else math.nan)
+
+    def fmt(x: Any, spec: str) -> str:
+        return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+    head = "| reading | outputs | " + " | ".join(h for _, h, _ in ROWS) + " | distance | bar |"
+    lines = [head, "|" + "---|" * (len(ROWS) + 4)]
+    for r in [target, *sorted(rows, key=lambda r: r["distance"])]:
+        cells = " | ".join(fmt(r[k], f) for k, _, f in ROWS)
+        bold = "**" if r is target else ""
+        lines.append(f"| {bold}{r['reading']}{bold} | {r['outputs']:,} | {cells} | "
+                     f"{fmt(r.get('distance', 0.0), '.2f')} | "
+                     f"{'target' if r is target else ('yes' if r['meets_bar'] else 'no')} |")
+    noise = target["noise_1e4"]
+    text = ["# The paper's layer calibrated against the authors' own run (issue 22)", "",
+            "Produced by `benchmarks/calib_layer.py table` from the runs of `calib_layer.py "
+            "queue` (every reading: the scene that ran, recorded when it started, is in "
+            "`layer_calibration.json`). Observables of v_x by `grandata.regime."
+            "layer_observables`: offline slips (paper's rule), median slip `end - start` and "
+            "gap `next start - end` (outputs); the stick line: the bin of the Welch spectrum "
+            "of 512-output Hann windows lying wholly between slips that stands highest above "
+            "the running median (+-8 bins) of its log power, that ratio (prominence) and the "
+            "power share of its main lobe; stick periods per slip cycle (median start-to-start "
+            "x omega / 2 pi) and per slip (median slip x omega / 2 pi). The last four do not "
+            "depend on the output interval; `distance` sums |log(reading / authors)| over "
+            "them; `bar`: prominence >= half the authors' and periods per cycle within 2x.", "",
+            *lines, "",
+            "Sampling noise of a 1e4-output run (bootstrap over slip cycles and stick "
+            "segments, `grandata.regime.observable_noise`; central 99.8 % interval), on the "
+            "authors' run: " + "; ".join(
+                f"{h} {fmt(noise[k]['lo'], f)}-{fmt(noise[k]['hi'], f)}"
+                for k, h, f in ROWS if k in noise) + ".", ""]
+    for r in rows:
+        sc = r["scene"]
+        text.append(
+            f"* **{r['reading']}** — {r['description']}. Ran: wall mass "
+            f"{sc['geometry']['wall_mass']:g} m, width {sc['geometry']['width']:g} d, "
+            f"p = {sc['loading']['pressure']:g} ({sc['loading']['pressure_unit']}), "
+            f"gamma_t/gamma_n {sc['material']['gamma_t_ratio']:g}, "
+            f"{sc['protocol']['output_every']} steps of {sc['protocol']['dt']:g} tau_c per "
+            f"output, seed {sc['protocol']['seed']}; p99 stick |v_x| "
+            f"{fmt(r['stick_vx_p99'], '.2e')}; the line at the paper's 0.2476 needs "
+            f"{fmt(r['output_every_for_paper_omega'], '.0f')} steps per output.")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "layer_calibration.md").write_text("\n".join(text) + "\n")
+    (RESULTS / "layer_calibration.json").write_text(
+        json.dumps({"authors": target, "readings": rows}, indent=1, default=str))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("verb", choices=("queue", "sim", "table", "list"))
+    ap.add_argument("readings", nargs="*")
+    ap.add_argument("--target", type=int, default=OUTPUTS)
+    a = ap.parse_args(argv)
+    for n in a.readings:
+        if n not in READINGS:
+            print(f"unknown reading {n!r}; 'list' shows them", file=sys.stderr)
+            return 2
+    if a.verb == "list":
+        for k, (d, o) in READINGS.items():
+            print(f"{k:18s} {json.dumps(o)}  {d}")
+    elif a.verb == "sim":
+        for n in a.readings:
+            simulate_reading(n)
+    elif a.verb == "queue":
+        queue(a.readings or list(READINGS), a.target)
+    else:
+        write_table()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
