@@ -1,6 +1,6 @@
 """Calibration of the paper's layer against the authors' own run (issue 22).
 
-Every *reading* is a full scene: the frozen base ``grandata/scenes/paper_b905932.toml`` (the
+Every *reading* is a full scene: the frozen base ``grandata/scenes/paper_wall50_out10.toml`` (the
 50 m wall, a rigid row of unit masses) at one output every 100 steps, with a few keys
 changed. Each reading is simulated on LAMMPS with the measures computed live (``v_x`` and
 ``wall_x`` only: the interval-free observables need ``v_x``), and its observables are
@@ -33,7 +33,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _scratch import scratch as _scratch  # noqa: E402
 
-BASE = ROOT / "grandata" / "scenes" / "paper_b905932.toml"
+BASE = ROOT / "grandata" / "scenes" / "paper_wall50_out10.toml"
 #: planned outputs of every reading (a queue target stops earlier; a later one continues)
 OUTPUTS = 30_000
 _OUT100 = {"protocol": {"output_every": 100}}
@@ -259,8 +259,9 @@ def write_table() -> None:
             f"{fmt(r['output_every_for_paper_omega'], '.0f')} steps per output.")
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "layer_calibration.md").write_text("\n".join(text) + "\n")
+    chosen = min(rows, key=lambda r: r["distance"])["reading"] if rows else None
     (RESULTS / "layer_calibration.json").write_text(
-        json.dumps({"authors": target, "readings": rows}, indent=1, default=str))
+        json.dumps({"chosen": chosen, "authors": target, "readings": rows}, indent=1, default=str))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,10 +1,16 @@
-"""The paper scene against its calibration (issue 11; ``pytest -m slow``, ~15 min here).
+"""The paper scene against its calibration (issue 22; ``pytest -m slow``, ~30 min here).
 
 ``grandata/scenes/paper.toml`` is the reading ``CALIBRATION_READING`` of
-``benchmarks/results/paper_scene.md``. This runs it for 1e4 outputs (live measures, no raw
-store) and checks the raw run's stick-regime observables against that row of the table:
-f_plr's spectral line and v_x's spectral bands in the stick windows, the 99th percentile of the stick
-|v_x| (below v_l, and of the table's size), and that the layer slips.
+``benchmarks/results/layer_calibration.md`` (chosen there as the closest to the authors' own
+run). This runs it for 1e4 outputs with another seed than the table's run (a new
+realisation of the layer: the preparation and the slips differ), live, v_x only, and checks
+its interval-free observables against that row.
+
+Tolerances: the sampling noise of a 1e4-output run, from the table's run itself -- the
+central 99.8 % interval of a bootstrap over its slip cycles and stick segments
+(:func:`grandata.regime.observable_noise`, stored per row as ``noise_1e4``). A 1e4-output run of the same layer falls outside it with probability
+0.2 % per observable (assuming the slips and segments independent); nothing is tuned to
+this test's run.
 """
 from __future__ import annotations
 
@@ -12,64 +18,53 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 import xarray as xr
 
 from grandata.live import LiveConfig, live_paths
-from grandata.regime import offline_slips
-from grandata.regime.windows import stick_frequency, stick_quantile, stick_windows
+from grandata.regime import INTERVAL_FREE, layer_observables
 from grandata.sim import load_scene, simulate
 
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
-CALIBRATION_READING = "wall_1m_out_100dt"
+CALIBRATION_READING = "wall50"
+#: the table's runs use the scene's seed; this one does not
+SEED_OFFSET = 1000
+
+
+def _table() -> dict:
+    return json.loads((ROOT / "benchmarks" / "results" / "layer_calibration.json").read_text())
 
 
 def _row() -> dict:
-    return json.loads((ROOT / "benchmarks" / "results" / "paper_scene" /
-                       f"{CALIBRATION_READING}.json").read_text())
+    rows = {r["reading"]: r for r in _table()["readings"]}
+    return rows[CALIBRATION_READING]
 
 
-def test_paper_scene_is_its_calibration_reading():
-    scene = load_scene("paper")
+def test_paper_scene_is_the_chosen_reading():
+    table = _table()
+    assert table["chosen"] == CALIBRATION_READING
+    ran = _row()["scene"]
+    scene = load_scene("paper").sim_dict()
+    for t in ("geometry", "material", "loading"):
+        assert scene[t] == pytest.approx(ran[t]), t
+    for k in ("dt", "output_every", "seed", "transient", "compress_drag", "relax_ratio"):
+        assert scene["protocol"][k] == ran["protocol"][k], k
+
+
+def test_paper_scene_interval_free_rows_match_the_table(tmp_path):
     row = _row()
-    assert scene.geometry.wall_mass == row["wall_mass"]
-    assert scene.protocol.output_every == row["output_every"]
-    assert scene.geometry.width == row["width"]
-    assert scene.force_per_length == pytest.approx(row["force_per_length"])
-    assert scene.material.gamma_t_ratio == row["gamma_t_ratio"]
-
-
-def test_paper_scene_stick_regime_matches_its_calibration(tmp_path):
-    row = _row()
-    scene = load_scene("paper").replace(store={"frames": "every", "every": 5000})
-    cfg = LiveConfig(measures=["v_x", "wall_x", "f_plr"], models={}, store=scene.store,
-                     echo=False)
+    base = load_scene("paper")
+    scene = base.replace(protocol={"seed": base.protocol.seed + SEED_OFFSET},
+                         store={"frames": "every", "every": 5000})
+    cfg = LiveConfig(measures=["v_x"], models={}, store=scene.store, echo=False)
     out = tmp_path / "paper.nc"
     simulate(scene, out, frames=10_000, progress=False, live=cfg)
-    ds = xr.load_dataset(live_paths(out)["measures"])
-    vx = ds["v_x"].values
-    slips = offline_slips(vx)
-    assert len(slips) >= 3  # the table: 15.5 per 1e4 outputs
-    w = stick_windows(slips, vx.size)
-    w[:, 1] = np.minimum(w[:, 1], vx.size - 1)
-    p99 = stick_quantile(vx, w, 0.99)
-    assert p99 < 2e-3
-    assert 0.5 * row["stick_vx_p99"] < p99 < 2 * row["stick_vx_p99"]
-    # the table's segments (512 outputs); what is stable from one stretch of the run to the
-    # next (measured): f_plr's sharp line (59 times the background) and how v_x's stick power
-    # is spread over the bands. v_x's own secondary line is weak (6 times the background in
-    # the table's 2e4 outputs, 3 times in the first 1e4, at 0.110 and 0.086 rad/output): it is
-    # not checked.
-    f = stick_frequency(ds["f_plr"].values, w, segment=row["segment"])
-    want = row["frequency"]["f_plr"]
-    assert abs(f.line_omega - want["line_omega"]) <= 2 * f.resolution, (f, want)
-    assert f.line_ratio > 10, f
-    f = stick_frequency(vx, w, segment=row["segment"])
-    want = row["frequency"]["v_x"]["band_share"]
-    for band, share in want.items():
-        assert abs(f.band_share[band] - share) < 0.1, (band, f.band_share, want)
-    # and no stick oscillation of v_x near the paper's 0.2476 rad/output (the table's finding)
-    assert f.band_share["0.15-0.35"] < 0.05, f.band_share
+    vx = xr.load_dataset(live_paths(out)["measures"])["v_x"].values
+    got = layer_observables(vx)
+    noise = row["noise_1e4"]
+    for k in ("slips_per_1e4", "median_slip", *INTERVAL_FREE):
+        lo, hi = noise[k]["lo"], noise[k]["hi"]
+        assert math.isfinite(got[k]), (k, got)
+        assert lo <= got[k] <= hi, (k, got[k], (lo, hi), row[k])

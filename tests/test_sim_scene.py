@@ -14,7 +14,7 @@ SCENES = Path(__file__).resolve().parent.parent / "grandata" / "scenes"
 
 def test_shipped_scenes_load_with_the_papers_values():
     paper = load_scene(SCENES / "paper.toml")
-    literal = load_scene(SCENES / "paper_b905932.toml")
+    literal = load_scene(SCENES / "paper_wall50_out10.toml")
     demo = load_scene(SCENES / "demo.toml")
     assert paper.geometry.n_particles == 2500 and paper.geometry.width == 50.0
     assert paper.protocol.frames == 500_000

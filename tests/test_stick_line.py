@@ -150,3 +150,19 @@ def test_observable_noise_covers_a_subrun(authors) -> None:
         o = layer_observables(v[a:e], sub)
         inside += noise["median_slip"]["lo"] <= o["median_slip"] <= noise["median_slip"]["hi"]
     assert inside >= 8
+
+
+def test_live_analysis_resolves_the_stick_line_on_its_calibration_window() -> None:
+    """The live path finds the stick windows from v_x's slips inside its calibration window."""
+    from grandata.live import LiveAnalysis
+
+    v, _, omega0 = synthetic(n=60_000, omega0=0.35)
+    spec = {"trend": "level", "harmonics": 2, "omega": "stick-line", "delta": 0.6}
+    la = LiveAnalysis(["v_x"], {"v_x": spec}, radius=np.full(4, 0.5), role=np.zeros(4, int),
+                      box_width=10.0, n_frames=v.size, thresholds={"v_x": 1.0})
+    L = la.calibration
+    la.frames_seen = L  # the calibration window's values known, as the stream delivers them
+    la._take([("v_x", i, float(v[i])) for i in range(L)], L - 1)
+    rs = la.resolved["v_x"]
+    assert abs(rs.omega - omega0) <= rs.omega_resolution
+    assert rs.extra["omega_literal"] != rs.omega and rs.extra["omega_prominence"] > 5
