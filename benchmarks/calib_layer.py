@@ -264,6 +264,62 @@ def write_table() -> None:
         json.dumps({"chosen": chosen, "authors": target, "readings": rows}, indent=1, default=str))
 
 
+TEMPLATE = ROOT / "grandata" / "scenes" / "paper_wall1m_out100.toml"
+
+
+def _set(text: str, table: str, key: str, value: Any) -> str:
+    """``text`` (TOML) with ``key`` of ``[table]`` set to ``value`` (its comment dropped;
+    added at the end of the table if absent)."""
+    import re
+
+    lit = json.dumps(value) if isinstance(value, str) else repr(value)
+    head = re.search(rf"^\[{re.escape(table)}\]\s*$", text, flags=re.M)
+    if head is None:
+        raise ValueError(f"{TEMPLATE}: no [{table}] table")
+    nxt = re.search(r"^\[", text[head.end():], flags=re.M)
+    end = head.end() + (nxt.start() if nxt else len(text) - head.end())
+    body = text[head.end():end]
+    pat = re.compile(rf"^({re.escape(key)}\s*=\s*)([^#\n]*?)(\s*#.*)?$", flags=re.M)
+    if pat.search(body):
+        body = pat.sub(lambda m: f"{m.group(1)}{lit}", body, count=1)  # the header says why
+    else:
+        body = body.rstrip("\n") + f"\n{key} = {lit}\n\n"
+    return text[:head.end()] + body + text[end:]
+
+
+def scene_text(name: str, file_name: str, header: str, output_every: int | None = None) -> str:
+    """The scene file of a reading (every simulation key as it ran; the paper's pipeline
+    tables, omega = "stick-line"), with ``header`` as its leading comment; checked by
+    loading it back against the scene that ran."""
+    from grandata.sim import load_scene
+
+    ran = json.loads(scratch(name, "scene.json").read_text())
+    text = TEMPLATE.read_text()
+    text = text[text.index("[scene]"):]
+    # the template's notes on its own pressure reading: the header of each file says its own
+    a = text.index("[loading]\n") + len("[loading]\n")
+    text = text[:a] + "".join(ln + "\n" for ln in text[a:text.index("pressure =")].splitlines()
+                              if not ln.startswith("#")) + text[text.index("pressure ="):]
+    text = _set(text, "scene", "name", file_name)
+    for table, keys in (("geometry", ("width", "wall_mass", "wall_spacing")),
+                        ("material", ("gamma_t_ratio",)),
+                        ("loading", ("pressure", "pressure_unit", "v_spring", "preload")),
+                        ("protocol", ("dt", "output_every", "seed", "transient"))):
+        for k in keys:
+            text = _set(text, table, k, ran[table][k])
+    if output_every is not None:
+        text = _set(text, "protocol", "output_every", int(output_every))
+    for m in ("v_x", "f_plr", "w2b0"):
+        text = _set(text, f"models.{m}", "omega", "stick-line")
+    text = "".join(f"# {ln}".rstrip() + "\n" for ln in header.splitlines()) + "\n" + text
+    got = load_scene(text).sim_dict()
+    for table in ("geometry", "material", "loading"):
+        for k, v in ran[table].items():
+            if got[table][k] != v and not (isinstance(v, float) and abs(got[table][k] - v) <= 1e-12 * abs(v)):
+                raise AssertionError(f"{file_name}: [{table}] {k} = {got[table][k]}, the run had {v}")
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("verb", choices=("queue", "sim", "table", "list"))

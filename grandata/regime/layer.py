@@ -126,13 +126,16 @@ def slip_cycle(slips: Any, n: int) -> dict[str, float]:
 
     ``slips`` holds start and end samples (a table of :func:`offline_slips` or a ``(k, 2)``
     array); duration ``end - start``, gap ``next start - end``, cycle ``next start - start``.
+    A slip cut by the run's first or last sample (in progress when the recording started or
+    ended) counts as a slip, but its duration and its cycle are not known and not used.
     """
     s = _slip_array(slips)
     if n <= 0:
         raise ValueError(f"n must be > 0, got {n}")
-    dur = s[:, 1] - s[:, 0]
+    whole = (s[:, 0] > 0) & (s[:, 1] < n - 1)  # not cut by the start or the end of the run
+    dur = (s[:, 1] - s[:, 0])[whole]
     gap = s[1:, 0] - s[:-1, 1]
-    cyc = np.diff(s[:, 0])
+    cyc = np.diff(s[:, 0])[whole[:-1] & whole[1:]] if len(s) > 1 else np.empty(0, np.int64)
 
     def med(x: np.ndarray) -> float:
         return float(np.median(x)) if x.size else math.nan
@@ -209,8 +212,12 @@ def observable_noise(v_x: Any, slips: Any = None, *, outputs: int = 10_000, y: A
     omega, P = segment_periodograms(ys, wins, segment)
     if P.shape[0] < 2:
         raise ValueError(f"observable_noise: {P.shape[0]} stick segments of {segment}; at least 2 are needed")
-    dur = (s[1:, 1] - s[1:, 0]).astype(float)
-    gap = (s[1:, 0] - s[:-1, 1]).astype(float)
+    # cycles (gap, then the slip that ends it) of slips not cut by the run's ends
+    whole = (s[:, 0] > 0) & (s[:, 1] < n - 1)
+    dur = (s[1:, 1] - s[1:, 0]).astype(float)[whole[1:]]
+    gap = (s[1:, 0] - s[:-1, 1]).astype(float)[whole[1:]]
+    if dur.size < 2:
+        raise ValueError(f"observable_noise: {dur.size} whole slip cycles; at least 2 are needed")
     k_cyc = max(2, int(round(len(s) * outputs / n)))
     k_seg = max(1, int(round(P.shape[0] * outputs / n)))
     rng = np.random.default_rng(seed)
