@@ -268,8 +268,8 @@ TEMPLATE = ROOT / "grandata" / "scenes" / "paper_wall1m_out100.toml"
 
 
 def _set(text: str, table: str, key: str, value: Any) -> str:
-    """``text`` (TOML) with ``key`` of ``[table]`` set to ``value`` (its comment dropped;
-    added at the end of the table if absent)."""
+    """``text`` (TOML) with ``key`` of ``[table]`` set to ``value`` (a changed value loses
+    its comment; a key absent is added at the end of the table)."""
     import re
 
     lit = json.dumps(value) if isinstance(value, str) else repr(value)
@@ -280,8 +280,12 @@ def _set(text: str, table: str, key: str, value: Any) -> str:
     end = head.end() + (nxt.start() if nxt else len(text) - head.end())
     body = text[head.end():end]
     pat = re.compile(rf"^({re.escape(key)}\s*=\s*)([^#\n]*?)(\s*#.*)?$", flags=re.M)
-    if pat.search(body):
-        body = pat.sub(lambda m: f"{m.group(1)}{lit}", body, count=1)  # the header says why
+    found = pat.search(body)
+    if found:
+        import tomllib
+
+        if tomllib.loads(f"x = {found.group(2)}")["x"] != value:  # changed: the header says why
+            body = pat.sub(lambda m: f"{m.group(1)}{lit}", body, count=1)
     else:
         body = body.rstrip("\n") + f"\n{key} = {lit}\n\n"
     return text[:head.end()] + body + text[end:]
@@ -298,8 +302,7 @@ def scene_text(name: str, file_name: str, header: str, output_every: int | None 
     text = text[text.index("[scene]"):]
     # the template's notes on its own pressure reading: the header of each file says its own
     a = text.index("[loading]\n") + len("[loading]\n")
-    text = text[:a] + "".join(ln + "\n" for ln in text[a:text.index("pressure =")].splitlines()
-                              if not ln.startswith("#")) + text[text.index("pressure ="):]
+    text = text[:a] + text[text.index("pressure ="):]
     text = _set(text, "scene", "name", file_name)
     for table, keys in (("geometry", ("width", "wall_mass", "wall_spacing")),
                         ("material", ("gamma_t_ratio",)),
@@ -320,11 +323,35 @@ def scene_text(name: str, file_name: str, header: str, output_every: int | None 
     return text
 
 
+SCENES = ROOT / "grandata" / "scenes"
+SHIPPED = RESULTS / "layer_calibration_shipped.json"
+
+
+def ship(name: str, output_every: int) -> None:
+    """grandata/scenes/paper.toml = reading ``name`` at ``output_every`` steps per output;
+    every other reading run so far as grandata/scenes/paper_<reading>.toml (as it ran)."""
+    for other in READINGS:
+        if other == name or not scratch(other, "scene.json").exists():
+            continue
+        text = scene_text(other, f"paper_{other}", (
+            f"A reading of the paper's layer measured in benchmarks/results/layer_calibration.md\n"
+            f"(issue 22): {READINGS[other][0]}.\nNot the paper scene (grandata/scenes/paper.toml); "
+            f"kept so that the reading can be re-run.\nEvery simulation key is listed with its "
+            f"value; see grandata.sim.scene for the meaning."))
+        (SCENES / f"paper_{other}.toml").write_text(text)
+    ran = json.loads(scratch(name, "scene.json").read_text())
+    SHIPPED.write_text(json.dumps({"reading": name, "output_every": int(output_every),
+                                   "measured_output_every": ran["protocol"]["output_every"],
+                                   "file": "grandata/scenes/paper.toml"}, indent=1))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("verb", choices=("queue", "sim", "table", "list"))
+    ap.add_argument("verb", choices=("queue", "sim", "table", "list", "ship"))
     ap.add_argument("readings", nargs="*")
     ap.add_argument("--target", type=int, default=OUTPUTS)
+    ap.add_argument("--output-every", type=int, default=None,
+                    help="ship: steps per output of the shipped paper scene")
     a = ap.parse_args(argv)
     for n in a.readings:
         if n not in READINGS:
@@ -338,6 +365,11 @@ def main(argv: list[str] | None = None) -> int:
             simulate_reading(n)
     elif a.verb == "queue":
         queue(a.readings or list(READINGS), a.target)
+    elif a.verb == "ship":
+        if len(a.readings) != 1 or a.output_every is None:
+            print("ship: one reading and --output-every", file=sys.stderr)
+            return 2
+        ship(a.readings[0], a.output_every)
     else:
         write_table()
     return 0

@@ -1,10 +1,12 @@
-"""The paper scene against its calibration (issue 22; ``pytest -m slow``, ~30 min here).
+"""The paper scene against its calibration (issue 22; ``pytest -m slow``, ~45 min here).
 
 ``grandata/scenes/paper.toml`` is the reading ``CALIBRATION_READING`` of
-``benchmarks/results/layer_calibration.md`` (chosen there as the closest to the authors' own
-run). This runs it for 1e4 outputs with another seed than the table's run (a new
-realisation of the layer: the preparation and the slips differ), live, v_x only, and checks
-its interval-free observables against that row.
+``benchmarks/results/layer_calibration.md`` (the closest to the authors' own run) at the
+output interval of ``layer_calibration_shipped.json``. This runs it for 1e4 outputs with
+another seed than the table's run (a new realisation of the layer: the preparation and the
+slips differ), live, v_x only, and checks its observables against that row: the
+interval-free ones as they are, the slip rate and the median slip scaled by the ratio of
+the output intervals (slips per output grow with it, slips in outputs shrink).
 
 Tolerances: the sampling noise of a 1e4-output run, from the table's run itself -- the
 central 99.8 % interval of a bootstrap over its slip cycles and stick segments
@@ -42,15 +44,22 @@ def _row() -> dict:
     return rows[CALIBRATION_READING]
 
 
+def _shipped() -> dict:
+    return json.loads((ROOT / "benchmarks" / "results" /
+                       "layer_calibration_shipped.json").read_text())
+
+
 def test_paper_scene_is_the_chosen_reading():
-    table = _table()
-    assert table["chosen"] == CALIBRATION_READING
+    shipped = _shipped()
+    assert shipped["reading"] == CALIBRATION_READING
     ran = _row()["scene"]
+    assert ran["protocol"]["output_every"] == shipped["measured_output_every"]
     scene = load_scene("paper").sim_dict()
     for t in ("geometry", "material", "loading"):
         assert scene[t] == pytest.approx(ran[t]), t
-    for k in ("dt", "output_every", "seed", "transient", "compress_drag", "relax_ratio"):
+    for k in ("dt", "seed", "transient", "compress_drag", "relax_ratio"):
         assert scene["protocol"][k] == ran["protocol"][k], k
+    assert scene["protocol"]["output_every"] == shipped["output_every"]
 
 
 def test_paper_scene_interval_free_rows_match_the_table(tmp_path):
@@ -64,7 +73,10 @@ def test_paper_scene_interval_free_rows_match_the_table(tmp_path):
     vx = xr.load_dataset(live_paths(out)["measures"])["v_x"].values
     got = layer_observables(vx)
     noise = row["noise_1e4"]
+    shipped = _shipped()
+    ratio = shipped["output_every"] / shipped["measured_output_every"]
+    scale = {"slips_per_1e4": ratio, "median_slip": 1 / ratio}
     for k in ("slips_per_1e4", "median_slip", *INTERVAL_FREE):
-        lo, hi = noise[k]["lo"], noise[k]["hi"]
+        lo, hi = noise[k]["lo"] * scale.get(k, 1.0), noise[k]["hi"] * scale.get(k, 1.0)
         assert math.isfinite(got[k]), (k, got)
         assert lo <= got[k] <= hi, (k, got[k], (lo, hi), row[k])
