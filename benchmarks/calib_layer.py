@@ -202,6 +202,34 @@ def distance(row: dict[str, Any], target: dict[str, Any]) -> float:
     return d
 
 
+#: what the table says, in words (measured 2026-12-18/19; the numbers are the table's)
+FINDINGS = """
+## What the readings show (1e4 outputs each; the other readings of issue 22 are not run yet)
+
+* **wall50 is the closest reading, and it does not meet the bar.** Its slip cycle in units of
+  its own stick oscillation is the authors': 4.2 stick periods per slip (authors 4.3) and
+  12.7 per cycle (23.7; within 2x), and at the 225 steps per output that put its line at the
+  paper's 0.2476 its slips would come ~18 times per 1e4 outputs, ~105 outputs long (authors
+  16.2, 111; scaled from 8 per 1e4 and 237 at 100 steps). But its stick line is 5.2 times its
+  background against the authors' 17 (below half), with 7 % of the stick power in its main
+  lobe against 31 %: the layer's stick oscillation is there, in the right proportion to
+  the slip, and much weaker than the authors'. Its slips cluster: three of the 8 offline
+  slips start 1, 144 and 204 outputs after the previous one ends (the ringing after a slip
+  crosses v_l again), so the median cycle (720 outputs) mixes these with the 1,400-2,300
+  outputs between episodes.
+* **p read in units of k_n (5.2x the load) moves everything away.** One slip episode in 1e4
+  outputs (after 5,900 outputs of stick), split by its ringing into 7 offline slips of
+  10-349 outputs; the stick line is weak (3.5x) and at 0.74 rad/output; 3.7 periods per
+  cycle. The reading of p as a force per length stays.
+* **Sampling noise.** With 8-16 slips and 8-13 stick segments per 1e4 outputs the
+  interval-free rows of one 1e4-output run are wide (the authors' run, cut into 1e4-output
+  runs: prominence 4-580, periods per cycle 16-66, 99.8 % bootstrap intervals above): a
+  reading is judged on a run of 1e4 outputs only when it is far from the target, as
+  wall50_p_kn is; wall50 needs its 3e4 (planned; `calib_layer.py queue wall50 --target
+  30000` continues it).
+"""
+
+
 def write_table() -> None:
     """benchmarks/results/layer_calibration.md and .json from every reading run so far."""
     import math
@@ -257,6 +285,12 @@ def write_table() -> None:
             f"output, seed {sc['protocol']['seed']}; p99 stick |v_x| "
             f"{fmt(r['stick_vx_p99'], '.2e')}; the line at the paper's 0.2476 needs "
             f"{fmt(r['output_every_for_paper_omega'], '.0f')} steps per output.")
+    if SHIPPED.exists():
+        sh = json.loads(SHIPPED.read_text())
+        text += ["", f"**Shipped** as `{sh['file']}`: the reading `{sh['reading']}` at "
+                 f"{sh['output_every']} steps per output (measured at "
+                 f"{sh['measured_output_every']}), `omega = \"stick-line\"` in its models."]
+    text += ["", FINDINGS.strip()]
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "layer_calibration.md").write_text("\n".join(text) + "\n")
     chosen = min(rows, key=lambda r: r["distance"])["reading"] if rows else None
