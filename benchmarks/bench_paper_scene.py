@@ -101,7 +101,9 @@ def scratch() -> Path:
 
 def scene_of(name: str, frames: int | None = None):
     _, over, n = READINGS[name]
-    base = load_scene(os.environ.get("GRANDATA_CALIB_BASE", str(ROOT / "grandata" / "scenes" / "paper.toml")))
+    # the readings are overrides of the literal scene (the base they were measured on)
+    base = load_scene(os.environ.get("GRANDATA_CALIB_BASE",
+                                     str(ROOT / "grandata" / "scenes" / "paper_wall50_out10.toml")))
     tables = {k: dict(v) for k, v in over.items()}
     tables["store"] = {**_STORE, **tables.get("store", {})}
     tables["protocol"] = {**tables.get("protocol", {}), "frames": frames or n}
@@ -320,6 +322,10 @@ FINDINGS = """
 """
 
 
+#: the table's place since issue 22
+NOTE = ("Superseded by `layer_calibration.md` (issue 22: the readings judged against the paper authors' own run). Here the reading `b905932` is the literal scene, now `grandata/scenes/paper_wall50_out10.toml`; `gamma_t_0` and `narrow_25` ran at 10 steps per output (0.2 tau_c) with the 50 m wall, `k_s_per_particle_out_100dt` with the 50 m wall (`paper_scene.json` records the scenes that ran; two of its rows were corrected).")
+
+
 def _fmt(x: float, spec: str = ".3g") -> str:
     return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
@@ -356,6 +362,7 @@ def table() -> str:
             f"{_fmt(r['stick_vx_p99'], '.2e')} | {_fmt(r['mean_overlap'], '.4f')} | "
             f"{_fmt(r['record_ms_per_output'], '.2f')} |")
     text = ["# The paper scene: calibration against the paper's layer (issue 11)", "",
+            NOTE, "",
             "Produced by `benchmarks/bench_paper_scene.py` (re-run it to refresh a row). "
             "Paper scale: 2,500 disks, width 50 unless the reading says otherwise. "
             "Frequencies in rad/output: the peak of the Welch spectrum over the segments "
