@@ -101,7 +101,9 @@ def scratch() -> Path:
 
 def scene_of(name: str, frames: int | None = None):
     _, over, n = READINGS[name]
-    base = load_scene(os.environ.get("GRANDATA_CALIB_BASE", str(ROOT / "grandata" / "scenes" / "paper.toml")))
+    # the readings are overrides of the literal scene (the base they were measured on)
+    base = load_scene(os.environ.get("GRANDATA_CALIB_BASE",
+                                     str(ROOT / "grandata" / "scenes" / "paper_wall50_out10.toml")))
     tables = {k: dict(v) for k, v in over.items()}
     tables["store"] = {**_STORE, **tables.get("store", {})}
     tables["protocol"] = {**tables.get("protocol", {}), "frames": frames or n}
@@ -198,13 +200,18 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
     mpath = work / "measures.nc"
     state_path = work / "state.json"
     state = json.loads(state_path.read_text()) if state_path.exists() else {}
-    if not mpath.exists() and LIVE:
-        # the measures are computed live, in the recorder's writer process, beside LAMMPS;
+    if LIVE and not mpath.exists():
         # the raw run keeps 20 frames (for the overlap), not ~160 KB x every output
+        scene = scene.replace(store={"frames": "every", "every": max(1, scene.protocol.frames // 20)})
+    if "scene" not in state and not mpath.exists():
+        # the scene that runs, recorded before it runs: a row's metadata comes from it,
+        # never from today's base scene (issue 22: two rows recorded another scene)
+        state["scene"] = scene.to_dict()
+        state_path.write_text(json.dumps(state, indent=1, default=str))
+    if not mpath.exists() and LIVE:
+        # the measures are computed live, in the recorder's writer process, beside LAMMPS
         from grandata.live import LiveConfig, live_paths
 
-        n_out = scene.protocol.frames
-        scene = scene.replace(store={"frames": "every", "every": max(1, n_out // 20)})
         cfg = LiveConfig(measures=["v_x", "v_y", "wall_x", "f_plr", "w2b0"], models={},
                          store=scene.store, echo=False)
         timings = {}
@@ -247,13 +254,17 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
             elif p.exists():
                 p.unlink()
     tm = state.get("timings", {})
-    frames_done = scene.protocol.frames
+    if "scene" not in state:
+        raise RuntimeError(f"{state_path}: no record of the scene that ran (measured before the "
+                           f"scene was recorded); re-run the reading")
+    ran = load_scene(state["scene"])
+    frames_done = ran.protocol.frames
     meta = {
         "reading": name, "description": desc, "overrides": over,
-        "output_every": scene.protocol.output_every, "dt": scene.protocol.dt,
-        "wall_mass": scene.geometry.wall_mass, "width": scene.geometry.width,
-        "force_per_length": scene.force_per_length, "k_n": scene.material.k_n,
-        "gamma_t_ratio": scene.material.gamma_t_ratio,
+        "output_every": ran.protocol.output_every, "dt": ran.protocol.dt,
+        "wall_mass": ran.geometry.wall_mass, "width": ran.geometry.width,
+        "force_per_length": ran.force_per_length, "k_n": ran.material.k_n,
+        "gamma_t_ratio": ran.material.gamma_t_ratio, "scene": state["scene"],
         "mean_overlap": state.get("mean_overlap", math.nan),
         "median_overlap": state.get("median_overlap", math.nan),
         "mean_fn": state.get("mean_fn", math.nan),
@@ -311,6 +322,10 @@ FINDINGS = """
 """
 
 
+#: the table's place since issue 22
+NOTE = ("Superseded by `layer_calibration.md` (issue 22: the readings judged against the paper authors' own run). Here the reading `b905932` is the literal scene, now `grandata/scenes/paper_wall50_out10.toml`; `gamma_t_0` and `narrow_25` ran at 10 steps per output (0.2 tau_c) with the 50 m wall, `k_s_per_particle_out_100dt` with the 50 m wall (`paper_scene.json` records the scenes that ran; two of its rows were corrected).")
+
+
 def _fmt(x: float, spec: str = ".3g") -> str:
     return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
@@ -347,6 +362,7 @@ def table() -> str:
             f"{_fmt(r['stick_vx_p99'], '.2e')} | {_fmt(r['mean_overlap'], '.4f')} | "
             f"{_fmt(r['record_ms_per_output'], '.2f')} |")
     text = ["# The paper scene: calibration against the paper's layer (issue 11)", "",
+            NOTE, "",
             "Produced by `benchmarks/bench_paper_scene.py` (re-run it to refresh a row). "
             "Paper scale: 2,500 disks, width 50 unless the reading says otherwise. "
             "Frequencies in rad/output: the peak of the Welch spectrum over the segments "
