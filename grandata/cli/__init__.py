@@ -40,6 +40,8 @@ VERBS: dict[str, tuple[str, str]] = {
                                        "rates and advance notice"),
     "skill": ("grandata.cli.skill", "forecast skill of the warnings: Molchan diagrams, area "
                                      "skill vs null models, operating curves, matched points"),
+    "predict": ("grandata.cli.predict", "the fused warning: train it on run folders (JSON model), "
+                                         "score a run with it"),
     "report": ("grandata.cli.report", "figures and tables (HTML) of an analysed run"),
     "sweep": ("grandata.cli.sweep", "simulate and analyse a grid of scenes on a cluster "
                                      "(resumable); one dataset and the stick-slip map"),
