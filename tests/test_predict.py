@@ -202,3 +202,24 @@ def test_cli_train_score_and_bad_model_files(runs, tmp_path):
         lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
         assert len(lines) == 1 and str(p) in lines[0], (name, r.stderr)
         assert not (tmp_path / f"{name}.nc").exists()
+
+
+def test_streaming_score_equals_batch(runs):
+    """Live == batch: the fused score fed one output at a time (slip ends told at
+    end + window, as the offline rule knows them) equals score_dataset's."""
+    from grandata.predict.stream import StreamingScore
+
+    model = train(runs[:2], 50)
+    run = load_run(runs[2])
+    batch = score_dataset(model, runs[2])["fused_score"].values
+    with xr.open_dataset(runs[2] / "events.nc") as ds:
+        attrs = dict(ds.attrs)
+        wall = ds["wall_x"].values
+    st = StreamingScore(model, {k: float(attrs[k]) for k in ("spring_anchor0", "v_spring", "k_spring")})
+    known = {int(e) + END_WINDOW: int(e) for e in run.slips[:, 1]}
+    m = 2500  # a few slips and every window filled
+    live = np.array([st.update({k: run.measures[k][t] for k in run.measures},
+                               {k: run.nme[k][t] for k in run.nme}, time=run.time[t], wall_x=wall[t],
+                               slip_end=known.get(t)) for t in range(m)])
+    assert run.slips[run.slips[:, 1] + END_WINDOW < m].shape[0] >= 3
+    np.testing.assert_allclose(live, batch[:m], rtol=1e-7, atol=1e-12)

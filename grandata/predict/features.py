@@ -45,8 +45,8 @@ __all__ = ["FeatureSpec", "RunData", "load_run", "feature_frame", "known_age", "
 
 MEASURES = ("v_x", "f_plr", "w2b0", "f_bc")
 NME_KEYS = ("v_x", "f_plr", "w2b0")
-_TINY = 1e-300
-_TINY_VAR = 1e-30  # floor of a rolling variance (a constant window: f_bc between contacts)
+TINY = 1e-300
+TINY_VAR = 1e-30  # floor of a rolling variance (a constant window: f_bc between contacts)
 
 
 @dataclass(frozen=True)
@@ -204,15 +204,15 @@ def feature_frame(run: RunData, spec: FeatureSpec = FeatureSpec()) -> pd.DataFra
         if k not in run.nme:
             raise ValueError(f"{run.path}: variable 'nme_{k}' missing")
         a = np.abs(run.nme[k])
-        cols[f"log_abs_nme_{k}"] = np.log10(a + _TINY)
+        cols[f"log_abs_nme_{k}"] = np.log10(a + TINY)
         mx = pd.Series(a).rolling(spec.max_window, min_periods=1).max().to_numpy()
-        cols[f"log_max_nme_{k}"] = np.log10(mx + _TINY)
+        cols[f"log_max_nme_{k}"] = np.log10(mx + TINY)
     cols["f_bc"] = run.measures["f_bc"].copy()
     w = spec.stat_window
     for m in spec.measures:
         s = pd.Series(run.measures[m])
         r = s.rolling(w, min_periods=w)
-        cols[f"log_var_{m}"] = np.log10(np.maximum(r.var().to_numpy(), 0.0) + _TINY_VAR)
+        cols[f"log_var_{m}"] = np.log10(np.maximum(r.var().to_numpy(), 0.0) + TINY_VAR)
         cols[f"kurt_{m}"] = r.kurt().to_numpy()
         cols[f"acf1_{m}"] = _rolling_acf1(s, w).to_numpy()
     cols["age"] = known_age(run.n, run.slips, run.end_window)
