@@ -176,6 +176,17 @@ def main(argv=None) -> int:
     return 0
 
 
+def _md_table(df: pd.DataFrame) -> str:
+    cols = ["model", "n", "r2", "mae"] + [c for c in df.columns if c.startswith("r2_")] + \
+        [c for c in df.columns if c.startswith("mae_")]
+    head = ["model", "n", "R^2", "MAE"] + [f"R^2 phase {c[3:]}" for c in cols[4:] if c.startswith("r2_")] + \
+        [f"MAE phase {c[4:]}" for c in cols[4:] if c.startswith("mae_")]
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in df.iterrows():
+        rows.append("| " + " | ".join(str(r[c]) if c in ("model", "n") else f"{r[c]:.3g}" for c in cols) + " |")
+    return "\n".join(rows)
+
+
 def render(out, tt) -> str:
     L = [f"# Held-out skill of the fused warning (issue 24): {Path(out['test'][0]).parent.name}", "",
          f"Training runs: {', '.join(Path(p).name for p in out['train'])}; held-out runs: "
@@ -198,7 +209,7 @@ def render(out, tt) -> str:
                  f"chosen fused model: {f['chosen']}; largest logistic coefficients (standardised): "
                  + ", ".join(f"{k} {c:+.2f}" for k, c in f["logistic_coef_top"][:5]) + ".")
     L += ["", "## Time to failure (outputs to the next slip start, held-out stick outputs)", "",
-          tt.to_markdown(index=False, floatfmt=".3g") if hasattr(tt, "to_markdown") else tt.to_string(index=False), ""]
+          _md_table(tt), ""]
     L += ["## Which local changes become slips (W2B0 events without an f_plr event)", ""]
     for o in out["openq"]:
         L.append(f"H = {o['horizon']}: {o['n_test']} held-out local changes ({o['n_test_pos']} followed by a slip "
