@@ -223,3 +223,12 @@ def test_streaming_score_equals_batch(runs):
                                slip_end=known.get(t)) for t in range(m)])
     assert run.slips[run.slips[:, 1] + END_WINDOW < m].shape[0] >= 3
     np.testing.assert_allclose(live, batch[:m], rtol=1e-7, atol=1e-12)
+
+
+def test_precision_at_recall_by_hand():
+    from grandata.predict.openq import precision_at_recall
+
+    s, y = np.array([0.9, 0.8, 0.7, 0.1]), np.array([1, 0, 1, 0])
+    assert precision_at_recall(s, y, 0.5)[:2] == (1.0, 0.5)
+    p, r, th = precision_at_recall(s, y, 1.0)
+    assert (p, r, th) == (pytest.approx(2 / 3), 1.0, 0.7)
