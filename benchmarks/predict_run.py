@@ -49,6 +49,8 @@ def fused_section(train, test, H, n_boot, seed):
                                n_boot=10, seed=seed)[0] for k in keys}
     best = max(tr_area, key=tr_area.get)
     scores["renewal (training gaps)"] = [renewal_score(r.n, r.slips, H, gaps=gaps) for r in test]
+    # the same hazard at the causal age (a slip's end known `window` outputs later): the fused models' clock
+    scores["renewal, causal age"] = dte.split(dte.X["hazard"].to_numpy())
     # renewal + best NME: two-feature logistic
     def two(runs, d):
         X = pd.DataFrame({"hazard": d.X["hazard"].to_numpy(),
