@@ -189,7 +189,8 @@ def test_cli_train_score_and_bad_model_files(runs, tmp_path):
         "not json": "{nope",
         "format": json.dumps({**good, "format": "pickle"}),
         "coef": json.dumps({**good, "model": {**good["model"], "coef": good["model"]["coef"][:-1]}}),
-        "missing key": json.dumps({k: v for k, v in good.items() if k != "hazard"}),
+        "missing key": json.dumps({k: v for k, v in good.items() if k != "gaps"}),
+        "gaps": json.dumps({**good, "gaps": [3.5, -1]}),
         "scale": json.dumps({**good, "model": {**good["model"], "scale": [0.0] * len(good["model"]["scale"])}}),
     }
     for name, text in bad.items():

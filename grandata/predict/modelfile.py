@@ -3,7 +3,7 @@
 A model file holds what scoring needs and nothing that runs when it is loaded::
 
     {"format": "grandata-predict-model", "version": 1, "kind": "logistic",
-     "horizon": H, "features": {... FeatureSpec ...}, "hazard": [h(0), h(1), ...],
+     "horizon": H, "features": {... FeatureSpec ...}, "gaps": [training gaps ...],
      "model": {"features": [...], "median": [...], "mean": [...], "scale": [...],
                "coef": [...], "intercept": b},
      "train": {"runs": [...], "n_rows": ..., "seed": ...}}
@@ -43,18 +43,26 @@ class ModelFileError(ValueError):
 
 @dataclass
 class FusedModel:
-    """A trained fused warning: horizon, feature windows, renewal hazard table, logistic."""
+    """A trained fused warning: horizon, feature windows, the training gaps (the renewal
+    hazard table is rebuilt from them, exactly), the logistic model."""
 
     horizon: int
     spec: FeatureSpec
-    hazard: np.ndarray
+    gaps: np.ndarray
     model: LogisticModel
     train_info: dict[str, Any]
+
+    @property
+    def hazard(self) -> np.ndarray:
+        """The renewal hazard table of the training gaps at this horizon."""
+        if getattr(self, "_hazard", None) is None:
+            self._hazard = hazard_table(self.gaps, self.horizon)
+        return self._hazard
 
     def to_dict(self) -> dict[str, Any]:
         return {"format": FORMAT, "version": VERSION, "kind": "logistic", "horizon": int(self.horizon),
                 "features": self.spec.to_dict(),
-                "hazard": [None if not np.isfinite(h) else float(h) for h in self.hazard],
+                "gaps": [int(g) for g in self.gaps],
                 "model": self.model.to_dict(), "train": self.train_info}
 
     def score_frame(self, X) -> np.ndarray:
@@ -70,12 +78,12 @@ def train(run_dirs: Sequence[str | os.PathLike], horizon: int, *, features: Sequ
     if int(horizon) < 1:
         raise ValueError(f"horizon: expected >= 1 outputs, got {horizon!r}")
     runs = [load_run(p) for p in run_dirs]
-    haz = hazard_table(training_gaps(runs), horizon)
-    d = design(runs, horizon, haz, spec)
+    gaps = training_gaps(runs)
+    d = design(runs, horizon, hazard_table(gaps, horizon), spec)
     lm = fit_logistic(d.X, d.y, features)
     info = {"runs": [str(Path(p)) for p in run_dirs], "n_rows": int(len(d.y)),
             "n_positive": int(d.y.sum()), "seed": int(seed)}
-    return FusedModel(int(horizon), spec, haz, lm, info)
+    return FusedModel(int(horizon), spec, gaps, lm, info)
 
 
 def save_model(model: FusedModel, path: str | os.PathLike) -> Path:
@@ -113,16 +121,16 @@ def load_model(path: str | os.PathLike) -> FusedModel:
         spec = FeatureSpec.from_dict(d["features"])
         if spec.max_window < 1 or spec.stat_window < 3:
             raise ValueError("features: windows must be >= 1 (max) and >= 3 (statistics)")
-        haz = np.array([np.nan if h is None else float(h) for h in d["hazard"]], float)
-        if haz.size == 0 or np.any(haz[np.isfinite(haz)] < 0) or np.any(haz[np.isfinite(haz)] > 1):
-            raise ValueError("hazard: expected probabilities in [0, 1]")
+        gaps = np.asarray(d["gaps"])
+        if gaps.ndim != 1 or gaps.size == 0 or gaps.dtype.kind not in "iu" or np.any(gaps < 1):
+            raise ValueError("gaps: expected a list of whole numbers of outputs >= 1")
         lm = LogisticModel.from_dict(d["model"])
         info = d.get("train", {})
     except KeyError as exc:
         raise ModelFileError(f"{p}: key {exc.args[0]!r} missing") from None
     except (TypeError, ValueError) as exc:
         raise ModelFileError(f"{p}: {exc}") from None
-    return FusedModel(H, spec, haz, lm, info if isinstance(info, dict) else {})
+    return FusedModel(H, spec, gaps.astype(np.int64), lm, info if isinstance(info, dict) else {})
 
 
 def score_dataset(model: FusedModel, run_dir: str | os.PathLike) -> xr.Dataset:
