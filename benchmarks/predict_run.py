@@ -76,6 +76,8 @@ def fused_section(train, test, H, n_boot, seed):
         for ref, rname in (("renewal (training gaps)", "renewal"), (f"|NME| {best}", "best |NME|")):
             lo, hi = paired_difference(samples[f], samples[ref])
             diffs[f"{f} - {rname}"] = [res[f][0] - res[ref][0], lo, hi]
+    lo, hi = paired_difference(samples[f"|NME| {best}"], samples["renewal (training gaps)"])
+    diffs["best |NME| - renewal"] = [res[f"|NME| {best}"][0] - res["renewal (training gaps)"][0], lo, hi]
     lo, hi = paired_difference(samples["fused: gradient boosting"], samples["fused: logistic"])
     diffs["gradient boosting - logistic"] = [res["fused: gradient boosting"][0] - res["fused: logistic"][0], lo, hi]
     g = diffs["gradient boosting - logistic"]
