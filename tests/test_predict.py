@@ -39,7 +39,7 @@ def _synthetic_run(path: Path, seed: int, n: int = 12000, mean_gap: float = 300.
     sl = np.array(slips, np.int64)
     inside = np.zeros(n, bool)
     for s, e in sl:
-        inside[s:e + 1] = True
+        inside[s:e] = True  # the end is the first calm output, as in the offline rule
     vx = 1e-4 * rng.standard_normal(n) + np.where(inside, 5e-3, 0.0)
     meas = {"v_x": vx, "f_plr": 0.3 + 0.01 * rng.standard_normal(n) + 0.1 * inside,
             "w2b0": 1.0 + 0.05 * rng.standard_normal(n) + 0.5 * inside,
@@ -216,7 +216,8 @@ def test_streaming_score_equals_batch(runs):
     with xr.open_dataset(runs[2] / "events.nc") as ds:
         attrs = dict(ds.attrs)
         wall = ds["wall_x"].values
-    st = StreamingScore(model, {k: float(attrs[k]) for k in ("spring_anchor0", "v_spring", "k_spring")})
+    st = StreamingScore(model, {k: float(attrs[k]) for k in ("spring_anchor0", "v_spring", "k_spring")},
+                        find_ends=False)
     known = {int(e) + END_WINDOW: int(e) for e in run.slips[:, 1]}
     m = 2500  # a few slips and every window filled
     live = np.array([st.update({k: run.measures[k][t] for k in run.measures},
@@ -233,3 +234,36 @@ def test_precision_at_recall_by_hand():
     assert precision_at_recall(s, y, 0.5)[:2] == (1.0, 0.5)
     p, r, th = precision_at_recall(s, y, 1.0)
     assert (p, r, th) == (pytest.approx(2 / 3), 1.0, 0.7)
+
+
+def test_streaming_slip_ends_are_the_offline_rule(runs):
+    """The streaming end rule finds every offline slip's end at end + window, and the
+    streaming score, told no slip, equals the batch score of the offline rule's slips."""
+    from grandata.predict.stream import StreamingScore, StreamingSlipEnds
+    from grandata.regime import offline_slips
+
+    run = load_run(runs[1])
+    ref = offline_slips(run.measures["v_x"], v_l=2e-3, window=END_WINDOW)
+    ref = ref[ref["complete"]]
+    rule = StreamingSlipEnds(2e-3, END_WINDOW)
+    found = {t: e for t in range(run.n) if (e := rule.push(run.measures["v_x"][t])) is not None}
+    assert list(found.values()) == ref["end"].tolist()
+    assert list(found.keys()) == (ref["end"] + END_WINDOW).tolist()
+    assert len(found) >= 20
+    model = train(runs[:2], 50)
+    with xr.open_dataset(runs[1] / "events.nc") as ds:
+        attrs = dict(ds.attrs)
+        wall = ds["wall_x"].values
+    st = StreamingScore(model, {k: float(attrs[k]) for k in ("spring_anchor0", "v_spring", "k_spring")},
+                        v_l=2e-3, window=END_WINDOW)
+    m = 2500
+    live = np.array([st.update({k: run.measures[k][t] for k in run.measures},
+                               {k: run.nme[k][t] for k in run.nme}, time=run.time[t], wall_x=wall[t])
+                     for t in range(m)])
+    # the batch from the offline rule's slips (back-to-back synthetic slips merge there)
+    run.slips = ref[["start", "end"]].to_numpy().astype(np.int64)
+    X = feature_frame(run)
+    X["hazard"] = hazard_at(model.hazard, X["age"].to_numpy())
+    batch = model.score_frame(X)[:m]
+    assert (ref["end"] + END_WINDOW < m).sum() >= 3
+    np.testing.assert_allclose(live, batch, rtol=1e-7, atol=1e-12)

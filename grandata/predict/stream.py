@@ -6,11 +6,11 @@ computes the features of the newest one with the formulas of
 :func:`grandata.predict.features.feature_frame` (sample variance, pandas' bias-corrected
 excess kurtosis, the Pearson correlation of the window with its lag-1 copy, the running
 maximum of |NME|), so its scores equal the batch scores to rounding (tested). The end of a
-slip is told by the caller when it becomes known (``slip_end`` of :meth:`StreamingScore.update`,
-at ``end + window`` for the offline rule), as ``known_age`` reads it in batch.
+slip is found by :class:`StreamingSlipEnds`, the offline rule's end condition evaluated as
+soon as its ``window`` future outputs have arrived (at ``end + window``, when ``known_age``
+reads it in batch), or told by the caller (``slip_end`` of :meth:`StreamingScore.update`).
 
-Not wired into ``grandata simulate --live`` yet (that path has no streaming offline rule
-to give the slip ends).
+Not wired into ``grandata simulate --live`` yet.
 """
 from __future__ import annotations
 
@@ -23,7 +23,48 @@ import pandas as pd
 from .features import TINY, TINY_VAR, hazard_at
 from .modelfile import FusedModel
 
-__all__ = ["StreamingScore"]
+__all__ = ["StreamingScore", "StreamingSlipEnds"]
+
+
+class StreamingSlipEnds:
+    """The ends of the offline rule's slips (:func:`grandata.regime.offline_slips`), one
+    output at a time: :meth:`push` returns the end of a slip at the output where it
+    becomes known (``end + window``), else None.
+
+    The rule: a trigger is the first output with |v_x| > v_l after the previous end; the
+    end is the first u > trigger with |v_x(u)| < v_l and the mean of |v_x| over the next
+    ``window`` outputs < v_l. (Where the slip *starts* does not matter for the ends.)
+    """
+
+    def __init__(self, v_l: float, window: int) -> None:
+        self.v_l = float(v_l)
+        self.w = int(window)
+        self.buf: deque = deque(maxlen=self.w + 1)  # |v_x| of outputs t - w .. t
+        self.t = -1
+        self.trigger: int | None = None
+        self.resume = 0  # the next output where a trigger may be
+
+    def push(self, v_x: float) -> int | None:
+        self.t += 1
+        self.buf.append(abs(float(v_x)))
+        t, w = self.t, self.w
+        if self.trigger is None and t >= self.resume and self.buf[-1] > self.v_l:
+            self.trigger = t
+        if self.trigger is None or len(self.buf) < w + 1:
+            return None
+        u = t - w
+        if u <= self.trigger:
+            return None
+        b = np.array(self.buf)
+        if b[0] < self.v_l and (w == 0 or float(np.mean(b[1:])) < self.v_l):
+            self.trigger = None
+            self.resume = u + 1
+            # a trigger among u + 1 .. t (already seen)
+            above = np.flatnonzero(b[1:] > self.v_l)
+            if above.size:
+                self.trigger = u + 1 + int(above[0])
+            return u
+        return None
 
 
 def _kurt(x: np.ndarray) -> float:
@@ -48,7 +89,16 @@ def _corr(a: np.ndarray, b: np.ndarray) -> float:
 class StreamingScore:
     """Feed outputs one by one; each :meth:`update` returns the fused score of that output."""
 
-    def __init__(self, model: FusedModel, spring: Mapping[str, float] | None = None) -> None:
+    def __init__(self, model: FusedModel, spring: Mapping[str, float] | None = None, *,
+                 v_l: float | None = None, window: int | None = None, find_ends: bool = True) -> None:
+        """``v_l``, ``window``: the offline rule of the run (the scene's ``[events]``;
+        defaults: the paper's); ``find_ends=False``: the slip ends come only from the
+        caller (``update(..., slip_end=...)``)."""
+        from grandata.regime import DEFAULT_V_L, DEFAULT_WINDOW
+
+        self.ends = StreamingSlipEnds(DEFAULT_V_L if v_l is None else v_l,
+                                      DEFAULT_WINDOW if window is None else window)
+        self.find_ends = bool(find_ends)
         self.model = model
         self.spec = model.spec
         w = max(self.spec.stat_window, self.spec.max_window) + 1
@@ -63,6 +113,9 @@ class StreamingScore:
                  slip_end: int | None = None) -> dict[str, float]:
         """Append one output and return its features (the columns of ``feature_frame``)."""
         self.t += 1
+        found = self.ends.push(measures["v_x"]) if self.find_ends else None
+        if slip_end is None:
+            slip_end = found
         if slip_end is not None:
             self.last_end = int(slip_end)
         row: dict[str, float] = {}
