@@ -9,7 +9,6 @@ from __future__ import annotations
 import inspect
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -35,21 +34,21 @@ def _demo_with(tmp_path: Path, old: str, new: str) -> Path:
 def test_demo_with_a_misspelt_key_fails_before_simulating(tmp_path, old, new, table, key):
     scene = _demo_with(tmp_path, old, new)
     out = tmp_path / "out"
-    # the interpreter's own start-up and imports, measured now (this machine may be loaded):
-    # the scene must fail within 5 s of that, i.e. before any simulation starts
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import grandata.cli, grandata.config"],
-                   capture_output=True, timeout=120)
-    baseline = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "grandata.cli", "demo", "--scene", str(scene),
+    # "before simulating" is asserted on what the process did, not on seconds (issue 21: a
+    # timing is a benchmark; a loaded machine is no slower at refusing): the verb runs in a
+    # child that reports, at exit, whether LAMMPS was ever imported
+    code = ("import atexit, sys\n"
+            "atexit.register(lambda: print('LAMMPS-IMPORTED' if 'lammps' in sys.modules "
+            "else 'LAMMPS-NOT-IMPORTED'))\n"
+            "from grandata.cli import main\n"
+            "sys.exit(main(sys.argv[1:]))\n")
+    proc = subprocess.run([sys.executable, "-c", code, "demo", "--scene", str(scene),
                            "--out", str(out), "--frames", "200", "--quiet"],
-                          capture_output=True, text=True, timeout=120)
-    elapsed = time.perf_counter() - t0
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 1, proc.stderr
     for word in (str(scene), table, key, "unknown"):
         assert word in proc.stderr, (word, proc.stderr)
-    assert elapsed < baseline + 5.0, (elapsed, baseline)
+    assert proc.stdout.strip().splitlines()[-1] == "LAMMPS-NOT-IMPORTED", proc.stdout
     assert not (out / "run.nc").exists() and not (out / "run.nc.parts").exists()
 
 

@@ -294,15 +294,22 @@ def test_validate_reads_any_hdf5_chunking(flow, tmp_path) -> None:
     (b"", ["is empty"]),
     (b"[scene]\nname = \"x\"\n", ["no simulation table", "defaults"]),
 ])
-def test_bad_scenes_are_refused_before_anything_runs(tmp_path, text, words) -> None:
+def test_bad_scenes_are_refused_before_anything_runs(tmp_path, text, words, monkeypatch) -> None:
+    """Refused before LAMMPS is started (asserted on what ran, not on seconds: issue 21,
+    tests that hold under load): starting LAMMPS would be an internal error here."""
+    import grandata.sim.engine as engine
+
+    def no_lammps():
+        raise AssertionError("LAMMPS was started for a bad scene")
+
+    monkeypatch.setattr(engine, "load_lammps", no_lammps)
     scene = tmp_path / "bad.toml"
     if text is None:
         scene.mkdir()
     else:
         scene.write_bytes(text)
-    t0 = time.perf_counter()
     rc, _, err = cli("simulate", scene, "-o", tmp_path / "run.nc", "-q")
-    assert rc == 1 and time.perf_counter() - t0 < 10
+    assert rc == 1, err
     one_error("simulate", err, "bad.toml", *words)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]  # nothing left
 

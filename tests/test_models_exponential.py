@@ -54,19 +54,55 @@ def _reference(y, spec: ModelSpec, omega: float, **kw):
                              level_floor=spec.level_floor, level_anchor=spec.level_anchor, **kw)
 
 
+#: how far two float64 evaluations of the same equations may lie apart, in units of one
+#: evaluation's own round-off (measured against 80-bit arithmetic): 2 by the triangle
+#: inequality (each lies within its round-off of the exact result), times 10 for the spread
+#: of the largest of 20,000 per-sample errors between two rounding sequences (the ratio
+#: measured over the series below and seeds 1, 2, 4, 5, both omegas: 0.3 to 5.5)
+ROUNDING_SAFETY = 20.0
+
+
+def rounding_tolerance(float64: np.ndarray, exact: np.ndarray) -> float:
+    """The tolerance of a float64 comparison, from the computation itself.
+
+    ``nme_change(float64, exact)`` is the round-off of one float64 evaluation of the filter:
+    float64's eps times the condition of the whole recursion, measured (the same equations
+    in 80-bit arithmetic give ``exact``). It is 1e-11 at the paper's omega and 1e-7 at
+    omega 0.03, where the harmonics cannot tell the level apart; a fixed tolerance holds on
+    one CPU and not on another. Floored at 64 eps (a perfectly conditioned series).
+    """
+    return ROUNDING_SAFETY * max(nme_change(float64, exact, skip=0), 64 * np.finfo(float).eps)
+
+
+def _extended_precision() -> bool:
+    return np.finfo(np.longdouble).eps < np.finfo(np.float64).eps
+
+
 # the paper's omega (identifiable) and a slow one that the harmonics cannot tell from the level
 @pytest.mark.parametrize("omega", [0.5387, 0.03])
 def test_positive_form_equals_numpy_reference_and_long_double(w2b0, omega):
+    """The kernel equals the independent numpy reference to within the round-off of a float64
+    evaluation of these equations (measured against the reference run in 80-bit arithmetic,
+    :func:`rounding_tolerance`: issue 21, a tolerance derived from the computation, not from
+    one machine's value), and agrees with the 80-bit run over the whole run (< 1e-6, the
+    well-posedness bound of issue 12)."""
+    if not _extended_precision():
+        pytest.skip("np.longdouble is float64 on this platform: no 80-bit reference")
     spec = preset("w2b0", omega=omega)
     assert spec.exponential == "positive"
     ds = run(w2b0, spec)
     f, q, e, cause, _ = _reference(w2b0, spec, omega)
+    f80, _, e80, cause80, _ = _reference(w2b0, spec, omega, dtype=np.longdouble)
     assert np.array_equal(ds.reinit_cause.values, cause)
-    assert nme_change(ds.nme.values, e, skip=0) < 1e-7
-    assert np.nanmax(np.abs(ds.f.values - f) / np.abs(f)) < 1e-8
-    # the same equations in 80-bit arithmetic: the float64 run agrees over the whole run
-    _, _, e80, cause80, _ = _reference(w2b0, spec, omega, dtype=np.longdouble)
     assert np.array_equal(cause80, cause)
+    tol = rounding_tolerance(e, e80.astype(float))
+    assert nme_change(ds.nme.values, e, skip=0) < tol, tol
+    # the kernel's own round-off is of the same order as the reference's
+    assert nme_change(ds.nme.values, e80.astype(float), skip=0) < tol, tol
+    f80 = f80.astype(float)
+    tol_f = ROUNDING_SAFETY * max(np.nanmax(np.abs(f - f80) / np.abs(f80)), 64 * np.finfo(float).eps)
+    assert np.nanmax(np.abs(ds.f.values - f) / np.abs(f)) < tol_f, tol_f
+    # the same equations in 80-bit arithmetic: the float64 run agrees over the whole run
     assert nme_change(ds.nme.values, e80.astype(float), skip=0) < 1e-6
 
 
