@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
+from grandata.limits import frames_per_block, implausible_size
+
 if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only the JSON
     import xarray as xr
 
@@ -42,11 +44,8 @@ SPRING_VARS = ("spring_x",)
 
 
 def max_contacts(n_particles: int) -> int:
-    """Default size of the ``contact`` dimension for ``n_particles`` disks (3 per particle).
-
-    The contact graph of disks that barely overlap is planar, so it has fewer than 3 n
-    edges; every writer of raw runs (simulation, LAMMPS-dump ingest) pads to this.
-    """
+    """Default size of the ``contact`` dimension for ``n_particles`` disks: 3 per particle
+    (a planar contact graph has fewer than 3 n edges); every raw-run writer pads to this."""
     return 3 * int(n_particles)
 
 SCHEMA_DIR = Path(__file__).resolve().parent / "data_schema"
@@ -68,9 +67,7 @@ class SchemaError(ValueError):
 
     def __init__(self, fault: str, *, file: str | os.PathLike | None = None,
                  variable: str | None = None) -> None:
-        self.file = None if file is None else str(file)
-        self.variable = variable
-        self.fault = fault
+        self.file, self.variable, self.fault = None if file is None else str(file), variable, fault
         where = []
         if self.file:
             where.append(self.file)
@@ -146,13 +143,18 @@ def check_netcdf(path: Path) -> None:
     import netCDF4  # noqa: PLC0415
 
     try:
-        with netCDF4.Dataset(path):
-            pass
+        with netCDF4.Dataset(path) as nc:  # the header only: what it declares is bounded
+            why = implausible_size({k: (v.dtype, v.dimensions, v.shape)
+                                    for k, v in nc.variables.items()},
+                                   {k: len(d) for k, d in nc.dimensions.items()},
+                                   path.stat().st_size)
     except (OSError, RuntimeError) as exc:
         size = path.stat().st_size if path.exists() else 0
         what = "empty" if size == 0 else f"{size} bytes: truncated, or another format?"
         raise SchemaError(f"not a readable netCDF file ({what}): "
                           f"{' '.join(str(exc).split())}", file=str(path)) from None
+    if why:
+        raise SchemaError(why, file=str(path))
 
 
 def fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
@@ -165,7 +167,6 @@ def fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
 
 def _open_one(path: Path, chunks: Any) -> xr.Dataset:
     import xarray as xr  # noqa: PLC0415
-
     check_netcdf(path)
     try:
         ds = xr.open_dataset(path, engine=ENGINE, chunks=chunks, mask_and_scale=UNMASKED,
@@ -227,21 +228,15 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool | range =
         An :class:`xarray.Dataset` or a path to a netCDF file written by grandata (a missing
         ``RUN.nc`` whose ``RUN.nc.parts/`` exists is opened as the partial run it is).
     full
-        Check every frame (default). ``False`` checks metadata and a sample of frames only
-        (the first and the last chunk), which is what :func:`grandata.open_run` does; a
-        ``range`` of frames checks those (a raw run; what ``grandata export`` reads).
+        Check every frame (default). ``False``: metadata and the first and last chunk (what
+        :func:`grandata.open_run` does); a ``range`` of frames: those (what export reads).
     kind
         Force the schema kind instead of reading ``grandata_schema``.
 
-    Returns
-    -------
-    xarray.Dataset
-        The dataset checked (opened lazily if a path was given).
-
-    Raises
-    ------
-    SchemaError
-        Naming the file, the variable and the fault.
+    Returns the dataset checked (opened lazily if a path was given); raises SchemaError
+    naming the file, the variable and the fault. What the file declares is bounded first
+    (:func:`check_netcdf`) and frames are read in blocks that fit the memory budget
+    (:func:`grandata.limits.frames_per_block`).
     """
     import xarray as xr  # noqa: PLC0415
 
@@ -398,7 +393,8 @@ def _check_raw_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str | Non
             k = int(np.flatnonzero(~np.isfinite(v))[0])
             raise SchemaError(f"not finite at time index {k}", file=file, variable=name)
     nt = ds.sizes["time"]
-    step = _time_chunk(ds)
+    per_frame = sum(v.dtype.itemsize * v.size for v in ds.variables.values() if "time" in v.dims)
+    step = frames_per_block(per_frame / max(nt, 1), _time_chunk(ds))
     if isinstance(full, range):  # only these frames (what an export reads)
         blocks = [(s, min(s + step, full.stop)) for s in range(full.start, full.stop, step)]
     elif full:

@@ -10,11 +10,6 @@ import matplotlib
 matplotlib.use("Agg")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ.setdefault("GRANDATA_TEST", "1")
-# the live checkpoints' signing key of the tests (grandata.live.state), not the user's own
-if "GRANDATA_KEY_FILE" not in os.environ:
-    import tempfile
-
-    os.environ["GRANDATA_KEY_FILE"] = str(Path(tempfile.mkdtemp(prefix="grandata-key-")) / "live.key")
 
 import pytest  # noqa: E402
 

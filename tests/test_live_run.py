@@ -111,7 +111,9 @@ def _kill_when(out: Path, frames_done: int, code: str, extra_path: Path,
                timeout: float = 120.0) -> None:
     path = os.pathsep.join([str(extra_path), str(Path(grandata.__file__).parents[1])])
     proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": path})
-    state = live_paths(out)["state"] / "state.pkl"
+    from grandata.live.state import STATE_FILE
+
+    state = live_paths(out)["state"] / STATE_FILE
     t0 = time.time()
     from grandata.live.state import load_state
 

@@ -54,6 +54,9 @@ from typing import IO, Any, Iterator, Mapping
 
 import numpy as np
 
+from grandata.io import dump_checks as checks
+from grandata.io.dump_checks import DumpError
+from grandata.schema import SchemaError
 from grandata.schema import max_contacts as schema_max_contacts
 
 __all__ = ["DumpError", "AtomsFrame", "LocalFrame", "read_atoms_dump", "read_local_dump",
@@ -61,10 +64,6 @@ __all__ = ["DumpError", "AtomsFrame", "LocalFrame", "read_atoms_dump", "read_loc
 
 #: grandata's atom-type convention: type -> role (0 system, 1 bottom wall, 2 top wall)
 DEFAULT_TYPES: dict[int, int] = {1: 0, 2: 0, 3: 1, 4: 2}
-
-
-class DumpError(ValueError):
-    """A dump file is malformed or inconsistent; the message names file, step and fault."""
 
 
 @dataclass
@@ -107,10 +106,13 @@ def _expect(fh: IO[str], prefix: str, path: Any, step: Any) -> str:
 def _rows(fh: IO[str], n: int, ncol: int, path: Any, step: int) -> np.ndarray:
     if n == 0:
         return np.empty((0, ncol))
-    lines = [fh.readline() for _ in range(n)]
-    if not lines[-1]:
-        raise DumpError(f"{path}: step {step}: file ends inside the snapshot "
-                        f"({sum(1 for ln in lines if ln)} of {n} rows)")
+    lines = []
+    for _ in range(n):  # n is bounded (dump_checks.count); stop at the end of the file
+        line = fh.readline()
+        if not line:
+            raise DumpError(f"{path}: step {step}: file ends inside the snapshot "
+                            f"({len(lines)} of {n} rows)")
+        lines.append(line)
     try:
         data = np.array(" ".join(lines).split(), dtype=np.float64)
     except ValueError as exc:
@@ -130,7 +132,12 @@ def _snapshot_steps(fh: Any, path: str | os.PathLike) -> Iterator[int]:
             continue
         if not line.startswith("ITEM: TIMESTEP"):
             raise DumpError(f"{path}: expected 'ITEM: TIMESTEP', got '{line.strip()[:60]}'")
-        yield int(fh.readline())
+        text = fh.readline().strip()
+        try:
+            yield int(text)
+        except ValueError:
+            raise DumpError(f"{path}: the step after 'ITEM: TIMESTEP' is {text[:40]!r}, not a "
+                            f"whole number (truncated or not a LAMMPS text dump?)") from None
 
 
 def read_atoms_dump(path: str | os.PathLike) -> Iterator[AtomsFrame]:
@@ -141,10 +148,15 @@ def read_atoms_dump(path: str | os.PathLike) -> Iterator[AtomsFrame]:
     with _open(path) as fh:
         for step in _snapshot_steps(fh, path):
             _expect(fh, "ITEM: NUMBER OF ATOMS", path, step)
-            n = int(fh.readline())
+            n = checks.count(fh.readline(), path, step, "NUMBER OF ATOMS")
             head = _expect(fh, "ITEM: BOX BOUNDS", path, step).split()[3:]
             flags = tuple(f.startswith("p") for f in head[-3:]) if len(head) >= 3 else (True,) * 3
-            box = np.array([[float(v) for v in fh.readline().split()[:2]] for _ in range(3)])
+            try:
+                box = np.array([[float(v) for v in fh.readline().split()[:2]] for _ in range(3)])
+                assert box.shape == (3, 2) and np.isfinite(box).all()
+            except (ValueError, AssertionError):
+                raise DumpError(f"{path}: step {step}: the box bounds are not 3 lines of two "
+                                f"finite numbers") from None
             cols = _expect(fh, "ITEM: ATOMS", path, step).split()[2:]
             if not cols:
                 raise DumpError(f"{path}: step {step}: 'ITEM: ATOMS' names no columns")
@@ -163,7 +175,7 @@ def read_local_dump(path: str | os.PathLike) -> Iterator[LocalFrame]:
     with _open(path) as fh:
         for step in _snapshot_steps(fh, path):
             _expect(fh, "ITEM: NUMBER OF ENTRIES", path, step)
-            n = int(fh.readline())
+            n = checks.count(fh.readline(), path, step, "NUMBER OF ENTRIES")
             _expect(fh, "ITEM: BOX BOUNDS", path, step)
             for _ in range(3):
                 fh.readline()
@@ -178,7 +190,12 @@ def read_local_dump(path: str | os.PathLike) -> Iterator[LocalFrame]:
                     raise DumpError(f"{path}: step {step}: header names {len(names)} columns, "
                                     f"rows have {ncol}")
                 rest = _rows(fh, n - 1, ncol, path, step) if n > 1 else np.empty((0, ncol))
-                data = np.vstack([np.array(first.split(), dtype=np.float64)[None, :], rest])
+                try:
+                    row = np.array(first.split(), dtype=np.float64)[None, :]
+                except ValueError as exc:
+                    raise DumpError(f"{path}: step {step}: non-numeric value in the rows "
+                                    f"({exc})") from None
+                data = np.vstack([row, rest])
             if not names:
                 names = [f"col{k + 1}" for k in range(data.shape[1])]
             frame = LocalFrame(step=step, names=names)
@@ -312,9 +329,12 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                 if need not in cols:
                     raise DumpError(f"{atoms}: step {af.step}: column {need!r} missing (have "
                                     f"{list(cols)})")
-            ids = cols["id"].astype(np.int64)
+            ids = checks.atom_index(cols["id"], atoms, af.step)
+            checks.check_positions(atoms, af.step, ids, cols)
             lo, hi = af.box[0]
             width = hi - lo
+            if not width > 0:
+                raise DumpError(f"{atoms}: step {af.step}: box x bounds {lo} {hi}: empty box")
             if not static_done:
                 static_done = True
                 if width_scene is not None and not np.isclose(width, width_scene, rtol=1e-9):
@@ -347,6 +367,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                 else:
                     raise DumpError(f"{atoms}: column 'radius' (or 'diameter') missing")
                 mass = cols["mass"].copy() if "mass" in cols else (radius / radius.min()) ** 2
+                checks.check_static(atoms, af.step, ids, radius, mass)
                 optional = ["vx", "vy"] if "vx" in cols and "vy" in cols else []
                 if "omegaz" in cols:
                     optional.append("omega")
@@ -361,8 +382,6 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                 if spring:
                     meta["spring_x0"] = float(spring_x0)
                 mc = int(max_contacts) if max_contacts else schema_max_contacts(n)
-                lookup = np.full(int(ids0.max()) + 1, -1, dtype=np.int64)
-                lookup[ids0] = np.arange(n)
                 pending_meta = meta
                 top = role == 2
             else:
@@ -396,15 +415,12 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     xt = xt + width * np.round((prev_wall - xt) / width)
                 prev_wall = xt
                 wall_x = float(np.mean(xt))
-            ci_raw = cf.columns[cmap["i"]].astype(np.int64)
-            cj_raw = cf.columns[cmap["j"]].astype(np.int64)
-            if ci_raw.size and (ci_raw.max() >= lookup.size or cj_raw.max() >= lookup.size
-                                or ci_raw.min() < 0 or cj_raw.min() < 0):
-                raise DumpError(f"{contacts}: step {cf.step}: contact atom id out of range")
-            ci, cj = lookup[ci_raw], lookup[cj_raw]
-            if np.any(ci < 0) or np.any(cj < 0):
-                raise DumpError(f"{contacts}: step {cf.step}: contact with an atom id that is "
-                                f"not in {atoms}")
+            ci_raw, cj_raw = checks.contact_ids(cf.columns[cmap["i"]], cf.columns[cmap["j"]],
+                                                contacts, cf.step)
+            ci = checks.index_of(ids0, ci_raw, contacts, cf.step, atoms)
+            cj = checks.index_of(ids0, cj_raw, contacts, cf.step, atoms)
+            checks.check_contacts(contacts, cf.step, ci_raw, cj_raw,
+                                  {k: cf.columns[cmap[k]] for k in ("fn", "ft") if k in cmap})
             fn = cf.columns[cmap["fn"]].copy()
             if np.any(fn < 0):
                 if not clip_attractive:
@@ -464,6 +480,13 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                                top_wall=has_wall, spring=spring)
             writer.append(**first_frame)
         return writer.close()
+    except (DumpError, SchemaError):
+        if writer is not None:  # a fault of the dumps: a partial run of them is of no use
+            writer.release()
+            import shutil  # noqa: PLC0415
+
+            shutil.rmtree(writer.parts, ignore_errors=True)
+        raise
     except BaseException:
         if writer is not None:
             writer.flush()

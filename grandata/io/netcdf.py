@@ -22,6 +22,7 @@ import numpy as np
 import xarray as xr
 
 from grandata.io.atomic import atomic_output
+from grandata.io.verify import validate_written
 from grandata.schema import ENGINE, UNMASKED, fills_to_encoding, open_file, resolve_path
 from grandata.schema import validate as _validate
 
@@ -187,4 +188,8 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = 
                 ds.to_netcdf(tmp, engine=ENGINE, encoding=enc)
         else:
             ds.to_netcdf(tmp, engine=ENGINE, encoding=enc)
+        # the verbs' outputs (measures, NME, events, sweep files) are validated before they
+        # are put in place (issue 21); raw runs are validated by their writer, RunWriter
+        if str(ds.attrs.get("grandata_schema", "")).startswith("grandata-measures"):
+            validate_written(tmp, path)
     return path

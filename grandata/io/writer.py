@@ -34,6 +34,7 @@ import numpy as np
 
 from grandata import units as _units
 from grandata.io.atomic import atomic_output, atomic_replace, output_lock, write_errors
+from grandata.io.verify import validate_written
 from grandata.schema import load_schema, parts_dir
 
 __all__ = ["RunWriter", "parts_dir", "OPTIONAL_VARIABLES"]
@@ -457,6 +458,7 @@ class RunWriter:
         # the lock is ours (re-entrant) or, lock=False, the recording process's
         with atomic_output(self.path, lock=self._own_lock) as tmp:
             self._merge(tmp, spec, hist)
+            validate_written(tmp, self.path)  # nothing invalid is put in place
         shutil.rmtree(self.parts)
         self._closed = True
         self._lock.close()

@@ -1,94 +1,254 @@
-"""The live analysis' checkpoint, signed so that a crafted one cannot run code.
+"""The live analysis' checkpoint: arrays and JSON, read without running any code.
 
 A live run saves its whole analysis (filter states, detectors, thresholds) between chunks in
-``RUN.nc.live/state.pkl`` and reads it back on ``--resume``. That object is a pickle, and
-unpickling a file someone else wrote can run any code. So the checkpoint is signed:
-HMAC-SHA256 of the pickle under a key of this user (``$GRANDATA_KEY_FILE``, else
-``$XDG_CONFIG_HOME/grandata/live.key``, else ``~/.config/grandata/live.key``; 32 random
-bytes, created on first use with mode 0600), and the signature is checked before anything
-is unpickled. A state written by another user or machine, or altered, is refused with a
-sentence saying why; a run of one's own resumes wherever the same key is (a shared home on
-a cluster). The measures and NME series of a live run are in ``part-*.npz`` files beside
-it, read with ``allow_pickle=False``.
+``RUN.nc.live/state.npz`` and reads it back on ``--resume``. Before, that object was a
+pickle signed with a key of this user; unpickling runs code, so the signature (and the key:
+its owner and mode, a key replaced under ``umask 000``) was all that stood between a
+planted file and its code (issue 21, item 7). Now the checkpoint is data only:
+
+* one ``.npz`` file (written atomically), read with ``numpy.load(allow_pickle=False)``: its
+  numeric arrays, and the member ``__tree__``, the UTF-8 JSON of the object graph;
+* in the tree, an object is ``{"$": "obj", "class": [module, name], "state": {...}}``, made
+  by ``object.__new__(cls)`` and its attributes set (no ``__init__``, ``__setstate__`` nor
+  ``__reduce__`` is called); a function (a measure's frame function) is a reference
+  ``{"$": "ref", ...}``, looked up and never called while reading. Classes and functions
+  are only grandata's own (``grandata.*`` modules, defined there); anything else in a file
+  is refused with one line. Dicts, lists, tuples, sets, numpy scalars and dtypes are tagged
+  the same way; objects met twice are written once (``{"$": "memo"}``).
+
+So no key is needed: a checkpoint written by another user or machine can only hold data.
+A ``state.pkl`` of an older grandata is refused unread (remove the folder to start afresh).
 """
 from __future__ import annotations
 
-import hashlib
-import hmac
+import enum
+import importlib
+import io
+import json
 import os
-import pickle
-import secrets
 from pathlib import Path
 from typing import Any
 
-__all__ = ["key_file", "dump_state", "load_state"]
+import numpy as np
 
-_MAGIC = b"grandata-live-state-1\n"
-_SIG = 32  # bytes of an HMAC-SHA256
+__all__ = ["STATE_FILE", "LEGACY_STATE_FILE", "dump_state", "load_state", "state_file",
+           "find_state"]
 
-
-def key_file() -> Path:
-    """Where this user's signing key is (see the module's docstring)."""
-    env = os.environ.get("GRANDATA_KEY_FILE")
-    if env:
-        return Path(env)
-    xdg = os.environ.get("XDG_CONFIG_HOME")
-    base = Path(xdg) if xdg else Path.home() / ".config"
-    return base / "grandata" / "live.key"
+#: the checkpoint's file name in ``RUN.nc.live/``
+STATE_FILE = "state.npz"
+#: the pickled checkpoint of grandata before issue 21 (refused unread)
+LEGACY_STATE_FILE = "state.pkl"
+_FORMAT = "grandata-live-state 2"
 
 
-def _key(create: bool) -> bytes | None:
-    path = key_file()
-    try:
-        key = path.read_bytes()
-    except FileNotFoundError:
-        if not create:
-            return None
-        path.parent.mkdir(parents=True, exist_ok=True)
-        key = secrets.token_bytes(32)
-        try:  # exclusive create: two runs starting at once agree on one key
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        except FileExistsError:
-            return path.read_bytes()
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(key)
-    if len(key) < 16:
-        raise ValueError(f"{path}: the live-state signing key is {len(key)} bytes (at least "
-                         f"16 expected); remove it and a new one is made (the live states it "
-                         f"signed can then not be resumed)")
-    return key
+class _Encoder:
+    def __init__(self) -> None:
+        self.arrays: dict[str, np.ndarray] = {}
+        self.memo: dict[int, int] = {}
+        self.keep: list[Any] = []  # objects memoized by id stay alive while encoding
+
+    def _memo(self, obj: Any) -> dict[str, Any] | None:
+        k = self.memo.get(id(obj))
+        return None if k is None else {"$": "memo", "id": k}
+
+    def _new_id(self, obj: Any) -> int:
+        k = len(self.memo)
+        self.memo[id(obj)] = k
+        self.keep.append(obj)
+        return k
+
+    def enc(self, obj: Any) -> Any:
+        if obj is None or isinstance(obj, (bool, str)):
+            return obj
+        if isinstance(obj, int) and type(obj) is int:
+            return obj
+        if type(obj) is float:
+            return obj if np.isfinite(obj) else {"$": "float", "repr": repr(obj)}
+        if isinstance(obj, np.ndarray):
+            if obj.dtype.hasobject:
+                raise TypeError("a live state holds an object array; it cannot be saved "
+                                "without pickle")
+            key = f"a{len(self.arrays)}"
+            self.arrays[key] = obj
+            return {"$": "array", "key": key}
+        if isinstance(obj, np.generic):
+            key = f"a{len(self.arrays)}"
+            self.arrays[key] = np.asarray(obj)
+            return {"$": "scalar", "key": key}
+        if isinstance(obj, np.dtype):
+            return {"$": "dtype", "str": obj.str}
+        seen = self._memo(obj)
+        if seen is not None:
+            return seen
+        if isinstance(obj, enum.Enum):
+            return {"$": "enum", "class": _where(type(obj)), "name": obj.name}
+        if isinstance(obj, (type, _FUNCTION_TYPES)):
+            return {"$": "ref", "ref": _where(obj)}
+        if isinstance(obj, (list, tuple, set, frozenset)) and type(obj) in _SEQ:
+            k = self._new_id(obj)
+            return {"$": _SEQ[type(obj)], "id": k, "items": [self.enc(v) for v in obj]}
+        if type(obj) is dict:
+            k = self._new_id(obj)
+            return {"$": "dict", "id": k, "items": [[self.enc(a), self.enc(b)] for a, b in obj.items()]}
+        cls = type(obj)
+        where = _where(cls)
+        k = self._new_id(obj)
+        state = dict(getattr(obj, "__dict__", {}))
+        for name in getattr(cls, "__slots__", ()):
+            if hasattr(obj, name):
+                state[name] = getattr(obj, name)
+        return {"$": "obj", "id": k, "class": where,
+                "state": {str(a): self.enc(v) for a, v in state.items()}}
+
+
+_FUNCTION_TYPES = (type(len), type(lambda: 0))
+_SEQ = {list: "list", tuple: "tuple", set: "set", frozenset: "frozenset"}
+
+
+def _where(obj: Any) -> list[str]:
+    mod, name = getattr(obj, "__module__", None) or "", getattr(obj, "__qualname__", "")
+    if not mod.startswith("grandata.") or "<" in name:
+        raise TypeError(f"a live state holds {obj!r} (not grandata's own class or function); "
+                        f"it cannot be saved without pickle")
+    return [mod, name]
+
+
+def _lookup(ref: Any, path: Path) -> Any:
+    """A grandata class or function named in a state file (never called here)."""
+    ok = isinstance(ref, list) and len(ref) == 2 and all(isinstance(r, str) for r in ref)
+    if ok and (ref[0] == "grandata" or ref[0].startswith("grandata.")):
+        try:
+            obj: Any = importlib.import_module(ref[0])
+            for part in ref[1].split("."):
+                obj = getattr(obj, part)
+        except (ImportError, AttributeError):
+            obj = None
+        if obj is not None and getattr(obj, "__module__", "") == ref[0] and \
+                isinstance(obj, (type, _FUNCTION_TYPES)):
+            return obj
+    raise ValueError(f"{path}: the live state names {ref!r}, which is not a class or function "
+                     f"of grandata; it is not read (a state holds data only): remove "
+                     f"{path.parent} to start the live analysis afresh")
+
+
+class _Decoder:
+    def __init__(self, arrays: Any, path: Path) -> None:
+        self.arrays, self.path, self.memo = arrays, path, {}
+
+    def bad(self, what: str) -> ValueError:
+        return ValueError(f"{self.path}: not a grandata live state ({what}); it is not read: "
+                          f"remove {self.path.parent} to start the live analysis afresh")
+
+    def dec(self, node: Any) -> Any:
+        if node is None or isinstance(node, (bool, int, float, str)):
+            return node
+        if not isinstance(node, dict) or not isinstance(node.get("$"), str):
+            raise self.bad(f"unexpected node {str(node)[:60]!r}")
+        tag = node["$"]
+        if tag == "float":
+            if node.get("repr") not in ("nan", "inf", "-inf"):
+                raise self.bad("a float that is not nan or inf")
+            return float(node["repr"])
+        if tag in ("array", "scalar"):
+            key = node.get("key")
+            if not isinstance(key, str) or key not in self.arrays.files or key == "__tree__":
+                raise self.bad(f"missing array {key!r}")
+            arr = self.arrays[key]
+            return arr if tag == "array" else arr[()]
+        if tag == "dtype":
+            return np.dtype(str(node["str"]))
+        if tag == "memo":
+            if node.get("id") not in self.memo:
+                raise self.bad("a reference before its object")
+            return self.memo[node["id"]]
+        if tag == "ref":
+            return _lookup(node.get("ref"), self.path)
+        if tag == "enum":
+            cls = _lookup(node.get("class"), self.path)
+            if not (isinstance(cls, type) and issubclass(cls, enum.Enum)):
+                raise self.bad("not an enum")
+            return cls[str(node["name"])]
+        if tag in ("list", "set", "frozenset", "tuple"):
+            if tag == "list":
+                out: Any = []
+                self.memo[node["id"]] = out
+                out.extend(self.dec(v) for v in node["items"])
+                return out
+            out = {"set": set, "frozenset": frozenset, "tuple": tuple}[tag](
+                self.dec(v) for v in node["items"])
+            self.memo[node["id"]] = out
+            return out
+        if tag == "dict":
+            d: dict[Any, Any] = {}
+            self.memo[node["id"]] = d
+            for a, b in node["items"]:
+                d[self.dec(a)] = self.dec(b)
+            return d
+        if tag == "obj":
+            cls = _lookup(node.get("class"), self.path)
+            if not isinstance(cls, type):
+                raise self.bad("an object of a function")
+            obj = object.__new__(cls)
+            self.memo[node["id"]] = obj
+            for a, v in node["state"].items():
+                object.__setattr__(obj, str(a), self.dec(v))
+            return obj
+        raise self.bad(f"unknown tag {tag!r}")
+
+
+def state_file(folder: str | os.PathLike) -> Path:
+    """The checkpoint file in a run's ``RUN.nc.live/`` folder."""
+    return Path(folder) / STATE_FILE
+
+
+def find_state(folder: str | os.PathLike) -> Path | None:
+    """The checkpoint of a run's ``RUN.nc.live/`` folder, if any (an older grandata's
+    ``state.pkl`` is returned too, for :func:`load_state` to refuse it in one line)."""
+    for name in (STATE_FILE, LEGACY_STATE_FILE):
+        if (Path(folder) / name).exists():
+            return Path(folder) / name
+    return None
 
 
 def dump_state(obj: Any) -> bytes:
-    """``obj`` pickled and signed with this user's key (the key is made if needed)."""
-    blob = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    key = _key(create=True)
-    assert key is not None
-    return _MAGIC + hmac.new(key, blob, hashlib.sha256).digest() + blob
+    """``obj`` as the bytes of a checkpoint file (an ``.npz``; see the module's notes)."""
+    enc = _Encoder()
+    tree = json.dumps({"format": _FORMAT, "root": enc.enc(obj)}, allow_nan=False)
+    buf = io.BytesIO()
+    np.savez(buf, __tree__=np.frombuffer(tree.encode(), dtype=np.uint8), **enc.arrays)
+    return buf.getvalue()
 
 
 def load_state(path: str | os.PathLike) -> Any:
-    """The object saved by :func:`dump_state` in ``path``, once its signature is checked.
+    """The object saved by :func:`dump_state` in ``path``; nothing in the file runs.
 
     Raises
     ------
     ValueError
-        If the file is not a signed live state, or was not signed with this user's key
-        (written elsewhere, or altered): nothing of it is unpickled.
+        One line naming the file: not a checkpoint of this format (an older grandata's
+        pickle is refused unread), or naming a class or function that is not grandata's.
     """
     path = Path(path)
-    data = path.read_bytes()
-    if not data.startswith(_MAGIC) or len(data) < len(_MAGIC) + _SIG:
-        raise ValueError(f"{path}: not a signed grandata live state (an older grandata, or "
-                         f"not written by grandata); it is not read, since unpickling it could "
-                         f"run code: remove {path.parent} to start the live analysis afresh")
-    sig = data[len(_MAGIC):len(_MAGIC) + _SIG]
-    blob = data[len(_MAGIC) + _SIG:]
-    key = _key(create=False)
-    if key is None or not hmac.compare_digest(sig, hmac.new(key, blob, hashlib.sha256).digest()):
-        raise ValueError(f"{path}: the live state is not signed with this user's key "
-                         f"({key_file()}): written by another user or machine, or altered; it "
-                         f"is not read, since unpickling it could run code. Resume where the "
-                         f"run was started (or with its GRANDATA_KEY_FILE), or remove "
-                         f"{path.parent} to start the live analysis afresh")
-    return pickle.loads(blob)  # noqa: S301 - signed by this user's key, checked above
+    if path.name == LEGACY_STATE_FILE or path.read_bytes()[:2] != b"PK":
+        raise ValueError(f"{path}: not a grandata live state of this version (an older "
+                         f"grandata's pickle, or another file); it is not read, since "
+                         f"unpickling it could run code: remove {path.parent} to start the "
+                         f"live analysis afresh")
+    try:
+        with np.load(path, allow_pickle=False) as arrays:
+            tree = json.loads(bytes(arrays["__tree__"]).decode())
+            if not isinstance(tree, dict) or tree.get("format") != _FORMAT:
+                raise ValueError("format")
+            return _Decoder(arrays, path).dec(tree["root"])
+    except ValueError as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        raise ValueError(f"{path}: not a grandata live state (damaged, or not written by "
+                         f"grandata: {' '.join(str(exc).split())[:120]}); it is not read: remove "
+                         f"{path.parent} to start the live analysis afresh") from None
+    except (OSError, KeyError, TypeError, IndexError, UnicodeDecodeError, RecursionError,
+            EOFError) as exc:
+        raise ValueError(f"{path}: not a grandata live state (damaged, or not written by "
+                         f"grandata: {type(exc).__name__}); it is not read: remove "
+                         f"{path.parent} to start the live analysis afresh") from None
+

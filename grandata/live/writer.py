@@ -37,7 +37,8 @@ from typing import Any
 import numpy as np
 
 from grandata.sim.scene import Store
-from grandata.live.state import dump_state, load_state
+from grandata.live.state import dump_state, find_state, load_state
+from grandata.live.state import state_file as state_path
 
 __all__ = ["LiveConfig", "LiveWriter", "live_paths", "open_live", "write_outputs"]
 
@@ -76,8 +77,8 @@ class LiveConfig:
 
     def frames_done(self, run: str | os.PathLike) -> int:
         """Frames a killed live run of ``run`` has safely analysed (0: none yet)."""
-        state = live_paths(run)["state"] / "state.pkl"
-        if not state.exists():
+        state = find_state(live_paths(run)["state"])
+        if state is None:
             return 0
         return int(load_state(state)["frames_done"])
 
@@ -132,8 +133,8 @@ class LiveWriter:
         cfg: LiveConfig = spec["live"]
         paths = live_paths(spec["path"])
         paths["state"].mkdir(parents=True, exist_ok=True)
-        state_file = paths["state"] / "state.pkl"
-        if spec.get("resume") and state_file.exists():
+        state_file = find_state(paths["state"])
+        if spec.get("resume") and state_file is not None:
             st = load_state(state_file)
             analysis = st["analysis"]
             analysis.values = {k: np.full(analysis.n_frames, np.nan) for k in analysis.values}
@@ -288,7 +289,7 @@ class LiveWriter:
                                  "last_raw_time": self._last_raw_time, "saved": self._saved})
         finally:
             a.values, a.nme, a.times = big
-        _atomic_bytes(self.paths["state"] / "state.pkl", blob)
+        _atomic_bytes(state_path(self.paths["state"]), blob)
         self._frames_done = stop
 
     def flush(self) -> None:
@@ -380,8 +381,8 @@ def open_live(run: str | os.PathLike) -> Any:
     import xarray as xr  # noqa: PLC0415
 
     paths = live_paths(run)
-    state = paths["state"] / "state.pkl"
-    if not state.exists():
+    state = find_state(paths["state"])
+    if state is None:
         raise FileNotFoundError(f"{paths['state']}: no live analysis of {run} (was it run with --live?)")
     st = load_state(state)
     a = st["analysis"]

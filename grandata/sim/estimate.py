@@ -9,11 +9,14 @@ from typing import Any
 from grandata.schema import max_contacts
 from grandata.sim.scene import Scene
 
-__all__ = ["RAW_COMPRESSION", "OutputEstimate", "estimate_output"]
+__all__ = ["RAW_COMPRESSION", "LAMMPS_BYTES_PER_PARTICLE", "OutputEstimate", "estimate_output"]
 
 
 #: raw runs compress about this much (zlib 4 + shuffle; measured on the demo run)
 RAW_COMPRESSION = 3.3
+#: bytes LAMMPS holds per particle, at least (granular atom style: ~20 per-atom doubles and
+#: their ghosts, the neighbour list and the contact history of ~6 neighbours per disk)
+LAMMPS_BYTES_PER_PARTICLE = 1000
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,12 @@ class OutputEstimate:
     final: float
     memory: float
     what: str
+    #: bytes the simulation holds: LAMMPS (:data:`LAMMPS_BYTES_PER_PARTICLE`), the writer's
+    #: buffer of one chunk of frames (twice: the frames and their padded stack) and a frame
+    #: in transit to the writer process
+    sim_memory: float = 0.0
+    #: particles simulated
+    particles: int = 0
 
     def line(self) -> str:
         """One sentence for the terminal."""
@@ -53,7 +62,22 @@ class OutputEstimate:
                 f"{human_bytes(self.final)} once finished{mem}")
 
     def check_memory(self) -> None:
-        """Refuse a live analysis that would not fit in this machine's memory."""
+        """Refuse a run (its simulation, its live analysis) that would not fit in the memory
+        this machine has available now: before LAMMPS starts, with the estimate and the
+        available memory in the message (issue 21, item 10)."""
+        from grandata.limits import available_memory, human_bytes  # noqa: PLC0415
+
+        avail = available_memory()
+        need = self.sim_memory + self.memory
+        if avail is not None and need > avail:
+            live = f", {human_bytes(self.memory)} for the live analysis" if self.memory else ""
+            lmp = LAMMPS_BYTES_PER_PARTICLE * self.particles
+            raise ValueError(f"{self.what}: the simulation needs about {human_bytes(need)} of "
+                             f"memory ({human_bytes(lmp)} for LAMMPS, "
+                             f"{human_bytes(self.sim_memory - lmp)} for the writer's buffer"
+                             f"{live}), more than the {human_bytes(avail)} this machine "
+                             f"has available now; simulate fewer particles, or lower "
+                             f"[store] chunk_frames")
         if not self.memory:
             return
         try:
@@ -95,5 +119,6 @@ def estimate_output(scene: Scene, n_frames: int, *, live: Any = None) -> OutputE
     bound = "at most " if st.frames == "events" else ""
     what = (f"{n_frames:,} frames of {n:,} particles ({bound}{kept:,} kept)" if kept != n_frames
             or st.frames == "events" else f"{n_frames:,} frames of {n:,} particles")
+    sim = float(LAMMPS_BYTES_PER_PARTICLE * n + (2 * min(st.chunk_frames, kept) + 2) * per_frame)
     return OutputEstimate(n_frames, kept, raw * (1 + 1 / RAW_COMPRESSION) + live_bytes,
-                          raw / RAW_COMPRESSION + live_bytes, live_bytes, what)
+                          raw / RAW_COMPRESSION + live_bytes, live_bytes, what, sim, n)

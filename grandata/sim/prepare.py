@@ -211,6 +211,7 @@ def prepare_state(scene: Scene | str | os.PathLike, *, cache_dir: str | os.PathL
     ranks.decide(_make_folder, folder)
     meta = _prepare(scene, restart, progress=progress and ranks.root, log=log)
     meta["key"] = key
+    meta["restart_sha256"] = ranks.decide(file_sha256, restart)  # checked before LAMMPS reads it
     meta["preparation"] = json.loads(json.dumps(scene.sim_dict(), default=str))
     if ranks.size > 1:
         meta["mpi_ranks"] = ranks.size
@@ -218,14 +219,42 @@ def prepare_state(scene: Scene | str | os.PathLike, *, cache_dir: str | os.PathL
     return PreparedState(restart=restart, meta=meta, cached=False)
 
 
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file, read in blocks."""
+    import hashlib  # noqa: PLC0415
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def _cached_meta(restart: Path, meta_path: Path) -> dict[str, Any] | None:
-    """The metadata of a cached state, or None (absent or unreadable: prepare again)."""
-    if restart.exists() and meta_path.exists():
-        try:
-            return json.loads(meta_path.read_text())
-        except (OSError, ValueError):
-            return None
-    return None
+    """The metadata of a cached state, or None (absent, unreadable or damaged: prepare again).
+
+    A damaged LAMMPS restart file can crash LAMMPS itself (a segmentation fault, on every
+    later run: issue 21, item 8), so the file's SHA-256, stored beside it when it was written
+    (``restart_sha256``), is checked before LAMMPS reads it; a state that fails the check, or
+    that has no hash (an older grandata's), is prepared again, with a note.
+    """
+    if not (restart.exists() and meta_path.exists()):
+        return None
+    try:
+        meta = json.loads(meta_path.read_text())
+        ok = isinstance(meta, dict) and meta.get("restart_sha256") == file_sha256(restart)
+    except (OSError, ValueError):
+        meta, ok = None, False
+    if not ok:
+        import warnings  # noqa: PLC0415
+
+        why = ("has no hash to check it by (written by an older grandata)"
+               if isinstance(meta, dict) and "restart_sha256" not in meta else
+               "is damaged (its SHA-256 differs from the one stored when it was written)")
+        warnings.warn(f"the cached prepared state {restart} {why}; preparing it again",
+                      UserWarning, stacklevel=2)
+        return None
+    return meta
 
 
 def _make_folder(folder: Path) -> None:
