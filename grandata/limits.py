@@ -103,7 +103,7 @@ def implausible_size(variables: Declared, sizes: Mapping[str, int],
     budget = memory_budget()
     if big_bytes > budget:
         return (f"variable '{big}' declares {human_bytes(big_bytes)} per read ({dims}), more "
-                f"than the {human_bytes(budget)} this machine can give one step now; not read")
+                f"than the {human_bytes(budget)} of memory this machine can give one step now; not read")
     return None
 
 

@@ -131,6 +131,8 @@ def resolve_path(path: str | os.PathLike) -> tuple[Path, bool]:
     if p.is_dir():
         raise SchemaError("is a folder, not a netCDF file (give a grandata file, or the "
                           "RUN.nc of an unfinished run)", file=str(p))
+    if p.exists() and not p.is_file():  # a FIFO or /dev/zero would hang (issue 21, item 10)
+        raise SchemaError("not a regular file (a FIFO, a device, ...); give a file", file=str(p))
     if p.exists():
         return p, False
     if parts_dir(p).exists():

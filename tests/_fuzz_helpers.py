@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import io
 import re
+import shutil
 from dataclasses import dataclass
 from html.parser import HTMLParser
 from pathlib import Path
@@ -267,3 +268,136 @@ def check(case: str, verb: str, rc: int, out: list[str], err: list[str], output:
     elif "Traceback" in err[0]:
         o.problem = "a traceback"
     return o
+
+
+# ---------------------------------------------------------------- LAMMPS dumps (issue 21)
+def write_dumps(run: Path, folder: Path, frames: int = 20) -> dict[str, Path]:
+    """The first ``frames`` frames of a raw run as the two text dumps LAMMPS writes (an
+    atoms ``dump custom`` with ``id type radius mass x y vx vy`` and a contacts ``dump
+    local`` of ``c_pairs[1] c_pairs[2] c_forces[1] c_forces[2]``), at steps ``k *
+    output_every``, %.17g: what ``grandata ingest lammps`` reads."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with xr.open_dataset(run, mask_and_scale=False) as ds:
+        ds = ds.isel(time=slice(0, frames)).load()
+    every = int(ds.attrs["output_every"])
+    width = float(ds.attrs["box_width"])
+    types = np.array([1, 3, 4])[ds.role.values.astype(int)]
+    ylo, yhi = float(ds.y.min()) - 1.0, float(ds.y.max()) + 1.0
+    top = ds.role.values == 2
+    if "vx" in ds:
+        vx, vy = ds.vx.values, ds.vy.values
+    else:  # not stored: the top wall (rigid) moves with its own velocity, the rest at rest
+        vx = np.where(top[None, :], ds.wall_vx.values[:, None], 0.0)
+        vy = np.where(top[None, :], ds.wall_vy.values[:, None], 0.0)
+    ft = "ft" in ds
+    atoms, contacts = [], []
+    for t in range(ds.sizes["time"]):
+        head = [f"{t * every}", "ITEM: BOX BOUNDS pp ff pp", f"0 {width!r}", f"{ylo!r} {yhi!r}",
+                "-0.5 0.5"]
+        atoms += ["ITEM: TIMESTEP", head[0], "ITEM: NUMBER OF ATOMS", str(ds.sizes["particle"]),
+                  *head[1:], "ITEM: ATOMS id type radius mass x y vx vy"]
+        for p in range(ds.sizes["particle"]):
+            atoms.append(f"{p + 1} {types[p]} {ds.radius.values[p]:.17g} {ds.mass.values[p]:.17g} "
+                         f"{ds.x.values[t, p]:.17g} {ds.y.values[t, p]:.17g} "
+                         f"{vx[t, p]:.17g} {vy[t, p]:.17g}")
+        n = int(ds.n_contacts.values[t])
+        contacts += ["ITEM: TIMESTEP", head[0], "ITEM: NUMBER OF ENTRIES", str(n), *head[1:],
+                     "ITEM: ENTRIES c_pairs[1] c_pairs[2] c_forces[1]" + (" c_forces[2]" if ft else "")]
+        for s in range(n):
+            contacts.append(f"{ds.contact_i.values[t, s] + 1} {ds.contact_j.values[t, s] + 1} "
+                            f"{ds.fn.values[t, s]:.17g}" + (f" {ds.ft.values[t, s]:.17g}" if ft else ""))
+    out = {"atoms": folder / "atoms.dump", "contacts": folder / "contacts.dump"}
+    out["atoms"].write_text("\n".join(atoms) + "\n")
+    out["contacts"].write_text("\n".join(contacts) + "\n")
+    out["dt"] = float(ds.attrs["dt"])  # type: ignore[assignment]
+    return out
+
+
+#: what a number in a dump may become
+_TOKENS = ["nan", "inf", "-inf", "-1", "0", "1e308", "-1e-300", "abc", "1e30", "-0.5",
+           "99999999999999999999", "9007199254740993", "3.5", "", "1 2"]
+
+
+def _dump_line_mutation(lines: list[str], rng: np.random.Generator) -> str:
+    op = _pick(rng, ["token", "token", "token", "delete", "duplicate", "swap", "count",
+                     "columns", "self", "dup_row", "garbage", "step"])
+    k = int(rng.integers(len(lines)))
+    if op == "token":
+        rows = [i for i, ln in enumerate(lines) if ln and ln[0].isdigit() and " " in ln]
+        k = _pick(rng, rows)
+        parts = lines[k].split()
+        c = int(rng.integers(len(parts)))
+        parts[c] = _pick(rng, _TOKENS)
+        lines[k] = " ".join(parts)
+        return f"line {k + 1}, column {c + 1} -> {parts[c]!r}"
+    if op == "delete":
+        del lines[k]
+        return f"line {k + 1} deleted"
+    if op == "duplicate":
+        lines.insert(k, lines[k])
+        return f"line {k + 1} duplicated"
+    if op == "swap":
+        j = int(rng.integers(len(lines)))
+        lines[k], lines[j] = lines[j], lines[k]
+        return f"lines {k + 1} and {j + 1} swapped"
+    if op == "count":
+        heads = [i for i, ln in enumerate(lines) if ln.startswith("ITEM: NUMBER OF")]
+        k = _pick(rng, heads) + 1
+        lines[k] = _pick(rng, ["-3", "0", "1000000000000", "12abc", str(int(lines[k]) + 1),
+                               str(max(int(lines[k]) - 1, 0))])
+        return f"count at line {k + 1} -> {lines[k]}"
+    if op == "columns":
+        heads = [i for i, ln in enumerate(lines) if ln.startswith(("ITEM: ATOMS", "ITEM: ENTRIES"))]
+        k = _pick(rng, heads)
+        parts = lines[k].split()
+        c = int(rng.integers(2, len(parts)))
+        parts[c] = _pick(rng, ["q", "x", "id", "type", "radius", "c_x"])
+        lines[k] = " ".join(parts)
+        return f"header at line {k + 1}: column {c - 1} named {parts[c]}"
+    if op in ("self", "dup_row"):
+        rows = [i for i, ln in enumerate(lines) if ln and ln[0].isdigit() and len(ln.split()) in (3, 4)]
+        k = _pick(rng, rows)
+        if k is None:
+            return "no contact row"
+        if op == "dup_row":
+            lines.insert(k, lines[k])
+            return f"contact row {k + 1} listed twice"
+        parts = lines[k].split()
+        parts[1] = parts[0]
+        lines[k] = " ".join(parts)
+        return f"contact row {k + 1} of an atom with itself"
+    if op == "step":
+        steps = [i for i, ln in enumerate(lines) if ln == "ITEM: TIMESTEP"]
+        k = _pick(rng, steps) + 1
+        lines[k] = _pick(rng, ["0", "-10", "5", "x", str(10**30)])
+        return f"step at line {k + 1} -> {lines[k]}"
+    lines.insert(k, _pick(rng, ["", "garbage", "ITEM: TIMESTEP", "ITEM: ATOMS", "\x00\x01"]))
+    return f"a line inserted at {k + 1}"
+
+
+def mutate_dumps(src: dict[str, Path], dst: Path, rng: np.random.Generator) -> tuple[str, dict[str, Path]]:
+    """Copies of the two dumps in ``dst``, one of them mutated (a number, a line, a header
+    count or column name, a self-contact, a repeated contact, a step, a truncation or
+    flipped bytes); returns what was done and the copies."""
+    dst.mkdir(parents=True, exist_ok=True)
+    out = {k: dst / src[k].name for k in ("atoms", "contacts")}
+    for k in out:
+        shutil.copyfile(src[k], out[k])
+    which = _pick(rng, ["atoms", "contacts"])
+    p = out[which]
+    kind = _pick(rng, ["line", "line", "line", "line", "truncate", "flip"])
+    if kind == "truncate":
+        data = p.read_bytes()
+        n = int(rng.integers(0, len(data)))
+        p.write_bytes(data[:n])
+        return f"{which} dump truncated to {n} of {len(data)} bytes", out
+    if kind == "flip":
+        data = bytearray(p.read_bytes())
+        for k in rng.integers(0, len(data), size=4):
+            data[int(k)] ^= int(rng.integers(1, 256))
+        p.write_bytes(bytes(data))
+        return f"{which} dump: 4 bytes changed", out
+    lines = p.read_text().split("\n")
+    what = _dump_line_mutation(lines, rng)
+    p.write_text("\n".join(lines))
+    return f"{which} dump: {what}", out

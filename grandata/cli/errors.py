@@ -8,7 +8,9 @@
   exits **1**;
 * anything else is a bug: one line, ``grandata VERB: internal error (a bug in grandata):
   TYPE: ...; rerun with --debug for the traceback``, and exit code **70** (``EX_SOFTWARE``);
-* ``Ctrl-C``: one line, exit code **130**;
+* ``Ctrl-C``: one line, exit code **130**; ``SIGTERM`` (a batch system's or ``kill``'s) is
+  handled the same way (:class:`Terminated`, a ``KeyboardInterrupt``: every frame done is
+  kept readable), exit code **143**;
 * with ``--debug`` (or ``GRANDATA_DEBUG=1``) errors propagate with their traceback.
 
 Python warnings raised while a verb runs are printed as one-line notes
@@ -26,13 +28,28 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["USER_ERRORS", "EXIT_USER", "EXIT_BUG", "EXIT_INTERRUPTED", "guard", "message",
-           "report", "user_errors", "debug_requested"]
+__all__ = ["is_user_error", "USER_ERRORS", "EXIT_USER", "EXIT_BUG", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
+           "Terminated", "guard", "message", "report", "user_errors", "debug_requested"]
 
 EXIT_USER = 1
 #: ``EX_SOFTWARE`` of sysexits.h: an internal error
 EXIT_BUG = 70
 EXIT_INTERRUPTED = 130
+#: 128 + SIGTERM
+EXIT_TERMINATED = 143
+
+
+class Terminated(KeyboardInterrupt):
+    """``SIGTERM`` received while a verb ran: handled as ``Ctrl-C`` (issue 21, item 10)."""
+
+
+#: set when SIGTERM arrived (a verb that catches the interrupt itself returns 130: made 143)
+_TERMINATED = [False]
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    _TERMINATED[0] = True
+    raise Terminated("SIGTERM")
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
@@ -50,6 +67,36 @@ def _user_errors() -> tuple[type[BaseException], ...]:
         if m is not None:
             out.append(getattr(m, name))
     return tuple(out)
+
+
+def _raised_by_grandata(exc: BaseException) -> bool:
+    """True if the innermost Python frame of ``exc``'s traceback is grandata's own code."""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    if tb is None:
+        return True  # raised, not propagated: by the caller
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    return os.path.abspath(tb.tb_frame.f_code.co_filename).startswith(root + os.sep)
+
+
+def is_user_error(exc: BaseException) -> bool:
+    """A user-facing error (rc 1), or a bug (rc 70)?
+
+    OSErrors and grandata's own error classes (SchemaError, DumpError, SceneError, ...) are
+    user-facing; a plain ValueError only when grandata raised it (a check of an input, whose
+    message says what is wrong): one raised inside numpy, matplotlib, xarray, ... is a fault
+    grandata did not check for, and its raw message names no file, so it is reported as
+    the bug it is (issue 21, item 10).
+    """
+    if not isinstance(exc, _user_errors()):
+        return False
+    if isinstance(exc, OSError) or not isinstance(exc, ValueError):
+        return True
+    mod = type(exc).__module__ or ""
+    if type(exc) is not ValueError and (mod == "grandata" or mod.startswith("grandata.")):
+        return True
+    return _raised_by_grandata(exc)
 
 
 #: the classes of :func:`_user_errors` known at import (the simulation's are added lazily)
@@ -130,22 +177,39 @@ def _notes(verb: str, quiet: bool) -> Callable[..., None]:
 
 def guard(verb: str, run: Callable[[Any], int], args: Any, *, debug: bool = False) -> int:
     """Run a verb's ``run(args)``: the exit code, with every error reported as above."""
+    import signal  # noqa: PLC0415
+    import threading  # noqa: PLC0415
+
+    main = threading.current_thread() is threading.main_thread()
+    _TERMINATED[0] = False
+    old = signal.signal(signal.SIGTERM, _on_sigterm) if main else None
+    try:
+        return _guarded(verb, run, args, debug)
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, old)
+
+
+def _guarded(verb: str, run: Callable[[Any], int], args: Any, debug: bool) -> int:
     with warnings.catch_warnings():
         if not debug:
             warnings.showwarning = _notes(verb, bool(getattr(args, "quiet", False)))
         try:
-            return int(run(args) or 0)
-        except KeyboardInterrupt:
+            rc = int(run(args) or 0)
+            return EXIT_TERMINATED if rc == EXIT_INTERRUPTED and _TERMINATED[0] else rc
+        except KeyboardInterrupt as exc:
             if debug:
                 raise
-            print(f"grandata {verb}: interrupted", file=sys.stderr, flush=True)
-            return EXIT_INTERRUPTED
+            term = isinstance(exc, Terminated)
+            print(f"grandata {verb}: {'terminated (SIGTERM)' if term else 'interrupted'}",
+                  file=sys.stderr, flush=True)
+            return EXIT_TERMINATED if term else EXIT_INTERRUPTED
         except SystemExit:
             raise
         except Exception as exc:  # noqa: BLE001 - the one place that reports every error
             if debug:
                 raise
-            if isinstance(exc, _user_errors()):
+            if is_user_error(exc):
                 return report(verb, exc)
             return _bug(verb, exc)
 

@@ -338,11 +338,13 @@ class EventAnalysis:
 
 def _check_tables(ds: xr.Dataset) -> None:
     """Raise ValueError where the event tables of an events file do not hold together:
-    sample indices outside the series or an interval ending before it starts, a threshold
-    index outside the scan, a class code that is not one."""
+    sample indices outside the series or an interval ending before it starts, events of one
+    detector (one table, or one threshold of a scan) out of order or overlapping (a detector
+    is in one event at a time: the next starts after the last ended; issue 21, item 10), a
+    threshold index outside the scan, a class code that is not one."""
     n = ds.sizes.get("time", 0)
 
-    def interval(a: str, b: str) -> None:
+    def interval(a: str, b: str, group: str | None = None) -> None:
         s, e = np.asarray(ds[a].values), np.asarray(ds[b].values)
         if s.dtype.kind not in "iu" or e.dtype.kind not in "iu":
             raise ValueError(f"variable {a!r} / {b!r}: sample indices must be integers, got "
@@ -352,11 +354,23 @@ def _check_tables(ds: xr.Dataset) -> None:
             k = int(np.flatnonzero(bad)[0])
             raise ValueError(f"variable {a!r} / {b!r}: interval {s[k]}..{e[k]} (entry {k}) is "
                              f"not inside the {n} samples")
+        g = np.zeros(s.shape, np.int64) if group is None else np.asarray(ds[group].values)
+        if g.shape != s.shape or g.dtype.kind not in "iu":
+            raise ValueError(f"variable {group!r}: one integer per entry of {a!r} expected")
+        same = g[1:] == g[:-1]
+        bad = (g[1:] < g[:-1]) | (same & (s[1:] <= e[:-1]))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0]) + 1
+            what = "overlaps" if s[k] >= s[k - 1] and same[k - 1] else "comes before"
+            raise ValueError(f"variable {a!r} / {b!r}: event {s[k]}..{e[k]} (entry {k}) {what} "
+                             f"the previous one {s[k - 1]}..{e[k - 1]} of the same detector"
+                             f"{'' if group is None else ' and threshold'}: events of one "
+                             f"detector are in time order and disjoint")
 
     interval("slip_start", "slip_end")
     for k in str(ds.attrs["events_keys"]).split():
         interval(f"{k}_event_start", f"{k}_event_end")
-        interval(f"{k}_scan_start", f"{k}_scan_end")
+        interval(f"{k}_scan_start", f"{k}_scan_end", f"{k}_scan_Te_index")
         idx = np.asarray(ds[f"{k}_scan_Te_index"].values)
         nth = ds.sizes[naming.te_dim(k)]
         if idx.dtype.kind not in "iu" or (idx.size and (idx.min() < 0 or idx.max() >= nth)):

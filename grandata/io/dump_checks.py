@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["DumpError", "MAX_ROWS", "MAX_ID", "count", "contact_ids", "index_of", "check_static", "check_positions", "atom_index",
+__all__ = ["DumpError", "MAX_ROWS", "MAX_ID", "count", "contact_ids", "index_of", "contact_map", "check_static", "check_positions", "atom_index",
            "check_contacts"]
 
 #: the largest atom or entry count of one snapshot that is read (2e8 rows: 1.6 GB per column)
@@ -147,3 +147,26 @@ def check_contacts(path: Any, step: Any, ci_raw: np.ndarray, cj_raw: np.ndarray,
             raise _err()(f"{path}: step {step}: duplicated contact of atom ids {int(lo[k])} "
                          f"and {int(hi[k])} (listed {int(((lo == lo[k]) & (hi == hi[k])).sum())}"
                          f" times)")
+
+
+def contact_map(names: list[str], contact_columns: Mapping[str, str] | None,
+                 path: Any) -> dict[str, str]:
+    """Which dump-local column holds ``i``, ``j``, ``fn`` (and ``ft``)."""
+    if contact_columns:
+        cmap = dict(contact_columns)
+        for key in cmap:
+            if key not in ("i", "j", "fn", "ft"):
+                raise _err()(f"contact_columns: unknown key {key!r} (use i, j, fn, ft)")
+        for key in ("i", "j", "fn"):
+            if key not in cmap:
+                raise _err()(f"contact_columns: {key!r} is required")
+        for key, col in cmap.items():
+            if col not in names:
+                raise _err()(f"{path}: contact column {col!r} (for {key}) not in the dump's "
+                                f"columns {names}")
+        return cmap
+    if len(names) < 3:
+        raise _err()(f"{path}: a contacts dump needs at least 3 columns (i, j, fn), got "
+                        f"{names}")
+    keys = ["i", "j", "fn", "ft"][: min(4, len(names))]
+    return dict(zip(keys, names))

@@ -136,6 +136,8 @@ def read_file(path: str | os.PathLike) -> xr.Dataset:
     p = Path(path)
     if p.is_dir():
         raise SchemaError("is a folder, not a netCDF file", file=str(p))
+    if p.exists() and not p.is_file():  # a FIFO or /dev/zero would hang (issue 21)
+        raise SchemaError("not a regular file (a FIFO, a device, ...); give a file", file=str(p))
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such file")
     check_netcdf(p)

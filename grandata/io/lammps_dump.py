@@ -86,12 +86,20 @@ class LocalFrame:
 
 
 def _open(path: str | os.PathLike) -> IO[str]:
-    p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"{p}: no such dump file")
+    p = _regular(path)
     if p.suffix == ".gz":
         return io.TextIOWrapper(gzip.open(p, "rb"))
     return open(p, "r")
+
+
+def _regular(path: str | os.PathLike) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"{p}: no such dump file")
+    if not p.is_file():  # a FIFO or /dev/zero would hang or never end (issue 21, item 10)
+        raise DumpError(f"{p}: not a regular file (a folder, a FIFO, a device, ...); give a "
+                        f"dump file")
+    return p
 
 
 def _expect(fh: IO[str], prefix: str, path: Any, step: Any) -> str:
@@ -146,84 +154,78 @@ def read_atoms_dump(path: str | os.PathLike) -> Iterator[AtomsFrame]:
     Rows are sorted by atom id. Raises :class:`DumpError` on a malformed snapshot.
     """
     with _open(path) as fh:
-        for step in _snapshot_steps(fh, path):
-            _expect(fh, "ITEM: NUMBER OF ATOMS", path, step)
-            n = checks.count(fh.readline(), path, step, "NUMBER OF ATOMS")
-            head = _expect(fh, "ITEM: BOX BOUNDS", path, step).split()[3:]
-            flags = tuple(f.startswith("p") for f in head[-3:]) if len(head) >= 3 else (True,) * 3
-            try:
-                box = np.array([[float(v) for v in fh.readline().split()[:2]] for _ in range(3)])
-                assert box.shape == (3, 2) and np.isfinite(box).all()
-            except (ValueError, AssertionError):
-                raise DumpError(f"{path}: step {step}: the box bounds are not 3 lines of two "
-                                f"finite numbers") from None
-            cols = _expect(fh, "ITEM: ATOMS", path, step).split()[2:]
-            if not cols:
-                raise DumpError(f"{path}: step {step}: 'ITEM: ATOMS' names no columns")
-            data = _rows(fh, n, len(cols), path, step)
-            frame = AtomsFrame(step=step, box=box, periodic=flags)  # type: ignore[arg-type]
-            if "id" in cols:
-                order = np.argsort(data[:, cols.index("id")], kind="stable")
-                data = data[order]
-            for k, name in enumerate(cols):
-                frame.columns[name] = data[:, k]
-            yield frame
+        yield from _text(_atoms_snapshots(fh, path), path)
+
+
+def _text(frames: Iterator[Any], path: Any) -> Iterator[Any]:
+    try:
+        yield from frames
+    except UnicodeDecodeError as exc:
+        raise DumpError(f"{path}: not a LAMMPS text dump: byte {exc.object[exc.start:exc.start + 1]!r} "
+                        f"is not text (a binary dump, or a damaged file)") from None
+
+
+def _atoms_snapshots(fh: IO[str], path: Any) -> Iterator[AtomsFrame]:
+    for step in _snapshot_steps(fh, path):
+        _expect(fh, "ITEM: NUMBER OF ATOMS", path, step)
+        n = checks.count(fh.readline(), path, step, "NUMBER OF ATOMS")
+        head = _expect(fh, "ITEM: BOX BOUNDS", path, step).split()[3:]
+        flags = tuple(f.startswith("p") for f in head[-3:]) if len(head) >= 3 else (True,) * 3
+        try:
+            box = np.array([[float(v) for v in fh.readline().split()[:2]] for _ in range(3)])
+            assert box.shape == (3, 2) and np.isfinite(box).all()
+        except (ValueError, AssertionError):
+            raise DumpError(f"{path}: step {step}: the box bounds are not 3 lines of two "
+                            f"finite numbers") from None
+        cols = _expect(fh, "ITEM: ATOMS", path, step).split()[2:]
+        if not cols:
+            raise DumpError(f"{path}: step {step}: 'ITEM: ATOMS' names no columns")
+        data = _rows(fh, n, len(cols), path, step)
+        frame = AtomsFrame(step=step, box=box, periodic=flags)  # type: ignore[arg-type]
+        if "id" in cols:
+            order = np.argsort(data[:, cols.index("id")], kind="stable")
+            data = data[order]
+        for k, name in enumerate(cols):
+            frame.columns[name] = data[:, k]
+        yield frame
 
 
 def read_local_dump(path: str | os.PathLike) -> Iterator[LocalFrame]:
     """Iterate over the snapshots of a ``dump local`` text file, one at a time."""
     with _open(path) as fh:
-        for step in _snapshot_steps(fh, path):
-            _expect(fh, "ITEM: NUMBER OF ENTRIES", path, step)
-            n = checks.count(fh.readline(), path, step, "NUMBER OF ENTRIES")
-            _expect(fh, "ITEM: BOX BOUNDS", path, step)
-            for _ in range(3):
-                fh.readline()
-            names = _expect(fh, "ITEM: ENTRIES", path, step).split()[2:]
-            if n == 0:
-                ncol = len(names)
-                data = np.empty((0, ncol))
-            else:
-                first = fh.readline()
-                ncol = len(first.split())
-                if names and len(names) != ncol:
-                    raise DumpError(f"{path}: step {step}: header names {len(names)} columns, "
-                                    f"rows have {ncol}")
-                rest = _rows(fh, n - 1, ncol, path, step) if n > 1 else np.empty((0, ncol))
-                try:
-                    row = np.array(first.split(), dtype=np.float64)[None, :]
-                except ValueError as exc:
-                    raise DumpError(f"{path}: step {step}: non-numeric value in the rows "
-                                    f"({exc})") from None
-                data = np.vstack([row, rest])
-            if not names:
-                names = [f"col{k + 1}" for k in range(data.shape[1])]
-            frame = LocalFrame(step=step, names=names)
-            for k, name in enumerate(names):
-                frame.columns[name] = data[:, k]
-            yield frame
+        yield from _text(_local_snapshots(fh, path), path)
 
 
-def _contact_map(names: list[str], contact_columns: Mapping[str, str] | None,
-                 path: Any) -> dict[str, str]:
-    if contact_columns:
-        cmap = dict(contact_columns)
-        for key in cmap:
-            if key not in ("i", "j", "fn", "ft"):
-                raise DumpError(f"contact_columns: unknown key {key!r} (use i, j, fn, ft)")
-        for key in ("i", "j", "fn"):
-            if key not in cmap:
-                raise DumpError(f"contact_columns: {key!r} is required")
-        for key, col in cmap.items():
-            if col not in names:
-                raise DumpError(f"{path}: contact column {col!r} (for {key}) not in the dump's "
-                                f"columns {names}")
-        return cmap
-    if len(names) < 3:
-        raise DumpError(f"{path}: a contacts dump needs at least 3 columns (i, j, fn), got "
-                        f"{names}")
-    keys = ["i", "j", "fn", "ft"][: min(4, len(names))]
-    return dict(zip(keys, names))
+def _local_snapshots(fh: IO[str], path: Any) -> Iterator[LocalFrame]:
+    for step in _snapshot_steps(fh, path):
+        _expect(fh, "ITEM: NUMBER OF ENTRIES", path, step)
+        n = checks.count(fh.readline(), path, step, "NUMBER OF ENTRIES")
+        _expect(fh, "ITEM: BOX BOUNDS", path, step)
+        for _ in range(3):
+            fh.readline()
+        names = _expect(fh, "ITEM: ENTRIES", path, step).split()[2:]
+        if n == 0:
+            ncol = len(names)
+            data = np.empty((0, ncol))
+        else:
+            first = fh.readline()
+            ncol = len(first.split())
+            if names and len(names) != ncol:
+                raise DumpError(f"{path}: step {step}: header names {len(names)} columns, "
+                                f"rows have {ncol}")
+            rest = _rows(fh, n - 1, ncol, path, step) if n > 1 else np.empty((0, ncol))
+            try:
+                row = np.array(first.split(), dtype=np.float64)[None, :]
+            except ValueError as exc:
+                raise DumpError(f"{path}: step {step}: non-numeric value in the rows "
+                                f"({exc})") from None
+            data = np.vstack([row, rest])
+        if not names:
+            names = [f"col{k + 1}" for k in range(data.shape[1])]
+        frame = LocalFrame(step=step, names=names)
+        for k, name in enumerate(names):
+            frame.columns[name] = data[:, k]
+        yield frame
 
 
 def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
@@ -283,6 +285,8 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     """
     from grandata.io.writer import RunWriter  # noqa: PLC0415
 
+    for path in (atoms, contacts):  # the inputs first: a FIFO would hang
+        _regular(path)
     meta: dict[str, Any] = {}
     width_scene = None
     if scene is not None:
@@ -371,7 +375,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                 optional = ["vx", "vy"] if "vx" in cols and "vy" in cols else []
                 if "omegaz" in cols:
                     optional.append("omega")
-                cmap = _contact_map(cf.names, contact_columns, contacts)
+                cmap = checks.contact_map(cf.names, contact_columns, contacts)
                 if "ft" in cmap:
                     optional.append("ft")
                 meta.setdefault("source", "LAMMPS text dumps ingested by grandata.io.lammps_dump")

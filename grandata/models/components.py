@@ -42,6 +42,7 @@ __all__ = [
     "exponential_jacobian",
     "StateSpace",
     "build_state_space",
+    "check_state_size",
     "KIND_LINEAR",
     "KIND_EXPONENTIAL",
 ]
@@ -208,6 +209,22 @@ def from_matrices(G: np.ndarray, F: np.ndarray, m0: np.ndarray, C0: np.ndarray, 
                       gc=gc, gv=gv, dense=dense, fidx=fidx, fval=F[fidx].copy())
 
 
+#: n x n matrices the filter holds at once (G, C, R, the gain, temporaries; measured: ~10)
+_MATRICES = 16
+
+
+def check_state_size(name: str | None, harmonics: int, n: int) -> None:
+    """Refuse a state the filter's matrices would not fit in memory (issue 21, item 6)."""
+    from grandata.limits import human_bytes, memory_budget  # noqa: PLC0415
+
+    need, budget = 8.0 * _MATRICES * n * n, memory_budget()
+    if need > budget:
+        raise ValueError(f"{f'[models.{name}] ' if name else ''}harmonics = {harmonics}: a state of {n:,} "
+                         f"components needs about {human_bytes(need)} for the filter's "
+                         f"matrices, more than the {human_bytes(budget)} of memory this machine can give "
+                         f"now (the paper uses 2 harmonics)")
+
+
 def build_state_space(rs: ResolvedSpec, level0: float | None = None) -> StateSpace:
     """Assemble G, F, m0, C0 of a resolved spec (paper eqs. 7-10).
 
@@ -230,6 +247,7 @@ def build_state_space(rs: ResolvedSpec, level0: float | None = None) -> StateSpa
     spec = rs.spec
     h = spec.harmonics
     n = spec.n_state
+    check_state_size(spec.name, h, n)
     G = np.zeros((n, n))
     names: list[str] = []
     for i in range(1, h + 1):

@@ -100,6 +100,9 @@ def _uc_kwargs(rs: ResolvedSpec) -> tuple[dict, bool]:
     level = "llevel" if spec.trend == "level" else "lltrend"
     kw: dict[str, Any] = {"level": level}
     if spec.harmonics > 0:
+        from .components import check_state_size  # noqa: PLC0415
+
+        check_state_size(spec.name, spec.harmonics, 2 * spec.harmonics + 2)
         period = 2 * math.pi / rs.omega
         if period < 2:
             raise ValueError(f"UC path: omega = {rs.omega:.4g} rad/sample gives a period {period:.4g} < 2 samples")

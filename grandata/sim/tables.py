@@ -127,6 +127,8 @@ def read_document(source: str | os.PathLike | Mapping[str, Any]) -> tuple[Mappin
                                 f"{sorted(q.stem for q in SCENES.glob('*.toml'))})")
     if p.is_dir():
         raise SceneError(f"{p}: is a folder, not a scene file (TOML)")
+    if not p.is_file():  # a FIFO or a device would hang or never end (issue 21, item 10)
+        raise SceneError(f"{p}: not a regular file (a FIFO, a device, ...); give a scene file")
     try:
         with open(p, "rb") as fh:
             data = tomllib.load(fh)
