@@ -201,11 +201,14 @@ class ProcessSink:
     def _post_frames(self) -> None:
         """Post the frames copied since the last post (one write, one wake-up per batch)."""
         if self._unposted:
+            # reset before the write: an interrupt (Ctrl-C, SIGTERM) raised between the two
+            # must not post the same frames again when abort() posts what is left (the
+            # writer would read a slot twice); os.write itself is never cut in two
+            n, self._unposted = self._unposted, 0
             try:
-                os.write(self._post, _FRAME * self._unposted)
+                os.write(self._post, _FRAME * n)
             except BrokenPipeError:  # the process is gone: say why
                 self._raise_child_error()
-            self._unposted = 0
         appended = int(self.ctrl[_APPENDED])
         if appended != self._reported:
             warnings_postfix(self.bar, int(self.ctrl[_WARNINGS]))
