@@ -132,3 +132,35 @@ def test_item7_the_state_format_refuses_what_it_cannot_save_without_pickle(tmp_p
         dump_state({"p": Path("x")})
     with pytest.raises(TypeError, match="without pickle"):
         dump_state({"a": np.array([object()], dtype=object)})
+
+
+def test_item7_a_replaced_key_and_a_signed_pickle_run_no_code(tmp_path, monkeypatch) -> None:
+    """The attack of the issue, step by step: under ``umask 000`` the key's folder is
+    writable by everyone; another user replaces the signing key with one of theirs and
+    plants a checkpoint signed with it (the format grandata used to trust: magic, HMAC,
+    pickle). Reading the run's live state must run none of it."""
+    import hashlib
+    import hmac
+
+    key = tmp_path / "conf" / "grandata" / "live.key"
+    monkeypatch.setenv("GRANDATA_KEY_FILE", str(key))
+    old = os.umask(0)
+    try:
+        run = tmp_path / "out" / "run.nc"
+        folder = live_paths(run)["state"]
+        folder.mkdir(parents=True)
+        key.parent.mkdir(parents=True, exist_ok=True)
+        key.write_bytes(b"attacker's key, 32 bytes long..!")  # replaced by another user
+        marker = tmp_path / "pwned"
+        blob = pickle.dumps({"frames_done": _Marker(str(marker))})
+        signed = b"grandata-live-state-1\n" + hmac.new(key.read_bytes(), blob,
+                                                        hashlib.sha256).digest() + blob
+        for name in ("state.pkl", "state.npz"):  # the old name and the new one
+            (folder / name).write_bytes(signed)
+        for read in (lambda: LiveConfig(measures=["v_x"], models={}).frames_done(run),
+                     lambda: open_live(run)):
+            with pytest.raises(ValueError, match="not read"):
+                read()
+        assert not marker.exists()
+    finally:
+        os.umask(old)

@@ -28,8 +28,9 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["is_user_error", "USER_ERRORS", "EXIT_USER", "EXIT_BUG", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
-           "Terminated", "guard", "message", "report", "user_errors", "debug_requested"]
+__all__ = ["is_user_error", "USER_ERRORS", "EXIT_USER", "EXIT_BUG", "EXIT_INTERRUPTED",
+           "EXIT_TERMINATED", "Terminated", "guard", "message", "report", "user_errors",
+           "debug_requested"]
 
 EXIT_USER = 1
 #: ``EX_SOFTWARE`` of sysexits.h: an internal error
@@ -186,7 +187,7 @@ def guard(verb: str, run: Callable[[Any], int], args: Any, *, debug: bool = Fals
     try:
         return _guarded(verb, run, args, debug)
     finally:
-        if main:
+        if main and old is not None:
             signal.signal(signal.SIGTERM, old)
 
 
