@@ -31,6 +31,10 @@ def run(args: argparse.Namespace) -> int:
     ds = validate(args.file, full=not args.quick)
     stage = stage_of(ds, args.file)
     check_stage(ds, stage, args.file)  # what the next stage relies on (NME keys, events keys)
+    if stage != "raw":  # stick windows inside the series (what the report and models read)
+        from grandata.regime.stick import StickWindows
+
+        StickWindows.from_dataset(ds)
     if stage == "events":  # the event tables hold together (what the report reads)
         from grandata.events import EventAnalysis
 

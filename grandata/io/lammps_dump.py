@@ -419,6 +419,10 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                     xt = xt + width * np.round((prev_wall - xt) / width)
                 prev_wall = xt
                 wall_x = float(np.mean(xt))
+            lost = [c for c in cmap.values() if c not in cf.columns]
+            if lost:
+                raise DumpError(f"{contacts}: step {cf.step}: column(s) {lost} missing (this "
+                                f"snapshot names {cf.names})")
             ci_raw, cj_raw = checks.contact_ids(cf.columns[cmap["i"]], cf.columns[cmap["j"]],
                                                 contacts, cf.step)
             ci = checks.index_of(ids0, ci_raw, contacts, cf.step, atoms)

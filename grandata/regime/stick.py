@@ -110,5 +110,12 @@ class StickWindows:
             return None
         a = ds["stick_start"].attrs
         w = np.stack([ds["stick_start"].values, ds["stick_end"].values], axis=1).astype(np.int64)
-        return cls(w.reshape(-1, 2), int(a["series_length"]), float(a["offline_v_l"]),
+        n = int(a["series_length"])
+        if w.size and (w[:, 0].min() < 0 or w[:, 1].max() > n or (w[:, 1] < w[:, 0]).any()):
+            from grandata.schema import SchemaError  # noqa: PLC0415
+
+            raise SchemaError(f"stick windows must satisfy 0 <= start <= end <= {n} (the "
+                              f"series length), got {w[(w[:, 0] < 0) | (w[:, 1] > n) | (w[:, 1] < w[:, 0])][0].tolist()}",
+                              file=ds.encoding.get("source"), variable="stick_start")
+        return cls(w.reshape(-1, 2), n, float(a["offline_v_l"]),
                    float(a["offline_v_s"]), int(a["offline_window"]))
