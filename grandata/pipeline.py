@@ -302,10 +302,9 @@ def _run(p: Plan, out: Path, *, force: bool, quiet: bool, frames: int | None, sc
     if p.events is not None and p.events.needs_period:
         # m = "period" / window = "periods": one and two periods of v_x's stick oscillation,
         # known now that the measures are (every later stage uses the same numbers)
-        import xarray as _xr
+        from grandata.io import load_dataset as _load
 
-        with _xr.open_dataset(meas_path) as _m:
-            p.events = p.events.resolve(_m["v_x"].values)
+        p.events = p.events.resolve(_load(meas_path)["v_x"].values)
         _say(f"[events] m = {p.events.m}, window = {p.events.window} (one and two periods of "
              f"the stick oscillation of v_x)", quiet)
 
@@ -417,21 +416,19 @@ def _measures(p: Plan, run_path: Path, out: Path, fp: str, quiet: bool, sch: Any
 
 def _live_measures(p: Plan, run_path: Path, out: Path, fp: str) -> str:
     """The measures of a live run (computed while it ran), as the measures stage's output."""
-    import xarray as xr
-
-    from grandata.io import write_dataset
+    from grandata.io import load_dataset, write_dataset
     from grandata.live import live_paths
 
     src = live_paths(run_path)["measures"]
     if not src.exists():
         raise FileNotFoundError(f"{src}: the live measures of {run_path} are missing (the run "
                                 f"keeps only some frames, so they cannot be recomputed from it)")
-    with xr.open_dataset(src) as m:
-        missing = [n for n in p.measures if n not in m]
-        if missing:
-            raise ValueError(f"{src}: the live run did not compute {missing}; its scene's "
-                             f"[measures] must list them")
-        ds = m[list(p.measures)].load()
+    m = load_dataset(src)  # time as stored (tau_c), not its CF reading
+    missing = [n for n in p.measures if n not in m]
+    if missing:
+        raise ValueError(f"{src}: the live run did not compute {missing}; its scene's "
+                         f"[measures] must list them")
+    ds = m[list(p.measures)]
     write_dataset(_tag(ds, fp, p.params("measures"), "measures"), out, overwrite=True)
     return f"{', '.join(p.measures)} over {ds.sizes['time']} frames (computed live)"
 

@@ -221,7 +221,12 @@ def test_evaluate_names_frames_globally(run) -> None:
         M.evaluate(bad, "f_bc", chunks=2, window_chunks=2)
 
 
-def test_evaluate_progress_bar(run, capsys) -> None:
+def test_evaluate_progress_bar(run, capsys, monkeypatch) -> None:
+    # text bars are drawn on a terminal only (grandata.progress): the captured stderr says it is one
+    import sys
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    monkeypatch.delenv("TQDM_DISABLE", raising=False)
     out = M.evaluate(run, "f_bc", chunks=3, window_chunks=2, progress=True)
     assert np.isnan(out["f_bc"].values[-1])
     assert "13/13" in capsys.readouterr().err

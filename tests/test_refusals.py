@@ -48,10 +48,15 @@ def _env() -> dict[str, str]:
     return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
 
-#: the console script, reporting at exit its own peak resident memory (kB, Linux)
-_MEASURED = ("import atexit, resource, sys\n"
-             "atexit.register(lambda: print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF)"
-             ".ru_maxrss))\n"
+#: the console script, reporting at exit its own peak resident memory (kB, Linux). VmHWM of
+#: /proc/self/status, not getrusage's ru_maxrss: the kernel carries ru_maxrss across exec, so
+#: a child of a large pytest process (the whole suite: ~1 GB) reports its parent's size
+_MEASURED = ("import atexit, sys\n"
+             "def _hwm():\n"
+             "    for ln in open('/proc/self/status'):\n"
+             "        if ln.startswith('VmHWM:'):\n"
+             "            return int(ln.split()[1])\n"
+             "atexit.register(lambda: print('MAXRSS', _hwm()))\n"
              "from grandata.cli import main\n"
              "sys.exit(main(sys.argv[1:]))\n")
 

@@ -47,7 +47,8 @@ from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 from grandata.io.failures import (LOW_SPACE, OutputBusy, OutputError, check_free_space,
-                                  disk_free, human_bytes, plain_write_error, write_errors)
+                                  disk_free, human_bytes, plain_write_error, refuse_inputs,
+                                  same_file, unstage_error, write_errors)
 
 try:  # POSIX; elsewhere outputs are written without a lock
     import fcntl
@@ -128,36 +129,6 @@ def _read_umask() -> int:
 
 
 _UMASK = _read_umask()
-
-
-def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
-    """Whether ``a`` and ``b`` are one file: the same path once links are resolved
-    (:func:`os.path.realpath`), or the same inode (a hard link, :func:`os.path.samefile`)."""
-    if os.path.realpath(a) == os.path.realpath(b):
-        return True
-    try:
-        return os.path.samefile(a, b)
-    except OSError:  # one of them does not exist
-        return False
-
-
-def refuse_inputs(outputs: Iterable[str | os.PathLike | None],
-                  inputs: Iterable[str | os.PathLike | None]) -> None:
-    """Raise :class:`OutputError` if an output is one of the inputs (:func:`same_file`).
-
-    Called before anything is written: grandata never writes over an input, even with
-    ``--force`` (``grandata models S.nc -o S.toml --scene S.toml``).
-    """
-    ins = [i for i in inputs if i is not None and str(i) != ""]
-    for out in outputs:
-        if out is None or str(out) == "":
-            continue
-        for src in ins:
-            if same_file(out, src):
-                raise OutputError(errno.EINVAL,
-                                  f"{out}: is an input of this step ({src}); grandata never "
-                                  f"writes over an input, even with --force: write elsewhere "
-                                  f"(-o)")
 
 
 def lock_path(path: str | os.PathLike, *, folder: bool = False) -> Path:
@@ -498,7 +469,11 @@ def staged_output(path: str | os.PathLike, *, overwrite: bool = False,
         with write_errors(p):
             stage = Path(tempfile.mkdtemp(prefix=f".{p.name}.new-{os.getpid()}-", dir=p.parent))
         try:
-            yield stage / p.name
+            try:
+                yield stage / p.name
+            except BaseException as exc:  # the user's path in the message, not the stage's
+                unstage_error(exc, stage, p.parent)
+                raise
             with write_errors(p):
                 # hidden entries (the locks of the stage's own writers) stay in the stage
                 made = sorted((q for q in stage.iterdir() if not q.name.startswith(".")),

@@ -13,12 +13,16 @@ exactly), looked up by sorting, never through a table as large as the largest id
 """
 from __future__ import annotations
 
+import gzip
+import io
 import os
+from pathlib import Path
+from typing import IO
 from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["DumpError", "MAX_ROWS", "MAX_ID", "count", "contact_ids", "index_of", "contact_map", "check_static", "check_positions", "atom_index",
+__all__ = ["DumpError", "open_dump", "regular_dump", "MAX_ROWS", "MAX_ID", "count", "contact_ids", "index_of", "contact_map", "check_static", "check_positions", "atom_index",
            "check_contacts"]
 
 #: the largest atom or entry count of one snapshot that is read (2e8 rows: 1.6 GB per column)
@@ -170,3 +174,23 @@ def contact_map(names: list[str], contact_columns: Mapping[str, str] | None,
                         f"{names}")
     keys = ["i", "j", "fn", "ft"][: min(4, len(names))]
     return dict(zip(keys, names))
+
+
+def open_dump(path: str | os.PathLike) -> IO[str]:
+    """A dump file opened as text (``.gz`` read through gzip), after :func:`regular_dump`."""
+    p = regular_dump(path)
+    if p.suffix == ".gz":
+        return io.TextIOWrapper(gzip.open(p, "rb"))
+    return open(p, "r")
+
+
+def regular_dump(path: str | os.PathLike) -> Path:
+    """``path`` as a Path if it is a regular file; a missing one, a folder, a FIFO or a
+    device is refused in one line."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"{p}: no such dump file")
+    if not p.is_file():  # a FIFO or /dev/zero would hang or never end (issue 21, item 10)
+        raise DumpError(f"{p}: not a regular file (a folder, a FIFO, a device, ...); give a "
+                        f"dump file")
+    return p

@@ -1,16 +1,19 @@
 """Plain sentences for failed writes: a full disk, a folder that cannot be written, a busy
 output (:class:`OutputError`, :func:`write_errors`), and the free-space check of a run
-(:func:`check_free_space`). Re-exported by :mod:`grandata.io.atomic`, which uses them."""
+(:func:`check_free_space`), the refusal of an output that is one of its inputs
+(:func:`refuse_inputs`). Re-exported by :mod:`grandata.io.atomic`, which uses them."""
 from __future__ import annotations
 
 import errno
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 __all__ = ["LOW_SPACE", "OutputError", "OutputBusy", "human_bytes", "disk_free",
-           "plain_write_error", "write_errors", "check_free_space", "existing_folder"]
+           "plain_write_error", "write_errors", "check_free_space", "existing_folder",
+           "unstage_error", "same_file", "refuse_inputs"]
 
 #: a netCDF/HDF5 write error on a disk with less free space than this is a full disk
 LOW_SPACE = 16 * 2**20
@@ -134,3 +137,49 @@ def check_free_space(path: str | os.PathLike, need: float, what: str) -> None:
                           f"holding {folder} has {human_bytes(free)} free; record fewer "
                           f"frames ([protocol] frames or --frames), store fewer variables "
                           f"([store]) or write elsewhere (-o)")
+
+
+def unstage_error(exc: BaseException, stage: Path, parent: Path) -> None:
+    """Rewrite ``STAGE/NAME`` as ``PARENT/NAME`` in an error raised inside a stage (its
+    message, and the ``file`` / ``fault`` / ``filename`` a CLI error line is made of)."""
+    def fix(text: Any) -> Any:
+        return text.replace(str(stage) + os.sep, str(parent) + os.sep) if isinstance(text, str) else text
+
+    exc.args = tuple(fix(a) for a in exc.args)
+    for attr in ("file", "fault", "filename"):
+        value = getattr(exc, attr, None)
+        if isinstance(value, str):
+            try:
+                setattr(exc, attr, fix(value))
+            except AttributeError:
+                pass
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether ``a`` and ``b`` are one file: the same path once links are resolved
+    (:func:`os.path.realpath`), or the same inode (a hard link, :func:`os.path.samefile`)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist
+        return False
+
+
+def refuse_inputs(outputs: Iterable[str | os.PathLike | None],
+                  inputs: Iterable[str | os.PathLike | None]) -> None:
+    """Raise :class:`OutputError` if an output is one of the inputs (:func:`same_file`).
+
+    Called before anything is written: grandata never writes over an input, even with
+    ``--force`` (``grandata models S.nc -o S.toml --scene S.toml``).
+    """
+    ins = [i for i in inputs if i is not None and str(i) != ""]
+    for out in outputs:
+        if out is None or str(out) == "":
+            continue
+        for src in ins:
+            if same_file(out, src):
+                raise OutputError(errno.EINVAL,
+                                  f"{out}: is an input of this step ({src}); grandata never "
+                                  f"writes over an input, even with --force: write elsewhere "
+                                  f"(-o)")

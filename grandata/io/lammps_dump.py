@@ -45,8 +45,6 @@ What is read
 """
 from __future__ import annotations
 
-import gzip
-import io
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -83,23 +81,6 @@ class LocalFrame:
     step: int
     columns: dict[str, np.ndarray] = field(default_factory=dict)
     names: list[str] = field(default_factory=list)
-
-
-def _open(path: str | os.PathLike) -> IO[str]:
-    p = _regular(path)
-    if p.suffix == ".gz":
-        return io.TextIOWrapper(gzip.open(p, "rb"))
-    return open(p, "r")
-
-
-def _regular(path: str | os.PathLike) -> Path:
-    p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"{p}: no such dump file")
-    if not p.is_file():  # a FIFO or /dev/zero would hang or never end (issue 21, item 10)
-        raise DumpError(f"{p}: not a regular file (a folder, a FIFO, a device, ...); give a "
-                        f"dump file")
-    return p
 
 
 def _expect(fh: IO[str], prefix: str, path: Any, step: Any) -> str:
@@ -153,7 +134,7 @@ def read_atoms_dump(path: str | os.PathLike) -> Iterator[AtomsFrame]:
 
     Rows are sorted by atom id. Raises :class:`DumpError` on a malformed snapshot.
     """
-    with _open(path) as fh:
+    with checks.open_dump(path) as fh:
         yield from _text(_atoms_snapshots(fh, path), path)
 
 
@@ -192,7 +173,7 @@ def _atoms_snapshots(fh: IO[str], path: Any) -> Iterator[AtomsFrame]:
 
 def read_local_dump(path: str | os.PathLike) -> Iterator[LocalFrame]:
     """Iterate over the snapshots of a ``dump local`` text file, one at a time."""
-    with _open(path) as fh:
+    with checks.open_dump(path) as fh:
         yield from _text(_local_snapshots(fh, path), path)
 
 
@@ -299,7 +280,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     from grandata.io.writer import RunWriter  # noqa: PLC0415
 
     for path in (atoms, contacts):  # the inputs first: a FIFO would hang
-        _regular(path)
+        checks.regular_dump(path)
     meta: dict[str, Any] = {}
     width_scene = None
     if scene is not None:

@@ -50,12 +50,8 @@ _MERGE_CACHE_BYTES = 4 * 2**20
 
 
 def _fill_value(spec: Mapping[str, Any]) -> Any:
-    fv = spec.get("fill_value")
-    if fv is None:
-        return None
-    if fv == "NaN":
-        return np.nan
-    return fv
+    fv = spec.get("fill_value")  # None: no fill value
+    return np.nan if fv == "NaN" else fv
 
 
 def _define(nc: netCDF4.Dataset, name: str, spec: Mapping[str, Any], chunksizes=None,

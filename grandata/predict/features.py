@@ -103,8 +103,10 @@ def load_run(run_dir: str | Path) -> RunData:
     f = p / "events.nc" if p.is_dir() else p
     if not f.exists():
         raise ValueError(f"{f}: no such events file (run the pipeline's events stage first)")
+    from grandata.io import load_dataset  # time as stored (tau_c), not its CF datetime reading
+
     try:
-        ds = xr.open_dataset(f)
+        ds = load_dataset(f)
     except (OSError, ValueError) as exc:
         raise ValueError(f"{f}: not a readable netCDF file ({exc})") from None
     with ds:
