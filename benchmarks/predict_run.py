@@ -18,6 +18,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _scratch import shown  # noqa: E402
+
 from grandata.predict import FeatureSpec, design, feature_frame, fit_boosting, fit_logistic, hazard_table, load_run, training_gaps
 from grandata.predict.evaluate import paired_difference, pooled_skill
 from grandata.predict.features import hazard_at, time_to_next
@@ -159,8 +162,8 @@ def main(argv=None) -> int:
     train = [load_run(p) for p in a.train]
     test = [load_run(p) for p in a.test]
     Hs = [int(h) for h in a.horizons.split(",")]
-    out = {"train": a.train, "test": a.test,
-           "slips": {p: int(r.slips.shape[0]) for p, r in zip(a.train + a.test, train + test)},
+    out = {"train": [shown(p) for p in a.train], "test": [shown(p) for p in a.test],
+           "slips": {shown(p): int(r.slips.shape[0]) for p, r in zip(a.train + a.test, train + test)},
            "fused": [], "openq": []}
     for H in Hs:
         print(f"fused H={H} ...", file=sys.stderr, flush=True)

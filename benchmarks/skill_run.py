@@ -23,6 +23,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _scratch import shown  # noqa: E402
 import xarray as xr
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     md_area += "\n".join(f"| {i} | " + " | ".join(tab.loc[i]) + " |" for i in tab.index)
     full = area_table(sk, horizons=list(sk["horizon"].values))
     res = {
-        "run": str(args.run), "n_outputs": int(sk.attrs["skill_n_outputs"]), "n_slips": int(sk.attrs["skill_n_slips"]),
+        "run": shown(args.run), "n_outputs": int(sk.attrs["skill_n_outputs"]), "n_slips": int(sk.attrs["skill_n_slips"]),
         "period": int(sk.attrs["skill_period"]), "level": float(sk.attrs["skill_level"]),
         "n_boot": int(sk.attrs["skill_n_boot"]),
         "area_skill": {str(m): {str(p): {int(h): [float(sk["area_skill"].sel(measure=m, path=p, horizon=h)),
@@ -120,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
                  f"{_f(fs['authors'][k])} |" for k in fs["paper"]]
     md = f"""# Forecast skill of {args.run.name} (issue 23)
 
-`.venv/bin/python benchmarks/skill_run.py {args.run} --name {args.name}`: {res['n_outputs']:,} outputs,
+`.venv/bin/python benchmarks/skill_run.py {shown(args.run)} --name {args.name}`: {res['n_outputs']:,} outputs,
 {res['n_slips']} offline slips, stick-slip period (median interval between slip starts) {res['period']} outputs.
 Score of a measure = |NME| of that measure and path. Definitions: `grandata.skill.molchan` (an alarm raised at t'
 when the score is >= T covers the next H outputs; tau = fraction of stick outputs in alarm, nu = fraction of slips
