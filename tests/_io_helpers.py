@@ -60,3 +60,17 @@ def write_tiny_run(path: Path, n_frames: int = 7, chunk_frames: int = 3,
                 f = {k: v for k, v in f.items() if not k.startswith(("wall_", "spring_"))}
             w.append(**f)
     return path
+
+
+def cli(*argv: Any) -> tuple[int, str, list[str]]:
+    """``grandata ARGV`` in this process: exit code, stdout, stderr lines (the one copy the
+    CLI tests share)."""
+    import contextlib
+    import io
+
+    from grandata.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in argv])
+    return rc, out.getvalue(), [ln for ln in err.getvalue().splitlines() if ln]

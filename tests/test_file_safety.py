@@ -26,15 +26,11 @@ import xarray as xr
 
 from grandata.cli import main
 
+from _io_helpers import cli  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def cli(*argv) -> tuple[int, str, list[str]]:
-    """``grandata ARGV`` in this process: exit code, stdout, stderr lines."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main([str(a) for a in argv])
-    return rc, out.getvalue(), [ln for ln in err.getvalue().splitlines() if ln]
 
 
 def error_line(verb: str, err: list[str], *words: str) -> str:

@@ -16,6 +16,8 @@ import pytest
 
 from grandata.cli import main
 
+from _io_helpers import cli  # noqa: E402
+
 #: 4 disks in a row, touching: atom ids 1..4, type 1 (system particles)
 ATOMS = [(1, 1, 0.5, 1.0, 0.5, 0.0, 0.0), (2, 1, 0.5, 1.98, 0.5, 0.0, 0.0),
          (3, 1, 0.5, 2.96, 0.5, 0.0, 0.0), (4, 1, 0.5, 3.94, 0.5, 0.0, 0.0)]
@@ -56,11 +58,6 @@ def write_dumps(d: Path, atoms: list[list[tuple]] | None = None,
     return a, c
 
 
-def cli(*argv) -> tuple[int, str, list[str]]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main([str(a) for a in argv])
-    return rc, out.getvalue(), [ln for ln in err.getvalue().splitlines() if ln]
 
 
 def ingest(d: Path, a: Path, c: Path) -> tuple[int, str, list[str]]:
