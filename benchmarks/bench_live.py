@@ -45,7 +45,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
-from grandata.live import LiveConfig, live_config, live_paths  # noqa: E402
+from grandata.live import live_config, live_paths  # noqa: E402
 from grandata.sim import load_scene, simulate  # noqa: E402
 from grandata.sim.driver import prepare_state  # noqa: E402
 
@@ -202,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     res = {name: bench(name, a.repeats, work) for name in a.scenes.split(",")}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "live.json").write_text(json.dumps(
-        {"date": str(_dt.datetime.now(_dt.timezone.utc)), "load": load,
+        {"date": str(_dt.datetime.now(_dt.UTC)), "load": load,
          "scenes": {k: {kk: vv for kk, vv in v.items() if kk != "runs"} for k, v in res.items()}},
         indent=1, default=str))
     (RESULTS / "live.md").write_text(_md(res, load))

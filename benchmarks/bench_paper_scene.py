@@ -273,7 +273,7 @@ def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dic
         "measures_live": bool(state.get("measures_s", 1.0) == 0.0),
         "prepare_s": tm.get("prepare", math.nan),
         "measures_s": state.get("measures_s", math.nan),
-        "measured": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "measured": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }
     obs = observables(mpath, meta)
     OUT.mkdir(parents=True, exist_ok=True)

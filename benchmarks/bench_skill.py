@@ -133,7 +133,7 @@ def main() -> int:
         "load_average": os.getloadavg()[0],
     }
     rows = [
-        ("molchan, n = 5e5, H = 50", f"**grandata `molchan` (numba window max + sorts)**", f"**{t_m:.3f} s**", "1.0"),
+        ("molchan, n = 5e5, H = 50", "**grandata `molchan` (numba window max + sorts)**", f"**{t_m:.3f} s**", "1.0"),
         ("", f"naive definition per threshold (numpy, 200 of {K} T timed, scaled)", f"{t_naive_all:.0f} s",
          f"{t_naive_all / t_m:.0f}x slower"),
         ("bootstrap, 1,000 resamples, 300 cycles", "grandata `bootstrap_area` (pair-count quadratic forms)", f"{t_b:.3f} s", "—"),

@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     t_batch = time.perf_counter() - t0
     res: dict = {"frames": frames, "measures": {}, "nme": {}, "events": {},
                  "live_s": t_live, "batch_measures_s": t_batch,
-                 "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+                 "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
     for m in cfg.measures:
         a_, b_ = batch[m].values, streamed[m].values
         res["measures"][m] = {"bit_identical": bool(np.array_equal(a_, b_, equal_nan=True))}

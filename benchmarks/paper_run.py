@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     per_output = sim_s / a.frames if sim_s else None
     info = {
         "scene": str(Path(a.scene).relative_to(ROOT)) if Path(a.scene).is_relative_to(ROOT) else a.scene,
-        "frames": a.frames, "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "frames": a.frames, "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "load_average": os.getloadavg()[0], "wall_s": wall, "stages": timing,
         "simulate_s_per_output": per_output,
         "extrapolated_5e5_hours": (per_output * 5e5 / 3600) if per_output else None,

@@ -21,7 +21,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _scratch import shown  # noqa: E402
 
-from grandata.predict import FeatureSpec, design, feature_frame, fit_boosting, fit_logistic, hazard_table, load_run, training_gaps
+from grandata.predict import design, feature_frame, fit_boosting, fit_logistic, hazard_table, load_run, training_gaps
 from grandata.predict.evaluate import paired_difference, pooled_skill
 from grandata.predict.features import hazard_at, time_to_next
 from grandata.predict.openq import bootstrap_pr, event_rows, permutation_importance

@@ -63,7 +63,7 @@ class MeasuresTable:
     names: tuple[str, ...]
 
     @classmethod
-    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[measures]") -> "MeasuresTable":
+    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[measures]") -> MeasuresTable:
         unknown = sorted(set(table) - {"names"})
         if unknown:
             raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: ['names']")
@@ -85,7 +85,7 @@ class ModelTable:
     paths: tuple[str, ...] = PATHS
 
     @classmethod
-    def from_mapping(cls, table: Mapping[str, Any], *, where: str) -> "ModelTable":
+    def from_mapping(cls, table: Mapping[str, Any], *, where: str) -> ModelTable:
         cfg = dict(table)
         paths = cfg.pop("paths", list(PATHS))
         if isinstance(paths, str) or not isinstance(paths, list) or not paths:
@@ -147,7 +147,7 @@ class Config:
         return self.events if self.events is not None else EventParams()
 
     @classmethod
-    def from_scene(cls, scene: Scene) -> "Config":
+    def from_scene(cls, scene: Scene) -> Config:
         """Type and check the pipeline tables of a loaded scene."""
         where = f"{scene.path}: " if scene.path else ""
         try:

@@ -29,7 +29,8 @@ both paths the same variable names.
 """
 from __future__ import annotations
 
-from typing import Iterable, Literal
+from typing import Literal
+from collections.abc import Iterable
 
 __all__ = ["PATHS", "PAPER_MEASURES", "Path", "key", "split_key", "nme_variable",
            "output_variable", "nme_keys", "te_dim", "event_dim", "scan_dim", "result_variable"]

@@ -24,7 +24,8 @@ import functools
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -77,7 +78,7 @@ class SchemaError(ValueError):
         super().__init__(": ".join(where + [fault]))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_schema(kind: str) -> dict[str, Any]:
     """Load ``data_schema/<kind>.json`` (``kind`` is ``"raw"`` or ``"measures"``)."""
     path = SCHEMA_DIR / f"{kind}.json"

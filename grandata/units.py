@@ -33,7 +33,8 @@ measure's unit) with :func:`var_attrs`, :func:`unit_of` and :func:`power`.
 from __future__ import annotations
 
 import re
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 __all__ = ["PAPER_SCALES", "BASES", "normalize", "var_attrs", "unit_of", "power",
            "global_attrs", "si_factor", "to_si", "upgrade", "attrs_for", "power_any",

@@ -22,7 +22,7 @@ import shutil
 from dataclasses import dataclass
 from html.parser import HTMLParser
 from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import xarray as xr

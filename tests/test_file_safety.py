@@ -9,9 +9,7 @@ that the user's files are as they were.
 """
 from __future__ import annotations
 
-import contextlib
 import hashlib
-import io
 import json
 import os
 import shutil
@@ -21,10 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
 import xarray as xr
 
-from grandata.cli import main
 
 from _io_helpers import cli  # noqa: E402
 

@@ -10,9 +10,7 @@ for the test, when this process may mount one; else the test is skipped and
 """
 from __future__ import annotations
 
-import contextlib
 import errno
-import io
 import os
 import shutil
 import subprocess
@@ -24,7 +22,6 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from grandata.cli import main
 
 from _io_helpers import cli  # noqa: E402
 

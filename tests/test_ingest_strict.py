@@ -7,14 +7,11 @@ one line naming the dump file, the variable and the fault, and nothing written.
 """
 from __future__ import annotations
 
-import contextlib
-import io
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from grandata.cli import main
 
 from _io_helpers import cli  # noqa: E402
 

@@ -1,14 +1,12 @@
 """Foundation: the raw schema, validation, lazy opening, the crash-safe writer, the CLI."""
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import dask

@@ -12,7 +12,7 @@ from _measures_helpers import make_run, random_run, ref_f_plr, ref_f_ptb
 pytest.importorskip("networkx")
 
 
-def _chain_run(periodic: bool) -> "object":
+def _chain_run(periodic: bool) -> object:
     # L = 10; particle 0 on the left boundary (x = 0.2 < r), 3 on the right (x = 9.8 > L - r)
     # frame 0 -> frame 1 force changes: 0-1 by 5, 1-2 by 2, 2-3 by 4, and the edge 0-3,
     # whose minimal image crosses x = 0, by 100.

@@ -25,7 +25,6 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from grandata.cli import main
 
 from _io_helpers import cli  # noqa: E402
 

@@ -19,7 +19,7 @@ import xarray as xr
 
 from grandata.models import ModelSpec, run_dataset
 from grandata.models.frequency import stick_line_frequency
-from grandata.regime import layer_observables, observable_noise, stick_line, stick_windows
+from grandata.regime import layer_observables, observable_noise, stick_windows
 
 DATA = Path(__file__).parent / "data" / "authors_run"
 RES = 2 * math.pi / 512  # the resolution of the 512-output segments

@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 #: verb -> (module implementing it, one-line help)
 VERBS: dict[str, tuple[str, str]] = {

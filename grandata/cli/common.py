@@ -19,7 +19,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Iterable
+from collections.abc import Iterable
 
 __all__ = ["add_common", "add_scheduler", "done", "fail", "note", "start_clock",
            "check_outputs_are_not_inputs"]

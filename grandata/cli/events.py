@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     params = (params or EventParams()).replace(
         v_l=args.v_l, v_s=args.v_s, window=args.window, m=args.m, burn_in=args.burn_in,
         T_e=_parse_grid(args.T_e), Te_c=args.Te_c, keys=keys)
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     cmd = "grandata events " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"grandata events {src} -o {dst}"
 
     def tag(out):

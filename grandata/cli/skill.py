@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         horizons = [int(h) for h in str(args.horizons).split(",") if h.strip()]
     except ValueError:
         raise ValueError(f"--horizons: expected whole numbers separated by commas, got {args.horizons!r}") from None
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     cmd = "grandata skill " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"grandata skill {args.input} -o {args.output}"
 
     def tag(out):

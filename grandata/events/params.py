@@ -171,11 +171,11 @@ class EventParams:
             object.__setattr__(self, "keys", keys)
 
     @classmethod
-    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[events]") -> "EventParams":
+    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[events]") -> EventParams:
         """Build from a scene's ``[events]`` table; errors name ``where`` and the key."""
         return table_dataclass(cls, table, where)
 
-    def replace(self, **changes: Any) -> "EventParams":
+    def replace(self, **changes: Any) -> EventParams:
         """A copy with some parameters changed (None values are ignored), validated."""
         data = asdict(self)
         data.update({k: v for k, v in changes.items() if v is not None})
@@ -186,7 +186,7 @@ class EventParams:
         """True if ``m`` or ``window`` is given in periods of the stick oscillation."""
         return self.m == PERIOD or self.window == PERIODS
 
-    def resolve(self, v_x: Any, omega: float | None = None) -> "EventParams":
+    def resolve(self, v_x: Any, omega: float | None = None) -> EventParams:
         """``m = "period"`` and ``window = "periods"`` as numbers of outputs.
 
         Parameters

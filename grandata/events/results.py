@@ -98,7 +98,7 @@ class EventAnalysis:
         """Analysed NME keys."""
         return list(self.scans)
 
-    def sel(self, measure: str, path: Path = "dlm") -> "KeyResults":
+    def sel(self, measure: str, path: Path = "dlm") -> KeyResults:
         """Everything about one measure on one model path, selected by label.
 
         ``an.sel(measure="w2b0", path="uc")`` gives the scan, :math:`T_e^c`, the rates, the

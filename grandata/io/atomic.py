@@ -46,7 +46,7 @@ from typing import Any
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
-from grandata.io.failures import (LOW_SPACE, OutputBusy, OutputError, check_free_space,
+from grandata.io.failures import (OutputBusy, OutputError, check_free_space,
                                   disk_free, human_bytes, plain_write_error, refuse_inputs,
                                   same_file, unstage_error, write_errors)
 

@@ -18,7 +18,8 @@ import io
 import os
 from pathlib import Path
 from typing import IO
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -181,7 +182,7 @@ def open_dump(path: str | os.PathLike) -> IO[str]:
     p = regular_dump(path)
     if p.suffix == ".gz":
         return io.TextIOWrapper(gzip.open(p, "rb"))
-    return open(p, "r")
+    return open(p)
 
 
 def regular_dump(path: str | os.PathLike) -> Path:

@@ -27,7 +27,8 @@ import re
 import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 import numpy as np
 
 __all__ = ["UNIT_SYSTEMS", "LammpsInput", "read_input", "unit_attrs", "parse_ids", "type_group",

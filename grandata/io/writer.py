@@ -27,7 +27,8 @@ import os
 import shutil
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
+from collections.abc import Iterable, Mapping
 
 import netCDF4
 import numpy as np
@@ -243,7 +244,7 @@ class RunWriter:
         return v
 
     @classmethod
-    def resume(cls, path: str | os.PathLike, *, lock: bool = True) -> "RunWriter":
+    def resume(cls, path: str | os.PathLike, *, lock: bool = True) -> RunWriter:
         """Reopen the unfinished run of ``path`` to append more frames.
 
         ``frames_done`` then says how many frames are already safe on disk; the caller
@@ -253,7 +254,7 @@ class RunWriter:
             return cls._resume(path, lock)
 
     @classmethod
-    def _resume(cls, path: str | os.PathLike, lock: bool) -> "RunWriter":
+    def _resume(cls, path: str | os.PathLike, lock: bool) -> RunWriter:
         parts = parts_dir(path)
         static = parts / "static.nc"
         if not static.exists():
@@ -456,7 +457,7 @@ class RunWriter:
         if self.path.exists():
             raise FileExistsError(f"{self.path}: exists; grandata never overwrites a file")
         spec = self.schema["variables"]
-        stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         line = f"{stamp}: written by grandata.io.RunWriter ({self.frames_done} frames)"
         hist = self.attrs.get("history", "")
         hist = (hist + "\n" if hist else "") + line + ("\n" + history if history else "")
@@ -499,7 +500,7 @@ class RunWriter:
                         nc[name][start:start + n] = src[name][:]
                 start += n
 
-    def __enter__(self) -> "RunWriter":
+    def __enter__(self) -> RunWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

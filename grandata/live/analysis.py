@@ -237,7 +237,7 @@ class LiveAnalysis:
                     measure=name, path="dlm", frame=i, time=float(self.times[i]), nme=float(e[i]),
                     T_e=self.thresholds[name], v_x=float(vx), late=late and i < self.calibration,
                     emitted_at_frame=now,
-                    wall_clock=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")))
+                    wall_clock=_dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")))
         return out
 
     def _start(self, name: str) -> None:

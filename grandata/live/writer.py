@@ -71,7 +71,7 @@ class LiveConfig:
     echo: bool = True
     v_l: float = 2e-3
 
-    def open_writer(self, spec: dict[str, Any]) -> "LiveWriter":
+    def open_writer(self, spec: dict[str, Any]) -> LiveWriter:
         """The writer of a live run (called by the recorder with its writer spec)."""
         return LiveWriter.open({**spec, "live": self})
 
@@ -128,7 +128,7 @@ class LiveWriter:
 
     # ------------------------------------------------------------------ creation
     @classmethod
-    def open(cls, spec: dict[str, Any]) -> "LiveWriter":
+    def open(cls, spec: dict[str, Any]) -> LiveWriter:
         """A new live writer, or the one of the interrupted run, from a writer spec."""
         from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
         from grandata.live.analysis import LiveAnalysis  # noqa: PLC0415

@@ -74,7 +74,7 @@ def measures_attrs(run_attrs: Mapping[str, Any], names: Iterable[str], how: str)
     """
     attrs = dict(run_attrs)
     attrs.pop("grandata_partial", None)
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     line = f"{stamp}: {how}"
     attrs["history"] = (str(attrs["history"]).rstrip("\n") + "\n" + line) if attrs.get("history") else line
     attrs["Conventions"] = attrs.get("Conventions", "CF-1.11")

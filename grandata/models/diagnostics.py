@@ -21,7 +21,8 @@ slip) and ``skip`` the start of the whole series.
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 import xarray as xr

@@ -65,7 +65,7 @@ class ModelResults:
     dataset: xr.Dataset
 
     @classmethod
-    def from_path(cls, path: str, measure: str, ds: xr.Dataset) -> "ModelResults":
+    def from_path(cls, path: str, measure: str, ds: xr.Dataset) -> ModelResults:
         """Wrap the dataset of :func:`run` (``path="dlm"``) or :func:`run_uc` (``"uc"``)."""
         if path == "uc":
             ds = ds.rename({"nme_uc": "nme", "f_uc": "f", "q_uc": "q"})

@@ -17,6 +17,7 @@ holding plain numbers that a streaming filter can use before the data exist.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal

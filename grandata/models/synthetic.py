@@ -9,8 +9,12 @@ Time is in samples.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["SyntheticSeries", "stick_slip_series", "synthetic_measures"]
 
@@ -117,7 +121,7 @@ def stick_slip_series(n: int, kind: str = "v_x", *, seed: int = 0, stick_length:
                            kind=kind)
 
 
-def synthetic_measures(n: int, *, seed: int = 0, dt: float = 0.2, **kwargs) -> "xr.Dataset":
+def synthetic_measures(n: int, *, seed: int = 0, dt: float = 0.2, **kwargs) -> xr.Dataset:
     """A measures-like Dataset (``v_x``, ``f_plr``, ``w2b0`` sharing their slips) of n samples.
 
     ``time`` is in tau_c with ``dt`` between samples (the paper's delta t = 10 * 0.02).

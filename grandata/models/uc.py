@@ -257,7 +257,6 @@ def run_uc(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v
 
 def _to_dataset(f, q, e, fit: UCFit, da, *, name, burn) -> xr.Dataset:
     rs = fit.resolved
-    spec = rs.spec
     dim = da.dims[0] if da is not None else "time"
     measure = name or (str(da.name) if da is not None and da.name is not None else "y")
     u = units.unit_of(da) if da is not None else "1"

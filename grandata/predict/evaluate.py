@@ -10,7 +10,7 @@ paired bootstrap of the difference of their areas.
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -63,7 +63,7 @@ class FeatureSpec:
                 "nme_keys": list(self.nme_keys), "measures": list(self.measures)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "FeatureSpec":
+    def from_dict(cls, d: dict[str, Any]) -> FeatureSpec:
         return cls(int(d["max_window"]), int(d["stat_window"]), tuple(d["nme_keys"]),
                    tuple(d["measures"]))
 

@@ -17,12 +17,13 @@ after it); the label is 1 when a slip starts in (t, t + H].
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
 
-from .features import FeatureSpec, RunData, feature_frame, hazard_at, hazard_table, labels
+from .features import FeatureSpec, RunData, feature_frame, hazard_at, labels
 
 __all__ = ["Design", "design", "training_gaps", "LogisticModel", "fit_logistic", "fit_boosting"]
 
@@ -96,7 +97,7 @@ class LogisticModel:
                 "coef": self.coef.tolist(), "intercept": float(self.intercept)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "LogisticModel":
+    def from_dict(cls, d: dict[str, Any]) -> LogisticModel:
         f = [str(x) for x in d["features"]]
         arrs = [np.asarray(d[k], dtype=float) for k in ("median", "mean", "scale", "coef")]
         for k, a in zip(("median", "mean", "scale", "coef"), arrs):

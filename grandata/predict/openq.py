@@ -15,7 +15,7 @@ that recall) is read against it, with a bootstrap CI over the events.
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd

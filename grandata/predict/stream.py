@@ -15,7 +15,7 @@ Not wired into ``grandata simulate --live`` yet.
 from __future__ import annotations
 
 from collections import deque
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd

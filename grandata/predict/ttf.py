@@ -16,7 +16,7 @@ asked for. The phase of a stick output is the fraction of its stick interval ela
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd

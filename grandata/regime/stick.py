@@ -50,14 +50,14 @@ class StickWindows:
 
     @classmethod
     def from_v_x(cls, v_x: Any, v_l: float = DEFAULT_V_L, v_s: float = DEFAULT_V_S,
-                 window: int = DEFAULT_WINDOW) -> "StickWindows":
+                 window: int = DEFAULT_WINDOW) -> StickWindows:
         """Windows between the offline slips of ``v_x`` (sec. II.C.1): stick = not in a slip."""
         slips = offline_slips(v_x, v_l=v_l, v_s=v_s, window=window)
         n = int(np.asarray(v_x).size)
         return cls(stick_windows(slips, n), n, float(v_l), float(v_s), int(window))
 
     @classmethod
-    def from_mask(cls, mask: Any) -> "StickWindows":
+    def from_mask(cls, mask: Any) -> StickWindows:
         """Windows of a boolean mask (True = stick), e.g. known stick windows of synthetic data."""
         m = np.asarray(mask.values if isinstance(mask, xr.DataArray) else mask)
         if m.dtype != bool or m.ndim != 1:
@@ -104,7 +104,7 @@ class StickWindows:
         return out
 
     @classmethod
-    def from_dataset(cls, ds: xr.Dataset) -> "StickWindows | None":
+    def from_dataset(cls, ds: xr.Dataset) -> StickWindows | None:
         """The windows stored in ``ds`` (None if it holds none)."""
         if not all(v in ds for v in STICK_VARIABLES):
             return None

@@ -24,7 +24,8 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
+from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
@@ -281,7 +282,7 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
 def _page(title: str, subtitle: str, sections: Sequence[Section], figdir: Path, dpi: int,
           bar: Any, plt: Any) -> str:
     """The HTML of the page; saves each figure into ``figdir`` on the way."""
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     head = element("head", element("meta", charset="utf-8"), element("title", title),
                    element("style", Markup(_CSS)))
     body: list[Markup] = [element("h1", title),

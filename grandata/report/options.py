@@ -32,6 +32,6 @@ class ReportOptions:
             raise ValueError(f"frame: must be an integer, got {self.frame!r}")
 
     @classmethod
-    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[report]") -> "ReportOptions":
+    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[report]") -> ReportOptions:
         """Build from a scene's ``[report]`` table; errors name ``where`` and the key."""
         return table_dataclass(cls, table, where)

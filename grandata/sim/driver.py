@@ -57,7 +57,7 @@ import numpy as np
 
 from grandata.sim.engine import lammps_version
 from grandata.schema import max_contacts, parts_dir
-from grandata.sim.estimate import estimate_output
+from grandata.sim.estimate import OutputEstimate, estimate_output
 from grandata.sim.layer import Layer
 from grandata.sim.parallel import FollowerSink, Ranks, layer_class, world
 from grandata.sim.recorder import MAX_STEP_DISPLACEMENT, SimulationError, open_sink
@@ -319,7 +319,7 @@ class _WriterSpec:
         attrs.update({
             "source": f"grandata {grandata.__version__} grandata.sim on {lammps_version()} "
                       f"(pair_style granular, Python module, numpy extraction)",
-            "history": f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%dT%H:%M:%SZ}: grandata "
+            "history": f"{_dt.datetime.now(_dt.UTC):%Y-%m-%dT%H:%M:%SZ}: grandata "
                        f"simulate {scene.path or scene.name} -o {self.out.name}",
             "spring_anchor0": meta["anchor0"],
             "first_frame_step": meta["step0"] + scene.protocol.output_every,

@@ -215,11 +215,11 @@ class SlotLayout:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state)  # type: ignore[misc]
 
-    def new_slot(self) -> "Slot":
+    def new_slot(self) -> Slot:
         """A slot in memory of its own."""
         return self.views(np.empty(self.nbytes, dtype=np.uint8), 0)
 
-    def views(self, buf: np.ndarray, k: int) -> "Slot":
+    def views(self, buf: np.ndarray, k: int) -> Slot:
         """numpy views of slot ``k`` of the ring ``buf`` (a uint8 array)."""
         base = k * self.nbytes
         arrays = {}

@@ -174,7 +174,7 @@ class Layer:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_packing(cls, scene: Scene, packing: setup.Packing, *, log: str | None = None) -> "Layer":
+    def from_packing(cls, scene: Scene, packing: setup.Packing, *, log: str | None = None) -> Layer:
         """Create the layer from an initial placement (no spring, x load zero)."""
         lmp = new_instance(log=log)
         try:
@@ -193,7 +193,7 @@ class Layer:
 
     @classmethod
     def from_restart(cls, scene: Scene, path: str | os.PathLike, *, anchor0: float | None = None,
-                     log: str | None = None) -> "Layer":
+                     log: str | None = None) -> Layer:
         """Create the layer from a restart file; start the spring if ``anchor0`` is given."""
         lmp = new_instance(log=log)
         try:
@@ -293,7 +293,7 @@ class Layer:
             self.lmp.close()
             self.lmp = None
 
-    def __enter__(self) -> "Layer":
+    def __enter__(self) -> Layer:
         return self
 
     def __exit__(self, *exc: Any) -> None:

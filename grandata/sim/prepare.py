@@ -15,7 +15,8 @@ import os
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from grandata.sim.engine import lammps_version
 from grandata.sim.layer import Layer
@@ -170,7 +171,7 @@ def _prepare(scene: Scene, restart: Path, *, progress: bool, log: str | None) ->
         "scene": scene.name, "anchor0": anchor0, "step": step, "transient_steps": n_tr,
         "compression": comp, "relaxation": relax, "wall_y_relaxed": wall_y,
         "wall_x_end": end_x, "wall_y_end": end_y, "timings": timings,
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "engine": lammps_version(),
     }
 

@@ -29,7 +29,8 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 from grandata.sim import contact
 from grandata.sim.store import STORE_FRAMES, STORE_SPANS, Store  # noqa: F401 - re-exported
@@ -331,7 +332,7 @@ class Scene:
 
     def attrs(self) -> dict[str, Any]:
         """Global attributes of the raw run: every scene parameter, contract names first."""
-        g, m, ld, pr, st = self.geometry, self.material, self.loading, self.protocol, self.store
+        g, m, ld, pr = self.geometry, self.material, self.loading, self.protocol
         attrs: dict[str, Any] = {
             "k_n": m.k_n, "k_t": m.k_t, "mu": m.mu, "mu_wall": m.mu_wall, "e_n": m.e_n,
             "dt": pr.dt, "output_every": pr.output_every,
@@ -374,7 +375,7 @@ class Scene:
         text = json.dumps(payload, sort_keys=True, default=json_default)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
-    def replace(self, **tables: Mapping[str, Any] | Any) -> "Scene":
+    def replace(self, **tables: Mapping[str, Any] | Any) -> Scene:
         """A copy with some simulation keys changed, e.g. ``scene.replace(protocol={"dt": 0.01})``.
 
         Values are merged into the named tables and validated again; ``name``,
@@ -402,7 +403,7 @@ class Scene:
         return Scene.from_dict(data, path=self.path)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], path: str | None = None) -> "Scene":
+    def from_dict(cls, data: Mapping[str, Any], path: str | None = None) -> Scene:
         """Validate a parsed TOML document (a dict of tables) into a Scene."""
         where = f"{path}: " if path else ""
         if not isinstance(data, Mapping):
@@ -443,7 +444,7 @@ class Scene:
             raise SceneError(f"{where}{exc}") from None
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "Scene":
+    def load(cls, path: str | os.PathLike) -> Scene:
         """Read and validate a TOML scene file."""
         return load_scene(path)
 

@@ -20,7 +20,8 @@ The score of a measure is |NME| of that measure and path as stored (NaN: no alar
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 import xarray as xr

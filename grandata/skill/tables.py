@@ -1,7 +1,8 @@
 """Tables of a SKILL dataset (what the report, the CLI and benchmarks/skill_run.py print)."""
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
