@@ -266,7 +266,7 @@ MIN_SLIPS = 3
 
 def _check_length(p: Plan, frames: int | None) -> None:
     """Warn before simulating when the run is too short for the slips the analysis needs."""
-    import warnings  # noqa: PLC0415
+    import warnings
 
     name = p.config.scene.name
     n = int(frames or p.config.scene.protocol.frames)
@@ -327,7 +327,7 @@ def _run(p: Plan, out: Path, *, force: bool, quiet: bool, frames: int | None, sc
 
         with _xr.open_dataset(ev_path, decode_times=False) as _e:
             if "v_x" in _e and _e.sizes.get("event_slip", 0) == 0:
-                import warnings  # noqa: PLC0415
+                import warnings
 
                 warnings.warn(f"no offline slip in the {_e.sizes['time']} outputs of this run: "
                               f"the slip-based results are empty (see the README, 'How long "

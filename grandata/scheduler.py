@@ -69,7 +69,7 @@ def bound_chunk_cache(mb: float = DEFAULT_CHUNK_CACHE_MB) -> None:
     of a few file chunks loses nothing. It is a per-process setting: :class:`WorkerSettings`
     carries it to the workers.
     """
-    import netCDF4  # noqa: PLC0415
+    import netCDF4
 
     if not (mb > 0):
         raise ValueError(f"chunk cache: must be > 0 MB, got {mb}")
@@ -108,12 +108,12 @@ def die_with_parent() -> None:
     killed (``kill -9`` of a sweep), they must not go on writing beside the resumed run.
     Elsewhere than Linux this does nothing (the point locks of a sweep still hold).
     """
-    import sys  # noqa: PLC0415
+    import sys
 
     if not sys.platform.startswith("linux"):
         return
-    import ctypes  # noqa: PLC0415
-    import signal  # noqa: PLC0415
+    import ctypes
+    import signal
 
     try:
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
@@ -127,7 +127,7 @@ def _pool_worker_setup(settings: WorkerSettings) -> None:
 
 
 def _init_pool_worker(settings: WorkerSettings) -> None:
-    from dask.multiprocessing import initialize_worker_process  # noqa: PLC0415
+    from dask.multiprocessing import initialize_worker_process
 
     initialize_worker_process(user_initializer=lambda: _pool_worker_setup(settings))
 
@@ -135,13 +135,13 @@ def _init_pool_worker(settings: WorkerSettings) -> None:
 def chunk_cache_bytes() -> int:
     """The HDF5 chunk cache (bytes) in force in this process (tests and benchmarks ask the
     workers with :meth:`Scheduler.run_on_workers`)."""
-    import netCDF4  # noqa: PLC0415
+    import netCDF4
 
     return int(netCDF4.get_chunk_cache()[0])
 
 
 def _plugin(settings: WorkerSettings, *, die_with_client: bool = False) -> Any:
-    from distributed.diagnostics.plugin import WorkerPlugin  # noqa: PLC0415
+    from distributed.diagnostics.plugin import WorkerPlugin
 
     class GrandataSettings(WorkerPlugin):
         """Applies grandata's WorkerSettings in every worker, also in those joining later
@@ -224,7 +224,7 @@ class Scheduler:
                     on_done(i, out[i])
             return out
         if self.kind == "distributed":
-            from distributed import as_completed  # noqa: PLC0415
+            from distributed import as_completed
 
             futures = self.client.map(func, items, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
@@ -238,7 +238,7 @@ class Scheduler:
                 self.client.cancel(futures)
                 raise
             return out
-        from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait  # noqa: PLC0415
+        from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 
         own = None
         ex = self.pool
@@ -279,7 +279,7 @@ def _is_client(obj: Any) -> bool:
 def _cluster_threads(client: Any) -> int:
     try:
         n = sum(int(v) for v in client.nthreads().values())
-    except Exception:  # noqa: BLE001 - a cluster without workers yet
+    except Exception:
         n = 0
     return max(n, 1)
 
@@ -302,7 +302,7 @@ def scheduler_from_env() -> str | None:
     env = os.environ.get("GRANDATA_SCHEDULER", "").strip()
     if env:
         return env
-    import dask  # noqa: PLC0415
+    import dask
 
     addr = dask.config.get("scheduler-address", None)
     return str(addr) if addr else None
@@ -310,13 +310,13 @@ def scheduler_from_env() -> str | None:
 
 def _announce(client: Any, label: str) -> None:
     """Warn (SchedulerNotice) where the cluster is and where its dashboard is, if it has one."""
-    import warnings  # noqa: PLC0415
+    import warnings
 
     link = None
     try:
         if "dashboard" in client.scheduler_info().get("services", {}):
             link = client.dashboard_link
-    except Exception:  # noqa: BLE001 - a notice must never fail the run
+    except Exception:
         link = None
     warnings.warn(f"{label}: dashboard {link}" if link else
                   f"{label}: no dashboard (install bokeh where the scheduler runs for one)",
@@ -354,7 +354,7 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
     OSError
         If no scheduler answers at the address (dask's own message, naming it).
     """
-    import dask  # noqa: PLC0415
+    import dask
 
     _check_workers(workers)
     if isinstance(scheduler, Scheduler):
@@ -379,7 +379,7 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
         raise ValueError(f"scheduler: expected a name ({describe_choices()}) or a "
                          f"dask.distributed.Client, got {type(spec).__name__}")
     if spec.startswith(_ADDRESS_SCHEMES):
-        from distributed import Client  # noqa: PLC0415
+        from distributed import Client
 
         try:
             client = Client(spec, timeout="20s", set_as_default=False)
@@ -392,13 +392,13 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
             client.close()
         return
     if spec == "local":
-        from distributed import Client, LocalCluster  # noqa: PLC0415
+        from distributed import Client, LocalCluster
 
         n = workers or ncpu
         # the workers' statistical profiler samples the task threads every 10 ms; with the
         # numba kernels holding the GIL it made each chunk of the measures ~1.3x slower
         # (measured: 0.21 vs 0.30 s per chunk): off, for the cluster grandata starts
-        import importlib.util  # noqa: PLC0415
+        import importlib.util
 
         board = ":0" if importlib.util.find_spec("bokeh") is not None else None  # a free port
         with dask.config.set({"distributed.worker.profile.enabled": False}):
@@ -416,8 +416,8 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
             cluster.close()
         return
     if spec == "processes":
-        import multiprocessing  # noqa: PLC0415
-        from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
 
         n = workers or ncpu
         if os.environ.get("PYTHONHASHSEED") in (None, "0"):

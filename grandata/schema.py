@@ -143,7 +143,7 @@ def resolve_path(path: str | os.PathLike) -> tuple[Path, bool]:
 
 def check_netcdf(path: Path) -> None:
     """Raise SchemaError if ``path`` is not a readable netCDF/HDF5 file."""
-    import netCDF4  # noqa: PLC0415
+    import netCDF4
 
     try:
         with netCDF4.Dataset(path) as nc:  # the header only: what it declares is bounded
@@ -169,7 +169,7 @@ def fills_to_encoding(ds: xr.Dataset) -> xr.Dataset:
 
 
 def _open_one(path: Path, chunks: Any) -> xr.Dataset:
-    import xarray as xr  # noqa: PLC0415
+    import xarray as xr
     check_netcdf(path)
     try:
         ds = xr.open_dataset(path, engine=ENGINE, chunks=chunks, mask_and_scale=UNMASKED,
@@ -180,7 +180,7 @@ def _open_one(path: Path, chunks: Any) -> xr.Dataset:
 
 
 def _open_parts(folder: Path, chunks: Any) -> xr.Dataset:
-    import xarray as xr  # noqa: PLC0415
+    import xarray as xr
 
     static = folder / "static.nc"
     if not static.exists():
@@ -241,7 +241,7 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool | range =
     (:func:`check_netcdf`) and frames are read in blocks that fit the memory budget
     (:func:`grandata.limits.frames_per_block`).
     """
-    import xarray as xr  # noqa: PLC0415
+    import xarray as xr
 
     file: str | None = None
     if isinstance(ds_or_path, (str, os.PathLike)):

@@ -175,7 +175,7 @@ def time_attrs(scales: Mapping[str, Any] | None = None) -> dict[str, Any]:
     ``calendar`` and ``units_metadata`` (CF-1.11), ``axis = "T"``, and ``grandata_unit =
     "tau_c"``: the stored numbers are in tau_c, a CF reader unpacks them to seconds.
     """
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
     sec, real = time_scale(scales)
     out: dict[str, Any] = {
@@ -252,10 +252,10 @@ def upgrade(ds: Any) -> Any:
     ``valid_min = 0``; the scale attributes and a ``title`` are added. Values are not
     touched. Files of version 1.2 come back unchanged (but copied).
     """
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
     out = ds.copy()
-    for name, var in out.variables.items():
+    for var in out.variables.values():
         unit = var.attrs.get("units")
         if unit is None or "grandata_unit" in var.attrs:
             continue

@@ -174,7 +174,7 @@ def mutate(src: Path, dst: Path, rng: np.random.Generator) -> str | None:
     try:
         what = MUTATIONS[kind](ds, rng)
         ds.to_netcdf(dst)
-    except Exception:  # noqa: BLE001 - a mutation xarray cannot write: not a case
+    except Exception:
         return None
     return what
 

@@ -35,7 +35,9 @@ def tiny_frames(n_frames: int = 7) -> list[dict[str, Any]]:
         cj = [0, 3, 4, 1]
         fn = [0.1 * (k + 1), 0.05, 0.02, 0.3]
         if k % 2 == 0:
-            ci.append(2); cj.append(1); fn.append(0.2)
+            ci.append(2)
+            cj.append(1)
+            fn.append(0.2)
         frames.append(dict(
             time=0.2 * k, x=x % ATTRS["box_width"], y=y, wall_x=1.6 + 0.01 * k, wall_y=2.1,
             wall_vx=0.05, wall_vy=0.0, spring_x=1.6 + 0.003 * k,

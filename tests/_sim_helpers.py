@@ -120,7 +120,7 @@ def wall_forces(layer: Layer) -> tuple[float, float]:
     force ``force`` and tangential components ``p1 p2``, acting on the first atom of the
     pair), independently of grandata's frame extraction.
     """
-    from lammps import LMP_STYLE_LOCAL, LMP_TYPE_ARRAY  # noqa: PLC0415
+    from lammps import LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
 
     lmp = layer.lmp
     if not getattr(layer, "_test_forces", False):
@@ -143,14 +143,14 @@ def wall_forces(layer: Layer) -> tuple[float, float]:
 
 def layer_roles(layer: Layer) -> np.ndarray:
     """Roles (0 system, 1 bottom, 2 top) of a layer's particles."""
-    from grandata.sim.setup import roles  # noqa: PLC0415
+    from grandata.sim.setup import roles
 
     return roles(layer.atom_type)
 
 
 def rm_run(path: Path) -> None:
     """Remove a run and its side folders (parts, checkpoints)."""
-    import shutil  # noqa: PLC0415
+    import shutil
 
     for p in (path, path.with_name(path.name + ".parts"), path.with_name(path.name + ".lammps"),
               path.with_name(path.name + ".tmp")):
@@ -167,8 +167,8 @@ def resting_stack_wall_forces(n_particles: int = 60, width: float = 8.0,
     No spring: the layer is compressed (with drag) and relaxed under the pressure, then
     :func:`wall_forces` is sampled every 50 steps. Used by the test and by the benchmark.
     """
-    from grandata.sim.prepare import relax_layer as _relax  # noqa: PLC0415
-    from grandata.sim.setup import initial_packing  # noqa: PLC0415
+    from grandata.sim.prepare import relax_layer as _relax
+    from grandata.sim.setup import initial_packing
 
     scene = tiny_scene(loading={"k_spring": 0.0, "v_spring": 0.0, "preload": 0.0},
                        geometry={"n_particles": n_particles, "width": width},

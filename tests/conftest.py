@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ.setdefault("GRANDATA_TEST", "1")
 
-import pytest  # noqa: E402
+import pytest
 
 DEMO_SCENE = Path(__file__).resolve().parents[1] / "grandata" / "scenes" / "demo.toml"
 

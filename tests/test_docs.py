@@ -57,7 +57,7 @@ def test_every_verb_and_flag_the_readme_names_exists(cmd: str) -> None:
     if not re.fullmatch(r"[a-z]+", verb):  # a template: grandata VERB: error: ...
         return
     assert verb in VERBS, cmd
-    known = build_parser(verb)._option_string_actions  # noqa: SLF001
+    known = build_parser(verb)._option_string_actions
     for flag in re.findall(r"(?<![\w-])(--?[a-zA-Z][\w-]*)", " ".join(words[2:])):
         assert flag in known, f"{cmd}: {flag} is not an option of grandata {verb}"
 

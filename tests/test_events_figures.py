@@ -7,15 +7,15 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import xarray as xr  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+import xarray as xr
+from matplotlib.figure import Figure
 
-from _events_helpers import synthetic_dataset  # noqa: E402
-import grandata.events as ev  # noqa: E402
-from grandata.report import figures as F  # noqa: E402
+from _events_helpers import synthetic_dataset
+import grandata.events as ev
+from grandata.report import figures as F
 
 
 #: thresholds above the synthetic noise (std 0.02 on the discount path, 1 on the statsmodels

@@ -22,7 +22,7 @@ from pathlib import Path
 import xarray as xr
 
 
-from _io_helpers import cli  # noqa: E402
+from _io_helpers import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 

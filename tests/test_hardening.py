@@ -23,7 +23,7 @@ import pytest
 import xarray as xr
 
 
-from _io_helpers import cli  # noqa: E402
+from _io_helpers import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 
-from _io_helpers import cli  # noqa: E402
+from _io_helpers import cli
 
 #: 4 disks in a row, touching: atom ids 1..4, type 1 (system particles)
 ATOMS = [(1, 1, 0.5, 1.0, 0.5, 0.0, 0.0), (2, 1, 0.5, 1.98, 0.5, 0.0, 0.0),

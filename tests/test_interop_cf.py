@@ -169,7 +169,7 @@ def test_old_files_are_read_with_a_note(short_demo: Path, tmp_path: Path) -> Non
     old = src.copy()
     for k in ("standard_name", "calendar", "units_metadata", "scale_factor", "comment"):
         old["time"].attrs.pop(k, None)
-    for name, var in old.variables.items():
+    for var in old.variables.values():
         if "grandata_unit" in var.attrs:
             var.attrs["units"] = var.attrs.pop("grandata_unit")
     old.attrs["grandata_schema"] = "grandata-measures 1.0"

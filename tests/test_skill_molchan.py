@@ -18,7 +18,7 @@ def brute_molchan(score, slips, H):
     ths = sorted({float(v) for v in score if np.isfinite(v)})
     taus, nus = [], []
     for T in ths:
-        def on(t):
+        def on(t, T=T):  # T bound now (B023): on() is called only in this iteration
             return any(np.isfinite(score[tp]) and score[tp] >= T for tp in range(t - H, t))
         taus.append(sum(on(t) for t in stick) / len(stick))
         nus.append(sum(not on(s) for s in starts) / len(starts))

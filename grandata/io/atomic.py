@@ -214,7 +214,7 @@ def _busy(lock: Path, path: Path) -> OutputBusy:
 def _acquire(lock: Path, path: Path) -> Any:
     """Take the lock file ``lock`` of ``path`` (a ``filelock.UnixFileLock``, which opens it
     with ``O_NOFOLLOW``: a planted symbolic link is refused with ``ELOOP``)."""
-    import filelock  # noqa: PLC0415
+    import filelock
 
     if lock.is_symlink():
         raise OutputError(errno.ELOOP, f"{path}: its lock file {lock} is a symbolic link; "

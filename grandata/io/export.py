@@ -282,7 +282,7 @@ def _write_lammps(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], 
     fmt_row = "%d %d %.17g %.17g %.17g %.17g" + (" %.17g %.17g %.17g" if st["velocities"] else "") \
         + " %d %.17g %d"
     with open(paths[0], "w") as fa, open(paths[1], "w") as fc:
-        for f, fr in _frame_blocks(ds, sel):
+        for _f, fr in _frame_blocks(ds, sel):
             step = _step_of(ds, fr)
             box = (f"ITEM: BOX BOUNDS {pb} ff pp\n0 {w!r}\n{ylo!r} {yhi!r}\n{-zh!r} {zh!r}\n")
             fa.write(f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\n{box}ITEM: ATOMS {cols}\n")
@@ -356,7 +356,7 @@ def _write_amber(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], A
         co = nc.createVariable("coordination", "i4", ("frame", "atom"))
         co.long_name = "number of contacts of the particle"
         k = 0
-        for f, fr in _frame_blocks(ds, sel):
+        for _f, fr in _frame_blocks(ds, sel):
             t[k] = float(fr["time"].values)
             xyz = np.column_stack([np.asarray(fr["x"].values), np.asarray(fr["y"].values),
                                    np.zeros(n)])

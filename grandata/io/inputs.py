@@ -147,7 +147,7 @@ def read_file(path: str | os.PathLike) -> xr.Dataset:
         with xr.open_dataset(p, engine=ENGINE, decode_times=False,
                              mask_and_scale={"time": False}) as src:
             ds = src.load()
-    except Exception as exc:  # noqa: BLE001 - netCDF, HDF5 and xarray raise many kinds
+    except Exception as exc:
         raise SchemaError(f"cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())}"
                           f"): damaged, or not written by grandata", file=str(p)) from None
     ds.encoding["source"] = str(p)

@@ -278,7 +278,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     ValueError
         Missing parameters (``spring_x0``, ``dt``, required attributes).
     """
-    from grandata.io.writer import RunWriter  # noqa: PLC0415
+    from grandata.io.writer import RunWriter
 
     for path in (atoms, contacts):  # the inputs first: a FIFO would hang
         checks.regular_dump(path)
@@ -293,7 +293,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
         width_scene = scene.geometry.width
     if attrs:
         meta.update(dict(attrs))
-    from grandata.io import lammps_input as _lin  # noqa: PLC0415
+    from grandata.io import lammps_input as _lin
 
     lin, dt = _lin.resolve_units(meta, units=units, lammps_input=lammps_input,
                                  has_scene=scene is not None, attrs=attrs, dt=dt)
@@ -472,7 +472,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
                                    max_contacts=mc, optional=optional, chunk_frames=chunk_frames,
                                    top_wall=has_wall, spring=spring)
                 if progress:
-                    from grandata.progress import tqdm  # noqa: PLC0415
+                    from grandata.progress import tqdm
 
                     bar = tqdm(unit="frame", desc="ingest")
                 writer.append(**first_frame)
@@ -498,7 +498,7 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     except (DumpError, SchemaError):
         if writer is not None:  # a fault of the dumps: a partial run of them is of no use
             writer.release()
-            import shutil  # noqa: PLC0415
+            import shutil
 
             shutil.rmtree(writer.parts, ignore_errors=True)
         raise

@@ -243,7 +243,7 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
         prom, qf = _sharpness(p, k, 1.0)
     else:
         ns = L // seg
-        from grandata.regime.windows import segment_power  # noqa: PLC0415
+        from grandata.regime.windows import segment_power
 
         pm = np.median(segment_power(w[: ns * seg].reshape(ns, seg), "mean"), axis=0)
         ks = first_bin(seg)
@@ -321,7 +321,7 @@ def stick_line_frequency(y: np.ndarray, v_x: np.ndarray | None = None, fraction:
         If neither ``v_x`` nor ``stick`` is given, or no stick window of the calibration
         window holds a segment of 128 samples.
     """
-    from grandata.regime import offline_slips, stick_line, stick_windows  # noqa: PLC0415
+    from grandata.regime import offline_slips, stick_line, stick_windows
 
     y = np.asarray(y, dtype=float).ravel()
     L = calibration_length(y.size, fraction, min_samples)

@@ -269,16 +269,16 @@ def run_kernel(y, m, C, m0, C0, capv, Gd, gc, gv, W, fidx, fval, ip, fp, st, f, 
             flag[t] = cause
         # ---- one-step forecast (eq. 4) ----
         ft = 0.0
-        for l in range(nf):
-            ft += fval[l] * a[fidx[l]]
+        for lf in range(nf):
+            ft += fval[lf] * a[fidx[lf]]
         for i in range(n):
             acc = 0.0
-            for l in range(nf):
-                acc += R[i, fidx[l]] * fval[l]
+            for lf in range(nf):
+                acc += R[i, fidx[lf]] * fval[lf]
             A[i] = acc
         qs = v_obs
-        for l in range(nf):
-            qs += fval[l] * A[fidx[l]]
+        for lf in range(nf):
+            qs += fval[lf] * A[fidx[lf]]
         S = beta / alpha if unknown else 1.0
         qt = S * qs
         f[t] = ft

@@ -29,7 +29,7 @@ def stick_rows(n: int, slips: np.ndarray) -> np.ndarray:
     slip's start (a previous end and a next start both exist)."""
     t = np.arange(n)
     m = np.zeros(n, bool)
-    for (s0, e0), (s1, _) in zip(slips[:-1], slips[1:]):
+    for (_s0, e0), (s1, _) in zip(slips[:-1], slips[1:]):
         m[(t > e0) & (t < s1)] = True
     return m
 
@@ -46,7 +46,7 @@ def phase(n: int, slips: np.ndarray) -> np.ndarray:
     """Fraction of the stick interval elapsed at each stick output (NaN elsewhere)."""
     out = np.full(n, np.nan)
     t = np.arange(n)
-    for (s0, e0), (s1, _) in zip(slips[:-1], slips[1:]):
+    for (_s0, e0), (s1, _) in zip(slips[:-1], slips[1:]):
         sel = (t > e0) & (t < s1)
         out[sel] = (t[sel] - e0) / float(s1 - e0)
     return out

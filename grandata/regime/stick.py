@@ -112,7 +112,7 @@ class StickWindows:
         w = np.stack([ds["stick_start"].values, ds["stick_end"].values], axis=1).astype(np.int64)
         n = int(a["series_length"])
         if w.size and (w[:, 0].min() < 0 or w[:, 1].max() > n or (w[:, 1] < w[:, 0]).any()):
-            from grandata.schema import SchemaError  # noqa: PLC0415
+            from grandata.schema import SchemaError
 
             raise SchemaError(f"stick windows must satisfy 0 <= start <= end <= {n} (the "
                               f"series length), got {w[(w[:, 0] < 0) | (w[:, 1] > n) | (w[:, 1] < w[:, 0])][0].tolist()}",

@@ -104,7 +104,7 @@ def append_checked(assembler: FrameAssembler, writer: Any, items: list[tuple[int
 
 
 def new_or_resumed_writer(spec: dict[str, Any]) -> Any:
-    from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
+    from grandata.io import RunWriter
 
     if spec.get("live") is not None:
         # a live run: the writer analyses every frame too. The live configuration (an

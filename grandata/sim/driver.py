@@ -200,7 +200,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
             f"saying so; write the tables you mean (grandata/scenes/paper.toml lists every "
             f"key), or simulate a shipped scene (demo, paper)")
     out = Path(out)
-    from grandata.io.atomic import refuse_inputs  # noqa: PLC0415
+    from grandata.io.atomic import refuse_inputs
 
     refuse_inputs([out, log], [scene.path] if scene.path else [])
     n_frames = int(frames if frames is not None else scene.protocol.frames)
@@ -213,8 +213,8 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     ranks = world()
     if overwrite and not resume and any(p.exists() for p in (out, parts_dir(out),
                                                               checkpoint_dir(out))):
-        from contextlib import ExitStack  # noqa: PLC0415
-        from grandata.io.atomic import staged_output  # noqa: PLC0415
+        from contextlib import ExitStack
+        from grandata.io.atomic import staged_output
         try:
             with ExitStack() as stack:  # the new run beside the old one; rank 0 holds the lock
                 new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
@@ -239,7 +239,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
             raise  # raised on every rank alike: each stops by itself
         # an error of some ranks only (rank 0's writer, a LAMMPS error on one rank, Ctrl-C):
         # the others wait in a collective call; rank 0 has kept every frame written
-        import sys  # noqa: PLC0415
+        import sys
 
         print(f"grandata simulate (rank {ranks.rank} of {ranks.size}): "
               f"{type(exc).__name__}: {exc}", file=sys.__stderr__, flush=True)
@@ -257,9 +257,9 @@ def _simulate(scene: Scene, out: Path, n_frames: int, resume: bool, cache_dir: A
     refused at once) and checks the free space and memory first; the other ranks learn its
     verdict (:meth:`Ranks.decide`).
     """
-    from contextlib import ExitStack  # noqa: PLC0415
+    from contextlib import ExitStack
 
-    from grandata.io.atomic import check_free_space, output_lock  # noqa: PLC0415
+    from grandata.io.atomic import check_free_space, output_lock
 
     est = estimate_output(scene, n_frames, live=live)
 
@@ -312,7 +312,7 @@ class _WriterSpec:
     n_frames: int
 
     def __call__(self, layer: Layer, meta: dict[str, Any]) -> dict[str, Any]:
-        import grandata  # noqa: PLC0415
+        import grandata
 
         scene, st = self.scene, self.scene.store
         attrs = scene.attrs()
@@ -353,7 +353,7 @@ def _resume_files(scene: Scene, out: Path, writer: _WriterSpec
                   ) -> tuple[dict[str, Any], dict[str, Any] | None, int, int]:
     """What the files of an unfinished run say: its metadata, the writer to reopen, the
     frames safe on disk and the checkpoint to restart from (rank 0's decision)."""
-    from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
+    from grandata.io import RunWriter
 
     ck = checkpoint_dir(out)
     meta_path = ck / "meta.json"
@@ -431,7 +431,7 @@ def _check_fresh(out: Path, ck: Path) -> None:
 
 def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:
     """Checkpoint 0 (the prepared state) and the run's metadata, in ``RUN.nc.lammps/``."""
-    from grandata.io.atomic import atomic_output, write_errors  # noqa: PLC0415
+    from grandata.io.atomic import atomic_output, write_errors
 
     with write_errors(ck):
         ck.mkdir(parents=True)
@@ -465,13 +465,13 @@ def _record(scene: Scene, out: Path, begin: _Begin, n_frames: int, *, recorder: 
                 # or Ctrl-C loses nothing; the parts are kept for --resume
                 try:
                     sink.abort()
-                except BaseException as sink_exc:  # noqa: BLE001
+                except BaseException as sink_exc:
                     if sink_exc is not main_exc:
                         raise sink_exc from main_exc  # the earlier failure, seen by the sink
                 raise
             t_fin = _time.perf_counter()
             layer.close()  # free LAMMPS while the sink appends its last frames
-            from grandata.progress import ticker  # noqa: PLC0415
+            from grandata.progress import ticker
 
             with ticker(f"simulate {scene.name}: writing the last frames and merging the parts "
                         f"into {out.name}", enabled=progress):
@@ -509,7 +509,7 @@ def _record_frames(layer: Layer, sink: Any, ck: Path, start: int, n_frames: int,
 
 
 def _roles(layer: Layer) -> np.ndarray:
-    from grandata.sim.setup import roles  # noqa: PLC0415
+    from grandata.sim.setup import roles
 
     return roles(layer.atom_type)
 

@@ -62,7 +62,7 @@ def load_lammps() -> Any:
         except OSError:
             continue
     try:
-        import lammps  # noqa: PLC0415 - the import must follow the libmpi load
+        import lammps
     except (ImportError, OSError) as exc:
         raise LammpsNotAvailable(f"the LAMMPS Python module cannot be imported ({exc}); "
                                  f"{INSTALL_HINT}") from exc
@@ -117,9 +117,9 @@ _ALIASES: dict[str, str] = {}  # real path -> its ASCII alias (a symlink)
 
 def _alias_dir() -> str:
     """A private folder with an ASCII name for the aliases of this process's paths."""
-    import atexit  # noqa: PLC0415
-    import shutil  # noqa: PLC0415
-    import tempfile  # noqa: PLC0415
+    import atexit
+    import shutil
+    import tempfile
 
     if "" in _ALIASES:
         return _ALIASES[""]
@@ -165,7 +165,7 @@ def lammps_path(path: str | os.PathLike, *, quote: bool = True) -> str:
     -------
     str
     """
-    import hashlib  # noqa: PLC0415
+    import hashlib
 
     s = os.path.abspath(os.fspath(path))
     if any(c in s for c in "\n\r\0"):

@@ -55,7 +55,7 @@ class OutputEstimate:
 
     def line(self) -> str:
         """One sentence for the terminal."""
-        from grandata.io.atomic import human_bytes  # noqa: PLC0415
+        from grandata.io.atomic import human_bytes
 
         mem = f", {human_bytes(self.memory)} of memory for the live analysis" if self.memory else ""
         return (f"{self.what}: about {human_bytes(self.recording)} on disk while recording, "
@@ -65,7 +65,7 @@ class OutputEstimate:
         """Refuse a run (its simulation, its live analysis) that would not fit in the memory
         this machine has available now: before LAMMPS starts, with the estimate and the
         available memory in the message (issue 21, item 10)."""
-        from grandata.limits import available_memory, human_bytes  # noqa: PLC0415
+        from grandata.limits import available_memory, human_bytes
 
         avail = available_memory()
         need = self.sim_memory + self.memory
@@ -85,7 +85,7 @@ class OutputEstimate:
         except (ValueError, OSError, AttributeError):  # pragma: no cover
             return
         if self.memory > 0.5 * total:
-            from grandata.io.atomic import human_bytes  # noqa: PLC0415
+            from grandata.io.atomic import human_bytes
 
             raise ValueError(f"{self.what}: the live analysis would hold "
                              f"{human_bytes(self.memory)} in memory, more than half of this "

@@ -38,10 +38,10 @@ def plot_wall_x(run: Any, slips: Any = None, *, ax: Any = None, v_l: float = DEF
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     if isinstance(run, (str, os.PathLike)):
-        from grandata.io import open_run  # noqa: PLC0415
+        from grandata.io import open_run
 
         run = open_run(run)
     wall_x = np.asarray(run["wall_x"].values, dtype=float)

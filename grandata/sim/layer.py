@@ -123,7 +123,7 @@ def _commands(lmp: Any, cmds: list[str], what: str) -> None:
     """
     try:
         lmp.commands_list(cmds)
-    except Exception as exc:  # noqa: BLE001 - see above
+    except Exception as exc:
         text = " ".join(str(exc).split()) or type(exc).__name__
         raise SimulationError(f"{what}: LAMMPS refused it: {text}") from exc
 
@@ -151,7 +151,7 @@ class Layer:
         self.top = slice(g.n_particles + g.n_wall, self.n)
         self.spring_on = False
         mod = type(lmp).__module__.split(".")[0]
-        import importlib  # noqa: PLC0415
+        import importlib
 
         consts = importlib.import_module(mod)
         self._LOCAL = consts.LMP_STYLE_LOCAL
@@ -279,7 +279,7 @@ class Layer:
 
     def write_restart(self, path: str | os.PathLike) -> Path:
         """Write the full state (atoms, velocities, contact history) to ``path`` atomically."""
-        from grandata.io.atomic import atomic_output  # noqa: PLC0415
+        from grandata.io.atomic import atomic_output
 
         p = Path(path)
         with atomic_output(p, overwrite=True, lock=False) as tmp:

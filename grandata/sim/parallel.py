@@ -110,7 +110,7 @@ class Ranks:
         if self.root:
             try:
                 out = ("ok", fn(*args, **kwargs))
-            except Exception as exc:  # noqa: BLE001 - re-raised on every rank
+            except Exception as exc:
                 out = ("error", exc)
         out = self.comm.bcast(out, root=0)
         if out[0] == "error":
@@ -126,7 +126,7 @@ class Ranks:
     def sum(self, x: float) -> float:
         if self.comm is None:
             return x
-        from mpi4py import MPI  # noqa: PLC0415
+        from mpi4py import MPI
 
         return float(self.comm.allreduce(x, op=MPI.SUM))
 
@@ -147,11 +147,11 @@ def world() -> Ranks:
     """The ranks of this process: :data:`SERIAL` unless launched on several MPI ranks."""
     if world_size_from_env() <= 1:
         return SERIAL
-    from grandata.sim.engine import load_lammps  # noqa: PLC0415
+    from grandata.sim.engine import load_lammps
 
     load_lammps()  # libmpi first (RTLD_GLOBAL), so that mpi4py and LAMMPS share it
     try:
-        from mpi4py import MPI  # noqa: PLC0415
+        from mpi4py import MPI
     except ImportError as exc:  # pragma: no cover - depends on the install
         raise ImportError(f"grandata simulate on several MPI ranks needs mpi4py "
                           f"(pip install mpi4py): {exc}") from exc
@@ -218,7 +218,7 @@ class ParallelLayer(Layer):
         The atoms come rank after rank, each rank's in its local order (the assembler
         orders them by id); the contacts likewise (each pair once: LAMMPS' ``newton on``).
         """
-        from mpi4py import MPI  # noqa: PLC0415
+        from mpi4py import MPI
 
         comm = self.ranks.comm
         nl = self._direct.nlocal()
@@ -283,7 +283,7 @@ class ParallelLayer(Layer):
         return self.ranks.sum(super().elastic_energy())
 
     def max_speed(self) -> float:
-        from mpi4py import MPI  # noqa: PLC0415
+        from mpi4py import MPI
 
         # NaN if a velocity of this rank is not finite; 0 for a rank without atoms
         mine = super().max_speed() if self._direct.nlocal() else 0.0
@@ -368,7 +368,7 @@ def mpiexec() -> str:
 
 def launch(ranks: int, argv: list[str], *, env: dict[str, str] | None = None) -> int:
     """Run ``python -m grandata.cli ARGV`` on ``ranks`` MPI ranks; return its exit code."""
-    import subprocess  # noqa: PLC0415
+    import subprocess
 
     if ranks < 1:
         raise ValueError(f"--ranks: must be >= 1, got {ranks}")

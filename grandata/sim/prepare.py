@@ -73,7 +73,7 @@ def state_cache_dir(cache_dir: str | os.PathLike | None = None) -> Path:
 
 
 def progress_bar(progress: bool, **kw: Any) -> Any:
-    from grandata.progress import tqdm  # noqa: PLC0415
+    from grandata.progress import tqdm
 
     return tqdm(disable=not progress, dynamic_ncols=True, smoothing=0.05, mininterval=0.5, **kw)
 
@@ -222,7 +222,7 @@ def prepare_state(scene: Scene | str | os.PathLike, *, cache_dir: str | os.PathL
 
 def file_sha256(path: Path) -> str:
     """The SHA-256 of a file, read in blocks."""
-    import hashlib  # noqa: PLC0415
+    import hashlib
 
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -247,7 +247,7 @@ def _cached_meta(restart: Path, meta_path: Path) -> dict[str, Any] | None:
     except (OSError, ValueError):
         meta, ok = None, False
     if not ok:
-        import warnings  # noqa: PLC0415
+        import warnings
 
         why = ("has no hash to check it by (written by an older grandata)"
                if isinstance(meta, dict) and "restart_sha256" not in meta else
@@ -260,7 +260,7 @@ def _cached_meta(restart: Path, meta_path: Path) -> dict[str, Any] | None:
 
 def _make_folder(folder: Path) -> None:
     """The cache folder, a full disk or a read-only place said in a sentence."""
-    from grandata.io.atomic import write_errors  # noqa: PLC0415
+    from grandata.io.atomic import write_errors
 
     with write_errors(folder):
         folder.mkdir(parents=True, exist_ok=True)
@@ -268,7 +268,7 @@ def _make_folder(folder: Path) -> None:
 
 def _write_meta(meta_path: Path, meta: dict[str, Any]) -> None:
     """The cached state's metadata, written atomically."""
-    from grandata.io.atomic import atomic_output  # noqa: PLC0415
+    from grandata.io.atomic import atomic_output
 
     # lock=False: two runs preparing the same state both write it whole; the last one stays
     with atomic_output(meta_path, overwrite=True, lock=False) as tmp:

@@ -59,13 +59,13 @@ class ProcessSink:
     def __init__(self, layer: Any, writer_spec: dict[str, Any], first: int, skip_below: int,
                  dt: float, what: str, bar: Any, maxsize: int, *,
                  shared_fd: Callable[[int], int]) -> None:
-        import mmap  # noqa: PLC0415
-        import pickle  # noqa: PLC0415
-        import subprocess  # noqa: PLC0415
-        from multiprocessing.connection import Connection  # noqa: PLC0415
-        from pathlib import Path  # noqa: PLC0415
+        import mmap
+        import pickle
+        import subprocess
+        from multiprocessing.connection import Connection
+        from pathlib import Path
 
-        from grandata.io import parts_dir  # noqa: PLC0415
+        from grandata.io import parts_dir
 
         self.layer, self.bar, self.first = layer, bar, int(first)
         self._parts = parts_dir(writer_spec["path"])
@@ -155,7 +155,7 @@ class ProcessSink:
     def _died(self) -> None:
         try:
             code = self.proc.wait(timeout=5)
-        except Exception:  # noqa: BLE001 - still there: make sure it is not
+        except Exception:
             self.proc.kill()
             code = self.proc.wait()
         self._ended = True  # nobody left to talk to
@@ -169,7 +169,7 @@ class ProcessSink:
 
     def _wait_credit(self) -> None:
         """Block until the writer process frees at least one slot."""
-        import select  # noqa: PLC0415
+        import select
 
         while True:
             if self.ctrl[_ERROR]:
@@ -233,7 +233,7 @@ class ProcessSink:
                     raise
                 try:
                     self._reply()
-                except BaseException:  # noqa: BLE001 - the first error is the one to say
+                except BaseException:
                     pass
                 raise first
         finally:
@@ -253,7 +253,7 @@ class ProcessSink:
         self._msgs.close()
         try:
             self.proc.wait(timeout=30)
-        except Exception:  # noqa: BLE001 - never leave it behind
+        except Exception:
             self.proc.kill()
             self.proc.wait()
 
@@ -290,9 +290,9 @@ def _die_with_parent(parent: int) -> None:
 
 def _writer_process() -> None:
     """Entry point of the writer process (``python -c``): read the set-up, then drain."""
-    import mmap  # noqa: PLC0415
-    import pickle  # noqa: PLC0415
-    from multiprocessing.connection import Connection  # noqa: PLC0415
+    import mmap
+    import pickle
+    from multiprocessing.connection import Connection
 
     init = pickle.loads(sys.stdin.buffer.read())
     _die_with_parent(init["parent"])
@@ -319,14 +319,14 @@ def _drain_ring(init: dict[str, Any], ctrl: np.ndarray, slots: list[Slot], conn:
         ctrl[_ERROR] = 1
         try:
             conn.send(("error", exc))
-        except Exception:  # noqa: BLE001 - unpicklable: send its text
+        except Exception:
             conn.send(("error", RuntimeError("".join(traceback.format_exception_only(exc)))))
 
     error: BaseException | None = None
     try:
         writer = new_or_resumed_writer(init["writer_spec"])
         ctrl[_DONE] = writer.frames_done
-    except BaseException as exc:  # noqa: BLE001 - sent to the parent
+    except BaseException as exc:
         writer, error = None, exc
         fail(exc)
     k = 0  # next frame to take from the ring
@@ -350,7 +350,7 @@ def _drain_ring(init: dict[str, Any], ctrl: np.ndarray, slots: list[Slot], conn:
                                                    what)
                 ctrl[_DONE] = writer.frames_done
                 ctrl[_WARNINGS] = getattr(writer, "n_warnings", 0)
-            except BaseException as exc:  # noqa: BLE001 - sent to the parent
+            except BaseException as exc:
                 error = exc
                 fail(exc)
         k += take
@@ -368,5 +368,5 @@ def _drain_ring(init: dict[str, Any], ctrl: np.ndarray, slots: list[Slot], conn:
             writer.flush()
             ctrl[_DONE] = writer.frames_done
             conn.send(("aborted", writer.frames_done, _time.process_time() - c0))
-    except BaseException as exc:  # noqa: BLE001 - sent to the parent
+    except BaseException as exc:
         fail(exc)

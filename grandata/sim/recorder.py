@@ -85,8 +85,8 @@ class ThreadSink:
 
     def __init__(self, layer: Any, writer_spec: dict[str, Any], first: int, skip_below: int,
                  dt: float, what: str, bar: Any, maxsize: int) -> None:
-        import queue  # noqa: PLC0415
-        import threading  # noqa: PLC0415
+        import queue
+        import threading
 
         self.layer, self.assembler = layer, layer.assembler
         self.writer = new_or_resumed_writer(writer_spec)
@@ -133,7 +133,7 @@ class ThreadSink:
                                     self.dt, self.what)
                 warnings_postfix(self.bar, getattr(self.writer, "n_warnings", 0))
                 self.bar.update(n)
-            except BaseException as exc:  # noqa: BLE001 - re-raised in the main thread
+            except BaseException as exc:
                 self.error = exc
 
     def put(self, f: int) -> None:
@@ -185,7 +185,7 @@ def _shared_fd(nbytes: int) -> int:
         except OSError:  # pragma: no cover - kernel without memfd
             fd = -1
     if fd < 0:  # pragma: no cover - not Linux
-        import tempfile  # noqa: PLC0415
+        import tempfile
 
         folder = "/dev/shm" if os.path.isdir("/dev/shm") else None
         with tempfile.TemporaryFile(dir=folder) as fh:  # unlinked: freed with the last fd
@@ -210,7 +210,7 @@ def open_sink(kind: str, layer: Any, writer_spec: dict[str, Any], first: int, sk
     try:
         return ProcessSink(*args, shared_fd=_shared_fd)
     except NoWriterProcess as exc:  # pragma: no cover - platform without it
-        import warnings  # noqa: PLC0415
+        import warnings
 
         warnings.warn(f"grandata.sim: no writer process here ({exc}); recording with a "
                       f"writer thread instead (slower on small scenes)", RuntimeWarning,

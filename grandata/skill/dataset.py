@@ -140,9 +140,9 @@ def skill_dataset(
     count = np.full((M, P, E, K), -1, np.int64)
     alarm = np.full((M, P, K), np.nan)
     curves = {c: np.full((M, P, A, E, K), np.nan) for c in _CURVE_VARS}
-    O = len(OPERATING_POINTS)
-    pt_idx = np.full((M, P, A, E, O), -1, np.int64)
-    pts = {c: np.full((M, P, A, E, O), np.nan) for c in ("T_e", "tau", *_CURVE_VARS)}
+    n_op = len(OPERATING_POINTS)
+    pt_idx = np.full((M, P, A, E, n_op), -1, np.int64)
+    pts = {c: np.full((M, P, A, E, n_op), np.nan) for c in ("T_e", "tau", *_CURVE_VARS)}
     Te_c = np.full((M, P), np.nan)
     samples: dict[tuple, Any] = {}
     for k, (meas, path) in zip(keys, pairs):

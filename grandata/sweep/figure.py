@@ -53,10 +53,10 @@ def plot_sweep(ds: xr.Dataset, dims: tuple[str, str] | None = None) -> Any:
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-    from matplotlib.colors import Normalize  # noqa: PLC0415
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
 
-    from .summary import REGIMES  # noqa: PLC0415
+    from .summary import REGIMES
 
     grid_dims = [d for d in ds["regime"].dims]
     if dims is None:

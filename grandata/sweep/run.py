@@ -64,7 +64,7 @@ class PointTask:
 @contextlib.contextmanager
 def _locked(folder: Path) -> Iterator[None]:
     """Hold ``folder/.lock`` (an exclusive ``flock``; released when the process dies)."""
-    import fcntl  # noqa: PLC0415 - POSIX
+    import fcntl
 
     # O_NOFOLLOW: a planted link is refused, never opened (nor locked) in place of the lock
     fd = os.open(folder / ".lock", os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
@@ -81,7 +81,7 @@ def _locked(folder: Path) -> Iterator[None]:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    from grandata.io.atomic import atomic_output  # noqa: PLC0415
+    from grandata.io.atomic import atomic_output
 
     # a unique temporary name (never a link someone planted); the point's lock is held
     with atomic_output(path, overwrite=True, lock=False) as tmp:
@@ -94,7 +94,7 @@ def _check_same_sweep(path: Path, base: Mapping[str, Any], vary_text: str,
     grid, base scene or frame count) without ``force``."""
     if force or not path.exists():
         return
-    import netCDF4  # noqa: PLC0415
+    import netCDF4
 
     try:
         with netCDF4.Dataset(path) as nc:
@@ -127,7 +127,7 @@ def point_status(folder: str | os.PathLike) -> str | None:
         if not parts:
             return "simulate: preparing"
         try:
-            import netCDF4  # noqa: PLC0415
+            import netCDF4
 
             frames = 0
             for part in parts:
@@ -162,7 +162,7 @@ def run_point(task: PointTask) -> dict[str, Any]:
         ``point``, ``fingerprint``, ``seconds`` (0 when reused), ``reused``, ``host`` and
         ``stages`` (what the pipeline did: each stage reused or computed).
     """
-    from grandata import pipeline  # noqa: PLC0415
+    from grandata import pipeline
 
     folder = Path(task.folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -204,9 +204,9 @@ def _sliding_point(folder: Path, task: PointTask, exc: ValueError) -> dict[str, 
     :data:`~grandata.sweep.summary.SLIDING_BELOW` of the run, e.g. none, so no stick
     sample is there to fit. Recorded as ``sliding`` from its measures (the sweep goes on);
     any other failure is raised."""
-    from grandata.events.params import EventParams  # noqa: PLC0415
+    from grandata.events.params import EventParams
 
-    from .summary import SLIDING_BELOW  # noqa: PLC0415
+    from .summary import SLIDING_BELOW
 
     if not (folder / "measures.nc").exists():
         raise exc
@@ -271,10 +271,10 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
     ValueError
         On a malformed ``vary``.
     """
-    import grandata  # noqa: PLC0415
-    from grandata.io import write_dataset  # noqa: PLC0415
-    from grandata.progress import tqdm  # noqa: PLC0415
-    from grandata.scheduler import use_scheduler  # noqa: PLC0415
+    import grandata
+    from grandata.io import write_dataset
+    from grandata.progress import tqdm
+    from grandata.scheduler import use_scheduler
 
     base, name = read_base(scene)
     axes = parse_vary(vary, base)
@@ -296,10 +296,10 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
         bar.update(1)
 
     t0 = time.perf_counter()
-    from grandata.scheduler import WorkerSettings  # noqa: PLC0415
+    from grandata.scheduler import WorkerSettings
 
     settings = WorkerSettings() if chunk_cache_mb is None else WorkerSettings(chunk_cache_mb)
-    import threading  # noqa: PLC0415
+    import threading
 
     stop = threading.Event()
     watcher = threading.Thread(target=_watch, args=(bar, tasks, stop), daemon=True)
@@ -329,16 +329,16 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
                            for t, s in zip(tasks, summaries)]}
     _write_atomic(out / SWEEP_FILES["manifest"], json.dumps(manifest, indent=1))
     if figure:
-        from .figure import plot_sweep  # noqa: PLC0415
+        from .figure import plot_sweep
 
-        from grandata.io.atomic import atomic_output  # noqa: PLC0415
+        from grandata.io.atomic import atomic_output
 
         fig = plot_sweep(ds)
         try:
             with atomic_output(out / SWEEP_FILES["figure"], overwrite=True) as tmp:
                 fig.savefig(tmp, dpi=110, format="png")
         finally:
-            import matplotlib.pyplot as plt  # noqa: PLC0415
+            import matplotlib.pyplot as plt
 
             plt.close(fig)
     return ds
