@@ -2,6 +2,31 @@
 
 "For a given measure the frequency of the first harmonic component is set to its dominant
 frequency omega, determined by Fourier analysis of the first 10% of the signal."
+
+The search bound of :func:`dominant_frequency`
+----------------------------------------------
+``max_period="auto"`` (default) derives the bound from the window: a third of the
+robust search's segment (three cycles per segment, outside the Hann main lobe of the
+removed mean), i.e. a twelfth of windows of 1,024 to 4,095 samples and 341 samples
+for longer ones; a third of the window itself for windows shorter than 1,024. The result reports the
+bound, whether the peak sits on it, and how sharp the peak is (prominence over its background, Q factor).
+
+Why not the plain argmax
+------------------------
+The first 10 % of a stick-slip run holds slips and trends
+that last hundreds to thousands of samples and carry far more power than the stick
+oscillations the harmonics are meant for (the paper's omegas, 0.25-0.54 rad/sample,
+are periods of 12-25 samples). On the synthetic stick-slip series of
+:mod:`grandata.models.synthetic` (v_x, f_plr, W2B0 and log W2B0; 6 seeds; 2e3 to 5e5
+samples), ``"power"`` even with the 200-sample period cap returns the cap or a harmonic
+in a third of the W2B0 cases, a peak-over-local-background rule in a quarter, and the
+robust search finds the fundamental in all of them (median error 5e-4 rad/sample).
+
+A peak that is not a local maximum of the spectrum (the spectrum keeps rising down
+to the bound) is reported with ``at_bound=True`` and a warning. A flat window (a
+constant series) has no dominant frequency: the function then warns and returns
+``pi / 2`` (any frequency gives the same filter output on a constant series, whose
+harmonic states stay exactly zero).
 """
 from __future__ import annotations
 
@@ -125,21 +150,14 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
     * ``search="power"``: omega is ``2 pi k / L`` for the bin ``k`` of the window's
       periodogram ``|FFT|^2`` with the largest power (the literal "largest Fourier
       coefficient");
-    * ``search="robust"`` (default): the window is cut into segments of ``seg``
-      samples (:func:`auto_segment`: at least four, at most 1024),
-      each Hann-tapered and FFT'd, and the *median* periodogram over segments (a
-      median Welch estimate: slips occupy a minority of segments and cannot move it)
-      locates the peak: its largest *local maximum* in the search range, so a spectrum
-      that rises towards the search bound (slips, the loading trend) does not put the
-      peak on the bound. omega is then the largest bin of the whole window's
-      periodogram within one segment bin of that peak, i.e. at the full ``2 pi / L``
-      resolution.
-
-    ``max_period="auto"`` (default) derives the bound from the window: a third of the
-    robust search's segment (three cycles per segment, outside the Hann main lobe of the
-    removed mean), i.e. a twelfth of windows of 1,024 to 4,095 samples and 341 samples
-    for longer ones; a third of the window itself for windows shorter than 1,024. The result reports the bound, whether the peak sits
-    on it, and how sharp the peak is (prominence over its background, Q factor).
+    * ``search="robust"`` (default): the window is cut into segments of ``seg`` samples
+      (:func:`auto_segment`: at least four, at most 1024), each Hann-tapered and FFT'd,
+      and the *median* periodogram over segments (a median Welch estimate: slips occupy a
+      minority of segments and cannot move it) locates the peak: its largest *local
+      maximum* in the search range, so a spectrum that rises towards the search bound
+      (slips, the loading trend) does not put the peak on the bound. omega is then the
+      largest bin of the whole window's periodogram within one segment bin of that
+      peak, i.e. at the full ``2 pi / L`` resolution.
 
     Parameters
     ----------
@@ -150,7 +168,8 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
     detrend : {"mean", "linear"}
         What to remove before the FFT.
     max_period : float, "auto" or None
-        Longest period (samples) considered; None: no limit.
+        Longest period (samples) considered; None: no limit; "auto": derived from the
+        window (the module docstring).
     search : {"robust", "power"}
         Peak criterion (see above).
     segment : int
@@ -166,25 +185,54 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
     ------
     ValueError
         If the window has fewer than 4 finite samples, or on bad arguments.
-
-    Notes
-    -----
-    Why not the plain argmax: the first 10 % of a stick-slip run holds slips and trends
-    that last hundreds to thousands of samples and carry far more power than the stick
-    oscillations the harmonics are meant for (the paper's omegas, 0.25-0.54 rad/sample,
-    are periods of 12-25 samples). On the synthetic stick-slip series of
-    :mod:`grandata.models.synthetic` (v_x, f_plr, W2B0 and log W2B0; 6 seeds; 2e3 to 5e5
-    samples), ``"power"`` even with the 200-sample period cap returns the cap or a harmonic
-    in a third of the W2B0 cases, a peak-over-local-background rule in a quarter, and the
-    robust search finds the fundamental in all of them (median error 5e-4 rad/sample).
-
-    A peak that is not a local maximum of the spectrum (the spectrum keeps rising down
-    to the bound) is reported with ``at_bound=True`` and a warning. A flat window (a
-    constant series) has no dominant frequency: the function then warns and returns
-    ``pi / 2`` (any frequency gives the same filter output on a constant series, whose
-    harmonic states stay exactly zero).
     """
     y = np.asarray(y, dtype=float).ravel()
+    auto = _check_arguments(fraction, search, detrend, max_period, segment)
+    L = calibration_length(y.size, fraction, min_samples)
+    w, ok = _calibration_window(y, L, detrend)
+    p = np.abs(np.fft.rfft(w)) ** 2
+    res = 2 * math.pi / L
+    robust = search == "robust" and L >= 64
+    seg = auto_segment(L, segment) if robust else L
+    if auto:
+        # 3 cycles per robust segment (>= 256 samples) for windows >= 1024, else in the window
+        max_period = seg / 3.0 if robust and L >= 1024 else max(L / 3.0, 3.0)
+    kmin = _first_bin(L, max_period)
+    p[:kmin] = 0.0
+    scale = max(float(np.sum(w**2)), float(np.sum(y[:L][ok] ** 2)), 1e-300)
+    bound = math.inf if max_period is None else float(max_period)
+    if not np.any(p > 0) or p.max() <= 1e-28 * scale * L:
+        warnings.warn("dominant_frequency: flat calibration window (constant series); using omega = pi/2",
+                      stacklevel=2)
+        return DominantFrequency(math.pi / 2, res, 4.0, L, "fallback pi/2: flat calibration window", bound)
+    cap = "" if max_period is None else f", periods <= {max_period:g} samples"
+    if robust:
+        k, at_bound, prom, qf, how = _robust_peak(w, p, L, seg, kmin, res, max_period)
+    else:
+        k, at_bound, prom, qf, how = _largest_power(p, kmin)
+    omega = res * k
+    method = (f"FFT of the first {L} samples ({detrend} removed{cap}; {how}): bin {k} of {L}, "
+              f"resolution 2 pi/{L} = {res:.4g} rad/sample; peak prominence {prom:.3g}, Q {qf:.3g}")
+    if at_bound:
+        _warn_at_bound(omega, max_period)
+        method += "; at the period cap (spectrum red, no oscillation resolved)"
+    return DominantFrequency(omega, res, 2 * math.pi / omega, L, method, bound, at_bound, prom, qf)
+
+
+def _warn_at_bound(omega: float, max_period: float) -> None:
+    """The peak sits on the period cap: the spectrum rises towards low frequencies (slips in
+    the calibration window, a drift), so no oscillation was resolved."""
+    warnings.warn(f"dominant_frequency: the peak is at the search bound (period "
+                  f"{2 * math.pi / omega:.0f} samples, the longest searched {max_period:g}): the "
+                  f"spectrum of the calibration window is red; the harmonics will model "
+                  f"the slowest allowed oscillation. Set omega (a number in rad/output: the "
+                  f"scene's [models.M] omega) if the stick regime oscillates at a known "
+                  f"frequency.", stacklevel=3)
+
+
+def _check_arguments(fraction: float, search: str, detrend: str, max_period: float | str | None,
+                     segment: int) -> bool:
+    """The arguments of :func:`dominant_frequency` checked; True for ``max_period="auto"``."""
     if not (0 < fraction <= 1):
         raise ValueError(f"fraction must be in (0, 1], got {fraction!r}")
     if search not in ("robust", "power"):
@@ -198,7 +246,12 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
         raise ValueError(f"max_period must be > 2 samples, 'auto' or None, got {max_period!r}")
     if segment < 16:
         raise ValueError(f"segment must be >= 16 samples, got {segment}")
-    L = calibration_length(y.size, fraction, min_samples)
+    return auto
+
+
+def _calibration_window(y: np.ndarray, L: int, detrend: str) -> tuple[np.ndarray, np.ndarray]:
+    """The first ``L`` samples, NaNs filled linearly, mean or line removed; and the mask of
+    the finite samples."""
     w = y[:L].copy()
     ok = np.isfinite(w)
     if np.count_nonzero(ok) < 4:
@@ -213,72 +266,50 @@ def dominant_frequency(y: np.ndarray, fraction: float = 0.1, *, detrend: str = "
     else:
         x = np.arange(L, dtype=float)
         w = w - np.polyval(np.polyfit(x, w, 1), x)
-    p = np.abs(np.fft.rfft(w)) ** 2
-    res = 2 * math.pi / L
-    robust = search == "robust" and L >= 64
-    seg = auto_segment(L, segment) if robust else L
-    if auto:
-        # three cycles per robust segment (>= 256 samples) for windows of 1024 samples or
-        # more; three cycles in the window for shorter ones
-        max_period = seg / 3.0 if robust and L >= 1024 else max(L / 3.0, 3.0)
+    return w, ok
 
-    def first_bin(length: int) -> int:
-        k = 1 if max_period is None else max(1, int(math.ceil(length / max_period)))
-        return k if k < length // 2 else 1
 
-    kmin = first_bin(L)
-    p[:kmin] = 0.0
-    scale = max(float(np.sum(w**2)), float(np.sum(y[:L][ok] ** 2)), 1e-300)
-    bound = math.inf if max_period is None else float(max_period)
-    if not np.any(p > 0) or p.max() <= 1e-28 * scale * L:
-        warnings.warn("dominant_frequency: flat calibration window (constant series); using omega = pi/2",
-                      stacklevel=2)
-        return DominantFrequency(math.pi / 2, res, 4.0, L, "fallback pi/2: flat calibration window", bound)
-    cap = "" if max_period is None else f", periods <= {max_period:g} samples"
+def _first_bin(length: int, max_period: float | None) -> int:
+    """The first FFT bin of a ``length``-sample segment within the period bound."""
+    k = 1 if max_period is None else max(1, int(math.ceil(length / max_period)))
+    return k if k < length // 2 else 1
+
+
+def _largest_power(p: np.ndarray, kmin: int) -> tuple[int, bool, float, float, str]:
+    """The plain search: (bin of the largest power, at the bound, prominence, Q, how)."""
+    k = int(np.argmax(p))
+    prom, qf = _sharpness(p, k, 1.0)
+    return k, k == kmin and kmin > 1, prom, qf, "largest power"
+
+
+def _robust_peak(w: np.ndarray, p: np.ndarray, L: int, seg: int, kmin: int, res: float,
+                 max_period: float | None) -> tuple[int, bool, float, float, str]:
+    """The robust search: (bin of the whole window, at the bound, prominence, Q, how)."""
+    from grandata.regime.windows import segment_power
+
     at_bound = False
-    if not robust:
-        k = int(np.argmax(p))
-        how = "largest power"
-        at_bound = k == kmin and kmin > 1
-        prom, qf = _sharpness(p, k, 1.0)
+    ns = L // seg
+    pm = np.median(segment_power(w[: ns * seg].reshape(ns, seg), "mean"), axis=0)
+    ks = _first_bin(seg, max_period)
+    # the largest local maximum at or above the first searched bin, compared with its
+    # true neighbours (a bin on the bound with more power just below it is no peak)
+    inner = np.arange(max(ks, 1), pm.size - 1)
+    lm = inner[(pm[inner] > pm[inner - 1]) & (pm[inner] >= pm[inner + 1])]
+    pm[:ks] = 0.0
+    if lm.size:
+        kc = int(lm[np.argmax(pm[lm])])
     else:
-        ns = L // seg
-        from grandata.regime.windows import segment_power
-
-        pm = np.median(segment_power(w[: ns * seg].reshape(ns, seg), "mean"), axis=0)
-        ks = first_bin(seg)
-        # the largest local maximum at or above the first searched bin, compared with its
-        # true neighbours (a bin on the bound with more power just below it is no peak)
-        inner = np.arange(max(ks, 1), pm.size - 1)
-        lm = inner[(pm[inner] > pm[inner - 1]) & (pm[inner] >= pm[inner + 1])]
-        pm[:ks] = 0.0
-        if lm.size:
-            kc = int(lm[np.argmax(pm[lm])])
-        else:
-            kc = ks
-            at_bound = ks > 1
-        wc = 2 * math.pi / seg * kc
-        band = 2 * math.pi / seg
-        lo = max(kmin, int(math.floor((wc - band) / res)))
-        hi = min(p.size - 1, int(math.ceil((wc + band) / res)))
-        k = lo + int(np.argmax(p[lo : hi + 1]))
-        prom, qf = _sharpness(pm, kc, 1.0)
-        how = f"largest local maximum of the median periodogram of {ns} segments of {seg} samples, refined on the " \
-              "whole window"
-    omega = res * k
-    method = (f"FFT of the first {L} samples ({detrend} removed{cap}; {how}): bin {k} of {L}, "
-              f"resolution 2 pi/{L} = {res:.4g} rad/sample; peak prominence {prom:.3g}, Q {qf:.3g}")
-    if at_bound:
-        # the peak sits on the period cap: the spectrum rises towards low frequencies (slips
-        # in the calibration window, a drift), so no oscillation was resolved
-        warnings.warn(f"dominant_frequency: the peak is at the search bound (period "
-                      f"{2 * math.pi / omega:.0f} samples, the longest searched {max_period:g}): the "
-                      f"spectrum of the calibration window is red; the harmonics will model "
-                      f"the slowest allowed oscillation. Set omega (a number in rad/output: the "
-                      f"scene's [models.M] omega) if the stick regime oscillates at a known "
-                      f"frequency.", stacklevel=2)
-        method += "; at the period cap (spectrum red, no oscillation resolved)"
-    return DominantFrequency(omega, res, 2 * math.pi / omega, L, method, bound, at_bound, prom, qf)
+        kc = ks
+        at_bound = ks > 1
+    wc = 2 * math.pi / seg * kc
+    band = 2 * math.pi / seg
+    lo = max(kmin, int(math.floor((wc - band) / res)))
+    hi = min(p.size - 1, int(math.ceil((wc + band) / res)))
+    k = lo + int(np.argmax(p[lo : hi + 1]))
+    prom, qf = _sharpness(pm, kc, 1.0)
+    how = ("largest local maximum of the median periodogram of "
+           f"{ns} segments of {seg} samples, refined on the whole window")
+    return k, at_bound, prom, qf, how
 
 
 def stick_line_frequency(y: np.ndarray, v_x: np.ndarray | None = None, fraction: float = 0.1, *,
