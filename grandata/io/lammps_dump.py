@@ -54,9 +54,10 @@ from collections.abc import Iterator, Mapping
 import numpy as np
 
 from grandata.io import dump_checks as checks
+from grandata.io import lammps_frames as frames
+from grandata.io import lammps_input as lammps_input_mod
 from grandata.io.dump_checks import DumpError
 from grandata.schema import SchemaError
-from grandata.schema import max_contacts as schema_max_contacts
 
 __all__ = ["DumpError", "AtomsFrame", "LocalFrame", "read_atoms_dump", "read_local_dump",
            "ingest_lammps", "DEFAULT_TYPES"]
@@ -278,10 +279,127 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
     ValueError
         Missing parameters (``spring_x0``, ``dt``, required attributes).
     """
-    from grandata.io.writer import RunWriter
-
     for path in (atoms, contacts):  # the inputs first: a FIFO would hang
         checks.regular_dump(path)
+    meta, width_scene, lin, dt = _run_meta(scene, attrs, units, lammps_input, dt)
+    spring = None if spring_x0 is None else (spring_x0, _v_spring(meta))
+    first = dict(width_scene=width_scene, tmap=dict(DEFAULT_TYPES if types is None else types),
+                 lin=lin, walls=(bottom_wall, top_wall), contact_columns=contact_columns,
+                 spring_x0=spring_x0, max_contacts=max_contacts)
+    return _Ingest(out, (atoms, contacts), meta, dt, spring, first, clip_attractive,
+                   chunk_frames, progress).run()
+
+
+class _Ingest:
+    """One ingestion: the snapshot pairs streamed into a :class:`RunWriter`."""
+
+    def __init__(self, out: Any, paths: tuple[Any, Any], meta: dict[str, Any], dt: float,
+                 spring: tuple[float, float] | None, first: dict[str, Any],
+                 clip_attractive: bool, chunk_frames: int, progress: bool) -> None:
+        self.out, self.paths, self.meta, self.dt, self.spring = out, paths, meta, dt, spring
+        self.first, self.clip_attractive = first, clip_attractive
+        self.chunk_frames, self.progress = chunk_frames, progress
+        self.writer: Any = None
+        self.bar: Any = None
+        self.static: frames.DumpStatic | None = None
+        self.prev_step: int | None = None
+        self.every: int | None = None
+        self.prev_wall: np.ndarray | None = None
+        self.first_frame: dict[str, Any] | None = None
+
+    def run(self) -> Path:
+        """Stream every snapshot pair; on a fault of the dumps remove the partial run."""
+        atoms, contacts = self.paths
+        c_iter = read_local_dump(contacts)
+        try:
+            for af in read_atoms_dump(atoms):
+                frame = self.convert(af, _paired(af, c_iter, self.paths))
+                self.write(frame, af.step)
+            _no_extra_contacts(c_iter, self.paths)
+            return self.close()
+        except (DumpError, SchemaError):
+            if self.writer is not None:  # a fault of the dumps: a partial run is of no use
+                self.writer.release()
+                import shutil
+
+                shutil.rmtree(self.writer.parts, ignore_errors=True)
+            raise
+        except BaseException:
+            if self.writer is not None:
+                self.writer.flush()
+            raise
+        finally:
+            if self.bar is not None:
+                self.bar.close()
+
+    def convert(self, af: AtomsFrame, cf: LocalFrame) -> dict[str, Any]:
+        """One snapshot pair, checked, as the keyword arguments of ``RunWriter.append``."""
+        atoms = self.paths[0]
+        ids, lo, width = _snapshot_atoms(af, atoms)
+        if self.static is None:
+            self.static = frames.first_snapshot(af, cf, ids, width, self.meta,
+                                                paths=self.paths, **self.first)
+        else:
+            frames.check_same_atoms(self.static, ids, atoms, af.step)
+        static = self.static
+        self.every = frames.step_spacing(atoms, af.step, self.prev_step, self.every)
+        x = af.columns["x"] - lo
+        xw = np.mod(x, width)
+        xw[xw >= width] = 0.0
+        wall_x = None
+        if static.has_wall:
+            wall_x, self.prev_wall = frames.wall_position(af.columns, static.top, x, lo,
+                                                          width, self.prev_wall)
+        contacts = frames.frame_contacts(cf, static, self.paths, self.clip_attractive)
+        return frames.frame_record(af, xw, contacts, static, wall_x, self.dt, self.spring)
+
+    def write(self, frame: dict[str, Any], step: int) -> None:
+        """Append a frame; the writer opens at the second (``output_every`` known then)."""
+        if self.writer is None and self.every is None:
+            # output_every needs the second frame: buffer the first one
+            self.first_frame = frame
+            self.prev_step = step
+            return
+        if self.writer is None:
+            self.meta["output_every"] = int(self.every)
+            self.open_writer()
+            if self.progress:
+                from grandata.progress import tqdm
+
+                self.bar = tqdm(unit="frame", desc="ingest")
+            self.writer.append(**self.first_frame)
+        self.writer.append(**frame)
+        if self.bar is not None:
+            self.bar.update(1)
+        self.prev_step = step
+
+    def open_writer(self) -> None:
+        """The run's writer, from the first snapshot's static arrays."""
+        from grandata.io.writer import RunWriter
+
+        st = self.static
+        self.writer = RunWriter(self.out, radius=st.radius, mass=st.mass, role=st.role,
+                                attrs=self.meta, max_contacts=st.max_contacts,
+                                optional=st.optional, chunk_frames=self.chunk_frames,
+                                top_wall=st.has_wall, spring=self.spring is not None)
+
+    def close(self) -> Path:
+        """Finish the file (a single snapshot: ``output_every`` 1 unless given)."""
+        if self.writer is None:
+            if self.prev_step is None:
+                raise DumpError(f"{self.paths[0]}: no snapshot")
+            # a single snapshot: output_every is unknown, use 1 and say so
+            self.meta["output_every"] = int(self.meta.get("output_every") or 1)
+            self.open_writer()
+            self.writer.append(**self.first_frame)
+        return self.writer.close()
+
+
+def _run_meta(scene: Any, attrs: Mapping[str, Any] | None, units: str | None,
+              lammps_input: str | os.PathLike | None, dt: float | None
+              ) -> tuple[dict[str, Any], float | None, Any, float]:
+    """The run's attributes from the scene and ``attrs``, the scene's width, the LAMMPS
+    input read (or None) and the time step."""
     meta: dict[str, Any] = {}
     width_scene = None
     if scene is not None:
@@ -293,219 +411,58 @@ def ingest_lammps(atoms: str | os.PathLike, contacts: str | os.PathLike,
         width_scene = scene.geometry.width
     if attrs:
         meta.update(dict(attrs))
-    from grandata.io import lammps_input as _lin
-
-    lin, dt = _lin.resolve_units(meta, units=units, lammps_input=lammps_input,
-                                 has_scene=scene is not None, attrs=attrs, dt=dt)
+    lin, dt = lammps_input_mod.resolve_units(meta, units=units, lammps_input=lammps_input,
+                                             has_scene=scene is not None, attrs=attrs, dt=dt)
     if dt is None:
         raise ValueError("dt: the time step is needed: give --dt, a scene with it (--scene) "
                          "or --attr dt=VALUE")
     dt = float(dt)
     meta["dt"] = dt
-    spring = spring_x0 is not None
-    if spring and "v_spring" not in meta:
+    return meta, width_scene, lin, dt
+
+
+def _v_spring(meta: Mapping[str, Any]) -> float:
+    """The spring's pulling speed, needed when a spring anchor is given."""
+    if "v_spring" not in meta:
         raise ValueError("v_spring: needed for spring_x(t) = spring_x0 + v_spring t; give a "
                          "scene with it (--scene) or --attr v_spring=VALUE (or no "
                          "--spring-x0: no spring)")
-    v_spring = float(meta["v_spring"]) if spring else 0.0
-    tmap = dict(DEFAULT_TYPES if types is None else types)
+    return float(meta["v_spring"])
 
-    a_iter = read_atoms_dump(atoms)
-    c_iter = read_local_dump(contacts)
-    writer = None
-    bar = None
-    prev_step = None
-    every = None
-    prev_wall = None
-    static_done = False
+
+def _paired(af: AtomsFrame, c_iter: Iterator[LocalFrame], paths: tuple[Any, Any]) -> LocalFrame:
+    """The contacts snapshot of the same step as ``af``."""
+    atoms, contacts = paths
     try:
-        for af in a_iter:
-            try:
-                cf = next(c_iter)
-            except StopIteration:
-                raise DumpError(f"{contacts}: ends before step {af.step} of {atoms}") from None
-            if cf.step != af.step:
-                raise DumpError(f"step mismatch: {atoms} has step {af.step} where {contacts} "
-                                f"has step {cf.step} (dump both every the same N steps)")
-            cols = af.columns
-            for need in ("id", "type", "x", "y"):
-                if need not in cols:
-                    raise DumpError(f"{atoms}: step {af.step}: column {need!r} missing (have "
-                                    f"{list(cols)})")
-            ids = checks.atom_index(cols["id"], atoms, af.step)
-            checks.check_positions(atoms, af.step, ids, cols)
-            lo, hi = af.box[0]
-            width = hi - lo
-            if not width > 0:
-                raise DumpError(f"{atoms}: step {af.step}: box x bounds {lo} {hi}: empty box")
-            if not static_done:
-                static_done = True
-                if width_scene is not None and not np.isclose(width, width_scene, rtol=1e-9):
-                    raise DumpError(f"{atoms}: box width {width} differs from the scene's "
-                                    f"width {width_scene}")
-                meta.setdefault("box_width", width)
-                meta.setdefault("periodic_x", int(af.periodic[0]))
-                ids0 = ids
-                n = ids.size
-                atype = cols["type"].astype(np.int64)
-                unknown = sorted(set(atype.tolist()) - set(tmap))
-                if unknown:
-                    raise DumpError(f"{atoms}: atom type(s) {unknown} have no role in types="
-                                    f"{tmap}")
-                role = np.array([tmap[t] for t in atype], dtype=np.int8)
-                _lin.apply_walls(role, ids, atype, bottom_wall, top_wall, lin, meta, atoms)
-                has_wall = bool(np.any(role == 2))
-                if has_wall:
-                    for need in ("vx", "vy"):
-                        if need not in cols:
-                            raise DumpError(f"{atoms}: column {need!r} missing: the top-wall "
-                                            f"velocity (role-2 particles, types={tmap}) needs "
-                                            f"vx and vy")
-                if spring and not has_wall:
-                    raise DumpError(f"{atoms}: a spring (spring_x0 given) pulls a top wall, but "
-                                    f"no particle has role 2 with types={tmap}")
-                if "radius" in cols:
-                    radius = cols["radius"].copy()
-                elif "diameter" in cols:
-                    radius = 0.5 * cols["diameter"]
-                else:
-                    raise DumpError(f"{atoms}: column 'radius' (or 'diameter') missing")
-                if "mass" in cols:
-                    mass = cols["mass"].copy()
-                    meta["grandata_mass_source"] = "the mass column of the atoms dump"
-                else:
-                    mass = (radius / radius.min()) ** 2
-                    meta["grandata_mass_source"] = (
-                        "assumed (no mass column in the atoms dump): disks of uniform areal "
-                        "density, m = (r / r_small)^2; dump 'mass' to use LAMMPS' masses")
-                checks.check_static(atoms, af.step, ids, radius, mass)
-                optional = ["vx", "vy"] if "vx" in cols and "vy" in cols else []
-                if "omegaz" in cols:
-                    optional.append("omega")
-                cmap = checks.contact_map(cf.names, contact_columns, contacts)
-                if "ft" in cmap:
-                    optional.append("ft")
-                meta.setdefault("source", "LAMMPS text dumps ingested by grandata.io.lammps_dump")
-                hist = (f"ingested from {Path(atoms).name} + {Path(contacts).name} "
-                        f"(grandata ingest lammps)")
-                meta["history"] = (str(meta["history"]) + "\n" + hist) if meta.get("history") else hist
-                meta.setdefault("output_every", 0)  # fixed below once the spacing is known
-                if spring:
-                    meta["spring_x0"] = float(spring_x0)
-                mc = int(max_contacts) if max_contacts else schema_max_contacts(n)
-                pending_meta = meta
-                top = role == 2
-            else:
-                if ids.size != n or not np.array_equal(ids, ids0):
-                    raise DumpError(f"{atoms}: step {af.step}: the set of atom ids changed "
-                                    f"({ids.size} atoms, first frame had {n}): lost atoms?")
-            if prev_step is not None:
-                gap = af.step - prev_step
-                if gap <= 0:
-                    raise DumpError(f"{atoms}: step {af.step} follows step {prev_step}: steps "
-                                    f"must increase (duplicated snapshot?)")
-                if every is None:
-                    every = gap
-                elif gap != every:
-                    raise DumpError(f"{atoms}: step {af.step}: spacing {gap} differs from "
-                                    f"{every} (output_every must be constant)")
-            x = cols["x"] - lo
-            xw = np.mod(x, width)
-            xw[xw >= width] = 0.0
-            if not has_wall:
-                wall_x = None
-            elif "xu" in cols:
-                xu_top = cols["xu"][top] - lo
-                wall_x = float(np.mean(xu_top))
-            elif "ix" in cols:
-                wall_x = float(np.mean(x[top] + cols["ix"][top] * width))
-            else:
-                # unwrap the wall by continuity (every wall particle, then the mean)
-                xt = x[top]
-                if prev_wall is not None:
-                    xt = xt + width * np.round((prev_wall - xt) / width)
-                prev_wall = xt
-                wall_x = float(np.mean(xt))
-            lost = [c for c in cmap.values() if c not in cf.columns]
-            if lost:
-                raise DumpError(f"{contacts}: step {cf.step}: column(s) {lost} missing (this "
-                                f"snapshot names {cf.names})")
-            ci_raw, cj_raw = checks.contact_ids(cf.columns[cmap["i"]], cf.columns[cmap["j"]],
-                                                contacts, cf.step)
-            ci = checks.index_of(ids0, ci_raw, contacts, cf.step, atoms)
-            cj = checks.index_of(ids0, cj_raw, contacts, cf.step, atoms)
-            checks.check_contacts(contacts, cf.step, ci_raw, cj_raw,
-                                  {k: cf.columns[cmap[k]] for k in ("fn", "ft") if k in cmap})
-            fn = cf.columns[cmap["fn"]].copy()
-            if np.any(fn < 0):
-                if not clip_attractive:
-                    k = int(np.argmin(fn))
-                    raise DumpError(
-                        f"{contacts}: step {cf.step}: negative normal force {fn[k]:.4g} between "
-                        f"atoms {ci_raw[k]} and {cj_raw[k]} (an attractive damping force: the "
-                        f"run did not use limit_damping): rerun LAMMPS with limit_damping, or "
-                        f"ingest with --clip-attractive to store max(fn, 0)")
-                fn = np.maximum(fn, 0.0)
-            ft = cf.columns[cmap["ft"]].copy() if "ft" in cmap else None
-            if ft is not None:
-                ft = np.abs(ft)
-            frame = dict(time=af.step * dt, x=xw, y=cols["y"].copy(),
-                         contact_i=ci, contact_j=cj, fn=fn, ft=ft,
-                         vx=cols["vx"].copy() if "vx" in cols else None,
-                         vy=cols["vy"].copy() if "vy" in cols else None,
-                         omega=cols["omegaz"].copy() if "omegaz" in cols else None)
-            if has_wall:
-                frame.update(wall_x=wall_x, wall_y=float(np.mean(cols["y"][top])),
-                             wall_vx=float(np.mean(cols["vx"][top])),
-                             wall_vy=float(np.mean(cols["vy"][top])))
-            if spring:
-                frame["spring_x"] = float(spring_x0) + v_spring * af.step * dt
-            if writer is None:
-                if every is None:
-                    # output_every needs the second frame: buffer the first one
-                    first_frame = frame
-                    prev_step = af.step
-                    continue
-            if writer is None:
-                pending_meta["output_every"] = int(every)
-                writer = RunWriter(out, radius=radius, mass=mass, role=role, attrs=pending_meta,
-                                   max_contacts=mc, optional=optional, chunk_frames=chunk_frames,
-                                   top_wall=has_wall, spring=spring)
-                if progress:
-                    from grandata.progress import tqdm
+        cf = next(c_iter)
+    except StopIteration:
+        raise DumpError(f"{contacts}: ends before step {af.step} of {atoms}") from None
+    if cf.step != af.step:
+        raise DumpError(f"step mismatch: {atoms} has step {af.step} where {contacts} "
+                        f"has step {cf.step} (dump both every the same N steps)")
+    return cf
 
-                    bar = tqdm(unit="frame", desc="ingest")
-                writer.append(**first_frame)
-            writer.append(**frame)
-            if bar is not None:
-                bar.update(1)
-            prev_step = af.step
-        try:
-            extra = next(c_iter)
-            raise DumpError(f"{contacts}: has step {extra.step} after the last step of {atoms}")
-        except StopIteration:
-            pass
-        if writer is None:
-            if prev_step is None:
-                raise DumpError(f"{atoms}: no snapshot")
-            # a single snapshot: output_every is unknown, use 1 and say so
-            pending_meta["output_every"] = int(pending_meta.get("output_every") or 1)
-            writer = RunWriter(out, radius=radius, mass=mass, role=role, attrs=pending_meta,
-                               max_contacts=mc, optional=optional, chunk_frames=chunk_frames,
-                               top_wall=has_wall, spring=spring)
-            writer.append(**first_frame)
-        return writer.close()
-    except (DumpError, SchemaError):
-        if writer is not None:  # a fault of the dumps: a partial run of them is of no use
-            writer.release()
-            import shutil
 
-            shutil.rmtree(writer.parts, ignore_errors=True)
-        raise
-    except BaseException:
-        if writer is not None:
-            writer.flush()
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
+def _snapshot_atoms(af: AtomsFrame, atoms: Any) -> tuple[np.ndarray, float, float]:
+    """The atom ids (checked), the box's lower x bound and width of one snapshot."""
+    cols = af.columns
+    for need in ("id", "type", "x", "y"):
+        if need not in cols:
+            raise DumpError(f"{atoms}: step {af.step}: column {need!r} missing (have "
+                            f"{list(cols)})")
+    ids = checks.atom_index(cols["id"], atoms, af.step)
+    checks.check_positions(atoms, af.step, ids, cols)
+    lo, hi = af.box[0]
+    width = hi - lo
+    if not width > 0:
+        raise DumpError(f"{atoms}: step {af.step}: box x bounds {lo} {hi}: empty box")
+    return ids, lo, width
+
+
+def _no_extra_contacts(c_iter: Iterator[LocalFrame], paths: tuple[Any, Any]) -> None:
+    """The contacts dump ends with the atoms dump."""
+    try:
+        extra = next(c_iter)
+        raise DumpError(f"{paths[1]}: has step {extra.step} after the last step of {paths[0]}")
+    except StopIteration:
+        pass
