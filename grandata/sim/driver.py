@@ -37,6 +37,11 @@ operations in the same order, and the frames are equal bit for bit (measured in
 tests/test_sim_run.py and benchmarks/bench_sim.py). The price is one set-up phase per
 ``chunk_frames`` frames (a few ms).
 
+Under an MPI launcher with several ranks (``grandata simulate --ranks N``, ``mpiexec -n N
+...``) every rank calls :func:`simulate`: LAMMPS decomposes the layer, the frames are
+gathered to rank 0, which alone records them, and rank 0 returns the path (see
+:mod:`grandata.sim.parallel`). The file is the same as a 1-rank run's.
+
 Failure modes: a LAMMPS error (e.g. lost atoms), a non-finite position, velocity or force,
 or a particle moving more than ``MAX_STEP_DISPLACEMENT`` d per time step (exploding kinetic
 energy) stops the run with :class:`SimulationError` naming the step; every frame appended
@@ -55,6 +60,13 @@ from typing import Any
 
 import numpy as np
 
+from grandata.sim.checkpoints import (
+    checkpoint_dir,
+    checkpoint_frames,
+    checkpoint_name,
+    prune_checkpoints,
+    same_simulation,
+)
 from grandata.sim.engine import lammps_version
 from grandata.schema import max_contacts, parts_dir
 from grandata.sim.estimate import OutputEstimate, estimate_output
@@ -74,50 +86,6 @@ from grandata.sim.prepare import (
 __all__ = ["SimulationError", "PreparedState", "prepare_state", "simulate", "state_cache_dir",
            "checkpoint_dir", "MAX_STEP_DISPLACEMENT", "RELAX_CHECK_TIME", "estimate_output",
            "OutputEstimate"]
-
-def checkpoint_dir(out: str | os.PathLike) -> Path:
-    """Folder beside ``RUN.nc`` holding the LAMMPS checkpoints of an unfinished run."""
-    p = Path(out)
-    return p.with_name(p.name + ".lammps")
-
-
-def _ckpt_name(frame: int) -> str:
-    return f"checkpoint-{frame:09d}.restart"
-
-
-def _checkpoints(ck: Path) -> list[int]:
-    out = []
-    for p in ck.glob("checkpoint-*.restart"):
-        try:
-            out.append(int(p.stem.split("-")[1]))
-        except ValueError:
-            continue
-    return sorted(out)
-
-
-def _prune(ck: Path, frames_done: int) -> None:
-    """Delete checkpoints older than the newest one at or before ``frames_done``."""
-    cks = _checkpoints(ck)
-    safe = [c for c in cks if c <= frames_done]
-    if not safe:
-        return
-    for c in cks:
-        if c < safe[-1]:
-            (ck / _ckpt_name(c)).unlink(missing_ok=True)
-
-
-def _same_simulation(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
-    """Keys (table.key) whose values differ between two scene dicts, ignoring frames."""
-    diff = []
-    for table in ("geometry", "material", "loading", "protocol", "store"):
-        ta, tb = a.get(table, {}), b.get(table, {})
-        for key in sorted(set(ta) | set(tb)):
-            if table == "protocol" and key == "frames":
-                continue
-            if json.dumps(ta.get(key), default=str) != json.dumps(tb.get(key), default=str):
-                diff.append(f"[{table}] {key}: {ta.get(key)!r} != {tb.get(key)!r}")
-    return diff
-
 
 def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
              frames: int | None = None, resume: bool = False,
@@ -141,23 +109,19 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         ``RUN.nc.lammps/`` folders) instead of starting a new one.
     cache_dir, use_cache
         Prepared-state cache (see :func:`prepare_state`).
-    progress
-        Show progress bars.
-    log
-        LAMMPS log file of the recording (None: no log).
+    progress, log
+        Show progress bars; the LAMMPS log file of the recording (None: no log).
     extra_attrs
         More global attributes for the run (e.g. the pipeline's fingerprint).
     timings
         If given, filled with wall-clock seconds: ``prepare`` (prepared state, 0 if
         cached), ``record`` (running LAMMPS, extracting and streaming the frames),
         ``record_cpu`` (CPU seconds of the recording, writer process included, the final
-        merge excluded) and
-        ``finalize`` (the writer's merge of its parts into RUN.nc).
+        merge excluded) and ``finalize`` (the writer's merge of its parts into RUN.nc).
     recorder
         Where frames are assembled, checked and written while LAMMPS runs: ``"process"``
         (a writer process fed through shared memory, the default) or ``"thread"`` (a
-        thread of this process); see :mod:`grandata.sim.recorder`. The files are
-        identical.
+        thread of this process); see :mod:`grandata.sim.recorder`. Identical files.
     live
         A :class:`grandata.live.writer.LiveConfig`: analyse every frame while recording
         (measures, NME, warnings; see :mod:`grandata.live.writer`) and keep the frames its
@@ -172,14 +136,7 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     Returns
     -------
     Path
-        The finished file.
-
-    Notes
-    -----
-    Under an MPI launcher with several ranks (``grandata simulate --ranks N``, ``mpiexec
-    -n N ...``) every rank calls this function: LAMMPS decomposes the layer, the frames are
-    gathered to rank 0, which alone records them, and rank 0 returns the path (see
-    :mod:`grandata.sim.parallel`). The file is the same as a 1-rank run's.
+        The finished file (under MPI: on rank 0; module docstring).
 
     Raises
     ------
@@ -191,6 +148,30 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
     grandata.sim.SceneError
         If the scene is invalid (e.g. dt above the stability limit).
     """
+    scene, out, n_frames = _checked(scene, out, frames, log, live)
+    ranks = world()
+    if overwrite and not resume and any(p.exists() for p in (out, parts_dir(out),
+                                                              checkpoint_dir(out))):
+        return _replace(scene, out, ranks, dict(
+            frames=n_frames, cache_dir=cache_dir, use_cache=use_cache, progress=progress,
+            log=log, extra_attrs=extra_attrs, timings=timings, recorder=recorder, live=live))
+    if ranks.size == 1:
+        return _simulate(scene, out, n_frames, resume, cache_dir, use_cache, progress, log,
+                         extra_attrs, timings, recorder, live, ranks)
+    lammps_version()  # a collective call (a LAMMPS instance): every rank, here, first
+    try:
+        return _simulate(scene, out, n_frames, resume, cache_dir, use_cache,
+                         progress and ranks.root, log,
+                         {**(extra_attrs or {}), "mpi_ranks": ranks.size}, timings, recorder,
+                         live, ranks)
+    except BaseException as exc:
+        _abort_ranks(exc, ranks)
+        raise
+
+
+def _checked(scene: Scene | str | os.PathLike, out: str | os.PathLike, frames: int | None,
+             log: str | None, live: Any) -> tuple[Scene, Path, int]:
+    """The scene loaded, the output path and the number of frames, checked."""
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     if scene.path is not None and not scene.written:
@@ -210,41 +191,34 @@ def simulate(scene: Scene | str | os.PathLike, out: str | os.PathLike, *,
         raise ValueError(f"scene {scene.name!r}: [store] frames = {scene.store.frames!r} keeps only "
                          f"some frames, which needs the live analysis (the measures of the frames "
                          f"not kept are computed while they exist): add --live")
-    ranks = world()
-    if overwrite and not resume and any(p.exists() for p in (out, parts_dir(out),
-                                                              checkpoint_dir(out))):
-        from contextlib import ExitStack
-        from grandata.io.atomic import staged_output
-        try:
-            with ExitStack() as stack:  # the new run beside the old one; rank 0 holds the lock
-                new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
-                simulate(scene, new, frames=n_frames, cache_dir=cache_dir, use_cache=use_cache,
-                         progress=progress, log=log, extra_attrs=extra_attrs, timings=timings,
-                         recorder=recorder, live=live)
-        except SimulationError as exc:
-            raise SimulationError(f"{getattr(exc, 'fault', exc)}; the new run was discarded: "
-                                  f"{out} is as it was") from exc
-        return out
-    if ranks.size == 1:
-        return _simulate(scene, out, n_frames, resume, cache_dir, use_cache, progress, log,
-                         extra_attrs, timings, recorder, live, ranks)
-    lammps_version()  # a collective call (a LAMMPS instance): every rank, here, first
-    try:
-        return _simulate(scene, out, n_frames, resume, cache_dir, use_cache,
-                         progress and ranks.root, log,
-                         {**(extra_attrs or {}), "mpi_ranks": ranks.size}, timings, recorder,
-                         live, ranks)
-    except BaseException as exc:
-        if getattr(exc, "grandata_collective", False):
-            raise  # raised on every rank alike: each stops by itself
-        # an error of some ranks only (rank 0's writer, a LAMMPS error on one rank, Ctrl-C):
-        # the others wait in a collective call; rank 0 has kept every frame written
-        import sys
+    return scene, out, n_frames
 
-        print(f"grandata simulate (rank {ranks.rank} of {ranks.size}): "
-              f"{type(exc).__name__}: {exc}", file=sys.__stderr__, flush=True)
-        ranks.abort(130 if isinstance(exc, KeyboardInterrupt) else 1)
-        raise
+
+def _replace(scene: Scene, out: Path, ranks: Ranks, options: dict[str, Any]) -> Path:
+    """``overwrite``: the new run built beside the old one, which it replaces when complete."""
+    from contextlib import ExitStack
+    from grandata.io.atomic import staged_output
+    try:
+        with ExitStack() as stack:  # the new run beside the old one; rank 0 holds the lock
+            new = ranks.decide(lambda: stack.enter_context(staged_output(out, overwrite=True)))
+            simulate(scene, new, **options)
+    except SimulationError as exc:
+        raise SimulationError(f"{getattr(exc, 'fault', exc)}; the new run was discarded: "
+                              f"{out} is as it was") from exc
+    return out
+
+
+def _abort_ranks(exc: BaseException, ranks: Ranks) -> None:
+    """An error of some ranks only (rank 0's writer, a LAMMPS error on one rank, Ctrl-C):
+    the others wait in a collective call, so the job is aborted (rank 0 has kept every
+    frame written); an error raised on every rank alike returns (each stops by itself)."""
+    if getattr(exc, "grandata_collective", False):
+        return
+    import sys
+
+    print(f"grandata simulate (rank {ranks.rank} of {ranks.size}): "
+          f"{type(exc).__name__}: {exc}", file=sys.__stderr__, flush=True)
+    ranks.abort(130 if isinstance(exc, KeyboardInterrupt) else 1)
 
 
 def _simulate(scene: Scene, out: Path, n_frames: int, resume: bool, cache_dir: Any,
@@ -340,7 +314,7 @@ def _resume_point(scene: Scene, out: Path, writer: _WriterSpec, log: str | None,
     """Step 1 of a resumed run: the last checkpoint at or before the frames on disk."""
     meta, spec, done, start = ranks.decide(_resume_files, scene, out, writer)
     ck = checkpoint_dir(out)
-    layer = layer_class().from_restart(scene, ck / _ckpt_name(start),
+    layer = layer_class().from_restart(scene, ck / checkpoint_name(start),
                                        anchor0=float(meta["anchor0"]), log=log)
     if spec is None:
         spec = writer(layer, meta)
@@ -363,7 +337,7 @@ def _resume_files(scene: Scene, out: Path, writer: _WriterSpec
         raise FileNotFoundError(f"{ck}: no LAMMPS checkpoints of an unfinished run of "
                                 f"{out} to resume")
     meta = json.loads(meta_path.read_text())
-    diff = _same_simulation(meta["scene"], scene.sim_dict())
+    diff = same_simulation(meta["scene"], scene.sim_dict())
     if diff:
         raise ValueError(f"{out}: --resume with a scene that differs from the one the run "
                          f"was started with: " + "; ".join(diff))
@@ -379,7 +353,7 @@ def _resume_files(scene: Scene, out: Path, writer: _WriterSpec
                 "resume": True}
     else:
         done = 0  # killed before the writer started: begin at frame 0
-    cks = [c for c in _checkpoints(ck) if c <= done]
+    cks = [c for c in checkpoint_frames(ck) if c <= done]
     if not cks:
         raise SimulationError(f"{ck}: no checkpoint at or before frame {done}; cannot resume")
     return meta, spec, done, cks[-1]
@@ -405,7 +379,7 @@ def _fresh_start(scene: Scene, out: Path, writer: _WriterSpec, log: str | None,
             "preparation_key": state.meta.get("key"), "engine": lammps_version()}
     try:
         ranks.decide(_save_meta, ck, state.restart, meta)
-        layer = layer_class().from_restart(scene, ck / _ckpt_name(0), anchor0=anchor0, log=log)
+        layer = layer_class().from_restart(scene, ck / checkpoint_name(0), anchor0=anchor0, log=log)
     except BaseException:
         # nothing was recorded: leave no checkpoint folder that would ask for --resume
         if ranks.root:
@@ -435,7 +409,7 @@ def _save_meta(ck: Path, restart: Path, meta: dict[str, Any]) -> None:
 
     with write_errors(ck):
         ck.mkdir(parents=True)
-        shutil.copyfile(restart, ck / _ckpt_name(0))
+        shutil.copyfile(restart, ck / checkpoint_name(0))
     with atomic_output(ck / "meta.json", overwrite=True, lock=False) as tmp:
         tmp.write_text(json.dumps(meta, indent=1))
 
@@ -495,8 +469,8 @@ def _record_frames(layer: Layer, sink: Any, ck: Path, start: int, n_frames: int,
     """The recording loop: ``oe`` steps per frame, each frame handed to the sink."""
     for f in range(start, n_frames):
         if f % cf == 0 and f != start:
-            layer.write_restart(ck / _ckpt_name(f))
-            _prune(ck, sink.frames_done)
+            layer.write_restart(ck / checkpoint_name(f))
+            prune_checkpoints(ck, sink.frames_done)
         run_checked(layer, oe, what, setup_=(f % cf == 0))
         if layer.nlocal != layer.n:
             raise SimulationError(f"{what}: lost atoms at step {layer.step}: LAMMPS "

@@ -118,6 +118,66 @@ def skill_dataset(
     slips = slips_t[["start", "end"]].to_numpy(np.int64)
     if len(slips) == 0:
         raise ValueError("events: the run has no offline slip; there is nothing to forecast (forecast skill undefined)")
+    hs, per = _horizons(horizons, period, slips, n)
+    pairs = [naming.split_key(k) for k in ea.keys]
+    measures = list(dict.fromkeys(m for m, _ in pairs))
+    paths = [p for p in naming.PATHS if any(pp == p for _, pp in pairs)]
+    tau_grid = np.linspace(0.0, 1.0, n_tau)
+    boot_opts = dict(n_boot=n_boot, level=level, seed=seed)
+    targets = dict(r_fp_target=r_fp_target, r_tp_target=r_tp_target, tau_target=tau_target,
+                   r_fp_column="r_fp" if r_fp_definition == "paper" else "r_fp_authors")
+    sk = _MeasureSkill(ea, measures, paths, hs, n_tau)
+    for k, (meas, path) in zip(ea.keys, pairs):
+        i, j = measures.index(meas), paths.index(path)
+        var = naming.nme_variable(meas, path)
+        score = np.abs(np.asarray(ds[var].values, float))
+        if not np.isfinite(score).any():
+            raise ValueError(f"variable {var!r}: no finite value; its forecast skill is undefined (drop the key)")
+        sk.areas(i, j, score, slips, tau_grid, boot_opts)
+        sk.curves_of(i, j, k, score, slips, slips_t, tau_horizon, targets)
+    null_area, null_nu, null_samples = _null_skill(ds, n, slips, hs, tau_grid, boot_opts)
+    delta = _paired_delta(sk.samples, null_samples, sk.area, null_area, level)
+    boot = (f"block bootstrap over slip cycles (stick run + slip), {n_boot} resamples, "
+            f"percentile interval at level {level}, seed {seed}")
+    out = xr.Dataset(coords=_coords(measures, paths, hs, per, tau_grid, sk.Te.shape[-1],
+                                    r_fp_definition, r_fp_target, r_tp_target, tau_target,
+                                    tau_horizon))
+    _area_vars(out, sk, null_area, null_nu, delta, boot)
+    _curve_vars(out, sk, tau_horizon)
+    out.attrs.update(_attrs(len(slips), n, per, level, n_boot, seed, tau_target, tau_horizon,
+                            r_fp_definition))
+    return out
+
+
+def _attrs(n_slips: int, n: int, per: int | None, level: float, n_boot: int, seed: int,
+           tau_target: float, tau_horizon: int, r_fp_definition: str) -> dict[str, Any]:
+    """The global attributes of SKILL.nc."""
+    return {
+        "grandata_skill": SKILL_VERSION,
+        "title": "forecast skill of the slip warnings (Molchan diagrams, operating curves)",
+        "Conventions": "CF-1.8",
+        "skill_definition": ("alarm at t on iff score[t'] >= T for some t' in [t-H, t-1]; tau over stick "
+                             "outputs t >= H outside every slip's closed [start, end]; nu over slips "
+                             "starting at s >= H; area skill = 1 - area under nu(tau) with (0,1), (1,0)"),
+        "skill_score": "|NME| of the measure and path, as stored (NaN raises no alarm)",
+        "skill_renewal": "in-sample (the run's own slips; renewal_loo leaves the forecast gap out); no training seeds",
+        "skill_n_slips": int(n_slips),
+        "skill_n_outputs": n,
+        "skill_period": -1 if per is None else int(per),
+        "skill_level": float(level),
+        "skill_n_boot": int(n_boot),
+        "skill_seed": int(seed),
+        "skill_tau_target": float(tau_target),
+        "skill_tau_horizon": int(tau_horizon),
+        "skill_default_attribution": "leader",
+        "skill_default_end_rule": "paper",
+        "skill_r_fp_definition": r_fp_definition,
+    }
+
+
+def _horizons(horizons: Sequence[int], period: bool, slips: np.ndarray,
+              n: int) -> tuple[list[int], int | None]:
+    """The horizons (outputs), with the scene's period added when asked, and that period."""
     hs = [int(h) for h in horizons]
     per = None
     if period and len(slips) >= 2:
@@ -126,43 +186,51 @@ def skill_dataset(
             hs.append(per)
     if not hs:
         raise ValueError("horizons: give at least one horizon")
-    keys = ea.keys
-    pairs = [naming.split_key(k) for k in keys]
-    measures = list(dict.fromkeys(m for m, _ in pairs))
-    paths = [p for p in naming.PATHS if any(pp == p for _, pp in pairs)]
-    M, P, Hn = len(measures), len(paths), len(hs)
-    tau_grid = np.linspace(0.0, 1.0, n_tau)
-    area = np.full((M, P, Hn, 3), np.nan)
-    nu_grid = np.full((M, P, Hn, n_tau), np.nan)
-    K = max(ea.scans[k].thresholds.size for k in keys)
-    A, E = len(ATTRIBUTIONS), len(END_RULES)
-    Te = np.full((M, P, K), np.nan)
-    count = np.full((M, P, E, K), -1, np.int64)
-    alarm = np.full((M, P, K), np.nan)
-    curves = {c: np.full((M, P, A, E, K), np.nan) for c in _CURVE_VARS}
-    n_op = len(OPERATING_POINTS)
-    pt_idx = np.full((M, P, A, E, n_op), -1, np.int64)
-    pts = {c: np.full((M, P, A, E, n_op), np.nan) for c in ("T_e", "tau", *_CURVE_VARS)}
-    Te_c = np.full((M, P), np.nan)
-    samples: dict[tuple, Any] = {}
-    for k, (meas, path) in zip(keys, pairs):
-        i, j = measures.index(meas), paths.index(path)
-        var = naming.nme_variable(meas, path)
-        score = np.abs(np.asarray(ds[var].values, float))
-        if not np.isfinite(score).any():
-            raise ValueError(f"variable {var!r}: no finite value; its forecast skill is undefined (drop the key)")
-        for h_i, h in enumerate(hs):
-            w, (a, lo, hi), smp = _area(score, slips, h, n_boot, level, seed)
-            area[i, j, h_i] = (a, lo, hi)
-            samples[(i, j, h_i)] = smp
+    return hs, per
+
+
+class _MeasureSkill:
+    """The arrays of the measures' skill, filled one (measure, path) at a time."""
+
+    def __init__(self, ea: EventAnalysis, measures: list[str], paths: list[str],
+                 hs: list[int], n_tau: int) -> None:
+        self.ea, self.hs = ea, hs
+        M, P, Hn = len(measures), len(paths), len(hs)
+        self.area = np.full((M, P, Hn, 3), np.nan)
+        self.nu_grid = np.full((M, P, Hn, n_tau), np.nan)
+        K = max(ea.scans[k].thresholds.size for k in ea.keys)
+        A, E = len(ATTRIBUTIONS), len(END_RULES)
+        self.Te = np.full((M, P, K), np.nan)
+        self.count = np.full((M, P, E, K), -1, np.int64)
+        self.alarm = np.full((M, P, K), np.nan)
+        self.curves = {c: np.full((M, P, A, E, K), np.nan) for c in _CURVE_VARS}
+        n_op = len(OPERATING_POINTS)
+        self.pt_idx = np.full((M, P, A, E, n_op), -1, np.int64)
+        self.pts = {c: np.full((M, P, A, E, n_op), np.nan) for c in ("T_e", "tau", *_CURVE_VARS)}
+        self.Te_c = np.full((M, P), np.nan)
+        self.samples: dict[tuple, Any] = {}
+
+    def areas(self, i: int, j: int, score: np.ndarray, slips: np.ndarray,
+              tau_grid: np.ndarray, boot_opts: dict[str, Any]) -> None:
+        """Area skill (with its CI) and Molchan curve of one score at every horizon."""
+        for h_i, h in enumerate(self.hs):
+            w, (a, lo, hi), smp = _area(score, slips, h, boot_opts["n_boot"],
+                                        boot_opts["level"], boot_opts["seed"])
+            self.area[i, j, h_i] = (a, lo, hi)
+            self.samples[(i, j, h_i)] = smp
             if w is not None:
-                nu_grid[i, j, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
-        sc = ea.scans[k]
+                self.nu_grid[i, j, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
+
+    def curves_of(self, i: int, j: int, k: str, score: np.ndarray, slips: np.ndarray,
+                  slips_t: Any, tau_horizon: int, targets: dict[str, Any]) -> None:
+        """The T_e scan of key ``k``: alarm fraction, operating curves, matched points."""
+        sc = self.ea.scans[k]
         kk = sc.thresholds.size
-        Te[i, j, :kk] = sc.thresholds
-        Te_c[i, j] = ea.Te_c[k]
-        k_c = int(np.searchsorted(sc.thresholds, ea.Te_c[k]))
+        self.Te[i, j, :kk] = sc.thresholds
+        self.Te_c[i, j] = self.ea.Te_c[k]
+        k_c = int(np.searchsorted(sc.thresholds, self.ea.Te_c[k]))
         k_c = min(k_c, kk - 1)
+        alarm = self.alarm
         try:
             w = alarm_windows(score, slips, tau_horizon)
             ms = np.sort(w.m_stick)
@@ -172,21 +240,26 @@ def skill_dataset(
         for e_i, rule in enumerate(END_RULES):
             for a_i, attr in enumerate(ATTRIBUTIONS):
                 cv = operating_curves(sc, slips_t, attribution=attr, end_rule=rule)
-                count[i, j, e_i, :kk] = cv["count"].to_numpy()
+                self.count[i, j, e_i, :kk] = cv["count"].to_numpy()
                 for c in _CURVE_VARS:
-                    curves[c][i, j, a_i, e_i, :kk] = cv[c].to_numpy()
-                idx = matched_points(cv, k_c, alarm[i, j, :kk], r_fp_target=r_fp_target,
-                                     r_tp_target=r_tp_target, tau_target=tau_target,
-                                     r_fp_column="r_fp" if r_fp_definition == "paper" else "r_fp_authors")
-                pt_idx[i, j, a_i, e_i] = idx
+                    self.curves[c][i, j, a_i, e_i, :kk] = cv[c].to_numpy()
+                idx = matched_points(cv, k_c, alarm[i, j, :kk], **targets)
+                self.pt_idx[i, j, a_i, e_i] = idx
                 ok = idx >= 0
+                pts = self.pts
                 pts["T_e"][i, j, a_i, e_i, ok] = sc.thresholds[idx[ok]]
                 pts["tau"][i, j, a_i, e_i, ok] = alarm[i, j, idx[ok]]
                 for c in _CURVE_VARS:
                     pts[c][i, j, a_i, e_i, ok] = cv[c].to_numpy()[idx[ok]]
-    # the reference scores
+
+
+def _null_skill(ds: xr.Dataset, n: int, slips: np.ndarray, hs: list[int],
+                tau_grid: np.ndarray, boot_opts: dict[str, Any]
+                ) -> tuple[np.ndarray, np.ndarray, dict[tuple, Any]]:
+    """Area skill and Molchan curve of the reference scores (:data:`NULLS`)."""
+    Hn, n_boot, level, seed = len(hs), boot_opts["n_boot"], boot_opts["level"], boot_opts["seed"]
     null_area = np.full((len(NULLS), Hn, 3), np.nan)
-    null_nu = np.full((len(NULLS), Hn, n_tau), np.nan)
+    null_nu = np.full((len(NULLS), Hn, tau_grid.size), np.nan)
     null_samples: dict[tuple, Any] = {}
     for h_i, h in enumerate(hs):
         for s_i, name in enumerate(NULLS):
@@ -205,8 +278,13 @@ def skill_dataset(
             null_samples[(s_i, h_i)] = smp
             if w is not None:
                 null_nu[s_i, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
-    # paired differences measure - reference (same cycles, same seed: same multiplicities)
-    delta = np.full((M, P, Hn, len(NULLS), 3), np.nan)
+    return null_area, null_nu, null_samples
+
+
+def _paired_delta(samples: dict[tuple, Any], null_samples: dict[tuple, Any], area: np.ndarray,
+                  null_area: np.ndarray, level: float) -> np.ndarray:
+    """Paired differences measure - reference (same cycles, same seed: same multiplicities)."""
+    delta = np.full((*area.shape[:3], len(NULLS), 3), np.nan)
     q = [(1 - level) / 2, (1 + level) / 2]
     for (i, j, h_i), smp in samples.items():
         for s_i in range(len(NULLS)):
@@ -216,10 +294,14 @@ def skill_dataset(
             d = smp - ref
             d = d[np.isfinite(d)]
             delta[i, j, h_i, s_i] = (area[i, j, h_i, 0] - null_area[s_i, h_i, 0], *np.quantile(d, q))
-    boot = (f"block bootstrap over slip cycles (stick run + slip), {n_boot} resamples, "
-            f"percentile interval at level {level}, seed {seed}")
-    mp, mph, mpa = ("measure", "path"), ("measure", "path", "horizon"), ("measure", "path", "attribution", "end_rule")
-    out = xr.Dataset(coords={
+    return delta
+
+
+def _coords(measures: list[str], paths: list[str], hs: list[int], per: int | None,
+            tau_grid: np.ndarray, K: int, r_fp_definition: str, r_fp_target: float,
+            r_tp_target: float, tau_target: float, tau_horizon: int) -> dict[str, xr.Variable]:
+    """The coordinates of SKILL.nc."""
+    return {
         "measure": _var(("measure",), np.array(measures, dtype=object), "measure (NME of its model)"),
         "path": _var(("path",), np.array(paths, dtype=object), "model path: dlm (discount filter), uc (statsmodels)"),
         "horizon": _var(("horizon",), np.array(hs, np.int64), "alarm horizon H: outputs an alarm stays on",
@@ -238,7 +320,14 @@ def skill_dataset(
                                 comment=f"Te_c: count peak; r_fp_0.5: smallest T_e with r_fp ({r_fp_definition}) <= {r_fp_target}; "
                                         f"r_tp_0.95: largest T_e with r_tp >= {r_tp_target}; tau: smallest T_e with "
                                         f"alarm_fraction <= {tau_target} (H = {tau_horizon})"),
-    })
+    }
+
+
+def _area_vars(out: xr.Dataset, sk: _MeasureSkill, null_area: np.ndarray, null_nu: np.ndarray,
+               delta: np.ndarray, boot: str) -> None:
+    """The area skills (measures and references), their CIs and the Molchan curves."""
+    area, nu_grid = sk.area, sk.nu_grid
+    mph = ("measure", "path", "horizon")
     out["area_skill"] = _var(mph, area[..., 0], "area skill of |NME| (1 - area under the Molchan curve)",
                              method="grandata.skill.area_skill of grandata.skill.molchan(|nme|, slips, H)")
     out["area_skill_low"] = _var(mph, area[..., 1], "lower end of the area skill's confidence interval", method=boot)
@@ -255,6 +344,13 @@ def skill_dataset(
     out["area_skill_minus_null_high"] = _var(dd, delta[..., 2], "upper end of the paired CI of the difference",
                                              method="paired " + boot)
     out["null_molchan_nu"] = _var((*sh, "tau"), null_nu, "miss rate nu of the reference score at tau")
+
+
+def _curve_vars(out: xr.Dataset, sk: _MeasureSkill, tau_horizon: int) -> None:
+    """The T_e scan, the operating curves and the matched operating points."""
+    Te, Te_c, count, alarm, curves, pt_idx, pts = (sk.Te, sk.Te_c, sk.count, sk.alarm, sk.curves,
+                                                   sk.pt_idx, sk.pts)
+    mp, mpa = ("measure", "path"), ("measure", "path", "attribution", "end_rule")
     out["T_e"] = _var((*mp, "te_index"), Te, "NME threshold T_e of the scan")
     out["Te_c"] = _var(mp, Te_c, "critical threshold T_e^c (count peak)")
     out["count"] = _var(("measure", "path", "end_rule", "te_index"), count, "events detected at T_e", _FillValue=-1)
@@ -269,28 +365,6 @@ def skill_dataset(
                             horizon=tau_horizon)
     for c, (ln, meth) in _CURVE_VARS.items():
         out[f"point_{c}"] = _var((*mpa, "operating_point"), pts[c], f"{ln} at the operating point", method=meth)
-    out.attrs.update({
-        "grandata_skill": SKILL_VERSION,
-        "title": "forecast skill of the slip warnings (Molchan diagrams, operating curves)",
-        "Conventions": "CF-1.8",
-        "skill_definition": ("alarm at t on iff score[t'] >= T for some t' in [t-H, t-1]; tau over stick "
-                             "outputs t >= H outside every slip's closed [start, end]; nu over slips "
-                             "starting at s >= H; area skill = 1 - area under nu(tau) with (0,1), (1,0)"),
-        "skill_score": "|NME| of the measure and path, as stored (NaN raises no alarm)",
-        "skill_renewal": "in-sample (the run's own slips; renewal_loo leaves the forecast gap out); no training seeds",
-        "skill_n_slips": int(len(slips)),
-        "skill_n_outputs": n,
-        "skill_period": -1 if per is None else int(per),
-        "skill_level": float(level),
-        "skill_n_boot": int(n_boot),
-        "skill_seed": int(seed),
-        "skill_tau_target": float(tau_target),
-        "skill_tau_horizon": int(tau_horizon),
-        "skill_default_attribution": "leader",
-        "skill_default_end_rule": "paper",
-        "skill_r_fp_definition": r_fp_definition,
-    })
-    return out
 
 
 def check_skill(ds: xr.Dataset, file: str | None = None) -> xr.Dataset:

@@ -273,8 +273,6 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
     """
     import grandata
     from grandata.io import write_dataset
-    from grandata.progress import tqdm
-    from grandata.scheduler import use_scheduler
 
     base, name = read_base(scene)
     axes = parse_vary(vary, base)
@@ -287,33 +285,8 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
     folder.mkdir(parents=True, exist_ok=True)
     tasks = [PointTask(p.name, str(folder / p.name), d, frames, force, chunk_cache_mb)
              for p, d in zip(points, docs)]
-    bar = tqdm(total=len(tasks), desc=f"sweep {name}", unit="point", disable=not progress)
-    reused = [0]
-
-    def on_done(i: int, s: dict[str, Any]) -> None:
-        reused[0] += bool(s.get("reused"))
-        bar.set_postfix_str(f"{reused[0]} reused", refresh=False)
-        bar.update(1)
-
-    t0 = time.perf_counter()
-    from grandata.scheduler import WorkerSettings
-
-    settings = WorkerSettings() if chunk_cache_mb is None else WorkerSettings(chunk_cache_mb)
-    import threading
-
-    stop = threading.Event()
-    watcher = threading.Thread(target=_watch, args=(bar, tasks, stop), daemon=True)
-    with bar, use_scheduler(scheduler, workers, default="local", settings=settings) as sch:
-        where = sch.describe()
-        if progress and not bar.disable:  # progress inside the points, from their folders
-            watcher.start()
-        try:
-            summaries = sch.map(run_point, tasks, on_done=on_done)
-        finally:
-            stop.set()
-            if watcher.is_alive():
-                watcher.join()
-    seconds = time.perf_counter() - t0
+    summaries, where, seconds = _run_points(tasks, name, scheduler, workers, chunk_cache_mb,
+                                            progress)
     ds = sweep_dataset(axes, points, summaries, base, attrs={
         "scene": name, "scene_document": json.dumps(base, sort_keys=True),
         "sweep_vary": vary_text, "frames_per_point": -1 if frames is None else int(frames),
@@ -329,16 +302,56 @@ def sweep(scene: Any, out_dir: str | os.PathLike, vary: Sequence[str] | Mapping[
                            for t, s in zip(tasks, summaries)]}
     _write_atomic(out / SWEEP_FILES["manifest"], json.dumps(manifest, indent=1))
     if figure:
-        from .figure import plot_sweep
-
-        from grandata.io.atomic import atomic_output
-
-        fig = plot_sweep(ds)
-        try:
-            with atomic_output(out / SWEEP_FILES["figure"], overwrite=True) as tmp:
-                fig.savefig(tmp, dpi=110, format="png")
-        finally:
-            import matplotlib.pyplot as plt
-
-            plt.close(fig)
+        _draw(ds, out / SWEEP_FILES["figure"])
     return ds
+
+
+def _run_points(tasks: list[PointTask], name: str, scheduler: Any, workers: int | None,
+                chunk_cache_mb: float | None, progress: bool
+                ) -> tuple[list[dict[str, Any]], str, float]:
+    """Run every point on the scheduler, one task each, with a bar over the points (and
+    the progress inside them, read from their folders); (summaries, where, seconds)."""
+    import threading
+
+    from grandata.progress import tqdm
+    from grandata.scheduler import WorkerSettings, use_scheduler
+
+    bar = tqdm(total=len(tasks), desc=f"sweep {name}", unit="point", disable=not progress)
+    reused = [0]
+
+    def on_done(i: int, s: dict[str, Any]) -> None:
+        reused[0] += bool(s.get("reused"))
+        bar.set_postfix_str(f"{reused[0]} reused", refresh=False)
+        bar.update(1)
+
+    t0 = time.perf_counter()
+    settings = WorkerSettings() if chunk_cache_mb is None else WorkerSettings(chunk_cache_mb)
+    stop = threading.Event()
+    watcher = threading.Thread(target=_watch, args=(bar, tasks, stop), daemon=True)
+    with bar, use_scheduler(scheduler, workers, default="local", settings=settings) as sch:
+        where = sch.describe()
+        if progress and not bar.disable:  # progress inside the points, from their folders
+            watcher.start()
+        try:
+            summaries = sch.map(run_point, tasks, on_done=on_done)
+        finally:
+            stop.set()
+            if watcher.is_alive():
+                watcher.join()
+    return summaries, where, time.perf_counter() - t0
+
+
+def _draw(ds: xr.Dataset, path: Path) -> None:
+    """``sweep.png``: the stick-slip map, written atomically."""
+    from grandata.io.atomic import atomic_output
+
+    from .figure import plot_sweep
+
+    fig = plot_sweep(ds)
+    try:
+        with atomic_output(path, overwrite=True) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)

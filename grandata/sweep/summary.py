@@ -196,57 +196,11 @@ def sweep_dataset(axes: Sequence[Axis], points: Sequence[GridPoint],
         "stick_fraction": _var(dims, grid("stick_fraction"),
                                "share of the run inside stick windows", "1"),
     }
-    reg = np.zeros(shape, dtype=np.int8)
-    for p, s in zip(points, summaries):
-        reg[p.index] = REGIMES.index(s["regime"])
-    data["regime"] = xr.Variable(dims, reg, attrs={
-        "long_name": "regime of the layer", "units": "1",
-        "flag_values": np.arange(len(REGIMES), dtype=np.int8), "flag_meanings": " ".join(REGIMES),
-        "comment": f"no_slip: no complete offline slip; sliding: stick windows cover less than "
-                   f"{SLIDING_BELOW:g} of the run; stick_slip: otherwise"})
+    data["regime"] = _regime_var(dims, shape, points, summaries)
     if measures:
-        om = np.full(shape + (len(measures),), np.nan)
-        for p, s in zip(points, summaries):
-            for j, m in enumerate(measures):
-                om[p.index + (j,)] = s["stick_omega"].get(m, np.nan)
-        data["stick_omega"] = _var(dims + ("measure",), om,
-                                   "dominant angular frequency in the stick windows (per output "
-                                   "interval)", "rad", method=f"grandata.regime.stick_frequency, "
-                                   f"Welch segments of {STICK_SEGMENT} outputs")
-        fl = np.zeros(shape + (len(measures),), dtype=np.int8)
-        for p, s in zip(points, summaries):
-            for j, m in enumerate(measures):
-                fl[p.index + (j,)] = bool(s.get("stick_omega_at_floor", {}).get(m, False))
-        data["stick_omega_at_floor"] = xr.Variable(dims + ("measure",), fl, attrs={
-            "long_name": "stick_omega is the lowest frequency searched (the spectrum rises "
-                         "towards low frequencies: no oscillation resolved above it)",
-            "units": "1", "flag_values": np.array([0, 1], dtype=np.int8),
-            "flag_meanings": "resolved at_floor",
-            "comment": f"lowest frequency searched: 3 x 2 pi / {STICK_SEGMENT} rad per output"})
-        for key, long_name, unit in (
-                ("stick_line_omega", "most prominent line of the stick-window spectrum (per "
-                                     "output interval)", "rad"),
-                ("stick_line_ratio", "power of that line over the local background of the "
-                                     "spectrum (a few: a clear line; ~1: none)", "1")):
-            v = np.full(shape + (len(measures),), np.nan)
-            for p, s in zip(points, summaries):
-                for j, m in enumerate(measures):
-                    v[p.index + (j,)] = s.get(key, {}).get(m, np.nan)
-            data[key] = _var(dims + ("measure",), v, long_name, unit,
-                             method="grandata.regime.stick_frequency (line_omega, line_ratio)")
+        data.update(_stick_vars(dims, shape, points, summaries, measures))
     if keyed and paths:
-        te = np.full(shape + (len(keyed), len(paths)), np.nan)
-        tan = np.full_like(te, np.nan)
-        for p, s in zip(points, summaries):
-            for j, m in enumerate(keyed):
-                for k, path in enumerate(paths):
-                    te[p.index + (j, k)] = s["Te_c"].get(m, {}).get(path, np.nan)
-                    tan[p.index + (j, k)] = s["ta_median"].get(m, {}).get(path, np.nan)
-        data["Te_c"] = _var(dims + ("nme_measure", "path"), te,
-                            "critical threshold T_e^c of the NME", "1")
-        data["ta_median"] = _var(dims + ("nme_measure", "path"), tan,
-                                 "median advance notice at T_e^c", "tau_c",
-                                 comment="NaN where no slip was detected in advance")
+        data.update(_nme_vars(dims, shape, points, summaries, keyed, paths))
     coords: dict[str, Any] = {a.name: _coord(a, base) for a in axes}
     if measures:
         coords["measure"] = xr.Variable(("measure",), np.asarray(measures, dtype=object),
@@ -264,3 +218,73 @@ def sweep_dataset(axes: Sequence[Axis], points: Sequence[GridPoint],
 
     ds.attrs.update(global_attrs())
     return ds
+
+
+def _regime_var(dims: tuple[str, ...], shape: tuple[int, ...], points: Sequence[GridPoint],
+                summaries: Sequence[Mapping[str, Any]]) -> xr.Variable:
+    """The regime of each point, as CF flags."""
+    reg = np.zeros(shape, dtype=np.int8)
+    for p, s in zip(points, summaries):
+        reg[p.index] = REGIMES.index(s["regime"])
+    return xr.Variable(dims, reg, attrs={
+        "long_name": "regime of the layer", "units": "1",
+        "flag_values": np.arange(len(REGIMES), dtype=np.int8), "flag_meanings": " ".join(REGIMES),
+        "comment": f"no_slip: no complete offline slip; sliding: stick windows cover less than "
+                   f"{SLIDING_BELOW:g} of the run; stick_slip: otherwise"})
+
+
+def _stick_vars(dims: tuple[str, ...], shape: tuple[int, ...], points: Sequence[GridPoint],
+                summaries: Sequence[Mapping[str, Any]],
+                measures: list[str]) -> dict[str, xr.Variable]:
+    """The stick regime's frequencies per point and measure."""
+    data: dict[str, xr.Variable] = {}
+    om = np.full(shape + (len(measures),), np.nan)
+    for p, s in zip(points, summaries):
+        for j, m in enumerate(measures):
+            om[p.index + (j,)] = s["stick_omega"].get(m, np.nan)
+    data["stick_omega"] = _var(dims + ("measure",), om,
+                               "dominant angular frequency in the stick windows (per output "
+                               "interval)", "rad", method=f"grandata.regime.stick_frequency, "
+                               f"Welch segments of {STICK_SEGMENT} outputs")
+    fl = np.zeros(shape + (len(measures),), dtype=np.int8)
+    for p, s in zip(points, summaries):
+        for j, m in enumerate(measures):
+            fl[p.index + (j,)] = bool(s.get("stick_omega_at_floor", {}).get(m, False))
+    data["stick_omega_at_floor"] = xr.Variable(dims + ("measure",), fl, attrs={
+        "long_name": "stick_omega is the lowest frequency searched (the spectrum rises "
+                     "towards low frequencies: no oscillation resolved above it)",
+        "units": "1", "flag_values": np.array([0, 1], dtype=np.int8),
+        "flag_meanings": "resolved at_floor",
+        "comment": f"lowest frequency searched: 3 x 2 pi / {STICK_SEGMENT} rad per output"})
+    for key, long_name, unit in (
+            ("stick_line_omega", "most prominent line of the stick-window spectrum (per "
+                                 "output interval)", "rad"),
+            ("stick_line_ratio", "power of that line over the local background of the "
+                                 "spectrum (a few: a clear line; ~1: none)", "1")):
+        v = np.full(shape + (len(measures),), np.nan)
+        for p, s in zip(points, summaries):
+            for j, m in enumerate(measures):
+                v[p.index + (j,)] = s.get(key, {}).get(m, np.nan)
+        data[key] = _var(dims + ("measure",), v, long_name, unit,
+                         method="grandata.regime.stick_frequency (line_omega, line_ratio)")
+    return data
+
+
+def _nme_vars(dims: tuple[str, ...], shape: tuple[int, ...], points: Sequence[GridPoint],
+              summaries: Sequence[Mapping[str, Any]], keyed: list[str],
+              paths: list[str]) -> dict[str, xr.Variable]:
+    """T_e^c and the median advance notice per point, measure and model path."""
+    data: dict[str, xr.Variable] = {}
+    te = np.full(shape + (len(keyed), len(paths)), np.nan)
+    tan = np.full_like(te, np.nan)
+    for p, s in zip(points, summaries):
+        for j, m in enumerate(keyed):
+            for k, path in enumerate(paths):
+                te[p.index + (j, k)] = s["Te_c"].get(m, {}).get(path, np.nan)
+                tan[p.index + (j, k)] = s["ta_median"].get(m, {}).get(path, np.nan)
+    data["Te_c"] = _var(dims + ("nme_measure", "path"), te,
+                        "critical threshold T_e^c of the NME", "1")
+    data["ta_median"] = _var(dims + ("nme_measure", "path"), tan,
+                             "median advance notice at T_e^c", "tau_c",
+                             comment="NaN where no slip was detected in advance")
+    return data
