@@ -224,20 +224,30 @@ class Scheduler:
                     on_done(i, out[i])
             return out
         if self.kind == "distributed":
-            from distributed import as_completed
+            return self._map_distributed(func, items, out, on_done)
+        return self._map_pool(func, items, out, on_done)
 
-            futures = self.client.map(func, items, pure=False)
-            index = {f.key: i for i, f in enumerate(futures)}
-            try:
-                for fut in as_completed(futures, loop=self.client.loop):
-                    i = index[fut.key]
-                    out[i] = fut.result()  # raises the task's error
-                    if on_done is not None:
-                        on_done(i, out[i])
-            except BaseException:
-                self.client.cancel(futures)
-                raise
-            return out
+    def _map_distributed(self, func: Callable[..., Any], items: list[Any], out: list[Any],
+                         on_done: Callable[[int, Any], None] | None) -> list[Any]:
+        """:meth:`map` on a dask.distributed cluster."""
+        from distributed import as_completed
+
+        futures = self.client.map(func, items, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        try:
+            for fut in as_completed(futures, loop=self.client.loop):
+                i = index[fut.key]
+                out[i] = fut.result()  # raises the task's error
+                if on_done is not None:
+                    on_done(i, out[i])
+        except BaseException:
+            self.client.cancel(futures)
+            raise
+        return out
+
+    def _map_pool(self, func: Callable[..., Any], items: list[Any], out: list[Any],
+                  on_done: Callable[[int, Any], None] | None) -> list[Any]:
+        """:meth:`map` on the process pool, or on a thread pool of its own."""
         from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 
         own = None
@@ -366,76 +376,103 @@ def use_scheduler(scheduler: Any = None, workers: int | None = None, *,
     spec = scheduler if scheduler is not None else (scheduler_from_env() or default)
     ncpu = os.cpu_count() or 1
     if _is_client(spec):
-        spec.register_plugin(_plugin(settings, die_with_client=getattr(spec, "_grandata_own", False)),
-                             name="grandata-settings")
-        sch = Scheduler("distributed", _cluster_threads(spec), settings, client=spec,
-                        label=f"dask.distributed at {spec.scheduler.address}")
-        if not getattr(spec, "_grandata_own", False):  # grandata's LocalCluster: below
-            _announce(spec, sch.label)
-        with dask.config.set(sch.dask_config()):
-            yield sch
-        return
-    if not isinstance(spec, str):
+        block = _on_client(spec, settings)
+    elif not isinstance(spec, str):
         raise ValueError(f"scheduler: expected a name ({describe_choices()}) or a "
                          f"dask.distributed.Client, got {type(spec).__name__}")
-    if spec.startswith(_ADDRESS_SCHEMES):
-        from distributed import Client
-
-        try:
-            client = Client(spec, timeout="20s", set_as_default=False)
-        except (OSError, TimeoutError) as exc:
-            raise OSError(f"scheduler {spec}: no dask scheduler answered ({exc})") from exc
-        try:
-            with use_scheduler(client, settings=settings) as sch:
-                yield sch
-        finally:
-            client.close()
-        return
-    if spec == "local":
-        from distributed import Client, LocalCluster
-
-        n = workers or ncpu
-        # the workers' statistical profiler samples the task threads every 10 ms; with the
-        # numba kernels holding the GIL it made each chunk of the measures ~1.3x slower
-        # (measured: 0.21 vs 0.30 s per chunk): off, for the cluster grandata starts
-        import importlib.util
-
-        board = ":0" if importlib.util.find_spec("bokeh") is not None else None  # a free port
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=board, silence_logs=40)
-        client = Client(cluster, set_as_default=False)
-        client._grandata_own = True  # its workers die with this process (die_with_parent)
-        try:
-            with use_scheduler(client, settings=settings) as sch:
-                sch.label = f"dask.distributed LocalCluster ({n} worker processes)"
-                _announce(client, sch.label)
-                yield sch
-        finally:
-            client.close()
-            cluster.close()
-        return
-    if spec == "processes":
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        n = workers or ncpu
-        if os.environ.get("PYTHONHASHSEED") in (None, "0"):
-            os.environ["PYTHONHASHSEED"] = "6640"  # as dask's own pool: stable hashing
-        pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_init_pool_worker, initargs=(settings,))
-        sch = Scheduler("processes", n, settings, pool=pool)
-        try:
-            with dask.config.set(sch.dask_config()):
-                yield sch
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
-        return
-    if spec == "threads":
-        sch = Scheduler("threads", workers or ncpu, settings)
+    elif spec.startswith(_ADDRESS_SCHEMES):
+        block = _at_address(spec, settings)
+    elif spec == "local":
+        block = _local_cluster(workers or ncpu, settings)
+    elif spec == "processes":
+        block = _process_pool(workers or ncpu, settings)
+    elif spec == "threads":
+        block = _in_process(Scheduler("threads", workers or ncpu, settings))
     elif spec == "synchronous":
-        sch = Scheduler("synchronous", 1, settings)
+        block = _in_process(Scheduler("synchronous", 1, settings))
     else:
         raise ValueError(f"scheduler: {spec!r} is not one of {describe_choices()}")
+    with block as sch:
+        yield sch
+
+
+@contextmanager
+def _in_process(sch: Scheduler) -> Iterator[Scheduler]:
+    """A scheduler of this process (threads, synchronous, or a pool already made)."""
+    import dask
+
     with dask.config.set(sch.dask_config()):
         yield sch
+
+
+@contextmanager
+def _on_client(client: Any, settings: WorkerSettings) -> Iterator[Scheduler]:
+    """A dask.distributed client's cluster, the settings registered on its workers."""
+    own = getattr(client, "_grandata_own", False)
+    client.register_plugin(_plugin(settings, die_with_client=own), name="grandata-settings")
+    sch = Scheduler("distributed", _cluster_threads(client), settings, client=client,
+                    label=f"dask.distributed at {client.scheduler.address}")
+    if not own:  # grandata's LocalCluster: announced by _local_cluster
+        _announce(client, sch.label)
+    with _in_process(sch) as sch:
+        yield sch
+
+
+@contextmanager
+def _at_address(address: str, settings: WorkerSettings) -> Iterator[Scheduler]:
+    """The dask scheduler at ``address``; the connection closed at the end."""
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout="20s", set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise OSError(f"scheduler {address}: no dask scheduler answered ({exc})") from exc
+    try:
+        with _on_client(client, settings) as sch:
+            yield sch
+    finally:
+        client.close()
+
+
+@contextmanager
+def _local_cluster(n: int, settings: WorkerSettings) -> Iterator[Scheduler]:
+    """A LocalCluster of ``n`` worker processes for the block."""
+    import importlib.util
+
+    import dask
+    from distributed import Client, LocalCluster
+
+    # the workers' statistical profiler samples the task threads every 10 ms; with the
+    # numba kernels holding the GIL it made each chunk of the measures ~1.3x slower
+    # (measured: 0.21 vs 0.30 s per chunk): off, for the cluster grandata starts
+    board = ":0" if importlib.util.find_spec("bokeh") is not None else None  # a free port
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=board, silence_logs=40)
+    client = Client(cluster, set_as_default=False)
+    client._grandata_own = True  # its workers die with this process (die_with_parent)
+    try:
+        with _on_client(client, settings) as sch:
+            sch.label = f"dask.distributed LocalCluster ({n} worker processes)"
+            _announce(client, sch.label)
+            yield sch
+    finally:
+        client.close()
+        cluster.close()
+
+
+@contextmanager
+def _process_pool(n: int, settings: WorkerSettings) -> Iterator[Scheduler]:
+    """A pool of ``n`` spawned processes for the block."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if os.environ.get("PYTHONHASHSEED") in (None, "0"):
+        os.environ["PYTHONHASHSEED"] = "6640"  # as dask's own pool: stable hashing
+    pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_pool_worker, initargs=(settings,))
+    try:
+        with _in_process(Scheduler("processes", n, settings, pool=pool)) as sch:
+            yield sch
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -302,72 +302,85 @@ def _write_lammps(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], 
 
 # ------------------------------------------------------------------------ AMBER NetCDF
 def _write_amber(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], Any]) -> None:
+    """The AMBER trajectory: its header and variables, then one record a frame."""
     import netCDF4
-
-    import grandata
 
     st = _static(ds)
     n, w = st["n"], st["width"]
     ylo, yhi = st["ybounds"]
     zh = st["zhalf"]
     with netCDF4.Dataset(paths[0], "w", format="NETCDF3_64BIT_OFFSET") as nc:
-        nc.Conventions = "AMBER"
-        nc.ConventionVersion = "1.0"
-        nc.program = "grandata"
-        nc.programVersion = grandata.__version__
-        nc.title = _header_note(ds) + (
-            "; AMBER names its units 'angstrom' and 'picosecond': here they stand for d and tau_c")
-        nc.application = "granular DEM (2D disks)"
-        nc.createDimension("frame", None)
-        nc.createDimension("spatial", 3)
-        nc.createDimension("atom", n)
-        nc.createDimension("cell_spatial", 3)
-        nc.createDimension("cell_angular", 3)
-        nc.createDimension("label", 5)
-        nc.createVariable("spatial", "S1", ("spatial",))[:] = np.array(list("xyz"), "S1")
-        nc.createVariable("cell_spatial", "S1", ("cell_spatial",))[:] = np.array(list("abc"), "S1")
-        ang = nc.createVariable("cell_angular", "S1", ("cell_angular", "label"))
-        ang[:] = np.array([list(s.ljust(5)) for s in ("alpha", "beta", "gamma")], "S1")
-        t = nc.createVariable("time", "f4", ("frame",))
-        t.units = "picosecond"
-        t.grandata_unit = "tau_c"
-        crd = nc.createVariable("coordinates", "f4", ("frame", "atom", "spatial"))
-        crd.units = "angstrom"
-        crd.grandata_unit = "d"
-        cl = nc.createVariable("cell_lengths", "f8", ("frame", "cell_spatial"))
-        cl.units = "angstrom"
-        ca = nc.createVariable("cell_angles", "f8", ("frame", "cell_angular"))
-        ca.units = "degree"
-        co_ = nc.createVariable("cell_origin", "f8", ("frame", "cell_spatial"))
-        co_.units = "angstrom"
-        if st["velocities"]:
-            vel = nc.createVariable("velocities", "f4", ("frame", "atom", "spatial"))
-            vel.units = "angstrom/picosecond"
-            vel.grandata_unit = "d tau_c-1"
-        rad = nc.createVariable("radius", "f8", ("atom",))
-        rad.units = "angstrom"
-        rad.grandata_unit = "d"
-        rad[:] = st["radius"]
-        nc.createVariable("type", "i4", ("atom",))[:] = st["type"]
-        nc.createVariable("role", "i4", ("atom",))[:] = st["role"]
-        fs = nc.createVariable("fn_sum", "f8", ("frame", "atom"))
-        fs.long_name = "sum of the normal forces of the particle's contacts"
-        fs.grandata_unit = "m d tau_c-2"
-        co = nc.createVariable("coordination", "i4", ("frame", "atom"))
-        co.long_name = "number of contacts of the particle"
+        _amber_header(nc, ds, n)
+        v = _amber_variables(nc, st)
         k = 0
         for _f, fr in _frame_blocks(ds, sel):
-            t[k] = float(fr["time"].values)
+            v["time"][k] = float(fr["time"].values)
             xyz = np.column_stack([np.asarray(fr["x"].values), np.asarray(fr["y"].values),
                                    np.zeros(n)])
-            crd[k] = xyz
-            cl[k] = [w, yhi - ylo, 2 * zh]
-            co_[k] = [0.0, ylo, -zh]
-            ca[k] = [90.0, 90.0, 90.0]
+            v["coordinates"][k] = xyz
+            v["cell_lengths"][k] = [w, yhi - ylo, 2 * zh]
+            v["cell_origin"][k] = [0.0, ylo, -zh]
+            v["cell_angles"][k] = [90.0, 90.0, 90.0]
             if st["velocities"]:
-                vel[k] = np.column_stack(_velocity(fr, n))
+                v["velocities"][k] = np.column_stack(_velocity(fr, n))
             _, _, _, fsum, coord = _network(fr, n)
-            fs[k] = fsum
-            co[k] = coord
+            v["fn_sum"][k] = fsum
+            v["coordination"][k] = coord
             k += 1
             tick(1)
+
+
+def _amber_header(nc: Any, ds: Any, n: int) -> None:
+    """The AMBER convention's global attributes, dimensions and label variables."""
+    import grandata
+
+    nc.Conventions = "AMBER"
+    nc.ConventionVersion = "1.0"
+    nc.program = "grandata"
+    nc.programVersion = grandata.__version__
+    nc.title = _header_note(ds) + (
+        "; AMBER names its units 'angstrom' and 'picosecond': here they stand for d and tau_c")
+    nc.application = "granular DEM (2D disks)"
+    nc.createDimension("frame", None)
+    nc.createDimension("spatial", 3)
+    nc.createDimension("atom", n)
+    nc.createDimension("cell_spatial", 3)
+    nc.createDimension("cell_angular", 3)
+    nc.createDimension("label", 5)
+    nc.createVariable("spatial", "S1", ("spatial",))[:] = np.array(list("xyz"), "S1")
+    nc.createVariable("cell_spatial", "S1", ("cell_spatial",))[:] = np.array(list("abc"), "S1")
+    ang = nc.createVariable("cell_angular", "S1", ("cell_angular", "label"))
+    ang[:] = np.array([list(s.ljust(5)) for s in ("alpha", "beta", "gamma")], "S1")
+
+
+def _amber_variables(nc: Any, st: dict[str, Any]) -> dict[str, Any]:
+    """The per-frame variables (by name) and the static ones (written here)."""
+    v: dict[str, Any] = {}
+    t = v["time"] = nc.createVariable("time", "f4", ("frame",))
+    t.units = "picosecond"
+    t.grandata_unit = "tau_c"
+    crd = v["coordinates"] = nc.createVariable("coordinates", "f4", ("frame", "atom", "spatial"))
+    crd.units = "angstrom"
+    crd.grandata_unit = "d"
+    v["cell_lengths"] = nc.createVariable("cell_lengths", "f8", ("frame", "cell_spatial"))
+    v["cell_lengths"].units = "angstrom"
+    v["cell_angles"] = nc.createVariable("cell_angles", "f8", ("frame", "cell_angular"))
+    v["cell_angles"].units = "degree"
+    v["cell_origin"] = nc.createVariable("cell_origin", "f8", ("frame", "cell_spatial"))
+    v["cell_origin"].units = "angstrom"
+    if st["velocities"]:
+        vel = v["velocities"] = nc.createVariable("velocities", "f4", ("frame", "atom", "spatial"))
+        vel.units = "angstrom/picosecond"
+        vel.grandata_unit = "d tau_c-1"
+    rad = nc.createVariable("radius", "f8", ("atom",))
+    rad.units = "angstrom"
+    rad.grandata_unit = "d"
+    rad[:] = st["radius"]
+    nc.createVariable("type", "i4", ("atom",))[:] = st["type"]
+    nc.createVariable("role", "i4", ("atom",))[:] = st["role"]
+    fs = v["fn_sum"] = nc.createVariable("fn_sum", "f8", ("frame", "atom"))
+    fs.long_name = "sum of the normal forces of the particle's contacts"
+    fs.grandata_unit = "m d tau_c-2"
+    co = v["coordination"] = nc.createVariable("coordination", "i4", ("frame", "atom"))
+    co.long_name = "number of contacts of the particle"
+    return v

@@ -140,60 +140,77 @@ class _Decoder:
                           f"remove {self.path.parent} to start the live analysis afresh")
 
     def dec(self, node: Any) -> Any:
+        """The value of one node of the tree (each tag decoded by its step below)."""
         if node is None or isinstance(node, (bool, int, float, str)):
             return node
         if not isinstance(node, dict) or not isinstance(node.get("$"), str):
             raise self.bad(f"unexpected node {str(node)[:60]!r}")
+        step = self._STEPS.get(node["$"])
+        if step is None:
+            raise self.bad(f"unknown tag {node['$']!r}")
+        return step(self, node)
+
+    def _float(self, node: dict) -> float:
+        if node.get("repr") not in ("nan", "inf", "-inf"):
+            raise self.bad("a float that is not nan or inf")
+        return float(node["repr"])
+
+    def _array(self, node: dict) -> Any:
+        key = node.get("key")
+        if not isinstance(key, str) or key not in self.arrays.files or key == "__tree__":
+            raise self.bad(f"missing array {key!r}")
+        arr = self.arrays[key]
+        return arr if node["$"] == "array" else arr[()]
+
+    def _dtype(self, node: dict) -> np.dtype:
+        return np.dtype(str(node["str"]))
+
+    def _memo(self, node: dict) -> Any:
+        if node.get("id") not in self.memo:
+            raise self.bad("a reference before its object")
+        return self.memo[node["id"]]
+
+    def _ref(self, node: dict) -> Any:
+        return _lookup(node.get("ref"), self.path)
+
+    def _enum(self, node: dict) -> enum.Enum:
+        cls = _lookup(node.get("class"), self.path)
+        if not (isinstance(cls, type) and issubclass(cls, enum.Enum)):
+            raise self.bad("not an enum")
+        return cls[str(node["name"])]
+
+    def _sequence(self, node: dict) -> Any:
         tag = node["$"]
-        if tag == "float":
-            if node.get("repr") not in ("nan", "inf", "-inf"):
-                raise self.bad("a float that is not nan or inf")
-            return float(node["repr"])
-        if tag in ("array", "scalar"):
-            key = node.get("key")
-            if not isinstance(key, str) or key not in self.arrays.files or key == "__tree__":
-                raise self.bad(f"missing array {key!r}")
-            arr = self.arrays[key]
-            return arr if tag == "array" else arr[()]
-        if tag == "dtype":
-            return np.dtype(str(node["str"]))
-        if tag == "memo":
-            if node.get("id") not in self.memo:
-                raise self.bad("a reference before its object")
-            return self.memo[node["id"]]
-        if tag == "ref":
-            return _lookup(node.get("ref"), self.path)
-        if tag == "enum":
-            cls = _lookup(node.get("class"), self.path)
-            if not (isinstance(cls, type) and issubclass(cls, enum.Enum)):
-                raise self.bad("not an enum")
-            return cls[str(node["name"])]
-        if tag in ("list", "set", "frozenset", "tuple"):
-            if tag == "list":
-                out: Any = []
-                self.memo[node["id"]] = out
-                out.extend(self.dec(v) for v in node["items"])
-                return out
-            out = {"set": set, "frozenset": frozenset, "tuple": tuple}[tag](
-                self.dec(v) for v in node["items"])
+        if tag == "list":
+            out: Any = []
             self.memo[node["id"]] = out
+            out.extend(self.dec(v) for v in node["items"])
             return out
-        if tag == "dict":
-            d: dict[Any, Any] = {}
-            self.memo[node["id"]] = d
-            for a, b in node["items"]:
-                d[self.dec(a)] = self.dec(b)
-            return d
-        if tag == "obj":
-            cls = _lookup(node.get("class"), self.path)
-            if not isinstance(cls, type):
-                raise self.bad("an object of a function")
-            obj = object.__new__(cls)
-            self.memo[node["id"]] = obj
-            for a, v in node["state"].items():
-                object.__setattr__(obj, str(a), self.dec(v))
-            return obj
-        raise self.bad(f"unknown tag {tag!r}")
+        out = {"set": set, "frozenset": frozenset, "tuple": tuple}[tag](
+            self.dec(v) for v in node["items"])
+        self.memo[node["id"]] = out
+        return out
+
+    def _dict(self, node: dict) -> dict:
+        d: dict[Any, Any] = {}
+        self.memo[node["id"]] = d
+        for a, b in node["items"]:
+            d[self.dec(a)] = self.dec(b)
+        return d
+
+    def _obj(self, node: dict) -> Any:
+        cls = _lookup(node.get("class"), self.path)
+        if not isinstance(cls, type):
+            raise self.bad("an object of a function")
+        obj = object.__new__(cls)
+        self.memo[node["id"]] = obj
+        for a, v in node["state"].items():
+            object.__setattr__(obj, str(a), self.dec(v))
+        return obj
+
+    _STEPS = {"float": _float, "array": _array, "scalar": _array, "dtype": _dtype,
+              "memo": _memo, "ref": _ref, "enum": _enum, "list": _sequence, "set": _sequence,
+              "frozenset": _sequence, "tuple": _sequence, "dict": _dict, "obj": _obj}
 
 
 def state_file(folder: str | os.PathLike) -> Path:

@@ -364,6 +364,14 @@ def persistence_diagrams(
     ContactValidationError
         If the contacts of a selected frame fail validation.
     """
+    pos = _frame_positions(ds, frames, chunk_frames)
+    return _pd0_dataset(ds, pos, _pd0_blocks(ds, pos, chunk_frames))
+
+
+def _frame_positions(ds: xr.Dataset, frames: slice | Sequence[int] | NDArray[np.integer] | None,
+                     chunk_frames: int) -> NDArray[np.int64]:
+    """The selected frame positions (negative ones counted from the end), checked with the
+    run's variables."""
     nt = ds.sizes["time"]
     if frames is None:
         pos = np.arange(nt)
@@ -381,6 +389,12 @@ def persistence_diagrams(
     for name in ("contact_i", "contact_j", "fn", "n_contacts", "role"):
         if name not in ds.variables:
             raise ValueError(f"persistence_diagrams: the run has no variable '{name}'")
+    return pos
+
+
+def _pd0_blocks(ds: xr.Dataset, pos: NDArray[np.int64], chunk_frames: int
+                ) -> list[NDArray[np.float64]]:
+    """PD0 of every selected frame, reading ``chunk_frames`` frames at a time."""
     role = np.asarray(ds["role"].values, dtype=np.int64)
     times = np.asarray(ds["time"].values, dtype=float)
     dgms: list[NDArray[np.float64]] = []
@@ -392,6 +406,12 @@ def persistence_diagrams(
             blk["n_contacts"].values, role.shape[0], sel, times[sel],
         )
         dgms.extend(pd0_frames(ci, cj, fn, nc, role))
+    return dgms
+
+
+def _pd0_dataset(ds: xr.Dataset, pos: NDArray[np.int64],
+                 dgms: list[NDArray[np.float64]]) -> xr.Dataset:
+    """The diagrams as a CF contiguous ragged array (see :func:`persistence_diagrams`)."""
     counts = np.array([d.shape[0] for d in dgms], dtype=np.int64)
     pts = np.concatenate(dgms) if dgms else np.empty((0, 2))
     units = ds["fn"].attrs.get("units", "m d tau_c-2")

@@ -153,15 +153,10 @@ def offline_slips(
         raise ValueError(f"v_s: must be <= v_l (got v_s={v_s}, v_l={v_l})")
     window = check_nonneg_int(window, "window")
     start, trig, end, clipped, complete = _offline_kernel(np.abs(a), v_l, v_s, window)
-    table = make_table(
-        start,
-        end,
-        time,
-        extra={"trigger": trig, "start_clipped": clipped, "complete": complete},
-    )
+    table = make_table(start, end, time,
+                       extra={"trigger": trig, "start_clipped": clipped, "complete": complete})
     table.attrs.update(
-        {"method": "offline", "v_l": v_l, "v_s": v_s, "window": window, "n_samples": a.size}
-    )
+        {"method": "offline", "v_l": v_l, "v_s": v_s, "window": window, "n_samples": a.size})
     return table
 
 
