@@ -58,7 +58,7 @@ except ImportError:  # pragma: no cover - Windows
 __all__ = ["fsync_file", "fsync_dir", "atomic_replace", "atomic_output", "output_lock",
            "write_errors", "plain_write_error", "check_free_space", "temp_path", "lock_path",
            "OutputError", "OutputBusy", "disk_free", "human_bytes", "refuse_inputs",
-           "same_file", "staged_output", "is_locked_here", "remove_path", "remove_leftovers"]
+           "same_file", "staged_output", "remove_path", "remove_leftovers"]
 
 # ---------------------------------------------------------------------------- fsync
 def fsync_file(path: Path) -> None:
@@ -356,11 +356,6 @@ def _check_folder_free(path: Path) -> None:
         return
     finally:
         os.close(fd)  # releases the probe
-
-
-def is_locked_here(path: str | os.PathLike) -> bool:
-    """Whether this process holds the lock of ``path``."""
-    return str(lock_path(Path(path)).absolute()) in _HELD
 
 
 # ---------------------------------------------------------------------------- writing

@@ -61,10 +61,15 @@ def _bad(path: Any, step: Any, var: str, ids: np.ndarray, mask: np.ndarray, faul
                  f"{int(ids[k])} ({int(mask.sum())} atom(s))")
 
 
+def _not_ids(v: np.ndarray) -> np.ndarray:
+    """Mask of the values that are not whole numbers in 0..2**53 (atom ids)."""
+    return ~np.isfinite(v) | (v != np.round(v)) | (v < 0) | (v > MAX_ID)
+
+
 def atom_index(ids_col: np.ndarray, path: Any, step: Any) -> np.ndarray:
     """The atom ids of a snapshot as int64, checked: integers in 0..2**53, no repeat."""
     ids = np.asarray(ids_col, dtype=np.float64)
-    bad = ~np.isfinite(ids) | (ids != np.round(ids)) | (ids < 0) | (ids > MAX_ID)
+    bad = _not_ids(ids)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         raise _err()(f"{path}: step {step}: variable 'id': atom id {ids[k]!r} is not an "
@@ -82,7 +87,7 @@ def contact_ids(ci: np.ndarray, cj: np.ndarray, path: Any, step: Any) -> tuple[n
     out = []
     for var, col in (("i", ci), ("j", cj)):
         v = np.asarray(col, dtype=np.float64)
-        bad = ~np.isfinite(v) | (v != np.round(v)) | (v < 0) | (v > MAX_ID)
+        bad = _not_ids(v)
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
             raise _err()(f"{path}: step {step}: contact atom id ({var}) {v[k]!r} is not an "

@@ -270,6 +270,7 @@ def _write_extxyz(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], 
 
 
 # ------------------------------------------------------------------------ LAMMPS dump
+# duplicates: kept: extxyz and LAMMPS rows have each format's own columns and order.
 def _write_lammps(ds: Any, sel: range, paths: list[Path], tick: Callable[[int], Any]) -> None:
     st = _static(ds)
     n, w = st["n"], st["width"]

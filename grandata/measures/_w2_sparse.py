@@ -129,6 +129,8 @@ def _diag_costs(dgm: NDArray[np.float64], p: float, q: float) -> NDArray[np.floa
 
 # ---------------------------------------------------------------------------
 # candidate graph: k nearest neighbours by a sweep over births
+# duplicates: kept: the numba kernels of this module take the same CSR arrays (indptr, indices,
+# cost) one by one (numba has no struct of arrays that costs nothing); the W2 kernel module.
 
 
 @nb.njit(cache=True)

@@ -82,7 +82,7 @@ def synthetic_network(
     """
     from scipy.spatial import Delaunay
 
-    rng = np.random.default_rng(rng)
+    rng = np.random.default_rng(rng)  # duplicates: kept: numpydoc "rng" / Returns blocks alike
     gx, gy = np.meshgrid(np.arange(n_side, dtype=float), np.arange(n_side, dtype=float))
     gx = gx + 0.5 * (np.arange(n_side)[:, None] % 2)
     pts = np.column_stack([gx.ravel(), gy.ravel() * np.sqrt(3) / 2])

@@ -36,6 +36,8 @@ def _broken_sum(i0, j0, w0, i1, j1):  # pragma: no cover - numba
     return total
 
 
+# duplicates: kept: the consecutive-frame loop of the numba block kernels (here,
+# percolation._f_plr_block / _f_ptb_block) is written out in each: numba inlines it so.
 @nb.njit(cache=True, nogil=True)
 def _f_bc_block(ci, cj, fn, nc, role):  # pragma: no cover - numba
     """f_bc for frames 0..nt-2 of a block."""
@@ -88,6 +90,8 @@ def broken_contact_force(
     return float(_broken_sum(i0, j0, w0, i1, j1))
 
 
+# duplicates: kept: every measure's block function has this signature (the registry's
+# kernel interface, grandata.measures.registry); the shared shape is the interface itself.
 def f_bc_frames(
     ci: NDArray[np.int64],
     cj: NDArray[np.int64],

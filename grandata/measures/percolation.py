@@ -111,6 +111,7 @@ def _cut_keep(ei, ej, x_row, box_width, periodic):  # pragma: no cover - numba
     return keep
 
 
+# duplicates: kept: the loop over consecutive frames as in contacts._f_bc_block.
 @nb.njit(cache=True, nogil=True)
 def _f_plr_block(ci, cj, fn, nc, x, radius, role, box_width, periodic):  # pragma: no cover
     """f_plr for frames 0..nt-2 of a block (DFN of frames t, t+1; positions at t)."""

@@ -250,6 +250,8 @@ def persim_bottleneck(dgm_a: ArrayLike, dgm_b: ArrayLike) -> float:
     return float(persim.bottleneck(_flip(dgm_a, "dgm_a"), _flip(dgm_b, "dgm_b")))
 
 
+# duplicates: kept: the block functions of the PD0 distances share the registry's
+# kernel interface (contacts.f_bc_frames); each names its distance.
 def w1b0_frames(
     ci: NDArray[np.int64],
     cj: NDArray[np.int64],

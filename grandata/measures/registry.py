@@ -132,7 +132,7 @@ def _fn_measure(name: str, method: str, kernel: Callable[..., np.ndarray],
 
 REGISTRY: dict[str, Measure] = {
     m.name: m
-    for m in (
+    for m in (  # duplicates: kept: a declarative table, one entry a measure
         Measure(
             name="v_x",
             units_from="wall_vx",

@@ -31,6 +31,8 @@ def v_x_frames(wall_vx: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array(wall_vx, dtype=np.float64, copy=True)
 
 
+# duplicates: kept: v_x, wall_x and v_y are three measures of the registry, each
+# with its own kernel and units (a copy of their raw variable).
 def wall_x_frames(wall_x: NDArray[np.float64]) -> NDArray[np.float64]:
     """Top-wall x position (unwrapped, ``d``) of a block of frames.
 

@@ -25,6 +25,7 @@ import numpy as np
 import xarray as xr
 
 from grandata import units
+from grandata.regime.tables import as_series
 
 from .components import StateSpace, build_state_space
 from .discount import REINIT_CAUSES, FilterOutput, discount_filter
@@ -43,27 +44,6 @@ def as_spec(spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any]) -> ModelSp
     if isinstance(spec, Mapping):
         return ModelSpec.from_mapping(spec)
     raise TypeError(f"spec must be a ModelSpec, a preset name or a mapping, got {type(spec).__name__}")
-
-
-def as_series(y: Any, name: str = "y") -> tuple[np.ndarray, xr.DataArray | None]:
-    """Validate a 1-D series; returns (float64 array, the DataArray or None)."""
-    da = y if isinstance(y, xr.DataArray) else None
-    try:
-        arr = np.asarray(da.values if da is not None else y)
-    except Exception as exc:  # pragma: no cover - exotic inputs
-        raise TypeError(f"{name} must be array-like, got {type(y).__name__}") from exc
-    if arr.dtype == bool or not (np.issubdtype(arr.dtype, np.number)):
-        raise TypeError(f"{name} must be a real numeric series, got dtype {arr.dtype}")
-    if np.iscomplexobj(arr):
-        raise TypeError(f"{name} must be real, got a complex series")
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be one-dimensional (time), got shape {arr.shape}")
-    arr = np.ascontiguousarray(arr, dtype=np.float64)
-    bad = np.isinf(arr)
-    if bad.any():
-        raise ValueError(f"{name} contains inf at sample(s) {np.flatnonzero(bad)[:5].tolist()}"
-                         " (NaN marks a missing sample; inf is not data)")
-    return arr, da
 
 
 def check_samples(x: np.ndarray, name: str, n_nonpos: int = 0, *, strict: bool = True) -> bool:
@@ -158,7 +138,7 @@ def resolve(y: Any, spec: ModelSpec | str | Mapping[str, Any],
     s = as_spec(spec)
     if isinstance(s, ResolvedSpec):
         return s
-    arr, _ = as_series(y)
+    arr = as_series(y, "y", allow_nan=True, allow_empty=True)[0]
     x, _ = model_input(arr, s)
     return resolve_input(x, s, stick)
 
@@ -215,7 +195,8 @@ def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x"
     0.25
     """
     s = as_spec(spec)
-    arr, da = as_series(y)
+    arr = as_series(y, "y", allow_nan=True, allow_empty=True)[0]
+    da = y if isinstance(y, xr.DataArray) else None
     rs = s if isinstance(s, ResolvedSpec) else None
     base = rs.spec if rs is not None else s
     x, n_nonpos = model_input(arr, base)

@@ -19,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from grandata.regime.tables import as_series
+
 from .diagnostics import diagnostics
-from .dlm import as_series, as_spec, model_input, resolve_input, run
+from .dlm import as_spec, model_input, resolve_input, run
 from .spec import ModelSpec, ResolvedSpec
 
 __all__ = ["select_model"]
@@ -62,7 +64,7 @@ def select_model(y: Any, spec: ModelSpec | str | Mapping[str, Any], stick: Any =
 
     s = as_spec(spec)
     base = s.spec if isinstance(s, ResolvedSpec) else s
-    arr, da = as_series(y)
+    arr = as_series(y, "y", allow_nan=True, allow_empty=True)[0]
     x = model_input(arr, base)[0]
     if isinstance(base.omega, str):
         # resolve omega once, with the base spec's harmonics (>= 1 so that it is estimated)

@@ -24,6 +24,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from grandata.checks import check_positive
+
 from .frequency import OMEGA_ESTIMATORS, calibration_length
 
 __all__ = [
@@ -45,16 +47,6 @@ _TRENDS = ("level", "linear", "exponential")
 _TRANSFORMS = ("none", "log")
 _NAMED_PRIORS = ("scale-free", "stick")
 _EXP_FORMS = ("positive", "paper")
-
-
-def _check_positive(name: str, value: float, *, strict: bool = True) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"ModelSpec.{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v) or (v <= 0 if strict else v < 0):
-        raise ValueError(f"ModelSpec.{name} must be a finite number {'>' if strict else '>='} 0, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -210,11 +202,11 @@ class ModelSpec:
             if self.omega not in OMEGA_ESTIMATORS:
                 raise ValueError(f"ModelSpec.omega must be a float (rad/sample) or one of {OMEGA_ESTIMATORS}, got {self.omega!r}")
         else:
-            w = _check_positive("omega", self.omega)
+            w = check_positive(self.omega, "ModelSpec.omega")
             if w > math.pi:
                 raise ValueError(f"ModelSpec.omega must be in (0, pi] rad/sample (Nyquist), got {w}")
             object.__setattr__(self, "omega", w)
-        d = _check_positive("delta", self.delta)
+        d = check_positive(self.delta, "ModelSpec.delta")
         if d > 1.0:
             raise ValueError(f"ModelSpec.delta must be in (0, 1], got {d}")
         object.__setattr__(self, "delta", d)
@@ -226,8 +218,8 @@ class ModelSpec:
                 a, b = self.prior
             except (TypeError, ValueError):
                 raise TypeError(f"ModelSpec.prior must be a (shape, rate) pair or 'scale-free', got {self.prior!r}") from None
-            object.__setattr__(self, "prior", (_check_positive("prior[0] (shape)", a),
-                                               _check_positive("prior[1] (rate)", b)))
+            object.__setattr__(self, "prior", (check_positive(a, "ModelSpec.prior[0] (shape)"),
+                                               check_positive(b, "ModelSpec.prior[1] (rate)")))
         if self.transform not in _TRANSFORMS:
             raise ValueError(f"ModelSpec.transform must be one of {_TRANSFORMS}, got {self.transform!r}")
         if self.transform == "log" and self.trend == "exponential":
@@ -238,12 +230,12 @@ class ModelSpec:
             raise ValueError(f"ModelSpec.level_anchor must be a number > 0 (inf: no anchor), got {self.level_anchor!r}")
         object.__setattr__(self, "level_anchor", la)
         for name in ("c0", "mu_prior_var", "cov_cap", "mu_var_max"):
-            object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
-        object.__setattr__(self, "ekf_floor", _check_positive("ekf_floor", self.ekf_floor, strict=False))
-        object.__setattr__(self, "level_floor", _check_positive("level_floor", self.level_floor, strict=False))
+            object.__setattr__(self, name, check_positive(getattr(self, name), f"ModelSpec.{name}"))
+        object.__setattr__(self, "ekf_floor", check_positive(self.ekf_floor, "ModelSpec.ekf_floor", strict=False))
+        object.__setattr__(self, "level_floor", check_positive(self.level_floor, "ModelSpec.level_floor", strict=False))
         if self.exponential not in _EXP_FORMS:
             raise ValueError(f"ModelSpec.exponential must be one of {_EXP_FORMS}, got {self.exponential!r}")
-        vd = _check_positive("variance_discount", self.variance_discount)
+        vd = check_positive(self.variance_discount, "ModelSpec.variance_discount")
         if vd > 1.0:
             raise ValueError(f"ModelSpec.variance_discount must be in (0, 1], got {vd}")
         object.__setattr__(self, "variance_discount", vd)
@@ -252,13 +244,13 @@ class ModelSpec:
                 raise ValueError(f"ModelSpec.max_period must be a number of samples, 'auto' or None, "
                                  f"got {self.max_period!r}")
         elif self.max_period is not None:
-            mp = _check_positive("max_period", self.max_period)
+            mp = check_positive(self.max_period, "ModelSpec.max_period")
             if mp <= 2:
                 raise ValueError(f"ModelSpec.max_period must be > 2 samples or None, got {mp}")
             object.__setattr__(self, "max_period", mp)
         if self.omega_search not in ("robust", "power"):
             raise ValueError(f"ModelSpec.omega_search must be 'robust' or 'power', got {self.omega_search!r}")
-        cal = _check_positive("calibration", self.calibration)
+        cal = check_positive(self.calibration, "ModelSpec.calibration")
         if cal > 1.0:
             raise ValueError(f"ModelSpec.calibration must be in (0, 1], got {cal}")
         object.__setattr__(self, "calibration", cal)

@@ -17,9 +17,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from grandata.regime.tables import as_series
+
 from .components import build_state_space
 from .discount import new_state, run_kernel
-from .dlm import as_series, as_spec, filter_options, model_input, resolve_input
+from .dlm import as_spec, filter_options, model_input, resolve_input
 from .spec import ModelSpec, ResolvedSpec
 
 __all__ = ["StreamingFilter", "Forecast"]
@@ -72,7 +74,7 @@ class StreamingFilter:
         if isinstance(s, ResolvedSpec):
             rs = s
         elif calibration is not None:
-            arr, _ = as_series(calibration, "calibration")
+            arr = as_series(calibration, "calibration", allow_nan=True, allow_empty=True)[0]
             rs = resolve_input(model_input(arr, s)[0], s)
         elif s.is_resolved:
             rs = s.resolve(np.empty(0))

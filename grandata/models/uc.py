@@ -48,7 +48,9 @@ import xarray as xr
 
 from grandata import units
 
-from .dlm import as_series, as_spec, check_samples, model_input, resolve_input
+from grandata.regime.tables import as_series
+
+from .dlm import as_spec, check_samples, model_input, resolve_input
 from .spec import ModelSpec, ResolvedSpec, scale_free_variance
 
 __all__ = ["UCFit", "uc_model", "fit_uc", "run_uc", "DEFAULT_MAX_FIT_SAMPLES"]
@@ -119,7 +121,8 @@ def uc_model(x: np.ndarray, kwargs: Mapping[str, Any]):
 
 def _transformed(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any]):
     s = as_spec(spec)
-    arr, da = as_series(y)
+    arr = as_series(y, "y", allow_nan=True, allow_empty=True)[0]
+    da = y if isinstance(y, xr.DataArray) else None
     base = s.spec if isinstance(s, ResolvedSpec) else s
     x_dlm, n_nonpos = model_input(arr, base)
     check_samples(x_dlm, str(da.name) if da is not None and da.name is not None else "y", n_nonpos)

@@ -13,6 +13,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from grandata.checks import check_nonneg_int, check_positive
+
 __all__ = [
     "as_series",
     "check_table",
@@ -22,8 +24,11 @@ __all__ = [
 ]
 
 
-def as_series(x: Any, name: str, *, allow_nan: bool) -> tuple[np.ndarray, np.ndarray | None, str | None]:
+def as_series(x: Any, name: str, *, allow_nan: bool, allow_empty: bool = False
+              ) -> tuple[np.ndarray, np.ndarray | None, str | None]:
     """Turn a 1-D array-like into a float64 array, returning ``(values, time, time_units)``.
+
+    The one series check of grandata (the regime rules, the events and the models).
 
     Parameters
     ----------
@@ -32,7 +37,9 @@ def as_series(x: Any, name: str, *, allow_nan: bool) -> tuple[np.ndarray, np.nda
     name
         Name of the variable, used in error messages.
     allow_nan
-        If False, NaN or infinite values raise :class:`ValueError`.
+        If False, NaN raises :class:`ValueError` (infinity always does).
+    allow_empty
+        If False, an empty series raises :class:`ValueError`.
 
     Returns
     -------
@@ -58,40 +65,24 @@ def as_series(x: Any, name: str, *, allow_nan: bool) -> tuple[np.ndarray, np.nda
     else:
         values = x
     try:
-        arr = np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+        raw = np.asarray(values)
+    except Exception as exc:  # pragma: no cover - exotic inputs
         raise TypeError(f"{name}: expected a numeric 1-D series ({exc})") from None
+    if raw.dtype == bool or np.iscomplexobj(raw) or not np.issubdtype(raw.dtype, np.number):
+        raise TypeError(f"{name}: expected a real numeric 1-D series, got dtype {raw.dtype}")
+    arr = raw.astype(np.float64, copy=False)
     if arr.ndim != 1:
         raise ValueError(f"{name}: expected a 1-D series, got shape {arr.shape}")
-    if arr.size == 0:
+    if arr.size == 0 and not allow_empty:
         raise ValueError(f"{name}: the series is empty")
     if np.isinf(arr).any():
         i = int(np.flatnonzero(np.isinf(arr))[0])
-        raise ValueError(f"{name}: infinite value at sample {i}")
+        raise ValueError(f"{name}: infinite value at sample {i} (NaN marks a missing sample; "
+                         f"inf is not data)")
     if not allow_nan and np.isnan(arr).any():
         i = int(np.flatnonzero(np.isnan(arr))[0])
         raise ValueError(f"{name}: NaN at sample {i} (this rule needs a complete series)")
     return np.ascontiguousarray(arr), time, time_units
-
-
-def check_positive(value: Any, name: str) -> float:
-    """Return ``value`` as a float, raising if it is not finite and > 0."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name}: expected a number, got {value!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
-    return v
-
-
-def check_nonneg_int(value: Any, name: str) -> int:
-    """Return ``value`` as an int, raising if it is not an integer >= 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name}: expected an integer, got {value!r}")
-    if value < 0:
-        raise ValueError(f"{name}: must be >= 0, got {value}")
-    return int(value)
 
 
 def make_table(

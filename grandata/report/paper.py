@@ -32,16 +32,8 @@ W2B0_ONLY = {"v_x": 0.28, "f_plr": 0.26}
 #: ten", f_plr "around five", v_x "barely ... in advance at all" (read as ~0)
 MEDIAN_ADVANCE = {"w2b0": ">10", "f_plr": "~5", "v_x": "~0"}
 
-#: r_tp reaches 1 over a range of T_e for every measure (sec. III.B, fig. 9a)
-RTP_REACHES_ONE = {"v_x": True, "f_plr": True, "w2b0": True}
-
 #: EKF re-initializations over the whole data set (sec. II.C.3)
 EKF_REINITS = 1
 
 #: number of slip events by the offline method: "hundreds" in 5e5 outputs (sec. II.A)
 OFFLINE_SLIPS = "hundreds"
-
-#: T_e^m of f_plr above which an event is almost surely a slip, below which a micro-slip
-#: (sec. III.B, fig. 10a)
-F_PLR_TE_M_SLIP = 3.0
-F_PLR_TE_M_MICRO = 1.0

@@ -303,12 +303,6 @@ class Layer:
     def _ids(self, nl: int) -> np.ndarray:
         return self.lmp.numpy.extract_atom("id")[:nl] - 1
 
-    def _by_index(self, name: str, idx: np.ndarray, nl: int) -> np.ndarray:
-        a = self.lmp.numpy.extract_atom(name)[:nl]
-        out = np.empty((self.n,) + a.shape[1:], dtype=np.float64)
-        out[idx] = a
-        return out
-
     def contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Current contacts: particle indices ``i, j`` and forces ``fn``, ``ft`` (unsorted)."""
         forces = self._direct.local_array(b"contacts", 2)

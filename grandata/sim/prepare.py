@@ -32,6 +32,7 @@ __all__ = ["PreparedState", "prepare_state", "state_cache_dir", "progress_bar", 
 RELAX_CHECK_TIME = 10.0
 
 
+# duplicates: kept: frozen dataclasses with numpydoc Attributes (as sim.contact.Collision)
 @dataclass(frozen=True)
 class PreparedState:
     """A prepared (compressed, relaxed, pre-sheared) state on disk.
