@@ -1,12 +1,17 @@
-"""The architecture contract: stages only look down, no cycle, no private name across modules.
+"""The architecture contract: stages only look down, no cycle, no private name across modules;
+modules and functions of a readable size, and ruff clean.
 
 The layers are declared once, in ``pyproject.toml`` (``[tool.importlinter]``); import-linter
 checks them (every import, also those inside functions, and indirect chains). The two other
-rules are checked here on grimp's graph of the same imports and on the source itself.
+rules are checked here on grimp's graph of the same imports and on the source itself. ruff's
+rules (``[tool.ruff]``) and the function size (80 lines) are checked on the package.
 """
 from __future__ import annotations
 
 import ast
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -93,3 +98,96 @@ def test_the_writer_process_starts_light():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, env={"PYTHONPATH": str(ROOT), "PATH": ""}, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+#: no function of grandata is longer than this (lines from ``def`` to its last line,
+#: docstring included); the W2 kernel module is the one exception (its numba kernels are
+#: flat loops, see its docstring)
+MAX_FUNCTION_LINES = 80
+W2_KERNEL_MODULE = "grandata/measures/_w2_sparse.py"
+
+# split in issue 25 by the paths/config helpers; the lead removes the entry at merge
+SPLIT_ELSEWHERE_FUNCTIONS = {
+    ("grandata/events/analysis.py", "analyze"),
+    ("grandata/events/results.py", "to_dataset"),
+    ("grandata/models/dataset.py", "model_file"),
+    ("grandata/report/build.py", "build_report"),
+    ("grandata/report/html.py", "write_report"),
+}
+# split in issue 25 by the paths/config helpers; the lead removes the entry at merge
+SPLIT_ELSEWHERE_PLACES = ("grandata/config.py", "grandata/live/", "grandata/cli/",
+                          "grandata/cli.py")
+
+# split in issue 25 by the paths/config helpers; the lead removes the entry at merge
+# (ruff's C901 / PLR0912 / PLR0915 on the same functions, and models.spec's ModelSpec checks
+# and models.dataset.run_dataset, which the paths helper reorganises)
+RUFF_EXCLUDED_FOR_NOW = (
+    "grandata/events/analysis.py", "grandata/events/results.py", "grandata/models/dataset.py",
+    "grandata/models/spec.py", "grandata/report/build.py", "grandata/report/html.py",
+    "grandata/config.py", "grandata/live/api.py", "grandata/cli",
+)
+
+
+def _long_functions(limit: int, root: Path = ROOT) -> list[str]:
+    """``path:line name (N lines)`` of every function of ``root/grandata`` over ``limit``."""
+    out = []
+    for path in sorted((root / "grandata").rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel == W2_KERNEL_MODULE:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > limit:
+                    out.append((rel, node.name, f"{rel}:{node.lineno} {node.name} ({n} lines)"))
+    return [
+        where for rel, name, where in out
+        if (rel, name) not in SPLIT_ELSEWHERE_FUNCTIONS
+        and not rel.startswith(SPLIT_ELSEWHERE_PLACES)
+    ]
+
+
+def test_no_function_is_over_80_lines():
+    long = _long_functions(MAX_FUNCTION_LINES)
+    assert not long, "functions over 80 lines (split them into named steps):\n" + "\n".join(long)
+
+
+def test_the_size_check_sees_a_long_function(tmp_path):
+    # the walk must be able to fail: in a scratch package, a method of 81 lines is found, one
+    # of 80 is not, and the W2 kernel module and the allowlisted functions are passed over
+    def fn(name: str, lines: int, indent: str = "") -> str:
+        body = "\n".join(f"{indent}    x{k} = {k}" for k in range(lines - 1))
+        return f"{indent}def {name}():\n{body}\n"
+
+    (tmp_path / "grandata" / "measures").mkdir(parents=True)
+    (tmp_path / "grandata" / "events").mkdir()
+    (tmp_path / "grandata" / "a.py").write_text(
+        "class C:\n" + fn("long_one", 81, "    ") + fn("ok_one", 80, "    "))
+    (tmp_path / W2_KERNEL_MODULE).write_text(fn("kernel", 200))
+    (tmp_path / "grandata" / "events" / "analysis.py").write_text(fn("analyze", 200))
+    found = _long_functions(MAX_FUNCTION_LINES, root=tmp_path)
+    assert found == ["grandata/a.py:2 long_one (81 lines)"], found
+
+
+def _ruff() -> list[str]:
+    exe = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
+    if exe is None:
+        pytest.skip("ruff is not installed (pip install -e '.[test]')")
+    return [exe]
+
+
+def test_ruff_is_clean_on_the_package():
+    cmd = _ruff() + ["check", "--no-cache", "grandata"]
+    for path in RUFF_EXCLUDED_FOR_NOW:
+        cmd += ["--extend-exclude", path]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_ruff_finds_a_fault(tmp_path):
+    # the same configuration fails on a real fault (a loop variable bound late, B023)
+    bad = tmp_path / "late.py"
+    bad.write_text("fs = []\nfor i in range(3):\n    fs.append(lambda: i)\n")
+    cmd = _ruff() + ["check", "--no-cache", "--config", str(ROOT / "pyproject.toml"), str(bad)]
+    out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 1 and "B023" in out.stdout, out.stdout + out.stderr
