@@ -29,45 +29,67 @@ both paths the same variable names.
 """
 from __future__ import annotations
 
-from typing import Literal
 from collections.abc import Iterable
 
-__all__ = ["PATHS", "PAPER_MEASURES", "Path", "key", "split_key", "nme_variable",
-           "output_variable", "nme_keys", "te_dim", "event_dim", "scan_dim", "result_variable"]
+__all__ = ["PATHS", "DEFAULT_PATH", "PAPER_MEASURES", "Path", "key", "split_key", "nme_variable",
+           "output_variable", "nme_keys", "nme_of_key", "te_dim", "event_dim", "scan_dim",
+           "result_variable", "event_variable", "scan_variable", "paths", "add_path"]
 
-Path = Literal["dlm", "uc"]
-#: the two model paths, in the order every stage runs and reports them
-PATHS: tuple[Path, Path] = ("dlm", "uc")
+#: a model path's name (``"dlm"``, ``"uc"``, or one added by
+#: :func:`grandata.models.paths.register_path`)
+Path = str
+#: the two model paths of the package, in the order every stage runs and reports them
+PATHS: tuple[str, str] = ("dlm", "uc")
+#: the path whose keys carry no prefix (the paper's discount filter)
+DEFAULT_PATH = "dlm"
 #: the measures the paper models (sec. II.C.3), in the paper's order
 PAPER_MEASURES: tuple[str, str, str] = ("v_x", "f_plr", "w2b0")
-_UC = "uc_"
 _NME = "nme_"
+_known: list[str] = list(PATHS)
+
+
+def paths() -> tuple[str, ...]:
+    """The path names known now (the package's two, then those registered since), in order."""
+    return tuple(_known)
+
+
+def add_path(name: str) -> None:
+    """Make a new path's names known (called by :func:`grandata.models.paths.register_path`).
+
+    Its key is ``"<name>_<measure>"``, as ``"uc_v_x"`` is the ``uc`` key of ``v_x``.
+    """
+    if not isinstance(name, str) or not name.isidentifier() or name != name.lower() or "_" in name:
+        raise ValueError(f"model path name {name!r}: expected a short lower-case identifier without "
+                         "'_' (it prefixes the keys, as 'uc' in 'uc_v_x')")
+    if name not in _known:
+        _known.append(name)
 
 
 def _check_path(path: str) -> None:
-    if path not in PATHS:
-        raise ValueError(f"unknown model path {path!r}; known: {list(PATHS)}")
+    if path not in _known:
+        raise ValueError(f"unknown model path {path!r}; known: {list(_known)}")
 
 
-def key(measure: str, path: str = "dlm") -> str:
+def key(measure: str, path: str = DEFAULT_PATH) -> str:
     """The key of a measure on a path: ``"v_x"`` (dlm), ``"uc_v_x"`` (uc)."""
     _check_path(path)
-    return measure if path == "dlm" else _UC + measure
+    return measure if path == DEFAULT_PATH else f"{path}_{measure}"
 
 
 def split_key(k: str) -> tuple[str, Path]:
     """``"v_x" -> ("v_x", "dlm")``, ``"uc_v_x" -> ("v_x", "uc")``."""
-    if k.startswith(_UC):
-        return k[len(_UC):], "uc"
-    return k, "dlm"
+    for path in _known:
+        if path != DEFAULT_PATH and k.startswith(f"{path}_"):
+            return k[len(path) + 1:], path
+    return k, DEFAULT_PATH
 
 
-def output_variable(quantity: str, measure: str, path: str = "dlm") -> str:
+def output_variable(quantity: str, measure: str, path: str = DEFAULT_PATH) -> str:
     """Variable of a model output: ``output_variable("f", "v_x", "uc") == "f_uc_v_x"``."""
     return f"{quantity}_{key(measure, path)}"
 
 
-def nme_variable(measure: str, path: str = "dlm") -> str:
+def nme_variable(measure: str, path: str = DEFAULT_PATH) -> str:
     """The NME variable of a measure on a path (``nme_v_x``, ``nme_uc_v_x``)."""
     return output_variable("nme", measure, path)
 
@@ -75,6 +97,11 @@ def nme_variable(measure: str, path: str = "dlm") -> str:
 def nme_keys(names: Iterable[object]) -> list[str]:
     """Keys of the NME variables among ``names`` (e.g. a dataset's ``data_vars``), in order."""
     return [str(v)[len(_NME):] for v in names if str(v).startswith(_NME)]
+
+
+def nme_of_key(k: str) -> str:
+    """The NME variable of a key: ``nme_of_key("uc_v_x") == "nme_uc_v_x"``."""
+    return f"{_NME}{k}"
 
 
 def te_dim(k: str) -> str:
@@ -95,3 +122,13 @@ def scan_dim(k: str) -> str:
 def result_variable(k: str, name: str) -> str:
     """Per-key result of the events analysis, e.g. ``result_variable("uc_v_x", "r_tp")``."""
     return f"{k}_{name}"
+
+
+def event_variable(k: str, column: str) -> str:
+    """Per-event column of a key's events at T_e^c, e.g. ``uc_v_x_event_start``."""
+    return result_variable(k, f"event_{column}")
+
+
+def scan_variable(k: str, column: str) -> str:
+    """Per-event column of all events of a key's scan, e.g. ``v_x_scan_Te_index``."""
+    return result_variable(k, f"scan_{column}")

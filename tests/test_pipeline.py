@@ -57,12 +57,12 @@ def test_v_x_only_never_builds_force_networks(tmp_path: Path, monkeypatch) -> No
 
 
 def test_dlm_only_never_fits_statsmodels(tmp_path: Path, monkeypatch) -> None:
-    import grandata.models.dataset as mdata
+    import grandata.models.paths as mpaths  # every path is fitted through the registry
 
     def no_uc(*a, **k):
         raise AssertionError("statsmodels path run although the scene asks for dlm only")
 
-    monkeypatch.setattr(mdata, "run_uc", no_uc)
+    monkeypatch.setattr(mpaths, "run_uc_fitted", no_uc)
     scene = scene_with(tmp_path, '[measures]\nnames = ["v_x"]\n\n[models.v_x]\n'
                                  'trend = "level"\nharmonics = 2\ndelta = 0.6\n'
                                  'paths = ["dlm"]\n\n[events]\nburn_in = 100\n\n'

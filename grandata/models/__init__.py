@@ -13,10 +13,15 @@ Never carry an NME threshold T_e from one path to the other: with the paper's pr
 IG(2, 1e-3) on raw units, the DLM's stick-regime NME is far below 1 (the paper's T_e^c =
 0.1-0.4 assume it), while statsmodels' standardized errors have unit variance.
 
-One entry point serves both: :func:`filter` ``(y, spec, path="dlm"|"uc")`` returns a
-:class:`ModelResults` with the same variables (``f``, ``q``, ``nme``) on both paths,
-``.to_dataset()``, ``.diagnostics(stick)`` and ``.plot_diagnostics()``; :func:`run` and
-:func:`run_uc` are the two paths themselves.
+The paths are objects (:class:`ModelPath`, :mod:`grandata.models.paths`): one registry
+(:func:`model_paths`, :func:`get_path`, :func:`register_path` for a new one, see
+``docs/howto/add-a-model-path.md``) that every stage runs by name. One entry point serves
+them all: :func:`filter` ``(y, spec, path="dlm"|"uc"|...)`` returns a :class:`ModelResults`
+(the one return type of a fit) with the same variables (``f``, ``q``, ``nme``) on every path,
+``.summary()``, a streaming ``.append(new_y)``, ``.to_dataset()``, ``.diagnostics(stick)``
+and ``.plot_diagnostics()``; :func:`run` and :func:`run_uc` are the two paths themselves.
+The filter's numerical guards are a :class:`NumericalOptions` (``ModelSpec.numerics``),
+apart from the paper's model.
 
 Quick start::
 
@@ -59,12 +64,19 @@ from .frequency import DominantFrequency, dominant_frequency
 from .selection import select_model
 from .spec import PAPER_PRIOR, PRESETS, ModelSpec, ResolvedSpec, preset, scale_free_variance, stick_variance
 from .streaming import StreamingFilter
-from .results import ModelResults, filter
+from .numerics import NumericalOptions
+from .paths import ModelPath, filter, get_path, model_paths, register_path
+from .results import ModelResults
 from .uc import fit_uc, run_uc
 
 __all__ = [
     "filter",
     "ModelResults",
+    "ModelPath",
+    "register_path",
+    "get_path",
+    "model_paths",
+    "NumericalOptions",
     "model_file",
     "ModelSpec",
     "ResolvedSpec",

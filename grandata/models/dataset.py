@@ -24,21 +24,20 @@ import numpy as np
 import xarray as xr
 
 from grandata.regime import StickWindows
+from grandata.regime.offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
 
 from grandata import naming
 
-from .dlm import as_spec, check_samples, resolve, run
-from .results import ModelResults
+from .dlm import as_spec, check_samples, resolve
+from .paths import get_path, model_paths
 from .spec import ModelSpec, ResolvedSpec, preset
-from .uc import DEFAULT_MAX_FIT_SAMPLES, run_uc
+from .uc import DEFAULT_MAX_FIT_SAMPLES
 
 #: stick samples of the statsmodels fit in :func:`run_dataset` and ``grandata models``
 DEFAULT_UC_FIT_SAMPLES = DEFAULT_MAX_FIT_SAMPLES
 
 __all__ = ["run_dataset", "model_file", "fit_path", "stick_mask_from_windows", "stick_from_offline_slips",
-           "default_specs", "DEFAULT_UC_FIT_SAMPLES"]
-
-_PATHS = naming.PATHS
+           "default_specs", "run_stick_windows", "DEFAULT_UC_FIT_SAMPLES"]
 
 
 def stick_mask_from_windows(n: int, starts: Any, ends: Any, *, inside: bool = False) -> np.ndarray:
@@ -84,14 +83,32 @@ def _stick_from_v_x(ds: xr.Dataset, rule: Mapping[str, Any]) -> StickWindows | N
         return None
 
 
-def _stick_windows(measures: xr.Dataset, stick: Any) -> StickWindows | None:
-    """The stick windows of a run: given, stored in the dataset, or found by the offline rule."""
+def run_stick_windows(ds: xr.Dataset, stick: Any = None,
+                      rule: Mapping[str, Any] | None = None) -> StickWindows | None:
+    """The stick windows of a run, from one source in one order (:func:`run_dataset` and
+    :func:`model_file` both take them here): ``stick`` if given (StickWindows or a boolean
+    mask), else the windows stored in ``ds`` (a file the models stage wrote) if ``rule`` is
+    None or the one that found them, else the offline rule (``rule``: ``v_l``, ``v_s``,
+    ``window``; default the paper's) on ``ds.v_x``, else None with a warning (the paths that
+    need them then use their default)."""
     if isinstance(stick, StickWindows):
         return stick
     if stick is not None:
+        m = np.asarray(stick.values if isinstance(stick, xr.DataArray) else stick)
+        if m.dtype != bool:
+            raise TypeError(f"stick must be a boolean mask, got dtype {m.dtype}")
         return StickWindows.from_mask(stick)
-    stored = StickWindows.from_dataset(measures)
-    return stored if stored is not None else _stick_from_v_x(measures, {})
+    stored = StickWindows.from_dataset(ds)
+    if stored is not None and (rule is None or stored.window < 0 or stored.same_rule(
+            **{"v_l": DEFAULT_V_L, "v_s": DEFAULT_V_S, "window": DEFAULT_WINDOW, **rule})):
+        return stored
+    return _stick_from_v_x(ds, dict(rule or {}))
+
+
+def _needs_stick(per: Mapping[str, Iterable[str]], specs: Mapping[str, Any]) -> bool:
+    """Whether a path to run needs the stick windows, or a spec asks for a stick-line omega."""
+    return (any("stick" in get_path(p).needs for ps in per.values() for p in ps)
+            or any(_wants_stick(v) for v in specs.values()))
 
 
 def _wants_stick(spec: Any) -> bool:
@@ -116,7 +133,7 @@ def default_specs(ds: xr.Dataset) -> dict[str, ModelSpec]:
 
 
 def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
-                paths: Iterable[str] | Mapping[str, Iterable[str]] = _PATHS, stick: Any = None, *,
+                paths: Iterable[str] | Mapping[str, Iterable[str]] = naming.PATHS, stick: Any = None, *,
                 uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES) -> xr.Dataset:
     """Run the models on the measures of a dataset and return it with the outputs added.
 
@@ -161,23 +178,19 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
     for k, v in specs.items():
         if isinstance(v, Mapping) and "paths" in v:
             per[k] = _tuple(v["paths"])
-        per.setdefault(k, _PATHS)
+        per.setdefault(k, naming.PATHS)
+    known = model_paths()
     for k, ps in per.items():
         if not ps:
-            raise ValueError(f"run_dataset: paths for {k!r} must be a non-empty list of 'dlm'/'uc', got {ps!r}")
+            raise ValueError(f"run_dataset: paths for {k!r} must be a non-empty list of {list(known)}, got {ps!r}")
         for p in ps:
-            if p not in _PATHS:
-                raise ValueError(f"run_dataset: unknown path {p!r} for {k!r}; known: {_PATHS}")
+            if p not in known:
+                raise ValueError(f"run_dataset: unknown path {p!r} for {k!r}; known: {known}")
     out = measures.copy()
-    need_uc = any("uc" in ps for ps in per.values())
     mask = None
     sw = None
-    if need_uc or stick is not None or any(_wants_stick(v) for v in specs.values()):
-        if stick is not None and not isinstance(stick, StickWindows):
-            m = np.asarray(stick.values if isinstance(stick, xr.DataArray) else stick)
-            if m.dtype != bool:
-                raise TypeError(f"stick must be a boolean mask, got dtype {m.dtype}")
-        sw = _stick_windows(measures, stick)
+    if stick is not None or _needs_stick(per, specs):
+        sw = run_stick_windows(measures, stick)
         if sw is not None:
             mask = sw.mask
             out = sw.add_to(out)
@@ -187,7 +200,7 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
         mpaths = per[name]
         spec = as_spec({k: v for k, v in raw.items() if k != "paths"} if isinstance(raw, Mapping) else raw)
         spec = stick_line_ready(da, spec, sw)
-        for path in (p for p in _PATHS if p in mpaths):
+        for path in (p for p in known if p in mpaths):
             variables, done = fit_path(da, spec, path, mask, name=name,
                                        uc_max_fit_samples=uc_max_fit_samples)
             for var, value in variables.items():
@@ -243,26 +256,15 @@ def fit_path(da: xr.DataArray, spec: Any, path: str, mask: np.ndarray | None, *,
     variables, history
         ``{variable: (dims, values, attrs)}`` and ``"v_x: dlm (level, h=2, ...)"``.
     """
+    mp = get_path(path)
     spec = as_spec(spec)
-    base = spec.spec if isinstance(spec, ResolvedSpec) else spec
-    # the two paths of grandata.models.filter, called here by name so that each can be
-    # watched (the pipeline's tests check that a dlm-only scene fits no UC)
-    if path == "dlm":
-        res = ModelResults.from_path("dlm", name, run(da, spec, name=name))
-    elif path == "uc":
-        # a stick-line omega was resolved with the run's stick windows: the UC path uses it
-        uc_spec = spec if isinstance(spec, ResolvedSpec) and _wants_stick(base) else base
-        res = ModelResults.from_path("uc", name, run_uc(da, uc_spec, mask, name=name,
-                                                        max_fit_samples=uc_max_fit_samples))
-    else:
-        raise ValueError(f"unknown model path {path!r}; known: {_PATHS}")
+    if mp.own_omega and isinstance(spec, ResolvedSpec) and not _wants_stick(spec.spec):
+        spec = spec.spec  # the path resolves omega on its own input (a stick-line omega excepted)
+    options = {k: v for k, v in {"max_fit_samples": uc_max_fit_samples}.items() if k in mp.options}
+    res = mp.fit(da, spec, stick=mask if "stick" in mp.needs else None, name=name, **options)
     variables = {var: (da.dims, values.values, values.attrs)
                  for var, values in res.variables().items()}
-    sa = res.attrs
-    line = (f"{name}: dlm ({sa['trend']}, h={sa['harmonics']}, delta={sa['delta']:g}, "
-            f"omega={sa['omega']:.5g})" if path == "dlm"
-            else f"{name}: uc ({sa['uc_level']}, n_fit={sa['uc_n_fit']})")
-    return variables, line
+    return variables, mp.history(name, res.attrs, path)
 
 
 def _fit_task(job: tuple[Any, ...]) -> tuple[dict[str, tuple[Any, ...]], str]:
@@ -352,24 +354,22 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
         raise ValueError(f"{src}: none of {', '.join(naming.PAPER_MEASURES)} is present and no model was asked for")
     if paths is not None:
         per = {m: tuple(paths) for m in specs}
-    per = {m: per.get(m, _PATHS) for m in specs}
-    stick = None
-    if any("uc" in p for p in per.values()) or any(_wants_stick(v) for v in specs.values()):
-        stick = _stick_from_v_x(ds, dict(rule or {}))
-        if stick is None:  # as run_dataset: the windows stored in the input, if any
-            stick = StickWindows.from_dataset(ds)
+    per = {m: per.get(m, naming.PATHS) for m in specs}
+    for p in {p for ps in per.values() for p in ps}:
+        get_path(p)  # an unknown path is refused before anything is computed
+    stick = run_stick_windows(ds, rule=rule) if _needs_stick(per, specs) else None
     from grandata.progress import tqdm
     from grandata.scheduler import use_scheduler
 
     from grandata.io.atomic import output_lock
 
-    jobs = [(m, p) for m in specs for p in _PATHS if p in per[m]]
+    jobs = [(m, p) for m in specs for p in model_paths() if p in per[m]]
     series = {m: _checked_measure(ds, m, src) for m in dict.fromkeys(m for m, _ in jobs)}
     mask = stick.mask if stick is not None else None
     # omega = "stick-line" resolved once per measure, with the run's stick windows
     ready = {m: stick_line_ready(series[m], specs[m], stick) for m in series}
-    tasks = [(series[m], ready[m], p, mask if p == "uc" else None, m, uc_max_fit_samples,
-              str(src)) for m, p in jobs]
+    tasks = [(series[m], ready[m], p, mask if "stick" in get_path(p).needs else None, m,
+              uc_max_fit_samples, str(src)) for m, p in jobs]
     out = ds.copy()
     if stick is not None:
         out = stick.add_to(out)

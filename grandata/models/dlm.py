@@ -17,8 +17,10 @@ Edge cases (all tested):
 """
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -27,10 +29,10 @@ import xarray as xr
 from grandata import units
 
 from .components import StateSpace, build_state_space
-from .discount import REINIT_CAUSES, FilterOutput, discount_filter
+from .discount import REINIT_CAUSES, FilterOutput, FilterState, discount_filter, run_state
 from .spec import ModelSpec, ResolvedSpec, preset, scale_free_variance
 
-__all__ = ["run", "resolve", "resolve_input", "as_spec", "as_series", "model_input", "filter_options",
+__all__ = ["run", "run_continuable", "Continuation", "reinit_summary", "resolve", "resolve_input", "as_spec", "as_series", "model_input", "filter_options",
            "stick_error_variance"]
 
 
@@ -66,7 +68,8 @@ def as_series(y: Any, name: str = "y") -> tuple[np.ndarray, xr.DataArray | None]
     return arr, da
 
 
-def check_samples(x: np.ndarray, name: str, n_nonpos: int = 0, *, strict: bool = True) -> bool:
+def check_samples(x: np.ndarray, name: str, n_nonpos: int = 0, *, strict: bool = True,
+                  stacklevel: int = 3) -> bool:
     """Whether the series the filter sees has at least 2 finite samples; say it if not.
 
     A forecast needs a sample to start from and one to compare with: an empty, all-NaN or
@@ -85,7 +88,7 @@ def check_samples(x: np.ndarray, name: str, n_nonpos: int = 0, *, strict: bool =
         raise ValueError(msg)
     import warnings
 
-    warnings.warn(msg, UserWarning, stacklevel=3)
+    warnings.warn(msg, UserWarning, stacklevel=stacklevel)
     return False
 
 
@@ -214,18 +217,56 @@ def run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x"
     >>> round(ds.attrs["omega"], 2)
     0.25
     """
+    return _run(y, spec, name)[0]
+
+
+def run_continuable(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x", *,
+                    name: str | None = None) -> tuple[xr.Dataset, Continuation]:
+    """:func:`run` and the :class:`Continuation` of its end (for ``ModelResults.append``)."""
+    return _run(y, spec, name)
+
+
+def _run(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any],
+         name: str | None) -> tuple[xr.Dataset, Continuation]:
+    # the checks' warnings point at the caller of run / run_continuable (4 frames up)
     s = as_spec(spec)
     arr, da = as_series(y)
     rs = s if isinstance(s, ResolvedSpec) else None
     base = rs.spec if rs is not None else s
     x, n_nonpos = model_input(arr, base)
     check_samples(x, name or (str(da.name) if da is not None and da.name is not None else "y"),
-                  n_nonpos, strict=False)
+                  n_nonpos, strict=False, stacklevel=4)
     if rs is None:
         rs = resolve_input(x, base)
-    check_identifiable(rs, name or (str(da.name) if da is not None and da.name is not None else "y"))
+    check_identifiable(rs, name or (str(da.name) if da is not None and da.name is not None else "y"),
+                       stacklevel=4)
     out, ss = _filter(x, rs)
-    return _to_dataset(out, ss, rs, da, arr.size, name=name, n_nonpos=n_nonpos)
+    ds = _to_dataset(out, ss, rs, da, arr.size, name=name, n_nonpos=n_nonpos)
+    return ds, Continuation(rs, ss, out.state)
+
+
+@dataclass(frozen=True)
+class Continuation:
+    """Where a discount run ended: its resolved spec, state space and final filter state.
+
+    :meth:`run` filters more samples from there, so that a run on ``y1`` continued on
+    ``y2`` gives the numbers of one run on ``y1`` then ``y2`` with the same resolved spec,
+    to the bit (the kernel carries its whole state in ``FilterState``, as
+    :class:`~grandata.models.StreamingFilter` relies on).
+    """
+
+    resolved: ResolvedSpec
+    ss: StateSpace
+    state: FilterState
+
+    def run(self, new_y: Any, *, name: str | None = None) -> tuple[xr.Dataset, Continuation]:
+        """The dataset of the new samples alone and the continuation after them (self is unchanged)."""
+        arr, da = as_series(new_y, "new_y")
+        x, n_nonpos = model_input(arr, self.resolved.spec)
+        state = copy.deepcopy(self.state)
+        out = run_state(x, state)
+        ds = _to_dataset(out, self.ss, self.resolved, da, arr.size, name=name, n_nonpos=n_nonpos)
+        return ds, Continuation(self.resolved, self.ss, state)
 
 
 #: below this angle (rad) turned by the fundamental within the filter's memory
@@ -241,7 +282,7 @@ def turn_in_memory(rs: ResolvedSpec) -> float:
     return float(rs.omega) / (1.0 - spec.delta)
 
 
-def check_identifiable(rs: ResolvedSpec, measure: str = "y") -> None:
+def check_identifiable(rs: ResolvedSpec, measure: str = "y", *, stacklevel: int = 3) -> None:
     """Warn when an unanchored exponential level cannot be told apart from the harmonics.
 
     Within the filter's memory (``1 / (1 - delta)`` samples) a harmonic that turns by
@@ -267,7 +308,7 @@ def check_identifiable(rs: ResolvedSpec, measure: str = "y") -> None:
             f"rad/sample turns by {turn:.2g} rad within the filter's memory 1/(1 - delta) = "
             f"{1 / (1 - spec.delta):.3g} samples (< {MIN_TURN_IN_MEMORY} rad), and this form has no level anchor: "
             "expect a chaotic NME and re-initializations; exponential='positive' with its level anchor (the "
-            "default), a larger delta or fewer harmonics give a well-posed model.", stacklevel=3)
+            "default), a larger delta or fewer harmonics give a well-posed model.", stacklevel=stacklevel)
 
 
 _CAUSE_WORDS = {0: "none", 1: "nonfinite_mean", 2: "covariance_bound", 3: "covariance_not_positive_definite",

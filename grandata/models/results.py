@@ -1,17 +1,16 @@
-"""One entry point for both model paths: :func:`filter` returns a :class:`ModelResults`.
+""":class:`ModelResults`: what every model path's fit returns (the one return type of a fit).
 
-``filter(y, spec, path="dlm")`` runs the discount-factor DLM / EKF (:func:`grandata.models.run`),
-``path="uc"`` statsmodels' UnobservedComponents (:func:`grandata.models.run_uc`); both give
+A path (:mod:`grandata.models.paths`: ``"dlm"``, ``"uc"`` or one registered since) gives
 the same variables, ``f`` (one-step forecast mean), ``q`` (its scale or variance) and ``nme``
 (the normalized error, paper eq. 6), so code written for one path runs on the other. The
-discount path adds ``s``, ``dof``, ``reinit`` and ``reinit_cause``. :func:`run` and :func:`run_uc` remain the
-path-specific functions (their datasets keep their historical names, ``nme`` and
-``nme_uc``); ``filter`` wraps them without changing a number.
+discount path adds ``s``, ``dof``, ``reinit`` and ``reinit_cause``. As statsmodels' results
+classes, a results object has a :meth:`~ModelResults.summary` and a streaming
+:meth:`~ModelResults.append` (new samples, no refit).
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -21,11 +20,8 @@ from grandata import naming
 
 from .diagnostics import diagnostics as _diagnostics_of
 from .diagnostics import plot_diagnostics as _plot_diagnostics_of
-from .dlm import run
-from .spec import ModelSpec, ResolvedSpec
-from .uc import run_uc
 
-__all__ = ["ModelResults", "filter", "UC_ATTRS"]
+__all__ = ["ModelResults", "UC_ATTRS", "stick_mask"]
 
 #: fit attributes the statsmodels path writes on each of its variables
 UC_ATTRS = ("uc_level", "uc_log", "uc_params", "uc_param_names", "uc_n_fit", "uc_fit_end",
@@ -34,10 +30,12 @@ _SPEC_ATTRS = ("trend", "harmonics", "omega", "delta", "prior", "transform", "c0
                "omega_bound", "omega_at_bound", "omega_prominence", "omega_q", "omega_literal",
                "omega_literal_method", "exponential",
                "variance_discount", "turn_in_memory", "prior_method", "name")
-_OUTPUTS = {"dlm": ("nme", "f", "q", "s", "reinit", "reinit_cause"), "uc": ("nme", "f", "q")}
+_SUMMARY_ATTRS = ("method", "trend", "harmonics", "omega", "delta", "prior_method", "n_reinit",
+                  "uc_level", "uc_params", "uc_param_names", "uc_n_fit", "uc_converged")
 
 
-def _stick_mask(stick: Any, n: int) -> np.ndarray | None:
+def stick_mask(stick: Any) -> np.ndarray | None:
+    """A boolean stick mask from a :class:`grandata.regime.StickWindows`, a DataArray or an array."""
     if stick is None:
         return None
     mask = getattr(stick, "mask", stick)  # grandata.regime.StickWindows or a boolean mask
@@ -46,30 +44,33 @@ def _stick_mask(stick: Any, n: int) -> np.ndarray | None:
 
 @dataclass(frozen=True, eq=False)
 class ModelResults:
-    """The output of one model path on one measure (see :func:`filter`).
+    """The output of one model path on one measure (built by the path's ``fit``).
 
     Attributes
     ----------
     path
-        ``"dlm"`` or ``"uc"``.
+        The path's name (``"dlm"``, ``"uc"``, ...; :func:`grandata.models.model_paths`).
     measure
         Name of the measure (for variable names and attributes).
     dataset
         Variables ``f``, ``q``, ``nme`` (and ``s``, ``dof``, ``reinit``, ``state_mean``,
         ``state_cov`` on the discount path) along the input's dimension; the resolved spec
         and the fit in its attributes.
+    outputs
+        The variables the path adds to NME.nc (named by :mod:`grandata.naming`).
+    fit_attrs
+        Attributes of the fit copied onto each of them (the UC path's ``uc_*``).
+    label
+        The path's label for reports.
     """
 
-    path: naming.Path
+    path: str
     measure: str
     dataset: xr.Dataset
-
-    @classmethod
-    def from_path(cls, path: str, measure: str, ds: xr.Dataset) -> ModelResults:
-        """Wrap the dataset of :func:`run` (``path="dlm"``) or :func:`run_uc` (``"uc"``)."""
-        if path == "uc":
-            ds = ds.rename({"nme_uc": "nme", "f_uc": "f", "q_uc": "q"})
-        return cls(path, measure, ds)  # type: ignore[arg-type]
+    outputs: tuple[str, ...] = ("nme", "f", "q")
+    fit_attrs: tuple[str, ...] = ()
+    label: str = ""
+    continuation: Callable[[ModelResults, Any], ModelResults] | None = field(default=None, repr=False)
 
     @property
     def nme(self) -> xr.DataArray:
@@ -92,15 +93,52 @@ class ModelResults:
         return dict(self.dataset.attrs)
 
     def to_dataset(self) -> xr.Dataset:
-        """The results as a Dataset with the same variable names on both paths."""
+        """The results as a Dataset with the same variable names on every path."""
         return self.dataset.copy()
+
+    def append(self, new_y: Any) -> ModelResults:
+        """The results over the series followed by ``new_y``, with no refit (streaming).
+
+        The path continues where its fit left off, with the same resolved spec and fitted
+        parameters, as statsmodels' ``results.append(endog, refit=False)``: on the
+        discount path the filter goes on from its last state, so the result equals one
+        run over the concatenated series with this resolved spec (``self.dataset.attrs``)
+        bit for bit; on the UC path the fixed-parameter filter runs over the concatenated
+        series. ``new_y`` is of the kind of the original series (a DataArray along the
+        same dimension when the original had coordinates). A path without a continuation
+        raises NotImplementedError naming it.
+        """
+        if self.continuation is None:
+            raise NotImplementedError(f"ModelResults.append: the {self.path!r} model path has no streaming "
+                                      "continuation (its fit gave none); refit on the whole series")
+        return self.continuation(self, new_y)
+
+    def summary(self) -> str:
+        """A short text table of the fit and of its NME (as statsmodels' ``summary()``)."""
+        e = np.asarray(self.nme.values, dtype=float)
+        ok = e[np.isfinite(e)]
+        rows = [("path", f"{self.path} ({self.label})" if self.label else self.path),
+                ("measure", self.measure), ("samples", str(e.size)), ("finite NME", str(ok.size))]
+        for k in _SUMMARY_ATTRS:
+            if k in self.dataset.attrs:
+                v = self.dataset.attrs[k]
+                rows.append((k, np.array2string(np.asarray(v), precision=4) if np.ndim(v) else
+                             (f"{v:.6g}" if isinstance(v, float) else str(v))))
+        if ok.size:
+            rows += [("NME mean", f"{ok.mean():.4g}"), ("NME std", f"{ok.std():.4g}"),
+                     ("NME median |e|", f"{np.median(np.abs(ok)):.4g}"),
+                     ("NME max |e|", f"{np.abs(ok).max():.4g}")]
+        width = max(len(k) for k, _ in rows)
+        title = f"Model results: {naming.nme_variable(self.measure, self.path)}"
+        rule = "=" * max(len(title), 60)
+        return "\n".join([title, rule, *(f"{k:<{width}}  {v}" for k, v in rows), rule])
 
     def variables(self) -> dict[str, xr.DataArray]:
         """The variables this path adds to NME.nc, named by :mod:`grandata.naming`
         (``nme_v_x``, ``f_uc_v_x`` ...), each with the spec (and fit) in its attributes."""
         sa = self.dataset.attrs
         out: dict[str, xr.DataArray] = {}
-        for q in _OUTPUTS[self.path]:
+        for q in self.outputs:
             da = self.dataset[q]
             attrs = dict(da.attrs)
             for k in _SPEC_ATTRS:
@@ -109,8 +147,7 @@ class ModelResults:
             attrs["path"] = self.path
             if "method" in sa:
                 attrs.setdefault("method", sa["method"])
-            if self.path == "uc":
-                attrs.update({k: sa[k] for k in UC_ATTRS})
+            attrs.update({k: sa[k] for k in self.fit_attrs})
             if q == "reinit":
                 attrs["n_reinit"] = int(sa["n_reinit"])
                 attrs["reinit_summary"] = sa.get("reinit_summary", "")
@@ -122,45 +159,9 @@ class ModelResults:
         """Ljung-Box and Shapiro-Wilk of the NME over stick windows
         (:func:`grandata.models.diagnostics`; ``stick``: a mask or
         :class:`grandata.regime.StickWindows`)."""
-        return _diagnostics_of(self.nme.values, _stick_mask(stick, self.nme.size), **kwargs)
+        return _diagnostics_of(self.nme.values, stick_mask(stick), **kwargs)
 
     def plot_diagnostics(self, stick: Any = None, **kwargs: Any):
         """Q-Q plot and ACF of the stick-window NME (:func:`grandata.models.plot_diagnostics`)."""
         kwargs.setdefault("title", naming.nme_variable(self.measure, self.path))
-        return _plot_diagnostics_of(self.nme.values, _stick_mask(stick, self.nme.size), **kwargs)
-
-
-def filter(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x",
-           path: str = "dlm", *, stick: Any = None, name: str | None = None,
-           **uc_options: Any) -> ModelResults:  # noqa: A001 - the model's filter, by design
-    """Filter one measure with one model path; the same results object on both paths.
-
-    Parameters
-    ----------
-    y : array_like or xarray.DataArray, shape (N,)
-        The measure (NaN = missing sample).
-    spec : ModelSpec, ResolvedSpec, preset name or mapping
-        The model structure (the same spec drives both paths).
-    path : {"dlm", "uc"}
-        Discount-factor DLM / EKF, or statsmodels' UnobservedComponents.
-    stick : StickWindows or boolean mask, optional
-        UC path: the stick samples its variances are fitted on (see :func:`run_uc`).
-    name : str, optional
-        Name of the measure (default: the DataArray's name).
-    **uc_options
-        UC path only: ``max_fit_samples``, ``fit``, ``params`` of :func:`run_uc`.
-
-    Returns
-    -------
-    ModelResults
-    """
-    if path not in naming.PATHS:
-        raise ValueError(f"path: expected one of {list(naming.PATHS)}, got {path!r}")
-    measure = name or (str(y.name) if isinstance(y, xr.DataArray) and y.name is not None else "y")
-    if path == "dlm":
-        if uc_options:
-            raise TypeError(f"filter(path='dlm'): unexpected options {sorted(uc_options)} (UC path only)")
-        return ModelResults.from_path("dlm", measure, run(y, spec, name=name))
-    n = y.size if hasattr(y, "size") else len(y)
-    ds = run_uc(y, spec, _stick_mask(stick, n), name=name, **uc_options)
-    return ModelResults.from_path("uc", measure, ds)
+        return _plot_diagnostics_of(self.nme.values, stick_mask(stick), **kwargs)

@@ -19,12 +19,13 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from typing import Any, Literal
 
 import numpy as np
 
 from .frequency import OMEGA_ESTIMATORS, calibration_length
+from .numerics import GUARDS, NumericalOptions
 
 __all__ = [
     "ModelSpec",
@@ -57,7 +58,13 @@ def _check_positive(name: str, value: float, *, strict: bool = True) -> float:
     return v
 
 
-@dataclass(frozen=True)
+#: the attributes a spec writes (:meth:`ModelSpec.to_attrs`), in the files' historical order
+_ATTR_ORDER = ("trend", "harmonics", "omega", "delta", "prior", "transform", "c0", "mu_prior_var", "level0",
+               "calibration", "max_period", "omega_search", "cov_cap", "ekf_floor", "exponential", "mu_var_max",
+               "level_floor", "level_anchor", "variance_discount", "name")
+
+
+@dataclass(frozen=True, init=False)
 class ModelSpec:
     """Structure and settings of one measure's model (the paper's section II.C.3).
 
@@ -131,12 +138,6 @@ class ModelSpec:
         ``omega="auto"`` only: the median-of-segments periodogram peak refined at full
         resolution (default, robust to slips in the window) or the plain largest power
         (see :func:`grandata.models.dominant_frequency`).
-    cov_cap : float
-        Divergence guard: the filter re-initializes when a diagonal entry of the
-        scaled prior covariance R exceeds ``cov_cap`` times the same entry of the
-        initial covariance (also when R is non-finite or not positive on its
-        diagonal). Long NaN gaps trigger it: the discount inflates R by 1/delta per
-        missing step, a data-independent geometric growth.
     exponential : {"positive", "paper"}
         Trend "exponential" only: which extended Kalman filter runs eqs. (10a-b).
         ``"positive"`` (default) is well-posed by construction
@@ -150,29 +151,12 @@ class ModelSpec:
         scene it takes its level negative, lets the log-rate's variance grow like
         ``delta^-t`` and re-initializes where round-off decides
         (``benchmarks/results/models_long.md``).
-    mu_var_max : float
-        ``exponential="positive"``: ceiling of the log-rate's scaled prior variance,
-        in units of its initial value ``C0[mu, mu]``.
-    level_anchor : float
-        ``exponential="positive"``: variance, in units of the observation variance, of
-        the pseudo-observation "level = y_t" made after each update (the paper's level
-        is "the value around which the signal oscillates"). Default 100 (the level
-        within ~10 noise standard deviations of the data): where the harmonics and the
-        level are told apart by the data (the paper's omega) it moves the median |NME|
-        by at most 2 % (synthetic, demo and paper-scale W2B0), and where they are not
-        it ties the level to the data (1e3 and 1e4 are not enough on synthetic W2B0:
-        the NME stays chaotic). ``math.inf``: no anchor.
-    level_floor : float
-        ``exponential="positive"``: the divergence rule. The filter re-initializes
-        (cause "exponential level lost") when the forecast level falls below
-        ``level_floor`` times the last positive sample: the level is then following
-        the data to zero (W2B0 = 0: two identical consecutive diagrams), which a
-        positive exponential cannot represent. The level decays geometrically there,
-        so the crossing is decisive.
-    ekf_floor : float
-        ``exponential="paper"``: re-initialize when ``|theta6|`` falls below
-        ``ekf_floor * |theta6|`` at the last (re-)initialization (the paper's
-        "rounded to zero").
+    numerics : NumericalOptions or mapping, optional
+        The filter's numerical guards (``cov_cap``, ``ekf_floor``, ``mu_var_max``,
+        ``level_floor``, ``level_anchor``; :class:`grandata.models.NumericalOptions`),
+        apart from the model. Each guard is also accepted as a keyword of its own
+        (``ModelSpec(cov_cap=1e12)``, a scene's ``cov_cap = 1e12``) and read as an
+        attribute (``spec.cov_cap``), as before.
     name : str
         Free label (the preset name, or "").
     """
@@ -189,14 +173,28 @@ class ModelSpec:
     calibration: float = 0.1
     max_period: float | str | None = "auto"
     omega_search: str = "robust"
-    cov_cap: float = 1e10
-    ekf_floor: float = 1e-12
     exponential: str = "positive"
-    mu_var_max: float = 10.0
-    level_floor: float = 1e-6
-    level_anchor: float = 100.0
     variance_discount: float = 1.0
     name: str = ""
+    numerics: NumericalOptions = field(default_factory=NumericalOptions)
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        names = [f.name for f in fields(ModelSpec)]
+        if len(args) > len(names) - 1:
+            raise TypeError(f"ModelSpec takes at most {len(names) - 1} positional arguments, got {len(args)}")
+        given = dict(zip(names, args, strict=False))
+        if set(given) & set(kwargs):
+            raise TypeError(f"ModelSpec: argument(s) {sorted(set(given) & set(kwargs))} given twice")
+        guards = {k: kwargs.pop(k) for k in GUARDS if k in kwargs}
+        unknown = sorted(set(kwargs) - set(names))
+        if unknown:
+            raise TypeError(f"ModelSpec: unexpected keyword argument(s) {unknown}")
+        given.update(kwargs)
+        for f in fields(ModelSpec):
+            default = f.default_factory() if f.default is MISSING else f.default  # type: ignore[misc]
+            object.__setattr__(self, f.name, given.get(f.name, default))
+        object.__setattr__(self, "numerics", NumericalOptions.coerce(self.numerics).replace(**guards))
+        self.__post_init__()
 
     def __post_init__(self) -> None:
         if self.trend not in _TRENDS:
@@ -233,14 +231,8 @@ class ModelSpec:
         if self.transform == "log" and self.trend == "exponential":
             raise ValueError("ModelSpec: transform='log' with trend='exponential' models log(y) as an exponential; "
                              "use trend='linear' for the log-linear model")
-        la = float(self.level_anchor) if isinstance(self.level_anchor, (int, float, np.floating)) else None
-        if la is None or not la > 0 or math.isnan(la):
-            raise ValueError(f"ModelSpec.level_anchor must be a number > 0 (inf: no anchor), got {self.level_anchor!r}")
-        object.__setattr__(self, "level_anchor", la)
-        for name in ("c0", "mu_prior_var", "cov_cap", "mu_var_max"):
+        for name in ("c0", "mu_prior_var"):
             object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
-        object.__setattr__(self, "ekf_floor", _check_positive("ekf_floor", self.ekf_floor, strict=False))
-        object.__setattr__(self, "level_floor", _check_positive("level_floor", self.level_floor, strict=False))
         if self.exponential not in _EXP_FORMS:
             raise ValueError(f"ModelSpec.exponential must be one of {_EXP_FORMS}, got {self.exponential!r}")
         vd = _check_positive("variance_discount", self.variance_discount)
@@ -300,7 +292,7 @@ class ModelSpec:
         base = cls()
         if "preset" in data:
             base = preset(str(data.pop("preset")))
-        known = set(cls.__dataclass_fields__)
+        known = set(cls.__dataclass_fields__) | set(GUARDS)
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"[{where}]: unknown key(s) {unknown}; allowed: {sorted(known | {'preset', 'paths'})}")
@@ -311,7 +303,10 @@ class ModelSpec:
     def to_attrs(self) -> dict[str, Any]:
         """netCDF-safe attributes (strings and numbers) describing the spec."""
         out: dict[str, Any] = {}
-        for k, v in asdict(self).items():
+        flat = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "numerics"}
+        flat.update(asdict(self.numerics))
+        for k in _ATTR_ORDER:
+            v = flat[k]
             if v is None:
                 out[k] = {"level0": "first finite sample", "max_period": "none"}.get(k, "none")
             elif isinstance(v, tuple):
@@ -495,6 +490,9 @@ def stick_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) 
             return s * s
     return scale_free_variance(y, fraction=fraction, min_samples=min_samples)
 
+
+for _g in GUARDS:  # the guards, read as before (spec.cov_cap ...), live in spec.numerics
+    setattr(ModelSpec, _g, property(lambda self, g=_g: getattr(self.numerics, g), doc=f"``numerics.{_g}``"))
 
 PRESETS: dict[str, ModelSpec] = {
     "v_x": ModelSpec(trend="level", harmonics=2, omega="auto", delta=0.6, name="v_x"),

@@ -51,7 +51,7 @@ from grandata import units
 from .dlm import as_series, as_spec, check_samples, model_input, resolve_input
 from .spec import ModelSpec, ResolvedSpec, scale_free_variance
 
-__all__ = ["UCFit", "uc_model", "fit_uc", "run_uc", "DEFAULT_MAX_FIT_SAMPLES"]
+__all__ = ["UCFit", "uc_model", "fit_uc", "run_uc", "run_uc_fitted", "DEFAULT_MAX_FIT_SAMPLES"]
 
 #: stick samples the MLE fit uses by default (each likelihood evaluation is a full filter)
 DEFAULT_MAX_FIT_SAMPLES: int = 5000
@@ -216,6 +216,15 @@ def run_uc(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v
         ``f_uc``, ``q_uc``, ``nme_uc`` along the input's dimension, fitted parameters
         and the spec in the attrs.
     """
+    return run_uc_fitted(y, spec, stick, fit=fit, params=params, max_fit_samples=max_fit_samples,
+                         name=name)[0]
+
+
+def run_uc_fitted(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x",
+                  stick: Any | None = None, *, fit: UCFit | None = None, params: Any | None = None,
+                  max_fit_samples: int = DEFAULT_MAX_FIT_SAMPLES,
+                  name: str | None = None) -> tuple[xr.Dataset, UCFit]:
+    """:func:`run_uc` and the :class:`UCFit` it filtered with (for ``ModelResults.append``)."""
     arr, da, x, rs = _transformed(y, spec if fit is None else fit.resolved)
     if fit is None:
         if params is not None:
@@ -252,7 +261,7 @@ def run_uc(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v
     ez[~np.isfinite(x)] = np.nan
     f = fit.loc + fit.scale * fz
     q = fit.scale ** 2 * qz
-    return _to_dataset(f, q, ez, fit, da, name=name, burn=burn)
+    return _to_dataset(f, q, ez, fit, da, name=name, burn=burn), fit
 
 
 def _to_dataset(f, q, e, fit: UCFit, da, *, name, burn) -> xr.Dataset:
