@@ -18,6 +18,7 @@ import pandas as pd
 import xarray as xr
 
 from grandata import naming
+from grandata.models.paths import get_path
 from grandata.regime.offline import offline_slips
 from grandata.regime.stick import StickWindows
 from grandata.regime.tables import as_series, check_nonneg_int, check_positive
@@ -52,10 +53,10 @@ def _resolve_Te_c(
         if isinstance(Te_c, str) and Te_c == "scan":
             out[k], src[k] = scans[k].Te_c, "scan"
         elif isinstance(Te_c, str) and Te_c == "paper":
-            if path != "dlm":
+            if not get_path(path).paper_thresholds:
                 raise ValueError(
-                    f"Te_c='paper': the paper's thresholds belong to its discount filter; "
-                    f"they do not apply to nme_{k} (statsmodels path). Use 'scan' or give a value."
+                    f"Te_c='paper': the paper's thresholds belong to its discount filter; they do not "
+                    f"apply to {naming.nme_of_key(k)} ({get_path(path).label} path). Use 'scan' or give a value."
                 )
             if measure not in PAPER_TE_C:
                 raise ValueError(f"Te_c='paper': the paper gives no T_e^c for measure {measure!r}")
@@ -152,8 +153,8 @@ def analyze(
         keys = p.keys if p.keys is not None else all_keys
     keys = list(keys)
     for k in keys:
-        if f"nme_{k}" not in ds:
-            raise ValueError(f"ds: missing variable 'nme_{k}' (have NME variables: {all_keys})")
+        if naming.nme_of_key(k) not in ds:
+            raise ValueError(f"ds: missing variable '{naming.nme_of_key(k)}' (have NME variables: {all_keys})")
     if not keys:
         raise ValueError("ds: no NME variable (nme_*) to analyse")
     stored = StickWindows.from_dataset(ds)
@@ -171,7 +172,7 @@ def analyze(
             "matching with slips, r_tp, advance notice, |v_x| at detection (empty or NaN); "
             "computed: the online events of every NME, the T_e scans, T_e^c, T_e^m and the "
             "local changes", UserWarning, stacklevel=2)
-        v_x = xr.zeros_like(ds[f"nme_{keys[0]}"]).rename("v_x")
+        v_x = xr.zeros_like(ds[naming.nme_of_key(keys[0])]).rename("v_x")
     n = v_x.size
     slips = offline_slips(v_x, **p.offline_rule)
     wall_x = None
@@ -182,14 +183,14 @@ def analyze(
 
     scans: dict[str, ThresholdScan] = {}
     for k in keys:
-        nme = ds[f"nme_{k}"]
+        nme = ds[naming.nme_of_key(k)]
         if nme.size != n:
-            raise ValueError(f"nme_{k}: length {nme.size} differs from v_x's {n}")
+            raise ValueError(f"{naming.nme_of_key(k)}: length {nme.size} differs from v_x's {n}")
         scans[k] = sc = scan_thresholds(nme, grid_for(T_e, k), m=m, burn_in=burn_in)
         K = sc.thresholds.size
         if K > 2 and sc.k_c in (0, K - 1):
             warnings.warn(
-                f"nme_{k}: the event count peaks at the {'lowest' if sc.k_c == 0 else 'highest'} threshold "
+                f"{naming.nme_of_key(k)}: the event count peaks at the {'lowest' if sc.k_c == 0 else 'highest'} threshold "
                 f"of the grid (T_e = {sc.Te_c:.4g}); T_e^c probably lies outside it. Use T_e='auto' or a "
                 f"grid that covers this NME's scale (the two model paths live on different scales).",
                 RuntimeWarning,
@@ -204,7 +205,7 @@ def analyze(
         if src[k] == "scan":
             base[k] = sc.critical_events()
         else:
-            base[k] = online_events(ds[f"nme_{k}"], Te_c_map[k], m=m, burn_in=burn_in)
+            base[k] = online_events(ds[naming.nme_of_key(k)], Te_c_map[k], m=m, burn_in=burn_in)
 
     rates: dict[str, pd.DataFrame] = {}
     slip_ta: dict[str, np.ndarray] = {}

@@ -98,7 +98,7 @@ class EventAnalysis:
         """Analysed NME keys."""
         return list(self.scans)
 
-    def sel(self, measure: str, path: Path = "dlm") -> KeyResults:
+    def sel(self, measure: str, path: Path = naming.DEFAULT_PATH) -> KeyResults:
         """Everything about one measure on one model path, selected by label.
 
         ``an.sel(measure="w2b0", path="uc")`` gives the scan, :math:`T_e^c`, the rates, the
@@ -111,14 +111,14 @@ class EventAnalysis:
                           slip_ta=self.slip_ta[k], slip_vx=self.slip_vx[k],
                           slip_Te_m=self.slip_Te_m[k])
 
-    def key(self, measure: str, path: Path = "dlm") -> str:
+    def key(self, measure: str, path: Path = naming.DEFAULT_PATH) -> str:
         """Key of a measure on a path, checking it was analysed."""
         k = naming.key(measure, path)
         if k not in self.scans:
             raise KeyError(f"no NME for measure {measure!r} on path {path!r} (have: {self.keys})")
         return k
 
-    def cross_detection(self, path: Path = "dlm") -> pd.DataFrame:
+    def cross_detection(self, path: Path = naming.DEFAULT_PATH) -> pd.DataFrame:
         """:func:`cross_detection` between the measures of one path, each at its ``Te_c``."""
         tabs = {naming.split_key(k)[0]: self.events[k] for k in self.keys if naming.split_key(k)[1] == path}
         return cross_detection(tabs)
@@ -214,8 +214,8 @@ class EventAnalysis:
             te = naming.te_dim(k)
             ev_dim = naming.event_dim(k)
             scan_dim = naming.scan_dim(k)
-            common = {"measure": measure, "path": path, "nme_variable": f"nme_{k}", "m": sc.m, "burn_in": sc.burn_in}
-            ds = ds.assign_coords({te: xr.Variable((te,), sc.thresholds, {"units": "1", "long_name": f"NME threshold T_e for nme_{k}"})})
+            common = {"measure": measure, "path": path, "nme_variable": naming.nme_of_key(k), "m": sc.m, "burn_in": sc.burn_in}
+            ds = ds.assign_coords({te: xr.Variable((te,), sc.thresholds, {"units": "1", "long_name": f"NME threshold T_e for {naming.nme_of_key(k)}"})})
             r = self.rates[k]
             specs = [
                 ("count", "1", "number of events detected at T_e", "online detector of paper sec. III.A"),
@@ -232,35 +232,35 @@ class EventAnalysis:
             ]
             for col, units, ln, meth in specs:
                 data = r[col].to_numpy()
-                ds[f"{k}_{col}"] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
-            ds[f"{k}_Te_c"] = var((), float(self.Te_c[k]), "1", "critical threshold T_e^c",
+                ds[naming.result_variable(k, col)] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
+            ds[naming.result_variable(k, "Te_c")] = var((), float(self.Te_c[k]), "1", "critical threshold T_e^c",
                                   method="grid value with the most events (smallest if tied)" if self.params["Te_c_source"][k] == "scan" else f"given ({self.params['Te_c_source'][k]})",
                                   **common)
-            ds[f"{k}_slip_ta"] = var(("event_slip", te), self.slip_ta[k], "1", "advance notice t_a in output intervals",
+            ds[naming.result_variable(k, "slip_ta")] = var(("event_slip", te), self.slip_ta[k], "1", "advance notice t_a in output intervals",
                                      method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
-            ds[f"{k}_slip_vx"] = var(("event_slip", te), self.slip_vx[k], "d/tau_c", "|v_x| at the online detection of the slip", **common)
-            ds[f"{k}_slip_Te_m"] = var(("event_slip",), self.slip_Te_m[k], "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
+            ds[naming.result_variable(k, "slip_vx")] = var(("event_slip", te), self.slip_vx[k], "d/tau_c", "|v_x| at the online detection of the slip", **common)
+            ds[naming.result_variable(k, "slip_Te_m")] = var(("event_slip",), self.slip_Te_m[k], "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
             ev = self.events[k]
             ed = (ev_dim,)
-            ds[f"{k}_event_start"] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
-            ds[f"{k}_event_end"] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
+            ds[naming.event_variable(k, "start")] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
+            ds[naming.event_variable(k, "end")] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
             if "t_start" in ev:
-                ds[f"{k}_event_t_start"] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
-                ds[f"{k}_event_t_end"] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
-            ds[f"{k}_event_complete"] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
-            ds[f"{k}_event_nme_peak"] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
-            ds[f"{k}_event_Te_m"] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
+                ds[naming.event_variable(k, "t_start")] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
+                ds[naming.event_variable(k, "t_end")] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
+            ds[naming.event_variable(k, "complete")] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
+            ds[naming.event_variable(k, "nme_peak")] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
+            ds[naming.event_variable(k, "Te_m")] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
             if "displacement" in ev:
-                ds[f"{k}_event_displacement"] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
-            ds[f"{k}_event_slip"] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
+                ds[naming.event_variable(k, "displacement")] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
+            ds[naming.event_variable(k, "slip")] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
             codes = np.array([CLASSES.index(c) for c in ev["class"]], dtype=np.int8)
-            ds[f"{k}_event_class"] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
+            ds[naming.event_variable(k, "class")] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
                                          flag_meanings=flag_meanings, method="sec. III.A: slip, micro-slip, local change, other")
             sd = (scan_dim,)
-            ds[f"{k}_scan_Te_index"] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
-            ds[f"{k}_scan_start"] = var(sd, sc.start, "1", "first sample of the event")
-            ds[f"{k}_scan_end"] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
-            ds[f"{k}_scan_complete"] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
+            ds[naming.scan_variable(k, "Te_index")] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
+            ds[naming.scan_variable(k, "start")] = var(sd, sc.start, "1", "first sample of the event")
+            ds[naming.scan_variable(k, "end")] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
+            ds[naming.scan_variable(k, "complete")] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
         ds.attrs["events_v_l"] = p["v_l"]
         ds.attrs["events_v_s"] = p["v_s"]
         ds.attrs["events_window"] = p["window"]
@@ -309,30 +309,30 @@ class EventAnalysis:
         scans, Te_c, rates, events, ta, vx, tem = {}, {}, {}, {}, {}, {}, {}
         for k in str(a["events_keys"]).split():
             th = ds[naming.te_dim(k)].values
-            counts = np.bincount(ds[f"{k}_scan_Te_index"].values, minlength=th.size)
+            counts = np.bincount(ds[naming.scan_variable(k, "Te_index")].values, minlength=th.size)
             ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-            abs_e = np.abs(ds[f"nme_{k}"].values.astype(float)) if f"nme_{k}" in ds else np.full(ds.sizes.get("time", 0), np.nan)
-            scans[k] = ThresholdScan(th, ptr, ds[f"{k}_scan_start"].values.astype(np.int64), ds[f"{k}_scan_end"].values.astype(np.int64),
-                                     ds[f"{k}_scan_complete"].values.astype(bool), abs_e, time, params["m"], params["burn_in"])
-            Te_c[k] = float(ds[f"{k}_Te_c"].values)
+            abs_e = np.abs(ds[naming.nme_of_key(k)].values.astype(float)) if naming.nme_of_key(k) in ds else np.full(ds.sizes.get("time", 0), np.nan)
+            scans[k] = ThresholdScan(th, ptr, ds[naming.scan_variable(k, "start")].values.astype(np.int64), ds[naming.scan_variable(k, "end")].values.astype(np.int64),
+                                     ds[naming.scan_variable(k, "complete")].values.astype(bool), abs_e, time, params["m"], params["burn_in"])
+            Te_c[k] = float(ds[naming.result_variable(k, "Te_c")].values)
             params["Te_c_source"][k] = "file"
             cols = ["count", "count_adj", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a", "vx_median", "vx_std", "vx_q25", "vx_q75"]
-            rates[k] = pd.DataFrame({c: ds[f"{k}_{c}"].values for c in cols}, index=pd.Index(th, name="T_e"))
+            rates[k] = pd.DataFrame({c: ds[naming.result_variable(k, c)].values for c in cols}, index=pd.Index(th, name="T_e"))
             extra = {
-                "complete": ds[f"{k}_event_complete"].values.astype(bool),
-                "nme_peak": ds[f"{k}_event_nme_peak"].values,
-                "Te_m": ds[f"{k}_event_Te_m"].values,
+                "complete": ds[naming.event_variable(k, "complete")].values.astype(bool),
+                "nme_peak": ds[naming.event_variable(k, "nme_peak")].values,
+                "Te_m": ds[naming.event_variable(k, "Te_m")].values,
             }
-            if f"{k}_event_displacement" in ds:
-                extra["displacement"] = ds[f"{k}_event_displacement"].values
-            extra["slip"] = ds[f"{k}_event_slip"].values.astype(np.int64)
-            extra["class"] = np.array([CLASSES[c] for c in ds[f"{k}_event_class"].values], dtype=object)
-            ev = make_table(ds[f"{k}_event_start"].values, ds[f"{k}_event_end"].values, time, extra=extra)
+            if naming.event_variable(k, "displacement") in ds:
+                extra["displacement"] = ds[naming.event_variable(k, "displacement")].values
+            extra["slip"] = ds[naming.event_variable(k, "slip")].values.astype(np.int64)
+            extra["class"] = np.array([CLASSES[c] for c in ds[naming.event_variable(k, "class")].values], dtype=object)
+            ev = make_table(ds[naming.event_variable(k, "start")].values, ds[naming.event_variable(k, "end")].values, time, extra=extra)
             ev.attrs["T_e"] = Te_c[k]
             events[k] = ev
-            ta[k] = ds[f"{k}_slip_ta"].values
-            vx[k] = ds[f"{k}_slip_vx"].values
-            tem[k] = ds[f"{k}_slip_Te_m"].values
+            ta[k] = ds[naming.result_variable(k, "slip_ta")].values
+            vx[k] = ds[naming.result_variable(k, "slip_vx")].values
+            tem[k] = ds[naming.result_variable(k, "slip_Te_m")].values
         return cls(sl, scans, Te_c, rates, events, ta, vx, tem, params, ds)
 
 
@@ -369,16 +369,16 @@ def _check_tables(ds: xr.Dataset) -> None:
 
     interval("slip_start", "slip_end")
     for k in str(ds.attrs["events_keys"]).split():
-        interval(f"{k}_event_start", f"{k}_event_end")
-        interval(f"{k}_scan_start", f"{k}_scan_end", f"{k}_scan_Te_index")
-        idx = np.asarray(ds[f"{k}_scan_Te_index"].values)
+        interval(naming.event_variable(k, "start"), naming.event_variable(k, "end"))
+        interval(naming.scan_variable(k, "start"), naming.scan_variable(k, "end"), naming.scan_variable(k, "Te_index"))
+        idx = np.asarray(ds[naming.scan_variable(k, "Te_index")].values)
         nth = ds.sizes[naming.te_dim(k)]
         if idx.dtype.kind not in "iu" or (idx.size and (idx.min() < 0 or idx.max() >= nth)):
-            raise ValueError(f"variable '{k}_scan_Te_index': threshold indices must lie in "
+            raise ValueError(f"variable '{naming.scan_variable(k, 'Te_index')}': threshold indices must lie in "
                              f"0..{nth - 1}")
-        cls_ = np.asarray(ds[f"{k}_event_class"].values)
+        cls_ = np.asarray(ds[naming.event_variable(k, "class")].values)
         if cls_.size and (cls_.dtype.kind not in "iu" or not np.isin(cls_, np.arange(len(CLASSES))).all()):
-            raise ValueError(f"variable '{k}_event_class': codes must be among 0..{len(CLASSES) - 1}")
+            raise ValueError(f"variable '{naming.event_variable(k, 'class')}': codes must be among 0..{len(CLASSES) - 1}")
 
 
 def strip_events(ds: xr.Dataset) -> xr.Dataset:
@@ -387,9 +387,9 @@ def strip_events(ds: xr.Dataset) -> xr.Dataset:
     if "events_keys" not in ds.attrs:
         return ds.copy()
     keys = str(ds.attrs["events_keys"]).split()
-    dims = {"event_slip"} | {f"{p}{k}" for k in keys for p in ("Te_", "event_", "event_scan_")}
+    dims = {"event_slip"} | {d for k in keys for d in (naming.te_dim(k), naming.event_dim(k), naming.scan_dim(k))}
     drop = [v for v in ds.variables if set(ds[v].dims) & dims]
-    drop += [f"{k}_Te_c" for k in keys if f"{k}_Te_c" in ds]
+    drop += [naming.result_variable(k, "Te_c") for k in keys if naming.result_variable(k, "Te_c") in ds]
     out = ds.drop_vars(sorted(set(drop)))
     out.attrs = {a: v for a, v in ds.attrs.items() if not a.startswith("events_")}
     return out

@@ -32,7 +32,8 @@ from .results import UC_ATTRS, ModelResults, stick_mask
 from .spec import ModelSpec, ResolvedSpec
 from .uc import run_uc_fitted
 
-__all__ = ["ModelPath", "register_path", "get_path", "model_paths", "filter", "DLM", "UC"]
+__all__ = ["ModelPath", "register_path", "get_path", "model_paths", "paper_path", "measure_name", "filter",
+           "DLM", "UC"]
 
 
 def _plain_history(name: str, attrs: Mapping[str, Any], path: str) -> str:
@@ -64,7 +65,12 @@ class ModelPath:
         The path resolves omega itself on its own input (the UC path on log y), except a
         ``"stick-line"`` omega, which the stage resolves once for all paths.
     paper_thresholds
-        The paper's T_e^c (``Te_c = "paper"``) belong to this path (the discount filter).
+        The paper's T_e^c (``Te_c = "paper"``) and figures belong to this path (the discount
+        filter; one path has it).
+    long_label, about, scale_note
+        For the report: a longer name (``"UnobservedComponents"``), what it is in a phrase,
+        and a sentence on its NME's scale (``"statsmodels' standardized errors have unit
+        variance"``).
     history
         ``history(measure, attrs, path) -> str``: its line of the file's history.
     """
@@ -79,6 +85,9 @@ class ModelPath:
     own_omega: bool = False
     paper_thresholds: bool = False
     history: Callable[[str, Mapping[str, Any], str], str] = _plain_history
+    long_label: str = ""
+    about: str = ""
+    scale_note: str = ""
 
     def results(self, measure: str, dataset: xr.Dataset,
                 continuation: Callable[[ModelResults, Any], ModelResults] | None = None) -> ModelResults:
@@ -101,6 +110,9 @@ def register_path(path: ModelPath, *, replace: bool = False) -> ModelPath:
         raise ValueError(f"register_path: a model path {path.name!r} exists (replace=True to replace it)")
     if not path.outputs or "nme" not in path.outputs:
         raise ValueError(f"register_path: path {path.name!r} must output 'nme' (got {path.outputs})")
+    if path.paper_thresholds and any(p.paper_thresholds for p in _REGISTRY.values() if p.name != path.name):
+        raise ValueError(f"register_path: {path.name!r}: the paper's thresholds belong to one path "
+                         f"({paper_path()!r})")
     naming.add_path(path.name)
     _REGISTRY[path.name] = path
     return path
@@ -117,6 +129,11 @@ def get_path(name: str) -> ModelPath:
 def model_paths() -> tuple[str, ...]:
     """The registered paths' names, in the order every stage runs and reports them."""
     return tuple(_REGISTRY)
+
+
+def paper_path() -> str:
+    """The path of the paper's thresholds and figures (``"dlm"``)."""
+    return next(p.name for p in _REGISTRY.values() if p.paper_thresholds)
 
 
 def measure_name(y: Any, name: str | None) -> str:
@@ -189,11 +206,17 @@ def _uc_history(name: str, sa: Mapping[str, Any], path: str) -> str:
 
 
 DLM = register_path(ModelPath(
-    "dlm", "discount filter / EKF", ("nme", "f", "q", "s", "reinit", "reinit_cause"), _fit_dlm,
-    paper_thresholds=True, history=_dlm_history))
+    "dlm", "discount filter", ("nme", "f", "q", "s", "reinit", "reinit_cause"), _fit_dlm,
+    paper_thresholds=True, history=_dlm_history, long_label="DLM / EKF",
+    about="the paper's discount-factor dynamic linear model (EKF for the exponential trend)",
+    scale_note="the IG(2, 1e-3) prior sets its NME's scale in the data's units"))
 UC = register_path(ModelPath(
-    "uc", "statsmodels UnobservedComponents", ("nme", "f", "q"), _fit_uc, needs=frozenset({"stick"}),
-    options=("max_fit_samples", "fit", "params"), fit_attrs=UC_ATTRS, own_omega=True, history=_uc_history))
+    "uc", "statsmodels", ("nme", "f", "q"), _fit_uc, needs=frozenset({"stick"}),
+    options=("max_fit_samples", "fit", "params"), fit_attrs=UC_ATTRS, own_omega=True, history=_uc_history,
+    long_label="UnobservedComponents",
+    about="statsmodels' UnobservedComponents (variances fitted on stick windows, then filtered over "
+          "the whole run)",
+    scale_note="statsmodels' standardized errors have unit variance"))
 
 
 def filter(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x",  # noqa: A001

@@ -17,6 +17,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from grandata import naming
+from grandata.models.paths import get_path, model_paths, paper_path
 from grandata.naming import PAPER_MEASURES, nme_keys
 from grandata.report import paper
 from grandata.report.html import Section, write_report
@@ -25,6 +27,9 @@ from grandata.report.options import ReportOptions
 __all__ = ["build_report", "headline_table", "diagnostics_table", "differences"]
 
 MEASURES = PAPER_MEASURES
+#: the path of the paper's figures and thresholds (the discount filter)
+PAPER_PATH = paper_path()
+_REINIT_W2B0 = naming.output_variable("reinit", "w2b0", PAPER_PATH)
 LABEL = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "W2B0"}
 
 
@@ -91,7 +96,7 @@ def headline_table(an: Any, ds: xr.Dataset, skill: xr.Dataset | None = None) -> 
         _matched_rows(add, skill, cols, keys)
     # cross detection, per path (tables indexed by measure name)
     cross = {}
-    for path in ("dlm", "uc"):
+    for path in model_paths():
         try:
             cross[path] = an.cross_detection(path)
         except KeyError:
@@ -113,15 +118,15 @@ def headline_table(an: Any, ds: xr.Dataset, skill: xr.Dataset | None = None) -> 
     # model facts
     vals = {}
     for m in MEASURES:
-        om = ds[f"nme_{m}"].attrs.get("omega") if f"nme_{m}" in ds else None
-        if om is not None and _key_of(an, m, "dlm") in cols:
-            vals[cols[_key_of(an, m, "dlm")]] = _num(om, "{:.4f}")
+        om = ds[naming.nme_variable(m)].attrs.get("omega") if naming.nme_variable(m) in ds else None
+        if om is not None and _key_of(an, m, PAPER_PATH) in cols:
+            vals[cols[_key_of(an, m, PAPER_PATH)]] = _num(om, "{:.4f}")
     add("dominant frequency omega (rad / output)",
         ", ".join(f"{LABEL[m]} {v}" for m, v in paper.OMEGA.items()), vals)
-    if "reinit_w2b0" in ds:
-        k = an.key("w2b0", "dlm")
+    if _REINIT_W2B0 in ds:
+        k = an.key("w2b0", PAPER_PATH)
         add("EKF re-initializations (W2B0)", str(paper.EKF_REINITS),
-            {cols[k]: str(int(np.asarray(ds["reinit_w2b0"]).astype(bool).sum()))})
+            {cols[k]: str(int(np.asarray(ds[_REINIT_W2B0]).astype(bool).sum()))})
     df = pd.DataFrame(rows).set_index("quantity")
     return df.fillna("—")
 
@@ -184,20 +189,21 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
     for k in summ.index:
         m, path = summ.loc[k, "measure"], summ.loc[k, "path"]
         tec = float(summ.loc[k, "Te_c"])
-        if path == "dlm" and m in paper.TE_C:
+        mp = get_path(path)
+        if mp.paper_thresholds and m in paper.TE_C:
             pt = paper.TE_C[m]
             if not (0.5 * pt <= tec <= 2 * pt):
                 notes.append(f"{LABEL[m]} (DLM): T_e^c = {tec:.3g}, the paper's is {pt}; "
                              f"the NME scale of the discount filter depends on the data's "
                              f"units through the IG(2, 1e-3) prior, and this layer is not "
                              f"the paper's.")
-        if path == "uc":
-            notes.append(f"{LABEL[m]} (UC): T_e^c = {tec:.3g}; statsmodels' standardized "
-                         f"errors have unit variance, so their T_e^c is not comparable with "
-                         f"the paper's DLM thresholds (never carry one to the other).")
+        if not mp.paper_thresholds:
+            notes.append(f"{LABEL.get(m, m)} ({path.upper()}): T_e^c = {tec:.3g}; "
+                         f"{mp.scale_note or 'its NME has its own scale'}, so their T_e^c is not "
+                         f"comparable with the paper's DLM thresholds (never carry one to the other).")
     for (a, b), pv in paper.CROSS_DETECTION.items():
         try:
-            cd = an.cross_detection("dlm")
+            cd = an.cross_detection(PAPER_PATH)
         except KeyError:
             break
         if a in cd.index and b in cd.columns and np.isfinite(cd.loc[a, b]):
@@ -206,22 +212,22 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
                 notes.append(f"{_pct(ours)} of the {LABEL[a]} events are also detected by "
                              f"{LABEL[b]} (DLM), against {_pct(pv)} in the paper.")
     for m, pw in paper.OMEGA.items():
-        var = f"nme_{m}"
+        var = naming.nme_variable(m)
         om = _float(ds[var].attrs.get("omega")) if var in ds else None
         if om is not None and om > 0 and not (0.5 * pw <= om <= 2 * pw):
             notes.append(f"{LABEL[m]}: dominant frequency {float(om):.4f} rad/output against "
                          f"the paper's {pw} (period {2 * np.pi / float(om):.0f} against "
                          f"{2 * np.pi / pw:.0f} outputs); the harmonics of this run's models "
                          f"follow its own spectrum (see each NME variable's omega_method).")
-    if "reinit_w2b0" in ds:
-        n_re = int(np.asarray(ds["reinit_w2b0"]).astype(bool).sum())
+    if _REINIT_W2B0 in ds:
+        n_re = int(np.asarray(ds[_REINIT_W2B0]).astype(bool).sum())
         if n_re > 5 * paper.EKF_REINITS:
             notes.append(f"The EKF of W2B0 re-initialized {n_re} times (the paper: "
                          f"{paper.EKF_REINITS} in its whole data set): the exponential level "
                          f"collapses often on this run's W2B0; the log-linear model "
                          f"(preset 'w2b0_loglinear') cannot diverge.")
     med = {summ.loc[k, "measure"]: float(summ.loc[k, "ta_median"]) for k in summ.index
-           if summ.loc[k, "path"] == "dlm"}
+           if summ.loc[k, "path"] == PAPER_PATH}
     if all(m in med and np.isfinite(med[m]) for m in MEASURES):
         if not (med["w2b0"] >= med["f_plr"] >= med["v_x"]):
             notes.append("The paper finds the advance notice ordered W2B0 > f_plr > v_x; this "
@@ -237,7 +243,7 @@ def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int
     from grandata.models import diagnostics
 
     rows = []
-    for var in sorted(f"nme_{k}" for k in nme_keys(ds.data_vars)):
+    for var in sorted(naming.nme_of_key(k) for k in nme_keys(ds.data_vars)):
         d = diagnostics(ds[var].values, stick, burn_in=burn_in)
         d = {k: v for k, v in d.items() if np.isscalar(v)}
         rows.append({"NME": var, **d})
@@ -311,29 +317,15 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         tables={"Paper vs this run": head}, notes=differences(an, ds)))
 
     frame = options.frame
-    figs, skipped = figures.all_figures(an, run=raw, path="dlm", frame=frame)
+    figs, skipped = figures.all_figures(an, run=raw, path=PAPER_PATH, frame=frame)
     caps = {stem: _caption(stem) for stem in figs}
     sections.append(Section(
         "The paper's figures (discount-filter path)",
         text=["Figures 1–13 of the paper, drawn from this run. Time in outputs (delta t)."],
         figures=figs, captions=caps,
         notes=[f"{stem} not drawn: {why}" for stem, why in skipped.items()]))
-    if any(k.startswith("uc_") for k in an.keys):
-        uc = {}
-        uc_skip = {}
-        for stem, make in (("uc_fig07_detection_counts", figures.fig7_detection_counts),
-                           ("uc_fig09_rates", figures.fig9_rates),
-                           ("uc_fig12_advance_notice", figures.fig12_advance_notice)):
-            try:
-                uc[stem] = make(an, "uc")
-            except (ValueError, KeyError) as exc:
-                uc_skip[stem] = str(exc)
-        sections.append(Section(
-            "The statsmodels path (UnobservedComponents)",
-            text=["The same analysis with the NME of statsmodels' UnobservedComponents "
-                  "(variances fitted on stick windows, then filtered over the whole run)."],
-            figures=uc, captions={s: _caption(s[3:]) + " (UC path)" for s in uc},
-            notes=[f"{s} not drawn: {w}" for s, w in uc_skip.items()]))
+    sections += [_path_section(an, p) for p in model_paths()
+                 if p != PAPER_PATH and any(naming.split_key(k)[1] == p for k in an.keys)]
 
     sections.append(_skill_section(sk, sk_error))
 
@@ -348,7 +340,7 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
              "the whole run (it has no v_x, so no offline slips and no stick windows")
     diag = diagnostics_table(ds, stick, burn_in)
     dfigs = {}
-    for var in sorted(f"nme_{k}" for k in nme_keys(ds.data_vars)):
+    for var in sorted(naming.nme_of_key(k) for k in nme_keys(ds.data_vars)):
         dfigs[f"diag_{var}"] = plot_diagnostics(ds[var].values, stick, burn_in=burn_in,
                                                 title=var)
     sections.append(Section(
@@ -370,6 +362,26 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
                         inputs=[f for f in (run_path, analysed_path, scene_path) if f])
 
 
+def _path_section(an: Any, path: str) -> Section:
+    """Figures 7, 9 and 12 of the analysis on another path than the paper's."""
+    from grandata.report import figures
+
+    mp = get_path(path)
+    figs, skip = {}, {}
+    for stem, make in ((f"{path}_fig07_detection_counts", figures.fig7_detection_counts),
+                       (f"{path}_fig09_rates", figures.fig9_rates),
+                       (f"{path}_fig12_advance_notice", figures.fig12_advance_notice)):
+        try:
+            figs[stem] = make(an, path)
+        except (ValueError, KeyError) as exc:
+            skip[stem] = str(exc)
+    title = f"The {mp.label} path" + (f" ({mp.long_label})" if mp.long_label else "")
+    return Section(
+        title, text=[f"The same analysis with the NME of {mp.about or 'the ' + mp.label + ' path'}."],
+        figures=figs, captions={s: _caption(s[len(path) + 1:]) + f" ({path.upper()} path)" for s in figs},
+        notes=[f"{s} not drawn: {w}" for s, w in skip.items()])
+
+
 def _skill_section(sk: xr.Dataset | None, error: str = "") -> Section:
     """Forecast skill (issue 23): Molchan diagram, area skill against H, operating curves
     and the matched-point table, from :func:`grandata.skill.skill_dataset`."""
@@ -380,9 +392,10 @@ def _skill_section(sk: xr.Dataset | None, error: str = "") -> Section:
     if sk is None:
         return Section(title, notes=[f"not computed: {error}"])
     figs = {"skill_molchan_H50": fs.molchan_figure(sk, 50), "skill_area_vs_horizon": fs.area_vs_horizon_figure(sk),
-            "skill_operating_curves_dlm": fs.operating_curves_figure(sk, "dlm")}
-    if "uc" in sk["path"].values:
-        figs["skill_operating_curves_uc"] = fs.operating_curves_figure(sk, "uc")
+            f"skill_operating_curves_{PAPER_PATH}": fs.operating_curves_figure(sk, PAPER_PATH)}
+    others = [p for p in model_paths() if p != PAPER_PATH and p in sk["path"].values]
+    for p in others:
+        figs[f"skill_operating_curves_{p}"] = fs.operating_curves_figure(sk, p)
     text = [
         "Score of a measure = |NME| of that measure and path. An alarm raised at t' (score >= T) covers the next H "
         "outputs; tau = fraction of stick outputs in alarm, nu = fraction of slips missed, over every threshold; area "
@@ -401,8 +414,9 @@ def _skill_section(sk: xr.Dataset | None, error: str = "") -> Section:
     return Section(title, text=text, figures=figs, tables=tables,
                    captions={"skill_molchan_H50": "Molchan diagram at H = 50 (legend: area skill).",
                              "skill_area_vs_horizon": "Area skill against the horizon, per score, with CIs.",
-                             "skill_operating_curves_dlm": "Operating curves, discount path.",
-                             "skill_operating_curves_uc": "Operating curves, statsmodels path."})
+                             f"skill_operating_curves_{PAPER_PATH}": "Operating curves, discount path.",
+                             **{f"skill_operating_curves_{p}": f"Operating curves, {get_path(p).label} path."
+                                for p in others}})
 
 
 _CAPTIONS = {

@@ -9,6 +9,7 @@ import xarray as xr
 from matplotlib.ticker import LogLocator, MaxNLocator
 
 from grandata.events import EventAnalysis
+from grandata import naming
 from grandata.naming import PAPER_MEASURES
 from grandata.naming import key as naming_key
 
@@ -97,7 +98,7 @@ def panel_with_nme(ax, an, measure, key, lo, hi, marks, thresholds=None, dets=No
     ax.set_ylabel(LABEL.get(measure, measure))
     if key is None:
         return
-    e = np.abs(source_dataset(an)[f"nme_{key}"].values[lo:hi])
+    e = np.abs(source_dataset(an)[naming.nme_of_key(key)].values[lo:hi])
     ins = ax.inset_axes([0.62, 0.52, 0.35, 0.43])
     ins.plot(t, e, "k-", lw=0.6)
     ins.set_yscale("log")

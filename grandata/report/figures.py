@@ -24,7 +24,10 @@ from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
+from grandata import naming
 from grandata.events import EventAnalysis, first_overlap, online_events
+from grandata.models.paths import get_path
+from grandata.naming import DEFAULT_PATH
 from grandata.report.figure_common import (
     COLOR,
     FIG6_STYLES,
@@ -277,8 +280,8 @@ def _fig6_thresholds(an: EventAnalysis, key: str, path: str, thresholds: Any) ->
     if isinstance(thresholds, str):
         if thresholds != "paper":
             raise ValueError(f"thresholds: expected None, 'paper' or numbers, got {thresholds!r}")
-        if path != "dlm":
-            raise ValueError("thresholds='paper': the paper's values belong to its discount filter, not to path 'uc'")
+        if not get_path(path).paper_thresholds:
+            raise ValueError(f"thresholds='paper': the paper's values belong to its discount filter, not to path {path!r}")
         return PAPER_FIG6_TE
     out = tuple(float(t) for t in thresholds)
     if not 1 <= len(out) <= len(FIG6_STYLES):
@@ -288,7 +291,7 @@ def _fig6_thresholds(an: EventAnalysis, key: str, path: str, thresholds: Any) ->
 
 def _detections(an: EventAnalysis, key: str, target: pd.DataFrame, thresholds: Sequence[float]) -> list[int | None]:
     """Start of the earliest event at each threshold that matches ``target`` (one row)."""
-    nme = source_dataset(an)[f"nme_{key}"].values
+    nme = source_dataset(an)[naming.nme_of_key(key)].values
     out: list[int | None] = []
     for T in thresholds:
         evs = online_events(nme, T, m=an.params["m"], burn_in=an.params["burn_in"])
@@ -302,7 +305,7 @@ def fig6_detection_examples(
     slip: int | None = None,
     micro: int | None = None,
     thresholds: Sequence[float] | str | None = None,
-    path: str = "dlm",
+    path: str = DEFAULT_PATH,
 ) -> Figure:
     """Fig. 6: detection of (a-c) a slip and (d-f) a micro-slip by each measure's model,
     with insets of the NME and vertical lines at the detection times at three thresholds
@@ -368,7 +371,7 @@ def fig6_detection_examples(
 
 
 def all_figures(
-    source: Any, run: xr.Dataset | None = None, path: str = "dlm", frame: int = 0
+    source: Any, run: xr.Dataset | None = None, path: str = DEFAULT_PATH, frame: int = 0
 ) -> tuple[dict[str, Figure], dict[str, str]]:
     """Every figure that the data allows: ``({stem: Figure}, {stem: reason skipped})``.
 

@@ -12,6 +12,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from grandata.events import EventAnalysis, match_events
+from grandata.naming import DEFAULT_PATH
 from grandata.report.figure_common import (
     CLASS_COLOR,
     COLOR,
@@ -31,7 +32,7 @@ __all__ = ["fig7_detection_counts", "fig8_local_change", "fig9_rates", "fig10_Te
 # ------------------------------------------------------------------------------ fig. 7
 
 
-def fig7_detection_counts(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
+def fig7_detection_counts(source: Any, path: str = DEFAULT_PATH, xscale: str = "auto") -> Figure:
     """Fig. 7: (a) number of events against :math:`T_e` per measure, :math:`T_e^c` marked;
     (b) aftershock-adjusted counts for :math:`T_e \\ge T_e^c`. The dashed line is the
     number of offline slips."""
@@ -63,7 +64,7 @@ def fig7_detection_counts(source: Any, path: str = "dlm", xscale: str = "auto") 
 # ------------------------------------------------------------------------------ fig. 8
 
 
-def fig8_local_change(source: Any, event: int | None = None, path: str = "dlm") -> Figure:
+def fig8_local_change(source: Any, event: int | None = None, path: str = DEFAULT_PATH) -> Figure:
     """Fig. 8: a local change (W2B0 event at its :math:`T_e^c` matching no :math:`f_{plr}`
     event), seen in (a) :math:`v_x`, (b) :math:`f_{plr}`, (c) W2B0 with NME insets, and
     (d) the broken-contact force :math:`f_{bc}`. The red dot marks the W2B0 detection.
@@ -112,7 +113,7 @@ def _need_slips(an: EventAnalysis, what: str) -> None:
         raise ValueError(f"source: no offline slip in this run, so {what} is undefined")
 
 
-def fig9_rates(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
+def fig9_rates(source: Any, path: str = DEFAULT_PATH, xscale: str = "auto") -> Figure:
     """Fig. 9: (a) true positive rate :math:`r_{tp}(T_e)`; (b) false positive rate
     :math:`r_{fp}` (dashed) and aftershock-adjusted :math:`r_{fp}` (solid), for
     :math:`T_e \\ge T_e^c`."""
@@ -141,7 +142,7 @@ def fig9_rates(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
 # ------------------------------------------------------------------------ figs. 10-11
 
 
-def fig10_Te_m_scatter(source: Any, path: str = "dlm") -> Figure:
+def fig10_Te_m_scatter(source: Any, path: str = DEFAULT_PATH) -> Figure:
     r"""Fig. 10: :math:`T_e^m` of events detected at :math:`T_e^c` by two measures (matched
     pairs): (a) :math:`v_x`–:math:`f_{plr}`, (b) W2B0–:math:`v_x`, (c)
     W2B0–:math:`f_{plr}`; blue: slip (either event matches an offline slip), green:
@@ -175,7 +176,7 @@ def fig10_Te_m_scatter(source: Any, path: str = "dlm") -> Figure:
     return fig
 
 
-def fig11_displacement(source: Any, path: str = "dlm") -> Figure:
+def fig11_displacement(source: Any, path: str = DEFAULT_PATH) -> Figure:
     """Fig. 11: wall displacement during each event detected at :math:`T_e^c` against its
     :math:`T_e^m`, for (a) :math:`v_x`, (b) :math:`f_{plr}`, (c) W2B0; blue slip, green
     micro-slip, red local change, grey other."""
@@ -204,7 +205,7 @@ def fig11_displacement(source: Any, path: str = "dlm") -> Figure:
 # ------------------------------------------------------------------------ figs. 12-13
 
 
-def fig12_advance_notice(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
+def fig12_advance_notice(source: Any, path: str = DEFAULT_PATH, xscale: str = "auto") -> Figure:
     r"""Fig. 12: (a) median advance notice :math:`\langle t_a\rangle` over the slips detected
     at :math:`T_e`; (b) share :math:`r_a` of slips detected in advance; :math:`T_e \ge
     T_e^c`."""
@@ -230,7 +231,7 @@ def fig12_advance_notice(source: Any, path: str = "dlm", xscale: str = "auto") -
     return fig
 
 
-def fig13_velocity_at_detection(source: Any, path: str = "dlm", xscale: str = "auto") -> Figure:
+def fig13_velocity_at_detection(source: Any, path: str = DEFAULT_PATH, xscale: str = "auto") -> Figure:
     r"""Fig. 13: median :math:`|v_x|` at the detection of slips against :math:`T_e \ge
     T_e^c` (lines) with one standard deviation (shaded); dashed: :math:`v_l` (black) and
     :math:`v_s` (red) of the offline method."""

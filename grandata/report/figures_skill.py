@@ -7,13 +7,21 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
+from grandata.models.paths import model_paths
+from grandata.naming import DEFAULT_PATH
 from grandata.report.figure_common import COLOR, LABEL
 
 __all__ = ["molchan_figure", "area_vs_horizon_figure", "operating_curves_figure"]
 
 _NULL_STYLE = {"renewal": ("black", "-"), "renewal_loo": ("dimgray", "--"), "abs_v_x": ("tab:cyan", ":"),
                "random": ("silver", "-.")}
-_PATH_STYLE = {"dlm": "-", "uc": "--"}
+_LINES = ("-", "--", ":", "-.")
+
+
+def _path_style(path: object) -> str:
+    """Line style of a path: solid for the first registered (dlm), dashed for the second (uc), ..."""
+    names = model_paths()
+    return _LINES[names.index(str(path)) % len(_LINES)] if str(path) in names else "-"
 
 
 def _label(m: str) -> str:
@@ -34,7 +42,7 @@ def molchan_figure(sk: xr.Dataset, horizon: int = 50) -> Figure:
             nu = s["molchan_nu"].sel(measure=m, path=p).values
             if np.isfinite(nu).any():
                 a = float(s["area_skill"].sel(measure=m, path=p))
-                ax.plot(tau, nu, color=COLOR.get(m, None), ls=_PATH_STYLE.get(str(p), "-"),
+                ax.plot(tau, nu, color=COLOR.get(m, None), ls=_path_style(p),
                         label=f"{_label(m)} ({p}) {a:.2f}")
     for n in s["score"].values:
         nu = s["null_molchan_nu"].sel(score=n).values
@@ -65,7 +73,7 @@ def area_vs_horizon_figure(sk: xr.Dataset) -> Figure:
                 continue
             x = hs * (1 + 0.03 * (k - 0.5))
             ax.errorbar(x, a, yerr=[a - q["area_skill_low"].values, q["area_skill_high"].values - a],
-                        color=COLOR.get(m, None), ls=_PATH_STYLE.get(str(p), "-"), marker="o", ms=3, capsize=2,
+                        color=COLOR.get(m, None), ls=_path_style(p), marker="o", ms=3, capsize=2,
                         lw=1, label=f"{_label(m)} ({p})")
     for n in sk["score"].values:
         q = sk.sel(score=n)
@@ -85,7 +93,7 @@ def area_vs_horizon_figure(sk: xr.Dataset) -> Figure:
     return fig
 
 
-def operating_curves_figure(sk: xr.Dataset, path: str = "dlm", attribution: str = "leader",
+def operating_curves_figure(sk: xr.Dataset, path: str = DEFAULT_PATH, attribution: str = "leader",
                             end_rule: str = "paper") -> Figure:
     """r_tp, r_fp, the median advance notice (IQR band) and the follower share over the
     T_e scan, against the alarm fraction of each threshold (so measures are compared at
