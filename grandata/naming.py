@@ -33,7 +33,7 @@ from collections.abc import Iterable
 
 __all__ = ["PATHS", "DEFAULT_PATH", "PAPER_MEASURES", "Path", "key", "split_key", "nme_variable",
            "output_variable", "nme_keys", "nme_of_key", "te_dim", "event_dim", "scan_dim",
-           "result_variable", "event_variable", "scan_variable", "paths", "add_path"]
+           "result_variable", "event_variable", "scan_variable", "paths", "add_path", "drop_path"]
 
 #: a model path's name (``"dlm"``, ``"uc"``, or one added by
 #: :func:`grandata.models.paths.register_path`)
@@ -63,6 +63,14 @@ def add_path(name: str) -> None:
                          "'_' (it prefixes the keys, as 'uc' in 'uc_v_x')")
     if name not in _known:
         _known.append(name)
+
+
+def drop_path(name: str) -> None:
+    """Forget a path added by :func:`add_path` (:func:`grandata.models.paths.unregister_path`)."""
+    if name in PATHS:
+        raise ValueError(f"model path {name!r} is one of the package's")
+    if name in _known:
+        _known.remove(name)
 
 
 def _check_path(path: str) -> None:

@@ -65,7 +65,7 @@ from .selection import select_model
 from .spec import PAPER_PRIOR, PRESETS, ModelSpec, ResolvedSpec, preset, scale_free_variance, stick_variance
 from .streaming import StreamingFilter
 from .numerics import NumericalOptions
-from .paths import ModelPath, filter, get_path, model_paths, register_path
+from .paths import ModelPath, filter, get_path, model_paths, register_path, unregister_path
 from .results import ModelResults
 from .uc import fit_uc, run_uc
 
@@ -74,6 +74,7 @@ __all__ = [
     "ModelResults",
     "ModelPath",
     "register_path",
+    "unregister_path",
     "get_path",
     "model_paths",
     "NumericalOptions",

@@ -32,7 +32,7 @@ from .results import UC_ATTRS, ModelResults, stick_mask
 from .spec import ModelSpec, ResolvedSpec
 from .uc import run_uc_fitted
 
-__all__ = ["ModelPath", "register_path", "get_path", "model_paths", "paper_path", "measure_name", "filter",
+__all__ = ["ModelPath", "register_path", "unregister_path", "get_path", "model_paths", "paper_path", "measure_name", "filter",
            "DLM", "UC"]
 
 
@@ -116,6 +116,15 @@ def register_path(path: ModelPath, *, replace: bool = False) -> ModelPath:
     naming.add_path(path.name)
     _REGISTRY[path.name] = path
     return path
+
+
+def unregister_path(name: str) -> None:
+    """Remove a path registered by :func:`register_path` (the package's two stay)."""
+    if name in (DLM.name, UC.name):
+        raise ValueError(f"unregister_path: {name!r} is one of the package's paths")
+    get_path(name)
+    del _REGISTRY[name]
+    naming.drop_path(name)
 
 
 def get_path(name: str) -> ModelPath:
