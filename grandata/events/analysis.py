@@ -147,7 +147,20 @@ def analyze(
         if "v_x" not in ds:
             raise ValueError('m = "period" / window = "periods" need v_x (its stick oscillation)')
         p = p.resolve(ds["v_x"].values)
-    T_e, Te_c, m, burn_in = p.T_e, p.Te_c, p.m, p.burn_in
+    keys = _analysed_keys(ds, p, keys)
+    _check_stored_windows(ds, p)
+    slips, wall_x, abs_vx = _offline_slips(ds, p, keys)
+    scans = _scans(ds, keys, p, abs_vx.size)
+    Te_c_map, src = _resolve_Te_c(p.Te_c, keys, scans)
+    base = _baseline_events(ds, keys, scans, Te_c_map, src, p)
+    rates, slip_ta, slip_vx, slip_Te_m = _slip_results(keys, scans, slips, base, abs_vx)
+    events = _classified_events(keys, scans, slips, base, Te_c_map, wall_x, p.burn_in)
+    params = {**p.offline_rule, "m": p.m, "burn_in": p.burn_in, "Te_c_source": src}
+    return EventAnalysis(slips, scans, Te_c_map, rates, events, slip_ta, slip_vx, slip_Te_m, params, ds)
+
+
+def _analysed_keys(ds: xr.Dataset, p: EventParams, keys: Iterable[str] | None) -> list[str]:
+    """The NME keys to analyse (given, the parameters', else every ``nme_*``), each present."""
     all_keys = naming.nme_keys(ds.data_vars)
     if keys is None:
         keys = p.keys if p.keys is not None else all_keys
@@ -157,12 +170,22 @@ def analyze(
             raise ValueError(f"ds: missing variable '{naming.nme_of_key(k)}' (have NME variables: {all_keys})")
     if not keys:
         raise ValueError("ds: no NME variable (nme_*) to analyse")
+    return keys
+
+
+def _check_stored_windows(ds: xr.Dataset, p: EventParams) -> None:
+    """One run, one offline rule: the stick windows the models stage stored must be this rule's."""
     stored = StickWindows.from_dataset(ds)
     if stored is not None and stored.window >= 0 and not stored.same_rule(p.v_l, p.v_s, p.window):
         raise ValueError(
             f"ds: its stick windows (stored by the models stage) were found by the offline rule "
             f"with {stored.rule}, but this analysis asks {p.offline_rule}; one run uses one rule "
             f"for the models, the events and the report: give the models the same [events] table")
+
+
+def _offline_slips(ds: xr.Dataset, p: EventParams, keys: Sequence[str]
+                   ) -> tuple[pd.DataFrame, np.ndarray | None, np.ndarray]:
+    """The offline slips of v_x (sec. II.C.1; none without v_x), the wall position and |v_x|."""
     if "v_x" in ds:
         v_x = ds["v_x"]
     else:
@@ -171,22 +194,25 @@ def analyze(
             "no v_x in the dataset (the run has no top wall): no offline slips. Left out: "
             "matching with slips, r_tp, advance notice, |v_x| at detection (empty or NaN); "
             "computed: the online events of every NME, the T_e scans, T_e^c, T_e^m and the "
-            "local changes", UserWarning, stacklevel=2)
+            "local changes", UserWarning, stacklevel=3)
         v_x = xr.zeros_like(ds[naming.nme_of_key(keys[0])]).rename("v_x")
-    n = v_x.size
     slips = offline_slips(v_x, **p.offline_rule)
     wall_x = None
     if "wall_x" in ds:
         wall_x, _, _ = as_series(ds["wall_x"], "wall_x", allow_nan=False)
         slips["displacement"] = wall_x[slips["end"].to_numpy()] - wall_x[slips["start"].to_numpy()]
     abs_vx = np.abs(as_series(v_x, "v_x", allow_nan=False)[0])
+    return slips, wall_x, abs_vx
 
+
+def _scans(ds: xr.Dataset, keys: Sequence[str], p: EventParams, n: int) -> dict[str, ThresholdScan]:
+    """The threshold scan of every key (a warning when its count peaks at an end of the grid)."""
     scans: dict[str, ThresholdScan] = {}
     for k in keys:
         nme = ds[naming.nme_of_key(k)]
         if nme.size != n:
             raise ValueError(f"{naming.nme_of_key(k)}: length {nme.size} differs from v_x's {n}")
-        scans[k] = sc = scan_thresholds(nme, grid_for(T_e, k), m=m, burn_in=burn_in)
+        scans[k] = sc = scan_thresholds(nme, grid_for(p.T_e, k), m=p.m, burn_in=p.burn_in)
         K = sc.thresholds.size
         if K > 2 and sc.k_c in (0, K - 1):
             warnings.warn(
@@ -194,19 +220,29 @@ def analyze(
                 f"of the grid (T_e = {sc.Te_c:.4g}); T_e^c probably lies outside it. Use T_e='auto' or a "
                 f"grid that covers this NME's scale (the two model paths live on different scales).",
                 RuntimeWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
-    Te_c_map, src = _resolve_Te_c(Te_c, keys, scans)
+    return scans
 
-    # baseline events per key at its Te_c (the scan's own peak, or a given value)
+
+def _baseline_events(ds: xr.Dataset, keys: Sequence[str], scans: Mapping[str, ThresholdScan],
+                     Te_c_map: Mapping[str, float], src: Mapping[str, str],
+                     p: EventParams) -> dict[str, pd.DataFrame]:
+    """Baseline events per key at its Te_c (the scan's own peak, or a given value)."""
     base: dict[str, pd.DataFrame] = {}
     for k in keys:
-        sc = scans[k]
         if src[k] == "scan":
-            base[k] = sc.critical_events()
+            base[k] = scans[k].critical_events()
         else:
-            base[k] = online_events(ds[naming.nme_of_key(k)], Te_c_map[k], m=m, burn_in=burn_in)
+            base[k] = online_events(ds[naming.nme_of_key(k)], Te_c_map[k], m=p.m, burn_in=p.burn_in)
+    return base
 
+
+def _slip_results(keys: Sequence[str], scans: Mapping[str, ThresholdScan], slips: pd.DataFrame,
+                  base: Mapping[str, pd.DataFrame], abs_vx: np.ndarray
+                  ) -> tuple[dict[str, pd.DataFrame], dict[str, np.ndarray], dict[str, np.ndarray],
+                             dict[str, np.ndarray]]:
+    """Rates against T_e (figs. 9, 12, 13) and the per-slip arrays (t_a, |v_x|, T_e^m) of every key."""
     rates: dict[str, pd.DataFrame] = {}
     slip_ta: dict[str, np.ndarray] = {}
     slip_vx: dict[str, np.ndarray] = {}
@@ -223,8 +259,14 @@ def analyze(
             r[f"vx_{name}"] = arr
         rates[k], slip_ta[k], slip_vx[k] = r, ta, vx
         slip_Te_m[k] = max_detection_threshold(slips, sc)
+    return rates, slip_ta, slip_vx, slip_Te_m
 
-    # classes, per path, each from the same path's thresholds
+
+def _classified_events(keys: Sequence[str], scans: Mapping[str, ThresholdScan], slips: pd.DataFrame,
+                       base: Mapping[str, pd.DataFrame], Te_c_map: Mapping[str, float],
+                       wall_x: np.ndarray | None, burn_in: int) -> dict[str, pd.DataFrame]:
+    """The events at T_e^c of every key with their peak, T_e^m, displacement, slip and class
+    (sec. III.A; micro-slips and local changes from the same path's keys)."""
     events: dict[str, pd.DataFrame] = {}
     for k in keys:
         measure, path = naming.split_key(k)
@@ -240,9 +282,7 @@ def analyze(
         ev["class"] = classify_events(ev, slips, micro, local)
         ev.attrs["T_e"] = Te_c_map[k]
         events[k] = ev
-
-    params = {**p.offline_rule, "m": m, "burn_in": burn_in, "Te_c_source": src}
-    return EventAnalysis(slips, scans, Te_c_map, rates, events, slip_ta, slip_vx, slip_Te_m, params, ds)
+    return events
 
 
 def analyze_file(src: Any, dst: Any, params: EventParams | None = None, *,

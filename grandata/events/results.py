@@ -8,6 +8,7 @@ back.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -183,84 +184,20 @@ class EventAnalysis:
             time_units = _units.unit_of(base["time"])
         tu = time_units or "1"
         p = self.params
-        sl = self.slips
-
-        def var(dims, data, units, long_name, **attrs):
-            # units in the paper's scales ("d/tau_c") become CF "1" + grandata_unit
-            return xr.Variable(dims, data, {**_units.attrs_for(units), "long_name": long_name, **attrs})
-
         method_off = (
             f"offline rule of paper sec. II.C.1 on |v_x|: v_l={p['v_l']}, v_s={p['v_s']}, window={p['window']}"
         )
-        d = ("event_slip",)
-        ds["slip_start"] = var(d, sl["start"].to_numpy(np.int64), "1", "first sample of the offline slip", method=method_off)
-        ds["slip_end"] = var(d, sl["end"].to_numpy(np.int64), "1", "last sample of the offline slip (inclusive)", method=method_off)
-        ds["slip_trigger"] = var(d, sl["trigger"].to_numpy(np.int64), "1", "first sample with |v_x| > v_l")
-        if "t_start" in sl:
-            ds["slip_t_start"] = var(d, sl["t_start"].to_numpy(), tu, "time of the slip start")
-            ds["slip_t_end"] = var(d, sl["t_end"].to_numpy(), tu, "time of the slip end")
-        ds["slip_complete"] = var(d, sl["complete"].to_numpy().astype(np.int8), "1", "slip ended before the series did (1) or is open (0)")
-        ds["slip_start_clipped"] = var(
-            d, sl["start_clipped"].to_numpy().astype(np.int8), "1", "no |v_x| < v_s before the trigger since the previous slip (1)"
-        )
-        if "displacement" in sl:
-            ds["slip_displacement"] = var(d, sl["displacement"].to_numpy(float), "d", "top-wall displacement during the slip",
-                                          method="wall_x[end] - wall_x[start]")
-
-        flag_meanings = " ".join(c.replace(" ", "_").replace("-", "_") for c in CLASSES)
+        _add_slips(ds, self.slips, method_off, tu)
         for k in self.keys:
             sc = self.scans[k]
             measure, path = naming.split_key(k)
             te = naming.te_dim(k)
-            ev_dim = naming.event_dim(k)
-            scan_dim = naming.scan_dim(k)
-            common = {"measure": measure, "path": path, "nme_variable": naming.nme_of_key(k), "m": sc.m, "burn_in": sc.burn_in}
+            common = {"measure": measure, "path": path, "nme_variable": naming.nme_of_key(k), "m": sc.m,
+                      "burn_in": sc.burn_in}
             ds = ds.assign_coords({te: xr.Variable((te,), sc.thresholds, {"units": "1", "long_name": f"NME threshold T_e for {naming.nme_of_key(k)}"})})
-            r = self.rates[k]
-            specs = [
-                ("count", "1", "number of events detected at T_e", "online detector of paper sec. III.A"),
-                ("count_adj", "1", "aftershock-adjusted number of events", "events inside one T_e^c event counted once (sec. III.A); NaN for T_e < T_e^c"),
-                ("r_tp", "1", "true positive rate r_tp", "slips matched by an event / all slips (sec. III.B)"),
-                ("r_fp", "1", "false positive rate r_fp", "events matching no slip / all events (sec. III.B)"),
-                ("r_fp_adj", "1", "aftershock-adjusted false positive rate", "groups of events in one T_e^c event; a group matching no slip is false (sec. III.B)"),
-                ("ta_median", "1", "median advance notice <t_a> in output intervals", "median over detected slips of t0_offline - t0_online (sec. III.C)"),
-                ("r_a", "1", "share of slips detected in advance r_a", "slips with t_a > 0 / all slips (sec. III.C)"),
-                ("vx_median", "d/tau_c", "median |v_x| at detection", "median over detected slips of |v_x| at the online start (sec. III.C)"),
-                ("vx_std", "d/tau_c", "standard deviation of |v_x| at detection", "over detected slips"),
-                ("vx_q25", "d/tau_c", "first quartile of |v_x| at detection", "over detected slips"),
-                ("vx_q75", "d/tau_c", "third quartile of |v_x| at detection", "over detected slips"),
-            ]
-            for col, units, ln, meth in specs:
-                data = r[col].to_numpy()
-                ds[naming.result_variable(k, col)] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
-            ds[naming.result_variable(k, "Te_c")] = var((), float(self.Te_c[k]), "1", "critical threshold T_e^c",
-                                  method="grid value with the most events (smallest if tied)" if self.params["Te_c_source"][k] == "scan" else f"given ({self.params['Te_c_source'][k]})",
-                                  **common)
-            ds[naming.result_variable(k, "slip_ta")] = var(("event_slip", te), self.slip_ta[k], "1", "advance notice t_a in output intervals",
-                                     method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
-            ds[naming.result_variable(k, "slip_vx")] = var(("event_slip", te), self.slip_vx[k], "d/tau_c", "|v_x| at the online detection of the slip", **common)
-            ds[naming.result_variable(k, "slip_Te_m")] = var(("event_slip",), self.slip_Te_m[k], "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
-            ev = self.events[k]
-            ed = (ev_dim,)
-            ds[naming.event_variable(k, "start")] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
-            ds[naming.event_variable(k, "end")] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
-            if "t_start" in ev:
-                ds[naming.event_variable(k, "t_start")] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
-                ds[naming.event_variable(k, "t_end")] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
-            ds[naming.event_variable(k, "complete")] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
-            ds[naming.event_variable(k, "nme_peak")] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
-            ds[naming.event_variable(k, "Te_m")] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
-            if "displacement" in ev:
-                ds[naming.event_variable(k, "displacement")] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
-            ds[naming.event_variable(k, "slip")] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
-            codes = np.array([CLASSES.index(c) for c in ev["class"]], dtype=np.int8)
-            ds[naming.event_variable(k, "class")] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
-                                         flag_meanings=flag_meanings, method="sec. III.A: slip, micro-slip, local change, other")
-            sd = (scan_dim,)
-            ds[naming.scan_variable(k, "Te_index")] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
-            ds[naming.scan_variable(k, "start")] = var(sd, sc.start, "1", "first sample of the event")
-            ds[naming.scan_variable(k, "end")] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
-            ds[naming.scan_variable(k, "complete")] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
+            self._add_rates(ds, k, common)
+            _add_events(ds, k, self.events[k], tu, common)
+            _add_scan(ds, k, sc)
         ds.attrs["events_v_l"] = p["v_l"]
         ds.attrs["events_v_s"] = p["v_s"]
         ds.attrs["events_window"] = p["window"]
@@ -268,6 +205,35 @@ class EventAnalysis:
         ds.attrs["events_burn_in"] = p["burn_in"]
         ds.attrs["events_keys"] = " ".join(self.keys)
         return ds
+
+    def _add_rates(self, ds: xr.Dataset, k: str, common: Mapping[str, Any]) -> None:
+        """Key ``k``'s rates against T_e (dim ``Te_K``), its T_e^c and its per-slip arrays."""
+        te = naming.te_dim(k)
+        var = _var
+        r = self.rates[k]
+        specs = [
+            ("count", "1", "number of events detected at T_e", "online detector of paper sec. III.A"),
+            ("count_adj", "1", "aftershock-adjusted number of events", "events inside one T_e^c event counted once (sec. III.A); NaN for T_e < T_e^c"),
+            ("r_tp", "1", "true positive rate r_tp", "slips matched by an event / all slips (sec. III.B)"),
+            ("r_fp", "1", "false positive rate r_fp", "events matching no slip / all events (sec. III.B)"),
+            ("r_fp_adj", "1", "aftershock-adjusted false positive rate", "groups of events in one T_e^c event; a group matching no slip is false (sec. III.B)"),
+            ("ta_median", "1", "median advance notice <t_a> in output intervals", "median over detected slips of t0_offline - t0_online (sec. III.C)"),
+            ("r_a", "1", "share of slips detected in advance r_a", "slips with t_a > 0 / all slips (sec. III.C)"),
+            ("vx_median", "d/tau_c", "median |v_x| at detection", "median over detected slips of |v_x| at the online start (sec. III.C)"),
+            ("vx_std", "d/tau_c", "standard deviation of |v_x| at detection", "over detected slips"),
+            ("vx_q25", "d/tau_c", "first quartile of |v_x| at detection", "over detected slips"),
+            ("vx_q75", "d/tau_c", "third quartile of |v_x| at detection", "over detected slips"),
+        ]
+        for col, units, ln, meth in specs:
+            data = r[col].to_numpy()
+            ds[naming.result_variable(k, col)] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
+        ds[naming.result_variable(k, "Te_c")] = var((), float(self.Te_c[k]), "1", "critical threshold T_e^c",
+                              method="grid value with the most events (smallest if tied)" if self.params["Te_c_source"][k] == "scan" else f"given ({self.params['Te_c_source'][k]})",
+                              **common)
+        ds[naming.result_variable(k, "slip_ta")] = var(("event_slip", te), self.slip_ta[k], "1", "advance notice t_a in output intervals",
+                                 method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
+        ds[naming.result_variable(k, "slip_vx")] = var(("event_slip", te), self.slip_vx[k], "d/tau_c", "|v_x| at the online detection of the slip", **common)
+        ds[naming.result_variable(k, "slip_Te_m")] = var(("event_slip",), self.slip_Te_m[k], "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
 
     @classmethod
     def from_dataset(cls, ds: xr.Dataset) -> EventAnalysis:
@@ -379,6 +345,68 @@ def _check_tables(ds: xr.Dataset) -> None:
         cls_ = np.asarray(ds[naming.event_variable(k, "class")].values)
         if cls_.size and (cls_.dtype.kind not in "iu" or not np.isin(cls_, np.arange(len(CLASSES))).all()):
             raise ValueError(f"variable '{naming.event_variable(k, 'class')}': codes must be among 0..{len(CLASSES) - 1}")
+
+
+def _var(dims: Any, data: Any, units: str, long_name: str, **attrs: Any) -> xr.Variable:
+    """A variable with CF units (units in the paper's scales, "d/tau_c", become "1" +
+    grandata_unit) and a long name."""
+    return xr.Variable(dims, data, {**_units.attrs_for(units), "long_name": long_name, **attrs})
+
+
+def _add_slips(ds: xr.Dataset, sl: pd.DataFrame, method_off: str, tu: str) -> None:
+    """The offline slips (dim ``event_slip``)."""
+    var = _var
+    d = ("event_slip",)
+    ds["slip_start"] = var(d, sl["start"].to_numpy(np.int64), "1", "first sample of the offline slip", method=method_off)
+    ds["slip_end"] = var(d, sl["end"].to_numpy(np.int64), "1", "last sample of the offline slip (inclusive)", method=method_off)
+    ds["slip_trigger"] = var(d, sl["trigger"].to_numpy(np.int64), "1", "first sample with |v_x| > v_l")
+    if "t_start" in sl:
+        ds["slip_t_start"] = var(d, sl["t_start"].to_numpy(), tu, "time of the slip start")
+        ds["slip_t_end"] = var(d, sl["t_end"].to_numpy(), tu, "time of the slip end")
+    ds["slip_complete"] = var(d, sl["complete"].to_numpy().astype(np.int8), "1", "slip ended before the series did (1) or is open (0)")
+    ds["slip_start_clipped"] = var(
+        d, sl["start_clipped"].to_numpy().astype(np.int8), "1", "no |v_x| < v_s before the trigger since the previous slip (1)"
+    )
+    if "displacement" in sl:
+        ds["slip_displacement"] = var(d, sl["displacement"].to_numpy(float), "d", "top-wall displacement during the slip",
+                                      method="wall_x[end] - wall_x[start]")
+
+
+_FLAG_MEANINGS = " ".join(c.replace(" ", "_").replace("-", "_") for c in CLASSES)
+
+
+def _add_events(ds: xr.Dataset, k: str, ev: pd.DataFrame, tu: str, common: Mapping[str, Any]) -> None:
+    """Key ``k``'s events at T_e^c (dim ``event_K``)."""
+    var = _var
+    ev_dim = naming.event_dim(k)
+    flag_meanings = _FLAG_MEANINGS
+    ed = (ev_dim,)
+    ds[naming.event_variable(k, "start")] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
+    ds[naming.event_variable(k, "end")] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
+    if "t_start" in ev:
+        ds[naming.event_variable(k, "t_start")] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
+        ds[naming.event_variable(k, "t_end")] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
+    ds[naming.event_variable(k, "complete")] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
+    ds[naming.event_variable(k, "nme_peak")] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
+    ds[naming.event_variable(k, "Te_m")] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
+    if "displacement" in ev:
+        ds[naming.event_variable(k, "displacement")] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
+    ds[naming.event_variable(k, "slip")] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
+    codes = np.array([CLASSES.index(c) for c in ev["class"]], dtype=np.int8)
+    ds[naming.event_variable(k, "class")] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
+                                 flag_meanings=flag_meanings, method="sec. III.A: slip, micro-slip, local change, other")
+
+
+def _add_scan(ds: xr.Dataset, k: str, sc: ThresholdScan) -> None:
+    """All events of key ``k``'s threshold scan (dim ``event_scan_K``)."""
+    var = _var
+    te = naming.te_dim(k)
+    scan_dim = naming.scan_dim(k)
+    sd = (scan_dim,)
+    ds[naming.scan_variable(k, "Te_index")] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
+    ds[naming.scan_variable(k, "start")] = var(sd, sc.start, "1", "first sample of the event")
+    ds[naming.scan_variable(k, "end")] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
+    ds[naming.scan_variable(k, "complete")] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
 
 
 def strip_events(ds: xr.Dataset) -> xr.Dataset:

@@ -215,7 +215,7 @@ _MATRICES = 16
 
 def check_state_size(name: str | None, harmonics: int, n: int) -> None:
     """Refuse a state the filter's matrices would not fit in memory (issue 21, item 6)."""
-    from grandata.limits import human_bytes, memory_budget  # noqa: PLC0415
+    from grandata.limits import human_bytes, memory_budget
 
     need, budget = 8.0 * _MATRICES * n * n, memory_budget()
     if need > budget:

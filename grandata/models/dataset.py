@@ -165,27 +165,8 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
     specs = default_specs(measures) if specs is None else dict(specs)
     if not specs:
         raise ValueError("run_dataset: no measure to model (specs is empty and none of v_x, f_plr, w2b0 is present)")
-    def _tuple(v: Any) -> tuple[str, ...]:
-        return (v,) if isinstance(v, str) else tuple(v)
-
-    if isinstance(paths, Mapping):
-        per = {k: _tuple(v) for k, v in paths.items()}
-        unknown = sorted(set(per) - set(specs))
-        if unknown:
-            raise ValueError(f"run_dataset: paths given for measure(s) {unknown} without a spec")
-    else:
-        per = {k: _tuple(paths) for k in specs}
-    for k, v in specs.items():
-        if isinstance(v, Mapping) and "paths" in v:
-            per[k] = _tuple(v["paths"])
-        per.setdefault(k, naming.PATHS)
+    per = _paths_per_measure(specs, paths)
     known = model_paths()
-    for k, ps in per.items():
-        if not ps:
-            raise ValueError(f"run_dataset: paths for {k!r} must be a non-empty list of {list(known)}, got {ps!r}")
-        for p in ps:
-            if p not in known:
-                raise ValueError(f"run_dataset: unknown path {p!r} for {k!r}; known: {known}")
     out = measures.copy()
     mask = None
     sw = None
@@ -208,6 +189,35 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
             history.append(done)
     _add_history(out, history)
     return out
+
+
+def _as_tuple(v: Any) -> tuple[str, ...]:
+    return (v,) if isinstance(v, str) else tuple(v)
+
+
+def _paths_per_measure(specs: Mapping[str, Any], paths: Iterable[str] | Mapping[str, Iterable[str]]
+                       ) -> dict[str, tuple[str, ...]]:
+    """The paths of each measure of :func:`run_dataset`: a spec's own ``paths``, else the
+    mapping's entry, else ``paths`` (the package's two by default), each a registered path."""
+    if isinstance(paths, Mapping):
+        per = {k: _as_tuple(v) for k, v in paths.items()}
+        unknown = sorted(set(per) - set(specs))
+        if unknown:
+            raise ValueError(f"run_dataset: paths given for measure(s) {unknown} without a spec")
+    else:
+        per = {k: _as_tuple(paths) for k in specs}
+    for k, v in specs.items():
+        if isinstance(v, Mapping) and "paths" in v:
+            per[k] = _as_tuple(v["paths"])
+        per.setdefault(k, naming.PATHS)
+    known = model_paths()
+    for k, ps in per.items():
+        if not ps:
+            raise ValueError(f"run_dataset: paths for {k!r} must be a non-empty list of {list(known)}, got {ps!r}")
+        for p in ps:
+            if p not in known:
+                raise ValueError(f"run_dataset: unknown path {p!r} for {k!r}; known: {known}")
+    return per
 
 
 def _checked_measure(ds: xr.Dataset, name: str, src: Any) -> xr.DataArray:
@@ -322,22 +332,56 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     (xarray.Dataset, list of str)
         The NME dataset and the names of the variables added.
     """
+    from grandata.io import write_dataset
+    from grandata.io.atomic import output_lock
+    from grandata.progress import tqdm
+    from grandata.scheduler import use_scheduler
+
+    src, dst, ds = _open_measures(src, dst, overwrite)
+    specs, per = _file_specs(ds, src, models, only, paths)
+    stick = run_stick_windows(ds, rule=rule) if _needs_stick(per, specs) else None
+    tasks = _fit_tasks(ds, src, specs, per, stick, uc_max_fit_samples)
+    out = ds.copy()
+    if stick is not None:
+        out = stick.add_to(out)
+    # a second models run into dst is refused (the lock) before anything is computed
+    with output_lock(dst):
+        with tqdm(total=len(tasks), desc="models", unit="model", disable=not progress) as bar, \
+                use_scheduler(scheduler, workers, default="synchronous") as sch:
+            results = sch.map(_fit_task, tasks, on_done=lambda i, r: bar.update(1))
+        for variables, line in results:  # in the order of the jobs, wherever they ran
+            for var, value in variables.items():
+                out[var] = value
+            _add_history(out, [line])  # one line per model, as run_dataset writes it
+        # written here, not on the cluster (a dask-distributed client would take the write)
+        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
+    return out, [str(v) for v in out.data_vars if v not in ds.data_vars]
+
+
+def _open_measures(src: Any, dst: Any, overwrite: bool) -> tuple[Any, Any, xr.Dataset]:
+    """``src`` and ``dst`` as paths, checked (the output is never the input), and the measures
+    of ``src`` validated in full (a measures file or later)."""
     from pathlib import Path
 
-    from grandata.io import load_dataset, write_dataset
-
-    from .spec import PRESETS
+    from grandata.io import load_dataset
+    from grandata.io.atomic import same_file
 
     src, dst = Path(src), Path(dst)
     if not src.exists():
         raise FileNotFoundError(f"{src}: no such file")
-    from grandata.io.atomic import same_file
-
     if same_file(dst, src):  # the same file after resolving links, or a hard link
         raise ValueError(f"{dst}: the output must not be the input")
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")
-    ds = load_dataset(src, stage="measures")  # validated in full: a measures file or later
+    return src, dst, load_dataset(src, stage="measures")
+
+
+def _file_specs(ds: xr.Dataset, src: Any, models: Mapping[str, Any] | None, only: Iterable[str] | None,
+                paths: Iterable[str] | None) -> tuple[dict[str, Any], dict[str, tuple[str, ...]]]:
+    """The specs of :func:`model_file` (the scene's tables, ``only``'s presets, else the
+    paper's for the measures present) and the paths of each (each one registered)."""
+    from .spec import PRESETS
+
     tables = dict(models or {})
     specs = {m: getattr(t, "spec", t) for m, t in tables.items()} or dict(default_specs(ds))
     per = {m: tuple(t.paths) for m, t in tables.items() if hasattr(t, "paths")}
@@ -357,31 +401,16 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     per = {m: per.get(m, naming.PATHS) for m in specs}
     for p in {p for ps in per.values() for p in ps}:
         get_path(p)  # an unknown path is refused before anything is computed
-    stick = run_stick_windows(ds, rule=rule) if _needs_stick(per, specs) else None
-    from grandata.progress import tqdm
-    from grandata.scheduler import use_scheduler
+    return specs, per
 
-    from grandata.io.atomic import output_lock
 
+def _fit_tasks(ds: xr.Dataset, src: Any, specs: Mapping[str, Any], per: Mapping[str, tuple[str, ...]],
+               stick: StickWindows | None, uc_max_fit_samples: int) -> list[tuple[Any, ...]]:
+    """One task of :func:`_fit_task` per measure and path, in the order of the models."""
     jobs = [(m, p) for m in specs for p in model_paths() if p in per[m]]
     series = {m: _checked_measure(ds, m, src) for m in dict.fromkeys(m for m, _ in jobs)}
     mask = stick.mask if stick is not None else None
     # omega = "stick-line" resolved once per measure, with the run's stick windows
     ready = {m: stick_line_ready(series[m], specs[m], stick) for m in series}
-    tasks = [(series[m], ready[m], p, mask if "stick" in get_path(p).needs else None, m,
-              uc_max_fit_samples, str(src)) for m, p in jobs]
-    out = ds.copy()
-    if stick is not None:
-        out = stick.add_to(out)
-    # a second models run into dst is refused (the lock) before anything is computed
-    with output_lock(dst):
-        with tqdm(total=len(jobs), desc="models", unit="model", disable=not progress) as bar, \
-                use_scheduler(scheduler, workers, default="synchronous") as sch:
-            results = sch.map(_fit_task, tasks, on_done=lambda i, r: bar.update(1))
-        for variables, line in results:  # in the order of the jobs, wherever they ran
-            for var, value in variables.items():
-                out[var] = value
-            _add_history(out, [line])  # one line per model, as run_dataset writes it
-        # written here, not on the cluster (a dask-distributed client would take the write)
-        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
-    return out, [str(v) for v in out.data_vars if v not in ds.data_vars]
+    return [(series[m], ready[m], p, mask if "stick" in get_path(p).needs else None, m,
+             uc_max_fit_samples, str(src)) for m, p in jobs]

@@ -228,7 +228,7 @@ UC = register_path(ModelPath(
     scale_note="statsmodels' standardized errors have unit variance"))
 
 
-def filter(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x",  # noqa: A001
+def filter(y: Any, spec: ModelSpec | ResolvedSpec | str | Mapping[str, Any] = "v_x",
            path: str = "dlm", *, stick: Any = None, name: str | None = None,
            **options: Any) -> ModelResults:
     """Filter one measure with one model path; the same results object on every path.

@@ -24,8 +24,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .frequency import OMEGA_ESTIMATORS, calibration_length
+from .frequency import OMEGA_ESTIMATORS
 from .numerics import GUARDS, NumericalOptions
+from .scales import scale_free_variance, stick_variance
 
 __all__ = [
     "ModelSpec",
@@ -197,6 +198,16 @@ class ModelSpec:
         self.__post_init__()
 
     def __post_init__(self) -> None:
+        self._check_structure()
+        self._check_prior()
+        self._check_forms()
+        self._check_calibration()
+        if not isinstance(self.omega, str) and self.harmonics * self.omega > math.pi:
+            warnings.warn(
+                f"ModelSpec: harmonic {self.harmonics} at {self.harmonics * self.omega:.4g} rad/sample is above "
+                "Nyquist (pi) and aliases onto a lower frequency", stacklevel=3)
+
+    def _check_structure(self) -> None:  # trend, harmonics, omega
         if self.trend not in _TRENDS:
             raise ValueError(f"ModelSpec.trend must be one of {_TRENDS}, got {self.trend!r}")
         if isinstance(self.harmonics, bool) or not isinstance(self.harmonics, (int, np.integer)):
@@ -212,6 +223,8 @@ class ModelSpec:
             if w > math.pi:
                 raise ValueError(f"ModelSpec.omega must be in (0, pi] rad/sample (Nyquist), got {w}")
             object.__setattr__(self, "omega", w)
+
+    def _check_prior(self) -> None:  # delta and the variance prior
         d = _check_positive("delta", self.delta)
         if d > 1.0:
             raise ValueError(f"ModelSpec.delta must be in (0, 1], got {d}")
@@ -226,6 +239,8 @@ class ModelSpec:
                 raise TypeError(f"ModelSpec.prior must be a (shape, rate) pair or 'scale-free', got {self.prior!r}") from None
             object.__setattr__(self, "prior", (_check_positive("prior[0] (shape)", a),
                                                _check_positive("prior[1] (rate)", b)))
+
+    def _check_forms(self) -> None:  # transform, c0, mu_prior_var, exponential, variance_discount
         if self.transform not in _TRANSFORMS:
             raise ValueError(f"ModelSpec.transform must be one of {_TRANSFORMS}, got {self.transform!r}")
         if self.transform == "log" and self.trend == "exponential":
@@ -239,6 +254,8 @@ class ModelSpec:
         if vd > 1.0:
             raise ValueError(f"ModelSpec.variance_discount must be in (0, 1], got {vd}")
         object.__setattr__(self, "variance_discount", vd)
+
+    def _check_calibration(self) -> None:  # max_period, omega_search, calibration, level0
         if isinstance(self.max_period, str):
             if self.max_period != "auto":
                 raise ValueError(f"ModelSpec.max_period must be a number of samples, 'auto' or None, "
@@ -259,10 +276,6 @@ class ModelSpec:
             if not math.isfinite(lv):
                 raise ValueError(f"ModelSpec.level0 must be finite or None, got {self.level0!r}")
             object.__setattr__(self, "level0", lv)
-        if not isinstance(self.omega, str) and self.harmonics * self.omega > math.pi:
-            warnings.warn(
-                f"ModelSpec: harmonic {self.harmonics} at {self.harmonics * self.omega:.4g} rad/sample is above "
-                "Nyquist (pi) and aliases onto a lower frequency", stacklevel=3)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -427,72 +440,13 @@ class ResolvedSpec:
         return a
 
 
-def scale_free_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) -> float:
-    """Data scale ``s^2`` of the scale-free prior (a variance, in the data's units squared).
-
-    ``s = 1.4826 MAD(diff(y_w)) / sqrt(2)`` over the calibration window ``y_w`` (the first
-    ``max(ceil(fraction n), min(n, min_samples))`` samples, NaNs dropped): the robust
-    standard deviation of the sample-to-sample noise. Falls back to the standard
-    deviation of the differences, then to ``1e-6 * max|y_w|``, then to 1 (an all-zero
-    window), so ``s^2`` scales exactly as ``c^2`` under ``y -> c y``.
-    """
-    w = _calibration_window(y, fraction, min_samples)
-    if w is None:
-        return 1.0
-    if w.size >= 3:
-        d = np.diff(w)
-        mad = float(np.median(np.abs(d - np.median(d))))
-        s = 1.4826 * mad / math.sqrt(2.0)
-        if s > 0:
-            return s * s
-        sd = float(np.std(d)) / math.sqrt(2.0)
-        if sd > 0:
-            return sd * sd
-    if w.size:
-        m = float(np.max(np.abs(w)))
-        if m > 0:
-            return (1e-6 * m) ** 2
-    return 1.0
-
-
-def _calibration_window(y: np.ndarray, fraction: float, min_samples: int) -> np.ndarray | None:
-    """The finite samples of the calibration window (the first ``fraction`` of ``y``, at
-    least ``min_samples``), or None for an empty series."""
-    y = np.asarray(y, dtype=float)
-    n = y.size
-    if n == 0:
-        return None
-    w = y[:calibration_length(n, fraction, min_samples)]
-    return w[np.isfinite(w)]
-
-
 #: shape of the ``prior="stick"`` inverse gamma: so many pseudo-observations that S_t stays
 #: at its prior mean over any run
 STICK_SHAPE = 1e12
 
-
-def stick_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) -> float:
-    """Data scale ``v`` of the ``prior="stick"`` option: the series' stick-regime variance.
-
-    ``v = (1.4826 MAD(y_w))^2`` over the calibration window ``y_w`` (as in
-    :func:`scale_free_variance`), the median absolute deviation taken about the window's
-    median: a robust variance of the series itself that slips (a minority of the
-    samples) do not move, where :func:`scale_free_variance` measures the sample-to-sample
-    noise. Falls back like :func:`scale_free_variance`; scales as ``c^2`` under
-    ``y -> c y``.
-    """
-    w = _calibration_window(y, fraction, min_samples)
-    if w is None:
-        return 1.0
-    if w.size >= 3:
-        s = 1.4826 * float(np.median(np.abs(w - np.median(w))))
-        if s > 0:
-            return s * s
-    return scale_free_variance(y, fraction=fraction, min_samples=min_samples)
-
-
 for _g in GUARDS:  # the guards, read as before (spec.cov_cap ...), live in spec.numerics
     setattr(ModelSpec, _g, property(lambda self, g=_g: getattr(self.numerics, g), doc=f"``numerics.{_g}``"))
+
 
 PRESETS: dict[str, ModelSpec] = {
     "v_x": ModelSpec(trend="level", harmonics=2, omega="auto", delta=0.6, name="v_x"),

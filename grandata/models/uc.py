@@ -100,7 +100,7 @@ def _uc_kwargs(rs: ResolvedSpec) -> tuple[dict, bool]:
     level = "llevel" if spec.trend == "level" else "lltrend"
     kw: dict[str, Any] = {"level": level}
     if spec.harmonics > 0:
-        from .components import check_state_size  # noqa: PLC0415
+        from .components import check_state_size
 
         check_state_size(spec.name, spec.harmonics, 2 * spec.harmonics + 2)
         period = 2 * math.pi / rs.omega

@@ -186,21 +186,7 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
         notes.append("This run has no v_x (no top wall), so no offline slips: what needs them "
                      "(r_tp, advance notice, r_a, |v_x| at detection, the slip samples) is left "
                      "out; the online events, T_e scans and local changes are computed.")
-    for k in summ.index:
-        m, path = summ.loc[k, "measure"], summ.loc[k, "path"]
-        tec = float(summ.loc[k, "Te_c"])
-        mp = get_path(path)
-        if mp.paper_thresholds and m in paper.TE_C:
-            pt = paper.TE_C[m]
-            if not (0.5 * pt <= tec <= 2 * pt):
-                notes.append(f"{LABEL[m]} (DLM): T_e^c = {tec:.3g}, the paper's is {pt}; "
-                             f"the NME scale of the discount filter depends on the data's "
-                             f"units through the IG(2, 1e-3) prior, and this layer is not "
-                             f"the paper's.")
-        if not mp.paper_thresholds:
-            notes.append(f"{LABEL.get(m, m)} ({path.upper()}): T_e^c = {tec:.3g}; "
-                         f"{mp.scale_note or 'its NME has its own scale'}, so their T_e^c is not "
-                         f"comparable with the paper's DLM thresholds (never carry one to the other).")
+    notes += _threshold_notes(summ)
     for (a, b), pv in paper.CROSS_DETECTION.items():
         try:
             cd = an.cross_detection(PAPER_PATH)
@@ -234,6 +220,27 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
                          f"run gives W2B0 {med['w2b0']:.1f}, f_plr {med['f_plr']:.1f}, "
                          f"v_x {med['v_x']:.1f} outputs (DLM, at each T_e^c).")
     return notes
+
+
+def _threshold_notes(summ: pd.DataFrame) -> list[str]:
+    """Where a key's T_e^c is far from the paper's, or on a scale of its own (another path)."""
+    out: list[str] = []
+    for k in summ.index:
+        m, path = summ.loc[k, "measure"], summ.loc[k, "path"]
+        tec = float(summ.loc[k, "Te_c"])
+        mp = get_path(path)
+        if mp.paper_thresholds and m in paper.TE_C:
+            pt = paper.TE_C[m]
+            if not (0.5 * pt <= tec <= 2 * pt):
+                out.append(f"{LABEL[m]} (DLM): T_e^c = {tec:.3g}, the paper's is {pt}; "
+                       f"the NME scale of the discount filter depends on the data's "
+                       f"units through the IG(2, 1e-3) prior, and this layer is not "
+                       f"the paper's.")
+        if not mp.paper_thresholds:
+            out.append(f"{LABEL.get(m, m)} ({path.upper()}): T_e^c = {tec:.3g}; "
+                       f"{mp.scale_note or 'its NME has its own scale'}, so their T_e^c is not "
+                       f"comparable with the paper's DLM thresholds (never carry one to the other).")
+    return out
 
 
 def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int
@@ -282,9 +289,6 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
     """
     from grandata.events import EventAnalysis
     from grandata.io import load_dataset
-    from grandata.models import plot_diagnostics
-    from grandata.regime import StickWindows
-    from grandata.report import figures
 
     if not isinstance(options, ReportOptions):
         options = ReportOptions.from_mapping(options or {})
@@ -298,36 +302,58 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
         from grandata.io import open_run
 
         raw = open_run(run_path, stage="raw")
-    sections: list[Section] = []
+    sk, sk_error = _skill(an)
+    sections = [_headline_section(an, ds, sk), _figures_section(an, raw, options.frame)]
+    sections += [_path_section(an, p) for p in model_paths()
+                 if p != PAPER_PATH and any(naming.split_key(k)[1] == p for k in an.keys)]
+    sections += [_skill_section(sk, sk_error), _diagnostics_section(an, ds)]
+    if timings:
+        sections.append(_timings_section(timings))
+    title = "grandata report"
+    sub = f"Scene {scene_path}." if scene_path else ""
+    return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
+                        overwrite=overwrite,
+                        inputs=[f for f in (run_path, analysed_path, scene_path) if f])
+
+
+def _skill(an: Any) -> tuple[xr.Dataset | None, str]:
+    """The forecast skill of the analysis, or None and why not (said in its section)."""
+    from grandata.skill import skill_dataset
 
     try:
-        from grandata.skill import skill_dataset
-
-        sk = skill_dataset(an)
+        return skill_dataset(an), ""
     except ValueError as exc:  # no slip, an NME without a finite value: said in the section
-        sk, sk_error = None, str(exc)
-    else:
-        sk_error = ""
+        return None, str(exc)
+
+
+def _headline_section(an: Any, ds: xr.Dataset, sk: xr.Dataset | None) -> Section:
+    """The paper's headline numbers beside this run's, and where they differ."""
     head = headline_table(an, ds, sk)
-    sections.append(Section(
+    return Section(
         "Headline numbers: the paper and this run",
         text=["Each 'ours' column is computed from this run by the model path named in its "
               "header (DLM: discount-factor dynamic linear model / EKF; UC: statsmodels "
               "UnobservedComponents). The paper's column is its discount-filter path."],
-        tables={"Paper vs this run": head}, notes=differences(an, ds)))
+        tables={"Paper vs this run": head}, notes=differences(an, ds))
 
-    frame = options.frame
+
+def _figures_section(an: Any, raw: Any, frame: int) -> Section:
+    """Figures 1-13 of the paper, on the paper's path."""
+    from grandata.report import figures
+
     figs, skipped = figures.all_figures(an, run=raw, path=PAPER_PATH, frame=frame)
     caps = {stem: _caption(stem) for stem in figs}
-    sections.append(Section(
+    return Section(
         "The paper's figures (discount-filter path)",
         text=["Figures 1–13 of the paper, drawn from this run. Time in outputs (delta t)."],
         figures=figs, captions=caps,
-        notes=[f"{stem} not drawn: {why}" for stem, why in skipped.items()]))
-    sections += [_path_section(an, p) for p in model_paths()
-                 if p != PAPER_PATH and any(naming.split_key(k)[1] == p for k in an.keys)]
+        notes=[f"{stem} not drawn: {why}" for stem, why in skipped.items()])
 
-    sections.append(_skill_section(sk, sk_error))
+
+def _diagnostics_section(an: Any, ds: xr.Dataset) -> Section:
+    """Ljung-Box and Shapiro-Wilk of every NME over the run's stick windows."""
+    from grandata.models import plot_diagnostics
+    from grandata.regime import StickWindows
 
     burn_in = int(an.params["burn_in"])
     windows = StickWindows.from_dataset(ds)
@@ -343,23 +369,20 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
     for var in sorted(naming.nme_of_key(k) for k in nme_keys(ds.data_vars)):
         dfigs[f"diag_{var}"] = plot_diagnostics(ds[var].values, stick, burn_in=burn_in,
                                                 title=var)
-    sections.append(Section(
+    return Section(
         "Model diagnostics (stick windows)" if stick is not None else
         "Model diagnostics (whole run)",
         text=["Ljung-Box (no autocorrelation) and Shapiro-Wilk (normality) of the NME over "
               f"{where}, after a burn-in of {burn_in} outputs)."],
-        tables={"Diagnostics": diag} if len(diag) else {}, figures=dfigs))
+        tables={"Diagnostics": diag} if len(diag) else {}, figures=dfigs)
 
-    if timings:
-        tt = pd.DataFrame([{"stage": r.name, "seconds": r.seconds,
-                            "reused": "yes" if r.reused else "no", "detail": r.detail}
-                           for r in timings]).set_index("stage")
-        sections.append(Section("Timings", tables={"Wall time of each stage": tt}))
-    title = "grandata report"
-    sub = f"Scene {scene_path}." if scene_path else ""
-    return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
-                        overwrite=overwrite,
-                        inputs=[f for f in (run_path, analysed_path, scene_path) if f])
+
+def _timings_section(timings: Sequence[Any]) -> Section:
+    """The wall time of each stage (:class:`grandata.pipeline.StageResult`)."""
+    tt = pd.DataFrame([{"stage": r.name, "seconds": r.seconds,
+                        "reused": "yes" if r.reused else "no", "detail": r.detail}
+                       for r in timings]).set_index("stage")
+    return Section("Timings", tables={"Wall time of each stage": tt})
 
 
 def _path_section(an: Any, path: str) -> Section:

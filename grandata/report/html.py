@@ -209,23 +209,16 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
     existing report is replaced only with ``overwrite``. ``inputs`` (the files the report
     reads) are never written. Figures are closed after saving.
     """
-    import json
     from contextlib import ExitStack
 
     import matplotlib.pyplot as plt
-    from grandata.io.atomic import (atomic_output, output_lock, remove_leftovers, remove_path,
-                                    refuse_inputs, temp_path, write_errors)
+    from grandata.io.atomic import atomic_output, output_lock, remove_leftovers, remove_path, temp_path, write_errors
     from grandata.progress import tqdm
 
     out = Path(out_dir)
     path = out / "report.html"
     figs = out / "figures"
-    refuse_inputs([path, out / MANIFEST], inputs)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: exists (use --force to replace it)")
-    if figs.is_symlink() or (figs.exists() and not figs.is_dir()):
-        raise FileExistsError(f"{figs}: is not a folder of its own (a link, or a file); the "
-                              f"report does not write through it: write elsewhere (-o)")
+    _refuse_targets(out, inputs, overwrite)
     created = not out.exists()
     with write_errors(out):
         out.mkdir(parents=True, exist_ok=True)
@@ -244,28 +237,14 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
                                                     clean=True))
             page = _page(title, subtitle, sections, stage, dpi, bar, plt)
             names = sorted(q.name for q in stage.iterdir())
-            refuse_inputs([figs / n for n in names], inputs)
-            for n in names:  # nothing of the user's is replaced: checked before any move
-                dest = figs / n
-                if (dest.exists() or dest.is_symlink()) and f"figures/{n}" not in old:
-                    raise FileExistsError(
-                        f"{dest}: exists and was not written by grandata report (its "
-                        f"manifest does not list it): it is kept; move it, or write the "
-                        f"report elsewhere (-o)")
+            _refuse_foreign(figs, names, old, inputs)
             with write_errors(figs):
                 made_figs = not figs.exists()
                 figs.mkdir(exist_ok=True)
                 for n in names:
                     os.replace(stage / n, figs / n)
             tmp.write_text(page, encoding="utf-8")
-        new = {"report.html"} | {f"figures/{n}" for n in names}
-        with atomic_output(out / MANIFEST, overwrite=True, lock=False) as mtmp:
-            mtmp.write_text(json.dumps({"written_by": "grandata report",
-                                        "files": sorted(new)}, indent=1), encoding="utf-8")
-        for rel in sorted(old - new):  # the old report's own files the new one has not
-            q = out / rel
-            if rel.startswith("figures/") and q.is_file() and not q.is_symlink():
-                q.unlink()
+        _write_manifest(out, old, names)
     except BaseException:
         if created:
             import shutil
@@ -277,6 +256,51 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: Sequence[Sect
     finally:
         bar.close()
     return path
+
+
+def _refuse_targets(out: Path, inputs: Sequence[str | os.PathLike], overwrite: bool) -> None:
+    """Before any work: the report never writes an input, an existing report only with
+    ``overwrite``, and never through a ``figures`` link or file."""
+    from grandata.io.atomic import refuse_inputs
+
+    path, figs = out / "report.html", out / "figures"
+    refuse_inputs([path, out / MANIFEST], inputs)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path}: exists (use --force to replace it)")
+    if figs.is_symlink() or (figs.exists() and not figs.is_dir()):
+        raise FileExistsError(f"{figs}: is not a folder of its own (a link, or a file); the "
+                              f"report does not write through it: write elsewhere (-o)")
+
+
+def _refuse_foreign(figs: Path, names: Sequence[str], old: set[str],
+                    inputs: Sequence[str | os.PathLike]) -> None:
+    """Nothing of the user's is replaced by a figure: checked before any move."""
+    from grandata.io.atomic import refuse_inputs
+
+    refuse_inputs([figs / n for n in names], inputs)
+    for n in names:
+        dest = figs / n
+        if (dest.exists() or dest.is_symlink()) and f"figures/{n}" not in old:
+            raise FileExistsError(
+                f"{dest}: exists and was not written by grandata report (its "
+                f"manifest does not list it): it is kept; move it, or write the "
+                f"report elsewhere (-o)")
+
+
+def _write_manifest(out: Path, old: set[str], names: Sequence[str]) -> None:
+    """The manifest of the new report's files, then the old report's own files it has not."""
+    import json
+
+    from grandata.io.atomic import atomic_output
+
+    new = {"report.html"} | {f"figures/{n}" for n in names}
+    with atomic_output(out / MANIFEST, overwrite=True, lock=False) as mtmp:
+        mtmp.write_text(json.dumps({"written_by": "grandata report",
+                                    "files": sorted(new)}, indent=1), encoding="utf-8")
+    for rel in sorted(old - new):
+        q = out / rel
+        if rel.startswith("figures/") and q.is_file() and not q.is_symlink():
+            q.unlink()
 
 
 def _page(title: str, subtitle: str, sections: Sequence[Section], figdir: Path, dpi: int,
