@@ -24,21 +24,20 @@ import numpy as np
 import xarray as xr
 
 from grandata.regime import StickWindows
+from grandata.regime.offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
 
 from grandata import naming
 
-from .dlm import as_spec, check_samples, resolve, run
-from .results import ModelResults
+from .dlm import as_spec, check_samples, resolve
+from .paths import get_path, model_paths
 from .spec import ModelSpec, ResolvedSpec, preset
-from .uc import DEFAULT_MAX_FIT_SAMPLES, run_uc
+from .uc import DEFAULT_MAX_FIT_SAMPLES
 
 #: stick samples of the statsmodels fit in :func:`run_dataset` and ``grandata models``
 DEFAULT_UC_FIT_SAMPLES = DEFAULT_MAX_FIT_SAMPLES
 
 __all__ = ["run_dataset", "model_file", "fit_path", "stick_mask_from_windows", "stick_from_offline_slips",
-           "default_specs", "DEFAULT_UC_FIT_SAMPLES"]
-
-_PATHS = naming.PATHS
+           "default_specs", "run_stick_windows", "DEFAULT_UC_FIT_SAMPLES"]
 
 
 def stick_mask_from_windows(n: int, starts: Any, ends: Any, *, inside: bool = False) -> np.ndarray:
@@ -84,14 +83,32 @@ def _stick_from_v_x(ds: xr.Dataset, rule: Mapping[str, Any]) -> StickWindows | N
         return None
 
 
-def _stick_windows(measures: xr.Dataset, stick: Any) -> StickWindows | None:
-    """The stick windows of a run: given, stored in the dataset, or found by the offline rule."""
+def run_stick_windows(ds: xr.Dataset, stick: Any = None,
+                      rule: Mapping[str, Any] | None = None) -> StickWindows | None:
+    """The stick windows of a run, from one source in one order (:func:`run_dataset` and
+    :func:`model_file` both take them here): ``stick`` if given (StickWindows or a boolean
+    mask), else the windows stored in ``ds`` (a file the models stage wrote) if ``rule`` is
+    None or the one that found them, else the offline rule (``rule``: ``v_l``, ``v_s``,
+    ``window``; default the paper's) on ``ds.v_x``, else None with a warning (the paths that
+    need them then use their default)."""
     if isinstance(stick, StickWindows):
         return stick
     if stick is not None:
+        m = np.asarray(stick.values if isinstance(stick, xr.DataArray) else stick)
+        if m.dtype != bool:
+            raise TypeError(f"stick must be a boolean mask, got dtype {m.dtype}")
         return StickWindows.from_mask(stick)
-    stored = StickWindows.from_dataset(measures)
-    return stored if stored is not None else _stick_from_v_x(measures, {})
+    stored = StickWindows.from_dataset(ds)
+    if stored is not None and (rule is None or stored.window < 0 or stored.same_rule(
+            **{"v_l": DEFAULT_V_L, "v_s": DEFAULT_V_S, "window": DEFAULT_WINDOW, **rule})):
+        return stored
+    return _stick_from_v_x(ds, dict(rule or {}))
+
+
+def _needs_stick(per: Mapping[str, Iterable[str]], specs: Mapping[str, Any]) -> bool:
+    """Whether a path to run needs the stick windows, or a spec asks for a stick-line omega."""
+    return (any("stick" in get_path(p).needs for ps in per.values() for p in ps)
+            or any(_wants_stick(v) for v in specs.values()))
 
 
 def _wants_stick(spec: Any) -> bool:
@@ -116,7 +133,7 @@ def default_specs(ds: xr.Dataset) -> dict[str, ModelSpec]:
 
 
 def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
-                paths: Iterable[str] | Mapping[str, Iterable[str]] = _PATHS, stick: Any = None, *,
+                paths: Iterable[str] | Mapping[str, Iterable[str]] = naming.PATHS, stick: Any = None, *,
                 uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES) -> xr.Dataset:
     """Run the models on the measures of a dataset and return it with the outputs added.
 
@@ -148,36 +165,13 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
     specs = default_specs(measures) if specs is None else dict(specs)
     if not specs:
         raise ValueError("run_dataset: no measure to model (specs is empty and none of v_x, f_plr, w2b0 is present)")
-    def _tuple(v: Any) -> tuple[str, ...]:
-        return (v,) if isinstance(v, str) else tuple(v)
-
-    if isinstance(paths, Mapping):
-        per = {k: _tuple(v) for k, v in paths.items()}
-        unknown = sorted(set(per) - set(specs))
-        if unknown:
-            raise ValueError(f"run_dataset: paths given for measure(s) {unknown} without a spec")
-    else:
-        per = {k: _tuple(paths) for k in specs}
-    for k, v in specs.items():
-        if isinstance(v, Mapping) and "paths" in v:
-            per[k] = _tuple(v["paths"])
-        per.setdefault(k, _PATHS)
-    for k, ps in per.items():
-        if not ps:
-            raise ValueError(f"run_dataset: paths for {k!r} must be a non-empty list of 'dlm'/'uc', got {ps!r}")
-        for p in ps:
-            if p not in _PATHS:
-                raise ValueError(f"run_dataset: unknown path {p!r} for {k!r}; known: {_PATHS}")
+    per = _paths_per_measure(specs, paths)
+    known = model_paths()
     out = measures.copy()
-    need_uc = any("uc" in ps for ps in per.values())
     mask = None
     sw = None
-    if need_uc or stick is not None or any(_wants_stick(v) for v in specs.values()):
-        if stick is not None and not isinstance(stick, StickWindows):
-            m = np.asarray(stick.values if isinstance(stick, xr.DataArray) else stick)
-            if m.dtype != bool:
-                raise TypeError(f"stick must be a boolean mask, got dtype {m.dtype}")
-        sw = _stick_windows(measures, stick)
+    if stick is not None or _needs_stick(per, specs):
+        sw = run_stick_windows(measures, stick)
         if sw is not None:
             mask = sw.mask
             out = sw.add_to(out)
@@ -187,7 +181,7 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
         mpaths = per[name]
         spec = as_spec({k: v for k, v in raw.items() if k != "paths"} if isinstance(raw, Mapping) else raw)
         spec = stick_line_ready(da, spec, sw)
-        for path in (p for p in _PATHS if p in mpaths):
+        for path in (p for p in known if p in mpaths):
             variables, done = fit_path(da, spec, path, mask, name=name,
                                        uc_max_fit_samples=uc_max_fit_samples)
             for var, value in variables.items():
@@ -195,6 +189,35 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
             history.append(done)
     _add_history(out, history)
     return out
+
+
+def _as_tuple(v: Any) -> tuple[str, ...]:
+    return (v,) if isinstance(v, str) else tuple(v)
+
+
+def _paths_per_measure(specs: Mapping[str, Any], paths: Iterable[str] | Mapping[str, Iterable[str]]
+                       ) -> dict[str, tuple[str, ...]]:
+    """The paths of each measure of :func:`run_dataset`: a spec's own ``paths``, else the
+    mapping's entry, else ``paths`` (the package's two by default), each a registered path."""
+    if isinstance(paths, Mapping):
+        per = {k: _as_tuple(v) for k, v in paths.items()}
+        unknown = sorted(set(per) - set(specs))
+        if unknown:
+            raise ValueError(f"run_dataset: paths given for measure(s) {unknown} without a spec")
+    else:
+        per = {k: _as_tuple(paths) for k in specs}
+    for k, v in specs.items():
+        if isinstance(v, Mapping) and "paths" in v:
+            per[k] = _as_tuple(v["paths"])
+        per.setdefault(k, naming.PATHS)
+    known = model_paths()
+    for k, ps in per.items():
+        if not ps:
+            raise ValueError(f"run_dataset: paths for {k!r} must be a non-empty list of {list(known)}, got {ps!r}")
+        for p in ps:
+            if p not in known:
+                raise ValueError(f"run_dataset: unknown path {p!r} for {k!r}; known: {known}")
+    return per
 
 
 def _checked_measure(ds: xr.Dataset, name: str, src: Any) -> xr.DataArray:
@@ -243,26 +266,15 @@ def fit_path(da: xr.DataArray, spec: Any, path: str, mask: np.ndarray | None, *,
     variables, history
         ``{variable: (dims, values, attrs)}`` and ``"v_x: dlm (level, h=2, ...)"``.
     """
+    mp = get_path(path)
     spec = as_spec(spec)
-    base = spec.spec if isinstance(spec, ResolvedSpec) else spec
-    # the two paths of grandata.models.filter, called here by name so that each can be
-    # watched (the pipeline's tests check that a dlm-only scene fits no UC)
-    if path == "dlm":
-        res = ModelResults.from_path("dlm", name, run(da, spec, name=name))
-    elif path == "uc":
-        # a stick-line omega was resolved with the run's stick windows: the UC path uses it
-        uc_spec = spec if isinstance(spec, ResolvedSpec) and _wants_stick(base) else base
-        res = ModelResults.from_path("uc", name, run_uc(da, uc_spec, mask, name=name,
-                                                        max_fit_samples=uc_max_fit_samples))
-    else:
-        raise ValueError(f"unknown model path {path!r}; known: {_PATHS}")
+    if mp.own_omega and isinstance(spec, ResolvedSpec) and not _wants_stick(spec.spec):
+        spec = spec.spec  # the path resolves omega on its own input (a stick-line omega excepted)
+    options = {k: v for k, v in {"max_fit_samples": uc_max_fit_samples}.items() if k in mp.options}
+    res = mp.fit(da, spec, stick=mask if "stick" in mp.needs else None, name=name, **options)
     variables = {var: (da.dims, values.values, values.attrs)
                  for var, values in res.variables().items()}
-    sa = res.attrs
-    line = (f"{name}: dlm ({sa['trend']}, h={sa['harmonics']}, delta={sa['delta']:g}, "
-            f"omega={sa['omega']:.5g})" if path == "dlm"
-            else f"{name}: uc ({sa['uc_level']}, n_fit={sa['uc_n_fit']})")
-    return variables, line
+    return variables, mp.history(name, res.attrs, path)
 
 
 def _fit_task(job: tuple[Any, ...]) -> tuple[dict[str, tuple[Any, ...]], str]:
@@ -320,22 +332,56 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     (xarray.Dataset, list of str)
         The NME dataset and the names of the variables added.
     """
+    from grandata.io import write_dataset
+    from grandata.io.atomic import output_lock
+    from grandata.progress import tqdm
+    from grandata.scheduler import use_scheduler
+
+    src, dst, ds = _open_measures(src, dst, overwrite)
+    specs, per = _file_specs(ds, src, models, only, paths)
+    stick = run_stick_windows(ds, rule=rule) if _needs_stick(per, specs) else None
+    tasks = _fit_tasks(ds, src, specs, per, stick, uc_max_fit_samples)
+    out = ds.copy()
+    if stick is not None:
+        out = stick.add_to(out)
+    # a second models run into dst is refused (the lock) before anything is computed
+    with output_lock(dst):
+        with tqdm(total=len(tasks), desc="models", unit="model", disable=not progress) as bar, \
+                use_scheduler(scheduler, workers, default="synchronous") as sch:
+            results = sch.map(_fit_task, tasks, on_done=lambda i, r: bar.update(1))
+        for variables, line in results:  # in the order of the jobs, wherever they ran
+            for var, value in variables.items():
+                out[var] = value
+            _add_history(out, [line])  # one line per model, as run_dataset writes it
+        # written here, not on the cluster (a dask-distributed client would take the write)
+        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
+    return out, [str(v) for v in out.data_vars if v not in ds.data_vars]
+
+
+def _open_measures(src: Any, dst: Any, overwrite: bool) -> tuple[Any, Any, xr.Dataset]:
+    """``src`` and ``dst`` as paths, checked (the output is never the input), and the measures
+    of ``src`` validated in full (a measures file or later)."""
     from pathlib import Path
 
-    from grandata.io import load_dataset, write_dataset
-
-    from .spec import PRESETS
+    from grandata.io import load_dataset
+    from grandata.io.atomic import same_file
 
     src, dst = Path(src), Path(dst)
     if not src.exists():
         raise FileNotFoundError(f"{src}: no such file")
-    from grandata.io.atomic import same_file
-
     if same_file(dst, src):  # the same file after resolving links, or a hard link
         raise ValueError(f"{dst}: the output must not be the input")
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: exists (use --force to replace it)")
-    ds = load_dataset(src, stage="measures")  # validated in full: a measures file or later
+    return src, dst, load_dataset(src, stage="measures")
+
+
+def _file_specs(ds: xr.Dataset, src: Any, models: Mapping[str, Any] | None, only: Iterable[str] | None,
+                paths: Iterable[str] | None) -> tuple[dict[str, Any], dict[str, tuple[str, ...]]]:
+    """The specs of :func:`model_file` (the scene's tables, ``only``'s presets, else the
+    paper's for the measures present) and the paths of each (each one registered)."""
+    from .spec import PRESETS
+
     tables = dict(models or {})
     specs = {m: getattr(t, "spec", t) for m, t in tables.items()} or dict(default_specs(ds))
     per = {m: tuple(t.paths) for m, t in tables.items() if hasattr(t, "paths")}
@@ -352,36 +398,19 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
         raise ValueError(f"{src}: none of {', '.join(naming.PAPER_MEASURES)} is present and no model was asked for")
     if paths is not None:
         per = {m: tuple(paths) for m in specs}
-    per = {m: per.get(m, _PATHS) for m in specs}
-    stick = None
-    if any("uc" in p for p in per.values()) or any(_wants_stick(v) for v in specs.values()):
-        stick = _stick_from_v_x(ds, dict(rule or {}))
-        if stick is None:  # as run_dataset: the windows stored in the input, if any
-            stick = StickWindows.from_dataset(ds)
-    from grandata.progress import tqdm
-    from grandata.scheduler import use_scheduler
+    per = {m: per.get(m, naming.PATHS) for m in specs}
+    for p in {p for ps in per.values() for p in ps}:
+        get_path(p)  # an unknown path is refused before anything is computed
+    return specs, per
 
-    from grandata.io.atomic import output_lock
 
-    jobs = [(m, p) for m in specs for p in _PATHS if p in per[m]]
+def _fit_tasks(ds: xr.Dataset, src: Any, specs: Mapping[str, Any], per: Mapping[str, tuple[str, ...]],
+               stick: StickWindows | None, uc_max_fit_samples: int) -> list[tuple[Any, ...]]:
+    """One task of :func:`_fit_task` per measure and path, in the order of the models."""
+    jobs = [(m, p) for m in specs for p in model_paths() if p in per[m]]
     series = {m: _checked_measure(ds, m, src) for m in dict.fromkeys(m for m, _ in jobs)}
     mask = stick.mask if stick is not None else None
     # omega = "stick-line" resolved once per measure, with the run's stick windows
     ready = {m: stick_line_ready(series[m], specs[m], stick) for m in series}
-    tasks = [(series[m], ready[m], p, mask if p == "uc" else None, m, uc_max_fit_samples,
-              str(src)) for m, p in jobs]
-    out = ds.copy()
-    if stick is not None:
-        out = stick.add_to(out)
-    # a second models run into dst is refused (the lock) before anything is computed
-    with output_lock(dst):
-        with tqdm(total=len(jobs), desc="models", unit="model", disable=not progress) as bar, \
-                use_scheduler(scheduler, workers, default="synchronous") as sch:
-            results = sch.map(_fit_task, tasks, on_done=lambda i, r: bar.update(1))
-        for variables, line in results:  # in the order of the jobs, wherever they ran
-            for var, value in variables.items():
-                out[var] = value
-            _add_history(out, [line])  # one line per model, as run_dataset writes it
-        # written here, not on the cluster (a dask-distributed client would take the write)
-        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
-    return out, [str(v) for v in out.data_vars if v not in ds.data_vars]
+    return [(series[m], ready[m], p, mask if "stick" in get_path(p).needs else None, m,
+             uc_max_fit_samples, str(src)) for m, p in jobs]

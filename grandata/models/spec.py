@@ -19,14 +19,16 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from typing import Any, Literal
 
 import numpy as np
 
 from grandata.checks import check_positive
 
-from .frequency import OMEGA_ESTIMATORS, calibration_length
+from .frequency import OMEGA_ESTIMATORS
+from .numerics import GUARDS, NumericalOptions
+from .scales import scale_free_variance, stick_variance
 
 __all__ = [
     "ModelSpec",
@@ -49,7 +51,13 @@ _NAMED_PRIORS = ("scale-free", "stick")
 _EXP_FORMS = ("positive", "paper")
 
 
-@dataclass(frozen=True)
+#: the attributes a spec writes (:meth:`ModelSpec.to_attrs`), in the files' historical order
+_ATTR_ORDER = ("trend", "harmonics", "omega", "delta", "prior", "transform", "c0", "mu_prior_var", "level0",
+               "calibration", "max_period", "omega_search", "cov_cap", "ekf_floor", "exponential", "mu_var_max",
+               "level_floor", "level_anchor", "variance_discount", "name")
+
+
+@dataclass(frozen=True, init=False)
 class ModelSpec:
     """Structure and settings of one measure's model (the paper's section II.C.3).
 
@@ -123,12 +131,6 @@ class ModelSpec:
         ``omega="auto"`` only: the median-of-segments periodogram peak refined at full
         resolution (default, robust to slips in the window) or the plain largest power
         (see :func:`grandata.models.dominant_frequency`).
-    cov_cap : float
-        Divergence guard: the filter re-initializes when a diagonal entry of the
-        scaled prior covariance R exceeds ``cov_cap`` times the same entry of the
-        initial covariance (also when R is non-finite or not positive on its
-        diagonal). Long NaN gaps trigger it: the discount inflates R by 1/delta per
-        missing step, a data-independent geometric growth.
     exponential : {"positive", "paper"}
         Trend "exponential" only: which extended Kalman filter runs eqs. (10a-b).
         ``"positive"`` (default) is well-posed by construction
@@ -142,29 +144,12 @@ class ModelSpec:
         scene it takes its level negative, lets the log-rate's variance grow like
         ``delta^-t`` and re-initializes where round-off decides
         (``benchmarks/results/models_long.md``).
-    mu_var_max : float
-        ``exponential="positive"``: ceiling of the log-rate's scaled prior variance,
-        in units of its initial value ``C0[mu, mu]``.
-    level_anchor : float
-        ``exponential="positive"``: variance, in units of the observation variance, of
-        the pseudo-observation "level = y_t" made after each update (the paper's level
-        is "the value around which the signal oscillates"). Default 100 (the level
-        within ~10 noise standard deviations of the data): where the harmonics and the
-        level are told apart by the data (the paper's omega) it moves the median |NME|
-        by at most 2 % (synthetic, demo and paper-scale W2B0), and where they are not
-        it ties the level to the data (1e3 and 1e4 are not enough on synthetic W2B0:
-        the NME stays chaotic). ``math.inf``: no anchor.
-    level_floor : float
-        ``exponential="positive"``: the divergence rule. The filter re-initializes
-        (cause "exponential level lost") when the forecast level falls below
-        ``level_floor`` times the last positive sample: the level is then following
-        the data to zero (W2B0 = 0: two identical consecutive diagrams), which a
-        positive exponential cannot represent. The level decays geometrically there,
-        so the crossing is decisive.
-    ekf_floor : float
-        ``exponential="paper"``: re-initialize when ``|theta6|`` falls below
-        ``ekf_floor * |theta6|`` at the last (re-)initialization (the paper's
-        "rounded to zero").
+    numerics : NumericalOptions or mapping, optional
+        The filter's numerical guards (``cov_cap``, ``ekf_floor``, ``mu_var_max``,
+        ``level_floor``, ``level_anchor``; :class:`grandata.models.NumericalOptions`),
+        apart from the model. Each guard is also accepted as a keyword of its own
+        (``ModelSpec(cov_cap=1e12)``, a scene's ``cov_cap = 1e12``) and read as an
+        attribute (``spec.cov_cap``), as before.
     name : str
         Free label (the preset name, or "").
     """
@@ -181,16 +166,40 @@ class ModelSpec:
     calibration: float = 0.1
     max_period: float | str | None = "auto"
     omega_search: str = "robust"
-    cov_cap: float = 1e10
-    ekf_floor: float = 1e-12
     exponential: str = "positive"
-    mu_var_max: float = 10.0
-    level_floor: float = 1e-6
-    level_anchor: float = 100.0
     variance_discount: float = 1.0
     name: str = ""
+    numerics: NumericalOptions = field(default_factory=NumericalOptions)
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        names = [f.name for f in fields(ModelSpec)]
+        if len(args) > len(names) - 1:
+            raise TypeError(f"ModelSpec takes at most {len(names) - 1} positional arguments, got {len(args)}")
+        given = dict(zip(names, args, strict=False))
+        if set(given) & set(kwargs):
+            raise TypeError(f"ModelSpec: argument(s) {sorted(set(given) & set(kwargs))} given twice")
+        guards = {k: kwargs.pop(k) for k in GUARDS if k in kwargs}
+        unknown = sorted(set(kwargs) - set(names))
+        if unknown:
+            raise TypeError(f"ModelSpec: unexpected keyword argument(s) {unknown}")
+        given.update(kwargs)
+        for f in fields(ModelSpec):
+            default = f.default_factory() if f.default is MISSING else f.default  # type: ignore[misc]
+            object.__setattr__(self, f.name, given.get(f.name, default))
+        object.__setattr__(self, "numerics", NumericalOptions.coerce(self.numerics).replace(**guards))
+        self.__post_init__()
 
     def __post_init__(self) -> None:
+        self._check_structure()
+        self._check_prior()
+        self._check_forms()
+        self._check_calibration()
+        if not isinstance(self.omega, str) and self.harmonics * self.omega > math.pi:
+            warnings.warn(
+                f"ModelSpec: harmonic {self.harmonics} at {self.harmonics * self.omega:.4g} rad/sample is above "
+                "Nyquist (pi) and aliases onto a lower frequency", stacklevel=3)
+
+    def _check_structure(self) -> None:  # trend, harmonics, omega
         if self.trend not in _TRENDS:
             raise ValueError(f"ModelSpec.trend must be one of {_TRENDS}, got {self.trend!r}")
         if isinstance(self.harmonics, bool) or not isinstance(self.harmonics, (int, np.integer)):
@@ -206,6 +215,8 @@ class ModelSpec:
             if w > math.pi:
                 raise ValueError(f"ModelSpec.omega must be in (0, pi] rad/sample (Nyquist), got {w}")
             object.__setattr__(self, "omega", w)
+
+    def _check_prior(self) -> None:  # delta and the variance prior
         d = check_positive(self.delta, "ModelSpec.delta")
         if d > 1.0:
             raise ValueError(f"ModelSpec.delta must be in (0, 1], got {d}")
@@ -220,25 +231,23 @@ class ModelSpec:
                 raise TypeError(f"ModelSpec.prior must be a (shape, rate) pair or 'scale-free', got {self.prior!r}") from None
             object.__setattr__(self, "prior", (check_positive(a, "ModelSpec.prior[0] (shape)"),
                                                check_positive(b, "ModelSpec.prior[1] (rate)")))
+
+    def _check_forms(self) -> None:  # transform, c0, mu_prior_var, exponential, variance_discount
         if self.transform not in _TRANSFORMS:
             raise ValueError(f"ModelSpec.transform must be one of {_TRANSFORMS}, got {self.transform!r}")
         if self.transform == "log" and self.trend == "exponential":
             raise ValueError("ModelSpec: transform='log' with trend='exponential' models log(y) as an exponential; "
                              "use trend='linear' for the log-linear model")
-        la = float(self.level_anchor) if isinstance(self.level_anchor, (int, float, np.floating)) else None
-        if la is None or not la > 0 or math.isnan(la):
-            raise ValueError(f"ModelSpec.level_anchor must be a number > 0 (inf: no anchor), got {self.level_anchor!r}")
-        object.__setattr__(self, "level_anchor", la)
-        for name in ("c0", "mu_prior_var", "cov_cap", "mu_var_max"):
+        for name in ("c0", "mu_prior_var"):
             object.__setattr__(self, name, check_positive(getattr(self, name), f"ModelSpec.{name}"))
-        object.__setattr__(self, "ekf_floor", check_positive(self.ekf_floor, "ModelSpec.ekf_floor", strict=False))
-        object.__setattr__(self, "level_floor", check_positive(self.level_floor, "ModelSpec.level_floor", strict=False))
         if self.exponential not in _EXP_FORMS:
             raise ValueError(f"ModelSpec.exponential must be one of {_EXP_FORMS}, got {self.exponential!r}")
         vd = check_positive(self.variance_discount, "ModelSpec.variance_discount")
         if vd > 1.0:
             raise ValueError(f"ModelSpec.variance_discount must be in (0, 1], got {vd}")
         object.__setattr__(self, "variance_discount", vd)
+
+    def _check_calibration(self) -> None:  # max_period, omega_search, calibration, level0
         if isinstance(self.max_period, str):
             if self.max_period != "auto":
                 raise ValueError(f"ModelSpec.max_period must be a number of samples, 'auto' or None, "
@@ -259,10 +268,6 @@ class ModelSpec:
             if not math.isfinite(lv):
                 raise ValueError(f"ModelSpec.level0 must be finite or None, got {self.level0!r}")
             object.__setattr__(self, "level0", lv)
-        if not isinstance(self.omega, str) and self.harmonics * self.omega > math.pi:
-            warnings.warn(
-                f"ModelSpec: harmonic {self.harmonics} at {self.harmonics * self.omega:.4g} rad/sample is above "
-                "Nyquist (pi) and aliases onto a lower frequency", stacklevel=3)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -292,7 +297,7 @@ class ModelSpec:
         base = cls()
         if "preset" in data:
             base = preset(str(data.pop("preset")))
-        known = set(cls.__dataclass_fields__)
+        known = set(cls.__dataclass_fields__) | set(GUARDS)
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"[{where}]: unknown key(s) {unknown}; allowed: {sorted(known | {'preset', 'paths'})}")
@@ -303,7 +308,10 @@ class ModelSpec:
     def to_attrs(self) -> dict[str, Any]:
         """netCDF-safe attributes (strings and numbers) describing the spec."""
         out: dict[str, Any] = {}
-        for k, v in asdict(self).items():
+        flat = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "numerics"}
+        flat.update(asdict(self.numerics))
+        for k in _ATTR_ORDER:
+            v = flat[k]
             if v is None:
                 out[k] = {"level0": "first finite sample", "max_period": "none"}.get(k, "none")
             elif isinstance(v, tuple):
@@ -424,68 +432,12 @@ class ResolvedSpec:
         return a
 
 
-def scale_free_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) -> float:
-    """Data scale ``s^2`` of the scale-free prior (a variance, in the data's units squared).
-
-    ``s = 1.4826 MAD(diff(y_w)) / sqrt(2)`` over the calibration window ``y_w`` (the first
-    ``max(ceil(fraction n), min(n, min_samples))`` samples, NaNs dropped): the robust
-    standard deviation of the sample-to-sample noise. Falls back to the standard
-    deviation of the differences, then to ``1e-6 * max|y_w|``, then to 1 (an all-zero
-    window), so ``s^2`` scales exactly as ``c^2`` under ``y -> c y``.
-    """
-    w = _calibration_window(y, fraction, min_samples)
-    if w is None:
-        return 1.0
-    if w.size >= 3:
-        d = np.diff(w)
-        mad = float(np.median(np.abs(d - np.median(d))))
-        s = 1.4826 * mad / math.sqrt(2.0)
-        if s > 0:
-            return s * s
-        sd = float(np.std(d)) / math.sqrt(2.0)
-        if sd > 0:
-            return sd * sd
-    if w.size:
-        m = float(np.max(np.abs(w)))
-        if m > 0:
-            return (1e-6 * m) ** 2
-    return 1.0
-
-
-def _calibration_window(y: np.ndarray, fraction: float, min_samples: int) -> np.ndarray | None:
-    """The finite samples of the calibration window (the first ``fraction`` of ``y``, at
-    least ``min_samples``), or None for an empty series."""
-    y = np.asarray(y, dtype=float)
-    n = y.size
-    if n == 0:
-        return None
-    w = y[:calibration_length(n, fraction, min_samples)]
-    return w[np.isfinite(w)]
-
-
 #: shape of the ``prior="stick"`` inverse gamma: so many pseudo-observations that S_t stays
 #: at its prior mean over any run
 STICK_SHAPE = 1e12
 
-
-def stick_variance(y: np.ndarray, fraction: float = 0.1, min_samples: int = 64) -> float:
-    """Data scale ``v`` of the ``prior="stick"`` option: the series' stick-regime variance.
-
-    ``v = (1.4826 MAD(y_w))^2`` over the calibration window ``y_w`` (as in
-    :func:`scale_free_variance`), the median absolute deviation taken about the window's
-    median: a robust variance of the series itself that slips (a minority of the
-    samples) do not move, where :func:`scale_free_variance` measures the sample-to-sample
-    noise. Falls back like :func:`scale_free_variance`; scales as ``c^2`` under
-    ``y -> c y``.
-    """
-    w = _calibration_window(y, fraction, min_samples)
-    if w is None:
-        return 1.0
-    if w.size >= 3:
-        s = 1.4826 * float(np.median(np.abs(w - np.median(w))))
-        if s > 0:
-            return s * s
-    return scale_free_variance(y, fraction=fraction, min_samples=min_samples)
+for _g in GUARDS:  # the guards, read as before (spec.cov_cap ...), live in spec.numerics
+    setattr(ModelSpec, _g, property(lambda self, g=_g: getattr(self.numerics, g), doc=f"``numerics.{_g}``"))
 
 
 PRESETS: dict[str, ModelSpec] = {
