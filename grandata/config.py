@@ -8,84 +8,100 @@ table              type                                             read by
 ================== ================================================ ======================
 simulation tables  :class:`grandata.sim.Scene` (geometry, material,  ``simulate``, pipeline
                    loading, protocol, store)
-``[measures]``     :class:`MeasuresTable` (names, checked against    ``measures``, pipeline
-                   the measure registry)
-``[models.M]``     :class:`ModelTable` = :class:`~grandata.models.   ``models``, pipeline
-                   ModelSpec` + ``paths``
+``[measures]``     :class:`MeasuresTable` (names, checked against    ``measures``, pipeline,
+                   the measure registry)                             live
+``[models.M]``     :class:`ModelTable` = :class:`~grandata.models.   ``models``, pipeline,
+                   ModelSpec` + ``paths``                            live (``dlm`` paths)
 ``[events]``       :class:`grandata.events.EventParams`              ``models`` (stick
                                                                      windows), ``events``,
-                                                                     pipeline
+                                                                     pipeline, live
 ``[report]``       :class:`grandata.report.options.ReportOptions`    ``report``, pipeline
-``[live]``         :class:`grandata.live.LiveConfig`                 ``simulate --live``
+``[live]``         :class:`LiveTable`                                ``simulate --live``
+                                                                     (:func:`grandata.live.
+                                                                     live_config`)
 ================== ================================================ ======================
 
-Every verb and :func:`grandata.pipeline.plan` read only this. An unknown table or key, a
-wrong type or a value out of range raises :class:`~grandata.sim.SceneError` naming the file,
-the table and the key (``demo.toml: [models.v_x]: unknown key(s) ['dleta']``), before
-anything runs.
+This module is the only reader of the pipeline tables: every verb, :func:`grandata.pipeline.
+plan` and :func:`grandata.live.live_config` take a :class:`Config`. Every table is built by
+the one helper :func:`grandata.table.from_table`; an unknown table or key, a wrong type or a
+value out of range raises :class:`~grandata.sim.SceneError` naming the file, the table and
+the key (``demo.toml: [models.v_x]: unknown key(s) ['dleta']``), before anything runs. The
+checks that join two tables (a model of a measure the scene does not compute, a ``[live]``
+threshold or a ``[store] trigger`` of an unmodelled measure) are made here, once.
 
 The simulation tables are the simulation stage's own (:mod:`grandata.sim.scene`, which also
 reads the TOML document and keeps the pipeline tables as written, for the record of a run);
 this module types the pipeline tables on top of it, so that the simulation needs nothing
-from the analysis stages.
+from the analysis stages. Reading a scene imports neither numba, xarray nor scipy (the
+stages' packages load their modules on first use).
 """
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from grandata.events.params import EventParams
-from grandata.live.api import live_config
-from grandata.live.writer import LiveConfig
 from grandata.measures.registry import REGISTRY, resolve_names
 from grandata.models.spec import ModelSpec
 from grandata.naming import PATHS
 from grandata.report.options import ReportOptions
 from grandata.sim.scene import Scene, SceneError, load_scene
+from grandata.table import from_table
 
-__all__ = ["Config", "MeasuresTable", "ModelTable", "load_config", "SceneError",
-           "MODEL_INPUTS", "MINIMAL_MEASURES"]
+__all__ = ["Config", "MeasuresTable", "ModelTable", "LiveTable", "load_config", "SceneError",
+           "MODEL_INPUTS", "MINIMAL_MEASURES", "LIVE_PATH"]
 
 #: what a scene without ``[measures]`` computes: the wall velocity only
 MINIMAL_MEASURES: tuple[str, ...] = ("v_x",)
 #: measures the models and the events need besides the modelled ones (the offline slips
 #: come from v_x, the displacements from wall_x)
 MODEL_INPUTS: tuple[str, ...] = ("v_x", "wall_x")
+#: the model path that runs live (statsmodels' UC path fits on stick windows of the whole run)
+LIVE_PATH = "dlm"
+#: ``[live] T_e`` / ``calibration``: learn the threshold / use the batch path's window
+AUTO = "auto"
 
 
 @dataclass(frozen=True)
 class MeasuresTable:
     """``[measures]``: the measures to compute, checked against the registry."""
 
-    names: tuple[str, ...]
+    names: tuple[str, ...] = MINIMAL_MEASURES
 
-    @classmethod
-    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[measures]") -> MeasuresTable:
-        unknown = sorted(set(table) - {"names"})
-        if unknown:
-            raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: ['names']")
-        names = table.get("names", list(MINIMAL_MEASURES))
-        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-            raise ValueError(f"{where} names: must be a list of measure names, got {names!r}")
+    def __post_init__(self) -> None:
+        names = self.names
+        if isinstance(names, str) or not isinstance(names, (list, tuple)) or not all(
+                isinstance(n, str) for n in names):
+            raise ValueError(f"names: must be a list of measure names, got {names!r}")
         try:
             resolve_names(names)
         except ValueError as exc:
-            raise ValueError(f"{where} names: {exc}") from None
-        return cls(tuple(names))
+            raise ValueError(f"names: {exc}") from None
+        object.__setattr__(self, "names", tuple(names))
+
+    @classmethod
+    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[measures]") -> MeasuresTable:
+        """Build from a scene's ``[measures]`` table; errors name ``where`` and the key."""
+        return from_table(cls, table, where)
 
 
 @dataclass(frozen=True)
 class ModelTable:
-    """``[models.<measure>]``: the model of one measure and the paths that run it."""
+    """``[models.<measure>]``: the model of one measure and the paths that run it.
+
+    ``paths`` is read here and nowhere else: the spec gets the other keys.
+    """
 
     spec: ModelSpec
     paths: tuple[str, ...] = PATHS
 
     @classmethod
     def from_mapping(cls, table: Mapping[str, Any], *, where: str) -> ModelTable:
+        """Build from ``[models.<measure>]`` (``where = "models.<measure>"``)."""
         cfg = dict(table)
         paths = cfg.pop("paths", list(PATHS))
         if isinstance(paths, str) or not isinstance(paths, list) or not paths:
@@ -102,9 +118,64 @@ class ModelTable:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values (JSON-ready), for fingerprints and manifests."""
-        from dataclasses import asdict
-
         return {"spec": asdict(self.spec), "paths": list(self.paths)}
+
+
+def _auto_or(value: Any, ok: bool, key: str, what: str) -> None:
+    if value != AUTO and not ok:
+        raise ValueError(f"{key}: {what} or \"{AUTO}\", got {value!r}")
+
+
+def _positive(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and v > 0
+
+
+@dataclass(frozen=True)
+class LiveTable:
+    """``[live]``: the live analysis' thresholds, calibration window and terminal echo::
+
+        [live]
+        T_e = { v_x = 0.1, f_plr = 0.1, w2b0 = 0.4 }   # or "auto" (the default)
+        calibration = 2000     # samples before the filters start (default: 10 % of the run)
+        echo = true            # print each warning on the terminal
+
+    ``T_e = "auto"`` (or a measure left out) learns the threshold on the calibration window
+    (:class:`grandata.live.LiveAnalysis`). Which measures a threshold may name (the
+    modelled ones) is checked by :class:`Config`, which knows ``[models]``.
+    """
+
+    T_e: Any = AUTO
+    calibration: Any = AUTO
+    echo: bool = True
+
+    def __post_init__(self) -> None:
+        what = "a table of thresholds per measure"
+        if isinstance(self.T_e, Mapping):
+            for k, v in self.T_e.items():
+                _auto_or(v, _positive(v), f"T_e.{k}", "must be a number > 0")
+            object.__setattr__(self, "T_e", dict(self.T_e))
+        elif self.T_e != AUTO:
+            raise ValueError(f"T_e: {what} or \"{AUTO}\", got {self.T_e!r}")
+        cal = self.calibration
+        _auto_or(cal, not isinstance(cal, bool) and isinstance(cal, int) and cal >= 1,
+                 "calibration", "a number of samples >= 1")
+        if not isinstance(self.echo, bool):
+            raise ValueError(f"echo: must be true or false, got {self.echo!r}")
+
+    @property
+    def thresholds(self) -> dict[str, Any]:
+        """``{measure: T_e}`` as given (``"auto"`` or a number; a measure left out: auto)."""
+        return dict(self.T_e) if isinstance(self.T_e, Mapping) else {}
+
+    @property
+    def calibration_samples(self) -> int | None:
+        """The calibration window in samples, None for the batch path's (``"auto"``)."""
+        return None if self.calibration == AUTO else int(self.calibration)
+
+    @classmethod
+    def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[live]") -> LiveTable:
+        """Build from a scene's ``[live]`` table; errors name ``where`` and the key."""
+        return from_table(cls, table, where)
 
 
 @dataclass(frozen=True)
@@ -125,8 +196,9 @@ class Config:
     report
         ``[report]``, or None.
     live
-        The live analysis (:func:`grandata.live.live_config`) when the scene has a
-        ``[live]`` table or keeps only some frames (``[store] frames``), else None.
+        ``[live]``, or its defaults when the scene keeps only some frames (``[store]
+        frames``: that needs the live analysis), else None. The live analysis itself is
+        :func:`grandata.live.live_config` of this Config.
     """
 
     scene: Scene
@@ -134,7 +206,7 @@ class Config:
     models: dict[str, ModelTable] = field(default_factory=dict)
     events: EventParams | None = None
     report: ReportOptions | None = None
-    live: LiveConfig | None = None
+    live: LiveTable | None = None
 
     @property
     def path(self) -> str | None:
@@ -142,9 +214,55 @@ class Config:
         return self.scene.path
 
     @property
+    def where(self) -> str:
+        """The prefix of this scene's messages (``"FILE: "``, or empty)."""
+        return f"{self.scene.path}: " if self.scene.path else ""
+
+    @property
     def event_params(self) -> EventParams:
         """``[events]``, or the paper's parameters when the scene has no such table."""
         return self.events if self.events is not None else EventParams()
+
+    @property
+    def computed_measures(self) -> tuple[str, ...]:
+        """What the flow computes: ``[measures] names``, else :data:`MINIMAL_MEASURES`."""
+        return self.measures.names if self.measures is not None else MINIMAL_MEASURES
+
+    @property
+    def needs_live(self) -> bool:
+        """True if the scene's ``[store]`` keeps only some frames (that needs the live analysis)."""
+        return self.scene.store.frames != "all"
+
+    @property
+    def live_models(self) -> dict[str, ModelSpec]:
+        """``{measure: spec}`` of the models whose ``paths`` run the discount filter
+        (:data:`LIVE_PATH`), the ones the live analysis runs."""
+        return {m: t.spec for m, t in self.models.items() if LIVE_PATH in t.paths}
+
+    def check_models_computed(self) -> None:
+        """Raise SceneError if a ``[models.M]`` models a measure the flow does not compute
+        (:attr:`computed_measures`). :meth:`from_scene` checks it when the scene has a
+        ``[measures]`` table; the pipeline and the live analysis, which compute the
+        minimal measures without one, check it always."""
+        names = list(self.computed_measures)
+        for m in self.models:
+            if m not in names:
+                raise SceneError(f"{self.where}[models.{m}] models a measure that [measures] "
+                                 f"names does not list ({names})")
+
+    def check_live(self) -> None:
+        """Raise SceneError on a ``[live] T_e`` or a ``[store] trigger`` naming a measure the
+        live analysis does not model (:attr:`live_models`)."""
+        live = self.live if self.live is not None else LiveTable()
+        models = sorted(self.live_models)
+        for k in live.thresholds:
+            if k not in models:
+                raise SceneError(f"{self.where}[live] T_e: {k!r} is not a modelled measure "
+                                 f"({models})")
+        trig = self.scene.store.trigger
+        if self.scene.store.frames == "events" and trig != "slips" and trig not in models:
+            raise SceneError(f"{self.where}[store] trigger: \"slips\" or a modelled measure "
+                             f"({models}), got {trig!r}")
 
     @classmethod
     def from_scene(cls, scene: Scene) -> Config:
@@ -157,29 +275,33 @@ class Config:
                       for m, t in (scene.models or {}).items()}
             events = EventParams.from_mapping(scene.events) if scene.events is not None else None
             report = ReportOptions.from_mapping(scene.report) if scene.report is not None else None
+            live = (LiveTable.from_mapping(scene.live) if scene.live is not None
+                    else LiveTable() if scene.store.frames != "all" else None)
         except ValueError as exc:
             raise SceneError(f"{where}{exc}") from None
         for m in models:
-            # without [measures], a verb models what its input holds; the pipeline, which
-            # computes [measures] only (default MINIMAL_MEASURES), checks that case itself
-            if measures is not None and m not in measures.names:
-                raise SceneError(f"{where}[models.{m}] models a measure that [measures] names "
-                                 f"does not list ({list(measures.names)})")
             if m not in REGISTRY:
                 raise SceneError(f"{where}[models.{m}]: {m!r} is not a measure "
                                  f"(known: {sorted(REGISTRY)})")
-        live = None
-        if scene.live is not None or scene.store.frames != "all":
-            try:
-                live = live_config(scene)
-            except ValueError as exc:
-                raise SceneError(str(exc)) from None
-        return cls(scene, measures, models, events, report, live)
+        config = cls(scene, measures, models, events, report, live)
+        # without [measures], a verb models what its input holds; the pipeline and the
+        # live analysis, which compute MINIMAL_MEASURES then, check that case themselves
+        if measures is not None:
+            config.check_models_computed()
+        if live is not None:
+            config.check_models_computed()
+            config.check_live()
+        return config
+
+    def replace(self, **changes: Any) -> Config:
+        """A copy with some typed tables replaced."""
+        return replace(self, **changes)
 
 
-def load_config(source: str | os.PathLike | Mapping[str, Any] | Scene) -> Config:
+def load_config(source: str | os.PathLike | Mapping[str, Any] | Scene | Config) -> Config:
     """Read a scene (a TOML file, a TOML string, a dict of tables, a shipped scene name such
-    as ``"demo"``, or a loaded :class:`~grandata.sim.Scene`) and check every table.
+    as ``"demo"``, or a loaded :class:`~grandata.sim.Scene`) and check every table. A
+    :class:`Config` is returned as it is.
 
     Raises
     ------
@@ -188,6 +310,8 @@ def load_config(source: str | os.PathLike | Mapping[str, Any] | Scene) -> Config
     FileNotFoundError
         If a path does not exist.
     """
+    if isinstance(source, Config):
+        return source
     scene = source if isinstance(source, Scene) else load_scene(
         source if isinstance(source, Mapping) else (str(source) if isinstance(source, Path) else source))
     return Config.from_scene(scene)

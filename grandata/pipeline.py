@@ -49,11 +49,10 @@ from collections.abc import Callable, Mapping
 import numpy as np
 import xarray as xr
 
-from grandata.config import MINIMAL_MEASURES, MODEL_INPUTS, Config, ModelTable, load_config
+from grandata.config import MODEL_INPUTS, Config, ModelTable, load_config
 from grandata.events.params import EventParams
 from grandata.report.options import ReportOptions
 from grandata.schema import parts_dir
-from grandata.sim.scene import SceneError
 
 __all__ = ["Plan", "StageResult", "plan", "run", "fingerprint"]
 
@@ -149,12 +148,8 @@ def plan(scene_path: str | os.PathLike) -> Plan:
     from grandata.measures import registry as _registry
 
     config = load_config(scene_path)
-    requested = list(config.measures.names if config.measures is not None else MINIMAL_MEASURES)
-    for measure in config.models:
-        if measure not in requested:
-            raise SceneError(f"{scene_path}: [models.{measure}] models a measure that "
-                             f"[measures] names does not list ({requested})")
-    names = list(requested)
+    config.check_models_computed()
+    names = list(config.computed_measures)
     if config.models:
         names += [m for m in MODEL_INPUTS if m not in names]
     order = [m for m in _registry.REGISTRY if m in names]
@@ -388,7 +383,7 @@ def _simulate(p: Plan, run_path: Path, fp: str, frames: int | None, quiet: bool)
         # frame are computed while it exists (grandata.live), the measures stage reuses them
         from grandata.live import live_config
 
-        live = live_config(scene, echo=False)
+        live = live_config(p.config, echo=False)
         live.measures = list(p.measures)  # every measure the later stages read
         resume = live.frames_done(run_path) > 0
     else:

@@ -110,11 +110,11 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.frames is not None and args.frames < 1:
         raise ValueError(f"--frames: must be >= 1, got {args.frames}")
-    live = config.live
-    if live is None and args.live:
+    live = None
+    if config.live is not None or args.live:  # [live], [store] frames, or --live
         from grandata.live import live_config
 
-        live = live_config(scene)
+        live = live_config(config)
     n_frames = args.frames if args.frames is not None else scene.protocol.frames
     note(args, estimate_output(scene, n_frames, live=live).line())
     # --force: the new run is built beside the old one and replaces it only when complete

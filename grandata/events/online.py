@@ -35,6 +35,7 @@ import numba
 import numpy as np
 import pandas as pd
 
+from grandata.events.params import DEFAULT_BURN_IN, DEFAULT_M
 from grandata.regime.tables import as_series, check_nonneg_int, check_positive, make_table
 
 __all__ = [
@@ -44,10 +45,6 @@ __all__ = [
     "StreamingDetector",
 ]
 
-#: Default burn-in, in samples (see the module docstring).
-DEFAULT_BURN_IN: int = 100
-#: Paper's end-rule length m (sec. III.A): about one period of the dominant oscillation.
-DEFAULT_M: int = 25
 
 
 @numba.njit(cache=True)

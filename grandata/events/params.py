@@ -2,9 +2,12 @@
 
 Every default of the method lives in exactly one place and is imported from there:
 
-* the offline rule's ``v_l``, ``v_s``, ``window`` -- :mod:`grandata.regime.offline`;
-* the online rule's ``m`` and ``burn_in`` -- :mod:`grandata.events.online`;
-* the paper's thresholds :data:`PAPER_TE_C` -- here.
+* the offline rule's ``v_l``, ``v_s``, ``window`` -- :mod:`grandata.regime.defaults`;
+* the online rule's ``m`` and ``burn_in`` (:data:`DEFAULT_M`, :data:`DEFAULT_BURN_IN`) and
+  the paper's thresholds :data:`PAPER_TE_C` -- here (:mod:`grandata.events.online` and the
+  live analysis import them).
+
+This module imports numpy only (no numba, no xarray), so that reading a scene is light.
 
 :class:`EventParams` validates itself when built (``EventParams.from_mapping`` names the
 file, the table and the key at fault), so a scene holding ``burn_inn = 100`` fails when it is
@@ -14,17 +17,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
 from grandata.naming import split_key
-from grandata.regime.offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
+from grandata.regime.defaults import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
+from grandata.table import from_table
 
-from .online import DEFAULT_BURN_IN, DEFAULT_M
+__all__ = ["EventParams", "PAPER_TE_C", "PERIOD", "PERIODS", "DEFAULT_M", "DEFAULT_BURN_IN",
+           "check_grid", "grid_for"]
 
-__all__ = ["EventParams", "PAPER_TE_C", "PERIOD", "PERIODS", "check_grid", "grid_for", "table_dataclass"]
+#: Default burn-in of the online rule, in samples (:mod:`grandata.events.online`).
+DEFAULT_BURN_IN: int = 100
+#: Paper's end-rule length m (sec. III.A): about one period of the dominant oscillation.
+DEFAULT_M: int = 25
 
 #: ``m = PERIOD``: one period of the stick oscillation (see :meth:`EventParams.resolve`)
 PERIOD = "period"
@@ -72,19 +80,6 @@ def grid_for(T_e: Any, key: str) -> np.ndarray | None:
             return grid_for(T_e[path], key)
         return None
     return check_grid(T_e)
-
-
-def table_dataclass(cls: type, table: Mapping[str, Any], where: str) -> Any:
-    """The frozen dataclass ``cls`` of a scene table: unknown keys refused, and the
-    dataclass' own checks, each error prefixed by ``where`` (e.g. ``"[events]"``)."""
-    known = [f.name for f in fields(cls)]
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(known)}")
-    try:
-        return cls(**dict(table))
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where} {exc}") from None
 
 
 def _check_T_e(T_e: Any) -> None:
@@ -173,7 +168,7 @@ class EventParams:
     @classmethod
     def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[events]") -> EventParams:
         """Build from a scene's ``[events]`` table; errors name ``where`` and the key."""
-        return table_dataclass(cls, table, where)
+        return from_table(cls, table, where)
 
     def replace(self, **changes: Any) -> EventParams:
         """A copy with some parameters changed (None values are ignored), validated."""

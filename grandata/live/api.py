@@ -1,13 +1,10 @@
 """Live runs from a scene, for the command line and for notebooks.
 
-* :func:`live_config` -- what a scene asks the live analysis to do: its ``[measures]``,
-  ``[models.*]`` (the discount-filter path), ``[events] m`` and ``burn_in``, ``[store]``
-  and the optional ``[live]`` table::
-
-      [live]
-      T_e = { v_x = 0.1, f_plr = 0.1, w2b0 = 0.4 }   # or "auto" (the default)
-      calibration = 2000     # samples before the filters start (default: 10 % of the run)
-      echo = true            # print each warning on the terminal
+* :func:`live_config` -- what a scene asks the live analysis to do, from its
+  :class:`grandata.config.Config` (the one reader of the scene's tables): ``[measures]``,
+  the ``[models.*]`` whose ``paths`` run the discount filter, ``[events]`` (``m``,
+  ``burn_in``, ``v_l``), ``[store]`` and the optional ``[live]`` table
+  (:class:`grandata.config.LiveTable`: thresholds, calibration window, echo).
 
   ``T_e = "auto"`` (or a measure left out) learns the threshold on the calibration window:
   its :math:`T_e^c`, the threshold with the most events (paper, sec. III.A). The paper's
@@ -35,6 +32,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from grandata.config import MINIMAL_MEASURES, Config, LiveTable, load_config
 from grandata.live.writer import LiveConfig, live_paths
 
 if TYPE_CHECKING:
@@ -42,80 +40,48 @@ if TYPE_CHECKING:
 
 __all__ = ["live_config", "run", "warnings", "watch", "needs_live"]
 
-_LIVE_KEYS = ("T_e", "calibration", "echo")
-
 
 def needs_live(scene: Any) -> bool:
-    """True if the scene's ``[store]`` keeps only some frames (that needs the live analysis)."""
-    return scene.store.frames != "all"
+    """True if the scene's ``[store]`` keeps only some frames (that needs the live analysis);
+    ``scene`` is a :class:`~grandata.sim.Scene` or a :class:`~grandata.config.Config`."""
+    return (scene.scene if isinstance(scene, Config) else scene).store.frames != "all"
 
 
-def live_config(scene: Any, *, echo: bool | None = None) -> LiveConfig:
+def live_config(config: Config | Any, *, echo: bool | None = None) -> LiveConfig:
     """The :class:`LiveConfig` a scene asks for (see the module docstring).
+
+    Parameters
+    ----------
+    config
+        A :class:`grandata.config.Config`, or anything :func:`grandata.config.load_config`
+        reads (a scene file, a shipped scene's name, a :class:`~grandata.sim.Scene`).
+    echo
+        Print warnings on the terminal; default the ``[live] echo`` of the scene.
 
     Raises
     ------
-    ValueError
-        On an unknown ``[live]`` key, a bad threshold, or a model of a measure the scene does
-        not compute; the message names the scene file and the table.
+    SceneError
+        On a model of a measure the scene does not compute, or a ``[live]`` threshold or
+        ``[store] trigger`` of an unmodelled measure (:meth:`Config.check_live`); the message
+        names the scene file and the table. The tables themselves were checked when the
+        scene was read.
     """
-    where = f"{scene.path}: " if scene.path else ""
-    live = dict(scene.live or {})
-    unknown = sorted(set(live) - set(_LIVE_KEYS))
-    if unknown:
-        raise ValueError(f"{where}[live]: unknown key(s) {unknown}; allowed: {list(_LIVE_KEYS)}")
-    measures = list((scene.measures or {}).get("names", ["v_x"]))
-    models = {}
-    for name, table in (scene.models or {}).items():
-        t = dict(table)
-        paths = t.pop("paths", ["dlm", "uc"])
-        if "dlm" in paths:
-            models[name] = t
-    for name in models:
-        if name not in measures:
-            raise ValueError(f"{where}[models.{name}] models a measure that [measures] names "
-                             f"does not list ({measures})")
-    if models and "v_x" not in measures:
-        measures.insert(0, "v_x")
-    T = live.get("T_e", "auto")
-    if isinstance(T, str):
-        if T != "auto":
-            raise ValueError(f"{where}[live] T_e: a table of thresholds per measure or "
-                             f"\"auto\", got {T!r}")
-        thresholds: dict[str, Any] = {}
-    elif isinstance(T, dict):
-        thresholds = {}
-        for k, v in T.items():
-            if k not in models:
-                raise ValueError(f"{where}[live] T_e: {k!r} is not a modelled measure "
-                                 f"({sorted(models)})")
-            if v != "auto" and (isinstance(v, bool) or not isinstance(v, (int, float))
-                                or not math.isfinite(v) or v <= 0):
-                raise ValueError(f"{where}[live] T_e.{k}: must be a number > 0 or \"auto\", "
-                                 f"got {v!r}")
-            thresholds[k] = v
-    else:
-        raise ValueError(f"{where}[live] T_e: a table of thresholds per measure or \"auto\", "
-                         f"got {T!r}")
-    cal = live.get("calibration", "auto")
-    if cal != "auto" and (isinstance(cal, bool) or not isinstance(cal, int) or cal < 1):
-        raise ValueError(f"{where}[live] calibration: a number of samples >= 1 or \"auto\", "
-                         f"got {cal!r}")
-    from grandata.events import EventParams  # noqa: PLC0415
-
-    ev = EventParams.from_mapping(scene.events or {}, where=f"{where}[events]")
-
-    trig = scene.store.trigger
-    if scene.store.frames == "events":
-        if trig == "slips" and "v_x" not in measures:
-            measures.insert(0, "v_x")
-        elif trig != "slips" and trig not in models:
-            raise ValueError(f"{where}[store] trigger: \"slips\" or a modelled measure "
-                             f"({sorted(models)}), got {trig!r}")
+    config = load_config(config)
+    config.check_models_computed()
+    config.check_live()
+    live = config.live if config.live is not None else LiveTable()
+    models = config.live_models
+    measures = list(config.computed_measures)
+    # the offline slips (the events' reference, and the "slips" trigger) come from v_x
+    wants_vx = models or (config.scene.store.frames == "events"
+                          and config.scene.store.trigger == "slips")
+    if wants_vx and MINIMAL_MEASURES[0] not in measures:
+        measures.insert(0, MINIMAL_MEASURES[0])
+    ev = config.event_params
     return LiveConfig(v_l=ev.v_l, measures=measures, models=models,
-                      thresholds=thresholds, m=ev.m, burn_in=ev.burn_in,
-                      calibration=None if cal == "auto" else int(cal), store=scene.store,
-                      echo=bool(live.get("echo", True)) if echo is None else echo)
+                      thresholds=live.thresholds, m=ev.m, burn_in=ev.burn_in,
+                      calibration=live.calibration_samples, store=config.scene.store,
+                      echo=live.echo if echo is None else echo)
 
 
 def _read_new(path: Path, pos: int) -> tuple[list[LiveWarning], int]:
@@ -190,10 +156,11 @@ def warnings(scene: Any, out: str | os.PathLike, *, config: LiveConfig | None = 
 
     Errors of the simulation are raised here, after the warnings emitted before them.
     """
-    from grandata.sim import load_scene, simulate  # noqa: PLC0415
+    from grandata.sim import simulate  # noqa: PLC0415
 
-    sc = scene if hasattr(scene, "store") else load_scene(scene)
-    cfg = config if config is not None else live_config(sc, echo=False)
+    conf = load_config(scene)
+    sc = conf.scene
+    cfg = config if config is not None else live_config(conf, echo=False)
     done = threading.Event()
     errors: queue.Queue[BaseException] = queue.Queue()
 

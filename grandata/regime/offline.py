@@ -11,16 +11,11 @@ import numba
 import numpy as np
 import pandas as pd
 
+from .defaults import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
 from .tables import as_series, check_nonneg_int, check_positive, check_table, make_table
 
 __all__ = ["offline_slips", "slip_displacement", "DEFAULT_V_L", "DEFAULT_V_S", "DEFAULT_WINDOW"]
 
-#: The paper's offline slip threshold v_l (sec. II.C.1), d/tau_c.
-DEFAULT_V_L: float = 2e-3
-#: The paper's offline start threshold v_s (sec. II.C.1), d/tau_c.
-DEFAULT_V_S: float = 2.5e-4
-#: The paper's end-rule window: outputs averaged after a candidate end (sec. II.C.1).
-DEFAULT_WINDOW: int = 50
 
 
 @numba.njit(cache=True)

@@ -5,7 +5,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from grandata.events.params import table_dataclass
+from grandata.table import from_table
 
 __all__ = ["ReportOptions"]
 
@@ -34,4 +34,4 @@ class ReportOptions:
     @classmethod
     def from_mapping(cls, table: Mapping[str, Any], *, where: str = "[report]") -> ReportOptions:
         """Build from a scene's ``[report]`` table; errors name ``where`` and the key."""
-        return table_dataclass(cls, table, where)
+        return from_table(cls, table, where)

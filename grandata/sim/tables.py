@@ -14,6 +14,8 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from grandata.table import from_table
+
 __all__ = ["SceneError", "check", "check_finite", "json_default", "plain", "build_table", "coerce",
            "read_document", "SCENES"]
 
@@ -65,17 +67,14 @@ def plain(obj: Any) -> Any:
 
 
 def build_table(klass: type, tname: str, table: Mapping[str, Any]) -> Any:
-    """The dataclass ``klass`` of table ``tname`` from its TOML values (unknown keys refused)."""
-    names = {f.name: f for f in fields(klass)}
-    unknown = sorted(set(table) - set(names))
-    if unknown:
-        raise SceneError(f"[{tname}]: unknown key(s) {unknown}; allowed: {sorted(names)}")
-    kw: dict[str, Any] = {}
-    for key, val in table.items():
-        f = names[key]
+    """The dataclass ``klass`` of table ``tname`` from its TOML values (unknown keys refused),
+    by the one table helper :func:`grandata.table.from_table`, each value coerced to its
+    field's type (:func:`coerce`)."""
+    def typed(f: Any, val: Any) -> Any:
         kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
-        kw[key] = coerce(tname, key, kind, val)
-    return klass(**kw)
+        return coerce(tname, f.name, kind, val)
+
+    return from_table(klass, table, f"[{tname}]", coerce=typed, error=SceneError, prefix=False)
 
 
 def coerce(tname: str, key: str, kind: str, val: Any) -> Any:
