@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from grandata.events import StreamingDetector, scan_thresholds
+from grandata.events.params import DEFAULT_BURN_IN, DEFAULT_M
 from grandata.measures.stream import MeasureStream
 from grandata.models import ModelSpec, StreamingFilter, resolve
 from grandata.models.dlm import as_spec
@@ -44,15 +45,15 @@ from grandata.models.frequency import calibration_length as _calibration_length
 __all__ = ["LiveAnalysis", "LiveWarning", "calibration_length"]
 
 
-def calibration_length(n_frames: int, fraction: float = 0.1, min_samples: int = 64) -> int:
+def calibration_length(n_frames: int) -> int:
     """Samples of the batch path's calibration window for a run of ``n_frames`` frames.
 
-    ``max(ceil(fraction n), min(n, min_samples))``, the window of
-    :func:`grandata.models.frequency.dominant_frequency`.
+    :func:`grandata.models.frequency.calibration_length` with its defaults (the first 10 %,
+    at least 64 samples): the window of :func:`grandata.models.frequency.dominant_frequency`.
     """
     if n_frames < 1:
         raise ValueError(f"n_frames must be >= 1, got {n_frames}")
-    return _calibration_length(n_frames, fraction, min_samples)
+    return _calibration_length(n_frames)
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,8 @@ class LiveAnalysis:
         ``{measure: T_e}``: a number, or ``"auto"`` (learned on the calibration window).
         A measure missing gets ``"auto"``.
     m, burn_in
-        Detector parameters (paper: 25; the scene's burn-in).
+        Detector parameters (default the events stage's, :data:`grandata.events.params.
+        DEFAULT_M` = 25 and :data:`~grandata.events.params.DEFAULT_BURN_IN`).
     calibration
         Calibration window (samples); default :func:`calibration_length` of ``n_frames``.
     on_warning
@@ -136,8 +138,8 @@ class LiveAnalysis:
 
     def __init__(self, measures: Iterable[str], models: Mapping[str, Any], *, radius: Any,
                  role: Any, box_width: float, periodic: bool = True, n_frames: int,
-                 thresholds: Mapping[str, float | str] | None = None, m: int = 25,
-                 burn_in: int = 100, calibration: int | None = None,
+                 thresholds: Mapping[str, float | str] | None = None, m: int = DEFAULT_M,
+                 burn_in: int = DEFAULT_BURN_IN, calibration: int | None = None,
                  on_warning: Callable[[LiveWarning], None] | None = None) -> None:
         self.stream = MeasureStream(measures, radius=radius, role=role, box_width=box_width,
                                     periodic=periodic)
@@ -146,9 +148,8 @@ class LiveAnalysis:
             if name not in self.stream.names:
                 raise ValueError(f"LiveAnalysis: model for {name!r}, which is not among the "
                                  f"measures {list(self.stream.names)}")
-            s = as_spec({k: v for k, v in spec.items() if k != "paths"}
-                        if isinstance(spec, Mapping) else spec)
-            self.specs[name] = s.spec if hasattr(s, "spec") and not isinstance(s, ModelSpec) else s
+            # a scene's ModelTable gives its spec (its ``paths`` were read by the Config)
+            self.specs[name] = as_spec(getattr(spec, "spec", spec))
         self.n_frames = int(n_frames)
         self.calibration = (calibration_length(self.n_frames) if calibration is None
                             else int(calibration))

@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from grandata.events.params import DEFAULT_BURN_IN, DEFAULT_M
+from grandata.regime.defaults import DEFAULT_V_L
 from grandata.sim.scene import Store
 from grandata.live.state import dump_state, find_state, load_state
 from grandata.live.state import state_file as state_path
@@ -50,7 +52,10 @@ class LiveConfig:
     Attributes
     ----------
     measures, models, thresholds, m, burn_in, calibration
-        As :class:`~grandata.live.LiveAnalysis` (models as mappings of ModelSpec keys).
+        As :class:`~grandata.live.LiveAnalysis` (models: ModelSpec objects, preset names or
+        mappings of ModelSpec keys); the defaults are the events stage's
+        (:mod:`grandata.events.params`). :func:`grandata.live.live_config` builds one from a
+        scene's :class:`~grandata.config.Config`.
     store
         The scene's :class:`grandata.sim.scene.Store` (its ``frames``, ``every``,
         ``before``, ``after``, ``trigger`` decide which frames the raw run keeps).
@@ -64,12 +69,12 @@ class LiveConfig:
     measures: list[str]
     models: dict[str, Any]
     thresholds: dict[str, Any] = field(default_factory=dict)
-    m: int = 25
-    burn_in: int = 100
+    m: int = DEFAULT_M
+    burn_in: int = DEFAULT_BURN_IN
     calibration: int | None = None
     store: Store = field(default_factory=Store)
     echo: bool = True
-    v_l: float = 2e-3
+    v_l: float = DEFAULT_V_L
 
     def open_writer(self, spec: dict[str, Any]) -> LiveWriter:
         """The writer of a live run (called by the recorder with its writer spec)."""
@@ -175,7 +180,7 @@ class LiveWriter:
                                 n_frames=int(spec["n_frames"]), thresholds=cfg.thresholds,
                                 m=cfg.m, burn_in=cfg.burn_in, calibration=cfg.calibration)
         units = {"fn": "m d tau_c-2", "wall_vx": "d tau_c-1", "wall_x": "d"}
-        return cls(raw, analysis, cfg, paths, kw.get("chunk_frames", 100), attrs, units)
+        return cls(raw, analysis, cfg, paths, kw.get("chunk_frames", Store.chunk_frames), attrs, units)
 
     # ------------------------------------------------------------------ RunWriter interface
     @property
