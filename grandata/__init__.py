@@ -5,12 +5,21 @@ every stage is a plain function on xarray objects (see README.md).
 
 Top-level names: :func:`open_run`, :func:`validate`, :class:`SchemaError`; the stages are the
 sub-packages :mod:`grandata.sim`, :mod:`grandata.measures`, :mod:`grandata.models`,
-:mod:`grandata.events`, :mod:`grandata.report` and :mod:`grandata.pipeline`.
+:mod:`grandata.events`, :mod:`grandata.report` and :mod:`grandata.pipeline` (also
+:mod:`grandata.config`, :mod:`grandata.live`, :mod:`grandata.regime`, ...: every name of
+:data:`SUBMODULES`), each loaded on first use (``grandata.live`` works after ``import
+grandata``).
 """
 from __future__ import annotations
 
 __version__ = "0.1.0"
 __all__ = ["open_run", "validate", "SchemaError", "__version__"]
+
+#: the sub-packages and modules ``grandata.<name>`` loads on first use (PEP 562, SPEC 1):
+#: ``import grandata`` itself imports none of them
+SUBMODULES = ("cli", "config", "events", "io", "live", "measures", "models", "naming",
+              "pipeline", "predict", "progress", "regime", "report", "scheduler", "schema",
+              "sim", "skill", "sweep", "table", "units", "limits")
 
 
 def __getattr__(name: str):
@@ -26,6 +35,10 @@ def __getattr__(name: str):
         return open_run
     import importlib
 
-    if name in ("io", "sim", "measures", "models", "events", "report", "pipeline", "schema"):
+    if name in SUBMODULES:
         return importlib.import_module(f"grandata.{name}")
     raise AttributeError(f"module 'grandata' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__, *SUBMODULES})

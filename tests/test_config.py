@@ -6,7 +6,10 @@ method is typed in exactly one place, which every function and verb takes it fro
 """
 from __future__ import annotations
 
+import ast
+import importlib
 import inspect
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -138,3 +141,240 @@ def test_every_default_of_the_method_has_one_home():
     events_cli.add_arguments(parser)
     helps = {a.dest: a.help for a in parser._actions}
     assert f"default {DEFAULT_V_L:g}" in helps["v_l"] and f"default {DEFAULT_BURN_IN}" in helps["burn_in"]
+
+
+# ---------------------------------------------------------------------------- one pass
+def test_live_builds_from_the_config_not_from_the_tables(tmp_path):
+    """grandata.live.live_config reads the typed Config: the discount-path models, the
+    measures (v_x added for the slips), [events] m / burn_in / v_l and [live]."""
+    from grandata.live import live_config
+    from grandata.models import preset
+
+    path = tmp_path / "s.toml"
+    path.write_text('[measures]\nnames = ["f_plr", "w2b0"]\n'
+                    '[models.f_plr]\npreset = "f_plr"\npaths = ["uc"]\n'
+                    '[models.w2b0]\npreset = "w2b0"\ndelta = 0.7\n'
+                    '[events]\nm = 30\nburn_in = 7\nv_l = 3e-3\nv_s = 1e-4\n'
+                    '[live]\nT_e = { w2b0 = 0.5 }\ncalibration = 40\necho = false\n')
+    config = load_config(path)
+    live = live_config(config)
+    assert live.models == {"w2b0": preset("w2b0").replace(delta=0.7)}  # f_plr runs uc only
+    assert live.measures == ["v_x", "f_plr", "w2b0"]
+    assert (live.m, live.burn_in, live.v_l) == (30, 7, 3e-3)
+    assert (live.thresholds, live.calibration, live.echo) == ({"w2b0": 0.5}, 40, False)
+    assert live_config(path).models == live.models  # a file is read through load_config
+    # a threshold for a measure that runs no discount filter: named with file and table
+    path.write_text(path.read_text().replace("{ w2b0 = 0.5 }", "{ f_plr = 0.5 }"))
+    with pytest.raises(SceneError) as err:
+        load_config(path)
+    for word in (str(path), "[live] T_e", "'f_plr'", "not a modelled measure"):
+        assert word in str(err.value), (word, str(err.value))
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[live]\nT_e = 3\n", ["[live] T_e", "a table of thresholds"]),
+    ("[live]\nT_e = { v_x = -1 }\n[models.v_x]\n", ["[live] T_e.v_x", "> 0"]),
+    ("[live]\ncalibration = 0\n", ["[live] calibration", ">= 1"]),
+    ("[live]\necho = 1\n", ["[live] echo", "true or false"]),
+    ("[live]\ncalibraton = 10\n", ["[live]", "unknown key(s) ['calibraton']",
+                                   "allowed: ['T_e', 'calibration', 'echo']"]),
+    ("[models.f_plr]\n[live]\n", ["[models.f_plr]", "does not list (['v_x'])"]),
+])
+def test_bad_live_tables_name_file_table_and_key(tmp_path, text, words):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(SceneError) as err:
+        load_config(path)
+    for w in [str(path), *words]:
+        assert w in str(err.value), (w, str(err.value))
+
+
+def test_one_table_helper():
+    """Every typed table is built by grandata.table.from_table: the same message for an
+    unknown key in a simulation table, a pipeline table and a model table."""
+    from grandata import table
+
+    for text, where in (("[protocol]\nsteps = 1\n", "[protocol]"),
+                        ("[events]\nsteps = 1\n", "[events]"),
+                        ("[report]\nsteps = 1\n", "[report]"),
+                        ("[measures]\nsteps = 1\n", "[measures]"),
+                        ("[live]\nsteps = 1\n", "[live]")):
+        with pytest.raises(SceneError, match=rf"{re.escape(where)}: unknown key\(s\) \['steps'\]; allowed: "):
+            load_config(text)
+    for mod in ("grandata.events.params", "grandata.report.options", "grandata.sim.tables",
+                "grandata.config"):
+        src = inspect.getsource(importlib.import_module(mod))
+        assert "from_table" in src and "set(table) -" not in src, mod
+    assert table.__all__ == ["check_keys", "from_table"]
+
+
+# ---------------------------------------------------------------------------- one home
+def _method_defaults() -> set[float]:
+    """Every number that is a default of the method: the fields of the events parameters,
+    the model spec, the store and [live], the calibration window, the paper's thresholds."""
+    import dataclasses
+
+    from grandata.config import LiveTable
+    from grandata.events.params import PAPER_TE_C, EventParams
+    from grandata.models.frequency import calibration_length
+    from grandata.models.spec import ModelSpec
+    from grandata.sim.store import Store
+
+    out: set[float] = set()
+
+    def add(v) -> None:
+        if isinstance(v, (tuple, list)):
+            for x in v:
+                add(x)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            out.add(v)
+
+    for cls in (EventParams, ModelSpec, Store, LiveTable):
+        for f in dataclasses.fields(cls):
+            add(f.default)
+    for p in inspect.signature(calibration_length).parameters.values():
+        add(p.default)
+    add(list(PAPER_TE_C.values()))
+    return out
+
+
+#: numbers grandata/live/ may write although a default of the method has the same value:
+#: each is arithmetic, not a parameter of the method
+_NOT_METHOD = {
+    0: "indices, counts and empty positions",
+    1: "the next frame / sample, a minimum of one",
+    2: "a pair's length, a file header's first two bytes (live/state.py)",
+}
+
+
+def _numbers(source: str) -> list[tuple[float, int]]:
+    """The numeric literals of a module's code (not of its docstrings), with their lines."""
+    tree = ast.parse(source)
+    docs = {id(n.body[0].value) for n in ast.walk(tree)
+            if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+            and n.body and isinstance(n.body[0], ast.Expr)
+            and isinstance(n.body[0].value, ast.Constant)}
+    return [(n.value, n.lineno) for n in ast.walk(tree)
+            if isinstance(n, ast.Constant) and id(n) not in docs
+            and isinstance(n.value, (int, float)) and not isinstance(n.value, bool)]
+
+
+def _retyped(source: str, defaults: set[float]) -> list[tuple[float, int]]:
+    return [(v, line) for v, line in _numbers(source) if v in defaults and v not in _NOT_METHOD]
+
+
+def test_live_types_no_default_of_the_method_again():
+    """grandata/live/ takes m, burn_in, v_l, the calibration window, thresholds, chunk sizes
+    from their homes: no number of its code equals a default of the method (but the
+    arithmetic of _NOT_METHOD)."""
+    defaults = _method_defaults()
+    assert {25, 100, 2e-3, 2.5e-4, 50, 0.1, 64, 0.4}.issubset(defaults)  # the scan sees them
+    # the scan finds what it is meant to find
+    assert _retyped("def f(m=25, burn_in=100, v_l=2e-3):\n    return m * 0.1 + 7\n",
+                    defaults) == [(25, 1), (100, 1), (2e-3, 1), (0.1, 2)]
+    live = Path(__file__).resolve().parents[1] / "grandata" / "live"
+    found = {f"{p.name}:{line}: {v!r}": v for p in sorted(live.glob("*.py"))
+             for v, line in _retyped(p.read_text(), defaults)}
+    assert not found, f"method defaults typed again in grandata/live/: {sorted(found)}"
+
+
+def test_live_defaults_are_the_events_stage_defaults():
+    import dataclasses
+
+    from grandata.events.params import DEFAULT_BURN_IN, DEFAULT_M, EventParams
+    from grandata.live import LiveAnalysis, LiveConfig
+    from grandata.models.frequency import calibration_length as window
+    from grandata.live.analysis import calibration_length
+    from grandata.sim.store import Store
+
+    f = {x.name: x.default for x in dataclasses.fields(LiveConfig)}
+    e = EventParams()
+    assert (f["m"], f["burn_in"], f["v_l"]) == (e.m, e.burn_in, e.v_l) == (DEFAULT_M, DEFAULT_BURN_IN, 2e-3)
+    sig = inspect.signature(LiveAnalysis).parameters
+    assert (sig["m"].default, sig["burn_in"].default) == (DEFAULT_M, DEFAULT_BURN_IN)
+    assert [calibration_length(n) for n in (1, 64, 640, 10_000)] == [1, 64, 64, 1000]
+    assert all(calibration_length(n) == window(n) for n in range(1, 2000, 37))
+    assert Store.chunk_frames == Store().chunk_frames == 100
+
+
+# ---------------------------------------------------------------------------- light
+_REPORT_MODULES = ("import sys\n"
+                   "heavy = [m for m in ('numba', 'xarray', 'scipy', 'dask', 'pandas', "
+                   "'netCDF4', 'statsmodels', 'lammps') if m in sys.modules]\n"
+                   "print('HEAVY', heavy)\n")
+
+
+def _run_child(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=600)
+
+
+@pytest.mark.parametrize("scene", ["paper", "demo"])
+def test_checking_a_scene_imports_neither_numba_nor_xarray_nor_scipy(scene):
+    proc = _run_child("import sys\nfrom grandata.cli import main\n"
+                      f"rc = main(['validate', '--scene', {scene!r}])\n"
+                      + _REPORT_MODULES + "sys.exit(rc)\n")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("valid: scene ") and f"{scene}.toml" in proc.stdout
+    assert proc.stdout.strip().splitlines()[-1] == "HEAVY []", proc.stdout
+
+
+def test_validate_scene_refuses_a_bad_scene_in_one_line(tmp_path):
+    scene = _demo_with(tmp_path, "delta = 0.6\n", "dleta = 0.6\n")
+    proc = subprocess.run([sys.executable, "-m", "grandata", "validate", "--scene", str(scene)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1 and proc.stdout == ""
+    line, = proc.stderr.strip().splitlines()
+    for word in ("grandata validate: error:", str(scene), "[models.v_x]", "dleta"):
+        assert word in line, (word, line)
+    both = subprocess.run([sys.executable, "-m", "grandata", "validate", "x.nc", "--scene",
+                           "demo"], capture_output=True, text=True, timeout=600)
+    assert both.returncode == 1 and "one of them" in both.stderr
+
+
+def test_reading_the_config_is_light_and_the_stages_still_load():
+    """load_config imports no numerical stack beyond numpy; the stages' names still resolve
+    (lazily) and are the very objects of their modules."""
+    proc = _run_child("from grandata.config import load_config\nload_config('paper')\n"
+                      + _REPORT_MODULES
+                      + "import grandata.events as ev, grandata.events.online as on\n"
+                      "import grandata.models as mo, grandata.models.diagnostics\n"
+                      "dg = sys.modules['grandata.models.diagnostics']\n"
+                      "assert ev.online_events is on.online_events\n"
+                      "assert mo.diagnostics is dg.diagnostics  # the function, not the module\n"
+                      "from grandata.measures import REGISTRY, compute\n"
+                      "assert callable(compute) and REGISTRY['v_x'].kernel.function.__name__ "
+                      "== 'v_x_frames'\n"
+                      "print('OK')\n")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split("\n")[:2] == ["HEAVY []", "OK"], proc.stdout
+
+
+def test_import_grandata_gives_every_subpackage():
+    proc = _run_child("import grandata\n"
+                      "mods = [grandata.live, grandata.regime, grandata.config, grandata.sim, "
+                      "grandata.events, grandata.models, grandata.measures, grandata.report]\n"
+                      "print(sorted(m.__name__ for m in mods))\n"
+                      "print(all(n in dir(grandata) for n in grandata.SUBMODULES))\n"
+                      "try:\n    grandata.nope\nexcept AttributeError as e:\n    print(e)\n")
+    assert proc.returncode == 0, proc.stderr
+    names, listed, err = proc.stdout.strip().splitlines()
+    assert names == str(sorted(f"grandata.{m}" for m in (
+        "live", "regime", "config", "sim", "events", "models", "measures", "report")))
+    assert listed == "True" and "has no attribute 'nope'" in err
+
+
+def test_brentq_without_scipy_optimize_gives_scipy_bits():
+    """The scene's default k_n needs a root of the restitution: the kernel loaded alone
+    gives scipy.optimize.brentq's root to the last bit (the runs' k_n is unchanged)."""
+    import numpy as np
+    from scipy.optimize import brentq as scipy_brentq
+
+    from grandata.sim import contact
+
+    for e_n in np.linspace(0.1354, 0.9999, 301):
+        f = lambda z, e=float(e_n): contact.collision(z).restitution - e  # noqa: E731
+        ours = contact.brentq(f, 0.0, 1 - 1e-9, xtol=1e-15, rtol=1e-15)
+        theirs = scipy_brentq(f, 0.0, 1 - 1e-9, xtol=1e-15, rtol=1e-15)
+        assert ours.hex() == float(theirs).hex(), e_n
+    assert contact.damping_ratio(1.0) == 0.0

@@ -115,9 +115,11 @@ def check_outputs_are_not_inputs(args: argparse.Namespace) -> None:
     """
     import os
 
+    outputs = [getattr(args, k, None) for k in _OUTPUT_OPTIONS]
+    if not any(isinstance(o, (str, Path)) for o in outputs):
+        return  # a verb that writes nothing (validate): nothing to refuse, nothing to import
     from grandata.io.atomic import refuse_inputs
 
-    outputs = [getattr(args, k, None) for k in _OUTPUT_OPTIONS]
     inputs = [v for k, v in vars(args).items()
               if k not in _OUTPUT_OPTIONS and not k.startswith("_")
               and isinstance(v, (str, Path)) and str(v) and os.path.isfile(v)]

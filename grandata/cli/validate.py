@@ -1,4 +1,9 @@
-"""``grandata validate FILE``: check a grandata netCDF file against its schema.
+"""``grandata validate FILE``: check a grandata netCDF file against its schema;
+``grandata validate --scene SCENE``: check a scene (every table, as every verb reads it).
+
+The scene check is :func:`grandata.config.load_config` and nothing else: it imports neither
+numba, xarray nor the engine (the stages load their modules on first use), so it answers in
+a fraction of a second (``benchmarks/bench_startup.py`` measures it).
 
 A SKILL.nc (``grandata skill``) is checked by :func:`grandata.skill.dataset.check_skill`.
 Beyond the schema (:func:`grandata.schema.validate`) it checks what the next stage reads:
@@ -15,8 +20,11 @@ from grandata.cli.errors import user_errors
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``grandata validate``."""
-    parser.add_argument("file", help="netCDF file (or, with --partial, RUN.nc of an "
-                                     "unfinished run)")
+    parser.add_argument("file", nargs="?", default=None,
+                        help="netCDF file (or, with --partial, RUN.nc of an unfinished run)")
+    parser.add_argument("--scene", default=None, metavar="SCENE",
+                        help="check a scene instead (a TOML file, or a shipped scene: demo, "
+                             "paper): every table and key, as the verbs read it")
     parser.add_argument("--partial", action="store_true",
                         help="accept an unfinished run (RUN.nc.parts/ only): check its "
                              "completed chunks (default: an unfinished run is not valid)")
@@ -45,6 +53,10 @@ def _is_skill(path) -> bool:
 def run(args: argparse.Namespace) -> int:
     """Exit 0 for a valid file; an invalid one is reported by the CLI's error handler
     (``grandata validate: error: FILE: variable 'x': fault``, exit code 1)."""
+    if (args.file is None) == (args.scene is None):
+        raise ValueError("give a netCDF FILE or --scene SCENE (one of them)")
+    if args.scene is not None:
+        return _check_scene(args)
     from grandata.io.inputs import check_finished, check_stage, stage_of
     from grandata.schema import notes, validate
 
@@ -77,4 +89,21 @@ def run(args: argparse.Namespace) -> int:
           f"{ds.sizes.get('time', 0)} frames{partial}")
     for note in notes(ds):
         print(f"note: {note}")
+    return 0
+
+
+def _check_scene(args: argparse.Namespace) -> int:
+    """``--scene``: the scene read and every table checked (:func:`grandata.config.load_config`);
+    a fault is one line naming the file, the table and the key (exit 1)."""
+    from grandata.config import load_config
+
+    config = load_config(args.scene)
+    if args.quiet:
+        return 0
+    scene = config.scene
+    tables = [t for t in ("measures", "models", "events", "report", "live")
+              if getattr(config, t)]
+    print(f"valid: scene {scene.path or scene.name}: {scene.geometry.n_particles} particles, "
+          f"{scene.protocol.frames} frames; tables {', '.join(tables) or 'none'} beside the "
+          f"simulation's")
     return 0

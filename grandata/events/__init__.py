@@ -14,24 +14,44 @@ rates, advance notice), ``classes``, ``results`` (EventAnalysis, EVENTS.nc), ``a
 """
 from __future__ import annotations
 
-from grandata.regime import offline_slips, slip_displacement
+import importlib
+from typing import Any
 
-from .analysis import analyze
-from .classes import CLASSES, classify_events, local_changes, micro_slips
-from .matching import cross_detection, first_overlap, match_events, overlaps
-from .online import DEFAULT_BURN_IN, DEFAULT_M, StreamingDetector, online_events
-from .params import PAPER_TE_C, EventParams
-from .rates import (
-    advance_notice,
-    advance_ratio,
-    aftershock_adjusted_counts,
-    detection_rates,
-    max_detection_threshold,
-    median_advance_notice,
-    velocity_at_detection,
-)
-from .results import EventAnalysis, KeyResults, strip_events
-from .scan import ThresholdScan, critical_threshold, scan_thresholds, threshold_grid
+#: public name -> the module that defines it (loaded on first use, PEP 562 / SPEC 1:
+#: importing the package, or one light module of it, loads none of the others)
+_WHERE: dict[str, str] = {
+    "offline_slips": "grandata.regime",
+    "slip_displacement": "grandata.regime",
+    "analyze": ".analysis",
+    "CLASSES": ".classes",
+    "classify_events": ".classes",
+    "local_changes": ".classes",
+    "micro_slips": ".classes",
+    "cross_detection": ".matching",
+    "first_overlap": ".matching",
+    "match_events": ".matching",
+    "overlaps": ".matching",
+    "DEFAULT_BURN_IN": ".online",
+    "DEFAULT_M": ".online",
+    "StreamingDetector": ".online",
+    "online_events": ".online",
+    "PAPER_TE_C": ".params",
+    "EventParams": ".params",
+    "advance_notice": ".rates",
+    "advance_ratio": ".rates",
+    "aftershock_adjusted_counts": ".rates",
+    "detection_rates": ".rates",
+    "max_detection_threshold": ".rates",
+    "median_advance_notice": ".rates",
+    "velocity_at_detection": ".rates",
+    "EventAnalysis": ".results",
+    "KeyResults": ".results",
+    "strip_events": ".results",
+    "ThresholdScan": ".scan",
+    "critical_threshold": ".scan",
+    "scan_thresholds": ".scan",
+    "threshold_grid": ".scan",
+}
 
 __all__ = [
     "CLASSES",
@@ -66,3 +86,21 @@ __all__ = [
     "threshold_grid",
     "velocity_at_detection",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        mod = _WHERE[name]
+        value = getattr(importlib.import_module(mod, __name__), name)
+        globals()[name] = value
+        return value
+    try:
+        return importlib.import_module(f".{name}", __name__)  # a submodule
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})

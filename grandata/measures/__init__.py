@@ -23,25 +23,34 @@ Measure metadata: :data:`REGISTRY` (name -> :class:`Measure`), :data:`DEFAULT_ME
 """
 from __future__ import annotations
 
-from grandata.measures.contacts import broken_contact_force
-from grandata.measures.core import MEASURES_SCHEMA, compute, default_chunk_frames
-from grandata.measures.windowed import evaluate
-from grandata.measures.network import (
-    ContactValidationError,
-    differential_force_network,
-    force_network,
-    validate_contacts,
-)
-from grandata.measures.percolation import f_plr, percolation_force
-from grandata.measures.persistence import (
-    persim_bottleneck,
-    persim_w1,
-    persistence_diagram,
-    persistence_diagrams,
-    plot_persistence_diagram,
-)
-from grandata.measures.registry import DEFAULT_MEASURES, REGISTRY, Measure
-from grandata.measures.optimal_transport import wasserstein, wasserstein_consecutive
+import importlib
+from typing import Any
+
+#: public name -> the module that defines it (loaded on first use, PEP 562 / SPEC 1:
+#: importing the package, or one light module of it, loads none of the others)
+_WHERE: dict[str, str] = {
+    "broken_contact_force": "grandata.measures.contacts",
+    "MEASURES_SCHEMA": "grandata.measures.core",
+    "compute": "grandata.measures.core",
+    "default_chunk_frames": "grandata.measures.core",
+    "evaluate": "grandata.measures.windowed",
+    "ContactValidationError": "grandata.measures.network",
+    "differential_force_network": "grandata.measures.network",
+    "force_network": "grandata.measures.network",
+    "validate_contacts": "grandata.measures.network",
+    "f_plr": "grandata.measures.percolation",
+    "percolation_force": "grandata.measures.percolation",
+    "persim_bottleneck": "grandata.measures.persistence",
+    "persim_w1": "grandata.measures.persistence",
+    "persistence_diagram": "grandata.measures.persistence",
+    "persistence_diagrams": "grandata.measures.persistence",
+    "plot_persistence_diagram": "grandata.measures.persistence",
+    "DEFAULT_MEASURES": "grandata.measures.registry",
+    "REGISTRY": "grandata.measures.registry",
+    "Measure": "grandata.measures.registry",
+    "wasserstein": "grandata.measures.optimal_transport",
+    "wasserstein_consecutive": "grandata.measures.optimal_transport",
+}
 
 __all__ = [
     "compute",
@@ -66,3 +75,21 @@ __all__ = [
     "MEASURES_SCHEMA",
     "default_chunk_frames",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        mod = _WHERE[name]
+        value = getattr(importlib.import_module(mod, __name__), name)
+        globals()[name] = value
+        return value
+    try:
+        return importlib.import_module(f".{name}", __name__)  # a submodule
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})

@@ -20,15 +20,40 @@ variable in ``data_schema/measures.json``.
 """
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
-from grandata.measures import contacts, percolation, persistence, wall
 from grandata.schema import load_schema
 
 __all__ = ["Measure", "REGISTRY", "DEFAULT_MEASURES", "CONTACT_VARS", "get", "resolve_names"]
+
+class Kernel:
+    """A measure's ``*_frames`` kernel, named by its module of :mod:`grandata.measures` and
+    imported on the first call: the registry (what a scene's ``[measures]`` is checked
+    against) loads neither numba nor the kernels' modules (issue 25, item 3)."""
+
+    __slots__ = ("module", "name")
+
+    def __init__(self, module: str, name: str) -> None:
+        self.module, self.name = module, name
+
+    @property
+    def function(self) -> Callable[..., np.ndarray]:
+        """The kernel itself (its module imported)."""
+        return getattr(importlib.import_module(f"grandata.measures.{self.module}"), self.name)
+
+    def __call__(self, **kw: object) -> np.ndarray:
+        return self.function(**kw)
+
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        return (Kernel, (self.module, self.name))
+
+    def __repr__(self) -> str:
+        return f"Kernel(grandata.measures.{self.module}.{self.name})"
+
 
 #: raw variables that carry the padded contacts
 CONTACT_VARS = ("contact_i", "contact_j", "fn", "n_contacts")
@@ -137,14 +162,14 @@ REGISTRY: dict[str, Measure] = {
             name="v_x",
             units_from="wall_vx",
             method="raw wall_vx (top-wall centre-of-mass x velocity) at the output times",
-            kernel=wall.v_x_frames,
+            kernel=Kernel("wall", "v_x_frames"),
             frame_vars=("wall_vx",),
         ),
         Measure(
             name="v_y",
             units_from="wall_vy",
             method="raw wall_vy (top-wall centre-of-mass y velocity) at the output times",
-            kernel=wall.v_y_frames,
+            kernel=Kernel("wall", "v_y_frames"),
             frame_vars=("wall_vy",),
             default=False,
             reference="not a measure of the paper: the vertical wall motion of its sec. II.C",
@@ -153,7 +178,7 @@ REGISTRY: dict[str, Measure] = {
             name="wall_x",
             units_from="wall_x",
             method="raw wall_x (top-wall centre-of-mass x position, unwrapped)",
-            kernel=wall.wall_x_frames,
+            kernel=Kernel("wall", "wall_x_frames"),
             frame_vars=("wall_x",),
             reference="grandata: the top-wall displacement of slips (sec. III)",
         ),
@@ -167,7 +192,7 @@ REGISTRY: dict[str, Measure] = {
                 "decreasing weight; NaN where DFN(t) does not percolate and at the last "
                 "frame."
             ),
-            kernel=percolation.f_plr_frames,
+            kernel=Kernel("percolation", "f_plr_frames"),
             frame_vars=CONTACT_VARS + ("x",),
             particle_vars=("radius", "role"),
             params=("box_width", "periodic"),
@@ -181,7 +206,7 @@ REGISTRY: dict[str, Measure] = {
                 "not percolate and at the last frame; +inf if one particle touches both "
                 "walls."
             ),
-            kernel=percolation.f_ptb_frames,
+            kernel=Kernel("percolation", "f_ptb_frames"),
             default=False,
             reference="Kramar et al. 2022 (predecessor of the paper), via sec. II.B",
         ),
@@ -195,7 +220,7 @@ REGISTRY: dict[str, Measure] = {
                 "dropped; empty diagrams allowed (distance to the diagonal); NaN at the last "
                 "frame."
             ),
-            kernel=persistence.w2b0_frames,
+            kernel=Kernel("persistence", "w2b0_frames"),
         ),
         _fn_measure(
             name="w1b0",
@@ -204,7 +229,7 @@ REGISTRY: dict[str, Measure] = {
                 "diagrams (L2 ground metric, diagonal cost (b - d)/sqrt(2)); optional variant "
                 "of w2b0; NaN at the last frame."
             ),
-            kernel=persistence.w1b0_frames,
+            kernel=Kernel("persistence", "w1b0_frames"),
             default=False,
             reference="variant of W2B0, sec. II.B (persim)",
         ),
@@ -215,7 +240,7 @@ REGISTRY: dict[str, Measure] = {
                 "by persim.bottleneck on (death, birth)-flipped diagrams; optional variant of "
                 "w2b0; NaN at the last frame."
             ),
-            kernel=persistence.bottleneck_b0_frames,
+            kernel=Kernel("persistence", "bottleneck_b0_frames"),
             default=False,
             reference="variant of W2B0, sec. II.B (persim)",
         ),
@@ -225,7 +250,7 @@ REGISTRY: dict[str, Measure] = {
                 "sum of fn(t) over the edges of FN(t) absent from FN(t+1) (0 when none "
                 "breaks, including frames without contacts); NaN at the last frame."
             ),
-            kernel=contacts.f_bc_frames,
+            kernel=Kernel("contacts", "f_bc_frames"),
             reference="grandata: the broken-contact force of the paper's f_bc, sec. II.B",
         ),
         Measure(
@@ -234,7 +259,7 @@ REGISTRY: dict[str, Measure] = {
                 "number of edges of FN(t): contacts between two system particles (role 0); "
                 "system-wall contacts, counted by the raw n_contacts, are excluded"
             ),
-            kernel=contacts.n_contacts_frames,
+            kernel=Kernel("contacts", "n_contacts_frames"),
             frame_vars=("contact_i", "contact_j", "n_contacts"),
             particle_vars=("role",),
             reference="grandata: size of FN(t), sec. II.B",

@@ -50,17 +50,43 @@ Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
 """
 from __future__ import annotations
 
-from .components import build_state_space
-from .dataset import model_file, run_dataset, stick_mask_from_windows
-from .diagnostics import diagnostics, ljung_box, plot_diagnostics, shapiro_wilk, stick_windows
-from .discount import discount_filter, kalman_filter
-from .dlm import resolve, run
-from .frequency import DominantFrequency, dominant_frequency
-from .selection import select_model
-from .spec import PAPER_PRIOR, PRESETS, ModelSpec, ResolvedSpec, preset, scale_free_variance, stick_variance
-from .streaming import StreamingFilter
-from .results import ModelResults, filter
-from .uc import fit_uc, run_uc
+import importlib
+import sys
+import types
+from typing import Any
+
+#: public name -> the module that defines it (loaded on first use, PEP 562 / SPEC 1:
+#: importing the package, or one light module of it, loads none of the others)
+_WHERE: dict[str, str] = {
+    "build_state_space": ".components",
+    "model_file": ".dataset",
+    "run_dataset": ".dataset",
+    "stick_mask_from_windows": ".dataset",
+    "diagnostics": ".diagnostics",
+    "ljung_box": ".diagnostics",
+    "plot_diagnostics": ".diagnostics",
+    "shapiro_wilk": ".diagnostics",
+    "stick_windows": ".diagnostics",
+    "discount_filter": ".discount",
+    "kalman_filter": ".discount",
+    "resolve": ".dlm",
+    "run": ".dlm",
+    "DominantFrequency": ".frequency",
+    "dominant_frequency": ".frequency",
+    "select_model": ".selection",
+    "PAPER_PRIOR": ".spec",
+    "PRESETS": ".spec",
+    "ModelSpec": ".spec",
+    "ResolvedSpec": ".spec",
+    "preset": ".spec",
+    "scale_free_variance": ".spec",
+    "stick_variance": ".spec",
+    "StreamingFilter": ".streaming",
+    "ModelResults": ".results",
+    "filter": ".results",
+    "fit_uc": ".uc",
+    "run_uc": ".uc",
+}
 
 __all__ = [
     "filter",
@@ -92,3 +118,35 @@ __all__ = [
     "plot_diagnostics",
     "select_model",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        mod = _WHERE[name]
+        value = getattr(importlib.import_module(mod, __name__), name)
+        globals()[name] = value
+        return value
+    try:
+        return importlib.import_module(f".{name}", __name__)  # a submodule
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})
+
+
+class _Package(types.ModuleType):
+    """``grandata.models.diagnostics`` is the function (as :data:`__all__` says), also once
+    the submodule of that name is imported: the import system sets the package attribute of
+    a submodule after loading it, which would shadow the function."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "diagnostics" and isinstance(value, types.ModuleType):
+            value = value.diagnostics
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -20,22 +20,56 @@ take plain arrays, so they apply to runs that grandata did not simulate.
 """
 from __future__ import annotations
 
-from .offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW, offline_slips, slip_displacement
-from .layer import INTERVAL_FREE, StickLine, layer_observables, observable_noise, slip_cycle, stick_line
-from .stick import STICK_DIM, STICK_VARIABLES, StickWindows
-from .windows import (
-    DEFAULT_BANDS,
-    StickFrequency,
-    segment_periodograms,
-    spectral_line,
-    stick_frequency,
-    stick_mask,
-    stick_quantile,
-    stick_spectrum,
-    stick_windows,
-)
+import importlib
+from typing import Any
+
+#: public name -> the module that defines it (loaded on first use, PEP 562 / SPEC 1:
+#: importing the package, or one light module of it, loads none of the others)
+_WHERE: dict[str, str] = {
+    "DEFAULT_V_L": ".offline",
+    "DEFAULT_V_S": ".offline",
+    "DEFAULT_WINDOW": ".offline",
+    "offline_slips": ".offline",
+    "slip_displacement": ".offline",
+    "INTERVAL_FREE": ".layer",
+    "StickLine": ".layer",
+    "layer_observables": ".layer",
+    "observable_noise": ".layer",
+    "slip_cycle": ".layer",
+    "stick_line": ".layer",
+    "STICK_DIM": ".stick",
+    "STICK_VARIABLES": ".stick",
+    "StickWindows": ".stick",
+    "DEFAULT_BANDS": ".windows",
+    "StickFrequency": ".windows",
+    "segment_periodograms": ".windows",
+    "spectral_line": ".windows",
+    "stick_frequency": ".windows",
+    "stick_mask": ".windows",
+    "stick_quantile": ".windows",
+    "stick_spectrum": ".windows",
+    "stick_windows": ".windows",
+}
 
 __all__ = ["StickWindows", "STICK_DIM", "STICK_VARIABLES", "offline_slips", "slip_displacement", "stick_windows", "stick_mask",
            "stick_spectrum", "stick_frequency", "stick_quantile", "StickFrequency",
            "DEFAULT_BANDS", "segment_periodograms", "spectral_line", "StickLine", "stick_line",
            "slip_cycle", "layer_observables", "observable_noise", "INTERVAL_FREE", "DEFAULT_V_L", "DEFAULT_V_S", "DEFAULT_WINDOW"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        mod = _WHERE[name]
+        value = getattr(importlib.import_module(mod, __name__), name)
+        globals()[name] = value
+        return value
+    try:
+        return importlib.import_module(f".{name}", __name__)  # a submodule
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})

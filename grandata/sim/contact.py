@@ -26,10 +26,13 @@ All functions are closed-form solutions of the collision ODE
 """
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-from scipy.optimize import brentq
 
 __all__ = ["Collision", "collision", "damping_ratio", "lammps_restitution",
            "collision_stiffness", "max_angular_frequency", "stable_dt", "STABILITY_OMEGA_DT"]
@@ -117,6 +120,50 @@ def damping_ratio(e_n: float) -> float:
                          f"spring-dashpot ({e_min:.4f}, critical damping)")
     return float(brentq(lambda z: collision(z).restitution - e_n, 0.0, hi, xtol=1e-15,
                         rtol=1e-15))
+
+
+def brentq(f: Callable[[float], float], a: float, b: float, *, xtol: float,
+           rtol: float, maxiter: int = 100) -> float:
+    """:func:`scipy.optimize.brentq` (the same compiled kernel, hence the same root to the
+    last bit), without importing the ``scipy.optimize`` package.
+
+    Every scene resolves its default ``k_n`` through :func:`damping_ratio`; importing
+    ``scipy.optimize`` loads some 500 modules (1.5 s on a loaded machine), which would make
+    reading a scene slow (issue 25, item 3). The kernel, ``scipy.optimize._zeros``, is one
+    extension module that needs nothing else: it is loaded alone from scipy's install (and
+    not registered in :data:`sys.modules`). Should a scipy release move it, the public
+    function is used. ``tests/test_config.py`` checks that both give the same bits.
+    """
+    kernel = _zeros_kernel()
+    if kernel is None:
+        from scipy.optimize import brentq as scipy_brentq
+
+        return scipy_brentq(f, a, b, xtol=xtol, rtol=rtol, maxiter=maxiter)
+    return kernel._brentq(f, a, b, xtol, rtol, maxiter, (), False, True)
+
+
+@functools.cache
+def _zeros_kernel() -> Any:
+    """scipy's compiled ``_zeros`` module, loaded alone (None if it cannot be)."""
+    import importlib.machinery
+    import importlib.util
+    import sys
+
+    name = "scipy.optimize._zeros"
+    if name in sys.modules:
+        return sys.modules[name]
+    try:
+        root = importlib.util.find_spec("scipy")
+        folder = Path(root.origin).parent / "optimize"
+        files = sorted(p for p in folder.glob("_zeros.*")
+                       if p.name.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)))
+        loader = importlib.machinery.ExtensionFileLoader(name, str(files[0]))
+        module = importlib.util.module_from_spec(importlib.util.spec_from_loader(name, loader))
+        loader.exec_module(module)
+        sys.modules.pop(name, None)  # scipy.optimize, if imported later, loads its own
+        return module if callable(getattr(module, "_brentq", None)) else None
+    except Exception:  # noqa: BLE001 - any failure: the public function (same result)
+        return None
 
 
 def lammps_restitution(zeta: float) -> float:
