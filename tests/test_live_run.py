@@ -123,7 +123,7 @@ def _kill_when(out: Path, frames_done: int, code: str, extra_path: Path,
                 try:
                     if load_state(state)["frames_done"] >= frames_done:
                         break
-                except Exception:  # noqa: BLE001 - caught mid-rename: try again
+                except Exception:
                     pass
             if proc.poll() is not None:
                 pytest.fail("the live run ended before it could be killed")

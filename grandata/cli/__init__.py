@@ -113,7 +113,7 @@ def build_parser(verb: str) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"grandata {__version__}")
     parser.add_argument("--debug", action="store_true",
                         help="on an error, show the Python traceback (also GRANDATA_DEBUG=1)")
-    if "-q" not in parser._option_string_actions:  # noqa: SLF001 - argparse has no API
+    if "-q" not in parser._option_string_actions:  # argparse has no public API for it
         parser.add_argument("-q", "--quiet", action="store_true",
                             help="no progress bars and no notes (errors are still printed)")
     parser.add_argument("-v", "--verbose", action="count", default=0,

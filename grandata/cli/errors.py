@@ -178,8 +178,8 @@ def _notes(verb: str, quiet: bool) -> Callable[..., None]:
 
 def guard(verb: str, run: Callable[[Any], int], args: Any, *, debug: bool = False) -> int:
     """Run a verb's ``run(args)``: the exit code, with every error reported as above."""
-    import signal  # noqa: PLC0415
-    import threading  # noqa: PLC0415
+    import signal
+    import threading
 
     main = threading.current_thread() is threading.main_thread()
     _TERMINATED[0] = False
@@ -207,7 +207,7 @@ def _guarded(verb: str, run: Callable[[Any], int], args: Any, debug: bool) -> in
             return EXIT_TERMINATED if term else EXIT_INTERRUPTED
         except SystemExit:
             raise
-        except Exception as exc:  # noqa: BLE001 - the one place that reports every error
+        except Exception as exc:  # the one place that reports every error
             if debug:
                 raise
             if is_user_error(exc):

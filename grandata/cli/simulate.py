@@ -91,7 +91,7 @@ def _run_on_ranks(args: argparse.Namespace) -> int:
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         try:
             return _run(quiet)
-        except Exception:  # noqa: BLE001 - rank 0 says it (an error of every rank is raised
+        except Exception:  # rank 0 says it (an error of every rank is raised
             return 1       # on rank 0 too; one of this rank only aborts all, naming the rank)
 
 

@@ -201,7 +201,7 @@ class EventParams:
         if not self.needs_period:
             return self
         if omega is None:
-            from grandata.models.frequency import dominant_frequency  # noqa: PLC0415
+            from grandata.models.frequency import dominant_frequency
 
             omega = float(dominant_frequency(np.asarray(v_x, dtype=float)).omega)
         if not (math.isfinite(omega) and omega > 0):

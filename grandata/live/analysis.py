@@ -244,7 +244,7 @@ class LiveAnalysis:
     def _start(self, name: str) -> None:
         """Resolve the spec and the threshold on the calibration window; start the filter."""
         if self.m == "period":
-            from grandata.events import EventParams  # noqa: PLC0415
+            from grandata.events import EventParams
 
             vx = np.full(self.n_frames, np.nan)
             vx[: self.calibration] = self.values["v_x"][: self.calibration]
@@ -268,7 +268,7 @@ class LiveAnalysis:
         with ``omega="stick-line"``; None otherwise (or without v_x)."""
         if getattr(as_spec(spec), "omega", None) != "stick-line" or "v_x" not in self.values:
             return None
-        from grandata.regime import offline_slips, stick_windows  # noqa: PLC0415
+        from grandata.regime import offline_slips, stick_windows
 
         vx = np.asarray(self.values["v_x"][: self.calibration], dtype=float)
         vx = np.where(np.isfinite(vx), vx, 0.0)

@@ -92,7 +92,7 @@ def _read_new(path: Path, pos: int) -> tuple[list[LiveWarning], int]:
             data = fh.read()
     except FileNotFoundError:
         return [], pos
-    from grandata.live.analysis import LiveWarning  # noqa: PLC0415 - lazy: imports dask
+    from grandata.live.analysis import LiveWarning  # lazy: imports dask
 
     end = data.rfind(b"\n") + 1  # only whole lines
     out = []
@@ -156,7 +156,7 @@ def warnings(scene: Any, out: str | os.PathLike, *, config: LiveConfig | None = 
 
     Errors of the simulation are raised here, after the warnings emitted before them.
     """
-    from grandata.sim import simulate  # noqa: PLC0415
+    from grandata.sim import simulate
 
     conf = load_config(scene)
     sc = conf.scene
@@ -167,7 +167,7 @@ def warnings(scene: Any, out: str | os.PathLike, *, config: LiveConfig | None = 
     def target() -> None:
         try:
             simulate(sc, out, live=cfg, **simulate_kw)
-        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+        except BaseException as exc:  # re-raised in the caller's thread
             errors.put(exc)
         finally:
             done.set()

@@ -99,7 +99,7 @@ def live_paths(run: str | os.PathLike) -> dict[str, Path]:
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
-    from grandata.io.atomic import atomic_output  # noqa: PLC0415
+    from grandata.io.atomic import atomic_output
 
     # lock=False: the recording process holds the run's lock, which covers RUN.nc.live/
     with atomic_output(path, overwrite=True, lock=False) as tmp:
@@ -135,8 +135,8 @@ class LiveWriter:
     @classmethod
     def open(cls, spec: dict[str, Any]) -> LiveWriter:
         """A new live writer, or the one of the interrupted run, from a writer spec."""
-        from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
-        from grandata.live.analysis import LiveAnalysis  # noqa: PLC0415
+        from grandata.io import RunWriter  # lazy: imports netCDF4
+        from grandata.live.analysis import LiveAnalysis
 
         cfg: LiveConfig = spec["live"]
         paths = live_paths(spec["path"])
@@ -162,9 +162,9 @@ class LiveWriter:
             return w
         if spec.get("resume"):
             # killed before the first checkpoint: nothing analysed is kept, start again
-            import shutil  # noqa: PLC0415
+            import shutil
 
-            from grandata.io import parts_dir  # noqa: PLC0415
+            from grandata.io import parts_dir
 
             shutil.rmtree(parts_dir(spec["path"]), ignore_errors=True)
         kw = dict(spec["kwargs"])
@@ -205,7 +205,7 @@ class LiveWriter:
 
     def append(self, **frame: Any) -> None:
         """Analyse one frame (in order), keep it if the policy says so, checkpoint."""
-        import time as _time  # noqa: PLC0415
+        import time as _time
 
         extracted = frame.pop("extracted", float("nan"))
         t = self.analysis.frames_seen
@@ -284,7 +284,7 @@ class LiveWriter:
                 arrays[key] = arr[lo:hi]
                 arrays[f"from_{key}"] = np.int64(lo)
                 self._saved[key] = hi
-            import io  # noqa: PLC0415
+            import io
 
             buf = io.BytesIO()
             np.savez(buf, **arrays)
@@ -350,12 +350,12 @@ def _truncate_warnings(path: Path, frames_done: int) -> None:
 def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, Any],
                   raw_units: dict[str, str]) -> None:
     """The live run's measures, NME and events files, in the batch verbs' formats."""
-    import xarray as xr  # noqa: PLC0415
+    import xarray as xr
 
-    from grandata.events import analyze  # noqa: PLC0415
-    from grandata.io import write_dataset  # noqa: PLC0415
-    from grandata.measures.core import measure_attrs, measures_attrs, time_attrs  # noqa: PLC0415
-    from grandata.models import run_dataset  # noqa: PLC0415
+    from grandata.events import analyze
+    from grandata.io import write_dataset
+    from grandata.measures.core import measure_attrs, measures_attrs, time_attrs
+    from grandata.models import run_dataset
 
     a = analysis
     n = a.frames_seen
@@ -386,7 +386,7 @@ def open_live(run: str | os.PathLike) -> Any:
     computed them; its attribute ``grandata_live`` holds the set-up and the thresholds.
     Raises FileNotFoundError if ``run`` has no live state.
     """
-    import xarray as xr  # noqa: PLC0415
+    import xarray as xr
 
     paths = live_paths(run)
     state = find_state(paths["state"])

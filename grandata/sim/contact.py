@@ -162,7 +162,7 @@ def _zeros_kernel() -> Any:
         loader.exec_module(module)
         sys.modules.pop(name, None)  # scipy.optimize, if imported later, loads its own
         return module if callable(getattr(module, "_brentq", None)) else None
-    except Exception:  # noqa: BLE001 - any failure: the public function (same result)
+    except Exception:  # any failure: the public function (the same result)
         return None
 
 
