@@ -3,11 +3,12 @@
 * :class:`LiveAnalysis` (:mod:`.analysis`) -- measures, NME and warnings, one frame at a time;
 * :mod:`.writer` -- the recorder's writer of a live run (storage policy, checkpoints,
   outputs) and :func:`open_live` for the streamed values of a run, finished or not;
-* :mod:`.api` -- :func:`live_config` (from a scene), :func:`run` (callback),
-  :func:`warnings` (iterator), :func:`watch` (follow a run started elsewhere).
+* :mod:`.api` -- :func:`live_config` (from a scene's :class:`grandata.config.Config`, which
+  types the ``[live]`` table), :func:`run` (callback), :func:`warnings` (iterator),
+  :func:`watch` (follow a run started elsewhere).
 
-The names are loaded on first use, so that reading a scene's ``[live]`` table (the
-configuration does) imports neither dask nor the measures.
+The names are loaded on first use, so that ``import grandata.live`` (or building a
+:class:`LiveConfig`) imports neither dask nor the measures.
 """
 from __future__ import annotations
 
