@@ -91,7 +91,7 @@ def _run_on_ranks(args: argparse.Namespace) -> int:
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         try:
             return _run(quiet)
-        except Exception:  # noqa: BLE001 - rank 0 says it (an error of every rank is raised
+        except Exception:  # rank 0 says it (an error of every rank is raised
             return 1       # on rank 0 too; one of this rank only aborts all, naming the rank)
 
 
@@ -110,11 +110,11 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.frames is not None and args.frames < 1:
         raise ValueError(f"--frames: must be >= 1, got {args.frames}")
-    live = config.live
-    if live is None and args.live:
+    live = None
+    if config.live is not None or args.live:  # [live], [store] frames, or --live
         from grandata.live import live_config
 
-        live = live_config(scene)
+        live = live_config(config)
     n_frames = args.frames if args.frames is not None else scene.protocol.frames
     note(args, estimate_output(scene, n_frames, live=live).line())
     # --force: the new run is built beside the old one and replaces it only when complete

@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from grandata.events.params import DEFAULT_BURN_IN, DEFAULT_M
+from grandata.regime.defaults import DEFAULT_V_L
 from grandata.sim.scene import Store
 from grandata.live.state import dump_state, find_state, load_state
 from grandata.live.state import state_file as state_path
@@ -50,7 +52,10 @@ class LiveConfig:
     Attributes
     ----------
     measures, models, thresholds, m, burn_in, calibration
-        As :class:`~grandata.live.LiveAnalysis` (models as mappings of ModelSpec keys).
+        As :class:`~grandata.live.LiveAnalysis` (models: ModelSpec objects, preset names or
+        mappings of ModelSpec keys); the defaults are the events stage's
+        (:mod:`grandata.events.params`). :func:`grandata.live.live_config` builds one from a
+        scene's :class:`~grandata.config.Config`.
     store
         The scene's :class:`grandata.sim.scene.Store` (its ``frames``, ``every``,
         ``before``, ``after``, ``trigger`` decide which frames the raw run keeps).
@@ -64,12 +69,12 @@ class LiveConfig:
     measures: list[str]
     models: dict[str, Any]
     thresholds: dict[str, Any] = field(default_factory=dict)
-    m: int = 25
-    burn_in: int = 100
+    m: int = DEFAULT_M
+    burn_in: int = DEFAULT_BURN_IN
     calibration: int | None = None
     store: Store = field(default_factory=Store)
     echo: bool = True
-    v_l: float = 2e-3
+    v_l: float = DEFAULT_V_L
 
     def open_writer(self, spec: dict[str, Any]) -> LiveWriter:
         """The writer of a live run (called by the recorder with its writer spec)."""
@@ -94,7 +99,7 @@ def live_paths(run: str | os.PathLike) -> dict[str, Path]:
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
-    from grandata.io.atomic import atomic_output  # noqa: PLC0415
+    from grandata.io.atomic import atomic_output
 
     # lock=False: the recording process holds the run's lock, which covers RUN.nc.live/
     with atomic_output(path, overwrite=True, lock=False) as tmp:
@@ -130,8 +135,8 @@ class LiveWriter:
     @classmethod
     def open(cls, spec: dict[str, Any]) -> LiveWriter:
         """A new live writer, or the one of the interrupted run, from a writer spec."""
-        from grandata.io import RunWriter  # noqa: PLC0415 - lazy: imports netCDF4
-        from grandata.live.analysis import LiveAnalysis  # noqa: PLC0415
+        from grandata.io import RunWriter  # lazy: imports netCDF4
+        from grandata.live.analysis import LiveAnalysis
 
         cfg: LiveConfig = spec["live"]
         paths = live_paths(spec["path"])
@@ -157,9 +162,9 @@ class LiveWriter:
             return w
         if spec.get("resume"):
             # killed before the first checkpoint: nothing analysed is kept, start again
-            import shutil  # noqa: PLC0415
+            import shutil
 
-            from grandata.io import parts_dir  # noqa: PLC0415
+            from grandata.io import parts_dir
 
             shutil.rmtree(parts_dir(spec["path"]), ignore_errors=True)
         kw = dict(spec["kwargs"])
@@ -175,7 +180,7 @@ class LiveWriter:
                                 n_frames=int(spec["n_frames"]), thresholds=cfg.thresholds,
                                 m=cfg.m, burn_in=cfg.burn_in, calibration=cfg.calibration)
         units = {"fn": "m d tau_c-2", "wall_vx": "d tau_c-1", "wall_x": "d"}
-        return cls(raw, analysis, cfg, paths, kw.get("chunk_frames", 100), attrs, units)
+        return cls(raw, analysis, cfg, paths, kw.get("chunk_frames", Store.chunk_frames), attrs, units)
 
     # ------------------------------------------------------------------ RunWriter interface
     @property
@@ -200,7 +205,7 @@ class LiveWriter:
 
     def append(self, **frame: Any) -> None:
         """Analyse one frame (in order), keep it if the policy says so, checkpoint."""
-        import time as _time  # noqa: PLC0415
+        import time as _time
 
         extracted = frame.pop("extracted", float("nan"))
         t = self.analysis.frames_seen
@@ -279,7 +284,7 @@ class LiveWriter:
                 arrays[key] = arr[lo:hi]
                 arrays[f"from_{key}"] = np.int64(lo)
                 self._saved[key] = hi
-            import io  # noqa: PLC0415
+            import io
 
             buf = io.BytesIO()
             np.savez(buf, **arrays)
@@ -345,12 +350,12 @@ def _truncate_warnings(path: Path, frames_done: int) -> None:
 def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, Any],
                   raw_units: dict[str, str]) -> None:
     """The live run's measures, NME and events files, in the batch verbs' formats."""
-    import xarray as xr  # noqa: PLC0415
+    import xarray as xr
 
-    from grandata.events import analyze  # noqa: PLC0415
-    from grandata.io import write_dataset  # noqa: PLC0415
-    from grandata.measures.core import measure_attrs, measures_attrs, time_attrs  # noqa: PLC0415
-    from grandata.models import run_dataset  # noqa: PLC0415
+    from grandata.events import analyze
+    from grandata.io import write_dataset
+    from grandata.measures.core import measure_attrs, measures_attrs, time_attrs
+    from grandata.models import run_dataset
 
     a = analysis
     n = a.frames_seen
@@ -381,7 +386,7 @@ def open_live(run: str | os.PathLike) -> Any:
     computed them; its attribute ``grandata_live`` holds the set-up and the thresholds.
     Raises FileNotFoundError if ``run`` has no live state.
     """
-    import xarray as xr  # noqa: PLC0415
+    import xarray as xr
 
     paths = live_paths(run)
     state = find_state(paths["state"])
