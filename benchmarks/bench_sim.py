@@ -18,7 +18,7 @@ memory    peak RSS of ``simulate`` for 2,000 and 20,000 frames (subprocesses)
 resume    SIGKILL mid-way, validate the parts, --resume, compare bit for bit
 demo      ``grandata simulate grandata/scenes/demo.toml`` from an empty cache and from a
           warm one; slip count by the offline rule; the wall-x figure
-pressure  the two readings of the paper's p (the paper's open question), demo size
+pressure  the two readings of the paper's p (the paper's open question; docs/design.md), demo size
 """
 from __future__ import annotations
 

@@ -257,7 +257,7 @@ def run(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *, force: boo
                     settings=settings)
 
 
-#: outputs per offline slip of the shipped scenes, measured (README "What is measured"):
+#: outputs per offline slip of the shipped scenes, measured (docs/guide/demo.md, "How long a run must be"):
 #: demo 18 slips in 50,000 outputs; paper 15.5 per 1e4 outputs (benchmarks/results)
 OUTPUTS_PER_SLIP: dict[str, int] = {"demo": 2800, "paper": 650}
 #: slips below which the slip-based results (r_tp, advance notice, ...) say little
@@ -330,8 +330,8 @@ def _run(p: Plan, out: Path, *, force: bool, quiet: bool, frames: int | None, sc
                 import warnings  # noqa: PLC0415
 
                 warnings.warn(f"no offline slip in the {_e.sizes['time']} outputs of this run: "
-                              f"the slip-based results are empty (see the README, 'How long "
-                              f"a run must be')", UserWarning, stacklevel=3)
+                              f"the slip-based results are empty (see docs/guide/demo.md, "
+                              f"'How long a run must be')", UserWarning, stacklevel=3)
 
     if p.report is not None:
         t0 = time.perf_counter()

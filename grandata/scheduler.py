@@ -32,7 +32,7 @@ enforced by the client, which never submits more than one window of chunks at a 
 follows :attr:`Scheduler.workers` (the cluster's threads, counted when the block starts).
 
 A cluster started elsewhere must see the same files at the same paths (a shared file
-system) and have the same grandata installed; see the README ("Scaling out").
+system) and have the same grandata installed; see docs/guide/scaling.md.
 """
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Issue 21, "Writing verbs lose data", items 1-4 and 9: what grandata promises about the
-user's files (README, "What grandata promises about your files"), one test per item.
+user's files (docs/guide/your-files.md), one test per item.
 
 Every test goes through the real command line (:func:`grandata.cli.main`, or the console
 script in a subprocess where a second process or a signal is the point) on real files: the

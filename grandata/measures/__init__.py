@@ -1,4 +1,4 @@
-"""Force-network measures of a run (paper, section II.B; README, "Choices the paper leaves open").
+"""Force-network measures of a run (paper, section II.B; docs/design.md, "Measures"; docs/science/choices.md).
 
 Lazy, dataset-level entry point:
 

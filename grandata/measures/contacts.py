@@ -1,6 +1,6 @@
 """Contact-based measures of the force network: f_bc and n_contacts.
 
-* ``f_bc(t)`` -- broken-contact force (paper, sec. II.B): the sum of ``fn(t)`` over
+* ``f_bc(t)`` -- broken-contact force (paper, sec. II.B; docs/design.md, "Measures"): the sum of ``fn(t)`` over
   the edges of FN(t) that are absent from FN(t + 1). Like every measure of section II.B it
   lives on FN, i.e. on contacts between system particles (contacts with wall particles are
   not counted). A frame without system-system contacts breaks nothing: ``f_bc = 0`` (the

@@ -1,7 +1,7 @@
 """Percolation forces of the differential force network: f_plr (and f_ptb), section II.B.
 
 ``f_plr(t)`` is "the maximal force for which DFN(t) percolates between the left and right
-boundary of the domain". This module fixes what that means in a box periodic in x:
+boundary of the domain". This module fixes what that means in a box periodic in x (docs/design.md, "Measures"):
 
 * the domain is cut at ``x = 0``: an edge of DFN(t) whose minimal image crosses the cut
   (``|x_j - x_i| > L / 2`` for positions wrapped into ``[0, L)``) is dropped;

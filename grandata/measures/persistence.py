@@ -2,7 +2,7 @@
 
 PD0(t) describes the superlevel sets of the force network FN(t): the subgraph made of the
 edges with weight (normal force) ``>= f`` as ``f`` decreases from ``+inf`` to 0. Here, as
-fixed here (README, "Choices the paper leaves open"):
+fixed here (docs/design.md, "Measures"; docs/science/choices.md):
 
 * a vertex enters the filtration with its largest incident edge (a particle without
   system-system contacts is not in the filtration at all);

@@ -176,7 +176,7 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
         f"Scale: this run has {n_frames} outputs and {int(summ['n_slips'].iloc[0])} offline "
         f"slip events; the paper's has 5e5 outputs of a 2,500-particle layer and hundreds of "
         f"slips. Counts, rates and medians below come from far fewer events than the "
-        f"paper's, and slip statistics depend on system size (see the README, 'What is measured').")
+        f"paper's, and slip statistics depend on system size (see docs/benchmarks/index.md).")
     if "v_x" not in ds:
         notes.append("This run has no v_x (no top wall), so no offline slips: what needs them "
                      "(r_tp, advance notice, r_a, |v_x| at detection, the slip samples) is left "

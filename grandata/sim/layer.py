@@ -274,7 +274,7 @@ class Layer:
             self.lmp.commands_list([f"fix drag mobile viscous {gamma!r}",
                                     f"fix spindrag system viscous/sphere {gamma!r}"])
         else:
-            # 'run 0' between unfix and the next 'run N pre no' (LAMMPS crashes otherwise)
+            # 'run 0' between unfix and the next 'run N pre no' (LAMMPS crashes otherwise: docs/design.md, "Simulation")
             self.lmp.commands_list(["unfix drag", "unfix spindrag", "run 0 post no"])
 
     def write_restart(self, path: str | os.PathLike) -> Path:

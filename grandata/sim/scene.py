@@ -157,7 +157,7 @@ class Material:
 class Loading:
     """Pressure on the top wall and the spring pulling it.
 
-    ``pressure_unit`` settles the paper's open question (benchmarks/results/sim.md measures both readings): ``"m d/tau_c^2"``
+    ``pressure_unit`` settles the paper's open question (docs/design.md, "Events"; benchmarks/results/sim.md measures both readings): ``"m d/tau_c^2"``
     reads ``p`` as a force per length in the simulation units (total force on the top wall
     ``p L``); ``"k_n"`` reads it in units of the contact stiffness (force per length
     ``p k_n``, so that ``p`` is of the order of the overlap, as the paper remarks).
