@@ -226,7 +226,7 @@ def write_md(r: dict, path: Path) -> None:
                  f"{m['contrast']:.1f} | {m['auc']:.3f} |")
     e = r["w2b0_ekf_vs_loglinear"]
     L += ["", f"Reading: all whiten the stick signal about as well (Ljung-Box); none re-initialized here (on real W2B0 "
-          "the paper's form does and the default does not: `models_long.md`). The log-linear NME is much closer to "
+          "the paper's form does and the default does not: `experiments/results/models_long.md`). The log-linear NME is much closer to "
           f"normal (W {e['w2b0_loglinear']['sw_W']:.3f} vs {e['w2b0']['sw_W']:.3f}) and near unit scale; the EKF's stick "
           f"NME is {e['w2b0_loglinear']['stick_std'] / e['w2b0']['stick_std']:.0f}x smaller (the prior-dominated scale the "
           f"paper's T_e = 0.4 assumes) and separates slips better on this data (AUC {e['w2b0']['auc']:.3f} vs "
@@ -251,7 +251,7 @@ def write_md(r: dict, path: Path) -> None:
     path.write_text("\n".join(L))
 
 
-def main() -> int:
+def main() -> int:  # noqa: PLR0915 -- one linear protocol, a section per measured case
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="smaller peers (pybats 2e4, pydlm 1e4 samples)")

@@ -54,7 +54,7 @@ def _alive(pids: set[int]) -> list[int]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:  # noqa: PLR0915 -- run, kill, resume, check: one protocol
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--frames", type=int, default=15000)
     p.add_argument("--kill-after", type=int, default=3)

@@ -3,8 +3,9 @@
 * ``reference/files.md`` -- the file reference, from every schema in ``data_schema/``
   (``*.json``: dims, variables, global attributes; ``*.md``: the notes beside them), the
   folder the code reads (``grandata/data_schema`` is a link to it).
-* ``benchmarks/tables.md`` -- one section per ``benchmarks/results/*.json``, its numbers as
-  tables, with the figures of ``benchmarks/results/*.png`` beside it.
+* ``benchmarks/tables.md`` -- one section per ``benchmarks/results/*.json`` and
+  ``experiments/results/*.json``, its numbers as tables, with the figures (``*.png``) of
+  both folders.
 * ``guide/verbs.md`` -- each CLI verb's ``--help``, from the parser the CLI itself uses.
 
 Registered in ``mkdocs.yml`` (``hooks: [docs/hooks.py]``); nothing is written into ``docs/``.
@@ -20,7 +21,7 @@ from mkdocs.structure.files import File, Files
 
 REPO = Path(__file__).resolve().parents[1]
 SCHEMAS = REPO / "data_schema"
-RESULTS = REPO / "benchmarks" / "results"
+RESULTS = (REPO / "benchmarks" / "results", REPO / "experiments" / "results")
 MAX_LIST = 12        # numbers shown of a list of numbers before "... (N values)"
 MAX_ROWS = 60        # rows shown of a list of records
 
@@ -87,19 +88,24 @@ def render_json(data: Any) -> list[str]:
 
 
 def benchmark_tables() -> str:
-    """The page of every ``benchmarks/results/*.json``."""
-    out = ["# Benchmark tables", "",
-           "Generated at build time from `benchmarks/results/*.json` (each written by the "
-           "script named in [What is measured](index.md)); the `.md` beside each JSON file "
-           "is the script's own commented table. Numbers to 4 significant digits.", ""]
-    for p in sorted(RESULTS.glob("*.json")):
-        out += [f"## {p.stem}", "", f"`benchmarks/results/{p.name}`", ""]
-        out += render_json(json.loads(p.read_text()))
-        out.append("")
-    pngs = sorted(RESULTS.glob("*.png"))
-    if pngs:
-        out += ["## Figures", ""]
-        out += [f"![{p.stem}](img/{p.name})\n\n`benchmarks/results/{p.name}`\n" for p in pngs]
+    """The page of every ``benchmarks/results/*.json`` and ``experiments/results/*.json``."""
+    out = ["# Benchmark and experiment tables", "",
+           "Generated at build time from `benchmarks/results/*.json` (the benchmarks) and "
+           "`experiments/results/*.json` (the long runs and studies), each written by the "
+           "script named in [What is measured](index.md) or in the science notes; the `.md` "
+           "beside each JSON file is the script's own commented table. Numbers to 4 "
+           "significant digits.", ""]
+    for folder in RESULTS:
+        where = folder.relative_to(REPO).as_posix()
+        out += [f"## {where.split('/')[0]}", ""]
+        for p in sorted(folder.glob("*.json")):
+            out += [f"### {p.stem}", "", f"`{where}/{p.name}`", ""]
+            out += render_json(json.loads(p.read_text()))
+            out.append("")
+        pngs = sorted(folder.glob("*.png"))
+        if pngs:
+            out += [f"### Figures of `{where}`", ""]
+            out += [f"![{p.stem}](img/{p.name})\n\n`{where}/{p.name}`\n" for p in pngs]
     return "\n".join(out) + "\n"
 
 
@@ -171,6 +177,6 @@ def on_files(files: Files, config: Any) -> Files:
                          ("benchmarks/tables.md", benchmark_tables()),
                          ("guide/verbs.md", verbs_page())):
         files.append(File.generated(config, uri, content=content))
-    for p in sorted(RESULTS.glob("*.png")):
+    for p in sorted(q for folder in RESULTS for q in folder.glob("*.png")):
         files.append(File.generated(config, f"benchmarks/img/{p.name}", abs_src_path=str(p)))
     return files

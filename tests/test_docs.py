@@ -5,7 +5,8 @@
   file cites a ``DESIGN.md`` outside the repository.
 * ``mkdocs build --strict`` succeeds (every link resolves), and the pages that
   ``docs/hooks.py`` generates list every dimension, variable and global attribute of every
-  schema in ``data_schema/`` and a section for every ``benchmarks/results/*.json``, read
+  schema in ``data_schema/`` and a section for every ``benchmarks/results/*.json`` and
+  ``experiments/results/*.json``, read
   here from the JSON files themselves.
 """
 from __future__ import annotations
@@ -40,7 +41,7 @@ def _expand(path: str) -> list[str]:
 def _doc_paths() -> list[str]:
     pat = r"`((?:grandata|tests|benchmarks|experiments|data_schema|notebooks|docs)/[^`\s]*)`"
     found = set(re.findall(pat, ALL))
-    found |= set(re.findall(r"\((benchmarks/results/[^)\s]+)\)", ALL))
+    found |= set(re.findall(r"\(((?:benchmarks|experiments)/results/[^)\s]+)\)", ALL))
     return sorted(p for p in found if "<" not in p)
 
 
@@ -145,8 +146,11 @@ def test_the_file_reference_lists_every_name_of_every_schema(site: Path) -> None
 
 def test_the_benchmark_tables_cover_every_results_file(site: Path) -> None:
     tables = _text(site / "benchmarks" / "tables" / "index.html")
-    for p in sorted((REPO / "benchmarks" / "results").glob("*.json")):
-        assert f"benchmarks/results/{p.name}" in tables, p.name
+    files = sorted(itertools.chain((REPO / "benchmarks" / "results").glob("*.json"),
+                                   (REPO / "experiments" / "results").glob("*.json")))
+    assert files
+    for p in files:
+        assert str(p.relative_to(REPO)) in tables, p.name
         data = json.loads(p.read_text())
         if isinstance(data, dict):  # every top-level key of the file is shown
             assert all(k in tables for k in data), p.name

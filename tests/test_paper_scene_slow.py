@@ -1,7 +1,7 @@
 """The paper scene against its calibration (issue 22; ``pytest -m slow``, ~45 min here).
 
 ``grandata/scenes/paper.toml`` is the reading ``CALIBRATION_READING`` of
-``benchmarks/results/layer_calibration.md`` (the closest to the authors' own run) at the
+``experiments/results/layer_calibration.md`` (the closest to the authors' own run) at the
 output interval of ``layer_calibration_shipped.json``. This runs it for 1e4 outputs with
 another seed than the table's run (a new realisation of the layer: the preparation and the
 slips differ), live, v_x only, and checks its observables against that row: the
@@ -36,7 +36,7 @@ SEED_OFFSET = 1000
 
 
 def _table() -> dict:
-    return json.loads((ROOT / "benchmarks" / "results" / "layer_calibration.json").read_text())
+    return json.loads((ROOT / "experiments" / "results" / "layer_calibration.json").read_text())
 
 
 def _row() -> dict:
@@ -45,7 +45,7 @@ def _row() -> dict:
 
 
 def _shipped() -> dict:
-    return json.loads((ROOT / "benchmarks" / "results" /
+    return json.loads((ROOT / "experiments" / "results" /
                        "layer_calibration_shipped.json").read_text())
 
 

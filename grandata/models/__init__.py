@@ -40,7 +40,7 @@ Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
   equations agrees to < 6e-8; the paper's form (``exponential="paper"``, kept for
   comparison) re-initializes 60 and 21 times per 1e5 outputs where round-off decides, and
   the same perturbation moves its NME by 5e4 times itself
-  (``benchmarks/results/models_long.md``, with the other candidates: log-amplitude EKF
+  (``experiments/results/models_long.md``, with the other candidates: log-amplitude EKF
   and UKF, truncated-Gaussian update, the exact log-linear model).
 * The paper's prior IG(2, 1e-3) vs ``prior="scale-free"``: under the paper's prior the
   stick-regime NME of v_x grows 2.8x when the data's unit shrinks 1000x; the scale-free

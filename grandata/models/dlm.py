@@ -253,7 +253,7 @@ def check_identifiable(rs: ResolvedSpec, measure: str = "y") -> None:
     1e-12 perturbation of the input moves the NME by O(1). The positive form's level
     anchor (``ModelSpec.level_anchor``, on by default) ties the level to the data and
     removes the problem, so this warns only for ``exponential="paper"`` or an anchor set
-    to ``inf`` (measured in ``benchmarks/results/models_long.md``).
+    to ``inf`` (measured in ``experiments/results/models_long.md``).
     """
     spec = rs.spec
     if spec.trend != "exponential" or (spec.exponential == "positive" and math.isfinite(spec.level_anchor)):

@@ -50,7 +50,7 @@ precedence, and records the first failing test as the cause (``reinit_cause``; s
    restarts periodically. In the positive form the level is anchored and the log-rate
    capped, so the only split left unidentified is between slow harmonics: measured, no
    re-initialization on the demo's and the paper scene's W2B0
-   (``benchmarks/results/models_long.md``);
+   (``experiments/results/models_long.md``);
 3. exponential trend: the level. Positive form: the forecast level is below
    ``level_floor`` times the last positive sample (4), i.e. the level follows the data
    down to zero (W2B0 = 0 when two consecutive diagrams are equal), which a positive

@@ -87,7 +87,7 @@ class ModelSpec:
         units the NME's spread depends on the data's units (the paper's T_e values
         assume it), and when the data's variance is far below its mean ``5e-4`` the
         estimate ``S_t`` shrinks like ``1e-3 / (2 + t/2)``, so the NME grows like
-        ``sqrt(t)`` over a run (measured in ``benchmarks/results/models_long.md``).
+        ``sqrt(t)`` over a run (measured in ``experiments/results/models_long.md``).
         ``"scale-free"`` uses IG(2, 2 s^2) with ``s^2`` a robust variance of the
         first differences of the calibration window (:func:`scale_free_variance`),
         which makes the NME invariant under ``y -> c y``; it is soon forgotten, and
@@ -149,7 +149,7 @@ class ModelSpec:
         written, kept for comparison: on the real W2B0 of the demo and of the paper
         scene it takes its level negative, lets the log-rate's variance grow like
         ``delta^-t`` and re-initializes where round-off decides
-        (``benchmarks/results/models_long.md``).
+        (``experiments/results/models_long.md``).
     mu_var_max : float
         ``exponential="positive"``: ceiling of the log-rate's scaled prior variance,
         in units of its initial value ``C0[mu, mu]``.

@@ -15,7 +15,7 @@ functions measure the same observables on any run, from its offline slips:
 * :func:`stick_quantile` -- a quantile of ``|y|`` over the stick windows (e.g. the 99th
   percentile of ``|v_x|``, which the paper's offline rule needs below ``v_l``).
 
-They are what ``benchmarks/bench_paper_scene.py`` uses to calibrate the paper scene, and
+They are what ``experiments/paper_scene.py`` uses to calibrate the paper scene, and
 they take plain arrays, so they apply to runs that grandata did not simulate.
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Tables of a SKILL dataset (what the report, the CLI and benchmarks/skill_run.py print)."""
+"""Tables of a SKILL dataset (what the report, the CLI and experiments/skill_run.py print)."""
 from __future__ import annotations
 
 from typing import Any

@@ -16,9 +16,9 @@ observables measured (never the analysis' results):
   says is "of the same order of magnitude" as the numerical value of p;
 * the cost per output (wall seconds of the recording / outputs).
 
-Run: ``nice .venv/bin/python benchmarks/bench_paper_scene.py READING [READING ...]`` runs
+Run: ``nice .venv/bin/python experiments/paper_scene.py READING [READING ...]`` runs
 those readings (``--list`` shows them; ``all`` runs every one not yet measured), then
-``--table`` writes ``benchmarks/results/paper_scene.md`` and ``paper_scene.json`` from every
+``--table`` writes ``experiments/results/paper_scene.md`` and ``paper_scene.json`` from every
 reading measured so far. Runs live in ``$GRANDATA_SCRATCH`` (default: ``grandata-scratch`` in
 the system's temporary folder, outside the repository): the raw run (~160 KB per output while recording) is deleted once
 its measures and observables are written; ``measures.nc`` (a few MB) is kept there. A
@@ -42,10 +42,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # _scratch
 from _scratch import scratch as _scratch  # noqa: E402
 #: where the table and the per-reading JSON go (GRANDATA_CALIB_RESULTS overrides, e.g. to
 #: run the calibration from a frozen checkout while the repository moves on)
-RESULTS = Path(os.environ.get("GRANDATA_CALIB_RESULTS", ROOT / "benchmarks" / "results"))
+RESULTS = Path(os.environ.get("GRANDATA_CALIB_RESULTS", ROOT / "experiments" / "results"))
 OUT = RESULTS / "paper_scene"
 
 from grandata.sim import load_scene, simulate  # noqa: E402
@@ -63,7 +64,7 @@ _STORE = {"velocities": False, "rotations": False, "tangential_forces": False,
 
 #: name -> (what it reads differently, scene overrides, outputs recorded)
 READINGS: dict[str, tuple[str, dict[str, Any], int]] = {
-    "b905932": ("the reading of release b905932: wall 50 m (rigid row of 50 unit masses), "
+    "wall50_out10": ("the reading of release b905932: wall 50 m (rigid row of 50 unit masses), "
                 "p force/length in m d/tau_c^2, delta t = 10 dt = 0.2 tau_c, gamma_t/gamma_n = 0.5",
                 {}, 100_000),
     "out_100dt": ("one output every 100 steps (delta t = 2 tau_c): the paper's output is ten "
@@ -188,7 +189,7 @@ def observables(measures_path: Path, meta: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dict[str, Any]:
+def run_reading(name: str, keep: bool = False, frames: int | None = None) -> dict[str, Any]:  # noqa: PLR0915 -- simulate, measure, observe: one protocol
     from grandata import open_run
     from grandata.measures import evaluate
 
@@ -323,7 +324,7 @@ FINDINGS = """
 
 
 #: the table's place since issue 22
-NOTE = ("Superseded by `layer_calibration.md` (issue 22: the readings judged against the paper authors' own run). Here the reading `b905932` is the literal scene, now `grandata/scenes/paper_wall50_out10.toml`; `gamma_t_0` and `narrow_25` ran at 10 steps per output (0.2 tau_c) with the 50 m wall, `k_s_per_particle_out_100dt` with the 50 m wall (`paper_scene.json` records the scenes that ran; two of its rows were corrected).")
+NOTE = ("Superseded by `layer_calibration.md` (issue 22: the readings judged against the paper authors' own run). Here the reading `wall50_out10` is the literal scene, now `grandata/scenes/paper_wall50_out10.toml`; `gamma_t_0` and `narrow_25` ran at 10 steps per output (0.2 tau_c) with the 50 m wall, `k_s_per_particle_out_100dt` with the 50 m wall (`paper_scene.json` records the scenes that ran; two of its rows were corrected).")
 
 
 def _fmt(x: float, spec: str = ".3g") -> str:
@@ -345,7 +346,7 @@ def table() -> str:
     for r in rows:
         f = r["frequency"]
 
-        def cell(m: str) -> str:
+        def cell(m: str, f: dict = f) -> str:
             if m not in f:
                 return "—"
             floor = "≤ " if f[m].get("at_floor") else ""
@@ -363,7 +364,7 @@ def table() -> str:
             f"{_fmt(r['record_ms_per_output'], '.2f')} |")
     text = ["# The paper scene: calibration against the paper's layer (issue 11)", "",
             NOTE, "",
-            "Produced by `benchmarks/bench_paper_scene.py` (re-run it to refresh a row). "
+            "Produced by `experiments/paper_scene.py` (re-run it to refresh a row). "
             "Paper scale: 2,500 disks, width 50 unless the reading says otherwise. "
             "Frequencies in rad/output: the peak of the Welch spectrum over the segments "
             "(512 outputs, 256 when fewer than three sticks are that long) lying wholly "
@@ -460,7 +461,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=None, help="override the reading's outputs")
     a = ap.parse_args(argv)
     if a.list:
-        for k, (d, o, n) in READINGS.items():
+        for k, (d, _o, n) in READINGS.items():
             print(f"{k:12s} {n:>8,} outputs  {d}")
         return 0
     names = list(READINGS) if a.readings == ["all"] else a.readings

@@ -2,7 +2,7 @@
 
 Run::
 
-    .venv/bin/python benchmarks/bench_models_long.py \\
+    .venv/bin/python experiments/models_long.py \\
         --measures demo=DEMO/measures.nc --measures paper=PAPER/measures.nc [--select paper] [--quick]
 
 Each ``--measures LABEL=PATH`` is a measures file (``v_x``, ``f_plr``, ``w2b0``); the
@@ -10,14 +10,14 @@ default is the two paths above when they exist. A synthetic W2B0 of
 :mod:`grandata.models.synthetic` (50,000 samples, oscillating at the paper's 0.5387
 rad/sample) is added as the case where the paper's model is identifiable. Stick windows
 are the complement of the offline slips of ``v_x`` (``grandata.events.offline_slips``;
-the synthetic series' own truth). Writes ``benchmarks/results/models_long.md`` and
+the synthetic series' own truth). Writes ``experiments/results/models_long.md`` and
 ``models_long.json``; re-run it on a recalibrated scene to refresh them.
 
 Sections:
 
 1. ``omega="auto"`` on every measure: the frequency, the search bound it derived, whether
    the peak sits on it, the peak's prominence and Q.
-2. The exponential level of W2B0, candidates (``benchmarks/_exp_candidates.py``, one
+2. The exponential level of W2B0, candidates (``experiments/_exp_candidates.py``, one
    source compiled by numba and run in 80-bit Python) beside the package's forms and the
    exact log-linear model, all with the paper's prior and W2B0's auto omega:
    re-initializations per 1e5 samples, the largest per-sample relative change of the NME
@@ -55,6 +55,7 @@ import xarray as xr
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # _scratch
 
 from _exp_candidates import FORMS, run_candidate  # noqa: E402
 
@@ -190,7 +191,7 @@ def candidates_section(run_: dict, repeat: int, quick: bool) -> dict:
                 e80 = cause80 = None
             else:
                 _, _, e80, cause80 = run_candidate(y, form, omega, prior=prior, dtype=np.longdouble)
-        cost = _time_it(lambda: run_candidate(y, form, omega, prior=prior), repeat) / n * 1e9
+        cost = _time_it(lambda form=form, prior=prior: run_candidate(y, form, omega, prior=prior), repeat) / n * 1e9
         counts = {REINIT_CAUSES[int(c)]: int((cause == c).sum()) for c in np.unique(cause[cause > 0])}
         row = {"form": form, "prior": list(prior), "reinit": int((cause > 0).sum()),
                "reinit_per_1e5": 1e5 * float((cause > 0).sum()) / n, "reinit_causes": counts,
@@ -202,14 +203,14 @@ def candidates_section(run_: dict, repeat: int, quick: bool) -> dict:
         row.update(nme_quality(e, stick))
         rows[label] = row
     # the package: its two forms equal the candidate kernel, and the log-linear model
-    for label, sp in (("package exponential='positive' (default)", preset("w2b0")),
+    for _label, sp in (("package exponential='positive' (default)", preset("w2b0")),
                       ("package exponential='paper'", preset("w2b0", exponential="paper"))):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             a = run(y, sp.replace(omega=omega))
         form = sp.exponential
         rows[form]["package_vs_candidate_max_rel_diff"] = rel_change(a.nme.values, rows_e(y, form, omega), skip=0)
-        rows[form]["package_cost_ns_per_sample"] = _time_it(lambda: run(y, sp.replace(omega=omega)), repeat) / n * 1e9
+        rows[form]["package_cost_ns_per_sample"] = _time_it(lambda sp=sp: run(y, sp.replace(omega=omega)), repeat) / n * 1e9
     sp = preset("w2b0_loglinear", omega=omega)
     a = run(y, sp)
     b = run(yp, sp)
@@ -309,9 +310,9 @@ def _f(x, fmt=".3g"):
     return format(x, fmt)
 
 
-def write_md(res: dict, path: Path) -> None:
+def write_md(res: dict, path: Path) -> None:  # noqa: C901, PLR0912 -- one table per section of the results
     L = ["# grandata.models on long runs (issue 12)", "",
-         f"`python benchmarks/bench_models_long.py {res['argv']}` on {res['date']} "
+         f"`python experiments/models_long.py {res['argv']}` on {res['date']} "
          f"({res['machine']['cpus']} CPUs shared with the team; costs are process CPU time, medians of "
          f"{res['repeat']}).", "", "## Runs used", "",
          "| label | file | samples | offline slips | slip fraction | file date | fingerprint |",
@@ -323,7 +324,7 @@ def write_md(res: dict, path: Path) -> None:
     if "paper" in res["runs"]:  # the label of the run of release b905932 in models_long.md
         L += ["", "The run labelled `paper` is the paper scene as it stood at release b905932 "
               "(before its calibration); models_long_calibrated.md has the calibrated scene's "
-              "1e5-output run (benchmarks/paper_run.py).", ""]
+              "1e5-output run (experiments/paper_run.py).", ""]
     else:
         L += [""]
     # omega
@@ -466,7 +467,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="no 80-bit runs, a smaller delta grid")
     ap.add_argument("--no-synthetic", action="store_true")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "models_long"))
+    ap.add_argument("--out", default=str(ROOT / "experiments" / "results" / "models_long"))
     args = ap.parse_args()
     pairs = args.measures or [f"{k}={v}" for k, v in DEFAULTS.items() if Path(v).exists()]
     if not pairs:

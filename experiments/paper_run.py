@@ -1,12 +1,12 @@
 """The paper-scale run of the paper scene, analysed end to end (issue 11).
 
-Run: ``nice .venv/bin/python benchmarks/paper_run.py [--scene grandata/scenes/paper.toml]
+Run: ``nice .venv/bin/python experiments/paper_run.py [--scene grandata/scenes/paper.toml]
 [--frames 100000] [--work $GRANDATA_SCRATCH/paper_run]``.
 
 The scene is run through :func:`grandata.pipeline.run` with ``[store] frames = "events"``
 (positions and contacts kept only around slips; the measures of every frame computed live,
 beside LAMMPS), then the models (both paths), the events analysis and the report. Written
-to the repository (small): ``benchmarks/results/paper_run/`` (report.html, its figures,
+to the repository (small): ``experiments/results/paper_run/`` (report.html, its figures,
 ``headline.md`` / ``headline.json``: the paper's headline numbers beside ours, the cost, and
 the extrapolated cost of 5e5 outputs). The run itself stays in ``--work`` (outside the
 repository); it resumes if interrupted (the pipeline reuses finished stages and the live
@@ -26,8 +26,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # _scratch
 from _scratch import scratch  # noqa: E402
-RESULTS = ROOT / "benchmarks" / "results" / "paper_run"
+RESULTS = ROOT / "experiments" / "results" / "paper_run"
 
 
 def _scene_file(src: Path, work: Path) -> Path:
@@ -109,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     (RESULTS / "headline.json").write_text(json.dumps(info, indent=1, default=str))
     md = ["# The paper scene at paper scale, analysed end to end", "",
-          f"`benchmarks/paper_run.py --scene {info['scene']} --frames {a.frames}` on "
+          f"`experiments/paper_run.py --scene {info['scene']} --frames {a.frames}` on "
           f"{info['date'][:10]} (2 shared cores, load average {info['load_average']:.1f}). "
           f"The simulation ran live with events-only storage (`[store] frames = \"events\"`); "
           f"the models, events and report then ran as batch stages. Report: "

@@ -31,7 +31,7 @@ non-finite mean, a prior covariance that is not positive definite or whose diago
                      (moments of the truncated normal, the other states moved by regression;
                      Simon & Simon 2010), the spread taken as ``S_{t-1} C``.
 
-They are *inputs to a measurement* (``bench_models_long.py``), not package code; the
+They are *inputs to a measurement* (``models_long.py``), not package code; the
 package's two forms are checked against the package kernel before they are reported.
 """
 from __future__ import annotations
@@ -43,7 +43,7 @@ FORMS = {"paper": 0, "paper_bounded": 1, "positive": 2, "log_ekf": 3, "log_ukf":
          "positive_unanchored": 6}
 
 
-def candidate_filter(y, C0, f, q, e, cause, form, omega, h, delta, alpha0, beta0, mu_var_max, level_floor,
+def candidate_filter(y, C0, f, q, e, cause, form, omega, h, delta, alpha0, beta0, mu_var_max, level_floor,  # noqa: C901, PLR0912, PLR0915 -- every form in one function so numba and np.longdouble run the same equations
                      cov_cap, ekf_floor, level_anchor):
     """Run one candidate over ``y`` into ``f, q, e, cause`` (preallocated, the dtype of ``y``).
 

@@ -1,8 +1,8 @@
 """Forecast-skill tables of a run folder (issue 23): what the README quotes.
 
-Run: ``.venv/bin/python benchmarks/skill_run.py RUN_DIR [--name skill_demo]``, where
+Run: ``.venv/bin/python experiments/skill_run.py RUN_DIR [--name skill_demo]``, where
 RUN_DIR holds ``events.nc`` (``grandata demo`` / ``grandata events``). It writes
-``RUN_DIR/skill.nc`` (``grandata skill``'s file) and ``benchmarks/results/<name>.md`` and
+``RUN_DIR/skill.nc`` (``grandata skill``'s file) and ``experiments/results/<name>.md`` and
 ``<name>.json``:
 
 * the area skill (H = 50, 100, and every horizon in the JSON) of |NME| of v_x, f_plr, W2B0
@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _scratch import shown  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # _scratch
+from _scratch import shown
 import xarray as xr
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,7 +64,7 @@ def point_table(sk: xr.Dataset, attribution: str, end_rule: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path, help="run folder with events.nc")
-    ap.add_argument("--name", default="skill_demo", help="results name (benchmarks/results/NAME.md/.json)")
+    ap.add_argument("--name", default="skill_demo", help="results name (experiments/results/NAME.md/.json)")
     ap.add_argument("--n-boot", type=int, default=2000)
     args = ap.parse_args(argv)
     ev = args.run / "events.nc"
@@ -123,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
                  f"{_f(fs['authors'][k])} |" for k in fs["paper"]]
     md = f"""# Forecast skill of {args.run.name} (issue 23)
 
-`.venv/bin/python benchmarks/skill_run.py {shown(args.run)} --name {args.name}`: {res['n_outputs']:,} outputs,
+`.venv/bin/python experiments/skill_run.py {shown(args.run)} --name {args.name}`: {res['n_outputs']:,} outputs,
 {res['n_slips']} offline slips, stick-slip period (median interval between slip starts) {res['period']} outputs.
 Score of a measure = |NME| of that measure and path. Definitions: `grandata.skill.molchan` (an alarm raised at t'
 when the score is >= T covers the next H outputs; tau = fraction of stick outputs in alarm, nu = fraction of slips
@@ -167,7 +168,7 @@ Slips overlapped only by an event that began at an earlier slip, over the slips 
 
 {chr(10).join(fs_lines)}
 """
-    out = ROOT / "benchmarks" / "results"
+    out = ROOT / "experiments" / "results"
     from grandata.report.figures_skill import area_vs_horizon_figure, molchan_figure
 
     molchan_figure(sk, 50).savefig(out / f"{args.name}_molchan_H50.png", dpi=90)

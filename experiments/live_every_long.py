@@ -1,9 +1,9 @@
 """Disk of a live paper-scale run that keeps every 100th frame, at length (issue 13).
 
-Run: ``nice .venv/bin/python benchmarks/bench_live_long.py [--frames 20000]`` (~15 min).
+Run: ``nice .venv/bin/python experiments/live_every_long.py [--frames 20000]`` (~15 min).
 The paper scene with ``[store] frames = "every", every = 100`` (velocities, rotations and
 tangential forces not stored, as in ``bench_live.py``), every measure and model live. Writes
-``benchmarks/results/live_every_long.json``: the bytes of the run and of each live output,
+``experiments/results/live_every_long.json``: the bytes of the run and of each live output,
 per output and against the full store's bytes per output of ``benchmarks/results/live.json``
 (the ``record`` variant of the paper scene). The run stays in ``$GRANDATA_SCRATCH`` and is
 deleted at the end.
@@ -20,12 +20,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # _scratch
 from _scratch import scratch  # noqa: E402
 
 from grandata.live import live_config, live_paths  # noqa: E402
 from grandata.sim import load_scene, simulate  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results"
+RESULTS = ROOT / "experiments" / "results"
+BENCH_RESULTS = ROOT / "benchmarks" / "results"  # live.json: bench_live.py's
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     p = live_paths(out)
     sizes = {"run": out.stat().st_size,
              **{k: p[k].stat().st_size for k in ("measures", "nme", "events", "warnings")}}
-    full = json.loads((RESULTS / "live.json").read_text())["scenes"]["paper"]["summary"]["record"]
+    full = json.loads((BENCH_RESULTS / "live.json").read_text())["scenes"]["paper"]["summary"]["record"]
     per = sum(sizes.values()) / a.frames
     res = {"frames": a.frames, "seconds": time.perf_counter() - t0, "sizes": sizes,
            "bytes_per_output": per, "full_store_bytes_per_output": full["bytes_per_output"],

@@ -1,8 +1,8 @@
 """The whole demo, live against batch (issue 13): same measures bit for bit, NME to 1e-12,
 same events.
 
-Run: ``nice .venv/bin/python benchmarks/live_vs_batch.py [--frames 50000]`` (a few minutes).
-Writes ``benchmarks/results/live_vs_batch.json`` and prints the comparison.
+Run: ``nice .venv/bin/python experiments/live_vs_batch.py [--frames 50000]`` (a few minutes).
+Writes ``experiments/results/live_vs_batch.json`` and prints the comparison.
 
 The demo scene is simulated once, live, keeping every frame (``[store] frames = "all"``):
 its live outputs are the stream's. The batch path then reads the written run:
@@ -26,7 +26,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-RESULTS = ROOT / "benchmarks" / "results"
+RESULTS = ROOT / "experiments" / "results"
 
 
 def main(argv: list[str] | None = None) -> int:

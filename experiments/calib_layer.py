@@ -9,8 +9,8 @@ measured by :func:`grandata.regime.layer_observables` beside the authors' run
 
 Usage (runs live in ``$GRANDATA_SCRATCH/layer``; every run resumes where it stopped)::
 
-    nice -n 5 python benchmarks/calib_layer.py queue wall50 p_kn ... --target 10000
-    python benchmarks/calib_layer.py table        # benchmarks/results/layer_calibration.*
+    nice -n 5 python experiments/calib_layer.py queue wall50 p_kn ... --target 10000
+    python experiments/calib_layer.py table        # experiments/results/layer_calibration.*
 
 ``queue`` runs the readings one after the other, each up to ``--target`` outputs (of its
 planned total, ``OUTPUTS``): it stops a run at the first checkpoint past the target and
@@ -31,6 +31,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # _scratch
 from _scratch import scratch as _scratch  # noqa: E402
 
 BASE = ROOT / "grandata" / "scenes" / "paper_wall50_out10.toml"
@@ -131,7 +132,7 @@ def queue(names: list[str], target: int) -> None:
 
 
 AUTHORS = ROOT / "tests" / "data" / "authors_run"
-RESULTS = ROOT / "benchmarks" / "results"
+RESULTS = ROOT / "experiments" / "results"
 PAPER_OMEGA = 0.2476
 #: the rows of the table: (key, header, format)
 ROWS = (("slips_per_1e4", "slips / 1e4 outputs", ".1f"), ("median_slip", "median slip", ".0f"),
@@ -231,7 +232,7 @@ FINDINGS = """
 
 
 def write_table() -> None:
-    """benchmarks/results/layer_calibration.md and .json from every reading run so far."""
+    """experiments/results/layer_calibration.md and .json from every reading run so far."""
     import math
 
     target = authors_row()
@@ -257,7 +258,7 @@ def write_table() -> None:
                      f"{'target' if r is target else ('yes' if r['meets_bar'] else 'no')} |")
     noise = target["noise_1e4"]
     text = ["# The paper's layer calibrated against the authors' own run (issue 22)", "",
-            "Produced by `benchmarks/calib_layer.py table` from the runs of `calib_layer.py "
+            "Produced by `experiments/calib_layer.py table` from the runs of `calib_layer.py "
             "queue` (every reading: the scene that ran, recorded when it started, is in "
             "`layer_calibration.json`). Observables of v_x by `grandata.regime."
             "layer_observables`: offline slips (paper's rule), median slip `end - start` and "
@@ -368,7 +369,7 @@ def ship(name: str, output_every: int) -> None:
         if other == name or not scratch(other, "scene.json").exists():
             continue
         text = scene_text(other, f"paper_{other}", (
-            f"A reading of the paper's layer measured in benchmarks/results/layer_calibration.md\n"
+            f"A reading of the paper's layer measured in experiments/results/layer_calibration.md\n"
             f"(issue 22): {READINGS[other][0]}.\nNot the paper scene (grandata/scenes/paper.toml); "
             f"kept so that the reading can be re-run.\nEvery simulation key is listed with its "
             f"value; see grandata.sim.scene for the meaning."))
