@@ -158,3 +158,26 @@ def synthetic_dataset(n: int = 6000, seed: int = 0, n_slips: int = 6) -> xr.Data
     ds.attrs.update({"Conventions": "CF-1.11", "grandata_schema": "grandata-measures 1.0", "dt": 0.02, "output_every": 10,
                      "history": "tests/_events_helpers.py: synthetic_dataset"})
     return ds
+
+#: thresholds above the synthetic noise (std 0.02 on the discount path, 1 on the statsmodels
+#: path), so that the classes of sec. III.A (micro-slips, local changes) all occur
+TE_C = {"v_x": 0.1, "f_plr": 0.1, "w2b0": 0.4, "uc_v_x": 5.0, "uc_f_plr": 5.0, "uc_w2b0": 20.0}
+
+
+def tiny_run():
+    """A raw-run frame by hand: 4 system disks in a square, 2 wall disks, 5 contacts."""
+    x = np.array([[1.0, 2.0, 1.0, 2.0, 1.0, 2.0]])
+    y = np.array([[1.0, 1.0, 2.0, 2.0, 0.0, 0.0]])
+    ci = np.array([[0, 0, 1, 2, 0, 1, -1]], np.int32)
+    cj = np.array([[1, 2, 3, 3, 4, 5, -1]], np.int32)
+    fn = np.array([[1.0, 2.0, 0.5, 1.5, 3.0, 3.0, np.nan]])
+    return xr.Dataset(
+        {
+            "x": (("time", "particle"), x), "y": (("time", "particle"), y),
+            "radius": ("particle", np.full(6, 0.5)), "role": ("particle", np.array([0, 0, 0, 0, 1, 1], np.int8)),
+            "contact_i": (("time", "contact"), ci), "contact_j": (("time", "contact"), cj),
+            "fn": (("time", "contact"), fn), "n_contacts": ("time", np.array([6], np.int32)),
+        },
+        coords={"time": [0.0], "particle": np.arange(6, dtype=np.int32)},
+        attrs={"box_width": 3.0},
+    )

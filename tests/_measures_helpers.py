@@ -296,3 +296,18 @@ def gudhi_w2(a: np.ndarray, b: np.ndarray) -> float:
     a = np.asarray(a, dtype=float).reshape(-1, 2)[:, ::-1]
     b = np.asarray(b, dtype=float).reshape(-1, 2)[:, ::-1]
     return float(wasserstein_distance(a, b, order=2.0, internal_p=np.inf))
+
+class CountingScheduler:
+    """A dask scheduler that counts how often it is called (xarray's raise_if_dask_computes)."""
+
+    def __init__(self, max_computes: int = 0) -> None:
+        self.total = 0
+        self.max_computes = max_computes
+
+    def __call__(self, dsk, keys, **kwargs):
+        self.total += 1
+        if self.total > self.max_computes:
+            raise RuntimeError(f"Too many computes: {self.total} > {self.max_computes}")
+        import dask
+
+        return dask.get(dsk, keys, **kwargs)

@@ -1,7 +1,7 @@
-"""Shared pytest set-up: tests import their helper modules (``_<stage>_helpers``) directly."""
+"""Shared pytest set-up: every test, in any folder of ``tests/``, imports the helper modules
+beside this file (``_<stage>_helpers``) directly: this folder goes first on ``sys.path``."""
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -9,9 +9,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-os.environ.setdefault("GRANDATA_TEST", "1")
 
-import pytest  # noqa: E402
+import pytest
 
 DEMO_SCENE = Path(__file__).resolve().parents[1] / "grandata" / "scenes" / "demo.toml"
 

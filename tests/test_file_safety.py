@@ -22,7 +22,8 @@ from pathlib import Path
 import xarray as xr
 
 
-from _io_helpers import cli  # noqa: E402
+from _io_helpers import cli
+from _sweep_helpers import TINY as SWEEP_TINY
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -276,8 +277,7 @@ def test_item9_measures_force_honours_the_folder_lock(small_flow, tmp_path) -> N
 
 #: a tiny layer (40 disks) with both model paths: a point whose layer slides has no stick
 #: window, so the statsmodels fit has no sample
-TINY = (Path(__file__).resolve().parent / "test_sweep.py").read_text().split('TINY = """')[1] \
-    .split('"""')[0].replace('paths = ["dlm"]', 'paths = ["dlm", "uc"]')
+TINY = SWEEP_TINY.replace('paths = ["dlm"]', 'paths = ["dlm", "uc"]')
 
 
 def _sweep(scene: Path, out: Path, vary: str, *extra: str) -> tuple[int, str, list[str]]:

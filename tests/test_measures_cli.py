@@ -103,7 +103,7 @@ def test_open_run_then_compute_is_lazy(run_file) -> None:
     import dask
 
     from grandata.io import open_run
-    from test_measures_compute import CountingScheduler
+    from _measures_helpers import CountingScheduler
 
     _, path = run_file
     with dask.config.set(scheduler=CountingScheduler(0)):

@@ -8,23 +8,18 @@ import pytest
 import xarray as xr
 
 import grandata.measures as M
-from _measures_helpers import frame_contacts, gudhi_pd0, gudhi_w2, make_run, random_run
+from _measures_helpers import (
+    CountingScheduler,
+    frame_contacts,
+    gudhi_pd0,
+    gudhi_w2,
+    make_run,
+    random_run,
+)
 
 ALL = ["v_x", "wall_x", "f_plr", "f_ptb", "w2b0", "f_bc", "n_contacts"]
 
 
-class CountingScheduler:
-    """A dask scheduler that counts how often it is called (xarray's raise_if_dask_computes)."""
-
-    def __init__(self, max_computes: int = 0) -> None:
-        self.total = 0
-        self.max_computes = max_computes
-
-    def __call__(self, dsk, keys, **kwargs):
-        self.total += 1
-        if self.total > self.max_computes:
-            raise RuntimeError(f"Too many computes: {self.total} > {self.max_computes}")
-        return dask.get(dsk, keys, **kwargs)
 
 
 def _boom(block):

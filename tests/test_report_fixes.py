@@ -16,17 +16,16 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.colors import LogNorm  # noqa: E402
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.colors import LogNorm
 
-import grandata.events as ev  # noqa: E402
-from _events_helpers import synthetic_dataset  # noqa: E402
-from grandata.report import figures as F  # noqa: E402
-from grandata.report.browser import check_report, find_chromium, page_facts  # noqa: E402
-from grandata.report.html import _table_html  # noqa: E402
-from test_events_figures import TE_C, tiny_run  # noqa: E402
+import grandata.events as ev
+from _events_helpers import TE_C, synthetic_dataset, tiny_run
+from grandata.report import figures as F
+from grandata.report.browser import check_report, find_chromium, page_facts
+from grandata.report.html import _table_html
 
 
 @pytest.fixture(scope="module")

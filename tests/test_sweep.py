@@ -17,44 +17,13 @@ import pytest
 import xarray as xr
 
 from _events_helpers import ref_offline
+from _sweep_helpers import TINY
 from grandata.sim import SceneError
 from grandata.sweep import dump_toml, grid_points, parse_vary
 from grandata.sweep.grid import check_points, read_base
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: a tiny layer (40 disks, 6 d wide): a point simulates and analyses in a few seconds
-TINY = """
-[scene]
-name = "tiny-sweep"
-
-[geometry]
-n_particles = 40
-width = 6.0
-
-[loading]
-preload = 0.2
-
-[protocol]
-frames = 1200
-transient = 20.0
-
-[store]
-chunk_frames = 200
-
-[measures]
-names = ["v_x", "f_plr"]
-
-[models.v_x]
-trend = "level"
-harmonics = 1
-delta = 0.6
-prior = [2.0, 1e-3]
-paths = ["dlm"]
-
-[events]
-T_e = "auto"
-"""
 
 
 def test_vary_specs_make_named_axes():
