@@ -16,7 +16,7 @@ Throughput (samples/s, median of ``--repeat`` runs for grandata, fewer for slow 
   forecasts are checked equal to grandata's to 1e-8 before its time is reported);
 * pydlm: it has no harmonic component, so a model of the same state size (level +
   4-state seasonality, delta 0.6), timed on the first 5e4 samples; its textbook covariance
-  update loses symmetry (tests/test_models_references.py) and the number of finite forecasts is reported.
+  update loses symmetry (tests/models/test_filters_against_references.py) and the number of finite forecasts is reported.
 
 Measured choices (synthetic stick-slip series of :mod:`grandata.models.synthetic`, 5e5
 samples, ground-truth stick windows; diagnostics skip the first 50 samples of each window):
@@ -212,7 +212,7 @@ def write_md(r: dict, path: Path) -> None:
           f"* pydlm has no harmonic component: a model of the same state size (level + 4-state seasonality, delta 0.6), "
           f"first {c['pydlm_samples']:,} samples. Only {c['pydlm_finite_forecasts']:,} of its {c['pydlm_samples']:,} "
           "forecasts are finite: its textbook update `C = R - A A' Q` loses symmetry and goes NaN (the pitfall of "
-          "the textbook update; `tests/test_models_references.py` reproduces it with a plain numpy filter).",
+          "the textbook update; `tests/models/test_filters_against_references.py` reproduces it with a plain numpy filter).",
           "* streaming: one `StreamingFilter.update` Python call per sample (same kernel, same numbers as the batch run).",
           f"* statsmodels UC MLE fit on 5,000 stick samples (v_x model): {r['uc_fit_seconds_5000_stick_samples']:.1f} s CPU.",
           "", "## W2B0: the EKF (default well-posed form, the paper's form) beside the log-linear model", "",

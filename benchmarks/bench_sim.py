@@ -652,7 +652,7 @@ during a run the damping uses half-step velocities, but the set-up after `read_r
 evaluates forces with full-step velocities (and rebuilds neighbour lists), so the first
 force after a restart differs in the last bits and the chaotic dynamics amplifies it (a
 plain restart of the tiny test scene differs from the very next frame and by 1e-2 d after
-2,000 steps: `tests/test_sim_run.py::test_plain_lammps_restart_is_not_bitwise`). grandata
+2,000 steps: `tests/sim/test_simulate.py::test_plain_lammps_restart_is_not_bitwise`). grandata
 therefore runs LAMMPS' set-up phase in the uninterrupted run too, at every checkpoint
 (every `chunk_frames` frames: `run N pre yes`, a few ms), and resumes only from
 checkpoints: both runs then execute the same operations in the same order, and every

@@ -1,4 +1,4 @@
-"""Mutations of grandata files and the verbs that read them, for tests/test_hardening_fuzz.py.
+"""Mutations of grandata files and the verbs that read them, for tests/cli/test_fuzzed_inputs.py.
 
 A case takes a valid file of one stage (a raw run, a measures, NME or events file), applies
 one random mutation (:data:`MUTATIONS`: a dtype, the dims, an attribute, NaN / inf values,

@@ -46,7 +46,7 @@ def numpy_dlm(y, G, F, m0, C0_scaled, delta, alpha0, beta0, *, exponential=False
     Prior: theta_0 ~ N(m0, S0 C0_scaled) with S0 = beta0/alpha0, n0 = 2 alpha0.
     Missing samples (NaN): m = a, C = R, nothing else changes.
     ``symmetrize=False`` is the bare textbook update ``C = R - A A' Q``, which loses
-    symmetry by ~1/delta a step (tests/test_models_references.py: NaN after ~1,460 steps at delta 0.6).
+    symmetry by ~1/delta a step (tests/models/test_filters_against_references.py: NaN after ~1,460 steps at delta 0.6).
     Returns f, q, e (arrays).
     """
     y = np.asarray(y, float)

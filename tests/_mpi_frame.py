@@ -1,4 +1,4 @@
-"""Run by tests/test_sim_mpi.py, on 1 or N MPI ranks: one frame of a restart, gathered.
+"""Run by tests/sim/test_mpi_ranks.py, on 1 or N MPI ranks: one frame of a restart, gathered.
 
 ``python _mpi_frame.py SCENE.json RESTART ANCHOR0 STEPS OUT.npz`` reads the restart into a
 layer (:class:`grandata.sim.parallel.ParallelLayer` on several ranks), runs LAMMPS' set-up

@@ -88,7 +88,7 @@ def test_the_design_notes_are_in_the_repository() -> None:
                              REPO.glob("data_schema/*"), REPO.glob("tests/**/*.py"),
                              REPO.glob("notebooks/*.py"), REPO.glob("docs/**/*.md"),
                              [REPO / "README.md", REPO / "mkdocs.yml"]):
-        if p.name in ("test_docs.py", "test_report_fixes.py", "test_report_page.py") \
+        if p.name in ("test_docs.py", "test_report_as_read.py") \
                 or not p.is_file():
             continue
         if "DESIGN.md" in p.read_text(errors="replace"):

@@ -10,7 +10,7 @@ does.  The PD0 here is an independent plain-Python union-find (elder rule),
 not the one of :mod:`grandata.measures`, and the tests cross-check it
 against gudhi.
 
-This module is private: it only feeds ``tests/test_measures_wasserstein.py``
+This module is private: it only feeds ``tests/measures/test_w2_exact.py``
 and ``benchmarks/bench_wasserstein.py``.
 """
 

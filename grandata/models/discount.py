@@ -25,7 +25,7 @@ the data's noise is small, an NME far below 1 in the stick regime (prior-dominat
 ``S_t ~ 2 beta_0 / t``). That is the paper's method and its T_e values assume it; the
 ``prior="scale-free"`` option removes the unit dependence.
 
-Numerical choices (the pitfalls of docs/design.md, "Models", reproduced in tests/test_models_references.py):
+Numerical choices (the pitfalls of docs/design.md, "Models", reproduced in tests/models/test_filters_against_references.py):
 
 * the textbook update ``C = R - A A' Q`` drifts from symmetry by ~1/delta a step and hits
   NaN after ~1,460 steps at delta = 0.6 when computed on the full matrix; here C and R are

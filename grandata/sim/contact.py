@@ -16,7 +16,7 @@ damping needed for ``e_n = 0.5`` the collision lasts longer. grandata keeps the 
   lasts exactly ``tau_c`` (:func:`collision_stiffness`).
 
 For the paper's values this gives ``k_n = 5.2030 m/tau_c^2`` instead of ``pi^2/2 = 4.9348``.
-Measured through LAMMPS (tests/test_sim_contact.py): with the literal ``pi^2/2`` and
+Measured through LAMMPS (tests/sim/test_contact_model.py): with the literal ``pi^2/2`` and
 LAMMPS' coefficient 0.5, the collision lasts 1.019 tau_c with restitution 0.551 (clipped)
 or 1.023 tau_c with restitution 0.500 but an attractive force of -30 % of the peak at the
 end of the contact (unclipped); the calibrated model gives 1.000 and 0.500.

@@ -34,7 +34,7 @@ makes the uninterrupted run do the same: at every checkpoint it runs the set-up 
 (``pre yes``: neighbour lists rebuilt, forces recomputed from the full-step velocities), and
 a resumed run restarts only at checkpoints. Both runs then execute the same floating-point
 operations in the same order, and the frames are equal bit for bit (measured in
-tests/test_sim_run.py and benchmarks/bench_sim.py). The price is one set-up phase per
+tests/sim/test_simulate.py and benchmarks/bench_sim.py). The price is one set-up phase per
 ``chunk_frames`` frames (a few ms).
 
 Failure modes: a LAMMPS error (e.g. lost atoms), a non-finite position, velocity or force,

@@ -4,7 +4,7 @@ The ``lammps`` wheel from PyPI (``pip install "lammps[mpi]"``) links against the
 the ``mpich`` wheel installs into ``<prefix>/lib``, but that folder is not on the dynamic
 loader's search path, so ``from lammps import lammps`` fails with
 ``OSError: libmpi.so.12: cannot open shared object file``. :func:`load_lammps` loads
-``libmpi`` first with :data:`ctypes.RTLD_GLOBAL` (the fix of docs/design.md, "Simulation"; tests/test_cli_habits.py checks it in a fresh interpreter) and then
+``libmpi`` first with :data:`ctypes.RTLD_GLOBAL` (the fix of docs/design.md, "Simulation"; tests/cli/test_cli_conventions.py checks it in a fresh interpreter) and then
 imports the module; :func:`new_instance` returns a quiet LAMMPS instance (no log file, no
 screen output) whose errors surface as Python exceptions.
 """

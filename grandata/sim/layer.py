@@ -12,7 +12,7 @@ radius``), each once, wall-wall pairs excluded; ``fn`` is LAMMPS' normal force (
 of ``compute pair/local``, never negative with ``limit_damping``) and ``ft`` the magnitude of
 the tangential force (``p4`` of ``pair_style granular``'s ``single()``). The particle ids of
 the same pairs, in the same order, come from ``compute property/local patom1 patom2 cutoff
-radius`` (checked in tests/test_sim_layer.py against distances recomputed from positions).
+radius`` (checked in tests/sim/test_layer.py against distances recomputed from positions).
 """
 from __future__ import annotations
 

@@ -23,7 +23,7 @@ are summed in another order, the last bits differ and the chaotic flow amplifies
 its frames are not those of a 1-rank run -- its statistics are (measured in
 ``benchmarks/results/mpi.md``: slip rate and stick frequency of a 2-rank run within the
 scatter of 1-rank runs of several seeds). A frame gathered from N ranks right after a
-restart is bit for bit the 1-rank frame (tests/test_sim_mpi.py).
+restart is bit for bit the 1-rank frame (tests/sim/test_mpi_ranks.py).
 
 One difference is LAMMPS' own and worth knowing: ``compute pair/local`` evaluates the
 contact force of a pair at output time from the current positions and velocities, and the

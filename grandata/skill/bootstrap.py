@@ -15,7 +15,7 @@ cycle multiplicities :math:`w` has area
 (slip of c, stick output of c') pair score: one matrix of C x C pair counts, then every
 resample is a quadratic form (no Molchan curve is rebuilt per resample).
 
-Coverage, measured on synthetic series of independent cycles (tests/test_skill_nulls.py):
+Coverage, measured on synthetic series of independent cycles (tests/skill/test_null_scores.py):
 the 90 % percentile interval covers the true area 87.5 % of the time with 40 cycles at
 area 0.74; at area 0.88 (a strong precursor seen through H = 10 windows) it covers 85 %
 with 40 cycles, 86 % with 120 and about 81 % with 18 (the demo's slip count): the spread is

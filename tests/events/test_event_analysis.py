@@ -177,7 +177,7 @@ def test_scan_against_definition():
 def test_scan_equals_batch_at_every_threshold():
     # the scan filters the exceedances of one threshold to get the next one's; each of its
     # tables must equal the single-threshold detector's (itself checked against the
-    # streaming detector and the definition in test_events_online.py)
+    # streaming detector and the definition in test_online_detector.py)
     rng = np.random.default_rng(11)
     e = rng.standard_t(3, size=100_000) * 0.3
     for b in rng.integers(0, e.size, size=300):

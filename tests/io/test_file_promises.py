@@ -25,7 +25,7 @@ import xarray as xr
 from _io_helpers import cli
 from _sweep_helpers import TINY as SWEEP_TINY
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 

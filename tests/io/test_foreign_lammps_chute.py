@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-INPUT = Path(__file__).resolve().parent / "data" / "in.chute_grandata"
+INPUT = Path(__file__).resolve().parents[1] / "data" / "in.chute_grandata"
 CLI = [sys.executable, "-m", "grandata.cli"]
 RAW = {"decode_times": False, "mask_and_scale": {"time": False}}
 

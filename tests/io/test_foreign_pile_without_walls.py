@@ -108,7 +108,7 @@ def test_pile_ingests_and_gives_the_force_network_measures(pile: Path, tmp_path:
     from grandata.schema import notes
 
     out = ingest_lammps(pile / "atoms.dump", pile / "contacts.dump", tmp_path / "pile.nc",
-                        attrs={"dt": 0.005, "source": "LAMMPS pile test (tests/test_interop_pile.py)"})
+                        attrs={"dt": 0.005, "source": "LAMMPS pile test (tests/io/test_foreign_pile_without_walls.py)"})
     run = grandata.validate(out)
     assert run.sizes["time"] == FRAMES and run.sizes["particle"] == N_PILE + int(WIDTH)
     for v in ("wall_x", "wall_vx", "spring_x"):

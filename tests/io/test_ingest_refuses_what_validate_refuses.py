@@ -1,7 +1,7 @@
 """Issue 21, item 5: ``ingest`` is as strict as ``validate``; item 6: bounded allocations.
 
 Each test writes a pair of LAMMPS text dumps (``dump custom`` atoms, ``dump local``
-contacts, the format LAMMPS writes: see tests/test_sim_ingest.py for dumps of a real run)
+contacts, the format LAMMPS writes: see tests/io/test_ingest_lammps_dumps.py for dumps of a real run)
 holding one fault, runs ``grandata ingest lammps`` through the real CLI, and checks: exit 1,
 one line naming the dump file, the variable and the fault, and nothing written.
 """

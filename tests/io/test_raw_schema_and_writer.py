@@ -22,7 +22,7 @@ from grandata.cli import main as cli_main
 
 from _io_helpers import ATTRS, MASS, RADIUS, ROLE, tiny_frames, write_tiny_run
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 class CountingScheduler:
@@ -162,7 +162,7 @@ KILL_SCRIPT = textwrap.dedent("""
 
 def test_killed_writer_leaves_readable_run(tmp_path: Path) -> None:
     path = tmp_path / "killed.nc"
-    script = KILL_SCRIPT.format(tests=str(Path(__file__).parent), path=str(path))
+    script = KILL_SCRIPT.format(tests=str(Path(__file__).resolve().parents[1]), path=str(path))
     proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
     # wait for ~20 frames (5 chunks) then kill -9, in the middle of whatever it does
     for line in proc.stdout:

@@ -21,7 +21,7 @@ from grandata.models import ModelSpec, run_dataset
 from grandata.models.frequency import stick_line_frequency
 from grandata.regime import layer_observables, observable_noise, stick_windows
 
-DATA = Path(__file__).parent / "data" / "authors_run"
+DATA = Path(__file__).resolve().parents[1] / "data" / "authors_run"
 RES = 2 * math.pi / 512  # the resolution of the 512-output segments
 
 

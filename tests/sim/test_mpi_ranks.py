@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-ROOT = Path(__file__).resolve().parents[1]
-HELPER = Path(__file__).resolve().parent / "_mpi_frame.py"
+ROOT = Path(__file__).resolve().parents[2]
+HELPER = Path(__file__).resolve().parents[1] / "_mpi_frame.py"
 
 pytest.importorskip("mpi4py")
 

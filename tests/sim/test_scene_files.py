@@ -9,7 +9,7 @@ import pytest
 from grandata.sim import Scene, SceneError, load_scene
 from grandata.sim import contact
 
-SCENES = Path(__file__).resolve().parent.parent / "grandata" / "scenes"
+SCENES = Path(__file__).resolve().parents[2] / "grandata" / "scenes"
 
 
 def test_shipped_scenes_load_with_the_papers_values():

@@ -186,7 +186,7 @@ def test_sigkill_then_resume_is_bitwise_equal_to_an_uninterrupted_run(tmp_path, 
     toml = _scene_toml(scene, tmp_path / "tiny.toml")
     ref = open_run(simulate(toml, tmp_path / "ref.nc", cache_dir=cache, progress=False))
     out = tmp_path / "killed.nc"
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
     proc = subprocess.Popen([sys.executable, "-m", "grandata.cli", "simulate", str(toml), "-o",
                              str(out), "--cache-dir", str(cache), "-q"], env=env)
     parts = tmp_path / "killed.nc.parts"
@@ -244,7 +244,7 @@ def _writer_children(pid: int) -> list:
 
 
 def _cli_run(toml: Path, out: Path, cache: Path, *extra: str) -> subprocess.Popen:
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
     return subprocess.Popen([sys.executable, "-m", "grandata.cli", "simulate", str(toml), "-o",
                              str(out), "--cache-dir", str(cache), "-q", *extra], env=env,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))

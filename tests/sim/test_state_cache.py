@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TINY = ("[geometry]\nn_particles = 40\nwidth = 6.0\n[loading]\npreload = 0.2\n"
         "[protocol]\nframes = 30\ntransient = 20.0\n[store]\nchunk_frames = 10\n")
 

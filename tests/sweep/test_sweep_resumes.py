@@ -22,7 +22,7 @@ from grandata.sim import SceneError
 from grandata.sweep import dump_toml, grid_points, parse_vary
 from grandata.sweep.grid import check_points, read_base
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 
