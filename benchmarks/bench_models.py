@@ -16,7 +16,7 @@ Throughput (samples/s, median of ``--repeat`` runs for grandata, fewer for slow 
   forecasts are checked equal to grandata's to 1e-8 before its time is reported);
 * pydlm: it has no harmonic component, so a model of the same state size (level +
   4-state seasonality, delta 0.6), timed on the first 5e4 samples; its textbook covariance
-  update loses symmetry (tests/test_models_references.py) and the number of finite forecasts is reported.
+  update loses symmetry (tests/models/test_filters_against_references.py) and the number of finite forecasts is reported.
 
 Measured choices (synthetic stick-slip series of :mod:`grandata.models.synthetic`, 5e5
 samples, ground-truth stick windows; diagnostics skip the first 50 samples of each window):
@@ -212,7 +212,7 @@ def write_md(r: dict, path: Path) -> None:
           f"* pydlm has no harmonic component: a model of the same state size (level + 4-state seasonality, delta 0.6), "
           f"first {c['pydlm_samples']:,} samples. Only {c['pydlm_finite_forecasts']:,} of its {c['pydlm_samples']:,} "
           "forecasts are finite: its textbook update `C = R - A A' Q` loses symmetry and goes NaN (the pitfall of "
-          "the textbook update; `tests/test_models_references.py` reproduces it with a plain numpy filter).",
+          "the textbook update; `tests/models/test_filters_against_references.py` reproduces it with a plain numpy filter).",
           "* streaming: one `StreamingFilter.update` Python call per sample (same kernel, same numbers as the batch run).",
           f"* statsmodels UC MLE fit on 5,000 stick samples (v_x model): {r['uc_fit_seconds_5000_stick_samples']:.1f} s CPU.",
           "", "## W2B0: the EKF (default well-posed form, the paper's form) beside the log-linear model", "",
@@ -226,7 +226,7 @@ def write_md(r: dict, path: Path) -> None:
                  f"{m['contrast']:.1f} | {m['auc']:.3f} |")
     e = r["w2b0_ekf_vs_loglinear"]
     L += ["", f"Reading: all whiten the stick signal about as well (Ljung-Box); none re-initialized here (on real W2B0 "
-          "the paper's form does and the default does not: `models_long.md`). The log-linear NME is much closer to "
+          "the paper's form does and the default does not: `experiments/results/models_long.md`). The log-linear NME is much closer to "
           f"normal (W {e['w2b0_loglinear']['sw_W']:.3f} vs {e['w2b0']['sw_W']:.3f}) and near unit scale; the EKF's stick "
           f"NME is {e['w2b0_loglinear']['stick_std'] / e['w2b0']['stick_std']:.0f}x smaller (the prior-dominated scale the "
           f"paper's T_e = 0.4 assumes) and separates slips better on this data (AUC {e['w2b0']['auc']:.3f} vs "
@@ -251,7 +251,7 @@ def write_md(r: dict, path: Path) -> None:
     path.write_text("\n".join(L))
 
 
-def main() -> int:
+def main() -> int:  # noqa: PLR0915 -- one linear protocol, a section per measured case
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="smaller peers (pybats 2e4, pydlm 1e4 samples)")

@@ -1,0 +1,414 @@
+"""Calibration of the paper's layer against the authors' own run (issue 22).
+
+Every *reading* is a full scene: the frozen base ``grandata/scenes/paper_wall50_out10.toml`` (the
+50 m wall, a rigid row of unit masses) at one output every 100 steps, with a few keys
+changed. Each reading is simulated on LAMMPS with the measures computed live (``v_x`` and
+``wall_x`` only: the interval-free observables need ``v_x``), and its observables are
+measured by :func:`grandata.regime.layer_observables` beside the authors' run
+(``tests/data/authors_run``).
+
+Usage (runs live in ``$GRANDATA_SCRATCH/layer``; every run resumes where it stopped)::
+
+    nice -n 5 python experiments/calib_layer.py queue wall50 p_kn ... --target 10000
+    python experiments/calib_layer.py table        # experiments/results/layer_calibration.*
+
+``queue`` runs the readings one after the other, each up to ``--target`` outputs (of its
+planned total, ``OUTPUTS``): it stops a run at the first checkpoint past the target and
+moves on; a second ``queue`` with a larger target continues them (``simulate(resume=True)``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # _scratch
+from _scratch import scratch as _scratch  # noqa: E402
+
+BASE = ROOT / "grandata" / "scenes" / "paper_wall50_out10.toml"
+#: planned outputs of every reading (a queue target stops earlier; a later one continues)
+OUTPUTS = 30_000
+_OUT100 = {"protocol": {"output_every": 100}}
+
+#: name -> (what it reads differently, overrides of BASE)
+READINGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "wall50": ("the 50 m wall (rigid row of 50 unit masses), p a force per length "
+               "(m d/tau_c^2), gamma_t/gamma_n = 0.5, width 50, one output every 100 steps "
+               "(2 tau_c)", _OUT100),
+    "wall50_p_kn": ("wall50 with p read in units of k_n (force per length p k_n = 0.104, "
+                    "5.2x the load), the spring pre-stretched to 0.2 p L",
+                    {**_OUT100, "loading": {"pressure_unit": "k_n", "preload": 0.2}}),
+    "wall50_gamma_t_0": ("wall50 without tangential damping (gamma_t = 0)",
+                         {**_OUT100, "material": {"gamma_t_ratio": 0.0}}),
+    "wall50_width75": ("wall50 in a box 75 d wide (~33 rows; each wall a row of 75 particles, the top one still 50 m in all)",
+                       {**_OUT100, "geometry": {"width": 75.0}}),
+}
+
+
+def scratch(*parts: str) -> Path:
+    return _scratch("layer", *parts)
+
+
+def scene_of(name: str):
+    """The resolved scene of a reading, as it runs (live v_x and wall_x, 30 raw frames)."""
+    from grandata.sim import load_scene
+
+    _, over = READINGS[name]
+    base = load_scene(str(BASE))
+    tables = {k: dict(v) for k, v in over.items()}
+    tables["protocol"] = {**tables.get("protocol", {}), "frames": OUTPUTS}
+    tables["store"] = {"velocities": False, "rotations": False, "tangential_forces": False,
+                       "chunk_frames": 500, "frames": "every", "every": 1000}
+    return base.replace(name=f"paper-{name}", measures={"names": ["v_x", "wall_x"]},
+                        models={}, **tables)
+
+
+def _live(scene):
+    from grandata.live import LiveConfig
+
+    return LiveConfig(measures=["v_x", "wall_x"], models={}, store=scene.store, echo=False)
+
+
+def run_path(name: str) -> Path:
+    return scratch(name, "run.nc")
+
+
+def frames_done(name: str) -> int:
+    from grandata.live import LiveConfig
+
+    return LiveConfig(measures=[], models={}).frames_done(run_path(name))
+
+
+def simulate_reading(name: str) -> None:
+    """Run (or continue) one reading to its planned outputs; record its resolved scene."""
+    from grandata.sim import simulate
+    from grandata.sim.driver import checkpoint_dir
+
+    scene = scene_of(name)
+    run = run_path(name)
+    run.parent.mkdir(parents=True, exist_ok=True)
+    (run.parent / "scene.json").write_text(json.dumps(scene.to_dict(), indent=1, default=str))
+    if run.exists():
+        return
+    resume = (checkpoint_dir(run) / "meta.json").exists()
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    simulate(scene, run, resume=resume, progress=False, timings=timings, live=_live(scene))
+    log = run.parent / "timings.jsonl"
+    with log.open("a") as fh:
+        fh.write(json.dumps({"wall_s": time.perf_counter() - t0, **timings}) + "\n")
+
+
+def queue(names: list[str], target: int) -> None:
+    """Each reading up to ``target`` outputs, one LAMMPS process at a time."""
+    for name in names:
+        done = frames_done(name)
+        if done >= min(target, OUTPUTS) or run_path(name).exists():
+            print(f"{name}: {done} outputs, nothing to do", flush=True)
+            continue
+        print(f"{name}: from {done} to {target} outputs", flush=True)
+        log = scratch(name, "sim.log")
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with log.open("a") as fh:
+            child = subprocess.Popen([sys.executable, __file__, "sim", name], stdout=fh,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+        while child.poll() is None:
+            time.sleep(15)
+            if target < OUTPUTS and frames_done(name) >= target:
+                os.killpg(child.pid, signal.SIGTERM)  # the group this queue started
+                child.wait()
+                break
+        print(f"{name}: stopped at {frames_done(name)} outputs (rc {child.returncode})",
+              flush=True)
+
+
+AUTHORS = ROOT / "tests" / "data" / "authors_run"
+RESULTS = ROOT / "experiments" / "results"
+PAPER_OMEGA = 0.2476
+#: the rows of the table: (key, header, format)
+ROWS = (("slips_per_1e4", "slips / 1e4 outputs", ".1f"), ("median_slip", "median slip", ".0f"),
+        ("median_gap", "median gap", ".0f"), ("line_omega", "line (rad/output)", ".3f"),
+        ("line_prominence", "prominence", ".1f"), ("line_share", "line share", ".2f"),
+        ("periods_per_cycle", "periods / cycle", ".1f"), ("periods_per_slip", "periods / slip", ".2f"))
+
+
+def authors_row() -> dict[str, Any]:
+    """The authors' run (their forecast of v_x and their slips): the target."""
+    import numpy as np
+
+    from grandata.regime import layer_observables, observable_noise
+
+    v = np.load(AUTHORS / "vel_forecast.npz")["vel_forecast"].astype(np.float64)
+    s = np.loadtxt(AUTHORS / "slip_times.csv", delimiter=",", skiprows=1, dtype=np.int64)
+    return {"reading": "authors' run", **layer_observables(v, s),
+            "noise_1e4": observable_noise(v, s, outputs=10_000)}
+
+
+def measured_v_x(name: str):
+    """v_x of a reading's run as far as it got (finished: RUN.measures.nc; else the live state)."""
+    from grandata.live import open_live
+    from grandata.live.writer import live_paths
+
+    run = run_path(name)
+    m = live_paths(run)["measures"]
+    if m.exists():
+        import xarray as xr
+
+        return xr.load_dataset(m)["v_x"].values
+    return open_live(run)["v_x"].values
+
+
+def reading_row(name: str) -> dict[str, Any] | None:
+    """A reading's observables, from the outputs simulated so far, and its resolved scene."""
+    import numpy as np
+
+    from grandata.regime import (layer_observables, observable_noise, offline_slips,
+                                 stick_quantile, stick_windows)
+
+    if not (scratch(name, "scene.json")).exists() or frames_done(name) + run_path(name).exists() == 0:
+        return None
+    vx = np.asarray(measured_v_x(name), dtype=np.float64)
+    scene = json.loads(scratch(name, "scene.json").read_text())  # the scene that ran
+    slips = offline_slips(vx)
+    row = {"reading": name, "description": READINGS[name][0], "overrides": READINGS[name][1],
+           **layer_observables(vx, slips),
+           "stick_vx_p99": stick_quantile(vx, stick_windows(slips, vx.size), 0.99),
+           "scene": scene}
+    try:
+        row["noise_1e4"] = observable_noise(vx, slips, outputs=10_000)
+    except ValueError as exc:  # too few slips or segments for a bootstrap
+        row["noise_1e4"] = {"error": str(exc)}
+    return row
+
+
+def distance(row: dict[str, Any], target: dict[str, Any]) -> float:
+    """Sum of |log(row / target)| over the interval-free rows (NaN rows count as far, 10)."""
+    import math
+
+    from grandata.regime import INTERVAL_FREE
+
+    d = 0.0
+    for k in INTERVAL_FREE:
+        a, b = row.get(k), target[k]
+        d += abs(math.log(a / b)) if a and b and math.isfinite(a) and a > 0 else 10.0
+    return d
+
+
+#: what the table says, in words (measured 2026-12-18/19; the numbers are the table's)
+FINDINGS = """
+## What the readings show (1e4 outputs each; the other readings of issue 22 are not run yet)
+
+* **wall50 is the closest reading, and it does not meet the bar.** Its slip cycle in units of
+  its own stick oscillation is the authors': 4.2 stick periods per slip (authors 4.3) and
+  12.7 per cycle (23.7; within 2x), and at the 225 steps per output that put its line at the
+  paper's 0.2476 its slips would come ~18 times per 1e4 outputs, ~105 outputs long (authors
+  16.2, 111; scaled from 8 per 1e4 and 237 at 100 steps). But its stick line is 5.2 times its
+  background against the authors' 17 (below half), with 7 % of the stick power in its main
+  lobe against 31 %: the layer's stick oscillation is there, in the right proportion to
+  the slip, and much weaker than the authors'. Its slips cluster: three of the 8 offline
+  slips start 1, 144 and 204 outputs after the previous one ends (the ringing after a slip
+  crosses v_l again), so the median cycle (720 outputs) mixes these with the 1,400-2,300
+  outputs between episodes.
+* **p read in units of k_n (5.2x the load) moves everything away.** One slip episode in 1e4
+  outputs (after 5,900 outputs of stick), split by its ringing into 7 offline slips of
+  10-349 outputs; the stick line is weak (3.5x) and at 0.74 rad/output; 3.7 periods per
+  cycle. The reading of p as a force per length stays.
+* **Sampling noise.** With 8-16 slips and 8-13 stick segments per 1e4 outputs the
+  interval-free rows of one 1e4-output run are wide (the authors' run, cut into 1e4-output
+  runs: prominence 4-580, periods per cycle 16-66, 99.8 % bootstrap intervals above): a
+  reading is judged on a run of 1e4 outputs only when it is far from the target, as
+  wall50_p_kn is; wall50 needs its 3e4 (planned; `calib_layer.py queue wall50 --target
+  30000` continues it).
+"""
+
+
+def write_table() -> None:
+    """experiments/results/layer_calibration.md and .json from every reading run so far."""
+    import math
+
+    target = authors_row()
+    rows = [r for r in (reading_row(n) for n in READINGS) if r is not None]
+    for r in rows:
+        r["distance"] = distance(r, target)
+        r["meets_bar"] = bool(r["line_prominence"] >= target["line_prominence"] / 2 and
+                              0.5 <= r["periods_per_cycle"] / target["periods_per_cycle"] <= 2)
+        r["output_every_for_paper_omega"] = (
+            r["scene"]["protocol"]["output_every"] * PAPER_OMEGA / r["line_omega"]
+            if math.isfinite(r["line_omega"]) else math.nan)
+
+    def fmt(x: Any, spec: str) -> str:
+        return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+    head = "| reading | outputs | " + " | ".join(h for _, h, _ in ROWS) + " | distance | bar |"
+    lines = [head, "|" + "---|" * (len(ROWS) + 4)]
+    for r in [target, *sorted(rows, key=lambda r: r["distance"])]:
+        cells = " | ".join(fmt(r[k], f) for k, _, f in ROWS)
+        bold = "**" if r is target else ""
+        lines.append(f"| {bold}{r['reading']}{bold} | {r['outputs']:,} | {cells} | "
+                     f"{fmt(r.get('distance', 0.0), '.2f')} | "
+                     f"{'target' if r is target else ('yes' if r['meets_bar'] else 'no')} |")
+    noise = target["noise_1e4"]
+    text = ["# The paper's layer calibrated against the authors' own run (issue 22)", "",
+            "Produced by `experiments/calib_layer.py table` from the runs of `calib_layer.py "
+            "queue` (every reading: the scene that ran, recorded when it started, is in "
+            "`layer_calibration.json`). Observables of v_x by `grandata.regime."
+            "layer_observables`: offline slips (paper's rule), median slip `end - start` and "
+            "gap `next start - end` (outputs); the stick line: the bin of the Welch spectrum "
+            "of 512-output Hann windows lying wholly between slips that stands highest above "
+            "the running median (+-8 bins) of its log power, that ratio (prominence) and the "
+            "power share of its main lobe; stick periods per slip cycle (median start-to-start "
+            "x omega / 2 pi) and per slip (median slip x omega / 2 pi). The last four do not "
+            "depend on the output interval; `distance` sums |log(reading / authors)| over "
+            "them; `bar`: prominence >= half the authors' and periods per cycle within 2x.", "",
+            *lines, "",
+            "Sampling noise of a 1e4-output run (bootstrap over slip cycles and stick "
+            "segments, `grandata.regime.observable_noise`; central 99.8 % interval), on the "
+            "authors' run: " + "; ".join(
+                f"{h} {fmt(noise[k]['lo'], f)}-{fmt(noise[k]['hi'], f)}"
+                for k, h, f in ROWS if k in noise) + ".", ""]
+    for r in rows:
+        sc = r["scene"]
+        text.append(
+            f"* **{r['reading']}** — {r['description']}. Ran: wall mass "
+            f"{sc['geometry']['wall_mass']:g} m, width {sc['geometry']['width']:g} d, "
+            f"p = {sc['loading']['pressure']:g} ({sc['loading']['pressure_unit']}), "
+            f"gamma_t/gamma_n {sc['material']['gamma_t_ratio']:g}, "
+            f"{sc['protocol']['output_every']} steps of {sc['protocol']['dt']:g} tau_c per "
+            f"output, seed {sc['protocol']['seed']}; p99 stick |v_x| "
+            f"{fmt(r['stick_vx_p99'], '.2e')}; the line at the paper's 0.2476 needs "
+            f"{fmt(r['output_every_for_paper_omega'], '.0f')} steps per output.")
+    if SHIPPED.exists():
+        sh = json.loads(SHIPPED.read_text())
+        text += ["", f"**Shipped** as `{sh['file']}`: the reading `{sh['reading']}` at "
+                 f"{sh['output_every']} steps per output (measured at "
+                 f"{sh['measured_output_every']}), `omega = \"stick-line\"` in its models."]
+    text += ["", FINDINGS.strip()]
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "layer_calibration.md").write_text("\n".join(text) + "\n")
+    chosen = min(rows, key=lambda r: r["distance"])["reading"] if rows else None
+    (RESULTS / "layer_calibration.json").write_text(
+        json.dumps({"chosen": chosen, "authors": target, "readings": rows}, indent=1, default=str))
+
+
+TEMPLATE = ROOT / "grandata" / "scenes" / "paper_wall1m_out100.toml"
+
+
+def _set(text: str, table: str, key: str, value: Any) -> str:
+    """``text`` (TOML) with ``key`` of ``[table]`` set to ``value`` (a changed value loses
+    its comment; a key absent is added at the end of the table)."""
+    import re
+
+    lit = json.dumps(value) if isinstance(value, str) else repr(value)
+    head = re.search(rf"^\[{re.escape(table)}\]\s*$", text, flags=re.M)
+    if head is None:
+        raise ValueError(f"{TEMPLATE}: no [{table}] table")
+    nxt = re.search(r"^\[", text[head.end():], flags=re.M)
+    end = head.end() + (nxt.start() if nxt else len(text) - head.end())
+    body = text[head.end():end]
+    pat = re.compile(rf"^({re.escape(key)}\s*=\s*)([^#\n]*?)(\s*#.*)?$", flags=re.M)
+    found = pat.search(body)
+    if found:
+        import tomllib
+
+        if tomllib.loads(f"x = {found.group(2)}")["x"] != value:  # changed: the header says why
+            body = pat.sub(lambda m: f"{m.group(1)}{lit}", body, count=1)
+    else:
+        body = body.rstrip("\n") + f"\n{key} = {lit}\n\n"
+    return text[:head.end()] + body + text[end:]
+
+
+def scene_text(name: str, file_name: str, header: str, output_every: int | None = None) -> str:
+    """The scene file of a reading (every simulation key as it ran; the paper's pipeline
+    tables, omega = "stick-line"), with ``header`` as its leading comment; checked by
+    loading it back against the scene that ran."""
+    from grandata.sim import load_scene
+
+    ran = json.loads(scratch(name, "scene.json").read_text())
+    text = TEMPLATE.read_text()
+    text = text[text.index("[scene]"):]
+    # the template's notes on its own pressure reading: the header of each file says its own
+    a = text.index("[loading]\n") + len("[loading]\n")
+    text = text[:a] + text[text.index("pressure ="):]
+    text = _set(text, "scene", "name", file_name)
+    for table, keys in (("geometry", ("width", "wall_mass", "wall_spacing")),
+                        ("material", ("gamma_t_ratio",)),
+                        ("loading", ("pressure", "pressure_unit", "v_spring", "preload")),
+                        ("protocol", ("dt", "output_every", "seed", "transient"))):
+        for k in keys:
+            text = _set(text, table, k, ran[table][k])
+    if output_every is not None:
+        text = _set(text, "protocol", "output_every", int(output_every))
+    for m in ("v_x", "f_plr", "w2b0"):
+        text = _set(text, f"models.{m}", "omega", "stick-line")
+    text = "".join(f"# {ln}".rstrip() + "\n" for ln in header.splitlines()) + "\n" + text
+    got = load_scene(text).sim_dict()
+    for table in ("geometry", "material", "loading"):
+        for k, v in ran[table].items():
+            if got[table][k] != v and not (isinstance(v, float) and abs(got[table][k] - v) <= 1e-12 * abs(v)):
+                raise AssertionError(f"{file_name}: [{table}] {k} = {got[table][k]}, the run had {v}")
+    return text
+
+
+SCENES = ROOT / "grandata" / "scenes"
+SHIPPED = RESULTS / "layer_calibration_shipped.json"
+
+
+def ship(name: str, output_every: int) -> None:
+    """grandata/scenes/paper.toml = reading ``name`` at ``output_every`` steps per output;
+    every other reading run so far as grandata/scenes/paper_<reading>.toml (as it ran)."""
+    for other in READINGS:
+        if other == name or not scratch(other, "scene.json").exists():
+            continue
+        text = scene_text(other, f"paper_{other}", (
+            f"A reading of the paper's layer measured in experiments/results/layer_calibration.md\n"
+            f"(issue 22): {READINGS[other][0]}.\nNot the paper scene (grandata/scenes/paper.toml); "
+            f"kept so that the reading can be re-run.\nEvery simulation key is listed with its "
+            f"value; see grandata.sim.scene for the meaning."))
+        (SCENES / f"paper_{other}.toml").write_text(text)
+    ran = json.loads(scratch(name, "scene.json").read_text())
+    SHIPPED.write_text(json.dumps({"reading": name, "output_every": int(output_every),
+                                   "measured_output_every": ran["protocol"]["output_every"],
+                                   "file": "grandata/scenes/paper.toml"}, indent=1))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("verb", choices=("queue", "sim", "table", "list", "ship"))
+    ap.add_argument("readings", nargs="*")
+    ap.add_argument("--target", type=int, default=OUTPUTS)
+    ap.add_argument("--output-every", type=int, default=None,
+                    help="ship: steps per output of the shipped paper scene")
+    a = ap.parse_args(argv)
+    for n in a.readings:
+        if n not in READINGS:
+            print(f"unknown reading {n!r}; 'list' shows them", file=sys.stderr)
+            return 2
+    if a.verb == "list":
+        for k, (d, o) in READINGS.items():
+            print(f"{k:18s} {json.dumps(o)}  {d}")
+    elif a.verb == "sim":
+        for n in a.readings:
+            simulate_reading(n)
+    elif a.verb == "queue":
+        queue(a.readings or list(READINGS), a.target)
+    elif a.verb == "ship":
+        if len(a.readings) != 1 or a.output_every is None:
+            print("ship: one reading and --output-every", file=sys.stderr)
+            return 2
+        ship(a.readings[0], a.output_every)
+    else:
+        write_table()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
