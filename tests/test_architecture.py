@@ -106,27 +106,6 @@ def test_the_writer_process_starts_light():
 MAX_FUNCTION_LINES = 80
 W2_KERNEL_MODULE = "grandata/measures/_w2_sparse.py"
 
-# split in issue 25 by the paths/config helpers; the lead removes the entry at merge
-SPLIT_ELSEWHERE_FUNCTIONS = {
-    ("grandata/events/analysis.py", "analyze"),
-    ("grandata/events/results.py", "to_dataset"),
-    ("grandata/models/dataset.py", "model_file"),
-    ("grandata/report/build.py", "build_report"),
-    ("grandata/report/html.py", "write_report"),
-}
-# split in issue 25 by the paths/config helpers; the lead removes the entry at merge
-SPLIT_ELSEWHERE_PLACES = ("grandata/config.py", "grandata/live/", "grandata/cli/",
-                          "grandata/cli.py")
-
-# split in issue 25 by the paths/config helpers; the lead removes the entry at merge
-# (ruff's C901 / PLR0912 / PLR0915 on the same functions, and models.spec's ModelSpec checks
-# and models.dataset.run_dataset, which the paths helper reorganises)
-RUFF_EXCLUDED_FOR_NOW = (
-    "grandata/events/analysis.py", "grandata/events/results.py", "grandata/models/dataset.py",
-    "grandata/models/spec.py", "grandata/report/build.py", "grandata/report/html.py",
-    "grandata/config.py", "grandata/live/api.py", "grandata/cli",
-)
-
 
 def _long_functions(limit: int, root: Path = ROOT) -> list[str]:
     """``path:line name (N lines)`` of every function of ``root/grandata`` over ``limit``."""
@@ -139,12 +118,8 @@ def _long_functions(limit: int, root: Path = ROOT) -> list[str]:
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 n = node.end_lineno - node.lineno + 1
                 if n > limit:
-                    out.append((rel, node.name, f"{rel}:{node.lineno} {node.name} ({n} lines)"))
-    return [
-        where for rel, name, where in out
-        if (rel, name) not in SPLIT_ELSEWHERE_FUNCTIONS
-        and not rel.startswith(SPLIT_ELSEWHERE_PLACES)
-    ]
+                    out.append(f"{rel}:{node.lineno} {node.name} ({n} lines)")
+    return out
 
 
 def test_no_function_is_over_80_lines():
@@ -154,7 +129,7 @@ def test_no_function_is_over_80_lines():
 
 def test_the_size_check_sees_a_long_function(tmp_path):
     # the walk must be able to fail: in a scratch package, a method of 81 lines is found, one
-    # of 80 is not, and the W2 kernel module and the allowlisted functions are passed over
+    # of 80 is not, and the W2 kernel module is passed over
     def fn(name: str, lines: int, indent: str = "") -> str:
         body = "\n".join(f"{indent}    x{k} = {k}" for k in range(lines - 1))
         return f"{indent}def {name}():\n{body}\n"
@@ -166,7 +141,8 @@ def test_the_size_check_sees_a_long_function(tmp_path):
     (tmp_path / W2_KERNEL_MODULE).write_text(fn("kernel", 200))
     (tmp_path / "grandata" / "events" / "analysis.py").write_text(fn("analyze", 200))
     found = _long_functions(MAX_FUNCTION_LINES, root=tmp_path)
-    assert found == ["grandata/a.py:2 long_one (81 lines)"], found
+    assert found == ["grandata/a.py:2 long_one (81 lines)",
+                     "grandata/events/analysis.py:1 analyze (200 lines)"], found
 
 
 def _ruff() -> list[str]:
@@ -178,8 +154,6 @@ def _ruff() -> list[str]:
 
 def test_ruff_is_clean_on_the_package():
     cmd = _ruff() + ["check", "--no-cache", "grandata"]
-    for path in RUFF_EXCLUDED_FOR_NOW:
-        cmd += ["--extend-exclude", path]
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
 

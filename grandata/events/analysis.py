@@ -136,17 +136,8 @@ def analyze(
     -------
     EventAnalysis
     """
-    if not isinstance(ds, xr.Dataset):
-        raise TypeError(f"ds: expected an xarray.Dataset, got {type(ds).__name__}")
-    for name, val in (("m", m), ("burn_in", burn_in), ("window", window)):
-        if val is not None:
-            check_nonneg_int(val, name)
-    p = (params if params is not None else EventParams()).replace(
-        T_e=T_e, Te_c=Te_c, v_l=v_l, v_s=v_s, window=window, m=m, burn_in=burn_in)
-    if p.needs_period:
-        if "v_x" not in ds:
-            raise ValueError('m = "period" / window = "periods" need v_x (its stick oscillation)')
-        p = p.resolve(ds["v_x"].values)
+    p = _resolved_params(ds, params, T_e=T_e, Te_c=Te_c, v_l=v_l, v_s=v_s, window=window,
+                         m=m, burn_in=burn_in)
     keys = _analysed_keys(ds, p, keys)
     _check_stored_windows(ds, p)
     slips, wall_x, abs_vx = _offline_slips(ds, p, keys)
@@ -157,6 +148,22 @@ def analyze(
     events = _classified_events(keys, scans, slips, base, Te_c_map, wall_x, p.burn_in)
     params = {**p.offline_rule, "m": p.m, "burn_in": p.burn_in, "Te_c_source": src}
     return EventAnalysis(slips, scans, Te_c_map, rates, events, slip_ta, slip_vx, slip_Te_m, params, ds)
+
+
+def _resolved_params(ds: Any, params: EventParams | None, **given: Any) -> EventParams:
+    """The analysis' parameters: ``params`` (default the paper's) with the keywords given,
+    checked, and a period-based ``m`` / ``window`` resolved on ``ds``'s ``v_x``."""
+    if not isinstance(ds, xr.Dataset):
+        raise TypeError(f"ds: expected an xarray.Dataset, got {type(ds).__name__}")
+    for name in ("m", "burn_in", "window"):
+        if given[name] is not None:
+            check_nonneg_int(given[name], name)
+    p = (params if params is not None else EventParams()).replace(**given)
+    if p.needs_period:
+        if "v_x" not in ds:
+            raise ValueError('m = "period" / window = "periods" need v_x (its stick oscillation)')
+        p = p.resolve(ds["v_x"].values)
+    return p
 
 
 def _analysed_keys(ds: xr.Dataset, p: EventParams, keys: Iterable[str] | None) -> list[str]:
