@@ -131,9 +131,14 @@ def check_netcdf(path: Path) -> None:
                                     for k, v in nc.variables.items()},
                                    {k: len(d) for k, d in nc.dimensions.items()},
                                    path.stat().st_size)
-    except (OSError, RuntimeError) as exc:
+            # every attribute read once: a damaged one fails here, naming the file, not in
+            # whichever reader meets it first (netCDF4 raises AttributeError for some)
+            nc.__dict__  # noqa: B018
+            for v in nc.variables.values():
+                v.__dict__  # noqa: B018
+    except (OSError, RuntimeError, AttributeError) as exc:
         size = path.stat().st_size if path.exists() else 0
-        what = "empty" if size == 0 else f"{size} bytes: truncated, or another format?"
+        what = "empty" if size == 0 else f"{size} bytes: damaged (truncated or corrupted), or another format?"
         raise SchemaError(f"not a readable netCDF file ({what}): "
                           f"{' '.join(str(exc).split())}", file=str(path)) from None
     if why:

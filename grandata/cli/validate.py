@@ -14,6 +14,8 @@ is one the next verb can read.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+from typing import Any
 
 from grandata.cli.errors import user_errors
 
@@ -45,7 +47,7 @@ def _is_skill(path) -> bool:
 
         with netCDF4.Dataset(path) as nc:
             return "grandata_skill" in nc.ncattrs()
-    except OSError:
+    except (OSError, RuntimeError, AttributeError):  # not netCDF, or damaged: not a skill file
         return False
 
 
@@ -57,10 +59,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("give a netCDF FILE or --scene SCENE (one of them)")
     if args.scene is not None:
         return _check_scene(args)
-    from grandata.io.inputs import check_finished, check_stage, stage_of
-    from grandata.schema import notes, validate
+    from grandata.io.inputs import check_finished
+    from grandata.schema import check_netcdf, damaged, notes, validate
 
     check_finished(args.file, partial=args.partial)
+    if Path(args.file).is_file():  # a damaged header is named before any reader meets it
+        check_netcdf(Path(args.file))
     if _is_skill(args.file):  # SKILL.nc (grandata skill): its own checks
         from grandata.skill.dataset import check_skill
         import xarray as xr
@@ -72,16 +76,10 @@ def run(args: argparse.Namespace) -> int:
                   f"{sk.sizes['measure']} measures x {sk.sizes['path']} paths")
         return 0
     ds = validate(args.file, full=not args.quick)
-    stage = stage_of(ds, args.file)
-    check_stage(ds, stage, args.file)  # what the next stage relies on (NME keys, events keys)
-    if stage != "raw":  # stick windows inside the series (what the report and models read)
-        from grandata.regime.stick import StickWindows
-
-        StickWindows.from_dataset(ds)
-    if stage == "events":  # the event tables hold together (what the report reads)
-        from grandata.events import EventAnalysis
-
-        EventAnalysis.from_dataset(ds.load())
+    try:  # these read data the schema check did not (a damaged block is the file's fault)
+        _check_for_next_stage(ds, args.file)
+    except (RuntimeError, OSError) as exc:
+        raise damaged(exc, args.file) from None
     partial = " (unfinished run: completed chunks only)" if ds.attrs.get("grandata_partial") else ""
     if args.quiet:
         return 0
@@ -90,6 +88,25 @@ def run(args: argparse.Namespace) -> int:
     for note in notes(ds):
         print(f"note: {note}")
     return 0
+
+
+def _check_for_next_stage(ds: Any, file: str) -> str:
+    """The file's stage, checked for what the next stage relies on: NME and events keys, the
+    stick windows inside the series (what the report and models read), event tables that
+    hold together (what the report reads)."""
+    from grandata.io.inputs import check_stage, stage_of
+
+    stage = stage_of(ds, file)
+    check_stage(ds, stage, file)
+    if stage != "raw":
+        from grandata.regime.stick import StickWindows
+
+        StickWindows.from_dataset(ds)
+    if stage == "events":
+        from grandata.events import EventAnalysis
+
+        EventAnalysis.from_dataset(ds.load())
+    return stage
 
 
 def _check_scene(args: argparse.Namespace) -> int:

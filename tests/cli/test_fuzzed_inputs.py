@@ -148,3 +148,43 @@ def test_fuzz_long(base, tmp_path, seed) -> None:
     problems, seen = _fuzz(base, tmp_path, seed=seed, n=150, weights=weights)
     print(f"fuzz outcomes (exit code: cases): {seen}")
     assert not problems, "\n".join(problems)
+
+
+def _damaged_attributes(tmp_path: Path) -> Path:
+    """A netCDF file whose header opens but whose (dense) attribute storage is corrupted:
+    8 bytes flipped, the first seed that gives it (about 1 in 3 do)."""
+    import netCDF4
+    import xarray as xr
+
+    src = tmp_path / "attrs.nc"
+    xr.Dataset({n: (("time",), np.arange(50.0), {"units": "1"}) for n in "abc"},
+               attrs={f"attr_{i}": "x" * 200 for i in range(40)}).to_netcdf(src, engine="netcdf4")
+    data0, dst = src.read_bytes(), tmp_path / "damaged.nc"
+    for seed in range(200):
+        data = bytearray(data0)
+        for k in np.random.default_rng(seed).integers(len(data) // 4, len(data), size=8):
+            data[int(k)] ^= 0xFF
+        dst.write_bytes(bytes(data))
+        try:
+            nc = netCDF4.Dataset(dst)
+        except OSError:
+            continue
+        try:
+            nc.__dict__  # noqa: B018
+        except (AttributeError, RuntimeError):
+            return dst
+        finally:
+            nc.close()
+    pytest.skip("no seed of 200 damaged this HDF5 version's attribute storage")
+
+
+def test_slow_fuzz_finding_a_damaged_attribute_is_a_one_line_error(tmp_path) -> None:
+    """The slow fuzz's finding (issue 21, items 6/10; seed 2, case 77 of ``test_fuzz_long``):
+    ``validate`` on a file whose attributes netCDF4 cannot read was an internal error (exit 70,
+    AttributeError / RuntimeError from the SKILL.nc sniff, which ran before the header check).
+    Now the header check reads every attribute first: exit 1, one line naming the file."""
+    bad = _damaged_attributes(tmp_path)
+    for argv in (["validate", str(bad)], ["events", str(bad), "-o", str(tmp_path / "e.nc")]):
+        rc, _, err = run_verb(argv)
+        assert rc == 1 and len(err) == 1, (argv, rc, err)
+        assert "damaged.nc" in err[0] and "not a readable netCDF file" in err[0], err
