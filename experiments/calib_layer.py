@@ -237,6 +237,12 @@ def write_table() -> None:
 
     target = authors_row()
     rows = [r for r in (reading_row(n) for n in READINGS) if r is not None]
+    # a reading whose run is not in this scratch (another session's, deleted once its
+    # numbers were written down) keeps its row of the committed table, as measured then
+    ran = {r["reading"] for r in rows}
+    table = RESULTS / "layer_calibration.json"
+    if table.exists():
+        rows += [r for r in json.loads(table.read_text())["readings"] if r["reading"] not in ran]
     for r in rows:
         r["distance"] = distance(r, target)
         r["meets_bar"] = bool(r["line_prominence"] >= target["line_prominence"] / 2 and
