@@ -138,7 +138,9 @@ def known_age(n: int, slips: np.ndarray, end_window: int) -> np.ndarray:
     """Outputs since the end of the last slip known at t (known from ``end + end_window``
     on); before the first known slip, outputs since the series start."""
     t = np.arange(n)
-    ends = np.sort(slips[:, 1]) if slips.size else np.zeros(0, np.int64)
+    if not slips.size:  # no slip (a short run): every age counts from the series start
+        return t.astype(float)
+    ends = np.sort(slips[:, 1])
     known = ends + int(end_window)
     k = np.searchsorted(known, t, side="right") - 1
     return np.where(k >= 0, t - ends[np.maximum(k, 0)], t).astype(float)

@@ -10,11 +10,14 @@ slip is found by :class:`StreamingSlipEnds`, the offline rule's end condition ev
 soon as its ``window`` future outputs have arrived (at ``end + window``, when ``known_age``
 reads it in batch), or told by the caller (``slip_end`` of :meth:`StreamingScore.update`).
 
-Not wired into ``grandata simulate --live`` yet.
+Live: ``[live] fused_model`` runs it in ``grandata simulate --live``
+(:mod:`grandata.live.fused`, fed the live measures and NMEs of every output once they are
+known). Its state (the trailing windows are plain lists, not deques) is saved in the live
+checkpoint (:mod:`grandata.live.state`, data only), so a resumed run continues it exactly.
 """
 from __future__ import annotations
 
-from collections import deque
+import functools
 from collections.abc import Mapping
 
 import numpy as np
@@ -39,7 +42,7 @@ class StreamingSlipEnds:
     def __init__(self, v_l: float, window: int) -> None:
         self.v_l = float(v_l)
         self.w = int(window)
-        self.buf: deque = deque(maxlen=self.w + 1)  # |v_x| of outputs t - w .. t
+        self.buf: list[float] = []  # |v_x| of outputs t - w .. t (a list: a live checkpoint saves it)
         self.t = -1
         self.trigger: int | None = None
         self.resume = 0  # the next output where a trigger may be
@@ -47,6 +50,7 @@ class StreamingSlipEnds:
     def push(self, v_x: float) -> int | None:
         self.t += 1
         self.buf.append(abs(float(v_x)))
+        del self.buf[:-(self.w + 1)]
         t, w = self.t, self.w
         if self.trigger is None and t >= self.resume and self.buf[-1] > self.v_l:
             self.trigger = t
@@ -67,14 +71,28 @@ class StreamingSlipEnds:
         return None
 
 
+@functools.cache
+def _pandas_degenerate() -> tuple[float, bool]:
+    """How the installed pandas' rolling kurtosis treats degenerate windows (its rule
+    changed in pandas 3): the value of a constant window (-3 in pandas 2, NaN in 3), and
+    whether a window of variance <= 1e-14 is NaN (pandas 2's floor; pandas 3 computes it).
+    Read once from pandas itself, so that the stream follows the batch features' pandas."""
+    k = pd.Series([0.0, 0.0, 0.0, 1e-9, 1.0, 1.0, 1.0, 1.0]).rolling(4).kurt().to_numpy()
+    return float(k[7]), bool(np.isnan(k[3]))
+
+
 def _kurt(x: np.ndarray) -> float:
-    """pandas' rolling kurtosis of one full window (bias-corrected excess kurtosis; NaN
-    for a constant window)."""
+    """pandas' rolling kurtosis of one full window (bias-corrected excess kurtosis), with
+    the installed pandas' rule for a constant or near-constant window
+    (:func:`_pandas_degenerate`)."""
     n = x.size
+    constant, floor = _pandas_degenerate()
+    if np.all(x == x[0]):
+        return constant
     d = x - x.mean()
     m2 = float(np.mean(d ** 2))
     m4 = float(np.mean(d ** 4))
-    if m2 <= 1e-14 * max(1.0, float(np.mean(x ** 2))):
+    if m2 == 0.0 or (floor and m2 <= 1e-14):
         return float("nan")
     g2 = m4 / m2 ** 2 - 3.0
     return ((n + 1) * g2 + 6) * (n - 1) / ((n - 2) * (n - 3))
@@ -101,9 +119,11 @@ class StreamingScore:
         self.find_ends = bool(find_ends)
         self.model = model
         self.spec = model.spec
-        w = max(self.spec.stat_window, self.spec.max_window) + 1
-        self._meas = {m: deque(maxlen=w) for m in self.spec.measures}
-        self._nme = {k: deque(maxlen=self.spec.max_window) for k in self.spec.nme_keys}
+        # trailing windows as lists trimmed on append (not deques: the live checkpoint,
+        # grandata.live.state, saves plain data only)
+        self._keep = max(self.spec.stat_window, self.spec.max_window) + 1
+        self._meas: dict[str, list[float]] = {m: [] for m in self.spec.measures}
+        self._nme: dict[str, list[float]] = {k: [] for k in self.spec.nme_keys}
         self._spring = dict(spring) if spring is not None else None
         self.t = -1
         self.last_end: int | None = None
@@ -122,6 +142,7 @@ class StreamingScore:
         for k in self.spec.nme_keys:
             a = abs(float(nme[k]))
             self._nme[k].append(a)
+            del self._nme[k][:-self.spec.max_window]
             row[f"log_abs_nme_{k}"] = np.log10(a + TINY) if np.isfinite(a) else np.nan
             v = np.array(self._nme[k])
             v = v[np.isfinite(v)]
@@ -130,6 +151,7 @@ class StreamingScore:
         w = self.spec.stat_window
         for m in self.spec.measures:
             self._meas[m].append(float(measures[m]))
+            del self._meas[m][:-self._keep]
             buf = np.array(self._meas[m])
             cur = buf[-w:]
             if cur.size == w and np.all(np.isfinite(cur)):

@@ -266,3 +266,26 @@ def test_streaming_slip_ends_are_the_offline_rule(runs):
     batch = model.score_frame(X)[:m]
     assert (ref["end"] + END_WINDOW < m).sum() >= 3
     np.testing.assert_allclose(live, batch, rtol=1e-7, atol=1e-12)
+
+
+def test_streaming_kurtosis_is_pandas_on_degenerate_windows():
+    """The stream's kurtosis equals pandas' rolling one where the window is constant or its
+    variance is tiny (f_bc between rare contacts: spikes of 1e-7 on zeros, the case a real
+    live run met), whatever the pandas version's rule; and a run without slips has ages
+    counted from the start (it raised IndexError)."""
+    import pandas as pd
+
+    from grandata.predict.features import known_age
+    from grandata.predict.stream import _kurt
+
+    x = np.zeros(800)
+    x[[50, 120, 121, 300, 500]] = [3e-7, 1e-3, 2e-9, 0.5, 4.8e-7]  # 500: alone in its windows
+    x[200:260] = 0.3
+    w = 100
+    ref = pd.Series(x).rolling(w, min_periods=w).kurt().to_numpy()
+    got = np.array([np.nan] * (w - 1) + [_kurt(x[t - w + 1:t + 1]) for t in range(w - 1, x.size)])
+    assert np.array_equal(np.isnan(ref), np.isnan(got))
+    ok = np.isfinite(ref)
+    assert ok.sum() > 100 and (~ok[w:]).sum() > 10  # both kinds of window are there
+    np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-9)
+    assert known_age(5, np.zeros((0, 2), np.int64), 50).tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
