@@ -53,7 +53,7 @@ from grandata.sim.scene import Scene, SceneError, load_scene
 from grandata.table import from_table
 
 __all__ = ["Config", "MeasuresTable", "ModelTable", "LiveTable", "load_config", "SceneError",
-           "MODEL_INPUTS", "MINIMAL_MEASURES", "LIVE_PATH"]
+           "MODEL_INPUTS", "MINIMAL_MEASURES", "LIVE_PATH", "DEFAULT_FUSED_THRESHOLD"]
 
 #: what a scene without ``[measures]`` computes: the wall velocity only
 MINIMAL_MEASURES: tuple[str, ...] = ("v_x",)
@@ -64,6 +64,10 @@ MODEL_INPUTS: tuple[str, ...] = ("v_x", "wall_x")
 LIVE_PATH = "dlm"
 #: ``[live] T_e`` / ``calibration``: learn the threshold / use the batch path's window
 AUTO = "auto"
+#: ``[live] fused_threshold``: warn when the fused score, the model's P(a slip starts within
+#: H outputs), reaches 1/2 -- a slip is then more likely than not (the decision of equal
+#: costs for a missed slip and a false alarm; the model file stores no operating point)
+DEFAULT_FUSED_THRESHOLD = 0.5
 
 
 @dataclass(frozen=True)
@@ -138,15 +142,23 @@ class LiveTable:
         T_e = { v_x = 0.1, f_plr = 0.1, w2b0 = 0.4 }   # or "auto" (the default)
         calibration = 2000     # samples before the filters start (default: 10 % of the run)
         echo = true            # print each warning on the terminal
+        fused_model = "fused.json"   # a `grandata predict train` file (relative to the scene)
+        fused_threshold = 0.5        # warn when the fused score reaches it (default 0.5)
 
     ``T_e = "auto"`` (or a measure left out) learns the threshold on the calibration window
     (:class:`grandata.live.LiveAnalysis`). Which measures a threshold may name (the
-    modelled ones) is checked by :class:`Config`, which knows ``[models]``.
+    modelled ones) is checked by :class:`Config`, which knows ``[models]``. ``fused_model``
+    scores every output with the fused warning (:mod:`grandata.live.fused`); the file itself
+    is read and checked against the live measures by :func:`grandata.live.live_config`
+    (:attr:`Config.fused_model_path` resolves it). ``fused_threshold`` defaults to
+    :data:`DEFAULT_FUSED_THRESHOLD`.
     """
 
     T_e: Any = AUTO
     calibration: Any = AUTO
     echo: bool = True
+    fused_model: str | None = None
+    fused_threshold: float = DEFAULT_FUSED_THRESHOLD
 
     def __post_init__(self) -> None:
         what = "a table of thresholds per measure"
@@ -161,6 +173,13 @@ class LiveTable:
                  "calibration", "a number of samples >= 1")
         if not isinstance(self.echo, bool):
             raise ValueError(f"echo: must be true or false, got {self.echo!r}")
+        if self.fused_model is not None and not (isinstance(self.fused_model, str)
+                                                 and self.fused_model.strip()):
+            raise ValueError(f"fused_model: the path of a model file (a string), got "
+                             f"{self.fused_model!r}")
+        th = self.fused_threshold
+        if isinstance(th, bool) or not isinstance(th, (int, float)) or not 0 < th < 1:
+            raise ValueError(f"fused_threshold: a probability in (0, 1), got {th!r}")
 
     @property
     def thresholds(self) -> dict[str, Any]:
@@ -227,6 +246,16 @@ class Config:
     def computed_measures(self) -> tuple[str, ...]:
         """What the flow computes: ``[measures] names``, else :data:`MINIMAL_MEASURES`."""
         return self.measures.names if self.measures is not None else MINIMAL_MEASURES
+
+    @property
+    def fused_model_path(self) -> Path | None:
+        """``[live] fused_model``, relative to the scene file's folder (None: not given)."""
+        if self.live is None or self.live.fused_model is None:
+            return None
+        p = Path(self.live.fused_model).expanduser()
+        if not p.is_absolute() and self.scene.path:
+            p = Path(self.scene.path).parent / p
+        return p
 
     @property
     def needs_live(self) -> bool:

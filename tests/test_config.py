@@ -177,7 +177,11 @@ def test_live_builds_from_the_config_not_from_the_tables(tmp_path):
     ("[live]\ncalibration = 0\n", ["[live] calibration", ">= 1"]),
     ("[live]\necho = 1\n", ["[live] echo", "true or false"]),
     ("[live]\ncalibraton = 10\n", ["[live]", "unknown key(s) ['calibraton']",
-                                   "allowed: ['T_e', 'calibration', 'echo']"]),
+                                   "allowed: ['T_e', 'calibration', 'echo', 'fused_model', "
+                                   "'fused_threshold']"]),
+    ("[live]\nfused_model = 3\n", ["[live] fused_model", "the path of a model file"]),
+    ("[live]\nfused_threshold = 1\n", ["[live] fused_threshold", "a probability in (0, 1)"]),
+    ("[live]\nfused_threshold = true\n", ["[live] fused_threshold", "a probability in (0, 1)"]),
     ("[models.f_plr]\n[live]\n", ["[models.f_plr]", "does not list (['v_x'])"]),
 ])
 def test_bad_live_tables_name_file_table_and_key(tmp_path, text, words):
@@ -290,6 +294,10 @@ def test_live_defaults_are_the_events_stage_defaults():
     f = {x.name: x.default for x in dataclasses.fields(LiveConfig)}
     e = EventParams()
     assert (f["m"], f["burn_in"], f["v_l"]) == (e.m, e.burn_in, e.v_l) == (DEFAULT_M, DEFAULT_BURN_IN, 2e-3)
+    assert f["events_window"] == e.window and f["fused_threshold"] is None  # None: the default's home
+    from grandata.config import DEFAULT_FUSED_THRESHOLD, LiveTable
+
+    assert LiveTable().fused_threshold == DEFAULT_FUSED_THRESHOLD
     sig = inspect.signature(LiveAnalysis).parameters
     assert (sig["m"].default, sig["burn_in"].default) == (DEFAULT_M, DEFAULT_BURN_IN)
     assert [calibration_length(n) for n in (1, 64, 640, 10_000)] == [1, 64, 64, 1000]

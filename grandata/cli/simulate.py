@@ -148,6 +148,6 @@ def _run(args: argparse.Namespace) -> int:
         p = live_paths(out)
         n = sum(1 for _ in open(p["warnings"], encoding="utf-8")) if p["warnings"].exists() else 0
         detail += f"; live: {n} warnings"
-        written += [p["warnings"], p["measures"], p["nme"], p["events"]]
+        written += [p["warnings"], p["measures"], p["nme"], p["events"], p["fused"]]
         written = [w for w in written if Path(w).exists()]
     return done(args, written, detail)

@@ -5,7 +5,9 @@
   outputs) and :func:`open_live` for the streamed values of a run, finished or not;
 * :mod:`.api` -- :func:`live_config` (from a scene's :class:`grandata.config.Config`, which
   types the ``[live]`` table), :func:`run` (callback), :func:`warnings` (iterator),
-  :func:`watch` (follow a run started elsewhere).
+  :func:`watch` (follow a run started elsewhere);
+* :mod:`.fused` -- the fused warning of ``[live] fused_model`` (its score per output, its
+  warnings, the model file's checks).
 
 The names are loaded on first use, so that ``import grandata.live`` (or building a
 :class:`LiveConfig`) imports neither dask nor the measures.

@@ -63,7 +63,9 @@ class LiveWarning:
     Attributes
     ----------
     measure, path
-        Which NME crossed its threshold (``path`` is ``"dlm"``).
+        Which NME crossed its threshold (``path`` is ``"dlm"``); ``"fused"``, ``"fused"``
+        for the fused score (:mod:`grandata.live.fused`: then ``nme`` is the score and
+        ``T_e`` the scene's ``fused_threshold``).
     frame, time
         Output index and simulation time (tau_c) of the sample that crossed.
     nme, T_e
@@ -98,6 +100,9 @@ class LiveWarning:
     def line(self) -> str:
         """One terminal line."""
         tag = " (late: in the calibration window)" if self.late else ""
+        if self.path == "fused":
+            return (f"WARNING slip onset? fused score = {self.nme:.3g} >= {self.T_e:.3g} at "
+                    f"frame {self.frame} (t = {self.time:.1f} tau_c, v_x = {self.v_x:.2e}){tag}")
         return (f"WARNING slip onset? {self.measure}: |NME| = {abs(self.nme):.3g} >= T_e = "
                 f"{self.T_e:.3g} at frame {self.frame} (t = {self.time:.1f} tau_c, "
                 f"v_x = {self.v_x:.2e}){tag}")
@@ -134,13 +139,17 @@ class LiveAnalysis:
         Calibration window (samples); default :func:`calibration_length` of ``n_frames``.
     on_warning
         Called with each :class:`LiveWarning` as it is emitted.
+    fused
+        The fused warning (:class:`grandata.live.fused.LiveFused`), or None: scored as each
+        output's measures and NMEs become known, its warnings among the others.
     """
 
     def __init__(self, measures: Iterable[str], models: Mapping[str, Any], *, radius: Any,
                  role: Any, box_width: float, periodic: bool = True, n_frames: int,
                  thresholds: Mapping[str, float | str] | None = None, m: int = DEFAULT_M,
                  burn_in: int = DEFAULT_BURN_IN, calibration: int | None = None,
-                 on_warning: Callable[[LiveWarning], None] | None = None) -> None:
+                 on_warning: Callable[[LiveWarning], None] | None = None,
+                 fused: Any = None) -> None:
         self.stream = MeasureStream(measures, radius=radius, role=role, box_width=box_width,
                                     periodic=periodic)
         self.specs: dict[str, ModelSpec] = {}
@@ -182,6 +191,7 @@ class LiveAnalysis:
         self.warnings: list[LiveWarning] = []
         self.frames_seen = 0
         self.times = np.full(n, np.nan)
+        self.fused = fused
 
     # ------------------------------------------------------------------ streaming
     def push(self, frame: Any) -> list[LiveWarning]:
@@ -203,6 +213,8 @@ class LiveAnalysis:
             self.values[name][i] = v
         for name in self.specs:
             out += self._advance(name, now)
+        if getattr(self, "fused", None) is not None:
+            out += self.fused.advance(self, now)
         for w in out:
             self.warnings.append(w)
             if self.on_warning is not None:
@@ -298,6 +310,7 @@ class LiveAnalysis:
             "prior": {k: [float(rs.alpha0), float(rs.beta0)] for k, rs in self.resolved.items()},
             "events": {k: int(d.n_events + d.in_event) for k, d in self.detectors.items()},
             "warnings": len(self.warnings),
+            **({"fused": self.fused.summary()} if getattr(self, "fused", None) is not None else {}),
         }
 
     # ------------------------------------------------------------------ resume

@@ -32,7 +32,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from grandata.config import MINIMAL_MEASURES, Config, LiveTable, load_config
+from grandata.config import MINIMAL_MEASURES, MODEL_INPUTS, Config, LiveTable, SceneError, load_config
 from grandata.live.writer import LiveConfig, live_paths
 
 if TYPE_CHECKING:
@@ -64,7 +64,9 @@ def live_config(config: Config | Any, *, echo: bool | None = None) -> LiveConfig
         On a model of a measure the scene does not compute, or a ``[live]`` threshold or
         ``[store] trigger`` of an unmodelled measure (:meth:`Config.check_live`); the message
         names the scene file and the table. The tables themselves were checked when the
-        scene was read.
+        scene was read. A ``[live] fused_model`` that is not a valid model file, or whose
+        features need a measure or NME the live analysis does not compute
+        (:func:`grandata.live.fused.check_fused_model`), is refused here, naming the file.
     """
     config = load_config(config)
     config.check_models_computed()
@@ -78,10 +80,26 @@ def live_config(config: Config | Any, *, echo: bool | None = None) -> LiveConfig
     if wants_vx and MINIMAL_MEASURES[0] not in measures:
         measures.insert(0, MINIMAL_MEASURES[0])
     ev = config.event_params
+    fused = config.fused_model_path
+    if fused is not None:
+        from grandata.live.fused import check_fused_model
+
+        if not isinstance(ev.window, int):
+            raise SceneError(f"{config.where}[live] fused_model: the fused score's slip ends "
+                             f"need [events] window as a number of outputs, got {ev.window!r}")
+        # the inputs the batch features read besides the measures (MODEL_INPUTS: the slip
+        # ends from v_x, the spring force from wall_x) are computed live as well
+        measures += [m for m in MODEL_INPUTS if m not in measures]
+        try:
+            check_fused_model(fused, measures, list(models))
+        except ValueError as exc:
+            raise SceneError(f"{config.where}[live] fused_model: {exc}") from None
     return LiveConfig(v_l=ev.v_l, measures=measures, models=models,
                       thresholds=live.thresholds, m=ev.m, burn_in=ev.burn_in,
                       calibration=live.calibration_samples, store=config.scene.store,
-                      echo=live.echo if echo is None else echo)
+                      echo=live.echo if echo is None else echo,
+                      fused_model=None if fused is None else str(fused),
+                      fused_threshold=live.fused_threshold, events_window=ev.window)
 
 
 def _read_new(path: Path, pos: int) -> tuple[list[LiveWarning], int]:

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from grandata.events.params import DEFAULT_BURN_IN, DEFAULT_M
-from grandata.regime.defaults import DEFAULT_V_L
+from grandata.regime.defaults import DEFAULT_V_L, DEFAULT_WINDOW
 from grandata.sim.scene import Store
 from grandata.live.state import dump_state, find_state, load_state
 from grandata.live.state import state_file as state_path
@@ -64,6 +64,10 @@ class LiveConfig:
         ``|v_x| > v_l``.
     echo
         Print warnings on the terminal (stderr).
+    fused_model, fused_threshold, events_window
+        The fused warning (:mod:`grandata.live.fused`): the model file (None: none) and
+        the threshold of its warnings; the ``[events] window`` of the slip ends its ``age``
+        feature reads (with ``v_l``).
     """
 
     measures: list[str]
@@ -75,6 +79,9 @@ class LiveConfig:
     store: Store = field(default_factory=Store)
     echo: bool = True
     v_l: float = DEFAULT_V_L
+    fused_model: str | None = None
+    fused_threshold: float | None = None
+    events_window: int = DEFAULT_WINDOW
 
     def open_writer(self, spec: dict[str, Any]) -> LiveWriter:
         """The writer of a live run (called by the recorder with its writer spec)."""
@@ -89,13 +96,14 @@ class LiveConfig:
 
 
 def live_paths(run: str | os.PathLike) -> dict[str, Path]:
-    """Where a live run of ``RUN.nc`` writes: warnings, state folder, measures, NME, events."""
+    """Where a live run of ``RUN.nc`` writes: warnings, state folder, measures, NME, events,
+    fused score (``RUN.fused.nc``, with ``[live] fused_model``)."""
     p = Path(run)
     stem = p.name[:-3] if p.name.endswith(".nc") else p.name
     d = p.parent
     return {"warnings": d / f"{stem}.warnings.jsonl", "state": d / f"{p.name}.live",
             "measures": d / f"{stem}.measures.nc", "nme": d / f"{stem}.nme.nc",
-            "events": d / f"{stem}.events.nc"}
+            "events": d / f"{stem}.events.nc", "fused": d / f"{stem}.fused.nc"}
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
@@ -151,6 +159,8 @@ class LiveWriter:
             targets = {"times": analysis.times,
                        **{f"values_{k}": v for k, v in analysis.values.items()},
                        **{f"nme_{k}": v for k, v in analysis.nme.items()}}
+            if getattr(analysis, "fused", None) is not None:
+                analysis.fused.score = targets["fused_score"] = np.full(analysis.n_frames, np.nan)
             _load_parts(paths["state"], st["frames_done"], targets)
             raw = RunWriter.resume(spec["path"], lock=False)  # simulate holds the lock
             _truncate_warnings(paths["warnings"], st["frames_done"])
@@ -178,7 +188,8 @@ class LiveWriter:
                                 box_width=float(attrs["box_width"]),
                                 periodic=bool(attrs.get("periodic_x", 1)),
                                 n_frames=int(spec["n_frames"]), thresholds=cfg.thresholds,
-                                m=cfg.m, burn_in=cfg.burn_in, calibration=cfg.calibration)
+                                m=cfg.m, burn_in=cfg.burn_in, calibration=cfg.calibration,
+                                fused=_fused(cfg, attrs, int(spec["n_frames"])))
         units = {"fn": "m d tau_c-2", "wall_vx": "d tau_c-1", "wall_x": "d"}
         return cls(raw, analysis, cfg, paths, kw.get("chunk_frames", Store.chunk_frames), attrs, units)
 
@@ -270,6 +281,7 @@ class LiveWriter:
         a = self.analysis
         self.raw.flush()
         start, stop = self._frames_done, a.frames_seen
+        fz = getattr(a, "fused", None)
         if stop > start:
             # each series is saved up to what is known of it: pair measures lag one frame,
             # an NME starts only once its calibration window is full
@@ -278,6 +290,8 @@ class LiveWriter:
             known.update({f"nme_{k}": a.fed(k) for k in a.nme})
             series = {"times": a.times, **{f"values_{k}": v for k, v in a.values.items()},
                       **{f"nme_{k}": v for k, v in a.nme.items()}}
+            if fz is not None:
+                known["fused_score"], series["fused_score"] = fz.done, fz.score
             arrays: dict[str, Any] = {"start": np.int64(start), "stop": np.int64(stop)}
             for key, arr in series.items():
                 lo, hi = self._saved.get(key, 0), known[key]
@@ -291,12 +305,17 @@ class LiveWriter:
             _atomic_bytes(self.paths["state"] / f"part-{start:09d}.npz", buf.getvalue())
         big = (a.values, a.nme, a.times)  # in the part files, not in the state
         a.values, a.nme, a.times = {k: None for k in a.values}, {k: None for k in a.nme}, None
+        score = None if fz is None else fz.score
+        if fz is not None:
+            fz.score = None
         try:
             blob = dump_state({"analysis": a, "frames_done": stop, "chunk_frames": self.chunk_frames,
                                  "raw_attrs": self.raw_attrs, "raw_units": self.raw_units,
                                  "last_raw_time": self._last_raw_time, "saved": self._saved})
         finally:
             a.values, a.nme, a.times = big
+            if fz is not None:
+                fz.score = score
         _atomic_bytes(state_path(self.paths["state"]), blob)
         self._frames_done = stop
 
@@ -367,6 +386,8 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
         attrs=measures_attrs(raw_attrs, names, "grandata live analysis (grandata.live)"))
     ds.attrs["grandata_live"] = json.dumps(a.summary(), default=str)
     write_dataset(ds, paths["measures"], overwrite=True)
+    if getattr(a, "fused", None) is not None:
+        _write_fused(a.fused, ds, paths["fused"])
     if not a.specs or n < a.calibration:
         return
     specs = {k: v for k, v in a.resolved_specs().items()}
@@ -378,12 +399,47 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
         write_dataset(res.to_dataset(nme), paths["events"], overwrite=True)
 
 
+def _fused(cfg: LiveConfig, attrs: dict[str, Any], n_frames: int) -> Any:
+    """The fused warning of a new live run (:class:`grandata.live.fused.LiveFused`), or None."""
+    if cfg.fused_model is None:
+        return None
+    from grandata.config import DEFAULT_FUSED_THRESHOLD
+    from grandata.live.fused import SPRING_ATTRS, LiveFused, check_fused_model, file_sha256
+
+    sha = file_sha256(cfg.fused_model)  # before loading: a file changed after it is refused below
+    model = check_fused_model(cfg.fused_model, cfg.measures, list(cfg.models))
+    if file_sha256(cfg.fused_model) != sha:
+        raise ValueError(f"{cfg.fused_model}: the model file changed while it was read")
+    spring = ({k: float(attrs[k]) for k in SPRING_ATTRS}
+              if all(k in attrs for k in SPRING_ATTRS) else None)
+    th = DEFAULT_FUSED_THRESHOLD if cfg.fused_threshold is None else cfg.fused_threshold
+    return LiveFused(model, threshold=th, n_frames=n_frames, v_l=cfg.v_l,
+                     window=cfg.events_window, spring=spring, source=str(cfg.fused_model),
+                     sha256=sha)
+
+
+def _write_fused(fz: Any, measures: Any, path: Path) -> None:
+    """``RUN.fused.nc``: the streamed ``fused_score`` per output, in the layout of
+    ``grandata predict score``'s file."""
+    import xarray as xr
+
+    from grandata.io import write_dataset
+
+    n = measures.sizes["time"]
+    ds = xr.Dataset({"fused_score": ("time", fz.score[:n], fz.attrs())},
+                    coords={"time": measures["time"]})
+    ds.attrs.update({"Conventions": "CF-1.11", "grandata_predict_horizon": fz.horizon,
+                     "grandata_predict_features": " ".join(fz.stream.model.model.features),
+                     "source": "grandata live analysis (grandata.live.fused)"})
+    write_dataset(ds, path, overwrite=True)
+
+
 def open_live(run: str | os.PathLike) -> Any:
     """The streamed measures and NME of a live run, finished or not (up to its last checkpoint).
 
     Returns an :class:`xarray.Dataset` with dim ``time`` (the frames analysed and saved):
     every measure as streamed and ``nme_<measure>`` for every modelled one, as the stream
-    computed them; its attribute ``grandata_live`` holds the set-up and the thresholds.
+    computed them (and ``fused_score`` with ``[live] fused_model``); its attribute ``grandata_live`` holds the set-up and the thresholds.
     Raises FileNotFoundError if ``run`` has no live state.
     """
     import xarray as xr
@@ -398,6 +454,8 @@ def open_live(run: str | os.PathLike) -> Any:
     targets = {"times": np.full(n, np.nan)}
     targets.update({f"values_{k}": np.full(n, np.nan) for k in a.values})
     targets.update({f"nme_{k}": np.full(n, np.nan) for k in a.nme})
+    if getattr(a, "fused", None) is not None:
+        targets["fused_score"] = np.full(n, np.nan)
     _load_parts(paths["state"], n, targets)
     times = targets.pop("times")
     data = {(k[len("values_"):] if k.startswith("values_") else k): ("time", v)
