@@ -26,7 +26,7 @@ from grandata.sim.scene import Store
 MEASURES = ["v_x", "wall_x", "f_plr", "w2b0", "f_bc"]
 MODELS = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"}
 FRAMES = 3000
-V_L = 2e-3  # the batch events stage's default: the finished events file's slips
+V_L = 5e-4  # the offline rule's v_l: 7 slips in these 3000 outputs (none at the paper's 2e-3)
 NME_RTOL = 1e-12  # the live NME vs the batch NME (tests/live/test_live_runs.py)
 
 #: feature -> (centre, scale) of the order of the demo run's values (hand-chosen)
@@ -76,6 +76,22 @@ def live_fused(tmp_path_factory, model_file):
     out = tmp_path_factory.mktemp("livefused") / "run.nc"
     simulate("demo", out, frames=FRAMES, progress=False, live=_config(model_file))
     return out
+
+
+@pytest.fixture(scope="module")
+def batch_events(live_fused) -> Path:
+    """The batch events file of the finished run at the live run's offline rule: the events
+    stage (grandata.events.analyze, v_l = V_L) on its NME file. (The live run's own
+    RUN.events.nc uses the events stage's default v_l, 2e-3, which finds no slip here.)"""
+    from grandata.events import analyze
+    from grandata.io import load_dataset, write_dataset
+
+    paths = live_paths(live_fused)
+    nme = load_dataset(paths["nme"])
+    th = json.loads(load_dataset(paths["measures"]).attrs["grandata_live"])["thresholds"]
+    dst = live_fused.parent / "batch.events.nc"
+    write_dataset(analyze(nme, m=25, burn_in=100, v_l=V_L, Te_c=th).to_dataset(nme), dst)
+    return dst
 
 
 def _two_pass(x: np.ndarray, w: int) -> dict[str, np.ndarray]:
@@ -132,19 +148,24 @@ def score_tolerance(model, events: Path) -> float:
     return 0.25 * float(np.sum(terms))
 
 
-def test_live_fused_score_equals_batch(live_fused, model_file):
+def test_live_fused_score_equals_batch(live_fused, model_file, batch_events):
     """live == batch: the streamed fused_score of every output equals score_dataset on the
-    finished run's events file (its NMEs recomputed by the batch models), within the bound
-    of the computation; the score moves (not a constant that would match anything)."""
+    finished run's events file (its NMEs recomputed by the batch models, its slips by the
+    offline rule on the whole series), within the bound of the computation; the score
+    moves (not a constant that would match anything) and slip ends reset the age."""
+    from grandata.predict.features import load_run
+
     paths = live_paths(live_fused)
     model = load_model(model_file)
-    batch = score_dataset(model, paths["events"])["fused_score"].values
+    slips = load_run(batch_events).slips
+    assert (slips[:, 1] + 50 < FRAMES).sum() >= 5, slips  # ends the live stream must find
+    batch = score_dataset(model, batch_events)["fused_score"].values
     f = xr.load_dataset(paths["fused"])
     live = f["fused_score"].values
     assert live.shape == batch.shape == (FRAMES,)
     assert np.isfinite(live).all() and np.isfinite(batch).all()
     assert np.ptp(live) > 0.1, np.ptp(live)
-    tol = score_tolerance(model, paths["events"])
+    tol = score_tolerance(model, batch_events)
     diff = float(np.max(np.abs(live - batch)))
     print(f"live == batch: max |diff| = {diff:.3g}, bound {tol:.3g}")
     assert diff <= tol, (diff, tol)
@@ -166,21 +187,26 @@ def test_live_fused_score_equals_batch(live_fused, model_file):
     assert all(w["nme"] >= 0.5 and w["T_e"] == 0.5 for w in fused)
 
 
-def test_live_fused_fails_on_the_wrong_input(live_fused, model_file, tmp_path):
+def test_live_fused_fails_on_the_wrong_input(live_fused, model_file, batch_events, tmp_path):
     """The comparison can fail: the batch score of another model (the coefficients'
-    signs flipped), or of the run's measures with one input shifted by a sample, is far
-    outside the bound."""
+    signs flipped), of the run with one input shifted by a sample, or of the slips of
+    the paper's v_l (none here: the live ages would not reset) is far outside the bound."""
     paths = live_paths(live_fused)
     model = load_model(model_file)
     live = xr.load_dataset(paths["fused"])["fused_score"].values
-    tol = score_tolerance(model, paths["events"])
-    other = load_model(write_model(tmp_path / "flip.json", coef_sign=-1))
-    assert np.max(np.abs(score_dataset(other, paths["events"])["fused_score"].values - live)) > 100 * tol
-    ds = xr.load_dataset(paths["events"])
-    ds["nme_w2b0"] = ("time", np.roll(ds["nme_w2b0"].values, 1))
-    shifted = tmp_path / "shifted.events.nc"
-    ds.to_netcdf(shifted)
-    assert np.max(np.abs(score_dataset(model, shifted)["fused_score"].values - live)) > 100 * tol
+    tol = score_tolerance(model, batch_events)
+
+    def off(other, path) -> float:
+        return float(np.max(np.abs(score_dataset(other, path)["fused_score"].values - live)))
+
+    assert off(load_model(write_model(tmp_path / "flip.json", coef_sign=-1)), batch_events) > 100 * tol
+    from grandata.io import load_dataset, write_dataset
+
+    ds = load_dataset(batch_events)
+    ds["nme_w2b0"] = ("time", np.roll(ds["nme_w2b0"].values, 1), ds["nme_w2b0"].attrs)
+    write_dataset(ds, tmp_path / "shifted.events.nc")
+    assert off(model, tmp_path / "shifted.events.nc") > 100 * tol
+    assert off(model, paths["events"]) > 100 * tol  # RUN.events.nc: the default v_l, no slips
 
 
 def test_live_fused_resumed_equals_uninterrupted(tmp_path, live_fused, model_file):
