@@ -412,6 +412,9 @@ def _fused(cfg: LiveConfig, attrs: dict[str, Any], n_frames: int) -> Any:
         raise ValueError(f"{cfg.fused_model}: the model file changed while it was read")
     spring = ({k: float(attrs[k]) for k in SPRING_ATTRS}
               if all(k in attrs for k in SPRING_ATTRS) else None)
+    if spring is None and "spring_force" in model.model.features:
+        raise ValueError(f"{cfg.fused_model}: the model's feature spring_force needs the run "
+                         f"attributes {list(SPRING_ATTRS)}, which this run lacks")
     th = DEFAULT_FUSED_THRESHOLD if cfg.fused_threshold is None else cfg.fused_threshold
     return LiveFused(model, threshold=th, n_frames=n_frames, v_l=cfg.v_l,
                      window=cfg.events_window, spring=spring, source=str(cfg.fused_model),

@@ -286,3 +286,27 @@ def test_bad_model_files_are_refused_in_one_line(tmp_path, live, fault):
     assert r.returncode == 1, r.stderr
     assert len(lines) == 1 and fault in lines[0] and str(scene) in lines[0], r.stderr
     assert not out.exists()
+
+
+def test_cli_and_live_run_write_the_fused_score(tmp_path):
+    """`grandata simulate SCENE --live` with `[live] fused_model` writes RUN.fused.nc and
+    names it; grandata.live.run gives the same scores and the fused warnings (callback)."""
+    from grandata.live import run as live_run
+
+    write_model(tmp_path / "f.json")
+    scene = _scene(tmp_path, 'fused_model = "f.json"\ncalibration = 100\n')
+    out = tmp_path / "cli.nc"
+    r = subprocess.run([sys.executable, "-m", "grandata", "simulate", str(scene), "-o", str(out),
+                        "--frames", "400", "--live"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    fused = live_paths(out)["fused"]
+    assert str(fused) in r.stdout + r.stderr
+    a = xr.load_dataset(fused)["fused_score"].values
+    assert a.size == 400 and np.isfinite(a).all()  # a NaN feature is imputed by the model
+    got = []
+    paths = live_run(scene, tmp_path / "api.nc", on_warning=got.append, frames=400, progress=False)
+    b = xr.load_dataset(paths["fused"])["fused_score"].values
+    assert np.array_equal(a, b, equal_nan=True)
+    lines = [json.loads(s) for s in paths["warnings"].read_text().splitlines()]
+    assert [w.frame for w in got if w.measure == "fused"] == \
+        [w["frame"] for w in lines if w["measure"] == "fused"]
