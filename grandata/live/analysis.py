@@ -41,6 +41,7 @@ from grandata.measures.stream import MeasureStream
 from grandata.models import ModelSpec, StreamingFilter, resolve
 from grandata.models.dlm import as_spec
 from grandata.models.frequency import calibration_length as _calibration_length
+from grandata.models.paths import DLM
 
 __all__ = ["LiveAnalysis", "LiveWarning", "calibration_length"]
 
@@ -63,8 +64,9 @@ class LiveWarning:
     Attributes
     ----------
     measure, path
-        Which NME crossed its threshold (``path`` is ``"dlm"``); ``"fused"``, ``"fused"``
-        for the fused score (:mod:`grandata.live.fused`: then ``nme`` is the score and
+        Which NME crossed its threshold (``path`` is ``"dlm"``: the live stream runs the
+        discount filter, :data:`grandata.models.paths.DLM`, one sample at a time);
+        ``"fused"``, ``"fused"`` for the fused score (:mod:`grandata.live.fused`: then ``nme`` is the score and
         ``T_e`` the scene's ``fused_threshold``).
     frame, time
         Output index and simulation time (tau_c) of the sample that crossed.
@@ -247,7 +249,7 @@ class LiveAnalysis:
             if det.update(e[i]) == "start":
                 vx = self.values["v_x"][i] if "v_x" in self.values else math.nan
                 out.append(LiveWarning(
-                    measure=name, path="dlm", frame=i, time=float(self.times[i]), nme=float(e[i]),
+                    measure=name, path=DLM.name, frame=i, time=float(self.times[i]), nme=float(e[i]),
                     T_e=self.thresholds[name], v_x=float(vx), late=late and i < self.calibration,
                     emitted_at_frame=now,
                     wall_clock=_dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")))

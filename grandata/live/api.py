@@ -94,7 +94,7 @@ def live_config(config: Config | Any, *, echo: bool | None = None) -> LiveConfig
             check_fused_model(fused, measures, list(models))
         except ValueError as exc:
             raise SceneError(f"{config.where}[live] fused_model: {exc}") from None
-    return LiveConfig(v_l=ev.v_l, measures=measures, models=models,
+    return LiveConfig(v_l=ev.v_l, v_s=ev.v_s, measures=measures, models=models,
                       thresholds=live.thresholds, m=ev.m, burn_in=ev.burn_in,
                       calibration=live.calibration_samples, store=config.scene.store,
                       echo=live.echo if echo is None else echo,

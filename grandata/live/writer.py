@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from grandata.events.params import DEFAULT_BURN_IN, DEFAULT_M
-from grandata.regime.defaults import DEFAULT_V_L, DEFAULT_WINDOW
+from grandata.regime.defaults import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
 from grandata.sim.scene import Store
 from grandata.live.state import dump_state, find_state, load_state
 from grandata.live.state import state_file as state_path
@@ -62,6 +62,9 @@ class LiveConfig:
     v_l
         Offline slip threshold (d/tau_c): with ``trigger = "slips"`` a window opens while
         ``|v_x| > v_l``.
+    v_s
+        The offline rule's stick threshold (``[events] v_s``); with ``v_l`` and
+        ``events_window``, the rule of the live NME's stick windows and events file.
     echo
         Print warnings on the terminal (stderr).
     fused_model, fused_threshold, events_window
@@ -79,9 +82,10 @@ class LiveConfig:
     store: Store = field(default_factory=Store)
     echo: bool = True
     v_l: float = DEFAULT_V_L
+    v_s: float = DEFAULT_V_S
     fused_model: str | None = None
     fused_threshold: float | None = None
-    events_window: int = DEFAULT_WINDOW
+    events_window: int | str = DEFAULT_WINDOW
 
     def open_writer(self, spec: dict[str, Any]) -> LiveWriter:
         """The writer of a live run (called by the recorder with its writer spec)."""
@@ -329,7 +333,7 @@ class LiveWriter:
         self.checkpoint()
         self._warn_fh.close()
         out = self.raw.close(history) if history is not None else self.raw.close()
-        write_outputs(self.analysis, self.paths, self.raw_attrs, self.raw_units)
+        write_outputs(self.analysis, self.paths, self.raw_attrs, self.raw_units, self.config)
         return out
 
 
@@ -367,14 +371,20 @@ def _truncate_warnings(path: Path, frames_done: int) -> None:
 
 
 def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, Any],
-                  raw_units: dict[str, str]) -> None:
-    """The live run's measures, NME and events files, in the batch verbs' formats."""
+                  raw_units: dict[str, str], config: LiveConfig | None = None) -> None:
+    """The live run's measures, NME and events files, in the batch verbs' formats.
+
+    The NME's stick windows and the events file use the scene's offline rule
+    (``config``'s ``v_l``, ``v_s``, ``events_window``; the paper's without a config), as the
+    batch models and events stages do: one run, one rule."""
     import xarray as xr
 
-    from grandata.events import analyze
+    from grandata.events import EventParams, analyze
+    from grandata.regime import StickWindows
     from grandata.io import write_dataset
     from grandata.measures.core import measure_attrs, measures_attrs, time_attrs
     from grandata.models import run_dataset
+    from grandata.models.paths import DLM
 
     a = analysis
     n = a.frames_seen
@@ -391,11 +401,17 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
     if not a.specs or n < a.calibration:
         return
     specs = {k: v for k, v in a.resolved_specs().items()}
-    nme = run_dataset(ds, specs, paths={k: ("dlm",) for k in specs})
+    p = EventParams(m=a.m, burn_in=a.burn_in)
+    if config is not None:
+        p = p.replace(v_l=config.v_l, v_s=config.v_s, window=config.events_window)
+    stick = None
+    if "v_x" in ds:
+        p = p.resolve(ds["v_x"].values) if p.needs_period else p
+        stick = StickWindows.from_v_x(ds["v_x"].values, **p.offline_rule)
+    nme = run_dataset(ds, specs, paths={k: (DLM.name,) for k in specs}, stick=stick)
     write_dataset(nme, paths["nme"], overwrite=True)
     if "v_x" in nme:
-        res = analyze(nme, m=a.m, burn_in=a.burn_in,
-                      Te_c={k: float(v) for k, v in a.thresholds.items()})
+        res = analyze(nme, params=p, Te_c={k: float(v) for k, v in a.thresholds.items()})
         write_dataset(res.to_dataset(nme), paths["events"], overwrite=True)
 
 

@@ -81,8 +81,7 @@ def live_fused(tmp_path_factory, model_file):
 @pytest.fixture(scope="module")
 def batch_events(live_fused) -> Path:
     """The batch events file of the finished run at the live run's offline rule: the events
-    stage (grandata.events.analyze, v_l = V_L) on its NME file. (The live run's own
-    RUN.events.nc uses the events stage's default v_l, 2e-3, which finds no slip here.)"""
+    stage (grandata.events.analyze, v_l = V_L) on its NME file."""
     from grandata.events import analyze
     from grandata.io import load_dataset, write_dataset
 
@@ -206,7 +205,33 @@ def test_live_fused_fails_on_the_wrong_input(live_fused, model_file, batch_event
     ds["nme_w2b0"] = ("time", np.roll(ds["nme_w2b0"].values, 1), ds["nme_w2b0"].attrs)
     write_dataset(ds, tmp_path / "shifted.events.nc")
     assert off(model, tmp_path / "shifted.events.nc") > 100 * tol
-    assert off(model, paths["events"]) > 100 * tol  # RUN.events.nc: the default v_l, no slips
+    from grandata.events import analyze
+
+    th = json.loads(load_dataset(paths["measures"]).attrs["grandata_live"])["thresholds"]
+    nme = load_dataset(paths["nme"]).drop_vars(["stick_start", "stick_end"], errors="ignore")
+    paper = analyze(nme, m=25, burn_in=100, Te_c=th)  # the paper's v_l, 2e-3: no slip here
+    write_dataset(paper.to_dataset(nme), tmp_path / "paper_vl.events.nc")
+    assert off(model, tmp_path / "paper_vl.events.nc") > 100 * tol
+
+
+def test_live_events_file_uses_the_scenes_offline_rule(live_fused, model_file, batch_events):
+    """The live run's own RUN.events.nc (and its NME's stick windows) use the live config's
+    offline rule (v_l = V_L here), as the batch stages do: its slips are those of the
+    offline rule at V_L on the live v_x, and the fused score of that file is the live one
+    (within the live == batch bound). Before, it used the paper's v_l whatever the scene."""
+    from grandata.io import load_dataset
+    from grandata.regime import offline_slips
+
+    paths = live_paths(live_fused)
+    ev = load_dataset(paths["events"])
+    assert float(ev["stick_start"].attrs["offline_v_l"]) == V_L
+    vx = load_dataset(paths["measures"])["v_x"].values
+    slips = offline_slips(vx, v_l=V_L)
+    assert len(slips) > 0
+    np.testing.assert_array_equal(ev["slip_start"].values, slips["start"].values)
+    live = xr.load_dataset(paths["fused"])["fused_score"].values
+    got = score_dataset(load_model(model_file), paths["events"])["fused_score"].values
+    assert np.max(np.abs(got - live)) <= score_tolerance(load_model(model_file), batch_events)
 
 
 def test_live_fused_resumed_equals_uninterrupted(tmp_path, live_fused, model_file):
