@@ -147,7 +147,7 @@ def test_dataarray_input_keeps_time_and_units():
 
 
 @pytest.mark.parametrize("bad,err,match", [
-    (np.zeros((3, 4)), ValueError, "one-dimensional"),
+    (np.zeros((3, 4)), ValueError, "1-D series"),
     (np.array(["a", "b"]), TypeError, "numeric"),
     (np.array([1.0, np.inf, 2.0]), ValueError, "inf"),
     (np.array([True, False]), TypeError, "numeric"),
