@@ -203,21 +203,42 @@ def distance(row: dict[str, Any], target: dict[str, Any]) -> float:
     return d
 
 
-#: what the table says, in words (measured 2026-12-18/19; the numbers are the table's)
+#: what the table says, in words (measured 2026-12-18/19 and 24; the numbers are the table's)
 FINDINGS = """
-## What the readings show (1e4 outputs each; the other readings of issue 22 are not run yet)
+## What the readings show (1e4 outputs each)
 
-* **wall50 is the closest reading, and it does not meet the bar.** Its slip cycle in units of
-  its own stick oscillation is the authors': 4.2 stick periods per slip (authors 4.3) and
-  12.7 per cycle (23.7; within 2x), and at the 225 steps per output that put its line at the
-  paper's 0.2476 its slips would come ~18 times per 1e4 outputs, ~105 outputs long (authors
-  16.2, 111; scaled from 8 per 1e4 and 237 at 100 steps). But its stick line is 5.2 times its
-  background against the authors' 17 (below half), with 7 % of the stick power in its main
-  lobe against 31 %: the layer's stick oscillation is there, in the right proportion to
-  the slip, and much weaker than the authors'. Its slips cluster: three of the 8 offline
-  slips start 1, 144 and 204 outputs after the previous one ends (the ringing after a slip
-  crosses v_l again), so the median cycle (720 outputs) mixes these with the 1,400-2,300
-  outputs between episodes.
+Readings run: wall50 and wall50_p_kn (2026-12-19), wall50_gamma_t_0 and wall50_width75
+(2026-12-24, seed 1 as every row). Not run: wall roughness / spacing and the wall's mass
+again (item 4 of issue 22), and any reading to 3e4 outputs.
+
+* **Closest by the distance: wall50_gamma_t_0 (1.59), then wall50 (3.27); neither meets the
+  bar, and the shipped scene stays wall50.** Without tangential damping (the paper gives a
+  restitution coefficient, i.e. a normal dashpot, and a Cundall-Strack tangential spring,
+  with no tangential dashpot) the layer's stick line is sharp: 21 times its background
+  (authors 17), 30 % of the stick power in its main lobe (authors 31 %), against wall50's
+  5.2x and 7 %. The slip cycle moves the other way: 2.5 stick periods per slip (authors 4.3,
+  wall50 4.2) and 10.5 per cycle (23.7; wall50 12.7, so the bar's "within 2x" just fails),
+  and slips split more: 5 of its 10 gaps between offline slips are a single output (the
+  ringing after a slip re-crosses v_l), against 3 of wall50's 7. So tangential damping sets
+  the line's Q and is what stops slips splitting; it does not set the cycle. At 1e4 outputs
+  the two readings are inside each other's sampling noise on three of the four
+  interval-free rows (below; wall50's prominence 5.2 lies just under gamma_t_0's band,
+  6.6-88): per the rule of the last bullet, a change of the shipped scene waits for both at
+  3e4 outputs. Its line at the paper's 0.2476 would need 288 steps per output (wall50: 224).
+* **Width 75 d makes slips short and split (4 of 8 gaps one output; median slip 71 at 100
+  steps) and the line higher (0.172) but weak (8.1x, 3 % of the power)**: 21 periods per
+  cycle (authors 24) and 1.9 per slip (4.3). The box stays 50 d wide.
+* **wall50** (shipped at 225 steps per output, its line at the paper's 0.2476): its slip
+  cycle in units of its own stick oscillation is the authors': 4.2 stick periods per slip
+  (authors 4.3) and 12.7 per cycle (23.7; within 2x); at 225 steps per output its slips
+  would come ~18 times per 1e4 outputs, ~105 outputs long (authors 16.2, 111; scaled from 8
+  per 1e4 and 237 at 100 steps). Its stick line is 5.2 times its background against the
+  authors' 17 (below half), with 7 % of the stick power in its main lobe against 31 %. Its
+  slips cluster: three of the 8 offline slips start 1, 144 and 204 outputs after the
+  previous one ends, so the median cycle (720 outputs) mixes these with the 1,400-2,300
+  outputs between episodes. The slow test
+  (`tests/sim/test_paper_scene_calibration_slow.py`, a seed the table never ran) passed on
+  the shipped scene, 2026-12-24 (47 min).
 * **p read in units of k_n (5.2x the load) moves everything away.** One slip episode in 1e4
   outputs (after 5,900 outputs of stick), split by its ringing into 7 offline slips of
   10-349 outputs; the stick line is weak (3.5x) and at 0.74 rad/output; 3.7 periods per
@@ -226,8 +247,8 @@ FINDINGS = """
   interval-free rows of one 1e4-output run are wide (the authors' run, cut into 1e4-output
   runs: prominence 4-580, periods per cycle 16-66, 99.8 % bootstrap intervals above): a
   reading is judged on a run of 1e4 outputs only when it is far from the target, as
-  wall50_p_kn is; wall50 needs its 3e4 (planned; `calib_layer.py queue wall50 --target
-  30000` continues it).
+  wall50_p_kn and wall50_width75 are; wall50 and wall50_gamma_t_0 need their 3e4
+  (`calib_layer.py queue wall50 wall50_gamma_t_0 --target 30000`, ~1 h each here).
 """
 
 
@@ -300,9 +321,11 @@ def write_table() -> None:
     text += ["", FINDINGS.strip()]
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "layer_calibration.md").write_text("\n".join(text) + "\n")
-    chosen = min(rows, key=lambda r: r["distance"])["reading"] if rows else None
+    closest = min(rows, key=lambda r: r["distance"])["reading"] if rows else None
+    shipped = json.loads(SHIPPED.read_text())["reading"] if SHIPPED.exists() else None
     (RESULTS / "layer_calibration.json").write_text(
-        json.dumps({"chosen": chosen, "authors": target, "readings": rows}, indent=1, default=str))
+        json.dumps({"closest": closest, "shipped": shipped, "authors": target,
+                    "readings": rows}, indent=1, default=str))
 
 
 TEMPLATE = ROOT / "grandata" / "scenes" / "paper_wall1m_out100.toml"

@@ -72,6 +72,7 @@ def test_paper_scene_interval_free_rows_match_the_table(tmp_path):
     simulate(scene, out, frames=10_000, progress=False, live=cfg)
     vx = xr.load_dataset(live_paths(out)["measures"])["v_x"].values
     got = layer_observables(vx)
+    print(f"paper scene, seed {scene.protocol.seed}, 1e4 outputs: {got}")  # -s shows it
     noise = row["noise_1e4"]
     shipped = _shipped()
     ratio = shipped["output_every"] / shipped["measured_output_every"]
