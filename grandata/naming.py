@@ -31,13 +31,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-__all__ = ["PATHS", "DEFAULT_PATH", "PAPER_MEASURES", "Path", "key", "split_key", "nme_variable",
+__all__ = ["PATHS", "DEFAULT_PATH", "PAPER_MEASURES", "Path", "Key", "key", "split_key", "as_key",
+           "label", "group", "nme_variable",
            "output_variable", "nme_keys", "nme_of_key", "te_dim", "event_dim", "scan_dim",
            "result_variable", "event_variable", "scan_variable", "paths", "add_path", "drop_path"]
 
 #: a model path's name (``"dlm"``, ``"uc"``, or one added by
 #: :func:`grandata.models.paths.register_path`)
 Path = str
+#: a model output's identity, ``(measure, path)``: ``("w2b0", "uc")``
+Key = tuple[str, str]
 #: the two model paths of the package, in the order every stage runs and reports them
 PATHS: tuple[str, str] = ("dlm", "uc")
 #: the path whose keys carry no prefix (the paper's discount filter)
@@ -90,6 +93,32 @@ def split_key(k: str) -> tuple[str, Path]:
         if path != DEFAULT_PATH and k.startswith(f"{path}_"):
             return k[len(path) + 1:], path
     return k, DEFAULT_PATH
+
+
+def as_key(k: str | tuple[str, str]) -> Key:
+    """``(measure, path)`` of a key given as a pair or as its label (``"uc_v_x"``).
+
+    Labels are what a scene's ``[events] keys`` and ``--keys`` name; a pair is checked
+    against the known paths.
+    """
+    if isinstance(k, str):
+        return split_key(k)
+    if isinstance(k, tuple) and len(k) == 2 and all(isinstance(x, str) for x in k):
+        _check_path(k[1])
+        return (k[0], k[1])
+    raise ValueError(f"expected a (measure, path) pair or a key such as 'uc_v_x', got {k!r}")
+
+
+def label(k: Key) -> str:
+    """The label of ``(measure, path)``: ``label(("v_x", "uc")) == "uc_v_x"`` (file names of
+    the tables, the report's columns)."""
+    return key(*k)
+
+
+def group(measure: str, path: str = DEFAULT_PATH) -> str:
+    """The netCDF group of a model output in NME.nc and EVENTS.nc (schema 2.0): ``"uc/w2b0"``."""
+    _check_path(path)
+    return f"{path}/{measure}"
 
 
 def output_variable(quantity: str, measure: str, path: str = DEFAULT_PATH) -> str:

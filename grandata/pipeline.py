@@ -330,9 +330,10 @@ def _run(p: Plan, out: Path, *, force: bool, quiet: bool, frames: int | None, sc
 
     if p.report is not None:
         t0 = time.perf_counter()
-        from grandata.report.build import build_report
+        from grandata.report.build import build_report, open_inputs
 
-        html = build_report(run_path, last, out / "report", timings=results,
+        events, run = open_inputs(last, run_path)
+        html = build_report(events, out / "report", run=run, timings=results,
                             options=p.report, scene_path=p.scene_path, progress=not quiet,
                             overwrite=True)  # the pipeline's own report, redone every run
         results.append(StageResult("report", html, False, time.perf_counter() - t0))
@@ -443,4 +444,6 @@ def _events(p: Plan, in_path: Path, out: Path, fp: str) -> str:
 
     result = analyze_file(in_path, out, p.events, overwrite=True,
                           tag=lambda ds: _tag(ds, fp, p.params("events"), "events"))
-    return f"{len(result.slips)} offline slips; NME keys {', '.join(result.keys)}"
+    from grandata import naming
+
+    return f"{len(result.slips)} offline slips; NME keys {', '.join(map(naming.label, result.keys))}"

@@ -335,11 +335,11 @@ fig.suptitle("online events at $T_e^c$ (orange)");"""),
 The same report as `grandata report` (or the last stage of `grandata demo`) writes: the
 figures and tables this run allows, and, for each one left out, the reason (no top wall,
 so no $v_x$ and no offline slips)."""),
-("code", """from grandata.io import write_dataset
+("code", """from grandata.io import open_run, write_dataset
 from grandata.report.build import build_report
 
 write_dataset(an.to_dataset(nme), WORK / "events.nc")
-html = build_report(run_path, WORK / "events.nc", WORK / "report")
+html = build_report(an, WORK / "report", run=open_run(run_path))
 print(html, f"{html.stat().st_size:,} bytes;", "no v_x (no top wall)" in html.read_text())"""),
 ("md", """## 7. Take it to OVITO, ASE or MDAnalysis
 

@@ -77,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``grandata events``; return the exit code (0 ok, 1 bad input)."""
     import warnings
 
+    from grandata import naming
     from grandata.cli.common import done, note
     from grandata.config import load_config
     from grandata.events.analysis import analyze_file
@@ -110,9 +111,9 @@ def run(args: argparse.Namespace) -> int:
         with write_errors(tdir):
             tdir.mkdir(parents=True, exist_ok=True)
         tables = {"slips.csv": result.slips, "summary.csv": result.summary()}
-        for k in result.keys:
-            tables[f"events_{k}.csv"] = result.events[k]
-            tables[f"rates_{k}.csv"] = result.rates[k]
+        for k, kr in result.results.items():
+            tables[f"events_{naming.label(k)}.csv"] = kr.events
+            tables[f"rates_{naming.label(k)}.csv"] = kr.rates
         for name, table in tables.items():
             with atomic_output(tdir / name, overwrite=args.force) as tmp:
                 table.to_csv(tmp)
@@ -123,4 +124,4 @@ def run(args: argparse.Namespace) -> int:
               + summary[cols].to_string(float_format=lambda x: f"{x:.3g}"), file=sys.stderr)
     written = [dst] + ([Path(args.tables)] if args.tables else [])
     return done(args, written, f"{len(result.slips)} offline slips; NME keys "
-                               f"{', '.join(result.keys)}")
+                               f"{', '.join(map(naming.label, result.keys))}")

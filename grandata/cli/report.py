@@ -24,9 +24,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``grandata report``; 0 on success, 1 on bad input (or a figure that did not load)."""
     from grandata.cli.common import done, fail
-    from grandata.report.build import build_report
+    from grandata.report.build import build_report, open_inputs
 
-    html = build_report(args.run, args.events, Path(args.output), options={"frame": args.frame},
+    html = Path(args.output) / "report.html"
+    if html.exists() and not args.force:  # before reading anything
+        raise FileExistsError(f"{html}: exists (use --force to replace it)")
+    events, run = open_inputs(args.events, args.run)
+    html = build_report(events, Path(args.output), run=run, options={"frame": args.frame},
                         progress=not args.quiet, overwrite=args.force)
     detail = ""
     if args.check:
@@ -37,3 +41,4 @@ def run(args: argparse.Namespace) -> int:
         if res["loaded"] != res["total"]:
             return fail("report", f"{html}: {detail}")
     return done(args, html, detail)
+

@@ -18,6 +18,7 @@ import pandas as pd
 import xarray as xr
 
 from grandata import naming
+from grandata.naming import Key
 from grandata.models.paths import get_path
 from grandata.regime.offline import offline_slips
 from grandata.regime.stick import StickWindows
@@ -37,36 +38,38 @@ from .rates import (
     nan_stats,
     velocity_at_detection,
 )
-from .results import EventAnalysis
+from .results import EventAnalysis, KeyResults
 from .scan import ThresholdScan, scan_thresholds
 
 __all__ = ["analyze", "analyze_file"]
 
 
 def _resolve_Te_c(
-    Te_c: Any, keys: Sequence[str], scans: Mapping[str, ThresholdScan]
-) -> tuple[dict[str, float], dict[str, str]]:
-    out: dict[str, float] = {}
-    src: dict[str, str] = {}
+    Te_c: Any, keys: Sequence[Key], scans: Mapping[Key, ThresholdScan]
+) -> tuple[dict[Key, float], dict[Key, str]]:
+    out: dict[Key, float] = {}
+    src: dict[Key, str] = {}
+    given = {naming.as_key(k): v for k, v in Te_c.items()} if isinstance(Te_c, Mapping) else {}
     for k in keys:
-        measure, path = naming.split_key(k)
+        measure, path = k
         if isinstance(Te_c, str) and Te_c == "scan":
             out[k], src[k] = scans[k].Te_c, "scan"
         elif isinstance(Te_c, str) and Te_c == "paper":
             if not get_path(path).paper_thresholds:
                 raise ValueError(
                     f"Te_c='paper': the paper's thresholds belong to its discount filter; they do not "
-                    f"apply to {naming.nme_of_key(k)} ({get_path(path).label} path). Use 'scan' or give a value."
+                    f"apply to {naming.nme_variable(*k)} ({get_path(path).label} path). Use 'scan' or give a value."
                 )
             if measure not in PAPER_TE_C:
                 raise ValueError(f"Te_c='paper': the paper gives no T_e^c for measure {measure!r}")
             out[k], src[k] = PAPER_TE_C[measure], "paper"
         elif isinstance(Te_c, Mapping):
-            unknown = set(Te_c) - set(keys)
+            unknown = set(given) - set(keys)
             if unknown:
-                raise ValueError(f"Te_c: unknown NME key(s) {sorted(unknown)} (analysed: {list(keys)})")
-            if k in Te_c:
-                out[k], src[k] = check_positive(Te_c[k], f"Te_c[{k!r}]"), "given"
+                raise ValueError(f"Te_c: unknown NME key(s) {sorted(map(naming.label, unknown))} "
+                                 f"(analysed: {[naming.label(x) for x in keys]})")
+            if k in given:
+                out[k], src[k] = check_positive(given[k], f"Te_c[{naming.label(k)!r}]"), "given"
             else:
                 out[k], src[k] = scans[k].Te_c, "scan"
         else:
@@ -76,7 +79,7 @@ def _resolve_Te_c(
 
 def analyze(
     ds: xr.Dataset,
-    keys: Iterable[str] | None = None,
+    keys: Iterable[str | Key] | None = None,
     *,
     params: EventParams | None = None,
     T_e: Any = None,
@@ -104,8 +107,8 @@ def analyze(
         it (a run without a top wall) there are none, with a warning naming what is left
         out. ``wall_x`` is used for displacements when present.
     keys
-        NME keys to analyse (variable names without ``nme_``, e.g. ``"v_x"``,
-        ``"uc_w2b0"``); default all ``nme_*`` variables.
+        NMEs to analyse, as ``(measure, path)`` pairs or their labels (``"v_x"``,
+        ``"uc_w2b0"``); default all of the dataset's.
     T_e
         Threshold grid: None or ``"auto"`` for each key's :func:`threshold_grid` (the
         default, adapted to each NME's scale); an increasing array, or a table
@@ -147,7 +150,9 @@ def analyze(
     rates, slip_ta, slip_vx, slip_Te_m = _slip_results(keys, scans, slips, base, abs_vx)
     events = _classified_events(keys, scans, slips, base, Te_c_map, wall_x, p.burn_in)
     params = {**p.offline_rule, "m": p.m, "burn_in": p.burn_in, "Te_c_source": src}
-    return EventAnalysis(slips, scans, Te_c_map, rates, events, slip_ta, slip_vx, slip_Te_m, params, ds)
+    results = {k: KeyResults(k[0], k[1], scans[k], Te_c_map[k], rates[k], events[k], slip_ta[k],
+                             slip_vx[k], slip_Te_m[k], src[k]) for k in keys}
+    return EventAnalysis(slips, results, params, ds)
 
 
 def _resolved_params(ds: Any, params: EventParams | None, **given: Any) -> EventParams:
@@ -166,15 +171,15 @@ def _resolved_params(ds: Any, params: EventParams | None, **given: Any) -> Event
     return p
 
 
-def _analysed_keys(ds: xr.Dataset, p: EventParams, keys: Iterable[str] | None) -> list[str]:
-    """The NME keys to analyse (given, the parameters', else every ``nme_*``), each present."""
+def _analysed_keys(ds: xr.Dataset, p: EventParams, keys: Iterable[str | Key] | None) -> list[Key]:
+    """The NMEs to analyse (given, the parameters', else every one), each present."""
     all_keys = naming.nme_keys(ds.data_vars)
     if keys is None:
         keys = p.keys if p.keys is not None else all_keys
-    keys = list(keys)
+    keys = [naming.as_key(k) for k in keys]
     for k in keys:
-        if naming.nme_of_key(k) not in ds:
-            raise ValueError(f"ds: missing variable '{naming.nme_of_key(k)}' (have NME variables: {all_keys})")
+        if naming.nme_variable(*k) not in ds:
+            raise ValueError(f"ds: missing variable '{naming.nme_variable(*k)}' (have NME variables: {all_keys})")
     if not keys:
         raise ValueError("ds: no NME variable (nme_*) to analyse")
     return keys
@@ -190,7 +195,7 @@ def _check_stored_windows(ds: xr.Dataset, p: EventParams) -> None:
             f"for the models, the events and the report: give the models the same [events] table")
 
 
-def _offline_slips(ds: xr.Dataset, p: EventParams, keys: Sequence[str]
+def _offline_slips(ds: xr.Dataset, p: EventParams, keys: Sequence[Key]
                    ) -> tuple[pd.DataFrame, np.ndarray | None, np.ndarray]:
     """The offline slips of v_x (sec. II.C.1; none without v_x), the wall position and |v_x|."""
     if "v_x" in ds:
@@ -202,7 +207,7 @@ def _offline_slips(ds: xr.Dataset, p: EventParams, keys: Sequence[str]
             "matching with slips, r_tp, advance notice, |v_x| at detection (empty or NaN); "
             "computed: the online events of every NME, the T_e scans, T_e^c, T_e^m and the "
             "local changes", UserWarning, stacklevel=3)
-        v_x = xr.zeros_like(ds[naming.nme_of_key(keys[0])]).rename("v_x")
+        v_x = xr.zeros_like(ds[naming.nme_variable(*keys[0])]).rename("v_x")
     slips = offline_slips(v_x, **p.offline_rule)
     wall_x = None
     if "wall_x" in ds:
@@ -212,18 +217,18 @@ def _offline_slips(ds: xr.Dataset, p: EventParams, keys: Sequence[str]
     return slips, wall_x, abs_vx
 
 
-def _scans(ds: xr.Dataset, keys: Sequence[str], p: EventParams, n: int) -> dict[str, ThresholdScan]:
+def _scans(ds: xr.Dataset, keys: Sequence[Key], p: EventParams, n: int) -> dict[Key, ThresholdScan]:
     """The threshold scan of every key (a warning when its count peaks at an end of the grid)."""
-    scans: dict[str, ThresholdScan] = {}
+    scans: dict[Key, ThresholdScan] = {}
     for k in keys:
-        nme = ds[naming.nme_of_key(k)]
+        nme = ds[naming.nme_variable(*k)]
         if nme.size != n:
-            raise ValueError(f"{naming.nme_of_key(k)}: length {nme.size} differs from v_x's {n}")
-        scans[k] = sc = scan_thresholds(nme, grid_for(p.T_e, k), m=p.m, burn_in=p.burn_in)
+            raise ValueError(f"{naming.nme_variable(*k)}: length {nme.size} differs from v_x's {n}")
+        scans[k] = sc = scan_thresholds(nme, grid_for(p.T_e, naming.label(k)), m=p.m, burn_in=p.burn_in)
         K = sc.thresholds.size
         if K > 2 and sc.k_c in (0, K - 1):
             warnings.warn(
-                f"{naming.nme_of_key(k)}: the event count peaks at the {'lowest' if sc.k_c == 0 else 'highest'} threshold "
+                f"{naming.nme_variable(*k)}: the event count peaks at the {'lowest' if sc.k_c == 0 else 'highest'} threshold "
                 f"of the grid (T_e = {sc.Te_c:.4g}); T_e^c probably lies outside it. Use T_e='auto' or a "
                 f"grid that covers this NME's scale (the two model paths live on different scales).",
                 RuntimeWarning,
@@ -232,28 +237,28 @@ def _scans(ds: xr.Dataset, keys: Sequence[str], p: EventParams, n: int) -> dict[
     return scans
 
 
-def _baseline_events(ds: xr.Dataset, keys: Sequence[str], scans: Mapping[str, ThresholdScan],
-                     Te_c_map: Mapping[str, float], src: Mapping[str, str],
-                     p: EventParams) -> dict[str, pd.DataFrame]:
+def _baseline_events(ds: xr.Dataset, keys: Sequence[Key], scans: Mapping[Key, ThresholdScan],
+                     Te_c_map: Mapping[Key, float], src: Mapping[Key, str],
+                     p: EventParams) -> dict[Key, pd.DataFrame]:
     """Baseline events per key at its Te_c (the scan's own peak, or a given value)."""
-    base: dict[str, pd.DataFrame] = {}
+    base: dict[Key, pd.DataFrame] = {}
     for k in keys:
         if src[k] == "scan":
             base[k] = scans[k].critical_events()
         else:
-            base[k] = online_events(ds[naming.nme_of_key(k)], Te_c_map[k], m=p.m, burn_in=p.burn_in)
+            base[k] = online_events(ds[naming.nme_variable(*k)], Te_c_map[k], m=p.m, burn_in=p.burn_in)
     return base
 
 
-def _slip_results(keys: Sequence[str], scans: Mapping[str, ThresholdScan], slips: pd.DataFrame,
-                  base: Mapping[str, pd.DataFrame], abs_vx: np.ndarray
-                  ) -> tuple[dict[str, pd.DataFrame], dict[str, np.ndarray], dict[str, np.ndarray],
-                             dict[str, np.ndarray]]:
+def _slip_results(keys: Sequence[Key], scans: Mapping[Key, ThresholdScan], slips: pd.DataFrame,
+                  base: Mapping[Key, pd.DataFrame], abs_vx: np.ndarray
+                  ) -> tuple[dict[Key, pd.DataFrame], dict[Key, np.ndarray], dict[Key, np.ndarray],
+                             dict[Key, np.ndarray]]:
     """Rates against T_e (figs. 9, 12, 13) and the per-slip arrays (t_a, |v_x|, T_e^m) of every key."""
-    rates: dict[str, pd.DataFrame] = {}
-    slip_ta: dict[str, np.ndarray] = {}
-    slip_vx: dict[str, np.ndarray] = {}
-    slip_Te_m: dict[str, np.ndarray] = {}
+    rates: dict[Key, pd.DataFrame] = {}
+    slip_ta: dict[Key, np.ndarray] = {}
+    slip_vx: dict[Key, np.ndarray] = {}
+    slip_Te_m: dict[Key, np.ndarray] = {}
     for k in keys:
         sc = scans[k]
         r = detection_rates(sc, slips, base[k])
@@ -269,15 +274,15 @@ def _slip_results(keys: Sequence[str], scans: Mapping[str, ThresholdScan], slips
     return rates, slip_ta, slip_vx, slip_Te_m
 
 
-def _classified_events(keys: Sequence[str], scans: Mapping[str, ThresholdScan], slips: pd.DataFrame,
-                       base: Mapping[str, pd.DataFrame], Te_c_map: Mapping[str, float],
-                       wall_x: np.ndarray | None, burn_in: int) -> dict[str, pd.DataFrame]:
+def _classified_events(keys: Sequence[Key], scans: Mapping[Key, ThresholdScan], slips: pd.DataFrame,
+                       base: Mapping[Key, pd.DataFrame], Te_c_map: Mapping[Key, float],
+                       wall_x: np.ndarray | None, burn_in: int) -> dict[Key, pd.DataFrame]:
     """The events at T_e^c of every key with their peak, T_e^m, displacement, slip and class
     (sec. III.A; micro-slips and local changes from the same path's keys)."""
-    events: dict[str, pd.DataFrame] = {}
+    events: dict[Key, pd.DataFrame] = {}
     for k in keys:
-        measure, path = naming.split_key(k)
-        kv, kf, kw = naming.key("v_x", path), naming.key("f_plr", path), naming.key("w2b0", path)
+        path = k[1]
+        kv, kf, kw = ("v_x", path), ("f_plr", path), ("w2b0", path)
         micro = micro_slips(base[kv], slips) if kv in base else None
         local = local_changes(base[kw], base[kf]) if (kw in base and kf in base) else None
         ev = base[k].copy()

@@ -17,26 +17,40 @@ import xarray as xr
 
 from grandata import naming
 from grandata import units as _units
-from grandata.naming import Path
+from grandata.naming import Key, Path
 from grandata.regime.tables import make_table
 
 from .classes import CLASSES
 from .matching import cross_detection, overlaps
 from .scan import ThresholdScan
 
-__all__ = ["EventAnalysis", "KeyResults", "strip_events"]
+__all__ = ["EventAnalysis", "KeyResults", "ByKey", "strip_events"]
+
+
+class ByKey(dict):
+    """A dict keyed by ``(measure, path)`` that also finds a key by its label
+    (``d["uc_v_x"] is d["v_x", "uc"]``), as 1.x code and notebooks wrote it."""
+
+    def __getitem__(self, k: Any) -> Any:
+        return super().__getitem__(naming.as_key(k) if isinstance(k, str) else k)
+
+    def __contains__(self, k: object) -> bool:
+        return super().__contains__(naming.as_key(k) if isinstance(k, str) else k)
+
+    def get(self, k: Any, default: Any = None) -> Any:
+        return self[k] if k in self else default
 
 
 @dataclass(frozen=True, eq=False)
 class KeyResults:
     """The analysis of one NME (one measure on one model path): see :meth:`EventAnalysis.sel`.
 
-    Attributes are those of :class:`EventAnalysis` for that key: ``scan``, ``Te_c``,
-    ``rates``, ``events``, ``slip_ta``, ``slip_vx``, ``slip_Te_m``; plus ``key``,
-    ``measure`` and ``path``.
+    Attributes: ``measure``, ``path``, the ``scan``, ``Te_c`` (and ``Te_c_source``:
+    ``"scan"``, ``"paper"``, ``"given"`` or ``"file"``), the ``rates`` against T_e, the
+    ``events`` at T_e^c and the per-slip arrays ``slip_ta``, ``slip_vx``, ``slip_Te_m``;
+    :attr:`key` is ``(measure, path)``.
     """
 
-    key: str
     measure: str
     path: Path
     scan: ThresholdScan
@@ -46,58 +60,95 @@ class KeyResults:
     slip_ta: np.ndarray
     slip_vx: np.ndarray
     slip_Te_m: np.ndarray
+    Te_c_source: str = "scan"
+
+    @property
+    def key(self) -> Key:
+        """``(measure, path)``."""
+        return (self.measure, self.path)
 
 
 @dataclass(eq=False, repr=False)
 class EventAnalysis:
     """Everything :func:`analyze` computes, as tidy tables; :meth:`to_dataset` for netCDF.
 
+    One :class:`KeyResults` per analysed NME, keyed by ``(measure, path)``
+    (:attr:`results`; :meth:`sel` by label). The views :attr:`scans`, :attr:`Te_c`,
+    :attr:`rates`, :attr:`events`, :attr:`slip_ta`, :attr:`slip_vx`, :attr:`slip_Te_m`
+    give one attribute of every key, keyed the same way (a key's label, ``"uc_v_x"``, finds
+    it too).
+
     Attributes
     ----------
     slips
         Offline slips (with ``displacement`` when ``wall_x`` was available).
-    scans
-        Per key (``"v_x"``, ``"f_plr"``, ``"w2b0"`` on the discount path, ``"uc_v_x"`` ...
-        on the statsmodels path, i.e. the NME variable name without ``nme_``): the scan.
-    Te_c
-        Per key: the threshold defining that key's baseline events and classes (found by
-        the scan unless given).
-    rates
-        Per key: a table indexed by threshold with ``count``, ``count_adj``, ``r_tp``,
+    results
+        Per ``(measure, path)``: its :class:`KeyResults` (scan; T_e^c, the threshold
+        defining that key's baseline events and classes, found by the scan unless given;
+        rates, a table indexed by threshold with ``count``, ``count_adj``, ``r_tp``,
         ``r_fp``, ``r_fp_adj``, ``ta_median``, ``r_a``, ``vx_median``, ``vx_std``,
-        ``vx_q25``, ``vx_q75``.
-    events
-        Per key: events at ``Te_c`` with ``nme_peak``, ``Te_m``, ``displacement``,
-        ``slip`` (row of the first matching slip, -1 if none) and ``class``.
-    slip_ta, slip_vx
-        Per key: arrays (n_slips, K) of advance notice and |v_x| at detection.
-    slip_Te_m
-        Per key: :math:`T_e^m` of each slip for that key's detector.
+        ``vx_q25``, ``vx_q75``; events at ``Te_c`` with ``nme_peak``, ``Te_m``,
+        ``displacement``, ``slip`` (row of the first matching slip, -1 if none) and
+        ``class``; arrays (n_slips, K) of advance notice and |v_x| at detection; T_e^m of
+        each slip).
     params
-        Parameters of the analysis.
+        Parameters of the analysis (``Te_c_source`` per key).
     source
         The dataset analysed (None when rebuilt without it).
     """
 
     slips: pd.DataFrame
-    scans: dict[str, ThresholdScan]
-    Te_c: dict[str, float]
-    rates: dict[str, pd.DataFrame]
-    events: dict[str, pd.DataFrame]
-    slip_ta: dict[str, np.ndarray]
-    slip_vx: dict[str, np.ndarray]
-    slip_Te_m: dict[str, np.ndarray]
+    results: dict[Key, KeyResults]
     params: dict[str, Any]
     source: xr.Dataset | None = None
 
     def __repr__(self) -> str:
-        parts = [f"{k}: T_e^c={self.Te_c[k]:.4g}, {len(self.events[k])} events" for k in self.keys]
+        parts = [f"{naming.label(k)}: T_e^c={r.Te_c:.4g}, {len(r.events)} events"
+                 for k, r in self.results.items()]
         return f"EventAnalysis({len(self.slips)} offline slips; " + "; ".join(parts) + ")"
 
     @property
-    def keys(self) -> list[str]:
-        """Analysed NME keys."""
-        return list(self.scans)
+    def keys(self) -> list[Key]:
+        """Analysed NMEs, as ``(measure, path)`` pairs."""
+        return list(self.results)
+
+    def _view(self, attr: str) -> ByKey:
+        return ByKey({k: getattr(r, attr) for k, r in self.results.items()})
+
+    @property
+    def scans(self) -> ByKey:
+        """Per key: the threshold scan."""
+        return self._view("scan")
+
+    @property
+    def Te_c(self) -> ByKey:
+        """Per key: T_e^c."""
+        return self._view("Te_c")
+
+    @property
+    def rates(self) -> ByKey:
+        """Per key: the rates against T_e."""
+        return self._view("rates")
+
+    @property
+    def events(self) -> ByKey:
+        """Per key: the events at T_e^c."""
+        return self._view("events")
+
+    @property
+    def slip_ta(self) -> ByKey:
+        """Per key: the advance notice of each slip at each threshold."""
+        return self._view("slip_ta")
+
+    @property
+    def slip_vx(self) -> ByKey:
+        """Per key: |v_x| at the detection of each slip at each threshold."""
+        return self._view("slip_vx")
+
+    @property
+    def slip_Te_m(self) -> ByKey:
+        """Per key: T_e^m of each slip."""
+        return self._view("slip_Te_m")
 
     def sel(self, measure: str, path: Path = naming.DEFAULT_PATH) -> KeyResults:
         """Everything about one measure on one model path, selected by label.
@@ -106,45 +157,40 @@ class EventAnalysis:
         events at :math:`T_e^c` and the per-slip arrays of that NME (a KeyError names the
         keys analysed if it is not one of them).
         """
-        k = self.key(measure, path)
-        return KeyResults(key=k, measure=measure, path=path, scan=self.scans[k],
-                          Te_c=self.Te_c[k], rates=self.rates[k], events=self.events[k],
-                          slip_ta=self.slip_ta[k], slip_vx=self.slip_vx[k],
-                          slip_Te_m=self.slip_Te_m[k])
+        return self.results[self.key(measure, path)]
 
-    def key(self, measure: str, path: Path = naming.DEFAULT_PATH) -> str:
-        """Key of a measure on a path, checking it was analysed."""
-        k = naming.key(measure, path)
-        if k not in self.scans:
-            raise KeyError(f"no NME for measure {measure!r} on path {path!r} (have: {self.keys})")
+    def key(self, measure: str, path: Path = naming.DEFAULT_PATH) -> Key:
+        """``(measure, path)``, checking it was analysed (KeyError naming those that were)."""
+        k = (measure, path)
+        if k not in self.results:
+            raise KeyError(f"no NME for measure {measure!r} on path {path!r} (have: "
+                           f"{[naming.label(x) for x in self.keys]})")
         return k
 
     def cross_detection(self, path: Path = naming.DEFAULT_PATH) -> pd.DataFrame:
         """:func:`cross_detection` between the measures of one path, each at its ``Te_c``."""
-        tabs = {naming.split_key(k)[0]: self.events[k] for k in self.keys if naming.split_key(k)[1] == path}
-        return cross_detection(tabs)
+        return cross_detection({m: r.events for (m, p), r in self.results.items() if p == path})
 
     def summary(self) -> pd.DataFrame:
-        """Headline numbers per key: T_e^c, events at T_e^c, r_tp, r_fp, r_fp_adj, median
-        t_a and r_a at T_e^c, and the share of its events detected by no other measure of
-        the same path."""
+        """Headline numbers per key (indexed by its label, ``"uc_v_x"``, with its ``measure``
+        and ``path``): T_e^c, events at T_e^c, r_tp, r_fp, r_fp_adj, median t_a and r_a at
+        T_e^c, and the share of its events detected by no other measure of the same path."""
         rows = []
-        for k in self.keys:
-            measure, path = naming.split_key(k)
-            r = self.rates[k]
-            kc = int(np.searchsorted(self.scans[k].thresholds, self.Te_c[k]))
+        for (measure, path), kr in self.results.items():
+            r = kr.rates
+            kc = int(np.searchsorted(kr.scan.thresholds, kr.Te_c))
             kc = min(kc, len(r) - 1)
-            others = [o for o in self.keys if o != k and naming.split_key(o)[1] == path]
-            ev = self.events[k]
+            others = [o for (m, p), o in self.results.items() if p == path and m != measure]
+            ev = kr.events
             only = np.ones(len(ev), bool)
             for o in others:
-                only &= ~overlaps(ev, self.events[o])
+                only &= ~overlaps(ev, o.events)
             rows.append(
                 {
-                    "key": k,
+                    "key": naming.key(measure, path),
                     "measure": measure,
                     "path": path,
-                    "Te_c": self.Te_c[k],
+                    "Te_c": kr.Te_c,
                     "n_events": len(ev),
                     "n_slips": len(self.slips),
                     "r_tp": r["r_tp"].iloc[kc],
@@ -188,52 +234,22 @@ class EventAnalysis:
             f"offline rule of paper sec. II.C.1 on |v_x|: v_l={p['v_l']}, v_s={p['v_s']}, window={p['window']}"
         )
         _add_slips(ds, self.slips, method_off, tu)
-        for k in self.keys:
-            sc = self.scans[k]
-            measure, path = naming.split_key(k)
+        for (measure, path), kr in self.results.items():
+            k, sc = naming.key(measure, path), kr.scan
             te = naming.te_dim(k)
             common = {"measure": measure, "path": path, "nme_variable": naming.nme_of_key(k), "m": sc.m,
                       "burn_in": sc.burn_in}
             ds = ds.assign_coords({te: xr.Variable((te,), sc.thresholds, {"units": "1", "long_name": f"NME threshold T_e for {naming.nme_of_key(k)}"})})
-            self._add_rates(ds, k, common)
-            _add_events(ds, k, self.events[k], tu, common)
+            _add_rates(ds, k, kr, common)
+            _add_events(ds, k, kr.events, tu, common)
             _add_scan(ds, k, sc)
         ds.attrs["events_v_l"] = p["v_l"]
         ds.attrs["events_v_s"] = p["v_s"]
         ds.attrs["events_window"] = p["window"]
         ds.attrs["events_m"] = p["m"]
         ds.attrs["events_burn_in"] = p["burn_in"]
-        ds.attrs["events_keys"] = " ".join(self.keys)
+        ds.attrs["events_keys"] = " ".join(naming.label(k) for k in self.keys)
         return ds
-
-    def _add_rates(self, ds: xr.Dataset, k: str, common: Mapping[str, Any]) -> None:
-        """Key ``k``'s rates against T_e (dim ``Te_K``), its T_e^c and its per-slip arrays."""
-        te = naming.te_dim(k)
-        var = _var
-        r = self.rates[k]
-        specs = [
-            ("count", "1", "number of events detected at T_e", "online detector of paper sec. III.A"),
-            ("count_adj", "1", "aftershock-adjusted number of events", "events inside one T_e^c event counted once (sec. III.A); NaN for T_e < T_e^c"),
-            ("r_tp", "1", "true positive rate r_tp", "slips matched by an event / all slips (sec. III.B)"),
-            ("r_fp", "1", "false positive rate r_fp", "events matching no slip / all events (sec. III.B)"),
-            ("r_fp_adj", "1", "aftershock-adjusted false positive rate", "groups of events in one T_e^c event; a group matching no slip is false (sec. III.B)"),
-            ("ta_median", "1", "median advance notice <t_a> in output intervals", "median over detected slips of t0_offline - t0_online (sec. III.C)"),
-            ("r_a", "1", "share of slips detected in advance r_a", "slips with t_a > 0 / all slips (sec. III.C)"),
-            ("vx_median", "d/tau_c", "median |v_x| at detection", "median over detected slips of |v_x| at the online start (sec. III.C)"),
-            ("vx_std", "d/tau_c", "standard deviation of |v_x| at detection", "over detected slips"),
-            ("vx_q25", "d/tau_c", "first quartile of |v_x| at detection", "over detected slips"),
-            ("vx_q75", "d/tau_c", "third quartile of |v_x| at detection", "over detected slips"),
-        ]
-        for col, units, ln, meth in specs:
-            data = r[col].to_numpy()
-            ds[naming.result_variable(k, col)] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
-        ds[naming.result_variable(k, "Te_c")] = var((), float(self.Te_c[k]), "1", "critical threshold T_e^c",
-                              method="grid value with the most events (smallest if tied)" if self.params["Te_c_source"][k] == "scan" else f"given ({self.params['Te_c_source'][k]})",
-                              **common)
-        ds[naming.result_variable(k, "slip_ta")] = var(("event_slip", te), self.slip_ta[k], "1", "advance notice t_a in output intervals",
-                                 method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
-        ds[naming.result_variable(k, "slip_vx")] = var(("event_slip", te), self.slip_vx[k], "d/tau_c", "|v_x| at the online detection of the slip", **common)
-        ds[naming.result_variable(k, "slip_Te_m")] = var(("event_slip",), self.slip_Te_m[k], "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
 
     @classmethod
     def from_dataset(cls, ds: xr.Dataset) -> EventAnalysis:
@@ -272,18 +288,18 @@ class EventAnalysis:
         a = ds.attrs
         params = {"v_l": float(a["events_v_l"]), "v_s": float(a["events_v_s"]), "window": int(a["events_window"]),
                   "m": int(a["events_m"]), "burn_in": int(a["events_burn_in"]), "Te_c_source": {}}
-        scans, Te_c, rates, events, ta, vx, tem = {}, {}, {}, {}, {}, {}, {}
+        results: dict[Key, KeyResults] = {}
         for k in str(a["events_keys"]).split():
             th = ds[naming.te_dim(k)].values
             counts = np.bincount(ds[naming.scan_variable(k, "Te_index")].values, minlength=th.size)
             ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
             abs_e = np.abs(ds[naming.nme_of_key(k)].values.astype(float)) if naming.nme_of_key(k) in ds else np.full(ds.sizes.get("time", 0), np.nan)
-            scans[k] = ThresholdScan(th, ptr, ds[naming.scan_variable(k, "start")].values.astype(np.int64), ds[naming.scan_variable(k, "end")].values.astype(np.int64),
+            scan = ThresholdScan(th, ptr, ds[naming.scan_variable(k, "start")].values.astype(np.int64), ds[naming.scan_variable(k, "end")].values.astype(np.int64),
                                      ds[naming.scan_variable(k, "complete")].values.astype(bool), abs_e, time, params["m"], params["burn_in"])
-            Te_c[k] = float(ds[naming.result_variable(k, "Te_c")].values)
-            params["Te_c_source"][k] = "file"
+            Te_c = float(ds[naming.result_variable(k, "Te_c")].values)
+            params["Te_c_source"][naming.split_key(k)] = "file"
             cols = ["count", "count_adj", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a", "vx_median", "vx_std", "vx_q25", "vx_q75"]
-            rates[k] = pd.DataFrame({c: ds[naming.result_variable(k, c)].values for c in cols}, index=pd.Index(th, name="T_e"))
+            rates = pd.DataFrame({c: ds[naming.result_variable(k, c)].values for c in cols}, index=pd.Index(th, name="T_e"))
             extra = {
                 "complete": ds[naming.event_variable(k, "complete")].values.astype(bool),
                 "nme_peak": ds[naming.event_variable(k, "nme_peak")].values,
@@ -294,12 +310,43 @@ class EventAnalysis:
             extra["slip"] = ds[naming.event_variable(k, "slip")].values.astype(np.int64)
             extra["class"] = np.array([CLASSES[c] for c in ds[naming.event_variable(k, "class")].values], dtype=object)
             ev = make_table(ds[naming.event_variable(k, "start")].values, ds[naming.event_variable(k, "end")].values, time, extra=extra)
-            ev.attrs["T_e"] = Te_c[k]
-            events[k] = ev
-            ta[k] = ds[naming.result_variable(k, "slip_ta")].values
-            vx[k] = ds[naming.result_variable(k, "slip_vx")].values
-            tem[k] = ds[naming.result_variable(k, "slip_Te_m")].values
-        return cls(sl, scans, Te_c, rates, events, ta, vx, tem, params, ds)
+            ev.attrs["T_e"] = Te_c
+            measure, path = naming.split_key(k)
+            results[(measure, path)] = KeyResults(
+                measure, path, scan, Te_c, rates, ev, ds[naming.result_variable(k, "slip_ta")].values,
+                ds[naming.result_variable(k, "slip_vx")].values,
+                ds[naming.result_variable(k, "slip_Te_m")].values, "file")
+        return cls(sl, results, params, ds)
+
+
+def _add_rates(ds: xr.Dataset, k: str, kr: KeyResults, common: Mapping[str, Any]) -> None:
+    """Key ``k``'s rates against T_e (dim ``Te_K``), its T_e^c and its per-slip arrays."""
+    te = naming.te_dim(k)
+    var = _var
+    r = kr.rates
+    specs = [
+        ("count", "1", "number of events detected at T_e", "online detector of paper sec. III.A"),
+        ("count_adj", "1", "aftershock-adjusted number of events", "events inside one T_e^c event counted once (sec. III.A); NaN for T_e < T_e^c"),
+        ("r_tp", "1", "true positive rate r_tp", "slips matched by an event / all slips (sec. III.B)"),
+        ("r_fp", "1", "false positive rate r_fp", "events matching no slip / all events (sec. III.B)"),
+        ("r_fp_adj", "1", "aftershock-adjusted false positive rate", "groups of events in one T_e^c event; a group matching no slip is false (sec. III.B)"),
+        ("ta_median", "1", "median advance notice <t_a> in output intervals", "median over detected slips of t0_offline - t0_online (sec. III.C)"),
+        ("r_a", "1", "share of slips detected in advance r_a", "slips with t_a > 0 / all slips (sec. III.C)"),
+        ("vx_median", "d/tau_c", "median |v_x| at detection", "median over detected slips of |v_x| at the online start (sec. III.C)"),
+        ("vx_std", "d/tau_c", "standard deviation of |v_x| at detection", "over detected slips"),
+        ("vx_q25", "d/tau_c", "first quartile of |v_x| at detection", "over detected slips"),
+        ("vx_q75", "d/tau_c", "third quartile of |v_x| at detection", "over detected slips"),
+    ]
+    for col, units, ln, meth in specs:
+        data = r[col].to_numpy()
+        ds[naming.result_variable(k, col)] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
+    ds[naming.result_variable(k, "Te_c")] = var((), float(kr.Te_c), "1", "critical threshold T_e^c",
+                          method="grid value with the most events (smallest if tied)" if kr.Te_c_source == "scan" else f"given ({kr.Te_c_source})",
+                          **common)
+    ds[naming.result_variable(k, "slip_ta")] = var(("event_slip", te), kr.slip_ta, "1", "advance notice t_a in output intervals",
+                             method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
+    ds[naming.result_variable(k, "slip_vx")] = var(("event_slip", te), kr.slip_vx, "d/tau_c", "|v_x| at the online detection of the slip", **common)
+    ds[naming.result_variable(k, "slip_Te_m")] = var(("event_slip",), kr.slip_Te_m, "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
 
 
 def _check_tables(ds: xr.Dataset) -> None:

@@ -19,12 +19,12 @@ import xarray as xr
 
 from grandata import naming
 from grandata.models.paths import get_path, model_paths, paper_path
-from grandata.naming import PAPER_MEASURES, nme_keys
+from grandata.naming import PAPER_MEASURES, Key, nme_keys
 from grandata.report import paper
 from grandata.report.html import Section, write_report
 from grandata.report.options import ReportOptions
 
-__all__ = ["build_report", "headline_table", "diagnostics_table", "differences"]
+__all__ = ["build_report", "open_inputs", "headline_table", "diagnostics_table", "differences"]
 
 MEASURES = PAPER_MEASURES
 #: the path of the paper's figures and thresholds (the discount filter)
@@ -66,7 +66,7 @@ def headline_table(an: Any, ds: xr.Dataset, skill: xr.Dataset | None = None) -> 
     to the first event matching it only (leader), with the follower share at T_e^c and the
     area skill at H = 50.
     """
-    summ = an.summary()
+    summ = an.summary().set_index(["measure", "path"], drop=False)
     rows: list[dict[str, Any]] = []
 
     def add(quantity: str, paper_value: str, values: Mapping[str, str]) -> None:
@@ -131,14 +131,12 @@ def headline_table(an: Any, ds: xr.Dataset, skill: xr.Dataset | None = None) -> 
     return df.fillna("—")
 
 
-def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[str, str], keys: Sequence[str]) -> None:
+def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[Key, str], keys: Sequence[Key]) -> None:
     """Headline rows at the matched operating points (leader attribution, paper end rule)."""
-    from grandata.naming import split_key
-
     s = sk.sel(attribution="leader", end_rule="paper")
 
-    def cell(k: str, var: str, op: str, fmt: str) -> str:
-        m, p = split_key(k)
+    def cell(k: Key, var: str, op: str, fmt: str) -> str:
+        m, p = k
         if m not in sk["measure"].values or p not in sk["path"].values:
             return "—"
         q = s.sel(measure=m, path=p, operating_point=op)
@@ -154,7 +152,7 @@ def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[str, str], keys: Seque
     h = 50 if 50 in sk["horizon"].values else int(sk["horizon"].values[0])
     vals = {}
     for k in keys:
-        m, p = split_key(k)
+        m, p = k
         if m in sk["measure"].values and p in sk["path"].values:
             q = sk.sel(measure=m, path=p, horizon=h)
             vals[cols[k]] = (f"{_num(q['area_skill'], '{:.2f}')} [{_num(q['area_skill_low'], '{:.2f}')}, "
@@ -164,7 +162,7 @@ def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[str, str], keys: Seque
         "—", vals)
 
 
-def _key_of(an: Any, measure: str, path: str) -> str | None:
+def _key_of(an: Any, measure: str, path: str) -> Key | None:
     """The analysis key of a measure on a path, or None if it was not analysed."""
     try:
         return an.key(measure, path)
@@ -257,21 +255,24 @@ def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int
     return pd.DataFrame(rows).set_index("NME") if rows else pd.DataFrame()
 
 
-def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.PathLike,
-                 out_dir: str | os.PathLike, *, timings: Sequence[Any] = (),
+def build_report(events: Any, out_dir: str | os.PathLike, *, run: xr.Dataset | None = None,
+                 timings: Sequence[Any] = (),
                  options: ReportOptions | Mapping[str, Any] | None = None,
                  scene_path: str | os.PathLike | None = None, progress: bool = False,
                  overwrite: bool = False) -> Path:
-    """Write ``out_dir/report.html`` for an analysed run (EVENTS.nc, or NME.nc).
+    """Write ``out_dir/report.html`` for an analysed run.
 
     Parameters
     ----------
-    run_path
-        The raw run (for fig. 1a); None to skip that figure.
-    analysed_path
-        The file of the events stage (measures + models + event analysis).
+    events
+        The event analysis: an :class:`grandata.events.EventAnalysis` holding the dataset
+        it analysed (what :func:`grandata.events.analyze` returns), or the content of
+        EVENTS.nc as read by :func:`grandata.io.load_dataset` (measures + models + event
+        analysis). ``grandata report`` opens the files and passes these.
     out_dir
         Report folder.
+    run
+        The raw run (:func:`grandata.io.open_run`), for fig. 1a; None to skip that figure.
     timings
         :class:`grandata.pipeline.StageResult` of each stage, shown as a table.
     progress
@@ -285,35 +286,50 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
 
     The stick windows of the diagnostics are those the models stage stored in the file
     (:class:`grandata.regime.StickWindows`, found with the run's own offline rule), and their
-    burn-in is the events analysis' own: the report recomputes neither.
+    burn-in is the events analysis' own: the report recomputes neither. The files the objects
+    were read from (their ``encoding["source"]``) are never written over.
     """
     from grandata.events import EventAnalysis
-    from grandata.io import load_dataset
 
     if not isinstance(options, ReportOptions):
         options = ReportOptions.from_mapping(options or {})
     html = Path(out_dir) / "report.html"
     if html.exists() and not overwrite:  # before any work
         raise FileExistsError(f"{html}: exists (use --force to replace it)")
-    ds = load_dataset(analysed_path, stage="events")  # validated in full: an events file
-    an = EventAnalysis.from_dataset(ds)
-    raw = None
-    if run_path is not None and Path(run_path).exists():
-        from grandata.io import open_run
-
-        raw = open_run(run_path, stage="raw")
+    an = events if isinstance(events, EventAnalysis) else EventAnalysis.from_dataset(events)
+    ds = an.source
+    if ds is None:
+        raise ValueError("events: the analysis holds no dataset (measures and NME); pass the "
+                         "EventAnalysis that analyze returned, or the events file's content")
     sk, sk_error = _skill(an)
-    sections = [_headline_section(an, ds, sk), _figures_section(an, raw, options.frame)]
+    sections = [_headline_section(an, ds, sk), _figures_section(an, run, options.frame)]
     sections += [_path_section(an, p) for p in model_paths()
-                 if p != PAPER_PATH and any(naming.split_key(k)[1] == p for k in an.keys)]
+                 if p != PAPER_PATH and any(kp == p for _, kp in an.keys)]
     sections += [_skill_section(sk, sk_error), _diagnostics_section(an, ds)]
     if timings:
         sections.append(_timings_section(timings))
     title = "grandata report"
     sub = f"Scene {scene_path}." if scene_path else ""
+    inputs = [x.encoding.get("source") for x in (run, ds) if x is not None] + [scene_path]
     return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
-                        overwrite=overwrite,
-                        inputs=[f for f in (run_path, analysed_path, scene_path) if f])
+                        overwrite=overwrite, inputs=[f for f in inputs if f])
+
+
+def open_inputs(events_path: str | os.PathLike, run_path: str | os.PathLike | None
+                ) -> tuple[Any, xr.Dataset | None]:
+    """The event analysis of ``events_path`` (validated in full: an events file) and the raw
+    run of ``run_path`` (opened lazily; None when not given or not there), for
+    :func:`build_report` (what ``grandata report`` and the pipeline pass it)."""
+    from grandata.events import EventAnalysis
+    from grandata.io import load_dataset
+
+    an = EventAnalysis.from_dataset(load_dataset(events_path, stage="events"))
+    run = None
+    if run_path is not None and Path(run_path).exists():
+        from grandata.io import open_run
+
+        run = open_run(run_path, stage="raw")
+    return an, run
 
 
 def _skill(an: Any) -> tuple[xr.Dataset | None, str]:

@@ -11,7 +11,7 @@ from matplotlib.ticker import LogLocator, MaxNLocator
 from grandata.events import EventAnalysis
 from grandata import naming
 from grandata.naming import PAPER_MEASURES
-from grandata.naming import key as naming_key
+from grandata.naming import Key
 
 __all__ = ["MEASURES", "LABEL", "COLOR", "CLASS_COLOR", "FIG6_STYLES", "as_analysis",
            "source_dataset", "series", "keys_on_path", "set_xscale", "dots", "sparse_ticks",
@@ -50,15 +50,12 @@ def series(an: EventAnalysis, name: str) -> np.ndarray:
     return np.abs(v) if name == "v_x" else v
 
 
-def keys_on_path(an: EventAnalysis, path: str, measures: Sequence[str] = MEASURES, need: bool = True) -> dict[str, str]:
-    """``{measure: key}`` of the measures analysed on ``path``."""
-    out = {}
-    for m in measures:
-        k = naming_key(m, path)
-        if k in an.scans:
-            out[m] = k
+def keys_on_path(an: EventAnalysis, path: str, measures: Sequence[str] = MEASURES, need: bool = True) -> dict[str, Key]:
+    """``{measure: (measure, path)}`` of the measures analysed on ``path``."""
+    out = {m: (m, path) for m in measures if (m, path) in an.results}
     if need and not out:
-        raise ValueError(f"source: no NME of {list(measures)} on path {path!r} was analysed (have {an.keys})")
+        raise ValueError(f"source: no NME of {list(measures)} on path {path!r} was analysed "
+                         f"(have {[naming.label(k) for k in an.keys]})")
     return out
 
 
@@ -98,7 +95,7 @@ def panel_with_nme(ax, an, measure, key, lo, hi, marks, thresholds=None, dets=No
     ax.set_ylabel(LABEL.get(measure, measure))
     if key is None:
         return
-    e = np.abs(source_dataset(an)[naming.nme_of_key(key)].values[lo:hi])
+    e = np.abs(source_dataset(an)[naming.nme_variable(*key)].values[lo:hi])
     ins = ax.inset_axes([0.62, 0.52, 0.35, 0.43])
     ins.plot(t, e, "k-", lw=0.6)
     ins.set_yscale("log")

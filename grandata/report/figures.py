@@ -27,7 +27,7 @@ from matplotlib.figure import Figure
 from grandata import naming
 from grandata.events import EventAnalysis, first_overlap, online_events
 from grandata.models.paths import get_path
-from grandata.naming import DEFAULT_PATH
+from grandata.naming import DEFAULT_PATH, Key
 from grandata.report.figure_common import (
     COLOR,
     FIG6_STYLES,
@@ -274,7 +274,7 @@ PAPER_FIG6_TE = (0.1, 0.4, 1.5)
 FIG6_RATIOS = (1.0, 4.0, 15.0)
 
 
-def _fig6_thresholds(an: EventAnalysis, key: str, path: str, thresholds: Any) -> tuple[float, ...]:
+def _fig6_thresholds(an: EventAnalysis, key: Key, path: str, thresholds: Any) -> tuple[float, ...]:
     if thresholds is None:
         return tuple(an.Te_c[key] * r for r in FIG6_RATIOS)
     if isinstance(thresholds, str):
@@ -289,9 +289,9 @@ def _fig6_thresholds(an: EventAnalysis, key: str, path: str, thresholds: Any) ->
     return out
 
 
-def _detections(an: EventAnalysis, key: str, target: pd.DataFrame, thresholds: Sequence[float]) -> list[int | None]:
+def _detections(an: EventAnalysis, key: Key, target: pd.DataFrame, thresholds: Sequence[float]) -> list[int | None]:
     """Start of the earliest event at each threshold that matches ``target`` (one row)."""
-    nme = source_dataset(an)[naming.nme_of_key(key)].values
+    nme = source_dataset(an)[naming.nme_variable(*key)].values
     out: list[int | None] = []
     for T in thresholds:
         evs = online_events(nme, T, m=an.params["m"], burn_in=an.params["burn_in"])

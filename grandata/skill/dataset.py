@@ -119,7 +119,7 @@ def skill_dataset(
     if len(slips) == 0:
         raise ValueError("events: the run has no offline slip; there is nothing to forecast (forecast skill undefined)")
     hs, per = _horizons(horizons, period, slips, n)
-    pairs = [naming.split_key(k) for k in ea.keys]
+    pairs = ea.keys  # (measure, path)
     measures = list(dict.fromkeys(m for m, _ in pairs))
     paths = [p for p in naming.PATHS if any(pp == p for _, pp in pairs)]
     tau_grid = np.linspace(0.0, 1.0, n_tau)
@@ -221,7 +221,7 @@ class _MeasureSkill:
             if w is not None:
                 self.nu_grid[i, j, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
 
-    def curves_of(self, i: int, j: int, k: str, score: np.ndarray, slips: np.ndarray,
+    def curves_of(self, i: int, j: int, k: tuple[str, str], score: np.ndarray, slips: np.ndarray,
                   slips_t: Any, tau_horizon: int, targets: dict[str, Any]) -> None:
         """The T_e scan of key ``k``: alarm fraction, operating curves, matched points."""
         sc = self.ea.scans[k]

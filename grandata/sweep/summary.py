@@ -100,8 +100,8 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
     if use_events:
         an = EventAnalysis.from_dataset(ds)
         slips = an.slips
-        for key, row in an.summary().iterrows():
-            measure, path = naming.split_key(str(key))
+        for _, row in an.summary().iterrows():
+            measure, path = str(row["measure"]), str(row["path"])
             Te_c.setdefault(measure, {})[path] = float(row["Te_c"])
             ta.setdefault(measure, {})[path] = float(row["ta_median"]) * dt_out
         windows = StickWindows.from_dataset(ds)

@@ -266,14 +266,14 @@ def test_adjusted_counts_and_rates_brute_force(result):
 
 def test_te_c_found_per_path(ds, result):
     # the two paths live on different scales: their T_e^c differ by the NME scale (50x)
-    assert result.Te_c["uc_v_x"] / result.Te_c["v_x"] == pytest.approx(50, rel=0.05)
+    assert result.Te_c["v_x", "uc"] / result.Te_c["v_x", "dlm"] == pytest.approx(50, rel=0.05)
     # the paper's thresholds apply to the discount path only
     with pytest.raises(ValueError, match="statsmodels path"):
         ev.analyze(ds, ["uc_v_x"], Te_c="paper")
     with pytest.raises(ValueError, match="unknown NME key"):
         ev.analyze(ds, ["v_x"], Te_c={"v_X": 0.1})
     r = ev.analyze(ds, ["v_x", "f_plr", "w2b0"], Te_c="paper")
-    assert r.Te_c == {"v_x": 0.1, "f_plr": 0.1, "w2b0": 0.4}
+    assert r.Te_c == {("v_x", "dlm"): 0.1, ("f_plr", "dlm"): 0.1, ("w2b0", "dlm"): 0.4}  # keyed by (measure, path)
     assert r.events["w2b0"].attrs["T_e"] == 0.4
 
 

@@ -138,23 +138,23 @@ def test_a_registered_path_runs_through_the_stages(measures, toy, tmp_path):
     # the discount path in the same run is untouched
     assert out.nme_v_x.values.tobytes() == run(measures.v_x, "v_x", name="v_x").nme.values.tobytes()
     an = analyze(out, burn_in=100)
-    assert set(an.keys) == {"v_x", "f_plr", "w2b0", "persist_v_x", "persist_f_plr", "persist_w2b0"}
+    assert set(an.keys) == {(m, p) for m in ("v_x", "f_plr", "w2b0") for p in ("dlm", "persist")}
     sel = an.sel(measure="v_x", path="persist")
-    assert sel.key == "persist_v_x" and len(sel.events) > 0
+    assert sel.key == ("v_x", "persist") and len(sel.events) > 0
     assert set(an.cross_detection("persist").index) == {"v_x", "f_plr", "w2b0"}
     back = EventAnalysis.from_dataset(an.to_dataset(out))
-    assert back.Te_c["persist_v_x"] == an.Te_c["persist_v_x"]
+    assert back.Te_c["v_x", "persist"] == an.Te_c["v_x", "persist"] == an.Te_c["persist_v_x"]
     with pytest.raises(ValueError, match="persistence path"):
         analyze(out, keys=["persist_v_x"], Te_c="paper")
 
 
 def test_a_registered_path_on_files_and_in_the_report(small_flow, toy, tmp_path):
     from grandata.events.analysis import analyze_file
-    from grandata.report.build import build_report
+    from grandata.report.build import build_report, open_inputs
 
     nme, added = model_file(small_flow["measures"], tmp_path / "nme.nc", paths=["dlm", "persist"])
     assert "nme_persist_v_x" in added and "nme_v_x" in added and "nme_uc_v_x" not in added
     analyze_file(tmp_path / "nme.nc", tmp_path / "events.nc")
-    html = build_report(None, tmp_path / "events.nc", tmp_path / "report")
+    html = build_report(open_inputs(tmp_path / "events.nc", None)[0], tmp_path / "report")
     text = html.read_text()
     assert "The persistence path" in text and "persist_fig07_detection_counts" in text
