@@ -84,7 +84,7 @@ def events_file(tmp: Path) -> Path:
     ds = synthetic_dataset(n=N, n_slips=300)
     res = ev.analyze(ds, ["v_x", "f_plr", "w2b0", "uc_v_x", "uc_f_plr", "uc_w2b0"])
     path = tmp / "events_5e5.nc"
-    res.to_dataset(ds).to_netcdf(path)
+    res.to_datatree(ds).to_netcdf(path)  # schema 2.0: a group per NME
     return path
 
 

@@ -3,7 +3,9 @@
 The flow is ``scene -> simulate -> raw run (netCDF) -> measures -> models -> events -> report``;
 every stage is a plain function on xarray objects (see README.md).
 
-Top-level names: :func:`open_run`, :func:`validate`, :class:`SchemaError`; the stages are the
+Top-level names: :func:`open_run`, :func:`open_nme`, :func:`open_events` (NME and events
+files as trees: one group ``<path>/<measure>`` per model output), :func:`validate`,
+:class:`SchemaError`; the stages are the
 sub-packages :mod:`grandata.sim`, :mod:`grandata.measures`, :mod:`grandata.models`,
 :mod:`grandata.events`, :mod:`grandata.report` and :mod:`grandata.pipeline` (also
 :mod:`grandata.config`, :mod:`grandata.live`, :mod:`grandata.regime`, ...: every name of
@@ -13,7 +15,7 @@ grandata``).
 from __future__ import annotations
 
 __version__ = "0.1.0"
-__all__ = ["open_run", "validate", "SchemaError", "__version__"]
+__all__ = ["open_run", "open_nme", "open_events", "validate", "SchemaError", "__version__"]
 
 #: the sub-packages and modules ``grandata.<name>`` loads on first use (PEP 562, SPEC 1):
 #: ``import grandata`` itself imports none of them
@@ -29,10 +31,10 @@ def __getattr__(name: str):
         from grandata import schema
 
         return getattr(schema, name)
-    if name == "open_run":
-        from grandata.io.netcdf import open_run
+    if name in ("open_run", "open_nme", "open_events"):
+        from grandata.io import netcdf
 
-        return open_run
+        return getattr(netcdf, name)
     import importlib
 
     if name in SUBMODULES:

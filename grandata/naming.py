@@ -2,37 +2,48 @@
 
 A model output is identified by its *measure* (``"v_x"``, ``"f_plr"``, ``"w2b0"``, ...) and
 its *path* (``"dlm"``: the discount filter / EKF; ``"uc"``: statsmodels'
-UnobservedComponents). The files spell the pair in variable names, and every stage reads
-and writes those names through this module only:
+UnobservedComponents; or one registered by :func:`grandata.models.paths.register_path`):
+the pair ``(measure, path)`` (:data:`Key`). Schema 2.0 gives each pair a netCDF group,
+``group(measure, path) == "<path>/<measure>"`` (``"uc/w2b0"``), whose variables are named by
+quantity only; every stage finds a pair's group through this module:
 
-============================  =============================  ==========================
-what                          discount path (``dlm``)        statsmodels path (``uc``)
-============================  =============================  ==========================
-key                           ``v_x``                        ``uc_v_x``
-NME                           ``nme_v_x``                    ``nme_uc_v_x``
-forecast mean / scale         ``f_v_x``, ``q_v_x``           ``f_uc_v_x``, ``q_uc_v_x``
-scan thresholds (dim)         ``Te_v_x``                     ``Te_uc_v_x``
-events at T_e^c (dim)         ``event_v_x``                  ``event_uc_v_x``
-all events of the scan (dim)  ``event_scan_v_x``             ``event_scan_uc_v_x``
-per-key results               ``v_x_<name>``                 ``uc_v_x_<name>``
-============================  =============================  ==========================
+==============================  ==============================  ===========================
+what                            schema 2.0 (group ``uc/v_x``)   schema 1.x (flat names)
+==============================  ==============================  ===========================
+NME                             ``nme``                         ``nme_uc_v_x``
+forecast mean / variance        ``f``, ``q``                    ``f_uc_v_x``, ``q_uc_v_x``
+the model's spec and fit        the group's attributes          on every variable
+scan thresholds (dim)           ``Te``                          ``Te_uc_v_x``
+events at T_e^c (dim)           ``event``                       ``event_uc_v_x``
+all events of the scan (dim)    ``event_scan``                  ``event_scan_uc_v_x``
+per-key results                 ``r_tp``, ``Te_c``, ...         ``uc_v_x_r_tp`` ...
+==============================  ==============================  ===========================
 
-Why names and not ``measure`` / ``path`` dimensions (measured on an 8,000-frame demo run):
-the outputs of different measures have different units (``f_v_x`` in d tau_c-1, ``f_f_plr``
-in m d tau_c-2, ``f_uc_w2b0`` in log units; CF gives a variable one ``units``), and the event
-tables of different keys have different lengths (6 keys with 42 to 90 events at T_e^c and
-2,877 to 7,724 events per scan): a ``(measure, path, event)`` layout pads every key to the
-longest, 1.6x the storage of the events and of the scans, with fill values every reader must
-mask. Selection by label is offered on the results instead
-(:meth:`grandata.events.EventAnalysis.sel`), and :class:`grandata.models.ModelResults` gives
-both paths the same variable names.
+Why groups (measured on an 8,000-frame demo run): the outputs of different measures have
+different units (``f`` of ``dlm/v_x`` in d tau_c-1, of ``dlm/f_plr`` in m d tau_c-2, of
+``uc/w2b0`` in log units; CF gives a variable one ``units``), and the event tables of
+different keys have different lengths (6 keys with 42 to 90 events at T_e^c and 2,877 to
+7,724 events per scan): a ``(measure, path, event)`` layout of labelled dims pads every key
+to the longest, 1.6x the storage of the events and of the scans, with fill values every
+reader must mask. Schema 1.x carried both in names (a variable per quantity and key);
+groups carry them without padding and without a name to parse, and one group holds
+everything of one ``(measure, path)``. ``sweep.nc`` and ``skill.nc``, whose tables are not
+ragged, use ``measure`` / ``path`` dims.
+
+The *label* of a pair (``key(measure, path)``: ``"v_x"``, ``"uc_v_x"``) remains what a
+scene's ``[events] keys`` and ``--keys`` name, and the names of the CSV tables.
+:func:`to_tree` is the 1.x reader: it turns a flat dataset (a 1.x file, or the flat form
+:func:`grandata.models.run_dataset` returns in memory) into the 2.0 tree; it is the one
+place where names are parsed.
 """
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 __all__ = ["PATHS", "DEFAULT_PATH", "PAPER_MEASURES", "Path", "Key", "key", "split_key", "as_key",
-           "label", "group", "nme_variable",
+           "label", "group", "outputs", "analysed", "node", "root", "is_tree", "as_tree",
+           "to_tree", "VERSION", "NME_SCHEMA", "EVENTS_SCHEMA", "GROUP_DIMS", "nme_variable",
            "output_variable", "nme_keys", "nme_of_key", "te_dim", "event_dim", "scan_dim",
            "result_variable", "event_variable", "scan_variable", "paths", "add_path", "drop_path"]
 
@@ -169,3 +180,155 @@ def event_variable(k: str, column: str) -> str:
 def scan_variable(k: str, column: str) -> str:
     """Per-event column of all events of a key's scan, e.g. ``v_x_scan_Te_index``."""
     return result_variable(k, f"scan_{column}")
+
+
+# ------------------------------------------------------------------ schema 2.0: groups
+#: the version of the NME and events files written now (``grandata_schema`` =
+#: ``"grandata-nme 2.0"`` / ``"grandata-events 2.0"``); 1.x files are read by :func:`to_tree`
+VERSION = "2.0"
+NME_SCHEMA = f"grandata-nme {VERSION}"
+EVENTS_SCHEMA = f"grandata-events {VERSION}"
+#: the dims of one key's event tables in its group (1.x: ``Te_<key>``, ``event_<key>``,
+#: ``event_scan_<key>``)
+GROUP_DIMS = ("Te", "event", "event_scan")
+#: 1.x result names that 2.0 spells otherwise (``event_slip`` is the dim of the slips)
+_RENAMED = {"event_slip": "event_slip_index"}
+#: attributes that belong to one variable, never lifted to the group
+_OWN_ATTRS = ("units", "long_name", "grandata_unit", "standard_name", "description",
+              "flag_values", "flag_meanings", "_FillValue")
+#: attributes of the 1.x event variables that the group says (measure, path) or that
+#: named a variable (nme_variable)
+_KEY_ATTRS = ("measure", "path", "nme_variable")
+
+
+def outputs(tree: Any) -> list[Key]:
+    """``(measure, path)`` of every model-output group of an NME or events tree, in the
+    order the models stage wrote them: measures by first appearance, each on the paths in
+    the registry's order (:func:`paths`; as 1.x files listed their keys)."""
+    found: list[Key] = []
+    for pnode in tree.children.values():
+        for mnode in pnode.children.values():
+            if "nme" in mnode.ds.data_vars:
+                a = mnode.attrs
+                found.append((str(a.get("measure", mnode.name)), str(a.get("path", pnode.name))))
+    measures = list(dict.fromkeys(m for m, _ in found))
+    order = {p: i for i, p in enumerate(dict.fromkeys([*_known, *(p for _, p in found)]))}
+    return sorted(found, key=lambda k: (measures.index(k[0]), order[k[1]]))
+
+
+def analysed(tree: Any) -> list[Key]:
+    """The ``(measure, path)`` of the groups of an events tree that hold an analysis
+    (``Te_c``), in the order of :func:`outputs`."""
+    return [k for k in outputs(tree) if "Te_c" in node(tree, k).ds.variables]
+
+
+def node(tree: Any, k: Key) -> Any:
+    """The group of ``(measure, path)`` (KeyError naming the groups there are)."""
+    g = group(*k)
+    try:
+        return tree[g]
+    except KeyError:
+        raise KeyError(f"no group {g!r} (have: {[group(*o) for o in outputs(tree)]})") from None
+
+
+def root(tree: Any) -> Any:
+    """The root group's own content (measures, ``time``, stick windows, slips) as a Dataset."""
+    ds = tree.to_dataset(inherit=False)
+    ds.encoding.update(tree.encoding)
+    return ds
+
+
+def is_tree(obj: Any) -> bool:
+    """True for an :class:`xarray.DataTree`."""
+    import xarray as xr
+
+    return isinstance(obj, xr.DataTree)
+
+
+def as_tree(obj: Any) -> Any:
+    """A schema-2.0 tree: a DataTree as it is, a flat Dataset (a 1.x file, or
+    :func:`grandata.models.run_dataset`'s output) through :func:`to_tree`."""
+    return obj if is_tree(obj) else to_tree(obj)
+
+
+def to_tree(ds: Any) -> Any:
+    """The 1.x reader: a flat NME or events Dataset as the schema-2.0 tree.
+
+    The one place where names are parsed. The NME keys are the ``nme_<key>`` variables
+    (:func:`split_key`); a key's outputs are the ``<q>_<key>`` series of its path (their
+    ``path`` attribute), its results (``<key>_<name>``, events files) those along its own
+    dims ``Te_<key>``, ``event_<key>``, ``event_scan_<key>`` (plus ``event_slip``), listed in
+    ``events_keys``. Each goes to group ``<path>/<measure>`` named without the key, on dims
+    :data:`GROUP_DIMS`; attributes equal on all of a key's outputs (the model spec and fit)
+    become the group's, with ``measure`` and ``path``. The rest is the root, tagged
+    ``grandata-nme 2.0`` or ``grandata-events 2.0``. Values are copied untouched.
+    """
+    import xarray as xr
+
+    keys = [split_key(k) for k in nme_keys(ds.data_vars)]
+    analysed = str(ds.attrs.get("events_keys", "")).split()
+    taken: set[str] = set()
+    groups: dict[str, Any] = {}
+    for k in keys:
+        g, names = _flat_group(ds, k, k in [split_key(a) for a in analysed])
+        taken |= set(names)
+        groups[group(*k)] = g
+    rest = ds.drop_vars(sorted(taken))
+    rest = rest.drop_dims([d for d in rest.dims if d.startswith(("Te_", "event_")) and d != "event_slip"])
+    rest.attrs = {a: v for a, v in ds.attrs.items() if a != "events_keys"}
+    rest.attrs["grandata_schema"] = EVENTS_SCHEMA if "events_keys" in ds.attrs else NME_SCHEMA
+    tree = xr.DataTree.from_dict({"/": rest, **groups})
+    tree.encoding = dict(ds.encoding)
+    return tree
+
+
+def _flat_group(ds: Any, k: Key, analysed: bool) -> tuple[Any, list[str]]:
+    """The 2.0 group of key ``k`` from a flat dataset, and the flat names it took."""
+    import xarray as xr
+
+    lab = key(*k)
+    out: dict[str, Any] = {}
+    for v in ds.data_vars:
+        name = str(v)
+        da = ds[v]
+        q = name[: -len(lab) - 1]
+        if name == nme_of_key(lab) or (name.endswith(f"_{lab}") and da.dims == ("time",) and q
+                                       and da.attrs.get("path") == k[1]):
+            out[q] = da.variable.copy()
+    common = _common_attrs([out[q].attrs for q in out])
+    for var in out.values():
+        var.attrs = {a: x for a, x in var.attrs.items() if a not in common and a not in _KEY_ATTRS}
+    names = [output_variable(q, *k) for q in out]
+    if analysed:
+        rename = {te_dim(lab): "Te", event_dim(lab): "event", scan_dim(lab): "event_scan"}
+        mine = set(rename) | {"event_slip"}
+        for v in ds.variables:
+            name = str(v)
+            if name == te_dim(lab):
+                var = ds[v].variable.copy()
+            elif name.startswith(f"{lab}_") and set(ds[v].dims) <= mine and (
+                    ds[v].dims != () or name == result_variable(lab, "Te_c")) and (
+                    set(ds[v].dims) & set(rename) or ds[v].dims in ((), ("event_slip",))):
+                var = ds[v].variable.copy()
+                name = name[len(lab) + 1:]
+            else:
+                continue
+            var.dims = tuple(rename.get(d, d) for d in var.dims)
+            var.attrs = {a: x for a, x in var.attrs.items() if a not in _KEY_ATTRS}
+            out[_RENAMED.get(name, name)] = var
+            names.append(str(v))
+    coords = {"Te": out.pop(te_dim(lab))} if te_dim(lab) in out else {}
+    g = xr.Dataset({n: v for n, v in out.items()}, coords=coords)
+    g.attrs = {"measure": k[0], "path": k[1], **common}
+    return g, names
+
+
+def _common_attrs(attrs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The attributes with one value on every one of ``attrs`` (never a variable's own)."""
+    import numpy as np
+
+    if not attrs:
+        return {}
+    first = attrs[0]
+    return {a: x for a, x in first.items() if a not in _OWN_ATTRS and a not in _KEY_ATTRS
+            and all(a in o and np.array_equal(np.asarray(o[a]), np.asarray(x)) for o in attrs[1:])}

@@ -34,6 +34,7 @@ from grandata.schema_checks import (
     check_measures_values,
     check_metadata,
     check_raw_values,
+    check_tree,
 )
 
 if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only the JSON
@@ -42,7 +43,7 @@ if TYPE_CHECKING:  # xarray is imported where it is used: RunWriter needs only t
 __all__ = ["SchemaError", "load_schema", "validate", "SCHEMA_DIR", "schema_kind",
            "max_contacts", "notes", "TOP_WALL_VARS", "SPRING_VARS",
            "parts_dir", "resolve_path", "open_file", "fills_to_encoding", "ENGINE", "UNMASKED",
-           "check_netcdf", "damaged"]
+           "check_netcdf", "damaged", "TREE_KINDS", "is_tree_file", "open_tree"]
 
 #: raw variables that exist only when the run has a top wall (role 2) / a spring
 TOP_WALL_VARS = ("wall_x", "wall_y", "wall_vx", "wall_vy")
@@ -55,12 +56,15 @@ def max_contacts(n_particles: int) -> int:
     return 3 * int(n_particles)
 
 SCHEMA_DIR = Path(__file__).resolve().parent / "data_schema"
-_KINDS = {"grandata-raw": "raw", "grandata-measures": "measures"}
+_KINDS = {"grandata-raw": "raw", "grandata-measures": "measures", "grandata-nme": "nme",
+          "grandata-events": "events"}
+#: the schemas of files with netCDF groups (schema 2.0: one group per model output)
+TREE_KINDS = ("nme", "events")
 
 
 @functools.cache
 def load_schema(kind: str) -> dict[str, Any]:
-    """Load ``data_schema/<kind>.json`` (``kind`` is ``"raw"`` or ``"measures"``)."""
+    """Load ``data_schema/<kind>.json`` (``"raw"``, ``"measures"``, ``"nme"``, ``"events"``)."""
     path = SCHEMA_DIR / f"{kind}.json"
     if not path.exists():
         raise ValueError(f"unknown schema kind {kind!r}; known: "
@@ -70,7 +74,8 @@ def load_schema(kind: str) -> dict[str, Any]:
 
 
 def schema_kind(ds: xr.Dataset, file: str | None = None) -> str:
-    """Schema kind (``"raw"``/``"measures"``) named by the ``grandata_schema`` attribute."""
+    """Schema kind (``"raw"``, ``"measures"``, ``"nme"``, ``"events"``) named by the
+    ``grandata_schema`` attribute (of the root group of a tree)."""
     tag = ds.attrs.get("grandata_schema")
     if tag is None:
         raise SchemaError("missing global attribute 'grandata_schema' (not a grandata file?)",
@@ -201,8 +206,8 @@ def _open_for_validation(path: Path) -> xr.Dataset:
     return ds
 
 
-def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool | range = True,
-             kind: str | None = None) -> xr.Dataset:
+def validate(ds_or_path: xr.Dataset | xr.DataTree | str | os.PathLike, *,
+             full: bool | range = True, kind: str | None = None) -> Any:
     """Check a dataset (or a file, or the parts folder of an unfinished run) against its schema.
 
     Parameters
@@ -226,15 +231,25 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool | range =
     file: str | None = None
     if isinstance(ds_or_path, (str, os.PathLike)):
         file = str(ds_or_path)
-        ds = _open_for_validation(Path(ds_or_path))
-    elif isinstance(ds_or_path, xr.Dataset):
+        ds = (open_tree(Path(ds_or_path)) if is_tree_file(Path(ds_or_path))
+              else _open_for_validation(Path(ds_or_path)))
+    elif isinstance(ds_or_path, (xr.Dataset, xr.DataTree)):
         ds = ds_or_path
         file = ds.encoding.get("source")
     else:
-        raise TypeError(f"validate() takes an xarray.Dataset or a path, not "
+        raise TypeError(f"validate() takes an xarray.Dataset, a DataTree or a path, not "
                         f"{type(ds_or_path).__name__}")
     kind = kind or schema_kind(ds, file)
     schema = load_schema(kind)
+    if kind in TREE_KINDS or isinstance(ds, xr.DataTree):
+        if not isinstance(ds, xr.DataTree) or kind not in TREE_KINDS:
+            raise SchemaError(f"schema {ds.attrs.get('grandata_schema')!r} is a file "
+                              f"{'with' if kind in TREE_KINDS else 'without'} groups", file=file)
+        try:
+            check_tree(ds, schema, load_schema(schema["root"]), file)
+        except (RuntimeError, OSError) as exc:
+            raise damaged(exc, file) from None
+        return ds
     check_metadata(ds, schema, file)
     try:
         if kind == "raw":
@@ -244,6 +259,30 @@ def validate(ds_or_path: xr.Dataset | str | os.PathLike, *, full: bool | range =
     except (RuntimeError, OSError) as exc:
         raise damaged(exc, file) from None
     return ds
+
+
+def is_tree_file(path: Path) -> bool:
+    """True for a netCDF file with groups, or whose ``grandata_schema`` is one of
+    :data:`TREE_KINDS` (read from its header only)."""
+    import netCDF4
+
+    try:
+        with netCDF4.Dataset(path) as nc:
+            tag = str(getattr(nc, "grandata_schema", "")).partition(" ")[0]
+            return bool(nc.groups) or _KINDS.get(tag) in TREE_KINDS
+    except OSError:
+        return False
+
+
+def open_tree(path: Path) -> Any:
+    """Read a whole file with groups (schema 2.0) into memory, time as stored (tau_c)."""
+    import xarray as xr
+
+    with xr.open_datatree(path, engine=ENGINE, decode_times=False,
+                          mask_and_scale=UNMASKED) as src:
+        tree = src.load()
+    tree.encoding["source"] = str(path)
+    return tree
 
 
 def damaged(exc: BaseException, file: str | os.PathLike | None) -> BaseException:

@@ -37,8 +37,8 @@ class SchemaError(ValueError):
         if self.file:
             where.append(self.file)
         if variable:
-            where.append(f"variable '{variable}'" if not variable.startswith("attribute")
-                         else variable)
+            where.append(variable if variable.startswith(("attribute", "group "))
+                         else f"variable '{variable}'")
         super().__init__(": ".join(where + [fault]))
 
 
@@ -279,3 +279,67 @@ def check_measures_values(ds: xr.Dataset, schema: Mapping[str, Any], file: str |
                 k = int(np.flatnonzero(bad)[0])
                 raise SchemaError(f"not finite at time index {k} (only the last frame of a "
                                   f"pair measure may be NaN)", file=file, variable=name)
+
+
+# ---------------------------------------------------------------------------- trees (2.0)
+def check_tree(tree: Any, schema: Mapping[str, Any], root_schema: Mapping[str, Any],
+               file: str | None) -> None:
+    """An NME or events tree (schema 2.0): its root as a measures file plus the schema's
+    root variables and attributes, then every group ``<path>/<measure>``: its place, its
+    ``measure`` / ``path`` attributes, its variables (``nme`` always; the analysis' when the
+    group was analysed), each with ``units`` and ``long_name``. Faults name the group and
+    the variable (``uc/w2b0/nme``)."""
+    root = tree.to_dataset(inherit=False)
+    merged = {**root_schema, "variables": {**root_schema["variables"], **schema["variables"]},
+              "global_attributes": {**root_schema["global_attributes"],
+                                    **schema["global_attributes"]}}
+    check_metadata(root, merged, file)
+    check_measures_values(root, merged, file)
+    (spec,) = schema["groups"].values()
+    for pnode in tree.children.values():
+        if pnode.has_data:
+            raise SchemaError("holds variables: below the root only groups <path>/<measure> "
+                              "hold data", file=file, variable=f"group {pnode.name}")
+        if not pnode.children:
+            raise SchemaError("an empty path group (no <path>/<measure> below it)", file=file,
+                              variable=f"group {pnode.name}")
+        for mnode in pnode.children.values():
+            _check_group(mnode, f"{pnode.name}/{mnode.name}", spec, root.sizes.get("time", 0), file)
+
+
+def _check_group(node: Any, where: str, spec: Mapping[str, Any], n: int, file: str | None) -> None:
+    """One group of :func:`check_tree`."""
+    if node.children:
+        raise SchemaError("has groups below it: a model output's group is a leaf", file=file,
+                          variable=f"group {where}")
+    g = node.to_dataset(inherit=False)
+    path, measure = where.split("/")
+    for attr, want in (("measure", measure), ("path", path)):
+        if str(g.attrs.get(attr)) != want:
+            raise SchemaError(f"attribute '{attr}' is {g.attrs.get(attr)!r}, expected {want!r} "
+                              f"(the group's place {where})", file=file, variable=f"group {where}")
+    analysed = spec.get("analysed_when") in g.variables
+    for name, vs in spec["variables"].items():
+        if name not in g.variables:
+            if vs.get("required") and (name == "nme" or analysed):
+                raise SchemaError("missing required variable" + ("" if name == "nme" else
+                                  " of an analysed group"), file=file, variable=f"{where}/{name}")
+            continue
+        var = g.variables[name]
+        if tuple(var.dims) != tuple(vs["dims"]):
+            raise SchemaError(f"dims are {tuple(var.dims)}, expected {tuple(vs['dims'])}",
+                              file=file, variable=f"{where}/{name}")
+        if var.dtype != np.dtype(vs["dtype"]):
+            raise SchemaError(f"dtype is {var.dtype}, expected {vs['dtype']}", file=file,
+                              variable=f"{where}/{name}")
+    for name, var in g.variables.items():
+        for attr in ("units", "long_name"):
+            if attr not in var.attrs:
+                raise SchemaError(f"missing attribute '{attr}'", file=file,
+                                  variable=f"{where}/{name}")
+        if var.dtype.kind == "f" and var.size and np.isinf(np.asarray(var.values)).any():
+            raise SchemaError("infinite (NaN marks an unknown value; infinity is never one)",
+                              file=file, variable=f"{where}/{name}")
+        if "time" in var.dims and var.sizes["time"] != n:
+            raise SchemaError(f"{var.sizes['time']} samples along time, the root has {n}",
+                              file=file, variable=f"{where}/{name}")

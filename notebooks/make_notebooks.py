@@ -164,13 +164,14 @@ skill.area_table(sk, horizons=list(sk["horizon"].values))"""),
 
 display(figures_skill.molchan_figure(sk, 50))
 display(figures_skill.area_vs_horizon_figure(sk))"""),
-("md", """The same analysis as a netCDF file (an `event_*` dimension per table), for other tools:"""),
+("md", """The same analysis as a netCDF file, for other tools (schema 2.0: one group
+`<path>/<measure>` per NME, holding its series and its tables):"""),
 ("code", """out = RUN.with_name(RUN.stem + "_events.nc")
 if out.exists():
     out.unlink()
-grandata.io.write_dataset(an.to_dataset(nme), out)
-grandata.validate(out)
-print(out)"""),
+grandata.io.write_dataset(an.to_datatree(nme), out)
+tree = grandata.open_events(out)
+print(out, [g for g in tree.groups if g.count("/") == 2])"""),
 ]
 
 
@@ -338,7 +339,7 @@ so no $v_x$ and no offline slips)."""),
 ("code", """from grandata.io import open_run, write_dataset
 from grandata.report.build import build_report
 
-write_dataset(an.to_dataset(nme), WORK / "events.nc")
+write_dataset(an.to_datatree(nme), WORK / "events.nc")
 html = build_report(an, WORK / "report", run=open_run(run_path))
 print(html, f"{html.stat().st_size:,} bytes;", "no v_x (no top wall)" in html.read_text())"""),
 ("md", """## 7. Take it to OVITO, ASE or MDAnalysis

@@ -1,7 +1,7 @@
 """Mutations of grandata files and the verbs that read them, for tests/cli/test_fuzzed_inputs.py.
 
 A case takes a valid file of one stage (a raw run, a measures, NME or events file), applies
-one random mutation (:data:`MUTATIONS`: a dtype, the dims, an attribute, NaN / inf values,
+to its root or to one of its groups (NME and events files of schema 2.0) one random mutation (:data:`MUTATIONS`: a dtype, the dims, an attribute, NaN / inf values,
 a truncation, a variable named with quotes, angle brackets and non-ASCII characters, ...),
 runs a verb on it through :func:`grandata.cli.main` (in this process: an uncaught exception
 fails the test) and classifies the outcome (:func:`check`):
@@ -169,14 +169,27 @@ def mutate(src: Path, dst: Path, rng: np.random.Generator) -> str | None:
             data[int(k)] ^= 0xFF
         dst.write_bytes(bytes(data))
         return "8 bytes flipped"
-    with xr.open_dataset(src, decode_cf=False) as f:
-        ds = f.load()
+    with xr.open_datatree(src, decode_cf=False) as f:  # NME / events 2.0: groups
+        tree = f.load()
+    if not tree.children:  # a file without groups (a run, a measures file): as before
+        with xr.open_dataset(src, decode_cf=False) as f:
+            ds = f.load()
+        try:
+            what = MUTATIONS[kind](ds, rng)
+            ds.to_netcdf(dst)
+        except Exception:
+            return None
+        return what
+    nodes = [n for n in tree.subtree if n.has_data]
+    node = nodes[int(rng.integers(len(nodes)))]  # the root, or one group <path>/<measure>
+    ds = node.to_dataset(inherit=False)
     try:
         what = MUTATIONS[kind](ds, rng)
-        ds.to_netcdf(dst)
+        node.dataset = ds
+        tree.to_netcdf(dst)
     except Exception:
         return None
-    return what
+    return what if node is tree else f"group {node.path}: {what}"
 
 
 @dataclass

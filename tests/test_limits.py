@@ -243,15 +243,20 @@ def test_item10_a_fifo_or_a_device_as_input_is_refused_at_once(tmp_path, kind):
 
 
 def _events_copy(small_flow, tmp_path, change) -> Path:
-    ds = xr.load_dataset(small_flow["events"])
+    with xr.open_datatree(small_flow["events"]) as src:  # schema 2.0: one group per key
+        ds = src.load()
     change(ds)
     out = tmp_path / "ev.nc"
     ds.to_netcdf(out)
     return out
 
 
-def _key(ds) -> str:
-    return next(k for k in ds.attrs["events_keys"].split() if ds.sizes[f"event_{k}"] >= 2)
+def _key(ds):
+    """The dataset of the first analysed group with two events or more (changed in place)."""
+    from grandata import naming
+
+    return next(naming.node(ds, k).ds for k in naming.analysed(ds)
+                if naming.node(ds, k).sizes["event"] >= 2)
 
 
 @pytest.mark.parametrize("fault", ["overlap", "out of order", "scan overlap", "end before start"])
@@ -260,8 +265,8 @@ def test_item10_validate_refuses_impossible_event_tables(small_flow, tmp_path, f
     disjoint, and each ends after it starts; ``validate`` refuses a file where they are not
     (the overlaps were accepted before; an end before its start was refused already)."""
     def change(ds):
-        k = _key(ds)
-        s, e = ds[f"{k}_event_start"].values, ds[f"{k}_event_end"].values
+        g = _key(ds)
+        s, e = g["event_start"].values, g["event_end"].values
         if fault == "overlap":
             s[1] = e[0]
         elif fault == "out of order":
@@ -269,8 +274,8 @@ def test_item10_validate_refuses_impossible_event_tables(small_flow, tmp_path, f
         elif fault == "end before start":
             e[0] = s[0] - 1
         else:
-            ss, se = ds[f"{k}_scan_start"].values, ds[f"{k}_scan_end"].values
-            g = ds[f"{k}_scan_Te_index"].values
+            ss, se = g["scan_start"].values, g["scan_end"].values
+            g = g["scan_Te_index"].values
             i = int(np.flatnonzero(g[1:] == g[:-1])[0])
             ss[i + 1] = se[i]
     ev = _events_copy(small_flow, tmp_path, change)

@@ -72,9 +72,9 @@ def test_dlm_only_never_fits_statsmodels(tmp_path: Path, monkeypatch) -> None:
     assert p.report is None
     res = pipeline.run(scene, tmp_path / "out", quiet=True, frames=600)
     assert [r.name for r in res] == ["simulate", "measures", "models", "events"]
-    with xr.open_dataset(tmp_path / "out" / "events.nc") as ds:
-        assert "nme_v_x" in ds and "nme_uc_v_x" not in ds
-        assert set(ds.data_vars) >= {"v_x", "wall_x"}
+    with xr.open_datatree(tmp_path / "out" / "events.nc") as ds:  # schema 2.0: groups
+        assert "nme" in ds["dlm/v_x"].ds and "uc" not in ds.children
+        assert set(ds.ds.data_vars) >= {"v_x", "wall_x"}
 
 
 def test_outputs_are_reused_until_a_parameter_changes(tmp_path: Path) -> None:

@@ -26,7 +26,12 @@ def cluster():
         yield client
 
 
-def _same(a: xr.Dataset, b: xr.Dataset) -> None:
+def _same(a, b) -> None:
+    if isinstance(a, xr.DataTree):  # NME trees (schema 2.0): every group the same
+        assert [n.path for n in a.subtree] == [n.path for n in b.subtree]
+        for na, nb in zip(a.subtree, b.subtree):
+            _same(na.to_dataset(inherit=False), nb.to_dataset(inherit=False))
+        return
     assert list(a.data_vars) == list(b.data_vars)
     for v in a.data_vars:
         np.testing.assert_array_equal(a[v].values, b[v].values, err_msg=v)  # NaN == NaN
@@ -51,7 +56,7 @@ def test_models_on_a_local_cluster_equal_the_synchronous_scheduler(short_demo, c
     src = short_demo / "measures.nc"
     ref, added_ref = model_file(src, tmp_path / "sync.nc", scheduler="synchronous")
     got, added = model_file(src, tmp_path / "cluster.nc", scheduler=cluster)
-    assert added == added_ref and {"nme_v_x", "nme_uc_v_x", "nme_w2b0", "nme_uc_f_plr"} <= set(added)
+    assert added == added_ref and {"dlm/v_x/nme", "uc/v_x/nme", "dlm/w2b0/nme", "uc/f_plr/nme"} <= set(added)
     _same(ref, got)
     assert ref.attrs["history"] == got.attrs["history"]
     _same(load_dataset(tmp_path / "sync.nc"), load_dataset(tmp_path / "cluster.nc"))
@@ -95,7 +100,7 @@ def test_the_cli_takes_a_scheduler_address(short_demo, cluster, tmp_path, capsys
     code = main(["models", str(out), "-o", str(nme), "--only", "v_x", "--paths", "dlm",
                  "--scheduler", address, "-q"])
     assert code == 0, capsys.readouterr().err
-    assert "nme_v_x" in load_dataset(nme)
+    assert "nme" in load_dataset(nme)["dlm/v_x"].ds  # schema 2.0: one group per model output
 
 
 @pytest.mark.parametrize("bad, message", [

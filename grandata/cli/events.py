@@ -35,14 +35,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "Detect slip events: offline slips from v_x (paper sec. II.C.1), online events of "
         "every NME variable over a grid of thresholds, and the analysis of sec. III "
         "(T_e^c, aftershock-adjusted counts, r_tp/r_fp, T_e^m, advance notice, classes). "
-        "Writes the input dataset plus the event tables and analysis arrays."
+        "Writes the input's tree (schema 2.0) plus the offline slips at its root and, in "
+        "each group <path>/<measure>, that NME's event tables and analysis arrays."
     )
     from grandata.cli.common import add_common
 
     parser.add_argument("input", metavar="NME.nc", help="NME dataset (measures + model outputs)")
     add_common(parser, output="EVENTS.nc")
     parser.add_argument("--scene", metavar="SCENE.toml", help="read defaults from the scene's [events] table")
-    parser.add_argument("--keys", help="comma-separated NME keys to analyse (e.g. v_x,f_plr,uc_w2b0); default all nme_*")
+    parser.add_argument("--keys", help="comma-separated NME labels to analyse (e.g. v_x,f_plr,uc_w2b0: "
+                        "measure, or path_measure off the discount path); default every model output")
     parser.add_argument("--v-l", type=float, dest="v_l", help=f"offline slip threshold v_l (default {d.v_l:g})")
     parser.add_argument("--v-s", type=float, dest="v_s", help=f"offline start threshold v_s (default {d.v_s:g})")
     parser.add_argument("--window", type=int, help=f"offline end-rule window in outputs (default {d.window})")

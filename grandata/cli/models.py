@@ -1,8 +1,9 @@
 """``grandata models MEASURES.nc -o NME.nc [--scene SCENE.toml] [--only ...] [--paths dlm,uc]``.
 
-A thin front of :func:`grandata.models.model_file`: NME.nc = the measures plus
-``nme_M, f_M, q_M, s_M, reinit_M, reinit_cause_M`` (discount path), ``nme_uc_M, f_uc_M, q_uc_M``
-(statsmodels path) and the stick windows the statsmodels fit used.
+A thin front of :func:`grandata.models.model_file`: NME.nc (schema 2.0) = the measures and
+the stick windows the statsmodels fit used at the root, and a group ``<path>/<measure>`` per
+model output: ``dlm/M`` with ``nme, f, q, s, reinit, reinit_cause`` (discount path),
+``uc/M`` with ``nme, f, q`` (statsmodels path).
 
 Which models, in increasing priority: the paper's presets for the measures present
 (v_x, f_plr, w2b0), the scene's ``[models.<measure>]`` tables, then ``--only`` /

@@ -6,10 +6,12 @@ numba, xarray nor the engine (the stages load their modules on first use), so it
 a fraction of a second (``benchmarks/bench_startup.py`` measures it).
 
 A SKILL.nc (``grandata skill``) is checked by :func:`grandata.skill.dataset.check_skill`.
-Beyond the schema (:func:`grandata.schema.validate`) it checks what the next stage reads:
-the NME keys of an NME file, and that the event tables of an events file hold together
-(:meth:`grandata.events.EventAnalysis.from_dataset`), so that a file ``validate`` accepts
-is one the next verb can read.
+Beyond the schema (:func:`grandata.schema.validate`: for the NME and events files of
+schema 2.0, the root and every group ``<path>/<measure>``, a fault naming the group and the
+variable) it checks what the next stage reads: the NME series of an NME file, and that the
+event tables of an events file hold together
+(:meth:`grandata.events.EventAnalysis.from_datatree`), so that a file ``validate`` accepts
+is one the next verb can read. Files of schema 1.x are checked as before.
 """
 from __future__ import annotations
 
@@ -71,9 +73,12 @@ def run(args: argparse.Namespace) -> int:
             print(f"valid: {args.file}: grandata-skill {sk.attrs['grandata_skill']}, "
                   f"{sk.sizes['measure']} measures x {sk.sizes['path']} paths")
         return 0
-    ds = validate(args.file, full=not args.quick)
-    stage = stage_of(ds, args.file)
-    check_stage(ds, stage, args.file)  # what the next stage relies on (NME keys, events keys)
+    checked = validate(args.file, full=not args.quick)  # a DataTree for NME / events 2.0
+    stage = stage_of(checked, args.file)
+    check_stage(checked, stage, args.file)  # what the next stage relies on (NME, events)
+    from grandata import naming
+
+    ds = naming.root(checked) if naming.is_tree(checked) else checked
     if stage != "raw":  # stick windows inside the series (what the report and models read)
         from grandata.regime.stick import StickWindows
 
@@ -81,12 +86,13 @@ def run(args: argparse.Namespace) -> int:
     if stage == "events":  # the event tables hold together (what the report reads)
         from grandata.events import EventAnalysis
 
-        EventAnalysis.from_dataset(ds.load())
+        EventAnalysis.from_datatree(checked.load())
+    groups = f", {len(naming.outputs(checked))} model outputs" if naming.is_tree(checked) else ""
     partial = " (unfinished run: completed chunks only)" if ds.attrs.get("grandata_partial") else ""
     if args.quiet:
         return 0
     print(f"valid: {args.file}: {ds.attrs.get('grandata_schema')}, "
-          f"{ds.sizes.get('time', 0)} frames{partial}")
+          f"{ds.sizes.get('time', 0)} frames{groups}{partial}")
     for note in notes(ds):
         print(f"note: {note}")
     return 0

@@ -5,7 +5,7 @@
 * :func:`scan_thresholds` — the detector over a grid of thresholds, with :math:`T_e^c`;
 * :func:`analyze` — the whole analysis of an NME dataset, as an :class:`EventAnalysis`
   (tidy tables, :meth:`EventAnalysis.sel` by measure and path, and
-  :meth:`EventAnalysis.to_dataset` for EVENTS.nc), with the parameters of one
+  :meth:`EventAnalysis.to_datatree` for EVENTS.nc), with the parameters of one
   :class:`EventParams` (a scene's ``[events]`` table).
 
 One module per job: ``scan`` (threshold scans), ``matching`` (overlaps), ``rates`` (counts,

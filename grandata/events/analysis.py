@@ -92,8 +92,8 @@ def analyze(
 ) -> EventAnalysis:
     r"""The paper's whole event analysis of an NME dataset (secs. II.C.1 and III).
 
-    Steps: offline slips from ``v_x`` (sec. II.C.1); for every NME variable ``nme_K``
-    a threshold scan (counts, :math:`T_e^c`, fig. 7a); aftershock-adjusted counts
+    Steps: offline slips from ``v_x`` (sec. II.C.1); for every NME (group
+    ``<path>/<measure>``) a threshold scan (counts, :math:`T_e^c`, fig. 7a); aftershock-adjusted counts
     (fig. 7b); :math:`r_{tp}`, :math:`r_{fp}` and adjusted :math:`r_{fp}` (fig. 9);
     events at :math:`T_e^c` with their :math:`T_e^m` (figs. 10-11), wall displacement
     (fig. 11) and class (slip / micro-slip / local change, sec. III.A); advance notice,
@@ -102,8 +102,10 @@ def analyze(
     Parameters
     ----------
     ds
-        NME dataset (contracts: measures + ``nme_M`` for the discount path and
-        ``nme_uc_M`` for the statsmodels path). ``v_x`` gives the offline slips; without
+        The NME tree (schema 2.0: the measures at the root, a group ``<path>/<measure>``
+        with ``nme`` per model output; :func:`grandata.io.open_nme`), or a flat Dataset
+        (1.x names ``nme_M``, ``nme_uc_M``, e.g. :func:`grandata.models.run_dataset`'s
+        output; read through :func:`grandata.naming.to_tree`). ``v_x`` gives the offline slips; without
         it (a run without a top wall) there are none, with a warning naming what is left
         out. ``wall_x`` is used for displacements when present.
     keys
@@ -139,20 +141,29 @@ def analyze(
     -------
     EventAnalysis
     """
-    p = _resolved_params(ds, params, T_e=T_e, Te_c=Te_c, v_l=v_l, v_s=v_s, window=window,
+    tree = _tree_of(ds)
+    root = naming.root(tree)
+    p = _resolved_params(root, params, T_e=T_e, Te_c=Te_c, v_l=v_l, v_s=v_s, window=window,
                          m=m, burn_in=burn_in)
-    keys = _analysed_keys(ds, p, keys)
-    _check_stored_windows(ds, p)
-    slips, wall_x, abs_vx = _offline_slips(ds, p, keys)
-    scans = _scans(ds, keys, p, abs_vx.size)
+    keys = _analysed_keys(tree, p, keys)
+    _check_stored_windows(root, p)
+    slips, wall_x, abs_vx = _offline_slips(root, p, _nme(tree, keys[0]))
+    scans = _scans(tree, keys, p, abs_vx.size)
     Te_c_map, src = _resolve_Te_c(p.Te_c, keys, scans)
-    base = _baseline_events(ds, keys, scans, Te_c_map, src, p)
+    base = _baseline_events(tree, keys, scans, Te_c_map, src, p)
     rates, slip_ta, slip_vx, slip_Te_m = _slip_results(keys, scans, slips, base, abs_vx)
     events = _classified_events(keys, scans, slips, base, Te_c_map, wall_x, p.burn_in)
     params = {**p.offline_rule, "m": p.m, "burn_in": p.burn_in, "Te_c_source": src}
     results = {k: KeyResults(k[0], k[1], scans[k], Te_c_map[k], rates[k], events[k], slip_ta[k],
                              slip_vx[k], slip_Te_m[k], src[k]) for k in keys}
-    return EventAnalysis(slips, results, params, ds)
+    return EventAnalysis(slips, results, params, tree)
+
+
+def _tree_of(ds: Any) -> xr.DataTree:
+    """The NME tree of ``ds`` (a flat Dataset through :func:`grandata.naming.to_tree`)."""
+    if not isinstance(ds, (xr.Dataset, xr.DataTree)):
+        raise TypeError(f"ds: expected an NME tree (xarray.DataTree) or Dataset, got {type(ds).__name__}")
+    return naming.as_tree(ds)
 
 
 def _resolved_params(ds: Any, params: EventParams | None, **given: Any) -> EventParams:
@@ -171,18 +182,25 @@ def _resolved_params(ds: Any, params: EventParams | None, **given: Any) -> Event
     return p
 
 
-def _analysed_keys(ds: xr.Dataset, p: EventParams, keys: Iterable[str | Key] | None) -> list[Key]:
+def _analysed_keys(tree: xr.DataTree, p: EventParams, keys: Iterable[str | Key] | None) -> list[Key]:
     """The NMEs to analyse (given, the parameters', else every one), each present."""
-    all_keys = naming.nme_keys(ds.data_vars)
+    all_keys = naming.outputs(tree)
     if keys is None:
         keys = p.keys if p.keys is not None else all_keys
     keys = [naming.as_key(k) for k in keys]
     for k in keys:
-        if naming.nme_variable(*k) not in ds:
-            raise ValueError(f"ds: missing variable '{naming.nme_variable(*k)}' (have NME variables: {all_keys})")
+        if k not in all_keys:
+            raise ValueError(f"ds: missing NME '{naming.group(*k)}/nme' (variable "
+                             f"'{naming.nme_variable(*k)}' of 1.x; have NME of "
+                             f"{[naming.group(*o) for o in all_keys]})")
     if not keys:
-        raise ValueError("ds: no NME variable (nme_*) to analyse")
+        raise ValueError("ds: no NME (group <path>/<measure> with 'nme'; 1.x: nme_*) to analyse")
     return keys
+
+
+def _nme(tree: xr.DataTree, k: Key) -> xr.DataArray:
+    """The NME series of ``(measure, path)``."""
+    return naming.node(tree, k)["nme"]
 
 
 def _check_stored_windows(ds: xr.Dataset, p: EventParams) -> None:
@@ -195,7 +213,7 @@ def _check_stored_windows(ds: xr.Dataset, p: EventParams) -> None:
             f"for the models, the events and the report: give the models the same [events] table")
 
 
-def _offline_slips(ds: xr.Dataset, p: EventParams, keys: Sequence[Key]
+def _offline_slips(ds: xr.Dataset, p: EventParams, like: xr.DataArray
                    ) -> tuple[pd.DataFrame, np.ndarray | None, np.ndarray]:
     """The offline slips of v_x (sec. II.C.1; none without v_x), the wall position and |v_x|."""
     if "v_x" in ds:
@@ -207,7 +225,7 @@ def _offline_slips(ds: xr.Dataset, p: EventParams, keys: Sequence[Key]
             "matching with slips, r_tp, advance notice, |v_x| at detection (empty or NaN); "
             "computed: the online events of every NME, the T_e scans, T_e^c, T_e^m and the "
             "local changes", UserWarning, stacklevel=3)
-        v_x = xr.zeros_like(ds[naming.nme_variable(*keys[0])]).rename("v_x")
+        v_x = xr.zeros_like(like).rename("v_x")
     slips = offline_slips(v_x, **p.offline_rule)
     wall_x = None
     if "wall_x" in ds:
@@ -217,11 +235,11 @@ def _offline_slips(ds: xr.Dataset, p: EventParams, keys: Sequence[Key]
     return slips, wall_x, abs_vx
 
 
-def _scans(ds: xr.Dataset, keys: Sequence[Key], p: EventParams, n: int) -> dict[Key, ThresholdScan]:
+def _scans(tree: xr.DataTree, keys: Sequence[Key], p: EventParams, n: int) -> dict[Key, ThresholdScan]:
     """The threshold scan of every key (a warning when its count peaks at an end of the grid)."""
     scans: dict[Key, ThresholdScan] = {}
     for k in keys:
-        nme = ds[naming.nme_variable(*k)]
+        nme = _nme(tree, k)
         if nme.size != n:
             raise ValueError(f"{naming.nme_variable(*k)}: length {nme.size} differs from v_x's {n}")
         scans[k] = sc = scan_thresholds(nme, grid_for(p.T_e, naming.label(k)), m=p.m, burn_in=p.burn_in)
@@ -237,7 +255,7 @@ def _scans(ds: xr.Dataset, keys: Sequence[Key], p: EventParams, n: int) -> dict[
     return scans
 
 
-def _baseline_events(ds: xr.Dataset, keys: Sequence[Key], scans: Mapping[Key, ThresholdScan],
+def _baseline_events(tree: xr.DataTree, keys: Sequence[Key], scans: Mapping[Key, ThresholdScan],
                      Te_c_map: Mapping[Key, float], src: Mapping[Key, str],
                      p: EventParams) -> dict[Key, pd.DataFrame]:
     """Baseline events per key at its Te_c (the scan's own peak, or a given value)."""
@@ -246,7 +264,7 @@ def _baseline_events(ds: xr.Dataset, keys: Sequence[Key], scans: Mapping[Key, Th
         if src[k] == "scan":
             base[k] = scans[k].critical_events()
         else:
-            base[k] = online_events(ds[naming.nme_variable(*k)], Te_c_map[k], m=p.m, burn_in=p.burn_in)
+            base[k] = online_events(_nme(tree, k), Te_c_map[k], m=p.m, burn_in=p.burn_in)
     return base
 
 
@@ -302,7 +320,7 @@ def analyze_file(src: Any, dst: Any, params: EventParams | None = None, *,
     """The events stage on files: NME.nc -> EVENTS.nc (what ``grandata events`` runs).
 
     ``params`` are the analysis' parameters (a scene's ``[events]``); ``tag`` is applied to
-    the dataset just before it is written (atomically, never over the input). The input is
+    the tree (:meth:`EventAnalysis.to_datatree`, schema 2.0) just before it is written (atomically, never over the input). The input is
     validated in full first (:func:`grandata.io.load_dataset` with ``stage="nme"``): a
     measures file is refused saying that it is one.
     """
@@ -322,6 +340,6 @@ def analyze_file(src: Any, dst: Any, params: EventParams | None = None, *,
     ds = load_dataset(src, stage="nme")  # validated in full: an NME file (or an events file)
     with output_lock(dst):
         result = analyze(ds, params=params)
-        out = result.to_dataset(ds)
+        out = result.to_datatree(ds)
         write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
     return result

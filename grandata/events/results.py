@@ -1,9 +1,9 @@
 """The result of the event analysis: :class:`EventAnalysis`, its tables and its netCDF form.
 
-EVENTS.nc spells the structure of the results in variable names (one key per measure and
-model path, see :mod:`grandata.naming`); :meth:`EventAnalysis.sel` selects by label
-(``an.sel(path="uc", measure="w2b0")``) and :meth:`EventAnalysis.from_dataset` reads a file
-back.
+The results are keyed by ``(measure, path)``; EVENTS.nc (schema 2.0) gives each pair a group
+``<path>/<measure>`` (see :mod:`grandata.naming`). :meth:`EventAnalysis.sel` selects by label
+(``an.sel(path="uc", measure="w2b0")``), :meth:`EventAnalysis.to_datatree` writes the tree
+and :meth:`EventAnalysis.from_datatree` reads a file back (schema 1.x too).
 """
 from __future__ import annotations
 
@@ -70,7 +70,7 @@ class KeyResults:
 
 @dataclass(eq=False, repr=False)
 class EventAnalysis:
-    """Everything :func:`analyze` computes, as tidy tables; :meth:`to_dataset` for netCDF.
+    """Everything :func:`analyze` computes, as tidy tables; :meth:`to_datatree` for netCDF.
 
     One :class:`KeyResults` per analysed NME, keyed by ``(measure, path)``
     (:attr:`results`; :meth:`sel` by label). The views :attr:`scans`, :attr:`Te_c`,
@@ -204,70 +204,86 @@ class EventAnalysis:
         return pd.DataFrame(rows).set_index("key")
 
     # ---------------------------------------------------------------- netCDF round trip
-    def to_dataset(self, base: xr.Dataset | None = None) -> xr.Dataset:
-        """The analysis as an xarray Dataset (merged into ``base``, e.g. the NME dataset).
+    def to_datatree(self, base: Any = None) -> xr.DataTree:
+        """The analysis as the EVENTS.nc tree (schema 2.0), on ``base`` (the NME tree, or a
+        flat NME Dataset, read through :func:`grandata.naming.as_tree`).
 
         Layout (every variable has ``units`` and ``long_name``):
 
-        * dim ``event_slip``: ``slip_start``, ``slip_end``, ``slip_trigger``,
-          ``slip_t_start``, ``slip_t_end``, ``slip_complete``, ``slip_start_clipped``,
-          ``slip_displacement``;
-        * per key K, dim ``Te_K`` (coordinate: the scan's thresholds): ``K_count``,
-          ``K_count_adj``, ``K_r_tp``, ``K_r_fp``, ``K_r_fp_adj``, ``K_ta_median``,
-          ``K_r_a``, ``K_vx_median``, ``K_vx_std``, ``K_vx_q25``, ``K_vx_q75``; scalar
-          ``K_Te_c``;
-        * per key, dims (``event_slip``, ``Te_K``): ``K_slip_ta``, ``K_slip_vx``; dim
-          ``event_slip``: ``K_slip_Te_m``;
-        * per key, dim ``event_K`` (events at ``Te_c``): ``K_event_start``, ``_end``,
-          ``_t_start``, ``_t_end``, ``_complete``, ``_nme_peak``, ``_Te_m``,
-          ``_displacement``, ``_slip``, ``_class`` (int8 flags, CF ``flag_meanings``);
-        * per key, dim ``event_scan_K`` (all events of the scan): ``K_scan_Te_index``,
-          ``K_scan_start``, ``K_scan_end``, ``K_scan_complete``.
+        * root: ``base``'s root (measures, ``time``, stick windows), the offline slips (dim
+          ``event_slip``: ``slip_start``, ``slip_end``, ``slip_trigger``, ``slip_t_start``,
+          ``slip_t_end``, ``slip_complete``, ``slip_start_clipped``, ``slip_displacement``)
+          and the parameters (attributes ``events_v_l``, ``events_v_s``, ``events_window``,
+          ``events_m``, ``events_burn_in``), tagged ``grandata-events 2.0``;
+        * one group ``<path>/<measure>`` per analysed key (attributes ``measure``,
+          ``path``): its NME outputs (``nme``, ``f``, ``q`` ...), dim ``Te`` (coordinate:
+          the scan's thresholds) ``count``, ``count_adj``, ``r_tp``, ``r_fp``,
+          ``r_fp_adj``, ``ta_median``, ``r_a``, ``vx_median``, ``vx_std``, ``vx_q25``,
+          ``vx_q75``; scalar ``Te_c``; dims (``event_slip``, ``Te``) ``slip_ta``,
+          ``slip_vx``; dim ``event_slip`` ``slip_Te_m``; dim ``event`` (events at
+          ``Te_c``) ``event_start``, ``_end``, ``_t_start``, ``_t_end``, ``_complete``,
+          ``_nme_peak``, ``_Te_m``, ``_displacement``, ``_slip_index``, ``_class`` (int8
+          flags, CF ``flag_meanings``); dim ``event_scan`` (all events of the scan)
+          ``scan_Te_index``, ``scan_start``, ``scan_end``, ``scan_complete``.
+
+        The 1.x names were these with the key in front (``uc_v_x_r_tp``) on dims
+        ``Te_<key>`` ...; ``<key>_event_slip`` is ``event_slip_index`` (``event_slip`` is
+        the dim of the slips).
         """
-        ds = xr.Dataset() if base is None else strip_events(base)
-        time_units = None
-        if base is not None and "time" in base.coords:
-            time_units = _units.unit_of(base["time"])
-        tu = time_units or "1"
+        tree = strip_events(naming.as_tree(base) if base is not None else xr.DataTree())
+        rootds = naming.root(tree)
+        tu = _units.unit_of(rootds["time"]) if "time" in rootds.coords else None
+        tu = tu or "1"
         p = self.params
         method_off = (
             f"offline rule of paper sec. II.C.1 on |v_x|: v_l={p['v_l']}, v_s={p['v_s']}, window={p['window']}"
         )
-        _add_slips(ds, self.slips, method_off, tu)
+        _add_slips(rootds, self.slips, method_off, tu)
+        rootds.attrs.update({"events_v_l": p["v_l"], "events_v_s": p["v_s"], "events_window": p["window"],
+                             "events_m": p["m"], "events_burn_in": p["burn_in"],
+                             "grandata_schema": naming.EVENTS_SCHEMA})
+        nodes = {"/": rootds}
+        for n in tree.subtree:
+            if n is not tree and n.has_data:
+                nodes[n.relative_to(tree)] = n.to_dataset(inherit=False)
         for (measure, path), kr in self.results.items():
-            k, sc = naming.key(measure, path), kr.scan
-            te = naming.te_dim(k)
-            common = {"measure": measure, "path": path, "nme_variable": naming.nme_of_key(k), "m": sc.m,
-                      "burn_in": sc.burn_in}
-            ds = ds.assign_coords({te: xr.Variable((te,), sc.thresholds, {"units": "1", "long_name": f"NME threshold T_e for {naming.nme_of_key(k)}"})})
-            _add_rates(ds, k, kr, common)
-            _add_events(ds, k, kr.events, tu, common)
-            _add_scan(ds, k, sc)
-        ds.attrs["events_v_l"] = p["v_l"]
-        ds.attrs["events_v_s"] = p["v_s"]
-        ds.attrs["events_window"] = p["window"]
-        ds.attrs["events_m"] = p["m"]
-        ds.attrs["events_burn_in"] = p["burn_in"]
-        ds.attrs["events_keys"] = " ".join(naming.label(k) for k in self.keys)
-        return ds
+            sc, where = kr.scan, naming.group(measure, path)
+            g = nodes.get(where, xr.Dataset(attrs={"measure": measure, "path": path}))
+            g = g.assign_coords(Te=xr.Variable(("Te",), sc.thresholds, {
+                "units": "1", "long_name": f"NME threshold T_e of group {where}"}))
+            common = {"m": sc.m, "burn_in": sc.burn_in}
+            _add_rates(g, kr, common)
+            _add_events(g, kr.events, tu, common)
+            _add_scan(g, sc)
+            nodes[where] = g
+        out = xr.DataTree.from_dict(nodes)
+        return out
 
     @classmethod
-    def from_dataset(cls, ds: xr.Dataset) -> EventAnalysis:
-        """Rebuild the analysis from a dataset written by :meth:`to_dataset` (EVENTS.nc).
+    def from_dataset(cls, ds: Any) -> EventAnalysis:
+        """Rebuild the analysis from EVENTS.nc: a 2.0 tree, or a flat 1.x Dataset (read
+        through :func:`grandata.naming.to_tree`); see :meth:`from_datatree`."""
+        return cls.from_datatree(ds)
 
-        The scans are rebuilt from the stored events and the NME variables, so figures
-        and tables can be made from the file alone.
+    @classmethod
+    def from_datatree(cls, tree: Any) -> EventAnalysis:
+        """Rebuild the analysis from the tree :meth:`to_datatree` writes (EVENTS.nc).
+
+        A flat 1.x Dataset is read through :func:`grandata.naming.to_tree`. The scans are
+        rebuilt from the stored events and the NME series, so figures and tables can be
+        made from the file alone.
         """
         from grandata.schema import SchemaError
 
-        src = ds.encoding.get("source")
-        if "slip_start" not in ds or "events_keys" not in ds.attrs:
-            raise SchemaError("not an events dataset (no 'slip_start' variable / 'events_keys' "
-                              "attribute); grandata events NME.nc -o EVENTS.nc writes one",
+        src = tree.encoding.get("source")
+        tree = naming.as_tree(tree)
+        if "slip_start" not in tree.ds or "events_v_l" not in tree.attrs:
+            raise SchemaError("not an events file (no 'slip_start' variable / 'events_v_l' "
+                              "attribute at its root); grandata events NME.nc -o EVENTS.nc writes one",
                               file=src or "ds")
         try:
-            _check_tables(ds)
-            return cls._read(ds)
+            _check_tables(tree)
+            return cls._read(tree)
         except (KeyError, ValueError, IndexError, TypeError) as exc:
             if isinstance(exc, SchemaError):
                 raise
@@ -276,7 +292,8 @@ class EventAnalysis:
             raise SchemaError(f"not a complete events file: {what}", file=src or "ds") from None
 
     @classmethod
-    def _read(cls, ds: xr.Dataset) -> EventAnalysis:
+    def _read(cls, tree: xr.DataTree) -> EventAnalysis:
+        ds = naming.root(tree)
         time = ds["time"].values if "time" in ds.coords else None
         sl = make_table(ds["slip_start"].values, ds["slip_end"].values, time, extra={
             "trigger": ds["slip_trigger"].values.astype(np.int64),
@@ -289,39 +306,15 @@ class EventAnalysis:
         params = {"v_l": float(a["events_v_l"]), "v_s": float(a["events_v_s"]), "window": int(a["events_window"]),
                   "m": int(a["events_m"]), "burn_in": int(a["events_burn_in"]), "Te_c_source": {}}
         results: dict[Key, KeyResults] = {}
-        for k in str(a["events_keys"]).split():
-            th = ds[naming.te_dim(k)].values
-            counts = np.bincount(ds[naming.scan_variable(k, "Te_index")].values, minlength=th.size)
-            ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-            abs_e = np.abs(ds[naming.nme_of_key(k)].values.astype(float)) if naming.nme_of_key(k) in ds else np.full(ds.sizes.get("time", 0), np.nan)
-            scan = ThresholdScan(th, ptr, ds[naming.scan_variable(k, "start")].values.astype(np.int64), ds[naming.scan_variable(k, "end")].values.astype(np.int64),
-                                     ds[naming.scan_variable(k, "complete")].values.astype(bool), abs_e, time, params["m"], params["burn_in"])
-            Te_c = float(ds[naming.result_variable(k, "Te_c")].values)
-            params["Te_c_source"][naming.split_key(k)] = "file"
-            cols = ["count", "count_adj", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a", "vx_median", "vx_std", "vx_q25", "vx_q75"]
-            rates = pd.DataFrame({c: ds[naming.result_variable(k, c)].values for c in cols}, index=pd.Index(th, name="T_e"))
-            extra = {
-                "complete": ds[naming.event_variable(k, "complete")].values.astype(bool),
-                "nme_peak": ds[naming.event_variable(k, "nme_peak")].values,
-                "Te_m": ds[naming.event_variable(k, "Te_m")].values,
-            }
-            if naming.event_variable(k, "displacement") in ds:
-                extra["displacement"] = ds[naming.event_variable(k, "displacement")].values
-            extra["slip"] = ds[naming.event_variable(k, "slip")].values.astype(np.int64)
-            extra["class"] = np.array([CLASSES[c] for c in ds[naming.event_variable(k, "class")].values], dtype=object)
-            ev = make_table(ds[naming.event_variable(k, "start")].values, ds[naming.event_variable(k, "end")].values, time, extra=extra)
-            ev.attrs["T_e"] = Te_c
-            measure, path = naming.split_key(k)
-            results[(measure, path)] = KeyResults(
-                measure, path, scan, Te_c, rates, ev, ds[naming.result_variable(k, "slip_ta")].values,
-                ds[naming.result_variable(k, "slip_vx")].values,
-                ds[naming.result_variable(k, "slip_Te_m")].values, "file")
-        return cls(sl, results, params, ds)
+        for k in naming.analysed(tree):
+            g = naming.node(tree, k).to_dataset(inherit=False)
+            results[k] = _read_key(g, k, time, ds.sizes.get("time", 0), params)
+            params["Te_c_source"][k] = "file"
+        return cls(sl, results, params, tree)
 
-
-def _add_rates(ds: xr.Dataset, k: str, kr: KeyResults, common: Mapping[str, Any]) -> None:
-    """Key ``k``'s rates against T_e (dim ``Te_K``), its T_e^c and its per-slip arrays."""
-    te = naming.te_dim(k)
+def _add_rates(g: xr.Dataset, kr: KeyResults, common: Mapping[str, Any]) -> None:
+    """A key's rates against T_e (dim ``Te``), its T_e^c and its per-slip arrays, into its group."""
+    te = "Te"
     var = _var
     r = kr.rates
     specs = [
@@ -339,59 +332,92 @@ def _add_rates(ds: xr.Dataset, k: str, kr: KeyResults, common: Mapping[str, Any]
     ]
     for col, units, ln, meth in specs:
         data = r[col].to_numpy()
-        ds[naming.result_variable(k, col)] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
-    ds[naming.result_variable(k, "Te_c")] = var((), float(kr.Te_c), "1", "critical threshold T_e^c",
+        g[col] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
+    g["Te_c"] = var((), float(kr.Te_c), "1", "critical threshold T_e^c",
                           method="grid value with the most events (smallest if tied)" if kr.Te_c_source == "scan" else f"given ({kr.Te_c_source})",
                           **common)
-    ds[naming.result_variable(k, "slip_ta")] = var(("event_slip", te), kr.slip_ta, "1", "advance notice t_a in output intervals",
+    g["slip_ta"] = var(("event_slip", te), kr.slip_ta, "1", "advance notice t_a in output intervals",
                              method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
-    ds[naming.result_variable(k, "slip_vx")] = var(("event_slip", te), kr.slip_vx, "d/tau_c", "|v_x| at the online detection of the slip", **common)
-    ds[naming.result_variable(k, "slip_Te_m")] = var(("event_slip",), kr.slip_Te_m, "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
+    g["slip_vx"] = var(("event_slip", te), kr.slip_vx, "d/tau_c", "|v_x| at the online detection of the slip", **common)
+    g["slip_Te_m"] = var(("event_slip",), kr.slip_Te_m, "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
 
 
-def _check_tables(ds: xr.Dataset) -> None:
+_RATE_COLUMNS = ("count", "count_adj", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a", "vx_median",
+                 "vx_std", "vx_q25", "vx_q75")
+
+
+def _read_key(g: xr.Dataset, k: Key, time: Any, n: int, params: Mapping[str, Any]) -> KeyResults:
+    """One key's results from its group of an events tree."""
+    th = g["Te"].values
+    counts = np.bincount(g["scan_Te_index"].values, minlength=th.size)
+    ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    abs_e = np.abs(g["nme"].values.astype(float)) if "nme" in g else np.full(n, np.nan)
+    scan = ThresholdScan(th, ptr, g["scan_start"].values.astype(np.int64), g["scan_end"].values.astype(np.int64),
+                         g["scan_complete"].values.astype(bool), abs_e, time, params["m"], params["burn_in"])
+    Te_c = float(g["Te_c"].values)
+    rates = pd.DataFrame({c: g[c].values for c in _RATE_COLUMNS}, index=pd.Index(th, name="T_e"))
+    extra = {"complete": g["event_complete"].values.astype(bool), "nme_peak": g["event_nme_peak"].values,
+             "Te_m": g["event_Te_m"].values}
+    if "event_displacement" in g:
+        extra["displacement"] = g["event_displacement"].values
+    extra["slip"] = g["event_slip_index"].values.astype(np.int64)
+    extra["class"] = np.array([CLASSES[c] for c in g["event_class"].values], dtype=object)
+    ev = make_table(g["event_start"].values, g["event_end"].values, time, extra=extra)
+    ev.attrs["T_e"] = Te_c
+    return KeyResults(k[0], k[1], scan, Te_c, rates, ev, g["slip_ta"].values, g["slip_vx"].values,
+                      g["slip_Te_m"].values, "file")
+
+
+def _check_tables(tree: xr.DataTree) -> None:
     """Raise ValueError where the event tables of an events file do not hold together:
     sample indices outside the series or an interval ending before it starts, events of one
     detector (one table, or one threshold of a scan) out of order or overlapping (a detector
     is in one event at a time: the next starts after the last ended; issue 21, item 10), a
-    threshold index outside the scan, a class code that is not one."""
-    n = ds.sizes.get("time", 0)
-
-    def interval(a: str, b: str, group: str | None = None) -> None:
-        s, e = np.asarray(ds[a].values), np.asarray(ds[b].values)
-        if s.dtype.kind not in "iu" or e.dtype.kind not in "iu":
-            raise ValueError(f"variable {a!r} / {b!r}: sample indices must be integers, got "
-                             f"{s.dtype} / {e.dtype}")
-        bad = (s < 0) | (e >= n) | (e < s)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"variable {a!r} / {b!r}: interval {s[k]}..{e[k]} (entry {k}) is "
-                             f"not inside the {n} samples")
-        g = np.zeros(s.shape, np.int64) if group is None else np.asarray(ds[group].values)
-        if g.shape != s.shape or g.dtype.kind not in "iu":
-            raise ValueError(f"variable {group!r}: one integer per entry of {a!r} expected")
-        same = g[1:] == g[:-1]
-        bad = (g[1:] < g[:-1]) | (same & (s[1:] <= e[:-1]))
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0]) + 1
-            what = "overlaps" if s[k] >= s[k - 1] and same[k - 1] else "comes before"
-            raise ValueError(f"variable {a!r} / {b!r}: event {s[k]}..{e[k]} (entry {k}) {what} "
-                             f"the previous one {s[k - 1]}..{e[k - 1]} of the same detector"
-                             f"{'' if group is None else ' and threshold'}: events of one "
-                             f"detector are in time order and disjoint")
-
-    interval("slip_start", "slip_end")
-    for k in str(ds.attrs["events_keys"]).split():
-        interval(naming.event_variable(k, "start"), naming.event_variable(k, "end"))
-        interval(naming.scan_variable(k, "start"), naming.scan_variable(k, "end"), naming.scan_variable(k, "Te_index"))
-        idx = np.asarray(ds[naming.scan_variable(k, "Te_index")].values)
-        nth = ds.sizes[naming.te_dim(k)]
+    threshold index outside the scan, a class code that is not one. Faults name the group
+    and the variable."""
+    root = naming.root(tree)
+    n = root.sizes.get("time", 0)
+    _check_intervals(root, n, "slip_start", "slip_end", None, "")
+    for k in naming.analysed(tree):
+        where = naming.group(*k)
+        g = naming.node(tree, k).to_dataset(inherit=False)
+        _check_intervals(g, n, "event_start", "event_end", None, where)
+        _check_intervals(g, n, "scan_start", "scan_end", "scan_Te_index", where)
+        idx = np.asarray(g["scan_Te_index"].values)
+        nth = g.sizes["Te"]
         if idx.dtype.kind not in "iu" or (idx.size and (idx.min() < 0 or idx.max() >= nth)):
-            raise ValueError(f"variable '{naming.scan_variable(k, 'Te_index')}': threshold indices must lie in "
+            raise ValueError(f"variable '{where}/scan_Te_index': threshold indices must lie in "
                              f"0..{nth - 1}")
-        cls_ = np.asarray(ds[naming.event_variable(k, "class")].values)
+        cls_ = np.asarray(g["event_class"].values)
         if cls_.size and (cls_.dtype.kind not in "iu" or not np.isin(cls_, np.arange(len(CLASSES))).all()):
-            raise ValueError(f"variable '{naming.event_variable(k, 'class')}': codes must be among 0..{len(CLASSES) - 1}")
+            raise ValueError(f"variable '{where}/event_class': codes must be among 0..{len(CLASSES) - 1}")
+
+
+def _check_intervals(ds: xr.Dataset, n: int, a: str, b: str, group: str | None, where: str) -> None:
+    """Intervals ``a``..``b`` of one detector (per ``group`` value) inside ``n`` samples,
+    in time order and disjoint (see :func:`_check_tables`)."""
+    s, e = np.asarray(ds[a].values), np.asarray(ds[b].values)
+    a, b = (f"{where}/{a}", f"{where}/{b}") if where else (a, b)
+    if s.dtype.kind not in "iu" or e.dtype.kind not in "iu":
+        raise ValueError(f"variable {a!r} / {b!r}: sample indices must be integers, got "
+                         f"{s.dtype} / {e.dtype}")
+    bad = (s < 0) | (e >= n) | (e < s)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"variable {a!r} / {b!r}: interval {s[k]}..{e[k]} (entry {k}) is "
+                         f"not inside the {n} samples")
+    g = np.zeros(s.shape, np.int64) if group is None else np.asarray(ds[group].values)
+    if g.shape != s.shape or g.dtype.kind not in "iu":
+        raise ValueError(f"variable {group!r}: one integer per entry of {a!r} expected")
+    same = g[1:] == g[:-1]
+    bad = (g[1:] < g[:-1]) | (same & (s[1:] <= e[:-1]))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0]) + 1
+        what = "overlaps" if s[k] >= s[k - 1] and same[k - 1] else "comes before"
+        raise ValueError(f"variable {a!r} / {b!r}: event {s[k]}..{e[k]} (entry {k}) {what} "
+                         f"the previous one {s[k - 1]}..{e[k - 1]} of the same detector"
+                         f"{'' if group is None else ' and threshold'}: events of one "
+                         f"detector are in time order and disjoint")
 
 
 def _var(dims: Any, data: Any, units: str, long_name: str, **attrs: Any) -> xr.Variable:
@@ -400,71 +426,80 @@ def _var(dims: Any, data: Any, units: str, long_name: str, **attrs: Any) -> xr.V
     return xr.Variable(dims, data, {**_units.attrs_for(units), "long_name": long_name, **attrs})
 
 
-def _add_slips(ds: xr.Dataset, sl: pd.DataFrame, method_off: str, tu: str) -> None:
+def _add_slips(g: xr.Dataset, sl: pd.DataFrame, method_off: str, tu: str) -> None:
     """The offline slips (dim ``event_slip``)."""
     var = _var
     d = ("event_slip",)
-    ds["slip_start"] = var(d, sl["start"].to_numpy(np.int64), "1", "first sample of the offline slip", method=method_off)
-    ds["slip_end"] = var(d, sl["end"].to_numpy(np.int64), "1", "last sample of the offline slip (inclusive)", method=method_off)
-    ds["slip_trigger"] = var(d, sl["trigger"].to_numpy(np.int64), "1", "first sample with |v_x| > v_l")
+    g["slip_start"] = var(d, sl["start"].to_numpy(np.int64), "1", "first sample of the offline slip", method=method_off)
+    g["slip_end"] = var(d, sl["end"].to_numpy(np.int64), "1", "last sample of the offline slip (inclusive)", method=method_off)
+    g["slip_trigger"] = var(d, sl["trigger"].to_numpy(np.int64), "1", "first sample with |v_x| > v_l")
     if "t_start" in sl:
-        ds["slip_t_start"] = var(d, sl["t_start"].to_numpy(), tu, "time of the slip start")
-        ds["slip_t_end"] = var(d, sl["t_end"].to_numpy(), tu, "time of the slip end")
-    ds["slip_complete"] = var(d, sl["complete"].to_numpy().astype(np.int8), "1", "slip ended before the series did (1) or is open (0)")
-    ds["slip_start_clipped"] = var(
+        g["slip_t_start"] = var(d, sl["t_start"].to_numpy(), tu, "time of the slip start")
+        g["slip_t_end"] = var(d, sl["t_end"].to_numpy(), tu, "time of the slip end")
+    g["slip_complete"] = var(d, sl["complete"].to_numpy().astype(np.int8), "1", "slip ended before the series did (1) or is open (0)")
+    g["slip_start_clipped"] = var(
         d, sl["start_clipped"].to_numpy().astype(np.int8), "1", "no |v_x| < v_s before the trigger since the previous slip (1)"
     )
     if "displacement" in sl:
-        ds["slip_displacement"] = var(d, sl["displacement"].to_numpy(float), "d", "top-wall displacement during the slip",
+        g["slip_displacement"] = var(d, sl["displacement"].to_numpy(float), "d", "top-wall displacement during the slip",
                                       method="wall_x[end] - wall_x[start]")
 
 
 _FLAG_MEANINGS = " ".join(c.replace(" ", "_").replace("-", "_") for c in CLASSES)
 
 
-def _add_events(ds: xr.Dataset, k: str, ev: pd.DataFrame, tu: str, common: Mapping[str, Any]) -> None:
-    """Key ``k``'s events at T_e^c (dim ``event_K``)."""
+def _add_events(g: xr.Dataset, ev: pd.DataFrame, tu: str, common: Mapping[str, Any]) -> None:
+    """A key's events at T_e^c (dim ``event``), into its group."""
     var = _var
-    ev_dim = naming.event_dim(k)
+    ev_dim = "event"
     flag_meanings = _FLAG_MEANINGS
     ed = (ev_dim,)
-    ds[naming.event_variable(k, "start")] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
-    ds[naming.event_variable(k, "end")] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
+    g["event_start"] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
+    g["event_end"] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
     if "t_start" in ev:
-        ds[naming.event_variable(k, "t_start")] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
-        ds[naming.event_variable(k, "t_end")] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
-    ds[naming.event_variable(k, "complete")] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
-    ds[naming.event_variable(k, "nme_peak")] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
-    ds[naming.event_variable(k, "Te_m")] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
+        g["event_t_start"] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
+        g["event_t_end"] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
+    g["event_complete"] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
+    g["event_nme_peak"] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
+    g["event_Te_m"] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
     if "displacement" in ev:
-        ds[naming.event_variable(k, "displacement")] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
-    ds[naming.event_variable(k, "slip")] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
+        g["event_displacement"] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
+    g["event_slip_index"] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
     codes = np.array([CLASSES.index(c) for c in ev["class"]], dtype=np.int8)
-    ds[naming.event_variable(k, "class")] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
+    g["event_class"] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
                                  flag_meanings=flag_meanings, method="sec. III.A: slip, micro-slip, local change, other")
 
 
-def _add_scan(ds: xr.Dataset, k: str, sc: ThresholdScan) -> None:
-    """All events of key ``k``'s threshold scan (dim ``event_scan_K``)."""
+def _add_scan(g: xr.Dataset, sc: ThresholdScan) -> None:
+    """All events of a key's threshold scan (dim ``event_scan``), into its group."""
     var = _var
-    te = naming.te_dim(k)
-    scan_dim = naming.scan_dim(k)
+    te = "Te"
+    scan_dim = "event_scan"
     sd = (scan_dim,)
-    ds[naming.scan_variable(k, "Te_index")] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
-    ds[naming.scan_variable(k, "start")] = var(sd, sc.start, "1", "first sample of the event")
-    ds[naming.scan_variable(k, "end")] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
-    ds[naming.scan_variable(k, "complete")] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
+    g["scan_Te_index"] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
+    g["scan_start"] = var(sd, sc.start, "1", "first sample of the event")
+    g["scan_end"] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
+    g["scan_complete"] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
 
 
-def strip_events(ds: xr.Dataset) -> xr.Dataset:
-    """``ds`` without the variables, coordinates and attributes an analysis added
-    (so that EVENTS.nc can be analysed again, e.g. with other parameters)."""
-    if "events_keys" not in ds.attrs:
-        return ds.copy()
-    keys = str(ds.attrs["events_keys"]).split()
-    dims = {"event_slip"} | {d for k in keys for d in (naming.te_dim(k), naming.event_dim(k), naming.scan_dim(k))}
-    drop = [v for v in ds.variables if set(ds[v].dims) & dims]
-    drop += [naming.result_variable(k, "Te_c") for k in keys if naming.result_variable(k, "Te_c") in ds]
-    out = ds.drop_vars(sorted(set(drop)))
-    out.attrs = {a: v for a, v in ds.attrs.items() if not a.startswith("events_")}
+def strip_events(tree: Any) -> Any:
+    """``tree`` (an events or NME tree; a flat Dataset is read as one) without what an
+    analysis added: the slips and ``events_*`` attributes of the root, the results of each
+    group (so that EVENTS.nc can be analysed again, e.g. with other parameters). The NME
+    outputs stay."""
+    tree = naming.as_tree(tree)
+    rootds = naming.root(tree)
+    rootds = rootds.drop_dims([d for d in ("event_slip",) if d in rootds.dims])
+    rootds.attrs = {a: v for a, v in rootds.attrs.items() if not a.startswith("events_")}
+    if "grandata_schema" in rootds.attrs:
+        rootds.attrs["grandata_schema"] = naming.NME_SCHEMA
+    nodes = {"/": rootds}
+    for n in tree.subtree:
+        if n is tree or not n.has_data:
+            continue
+        g = n.to_dataset(inherit=False)
+        nodes[n.relative_to(tree)] = g.drop_dims([d for d in ("Te", "event", "event_scan", "event_slip")
+                                                  if d in g.dims]).drop_vars("Te_c", errors="ignore")
+    out = xr.DataTree.from_dict(nodes)
+    out.encoding = dict(tree.encoding)
     return out

@@ -23,8 +23,8 @@ from pathlib import Path
 import xarray as xr
 
 from grandata import naming
-from grandata.schema import (ENGINE, SchemaError, check_netcdf, parts_dir, resolve_path,
-                             schema_kind, validate)
+from grandata.schema import (ENGINE, SchemaError, check_netcdf, is_tree_file, open_tree,
+                             parts_dir, resolve_path, schema_kind, validate)
 
 __all__ = ["STAGES", "stage_of", "check_stage", "read_input", "read_file", "check_finished"]
 
@@ -37,11 +37,13 @@ _NEXT = {"raw": "grandata measures {f} -o MEASURES.nc", "measures": "grandata mo
          "nme": "grandata events {f} -o EVENTS.nc"}
 
 
-def stage_of(ds: xr.Dataset, file: str | None = None) -> str:
+def stage_of(ds: xr.Dataset | xr.DataTree, file: str | None = None) -> str:
     """The stage a grandata dataset belongs to (``"raw"``, ``"measures"``, ``"nme"``,
-    ``"events"``), from its schema and the variables the later stages add."""
-    if schema_kind(ds, file) == "raw":
-        return "raw"
+    ``"events"``): named by its schema (2.0: ``grandata-nme``, ``grandata-events``); for a
+    1.x file (schema ``grandata-measures``), from the variables the later stages added."""
+    kind = schema_kind(ds, file)
+    if kind in ("raw", "nme", "events"):
+        return kind
     if "events_keys" in ds.attrs:
         return "events"
     if naming.nme_keys(ds.data_vars):
@@ -73,7 +75,9 @@ def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = Non
         raise SchemaError(f"is {_WHAT[have]} ({tag}), not {_WHAT[stage]}: make one first "
                           f"with {chain}", file=file)
     # what the file holds must be readable by the stages after it, whoever reads it now
-    if STAGES.index(have) >= STAGES.index("nme"):
+    if isinstance(ds, xr.DataTree):
+        _check_tree_stage(ds, have, file)
+    elif STAGES.index(have) >= STAGES.index("nme"):
         for key in naming.nme_keys(ds.data_vars):
             if not re.match(r"[A-Za-z0-9_]|[^\x00-\x7f]", key) or re.search(r"\s", key):
                 raise SchemaError(f"its key {key!r} cannot name the event variables "
@@ -85,7 +89,7 @@ def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = Non
             if var.dims != ("time",) or var.dtype.kind != "f":
                 raise SchemaError(f"must be a float series along time, got dims {var.dims} "
                                   f"and dtype {var.dtype}", file=file, variable=f"nme_{key}")
-    if have == "events":
+    if have == "events" and not isinstance(ds, xr.DataTree):
         keys = str(ds.attrs.get("events_keys", "")).split()
         missing = [k for k in keys if f"nme_{k}" not in ds.variables]
         if not keys or missing:
@@ -95,7 +99,24 @@ def check_stage(ds: xr.Dataset, stage: str, file: str | os.PathLike | None = Non
     return have
 
 
-def read_input(path: str | os.PathLike, stage: str) -> xr.Dataset:
+def _check_tree_stage(tree: xr.DataTree, have: str, file: str | None) -> None:
+    """What the stages after an NME or events tree read: each group's ``nme`` a float series
+    along time, and an events tree with at least one analysed group."""
+    keys = naming.outputs(tree)
+    if not keys:
+        raise SchemaError("holds no model output (no group <path>/<measure> with 'nme')",
+                          file=file)
+    for k in keys:
+        var = naming.node(tree, k)["nme"]
+        if var.dims != ("time",) or var.dtype.kind != "f":
+            raise SchemaError(f"must be a float series along time, got dims {var.dims} and "
+                              f"dtype {var.dtype}", file=file, variable=f"{naming.group(*k)}/nme")
+    if have == "events" and not naming.analysed(tree):
+        raise SchemaError("an events file without an analysed group (no group holds Te_c)",
+                          file=file)
+
+
+def read_input(path: str | os.PathLike, stage: str) -> xr.Dataset | xr.DataTree:
     """Read the whole input file of a stage into memory, checked (see the module's notes).
 
     Parameters
@@ -108,8 +129,11 @@ def read_input(path: str | os.PathLike, stage: str) -> xr.Dataset:
 
     Returns
     -------
-    xarray.Dataset
-        In memory; ``ds.encoding["source"]`` names the file.
+    xarray.Dataset or xarray.DataTree
+        In memory; ``ds.encoding["source"]`` names the file. For ``"nme"`` and
+        ``"events"``, the schema-2.0 tree (a 1.x file read through
+        :func:`grandata.naming.to_tree`); for ``"measures"``, the measures (the root of a
+        tree).
 
     Raises
     ------
@@ -125,11 +149,14 @@ def read_input(path: str | os.PathLike, stage: str) -> xr.Dataset:
     ds = read_file(path)
     check_stage(ds, stage, path)
     validate(ds, full=True)
-    return ds
+    if stage in ("nme", "events"):
+        return naming.as_tree(ds)
+    return naming.root(ds) if isinstance(ds, xr.DataTree) else ds
 
 
-def read_file(path: str | os.PathLike) -> xr.Dataset:
-    """Read a whole grandata file into memory (``grandata.io.load_dataset`` without a stage).
+def read_file(path: str | os.PathLike) -> xr.Dataset | xr.DataTree:
+    """Read a whole grandata file into memory (``grandata.io.load_dataset`` without a stage):
+    a DataTree for a file with groups (NME and events files of schema 2.0), else a Dataset.
 
     A folder, a missing, empty, truncated or non-netCDF file raises saying so
     (:class:`~grandata.schema.SchemaError`, ``FileNotFoundError``).
@@ -143,6 +170,8 @@ def read_file(path: str | os.PathLike) -> xr.Dataset:
         raise FileNotFoundError(f"{p}: no such file")
     check_netcdf(p)
     try:
+        if is_tree_file(p):
+            return open_tree(p)
         # time as stored (tau_c; CF readers unpack it to seconds: grandata.units.time_attrs)
         with xr.open_dataset(p, engine=ENGINE, decode_times=False,
                              mask_and_scale={"time": False}) as src:

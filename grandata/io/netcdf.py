@@ -6,7 +6,8 @@
   A missing ``RUN.nc`` whose ``RUN.nc.parts/`` folder exists is opened as the partial run it
   is (every frame of every completed chunk), with ``attrs["grandata_partial"] = 1``.
 * :func:`load_dataset` reads a whole measures, NME or events file into memory (the one way
-  the later stages open their inputs).
+  the later stages open their inputs); :func:`open_nme` and :func:`open_events` give the
+  NME and events files as trees (schema 2.0: one group per model output; 1.x read too).
 * :func:`write_dataset` writes any Dataset through :func:`grandata.io.atomic.atomic_output`
   (a lock on the output, a unique temporary name, fsync and rename), computing dask
   variables chunk by chunk: the file appears under its name only when complete, and an
@@ -27,7 +28,8 @@ from grandata.io.verify import validate_written
 from grandata.schema import ENGINE, UNMASKED, fills_to_encoding, open_file, resolve_path
 from grandata.schema import validate as _validate
 
-__all__ = ["open_run", "load_dataset", "write_dataset", "default_encoding"]
+__all__ = ["open_run", "open_nme", "open_events", "load_dataset", "write_dataset",
+           "default_encoding"]
 
 def open_run(path: str | os.PathLike, chunks: int | Mapping[str, int] | None = None, *,
              validate: bool | str = "sample", stage: str | None = None) -> xr.Dataset:
@@ -82,11 +84,28 @@ def load_dataset(path: str | os.PathLike, stage: str | None = None) -> xr.Datase
     non-netCDF file raises :class:`~grandata.schema.SchemaError` saying so.
 
     ``stage`` (``"measures"``, ``"nme"``, ``"events"``): also validate the file in full and
-    check that it is the input of that stage (:func:`grandata.io.inputs.read_input`).
+    check that it is the input of that stage (:func:`grandata.io.inputs.read_input`); the
+    NME and events stages get the schema-2.0 tree (a 1.x file through
+    :func:`grandata.naming.to_tree`). Without a stage, a file with groups is a DataTree.
     """
     from grandata.io.inputs import read_file, read_input
 
     return read_input(path, stage) if stage is not None else read_file(path)
+
+
+def open_nme(path: str | os.PathLike) -> xr.DataTree:
+    """An NME file (``grandata models``) as its tree, in memory and validated in full:
+    the measures at the root, one group ``<path>/<measure>`` per model output
+    (``tree["uc/w2b0"]["nme"]``). A file of schema 1.x is read through
+    :func:`grandata.naming.to_tree`; an events file is one too (it holds the NME)."""
+    return load_dataset(path, stage="nme")
+
+
+def open_events(path: str | os.PathLike) -> xr.DataTree:
+    """An events file (``grandata events``) as its tree, in memory and validated in full
+    (1.x read through :func:`grandata.naming.to_tree`);
+    :meth:`grandata.events.EventAnalysis.from_datatree` makes the analysis of it."""
+    return load_dataset(path, stage="events")
 
 
 def _validate_sample(target: Path, lazy: xr.Dataset, partial: bool) -> None:
@@ -157,7 +176,7 @@ def _drop_huge_attrs(ds: xr.Dataset) -> xr.Dataset:
     return out
 
 
-def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = False,
+def write_dataset(ds: xr.Dataset | xr.DataTree, path: str | os.PathLike, *, overwrite: bool = False,
                   encoding: Mapping[str, Mapping[str, Any]] | None = None,
                   time_chunk: int | None = None, progress: bool = False) -> Path:
     """Write ``ds`` to ``path`` atomically (:func:`grandata.io.atomic.atomic_output`).
@@ -167,13 +186,18 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = 
     folder that cannot be written becomes a plain :class:`~grandata.io.atomic.OutputError`.
     Dask-backed variables are computed chunk by chunk while writing, so a lazy measures
     graph never sits whole in memory. ``progress=True`` shows a dask progress bar. Global
-    attributes over :data:`MAX_ATTR_SIZE` are left out, with a warning.
+    attributes over :data:`MAX_ATTR_SIZE` are left out, with a warning. A
+    :class:`xarray.DataTree` (NME and events files of schema 2.0) is written the same way,
+    one netCDF group per node, each node encoded as :func:`default_encoding` says, and
+    validated against its schema before it is put in place.
     """
     path = Path(path)
     src = ds.encoding.get("source")
     if src and same_file(src, path):  # after resolving links, or a hard link
         raise FileExistsError(f"{path}: is the input of this dataset; grandata never "
                               f"overwrites an input")
+    if isinstance(ds, xr.DataTree):
+        return _write_tree(ds, path, overwrite=overwrite, encoding=encoding)
     ds = _drop_huge_attrs(ds)
     enc = default_encoding(ds, time_chunk)
     if encoding:
@@ -193,4 +217,25 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, overwrite: bool = 
         # are put in place (issue 21); raw runs are validated by their writer, RunWriter
         if str(ds.attrs.get("grandata_schema", "")).startswith("grandata-measures"):
             validate_written(tmp, path)
+    return path
+
+
+def _write_tree(tree: xr.DataTree, path: Path, *, overwrite: bool,
+                encoding: Mapping[str, Mapping[str, Any]] | None) -> Path:
+    """:func:`write_dataset` of a tree: ``encoding`` is keyed by group (``"/"``, ``"/uc/w2b0"``)."""
+    rootds = _drop_huge_attrs(tree.to_dataset(inherit=False))
+    tree = tree.copy()
+    tree.attrs = rootds.attrs
+    enc: dict[str, dict] = {}
+    for node in tree.subtree:
+        where = "/" if node is tree else "/" + node.relative_to(tree)
+        own = node.to_dataset(inherit=False)
+        e = default_encoding(own)
+        for k, v in (encoding or {}).get(where, {}).items():
+            e.setdefault(k, {}).update(v)
+        if e:
+            enc[where] = e
+    with atomic_output(path, overwrite=overwrite) as tmp:
+        tree.to_netcdf(tmp, engine=ENGINE, encoding=enc)
+        validate_written(tmp, path)
     return path

@@ -352,6 +352,7 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
     """The live run's measures, NME and events files, in the batch verbs' formats."""
     import xarray as xr
 
+    from grandata import naming
     from grandata.events import analyze
     from grandata.io import write_dataset
     from grandata.measures.core import measure_attrs, measures_attrs, time_attrs
@@ -370,12 +371,12 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
     if not a.specs or n < a.calibration:
         return
     specs = {k: v for k, v in a.resolved_specs().items()}
-    nme = run_dataset(ds, specs, paths={k: ("dlm",) for k in specs})
-    write_dataset(nme, paths["nme"], overwrite=True)
-    if "v_x" in nme:
+    nme = naming.to_tree(run_dataset(ds, specs, paths={k: ("dlm",) for k in specs}))
+    write_dataset(nme, paths["nme"], overwrite=True)  # schema 2.0, as grandata models writes
+    if "v_x" in nme.ds:
         res = analyze(nme, m=a.m, burn_in=a.burn_in,
                       Te_c={k: float(v) for k, v in a.thresholds.items()})
-        write_dataset(res.to_dataset(nme), paths["events"], overwrite=True)
+        write_dataset(res.to_datatree(nme), paths["events"], overwrite=True)
 
 
 def open_live(run: str | os.PathLike) -> Any:

@@ -1,5 +1,10 @@
 """``run_dataset``: add the models' outputs to a measures dataset (NME.nc = measures + models).
 
+In memory, :func:`run_dataset` returns one flat Dataset (the names below, as schema 1.x
+wrote them); :func:`model_file` writes NME.nc as the schema-2.0 tree of it
+(:func:`grandata.naming.to_tree`: a group ``<path>/<measure>`` per output, the variables
+named by quantity), and every reader takes either.
+
 For each measure ``M`` with a spec, the discount path (``"dlm"``) adds ``nme_M``, ``f_M``,
 ``q_M``, ``s_M``, ``reinit_M`` and ``reinit_cause_M``; the statsmodels path (``"uc"``) adds ``nme_uc_M``,
 ``f_uc_M`` and ``q_uc_M``. Every variable carries ``units``, ``long_name``, a ``method``
@@ -329,8 +334,11 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
 
     Returns
     -------
-    (xarray.Dataset, list of str)
-        The NME dataset and the names of the variables added.
+    (xarray.DataTree, list of str)
+        The NME tree as written (schema 2.0: the measures and stick windows at the root,
+        one group ``<path>/<measure>`` per model output, :func:`grandata.naming.to_tree` of
+        the flat form :func:`run_dataset` returns) and the names of what was added
+        (``stick_start``, ``dlm/v_x/nme`` ...).
     """
     from grandata.io import write_dataset
     from grandata.io.atomic import output_lock
@@ -354,8 +362,12 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
                 out[var] = value
             _add_history(out, [line])  # one line per model, as run_dataset writes it
         # written here, not on the cluster (a dask-distributed client would take the write)
-        write_dataset(tag(out) if tag is not None else out, dst, overwrite=overwrite)
-    return out, [str(v) for v in out.data_vars if v not in ds.data_vars]
+        tree = naming.to_tree(tag(out) if tag is not None else out)  # schema 2.0: groups
+        write_dataset(tree, dst, overwrite=overwrite)
+    added = [str(v) for v in naming.root(tree).data_vars if v not in ds.data_vars]
+    added += [f"{naming.group(*k)}/{v}" for k in naming.outputs(tree)
+              for v in naming.node(tree, k).ds.data_vars]
+    return tree, added
 
 
 def _open_measures(src: Any, dst: Any, overwrite: bool) -> tuple[Any, Any, xr.Dataset]:

@@ -40,6 +40,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from grandata import naming
+
 __all__ = ["FeatureSpec", "RunData", "load_run", "feature_frame", "known_age", "labels",
            "time_to_next", "hazard_table", "hazard_at"]
 
@@ -87,11 +89,14 @@ class RunData:
         return int(self.time.size)
 
 
-def _events_table(ds: xr.Dataset, key: str) -> pd.DataFrame | None:
-    s, e = f"{key}_event_start", f"{key}_event_end"
-    if s not in ds or e not in ds:
+def _events_table(tree: xr.DataTree, measure: str) -> pd.DataFrame | None:
+    """The events at T_e^c of ``measure`` on the discount path (None if not analysed)."""
+    k = (measure, naming.DEFAULT_PATH)
+    if k not in naming.outputs(tree) or "event_start" not in naming.node(tree, k).ds:
         return None
-    return pd.DataFrame({"start": ds[s].values.astype(np.int64), "end": ds[e].values.astype(np.int64)})
+    g = naming.node(tree, k)
+    return pd.DataFrame({"start": g["event_start"].values.astype(np.int64),
+                         "end": g["event_end"].values.astype(np.int64)})
 
 
 def load_run(run_dir: str | Path) -> RunData:
@@ -106,21 +111,20 @@ def load_run(run_dir: str | Path) -> RunData:
     from grandata.io import load_dataset  # time as stored (tau_c), not its CF datetime reading
 
     try:
-        ds = load_dataset(f)
+        tree = naming.as_tree(load_dataset(f))  # schema 2.0; a 1.x file read as one
     except (OSError, ValueError) as exc:
         raise ValueError(f"{f}: not a readable netCDF file ({exc})") from None
+    ds = naming.root(tree)
     with ds:
         for v in (*MEASURES, "slip_start", "slip_end"):
             if v not in ds:
                 raise ValueError(f"{f}: variable {v!r} missing")
         meas = {m: ds[m].values.astype(float) for m in MEASURES}
-        nme = {}
-        for v in ds.data_vars:
-            if str(v).startswith("nme_"):
-                nme[str(v)[4:]] = ds[v].values.astype(float)
+        nme = {naming.label(k): naming.node(tree, k)["nme"].values.astype(float)
+               for k in naming.outputs(tree)}
         for k in NME_KEYS:
             if k not in nme:
-                raise ValueError(f"{f}: variable 'nme_{k}' missing")
+                raise ValueError(f"{f}: NME '{naming.group(*naming.as_key(k))}/nme' missing")
         slips = np.stack([ds.slip_start.values, ds.slip_end.values], axis=1).astype(np.int64)
         t = ds["time"].values.astype(float)
         spring = None
@@ -129,8 +133,8 @@ def load_run(run_dir: str | Path) -> RunData:
             anchor = float(a["spring_anchor0"]) + float(a["v_spring"]) * t
             spring = float(a["k_spring"]) * (anchor - ds["wall_x"].values.astype(float))
         win = int(a.get("events_window", 50))
-        w2 = _events_table(ds, "w2b0")
-        fp = _events_table(ds, "f_plr")
+        w2 = _events_table(tree, "w2b0")
+        fp = _events_table(tree, "f_plr")
     return RunData(f, meas, nme, slips, win, t, spring, w2, fp)
 
 

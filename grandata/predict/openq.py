@@ -36,8 +36,8 @@ def event_rows(run: RunData, horizon: int, *, local_only: bool = True) -> pd.Dat
     """Detection times of the W2B0 events of a run (local changes only by default) outside
     slips, with their label (a slip starts in (t0, t0 + H])."""
     if run.w2b0_events is None or run.f_plr_events is None:
-        raise ValueError(f"{run.path}: the W2B0 / f_plr event tables (w2b0_event_start, "
-                         f"f_plr_event_start) are missing")
+        raise ValueError(f"{run.path}: the W2B0 / f_plr event tables (groups dlm/w2b0, "
+                         f"dlm/f_plr: event_start) are missing")
     ev = local_changes(run.w2b0_events, run.f_plr_events) if local_only else run.w2b0_events
     t0 = ev["start"].to_numpy(np.int64)
     keep = ~_inside_slip(t0, run.slips) if run.slips.size else np.ones(t0.size, bool)

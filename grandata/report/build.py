@@ -19,7 +19,7 @@ import xarray as xr
 
 from grandata import naming
 from grandata.models.paths import get_path, model_paths, paper_path
-from grandata.naming import PAPER_MEASURES, Key, nme_keys
+from grandata.naming import PAPER_MEASURES, Key
 from grandata.report import paper
 from grandata.report.html import Section, write_report
 from grandata.report.options import ReportOptions
@@ -29,7 +29,8 @@ __all__ = ["build_report", "open_inputs", "headline_table", "diagnostics_table",
 MEASURES = PAPER_MEASURES
 #: the path of the paper's figures and thresholds (the discount filter)
 PAPER_PATH = paper_path()
-_REINIT_W2B0 = naming.output_variable("reinit", "w2b0", PAPER_PATH)
+#: the EKF of W2B0 (its re-initializations are counted against the paper's)
+_EKF_W2B0 = ("w2b0", PAPER_PATH)
 LABEL = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "W2B0"}
 
 
@@ -118,15 +119,15 @@ def headline_table(an: Any, ds: xr.Dataset, skill: xr.Dataset | None = None) -> 
     # model facts
     vals = {}
     for m in MEASURES:
-        om = ds[naming.nme_variable(m)].attrs.get("omega") if naming.nme_variable(m) in ds else None
+        om = _model_attr(ds, (m, PAPER_PATH), "omega")
         if om is not None and _key_of(an, m, PAPER_PATH) in cols:
             vals[cols[_key_of(an, m, PAPER_PATH)]] = _num(om, "{:.4f}")
     add("dominant frequency omega (rad / output)",
         ", ".join(f"{LABEL[m]} {v}" for m, v in paper.OMEGA.items()), vals)
-    if _REINIT_W2B0 in ds:
-        k = an.key("w2b0", PAPER_PATH)
-        add("EKF re-initializations (W2B0)", str(paper.EKF_REINITS),
-            {cols[k]: str(int(np.asarray(ds[_REINIT_W2B0]).astype(bool).sum()))})
+    n_re = _n_reinit(ds)
+    if n_re is not None:
+        k = an.key(*_EKF_W2B0)
+        add("EKF re-initializations (W2B0)", str(paper.EKF_REINITS), {cols[k]: str(n_re)})
     df = pd.DataFrame(rows).set_index("quantity")
     return df.fillna("—")
 
@@ -162,6 +163,23 @@ def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[Key, str], keys: Seque
         "—", vals)
 
 
+def _model_attr(tree: Any, k: Key, name: str) -> Any:
+    """An attribute of the model of ``(measure, path)`` (its group's), or None."""
+    tree = naming.as_tree(tree)
+    if k not in naming.outputs(tree):
+        return None
+    g = naming.node(tree, k)
+    return g.attrs.get(name, g["nme"].attrs.get(name))
+
+
+def _n_reinit(tree: Any) -> int | None:
+    """The re-initializations of the EKF of W2B0 (None if that model did not run)."""
+    tree = naming.as_tree(tree)
+    if _EKF_W2B0 not in naming.outputs(tree) or "reinit" not in naming.node(tree, _EKF_W2B0).ds:
+        return None
+    return int(np.asarray(naming.node(tree, _EKF_W2B0)["reinit"]).astype(bool).sum())
+
+
 def _key_of(an: Any, measure: str, path: str) -> Key | None:
     """The analysis key of a measure on a path, or None if it was not analysed."""
     try:
@@ -174,13 +192,14 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
     """Plain sentences where our numbers differ from the paper's."""
     notes: list[str] = []
     summ = an.summary()
-    n_frames = ds.sizes.get("time", 0)
+    root = naming.root(naming.as_tree(ds))
+    n_frames = root.sizes.get("time", 0)
     notes.append(
         f"Scale: this run has {n_frames} outputs and {int(summ['n_slips'].iloc[0])} offline "
         f"slip events; the paper's has 5e5 outputs of a 2,500-particle layer and hundreds of "
         f"slips. Counts, rates and medians below come from far fewer events than the "
         f"paper's, and slip statistics depend on system size (see docs/benchmarks/index.md).")
-    if "v_x" not in ds:
+    if "v_x" not in root:
         notes.append("This run has no v_x (no top wall), so no offline slips: what needs them "
                      "(r_tp, advance notice, r_a, |v_x| at detection, the slip samples) is left "
                      "out; the online events, T_e scans and local changes are computed.")
@@ -196,15 +215,14 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
                 notes.append(f"{_pct(ours)} of the {LABEL[a]} events are also detected by "
                              f"{LABEL[b]} (DLM), against {_pct(pv)} in the paper.")
     for m, pw in paper.OMEGA.items():
-        var = naming.nme_variable(m)
-        om = _float(ds[var].attrs.get("omega")) if var in ds else None
+        om = _float(_model_attr(ds, (m, PAPER_PATH), "omega"))
         if om is not None and om > 0 and not (0.5 * pw <= om <= 2 * pw):
             notes.append(f"{LABEL[m]}: dominant frequency {float(om):.4f} rad/output against "
                          f"the paper's {pw} (period {2 * np.pi / float(om):.0f} against "
                          f"{2 * np.pi / pw:.0f} outputs); the harmonics of this run's models "
-                         f"follow its own spectrum (see each NME variable's omega_method).")
-    if _REINIT_W2B0 in ds:
-        n_re = int(np.asarray(ds[_REINIT_W2B0]).astype(bool).sum())
+                         f"follow its own spectrum (see each model group's omega_method).")
+    n_re = _n_reinit(ds)
+    if n_re is not None:
         if n_re > 5 * paper.EKF_REINITS:
             notes.append(f"The EKF of W2B0 re-initialized {n_re} times (the paper: "
                          f"{paper.EKF_REINITS} in its whole data set): the exponential level "
@@ -241,17 +259,19 @@ def _threshold_notes(summ: pd.DataFrame) -> list[str]:
     return out
 
 
-def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int
+def diagnostics_table(ds: Any, stick: np.ndarray | None, burn_in: int
                       ) -> pd.DataFrame:
-    """Ljung-Box and Shapiro-Wilk of every NME over the stick windows (``burn_in`` samples
-    dropped at the start of each window: the analysis' own burn-in)."""
+    """Ljung-Box and Shapiro-Wilk of every NME (group ``path/measure`` of the NME or events
+    tree; a 1.x Dataset is read as one) over the stick windows (``burn_in`` samples dropped
+    at the start of each window: the analysis' own burn-in)."""
     from grandata.models import diagnostics
 
+    tree = naming.as_tree(ds)
     rows = []
-    for var in sorted(naming.nme_of_key(k) for k in nme_keys(ds.data_vars)):
-        d = diagnostics(ds[var].values, stick, burn_in=burn_in)
-        d = {k: v for k, v in d.items() if np.isscalar(v)}
-        rows.append({"NME": var, **d})
+    for k in sorted(naming.outputs(tree), key=lambda k: naming.group(*k)):
+        d = diagnostics(naming.node(tree, k)["nme"].values, stick, burn_in=burn_in)
+        d = {x: v for x, v in d.items() if np.isscalar(v)}
+        rows.append({"NME": f"{naming.group(*k)}/nme", **d})
     return pd.DataFrame(rows).set_index("NME") if rows else pd.DataFrame()
 
 
@@ -372,9 +392,11 @@ def _diagnostics_section(an: Any, ds: xr.Dataset) -> Section:
     from grandata.regime import StickWindows
 
     burn_in = int(an.params["burn_in"])
-    windows = StickWindows.from_dataset(ds)
-    if windows is None and "v_x" in ds:  # an NME file from before the windows were stored
-        windows = StickWindows.from_v_x(ds["v_x"], **{k: an.params[k] for k in ("v_l", "v_s", "window")})
+    tree = naming.as_tree(ds)
+    root = naming.root(tree)
+    windows = StickWindows.from_dataset(root)
+    if windows is None and "v_x" in root:  # an NME file from before the windows were stored
+        windows = StickWindows.from_v_x(root["v_x"], **{k: an.params[k] for k in ("v_l", "v_s", "window")})
     # a run without a top wall has no v_x, so no offline slips and no stick windows: the
     # diagnostics then cover the whole series (after the burn-in), and the report says so
     stick = None if windows is None else windows.mask
@@ -382,9 +404,10 @@ def _diagnostics_section(an: Any, ds: xr.Dataset) -> Section:
              "the whole run (it has no v_x, so no offline slips and no stick windows")
     diag = diagnostics_table(ds, stick, burn_in)
     dfigs = {}
-    for var in sorted(naming.nme_of_key(k) for k in nme_keys(ds.data_vars)):
-        dfigs[f"diag_{var}"] = plot_diagnostics(ds[var].values, stick, burn_in=burn_in,
-                                                title=var)
+    for k in sorted(naming.outputs(tree), key=lambda k: naming.group(*k)):
+        dfigs[f"diag_{naming.nme_variable(*k)}"] = plot_diagnostics(
+            naming.node(tree, k)["nme"].values, stick, burn_in=burn_in,
+            title=f"{naming.group(*k)}/nme")
     return Section(
         "Model diagnostics (stick windows)" if stick is not None else
         "Model diagnostics (whole run)",

@@ -14,7 +14,7 @@ from grandata.naming import PAPER_MEASURES
 from grandata.naming import Key
 
 __all__ = ["MEASURES", "LABEL", "COLOR", "CLASS_COLOR", "FIG6_STYLES", "as_analysis",
-           "source_dataset", "series", "keys_on_path", "set_xscale", "dots", "sparse_ticks",
+           "source_dataset", "nme_series", "series", "keys_on_path", "set_xscale", "dots", "sparse_ticks",
            "panel_with_nme"]
 
 MEASURES = PAPER_MEASURES
@@ -29,16 +29,24 @@ def as_analysis(source: Any) -> EventAnalysis:
     """An EventAnalysis, or an EVENTS dataset turned into one."""
     if isinstance(source, EventAnalysis):
         return source
-    if isinstance(source, xr.Dataset):
-        return EventAnalysis.from_dataset(source)
-    raise TypeError(f"source: expected an EventAnalysis or an EVENTS xarray.Dataset, got {type(source).__name__}")
+    if isinstance(source, (xr.Dataset, xr.DataTree)):
+        return EventAnalysis.from_datatree(source)
+    raise TypeError(f"source: expected an EventAnalysis or an EVENTS tree (or 1.x Dataset), got {type(source).__name__}")
 
 
 def source_dataset(an: EventAnalysis) -> xr.Dataset:
-    """The dataset an analysis was made from (ValueError if it holds none)."""
+    """The root of the tree an analysis was made from: the measures, ``time`` and the slips
+    (ValueError if it holds none)."""
     if an.source is None:
         raise ValueError("source: this analysis holds no dataset; the figure needs the measure series")
-    return an.source
+    return naming.root(naming.as_tree(an.source))
+
+
+def nme_series(an: EventAnalysis, key: Key) -> np.ndarray:
+    """The NME series of ``(measure, path)`` in the analysed tree (group ``path/measure``)."""
+    if an.source is None:
+        raise ValueError("source: this analysis holds no dataset; the figure needs the NME series")
+    return naming.node(naming.as_tree(an.source), key)["nme"].values
 
 
 def series(an: EventAnalysis, name: str) -> np.ndarray:
@@ -95,7 +103,7 @@ def panel_with_nme(ax, an, measure, key, lo, hi, marks, thresholds=None, dets=No
     ax.set_ylabel(LABEL.get(measure, measure))
     if key is None:
         return
-    e = np.abs(source_dataset(an)[naming.nme_variable(*key)].values[lo:hi])
+    e = np.abs(nme_series(an, key)[lo:hi])
     ins = ax.inset_axes([0.62, 0.52, 0.35, 0.43])
     ins.plot(t, e, "k-", lw=0.6)
     ins.set_yscale("log")

@@ -24,7 +24,6 @@ from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
-from grandata import naming
 from grandata.events import EventAnalysis, first_overlap, online_events
 from grandata.models.paths import get_path
 from grandata.naming import DEFAULT_PATH, Key
@@ -38,6 +37,7 @@ from grandata.report.figure_common import (
     keys_on_path,
     panel_with_nme,
     series,
+    nme_series,
     source_dataset,
     sparse_ticks,
 )
@@ -291,7 +291,7 @@ def _fig6_thresholds(an: EventAnalysis, key: Key, path: str, thresholds: Any) ->
 
 def _detections(an: EventAnalysis, key: Key, target: pd.DataFrame, thresholds: Sequence[float]) -> list[int | None]:
     """Start of the earliest event at each threshold that matches ``target`` (one row)."""
-    nme = source_dataset(an)[naming.nme_variable(*key)].values
+    nme = nme_series(an, key)
     out: list[int | None] = []
     for T in thresholds:
         evs = online_events(nme, T, m=an.params["m"], burn_in=an.params["burn_in"])

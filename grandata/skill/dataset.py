@@ -88,7 +88,7 @@ def skill_dataset(
     Parameters
     ----------
     events
-        EVENTS.nc as a Dataset (with its ``nme_*`` and ``v_x`` variables) or an
+        EVENTS.nc as a tree (schema 2.0; a 1.x Dataset is read as one) or an
         :class:`~grandata.events.EventAnalysis` made from one.
     horizons
         Alarm horizons H in outputs.
@@ -109,10 +109,11 @@ def skill_dataset(
     """
     if r_fp_definition not in ("paper", "authors"):
         raise ValueError(f"r_fp_definition: 'paper' or 'authors', got {r_fp_definition!r}")
-    ea = events if isinstance(events, EventAnalysis) else EventAnalysis.from_dataset(events)
-    ds = ea.source if isinstance(events, EventAnalysis) else events
-    if ds is None:
+    ea = events if isinstance(events, EventAnalysis) else EventAnalysis.from_datatree(events)
+    if ea.source is None:
         raise ValueError("events: the analysis has no source dataset (NME values); pass EVENTS.nc")
+    tree = naming.as_tree(ea.source)
+    ds = naming.root(tree)
     n = int(ds.sizes["time"])
     slips_t = ea.slips
     slips = slips_t[["start", "end"]].to_numpy(np.int64)
@@ -129,8 +130,8 @@ def skill_dataset(
     sk = _MeasureSkill(ea, measures, paths, hs, n_tau)
     for k, (meas, path) in zip(ea.keys, pairs):
         i, j = measures.index(meas), paths.index(path)
-        var = naming.nme_variable(meas, path)
-        score = np.abs(np.asarray(ds[var].values, float))
+        var = f"{naming.group(meas, path)}/nme"
+        score = np.abs(np.asarray(naming.node(tree, k)["nme"].values, float))
         if not np.isfinite(score).any():
             raise ValueError(f"variable {var!r}: no finite value; its forecast skill is undefined (drop the key)")
         sk.areas(i, j, score, slips, tau_grid, boot_opts)

@@ -89,16 +89,16 @@ def summarize_point(point_dir: str | Path, rule: Mapping[str, Any] | None = None
         ``regime``, ``stick_omega`` {measure: rad/output}, ``Te_c`` and ``ta_median``
         {measure: {path: value}} (``ta_median`` in tau_c).
     """
-    d = Path(point_dir)
-    events = d / "events.nc"
+    events = Path(point_dir) / "events.nc"
     use_events = events.exists() and not measures_only
-    ds = load_dataset(events if use_events else d / "measures.nc")
+    read = load_dataset(events if use_events else events.with_name("measures.nc"))
+    ds = naming.root(naming.as_tree(read)) if use_events else read  # the measures, the slips
     dt_out = float(ds.attrs["dt"]) * float(ds.attrs["output_every"])
     n = int(ds.sizes["time"])
     Te_c: dict[str, dict[str, float]] = {}
     ta: dict[str, dict[str, float]] = {}
     if use_events:
-        an = EventAnalysis.from_dataset(ds)
+        an = EventAnalysis.from_datatree(read)
         slips = an.slips
         for _, row in an.summary().iterrows():
             measure, path = str(row["measure"]), str(row["path"])

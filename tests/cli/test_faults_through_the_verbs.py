@@ -60,11 +60,20 @@ def flow(small_flow, tmp_path) -> dict[str, Path]:
 
 
 def rewrite(src: Path, dst: Path, edit) -> Path:
-    """``dst`` = ``src`` with ``edit(ds)`` applied (no CF decoding: the values as stored)."""
-    with xr.open_dataset(src, decode_cf=False) as f:
-        ds = f.load()
+    """``dst`` = ``src`` with ``edit(ds)`` applied to its root (no CF decoding: the values as
+    stored); the groups of an NME or events file (schema 2.0) are kept as they are."""
+    with xr.open_datatree(src, decode_cf=False) as f:
+        tree = f.load()
+    if not tree.children:  # a file without groups: as it was written
+        with xr.open_dataset(src, decode_cf=False) as f:
+            ds = f.load()
+        ds = edit(ds) or ds
+        ds.to_netcdf(dst)
+        return dst
+    ds = tree.to_dataset(inherit=False)
     ds = edit(ds) or ds
-    ds.to_netcdf(dst)
+    tree.dataset = ds
+    tree.to_netcdf(dst)
     return dst
 
 
@@ -120,11 +129,15 @@ def test_a_crafted_variable_name_runs_no_script_in_chromium(flow, tmp_path) -> N
     if find_chromium() is None:
         pytest.skip("Chromium not installed (apt-get install chromium)")
 
-    def add(ds):
-        ds[HOSTILE] = ds["nme_v_x"]  # the figure and table names come from the NME names
-        ds["nme_v_x"].attrs["omega"] = "<svg onload=document.body.dataset.pwned=2>"
-
-    nme = rewrite(flow["nme"], tmp_path / "crafted_nme.nc", add)
+    # schema 2.0: the figure and table names come from the groups <path>/<measure>
+    with xr.open_datatree(flow["nme"], decode_cf=False) as f:
+        tree = f.load()
+    crafted = tree["dlm/v_x"].to_dataset(inherit=False)
+    crafted.attrs["measure"] = HOSTILE
+    tree[f"dlm/{HOSTILE}"] = crafted
+    tree["dlm/v_x"].attrs["omega"] = "<svg onload=document.body.dataset.pwned=2>"
+    nme = tmp_path / "crafted_nme.nc"
+    tree.to_netcdf(nme)
     assert cli("events", nme, "-o", tmp_path / "ev.nc", "-q")[0] == 0
     rc, out, err = cli("report", tmp_path / "ev.nc", "-o", tmp_path / "rep", "-q")
     assert rc == 0, err
@@ -374,6 +387,7 @@ def test_full_disk_by_monkeypatch(flow, tmp_path, monkeypatch) -> None:
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
     monkeypatch.setattr(xr.Dataset, "to_netcdf", full)
+    monkeypatch.setattr(xr.DataTree, "to_netcdf", full)  # NME / events files of schema 2.0
     rc, _, err = cli("models", flow["measures"], "-o", tmp_path / "n_out.nc", "--paths", "dlm",
                      "-q")
     assert rc == 1

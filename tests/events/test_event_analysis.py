@@ -291,14 +291,17 @@ def test_grids_per_path_and_edge_warning(ds):
 
 
 def test_dataset_round_trip(ds, result, tmp_path):
-    out = result.to_dataset(ds)
-    for name, var in out.variables.items():
-        assert "units" in var.attrs and "long_name" in var.attrs, name
+    # schema 2.0: one group <path>/<measure> per key, names without the key (layout change)
+    out = result.to_datatree(ds)
+    for node in out.subtree:
+        for name, var in node.to_dataset(inherit=False).variables.items():
+            assert "units" in var.attrs and "long_name" in var.attrs, (node.path, name)
+    assert {"nme", "count", "Te_c", "event_start", "scan_Te_index", "slip_ta"} <= set(out["uc/v_x"].ds.variables)
     path = tmp_path / "events.nc"
     out.to_netcdf(path)
-    with xr.open_dataset(path) as back:
+    with xr.open_datatree(path) as back:
         back = back.load()
-    again = ev.EventAnalysis.from_dataset(back)
+    again = ev.EventAnalysis.from_datatree(back)
     pd.testing.assert_frame_equal(again.summary(), result.summary())
     for k in result.keys:
         pd.testing.assert_frame_equal(again.rates[k], result.rates[k])
@@ -308,8 +311,9 @@ def test_dataset_round_trip(ds, result, tmp_path):
         )
         np.testing.assert_array_equal(again.slip_ta[k], result.slip_ta[k])
     # re-analysing EVENTS.nc replaces the old analysis instead of clashing with it
-    out2 = ev.analyze(back, ["v_x"]).to_dataset(back)
-    assert "uc_v_x_count" not in out2 and "v_x_count" in out2
+    out2 = ev.analyze(back, ["v_x"]).to_datatree(back)
+    assert "count" not in out2["uc/v_x"].ds and "count" in out2["dlm/v_x"].ds
+    assert "nme" in out2["uc/v_x"].ds  # the NME outputs stay
 
 
 def test_cli(ds, tmp_path, capsys):
@@ -322,10 +326,11 @@ def test_cli(ds, tmp_path, capsys):
     scene.write_text('[events]\nm = 20\nT_e = {start = 0.01, stop = 3.0, num = 50}\nkeys = ["v_x", "w2b0"]\n')
     rc = _cli.run(parser.parse_args([str(src), "-o", str(dst), "--scene", str(scene), "--burn-in", "50"]))
     assert rc == 0 and dst.exists()
-    with xr.open_dataset(dst) as out:
+    with xr.open_datatree(dst) as out:
         assert out.attrs["events_m"] == 20 and out.attrs["events_burn_in"] == 50
-        assert out.sizes["Te_v_x"] == 50 and "f_plr_count" not in out
+        assert out["dlm/v_x"].sizes["Te"] == 50 and "count" not in out["dlm/f_plr"].ds
         assert "grandata events" in out.attrs["history"]
+        assert out.attrs["grandata_schema"] == "grandata-events 2.0"
     assert "offline slips" in capsys.readouterr().out
     # never the input, never silently over an existing file, clear errors
     assert _cli.run(parser.parse_args([str(src), "-o", str(src)])) == 1

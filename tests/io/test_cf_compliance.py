@@ -54,6 +54,52 @@ def test_compliance_checker_finds_no_error(short_demo: Path, fname: str, tmp_pat
     assert ds["time"].attrs["standard_name"] == "time"
 
 
+def _checker_failures(exe: str, path: Path, report: Path) -> dict[str, list]:
+    """compliance-checker's failed checks of one file, per priority."""
+    import json
+    import subprocess
+
+    res = subprocess.run([exe, "--test=cf:1.11", "--format=json_new", "-o", str(report),
+                          str(path)], capture_output=True, text=True, timeout=600,
+                         env={**os.environ, "NO_PROXY": "*"})
+    assert report.is_file(), res.stdout + res.stderr
+    r = json.loads(report.read_text())[str(path)]["cf:1.11"]
+    return {lvl: [(c["name"], c["msgs"]) for c in r[f"{lvl}_priorities"]
+                  if c["value"][0] < c["value"][1]] for lvl in ("high", "medium", "low")}
+
+
+@pytest.mark.parametrize("fname", ["nme.nc", "events.nc"])
+def test_compliance_checker_finds_no_error_in_the_groups(short_demo: Path, fname: str,
+                                                        tmp_path: Path) -> None:
+    """Schema 2.0 keeps each model output in a group ``<path>/<measure>`` (CF 1.8+ allows
+    groups). compliance-checker reads the root group only, so each group is checked
+    flattened: its variables with the root's coordinates and attributes inherited, encoded
+    as grandata writes them, one file per group of each path."""
+    import shutil
+
+    from grandata import naming
+    from grandata.io import default_encoding
+
+    exe = shutil.which("compliance-checker", path=str(Path(sys.executable).parent))
+    if exe is None:
+        pytest.skip("compliance-checker is not installed (pip install -e '.[test]')")
+    with xr.open_datatree(short_demo / fname, **RAW_TIME) as t:
+        tree = t.load()
+    first = {}
+    for k in naming.outputs(tree):
+        first.setdefault(k[1], k)
+    assert len(first) == 2, first
+    for k in first.values():
+        g = tree[naming.group(*k)].to_dataset(inherit=True)
+        g.attrs = {**tree.attrs, **g.attrs}
+        g["time"].encoding = dict(tree["time"].encoding)
+        p = tmp_path / f"{k[1]}_{k[0]}.nc"
+        g.to_netcdf(p, encoding=default_encoding(g))
+        failed = _checker_failures(exe, p, tmp_path / f"{p.stem}.json")
+        assert failed["high"] == [], (k, failed["high"])
+        assert [n for n, _ in failed["medium"]] in ([], ["§8.1 Packed Data"]), failed["medium"]
+
+
 @pytest.fixture(scope="module")
 def cf_units():
     # PySide6 (imported by OVITO in other tests) sets LC_NUMERIC to C.UTF-8, which

@@ -47,15 +47,15 @@ def test_live_measures_nme_events_equal_batch(live_all):
         assert live[m].attrs["long_name"] == batch[m].attrs["long_name"]
         assert live[m].attrs["units"] == batch[m].attrs["units"]
     streamed = open_live(live_all)
-    nme_file = xr.load_dataset(paths["nme"])
-    events = xr.load_dataset(paths["events"])
+    nme_file = grandata.open_nme(paths["nme"])  # schema 2.0: a group per model output
+    events = grandata.open_events(paths["events"])
     assert events.sizes["time"] == 1200
     import json
 
     thresholds = json.loads(live.attrs["grandata_live"])["thresholds"]
     for m, p in MODELS.items():
         ref = run(batch[m].values, preset(p)).nme.values  # batch path, omega="auto"
-        for got in (streamed[f"nme_{m}"].values, nme_file[f"nme_{m}"].values):
+        for got in (streamed[f"nme_{m}"].values, nme_file[f"dlm/{m}"]["nme"].values):
             ok = np.isfinite(ref)
             assert np.array_equal(ok, np.isfinite(got)), m
             np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12, atol=0, err_msg=m)
@@ -149,10 +149,13 @@ def test_live_run_killed_and_resumed_gives_the_same_events(tmp_path):
     assert part.sizes["time"] >= 1000
     simulate("demo", out, frames=3000, progress=False, live=_config("events"), resume=True)
     a, b = live_paths(ref), live_paths(out)
-    ea, eb = xr.load_dataset(a["events"]), xr.load_dataset(b["events"])
-    for v in ea.data_vars:
-        if "event" in " ".join(ea[v].dims):
-            assert np.array_equal(ea[v].values, eb[v].values), v
+    ta, tb = grandata.open_events(a["events"]), grandata.open_events(b["events"])
+    assert [n.path for n in ta.subtree] == [n.path for n in tb.subtree]
+    for na, nb in zip(ta.subtree, tb.subtree):  # the root (slips) and every group
+        ea, eb = na.to_dataset(inherit=False), nb.to_dataset(inherit=False)
+        for v in ea.data_vars:
+            if "event" in " ".join(ea[v].dims):
+                assert np.array_equal(ea[v].values, eb[v].values), (na.path, v)
     assert a["warnings"].read_text().count("\n") == b["warnings"].read_text().count("\n")
     wa = [ln.rsplit('"wall_clock"', 1)[0] for ln in a["warnings"].read_text().splitlines()]
     wb = [ln.rsplit('"wall_clock"', 1)[0] for ln in b["warnings"].read_text().splitlines()]
@@ -226,5 +229,5 @@ def test_pipeline_runs_a_scene_that_keeps_only_some_frames(tmp_path):
     assert m.sizes["time"] == 2000 and np.isfinite(m["w2b0"].values[:-1]).all()
     lm = xr.load_dataset(live_paths(out / "run.nc")["measures"])
     assert np.array_equal(lm["f_plr"].values, m["f_plr"].values, equal_nan=True)
-    ev = xr.load_dataset(out / "events.nc")
-    assert "nme_w2b0" in ev
+    ev = grandata.open_events(out / "events.nc")
+    assert "nme" in ev["dlm/w2b0"].ds

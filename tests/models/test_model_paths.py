@@ -142,7 +142,7 @@ def test_a_registered_path_runs_through_the_stages(measures, toy, tmp_path):
     sel = an.sel(measure="v_x", path="persist")
     assert sel.key == ("v_x", "persist") and len(sel.events) > 0
     assert set(an.cross_detection("persist").index) == {"v_x", "f_plr", "w2b0"}
-    back = EventAnalysis.from_dataset(an.to_dataset(out))
+    back = EventAnalysis.from_datatree(an.to_datatree(out))
     assert back.Te_c["v_x", "persist"] == an.Te_c["v_x", "persist"] == an.Te_c["persist_v_x"]
     with pytest.raises(ValueError, match="persistence path"):
         analyze(out, keys=["persist_v_x"], Te_c="paper")
@@ -153,7 +153,7 @@ def test_a_registered_path_on_files_and_in_the_report(small_flow, toy, tmp_path)
     from grandata.report.build import build_report, open_inputs
 
     nme, added = model_file(small_flow["measures"], tmp_path / "nme.nc", paths=["dlm", "persist"])
-    assert "nme_persist_v_x" in added and "nme_v_x" in added and "nme_uc_v_x" not in added
+    assert "persist/v_x/nme" in added and "dlm/v_x/nme" in added and "uc/v_x/nme" not in added
     analyze_file(tmp_path / "nme.nc", tmp_path / "events.nc")
     html = build_report(open_inputs(tmp_path / "events.nc", None)[0], tmp_path / "report")
     text = html.read_text()

@@ -122,10 +122,11 @@ def test_cli_writes_nme_file(measures, tmp_path, capsys):
                      'prior = [2.0, 1e-3]\npaths = ["dlm"]\n\n[models.f_plr]\npreset = "f_plr"\npaths = ["dlm"]\n')
     dst = tmp_path / "nme.nc"
     assert _cli.run(_args(input=str(src), output=str(dst), scene=str(scene))) == 0
-    with xr.open_dataset(dst) as out:
-        assert "nme_v_x" in out and "nme_f_plr" in out and "nme_w2b0" not in out
-        assert out.nme_v_x.attrs["trend"] == "level"
-        np.testing.assert_allclose(out.nme_v_x.values, run(measures.v_x, "v_x").nme.values, rtol=0, atol=0)
+    with xr.open_datatree(dst) as out:  # schema 2.0: a group <path>/<measure> per output
+        assert set(out["dlm"].children) == {"v_x", "f_plr"} and "uc" not in out.children
+        assert out["dlm/v_x"].attrs["trend"] == "level"  # the model's spec on its group
+        np.testing.assert_allclose(out["dlm/v_x"]["nme"].values, run(measures.v_x, "v_x").nme.values,
+                                   rtol=0, atol=0)
     assert "wrote" in capsys.readouterr().out
     # existing output without --force, and a bad --only
     assert _cli.run(_args(input=str(src), output=str(dst), scene=str(scene))) == 1

@@ -47,21 +47,22 @@ def _synthetic_run(path: Path, seed: int, n: int = 12000, mean_gap: float = 300.
     wall_x = 8.0 + np.cumsum(np.abs(vx)) * 0.2
     ds = xr.Dataset({k: ("time", v) for k, v in meas.items()}, coords={"time": time})
     ds["wall_x"] = ("time", wall_x)
-    for k in ("v_x", "f_plr", "w2b0"):
-        ds[f"nme_{k}"] = ("time", rng.standard_normal(n) * (1 + 5 * inside))
-        ds[f"nme_uc_{k}"] = ("time", rng.standard_normal(n))
     ds["slip_start"] = ("event_slip", sl[:, 0])
     ds["slip_end"] = ("event_slip", sl[:, 1])
-    # W2B0 events: every 150 outputs (8 long); f_plr events: every 300 (so half are local changes)
-    w0 = np.arange(120, n - 20, 150)
-    f0 = np.arange(120, n - 20, 300)
-    ds["w2b0_event_start"] = ("event_w2b0", w0)
-    ds["w2b0_event_end"] = ("event_w2b0", w0 + 8)
-    ds["f_plr_event_start"] = ("event_f_plr", f0)
-    ds["f_plr_event_end"] = ("event_f_plr", f0 + 8)
     ds.attrs.update({"spring_anchor0": 7.8, "v_spring": 1.5e-3, "k_spring": 0.013, "events_window": END_WINDOW})
+    # schema 2.0: one group <path>/<measure> per NME, with its events at T_e^c
+    groups = {}
+    for k in ("v_x", "f_plr", "w2b0"):
+        groups[f"dlm/{k}"] = xr.Dataset({"nme": ("time", rng.standard_normal(n) * (1 + 5 * inside))})
+    for k in ("v_x", "f_plr", "w2b0"):
+        groups[f"uc/{k}"] = xr.Dataset({"nme": ("time", rng.standard_normal(n))})
+    # W2B0 events: every 150 outputs (8 long); f_plr events: every 300 (so half are local changes)
+    for k, every in (("w2b0", 150), ("f_plr", 300)):
+        e0 = np.arange(120, n - 20, every)
+        groups[f"dlm/{k}"]["event_start"] = ("event", e0)
+        groups[f"dlm/{k}"]["event_end"] = ("event", e0 + 8)
     path.mkdir(parents=True, exist_ok=True)
-    ds.to_netcdf(path / "events.nc")
+    xr.DataTree.from_dict({"/": ds, **groups}).to_netcdf(path / "events.nc")
     return path
 
 

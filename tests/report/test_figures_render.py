@@ -58,7 +58,7 @@ def test_snapshot_colours_by_contact_force():
 
 
 def test_figures_from_events_dataset_and_uc_path(analysis):
-    ds = analysis.to_dataset(analysis.source)
+    ds = analysis.to_datatree(analysis.source)  # the EVENTS tree (schema 2.0)
     render(F.fig7_detection_counts(ds, path="uc"))
     render(F.fig6_detection_examples(ds, path="uc"))
     assert isinstance(F.fig6_detection_examples(ds, thresholds="paper"), Figure)  # built, not drawn

@@ -120,7 +120,7 @@ def test_check_skill_names_the_fault(tmp_path):
     from grandata.skill import check_skill, skill_dataset
 
     ds = synthetic_dataset(n=6000, n_slips=6)
-    sk = skill_dataset(ev.analyze(ds, ["v_x", "f_plr"]).to_dataset(ds), n_boot=50, horizons=(10,))
+    sk = skill_dataset(ev.analyze(ds, ["v_x", "f_plr"]).to_datatree(ds), n_boot=50, horizons=(10,))
     check_skill(sk)
     bad = sk.copy()
     bad["area_skill_low"] = sk["area_skill_low"].copy(data=sk["area_skill_high"].values)

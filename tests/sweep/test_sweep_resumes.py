@@ -192,7 +192,7 @@ def test_the_sweep_dataset_against_the_points_files(killed_and_resumed):
                 stick[s:e + 1] = False
             np.testing.assert_allclose(float(ds["stick_fraction"][i, j]), stick.mean())
             assert float(ds["Te_c"].sel(nme_measure="v_x", path="dlm")[i, j]) == \
-                float(ev["v_x_Te_c"].values)
+                float(ev["dlm/v_x"]["Te_c"].values)  # schema 2.0: the group dlm/v_x
             regime = ds["regime"].attrs["flag_meanings"].split()[int(ds["regime"][i, j])]
             assert regime == ("no_slip" if not slips else
                               "sliding" if stick.mean() < 0.5 else "stick_slip")
