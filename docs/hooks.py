@@ -109,25 +109,36 @@ def benchmark_tables() -> str:
     return "\n".join(out) + "\n"
 
 
-def _schema_section(s: dict) -> list[str]:
-    out = [f"## `{s['name']}` {s['version']}", "", s.get("description", ""), ""]
-    out += ["### Dimensions", "", "| dim | description |", "| --- | --- |"]
-    for name, d in s.get("dims", {}).items():
-        extra = " (unlimited)" if d.get("unlimited") else ""
-        out.append(f"| `{name}` | {_cell(d.get('description', ''))}{extra} |")
-    out += ["", "### Variables", "",
-            "| variable | dims | dtype | units | grandata_unit | long_name | required | notes |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+def _variable_rows(variables: dict) -> list[str]:
+    """The table of a schema's variables (of the root, or of a group)."""
+    out = ["| variable | dims | dtype | units | grandata_unit | long_name | required | notes |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     shown = {"dims", "dtype", "units", "grandata_unit", "long_name", "required"}
-    for name, v in s.get("variables", {}).items():
+    for name, v in variables.items():
         notes = {k: x for k, x in v.items() if k not in shown and x not in ({}, None)}
         note = "; ".join(f"{k}: {_cell(x)}" for k, x in notes.items())
         out.append(f"| `{name}` | {', '.join(v.get('dims', [])) or 'scalar'} | "
                    f"{v.get('dtype', '')} | `{v.get('units', '')}` | "
                    f"{v.get('grandata_unit', '')} | {_cell(v.get('long_name', ''))} | "
                    f"{'yes' if v.get('required') else 'no'} | {note} |")
+    return out
+
+
+def _schema_section(s: dict) -> list[str]:
+    out = [f"## `{s['name']}` {s['version']}", "", s.get("description", ""), ""]
+    out += ["### Dimensions", "", "| dim | description |", "| --- | --- |"]
+    for name, d in s.get("dims", {}).items():
+        extra = " (unlimited)" if d.get("unlimited") else ""
+        out.append(f"| `{name}` | {_cell(d.get('description', ''))}{extra} |")
+    out += ["", "### Variables", ""] + _variable_rows(s.get("variables", {}))
     if s.get("open_variables"):
         out += ["", f"Other variables: {s['open_variables']}."]
+    for where, g in s.get("groups", {}).items():
+        out += ["", f"### Group `{where}`", "", _cell(g.get("description", "")), "",
+                "Attributes: " + ", ".join(f"`{a}`" for a in g.get("attributes", {})) + ".", ""]
+        out += _variable_rows(g.get("variables", {}))
+        if g.get("open_variables"):
+            out += ["", f"Other variables: {g['open_variables']}."]
     out += ["", "### Global attributes", "", "| attribute | type | description |",
             "| --- | --- | --- |"]
     for name, a in s.get("global_attributes", {}).items():
