@@ -129,7 +129,7 @@ class EventParams:
         Baseline threshold: ``"scan"`` (each key's peak), ``"paper"`` (:data:`PAPER_TE_C`,
         discount path only) or a mapping key -> value.
     keys
-        NME keys to analyse (None: every ``nme_*`` variable).
+        NMEs to analyse, by label (``"v_x"``, ``"uc_w2b0"``; None: every model output).
     """
 
     v_l: float = DEFAULT_V_L

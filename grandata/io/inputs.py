@@ -1,8 +1,12 @@
 """The input of each stage, checked before anything is computed: :func:`read_input`.
 
-A grandata file belongs to a stage of the flow (:data:`STAGES`): a raw run (schema
-``grandata-raw``), or a file of the ``grandata-measures`` schema holding the measures, then
-the models' NME (``nme_*``), then the event analysis (``events_keys``, ``slip_*``, ...).
+A grandata file belongs to a stage of the flow (:data:`STAGES`), named by its schema: a raw
+run (``grandata-raw``), the measures (``grandata-measures``), the models' NME
+(``grandata-nme 2.0``: a group ``<path>/<measure>`` per model output), the event analysis
+(``grandata-events 2.0``). A file of schema 1.x was a ``grandata-measures`` file with the
+NME (``nme_*``) and the analysis (``events_keys``, ``slip_*``, ...) added: its stage is
+found from those, and :func:`read_input` gives it as the 2.0 tree
+(:func:`grandata.naming.to_tree`).
 Every stage reads its input through :func:`read_input` (the raw run through
 :func:`grandata.io.open_run` with ``stage="raw"``), which
 
