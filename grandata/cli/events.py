@@ -35,14 +35,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "Detect slip events: offline slips from v_x (paper sec. II.C.1), online events of "
         "every NME variable over a grid of thresholds, and the analysis of sec. III "
         "(T_e^c, aftershock-adjusted counts, r_tp/r_fp, T_e^m, advance notice, classes). "
-        "Writes the input dataset plus the event tables and analysis arrays."
+        "Writes the input's tree (schema 2.0) plus the offline slips at its root and, in "
+        "each group <path>/<measure>, that NME's event tables and analysis arrays."
     )
     from grandata.cli.common import add_common
 
     parser.add_argument("input", metavar="NME.nc", help="NME dataset (measures + model outputs)")
     add_common(parser, output="EVENTS.nc")
     parser.add_argument("--scene", metavar="SCENE.toml", help="read defaults from the scene's [events] table")
-    parser.add_argument("--keys", help="comma-separated NME keys to analyse (e.g. v_x,f_plr,uc_w2b0); default all nme_*")
+    parser.add_argument("--keys", help="comma-separated NME labels to analyse (e.g. v_x,f_plr,uc_w2b0: "
+                        "measure, or path_measure off the discount path); default every model output")
     parser.add_argument("--v-l", type=float, dest="v_l", help=f"offline slip threshold v_l (default {d.v_l:g})")
     parser.add_argument("--v-s", type=float, dest="v_s", help=f"offline start threshold v_s (default {d.v_s:g})")
     parser.add_argument("--window", type=int, help=f"offline end-rule window in outputs (default {d.window})")
@@ -77,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``grandata events``; return the exit code (0 ok, 1 bad input)."""
     import warnings
 
+    from grandata import naming
     from grandata.cli.common import done, note
     from grandata.config import load_config
     from grandata.events.analysis import analyze_file
@@ -110,9 +113,9 @@ def run(args: argparse.Namespace) -> int:
         with write_errors(tdir):
             tdir.mkdir(parents=True, exist_ok=True)
         tables = {"slips.csv": result.slips, "summary.csv": result.summary()}
-        for k in result.keys:
-            tables[f"events_{k}.csv"] = result.events[k]
-            tables[f"rates_{k}.csv"] = result.rates[k]
+        for k, kr in result.results.items():
+            tables[f"events_{naming.label(k)}.csv"] = kr.events
+            tables[f"rates_{naming.label(k)}.csv"] = kr.rates
         for name, table in tables.items():
             with atomic_output(tdir / name, overwrite=args.force) as tmp:
                 table.to_csv(tmp)
@@ -123,4 +126,4 @@ def run(args: argparse.Namespace) -> int:
               + summary[cols].to_string(float_format=lambda x: f"{x:.3g}"), file=sys.stderr)
     written = [dst] + ([Path(args.tables)] if args.tables else [])
     return done(args, written, f"{len(result.slips)} offline slips; NME keys "
-                               f"{', '.join(result.keys)}")
+                               f"{', '.join(map(naming.label, result.keys))}")

@@ -6,10 +6,12 @@ numba, xarray nor the engine (the stages load their modules on first use), so it
 a fraction of a second (``benchmarks/bench_startup.py`` measures it).
 
 A SKILL.nc (``grandata skill``) is checked by :func:`grandata.skill.dataset.check_skill`.
-Beyond the schema (:func:`grandata.schema.validate`) it checks what the next stage reads:
-the NME keys of an NME file, and that the event tables of an events file hold together
-(:meth:`grandata.events.EventAnalysis.from_dataset`), so that a file ``validate`` accepts
-is one the next verb can read.
+Beyond the schema (:func:`grandata.schema.validate`: for the NME and events files of
+schema 2.0, the root and every group ``<path>/<measure>``, a fault naming the group and the
+variable) it checks what the next stage reads: the NME series of an NME file, and that the
+event tables of an events file hold together
+(:meth:`grandata.events.EventAnalysis.from_datatree`), so that a file ``validate`` accepts
+is one the next verb can read. Files of schema 1.x are checked as before.
 """
 from __future__ import annotations
 
@@ -75,16 +77,20 @@ def run(args: argparse.Namespace) -> int:
             print(f"valid: {args.file}: grandata-skill {sk.attrs['grandata_skill']}, "
                   f"{sk.sizes['measure']} measures x {sk.sizes['path']} paths")
         return 0
-    ds = validate(args.file, full=not args.quick)
+    checked = validate(args.file, full=not args.quick)  # a DataTree for NME / events 2.0
+    from grandata import naming
+
+    ds = naming.root(checked) if naming.is_tree(checked) else checked
     try:  # these read data the schema check did not (a damaged block is the file's fault)
-        _check_for_next_stage(ds, args.file)
+        _check_for_next_stage(checked, args.file)
     except (RuntimeError, OSError) as exc:
         raise damaged(exc, args.file) from None
+    groups = f", {len(naming.outputs(checked))} model outputs" if naming.is_tree(checked) else ""
     partial = " (unfinished run: completed chunks only)" if ds.attrs.get("grandata_partial") else ""
     if args.quiet:
         return 0
     print(f"valid: {args.file}: {ds.attrs.get('grandata_schema')}, "
-          f"{ds.sizes.get('time', 0)} frames{partial}")
+          f"{ds.sizes.get('time', 0)} frames{groups}{partial}")
     for note in notes(ds):
         print(f"note: {note}")
     return 0
@@ -96,16 +102,18 @@ def _check_for_next_stage(ds: Any, file: str) -> str:
     hold together (what the report reads)."""
     from grandata.io.inputs import check_stage, stage_of
 
+    from grandata import naming
+
     stage = stage_of(ds, file)
     check_stage(ds, stage, file)
     if stage != "raw":
         from grandata.regime.stick import StickWindows
 
-        StickWindows.from_dataset(ds)
+        StickWindows.from_dataset(naming.root(ds) if naming.is_tree(ds) else ds)
     if stage == "events":
         from grandata.events import EventAnalysis
 
-        EventAnalysis.from_dataset(ds.load())
+        EventAnalysis.from_datatree(ds.load())
     return stage
 
 

@@ -1,9 +1,9 @@
 """The result of the event analysis: :class:`EventAnalysis`, its tables and its netCDF form.
 
-EVENTS.nc spells the structure of the results in variable names (one key per measure and
-model path, see :mod:`grandata.naming`); :meth:`EventAnalysis.sel` selects by label
-(``an.sel(path="uc", measure="w2b0")``) and :meth:`EventAnalysis.from_dataset` reads a file
-back.
+The results are keyed by ``(measure, path)``; EVENTS.nc (schema 2.0) gives each pair a group
+``<path>/<measure>`` (see :mod:`grandata.naming`). :meth:`EventAnalysis.sel` selects by label
+(``an.sel(path="uc", measure="w2b0")``), :meth:`EventAnalysis.to_datatree` writes the tree
+and :meth:`EventAnalysis.from_datatree` reads a file back (schema 1.x too).
 """
 from __future__ import annotations
 
@@ -17,26 +17,40 @@ import xarray as xr
 
 from grandata import naming
 from grandata import units as _units
-from grandata.naming import Path
+from grandata.naming import Key, Path
 from grandata.regime.tables import make_table
 
 from .classes import CLASSES
 from .matching import cross_detection, overlaps
 from .scan import ThresholdScan
 
-__all__ = ["EventAnalysis", "KeyResults", "strip_events"]
+__all__ = ["EventAnalysis", "KeyResults", "ByKey", "strip_events"]
+
+
+class ByKey(dict):
+    """A dict keyed by ``(measure, path)`` that also finds a key by its label
+    (``d["uc_v_x"] is d["v_x", "uc"]``), as 1.x code and notebooks wrote it."""
+
+    def __getitem__(self, k: Any) -> Any:
+        return super().__getitem__(naming.as_key(k) if isinstance(k, str) else k)
+
+    def __contains__(self, k: object) -> bool:
+        return super().__contains__(naming.as_key(k) if isinstance(k, str) else k)
+
+    def get(self, k: Any, default: Any = None) -> Any:
+        return self[k] if k in self else default
 
 
 @dataclass(frozen=True, eq=False)
 class KeyResults:
     """The analysis of one NME (one measure on one model path): see :meth:`EventAnalysis.sel`.
 
-    Attributes are those of :class:`EventAnalysis` for that key: ``scan``, ``Te_c``,
-    ``rates``, ``events``, ``slip_ta``, ``slip_vx``, ``slip_Te_m``; plus ``key``,
-    ``measure`` and ``path``.
+    Attributes: ``measure``, ``path``, the ``scan``, ``Te_c`` (and ``Te_c_source``:
+    ``"scan"``, ``"paper"``, ``"given"`` or ``"file"``), the ``rates`` against T_e, the
+    ``events`` at T_e^c and the per-slip arrays ``slip_ta``, ``slip_vx``, ``slip_Te_m``;
+    :attr:`key` is ``(measure, path)``.
     """
 
-    key: str
     measure: str
     path: Path
     scan: ThresholdScan
@@ -46,58 +60,95 @@ class KeyResults:
     slip_ta: np.ndarray
     slip_vx: np.ndarray
     slip_Te_m: np.ndarray
+    Te_c_source: str = "scan"
+
+    @property
+    def key(self) -> Key:
+        """``(measure, path)``."""
+        return (self.measure, self.path)
 
 
 @dataclass(eq=False, repr=False)
 class EventAnalysis:
-    """Everything :func:`analyze` computes, as tidy tables; :meth:`to_dataset` for netCDF.
+    """Everything :func:`analyze` computes, as tidy tables; :meth:`to_datatree` for netCDF.
+
+    One :class:`KeyResults` per analysed NME, keyed by ``(measure, path)``
+    (:attr:`results`; :meth:`sel` by label). The views :attr:`scans`, :attr:`Te_c`,
+    :attr:`rates`, :attr:`events`, :attr:`slip_ta`, :attr:`slip_vx`, :attr:`slip_Te_m`
+    give one attribute of every key, keyed the same way (a key's label, ``"uc_v_x"``, finds
+    it too).
 
     Attributes
     ----------
     slips
         Offline slips (with ``displacement`` when ``wall_x`` was available).
-    scans
-        Per key (``"v_x"``, ``"f_plr"``, ``"w2b0"`` on the discount path, ``"uc_v_x"`` ...
-        on the statsmodels path, i.e. the NME variable name without ``nme_``): the scan.
-    Te_c
-        Per key: the threshold defining that key's baseline events and classes (found by
-        the scan unless given).
-    rates
-        Per key: a table indexed by threshold with ``count``, ``count_adj``, ``r_tp``,
+    results
+        Per ``(measure, path)``: its :class:`KeyResults` (scan; T_e^c, the threshold
+        defining that key's baseline events and classes, found by the scan unless given;
+        rates, a table indexed by threshold with ``count``, ``count_adj``, ``r_tp``,
         ``r_fp``, ``r_fp_adj``, ``ta_median``, ``r_a``, ``vx_median``, ``vx_std``,
-        ``vx_q25``, ``vx_q75``.
-    events
-        Per key: events at ``Te_c`` with ``nme_peak``, ``Te_m``, ``displacement``,
-        ``slip`` (row of the first matching slip, -1 if none) and ``class``.
-    slip_ta, slip_vx
-        Per key: arrays (n_slips, K) of advance notice and |v_x| at detection.
-    slip_Te_m
-        Per key: :math:`T_e^m` of each slip for that key's detector.
+        ``vx_q25``, ``vx_q75``; events at ``Te_c`` with ``nme_peak``, ``Te_m``,
+        ``displacement``, ``slip`` (row of the first matching slip, -1 if none) and
+        ``class``; arrays (n_slips, K) of advance notice and |v_x| at detection; T_e^m of
+        each slip).
     params
-        Parameters of the analysis.
+        Parameters of the analysis (``Te_c_source`` per key).
     source
         The dataset analysed (None when rebuilt without it).
     """
 
     slips: pd.DataFrame
-    scans: dict[str, ThresholdScan]
-    Te_c: dict[str, float]
-    rates: dict[str, pd.DataFrame]
-    events: dict[str, pd.DataFrame]
-    slip_ta: dict[str, np.ndarray]
-    slip_vx: dict[str, np.ndarray]
-    slip_Te_m: dict[str, np.ndarray]
+    results: dict[Key, KeyResults]
     params: dict[str, Any]
     source: xr.Dataset | None = None
 
     def __repr__(self) -> str:
-        parts = [f"{k}: T_e^c={self.Te_c[k]:.4g}, {len(self.events[k])} events" for k in self.keys]
+        parts = [f"{naming.label(k)}: T_e^c={r.Te_c:.4g}, {len(r.events)} events"
+                 for k, r in self.results.items()]
         return f"EventAnalysis({len(self.slips)} offline slips; " + "; ".join(parts) + ")"
 
     @property
-    def keys(self) -> list[str]:
-        """Analysed NME keys."""
-        return list(self.scans)
+    def keys(self) -> list[Key]:
+        """Analysed NMEs, as ``(measure, path)`` pairs."""
+        return list(self.results)
+
+    def _view(self, attr: str) -> ByKey:
+        return ByKey({k: getattr(r, attr) for k, r in self.results.items()})
+
+    @property
+    def scans(self) -> ByKey:
+        """Per key: the threshold scan."""
+        return self._view("scan")
+
+    @property
+    def Te_c(self) -> ByKey:
+        """Per key: T_e^c."""
+        return self._view("Te_c")
+
+    @property
+    def rates(self) -> ByKey:
+        """Per key: the rates against T_e."""
+        return self._view("rates")
+
+    @property
+    def events(self) -> ByKey:
+        """Per key: the events at T_e^c."""
+        return self._view("events")
+
+    @property
+    def slip_ta(self) -> ByKey:
+        """Per key: the advance notice of each slip at each threshold."""
+        return self._view("slip_ta")
+
+    @property
+    def slip_vx(self) -> ByKey:
+        """Per key: |v_x| at the detection of each slip at each threshold."""
+        return self._view("slip_vx")
+
+    @property
+    def slip_Te_m(self) -> ByKey:
+        """Per key: T_e^m of each slip."""
+        return self._view("slip_Te_m")
 
     def sel(self, measure: str, path: Path = naming.DEFAULT_PATH) -> KeyResults:
         """Everything about one measure on one model path, selected by label.
@@ -106,45 +157,40 @@ class EventAnalysis:
         events at :math:`T_e^c` and the per-slip arrays of that NME (a KeyError names the
         keys analysed if it is not one of them).
         """
-        k = self.key(measure, path)
-        return KeyResults(key=k, measure=measure, path=path, scan=self.scans[k],
-                          Te_c=self.Te_c[k], rates=self.rates[k], events=self.events[k],
-                          slip_ta=self.slip_ta[k], slip_vx=self.slip_vx[k],
-                          slip_Te_m=self.slip_Te_m[k])
+        return self.results[self.key(measure, path)]
 
-    def key(self, measure: str, path: Path = naming.DEFAULT_PATH) -> str:
-        """Key of a measure on a path, checking it was analysed."""
-        k = naming.key(measure, path)
-        if k not in self.scans:
-            raise KeyError(f"no NME for measure {measure!r} on path {path!r} (have: {self.keys})")
+    def key(self, measure: str, path: Path = naming.DEFAULT_PATH) -> Key:
+        """``(measure, path)``, checking it was analysed (KeyError naming those that were)."""
+        k = (measure, path)
+        if k not in self.results:
+            raise KeyError(f"no NME for measure {measure!r} on path {path!r} (have: "
+                           f"{[naming.label(x) for x in self.keys]})")
         return k
 
     def cross_detection(self, path: Path = naming.DEFAULT_PATH) -> pd.DataFrame:
         """:func:`cross_detection` between the measures of one path, each at its ``Te_c``."""
-        tabs = {naming.split_key(k)[0]: self.events[k] for k in self.keys if naming.split_key(k)[1] == path}
-        return cross_detection(tabs)
+        return cross_detection({m: r.events for (m, p), r in self.results.items() if p == path})
 
     def summary(self) -> pd.DataFrame:
-        """Headline numbers per key: T_e^c, events at T_e^c, r_tp, r_fp, r_fp_adj, median
-        t_a and r_a at T_e^c, and the share of its events detected by no other measure of
-        the same path."""
+        """Headline numbers per key (indexed by its label, ``"uc_v_x"``, with its ``measure``
+        and ``path``): T_e^c, events at T_e^c, r_tp, r_fp, r_fp_adj, median t_a and r_a at
+        T_e^c, and the share of its events detected by no other measure of the same path."""
         rows = []
-        for k in self.keys:
-            measure, path = naming.split_key(k)
-            r = self.rates[k]
-            kc = int(np.searchsorted(self.scans[k].thresholds, self.Te_c[k]))
+        for (measure, path), kr in self.results.items():
+            r = kr.rates
+            kc = int(np.searchsorted(kr.scan.thresholds, kr.Te_c))
             kc = min(kc, len(r) - 1)
-            others = [o for o in self.keys if o != k and naming.split_key(o)[1] == path]
-            ev = self.events[k]
+            others = [o for (m, p), o in self.results.items() if p == path and m != measure]
+            ev = kr.events
             only = np.ones(len(ev), bool)
             for o in others:
-                only &= ~overlaps(ev, self.events[o])
+                only &= ~overlaps(ev, o.events)
             rows.append(
                 {
-                    "key": k,
+                    "key": naming.key(measure, path),
                     "measure": measure,
                     "path": path,
-                    "Te_c": self.Te_c[k],
+                    "Te_c": kr.Te_c,
                     "n_events": len(ev),
                     "n_slips": len(self.slips),
                     "r_tp": r["r_tp"].iloc[kc],
@@ -158,100 +204,86 @@ class EventAnalysis:
         return pd.DataFrame(rows).set_index("key")
 
     # ---------------------------------------------------------------- netCDF round trip
-    def to_dataset(self, base: xr.Dataset | None = None) -> xr.Dataset:
-        """The analysis as an xarray Dataset (merged into ``base``, e.g. the NME dataset).
+    def to_datatree(self, base: Any = None) -> xr.DataTree:
+        """The analysis as the EVENTS.nc tree (schema 2.0), on ``base`` (the NME tree, or a
+        flat NME Dataset, read through :func:`grandata.naming.as_tree`).
 
         Layout (every variable has ``units`` and ``long_name``):
 
-        * dim ``event_slip``: ``slip_start``, ``slip_end``, ``slip_trigger``,
-          ``slip_t_start``, ``slip_t_end``, ``slip_complete``, ``slip_start_clipped``,
-          ``slip_displacement``;
-        * per key K, dim ``Te_K`` (coordinate: the scan's thresholds): ``K_count``,
-          ``K_count_adj``, ``K_r_tp``, ``K_r_fp``, ``K_r_fp_adj``, ``K_ta_median``,
-          ``K_r_a``, ``K_vx_median``, ``K_vx_std``, ``K_vx_q25``, ``K_vx_q75``; scalar
-          ``K_Te_c``;
-        * per key, dims (``event_slip``, ``Te_K``): ``K_slip_ta``, ``K_slip_vx``; dim
-          ``event_slip``: ``K_slip_Te_m``;
-        * per key, dim ``event_K`` (events at ``Te_c``): ``K_event_start``, ``_end``,
-          ``_t_start``, ``_t_end``, ``_complete``, ``_nme_peak``, ``_Te_m``,
-          ``_displacement``, ``_slip``, ``_class`` (int8 flags, CF ``flag_meanings``);
-        * per key, dim ``event_scan_K`` (all events of the scan): ``K_scan_Te_index``,
-          ``K_scan_start``, ``K_scan_end``, ``K_scan_complete``.
+        * root: ``base``'s root (measures, ``time``, stick windows), the offline slips (dim
+          ``event_slip``: ``slip_start``, ``slip_end``, ``slip_trigger``, ``slip_t_start``,
+          ``slip_t_end``, ``slip_complete``, ``slip_start_clipped``, ``slip_displacement``)
+          and the parameters (attributes ``events_v_l``, ``events_v_s``, ``events_window``,
+          ``events_m``, ``events_burn_in``), tagged ``grandata-events 2.0``;
+        * one group ``<path>/<measure>`` per analysed key (attributes ``measure``,
+          ``path``): its NME outputs (``nme``, ``f``, ``q`` ...), dim ``Te`` (coordinate:
+          the scan's thresholds) ``count``, ``count_adj``, ``r_tp``, ``r_fp``,
+          ``r_fp_adj``, ``ta_median``, ``r_a``, ``vx_median``, ``vx_std``, ``vx_q25``,
+          ``vx_q75``; scalar ``Te_c``; dims (``event_slip``, ``Te``) ``slip_ta``,
+          ``slip_vx``; dim ``event_slip`` ``slip_Te_m``; dim ``event`` (events at
+          ``Te_c``) ``event_start``, ``_end``, ``_t_start``, ``_t_end``, ``_complete``,
+          ``_nme_peak``, ``_Te_m``, ``_displacement``, ``_slip_index``, ``_class`` (int8
+          flags, CF ``flag_meanings``); dim ``event_scan`` (all events of the scan)
+          ``scan_Te_index``, ``scan_start``, ``scan_end``, ``scan_complete``.
+
+        The 1.x names were these with the key in front (``uc_v_x_r_tp``) on dims
+        ``Te_<key>`` ...; ``<key>_event_slip`` is ``event_slip_index`` (``event_slip`` is
+        the dim of the slips).
         """
-        ds = xr.Dataset() if base is None else strip_events(base)
-        time_units = None
-        if base is not None and "time" in base.coords:
-            time_units = _units.unit_of(base["time"])
-        tu = time_units or "1"
+        tree = strip_events(naming.as_tree(base) if base is not None else xr.DataTree())
+        rootds = naming.root(tree)
+        tu = _units.unit_of(rootds["time"]) if "time" in rootds.coords else None
+        tu = tu or "1"
         p = self.params
         method_off = (
             f"offline rule of paper sec. II.C.1 on |v_x|: v_l={p['v_l']}, v_s={p['v_s']}, window={p['window']}"
         )
-        _add_slips(ds, self.slips, method_off, tu)
-        for k in self.keys:
-            sc = self.scans[k]
-            measure, path = naming.split_key(k)
-            te = naming.te_dim(k)
-            common = {"measure": measure, "path": path, "nme_variable": naming.nme_of_key(k), "m": sc.m,
-                      "burn_in": sc.burn_in}
-            ds = ds.assign_coords({te: xr.Variable((te,), sc.thresholds, {"units": "1", "long_name": f"NME threshold T_e for {naming.nme_of_key(k)}"})})
-            self._add_rates(ds, k, common)
-            _add_events(ds, k, self.events[k], tu, common)
-            _add_scan(ds, k, sc)
-        ds.attrs["events_v_l"] = p["v_l"]
-        ds.attrs["events_v_s"] = p["v_s"]
-        ds.attrs["events_window"] = p["window"]
-        ds.attrs["events_m"] = p["m"]
-        ds.attrs["events_burn_in"] = p["burn_in"]
-        ds.attrs["events_keys"] = " ".join(self.keys)
-        return ds
-
-    def _add_rates(self, ds: xr.Dataset, k: str, common: Mapping[str, Any]) -> None:
-        """Key ``k``'s rates against T_e (dim ``Te_K``), its T_e^c and its per-slip arrays."""
-        te = naming.te_dim(k)
-        var = _var
-        r = self.rates[k]
-        specs = [
-            ("count", "1", "number of events detected at T_e", "online detector of paper sec. III.A"),
-            ("count_adj", "1", "aftershock-adjusted number of events", "events inside one T_e^c event counted once (sec. III.A); NaN for T_e < T_e^c"),
-            ("r_tp", "1", "true positive rate r_tp", "slips matched by an event / all slips (sec. III.B)"),
-            ("r_fp", "1", "false positive rate r_fp", "events matching no slip / all events (sec. III.B)"),
-            ("r_fp_adj", "1", "aftershock-adjusted false positive rate", "groups of events in one T_e^c event; a group matching no slip is false (sec. III.B)"),
-            ("ta_median", "1", "median advance notice <t_a> in output intervals", "median over detected slips of t0_offline - t0_online (sec. III.C)"),
-            ("r_a", "1", "share of slips detected in advance r_a", "slips with t_a > 0 / all slips (sec. III.C)"),
-            ("vx_median", "d/tau_c", "median |v_x| at detection", "median over detected slips of |v_x| at the online start (sec. III.C)"),
-            ("vx_std", "d/tau_c", "standard deviation of |v_x| at detection", "over detected slips"),
-            ("vx_q25", "d/tau_c", "first quartile of |v_x| at detection", "over detected slips"),
-            ("vx_q75", "d/tau_c", "third quartile of |v_x| at detection", "over detected slips"),
-        ]
-        for col, units, ln, meth in specs:
-            data = r[col].to_numpy()
-            ds[naming.result_variable(k, col)] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
-        ds[naming.result_variable(k, "Te_c")] = var((), float(self.Te_c[k]), "1", "critical threshold T_e^c",
-                              method="grid value with the most events (smallest if tied)" if self.params["Te_c_source"][k] == "scan" else f"given ({self.params['Te_c_source'][k]})",
-                              **common)
-        ds[naming.result_variable(k, "slip_ta")] = var(("event_slip", te), self.slip_ta[k], "1", "advance notice t_a in output intervals",
-                                 method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
-        ds[naming.result_variable(k, "slip_vx")] = var(("event_slip", te), self.slip_vx[k], "d/tau_c", "|v_x| at the online detection of the slip", **common)
-        ds[naming.result_variable(k, "slip_Te_m")] = var(("event_slip",), self.slip_Te_m[k], "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
+        _add_slips(rootds, self.slips, method_off, tu)
+        rootds.attrs.update({"events_v_l": p["v_l"], "events_v_s": p["v_s"], "events_window": p["window"],
+                             "events_m": p["m"], "events_burn_in": p["burn_in"],
+                             "grandata_schema": naming.EVENTS_SCHEMA})
+        nodes = {"/": rootds}
+        for n in tree.subtree:
+            if n is not tree and n.has_data:
+                nodes[n.relative_to(tree)] = n.to_dataset(inherit=False)
+        for (measure, path), kr in self.results.items():
+            sc, where = kr.scan, naming.group(measure, path)
+            g = nodes.get(where, xr.Dataset(attrs={"measure": measure, "path": path}))
+            g = g.assign_coords(Te=xr.Variable(("Te",), sc.thresholds, {
+                "units": "1", "long_name": f"NME threshold T_e of group {where}"}))
+            common = {"m": sc.m, "burn_in": sc.burn_in}
+            _add_rates(g, kr, common)
+            _add_events(g, kr.events, tu, common)
+            _add_scan(g, sc)
+            nodes[where] = g
+        out = xr.DataTree.from_dict(nodes)
+        return out
 
     @classmethod
-    def from_dataset(cls, ds: xr.Dataset) -> EventAnalysis:
-        """Rebuild the analysis from a dataset written by :meth:`to_dataset` (EVENTS.nc).
+    def from_dataset(cls, ds: Any) -> EventAnalysis:
+        """Rebuild the analysis from EVENTS.nc: a 2.0 tree, or a flat 1.x Dataset (read
+        through :func:`grandata.naming.to_tree`); see :meth:`from_datatree`."""
+        return cls.from_datatree(ds)
 
-        The scans are rebuilt from the stored events and the NME variables, so figures
-        and tables can be made from the file alone.
+    @classmethod
+    def from_datatree(cls, tree: Any) -> EventAnalysis:
+        """Rebuild the analysis from the tree :meth:`to_datatree` writes (EVENTS.nc).
+
+        A flat 1.x Dataset is read through :func:`grandata.naming.to_tree`. The scans are
+        rebuilt from the stored events and the NME series, so figures and tables can be
+        made from the file alone.
         """
         from grandata.schema import SchemaError
 
-        src = ds.encoding.get("source")
-        if "slip_start" not in ds or "events_keys" not in ds.attrs:
-            raise SchemaError("not an events dataset (no 'slip_start' variable / 'events_keys' "
-                              "attribute); grandata events NME.nc -o EVENTS.nc writes one",
+        src = tree.encoding.get("source")
+        tree = naming.as_tree(tree)
+        if "slip_start" not in tree.ds or "events_v_l" not in tree.attrs:
+            raise SchemaError("not an events file (no 'slip_start' variable / 'events_v_l' "
+                              "attribute at its root); grandata events NME.nc -o EVENTS.nc writes one",
                               file=src or "ds")
         try:
-            _check_tables(ds)
-            return cls._read(ds)
+            _check_tables(tree)
+            return cls._read(tree)
         except (KeyError, ValueError, IndexError, TypeError) as exc:
             if isinstance(exc, SchemaError):
                 raise
@@ -260,7 +292,8 @@ class EventAnalysis:
             raise SchemaError(f"not a complete events file: {what}", file=src or "ds") from None
 
     @classmethod
-    def _read(cls, ds: xr.Dataset) -> EventAnalysis:
+    def _read(cls, tree: xr.DataTree) -> EventAnalysis:
+        ds = naming.root(tree)
         time = ds["time"].values if "time" in ds.coords else None
         sl = make_table(ds["slip_start"].values, ds["slip_end"].values, time, extra={
             "trigger": ds["slip_trigger"].values.astype(np.int64),
@@ -272,79 +305,119 @@ class EventAnalysis:
         a = ds.attrs
         params = {"v_l": float(a["events_v_l"]), "v_s": float(a["events_v_s"]), "window": int(a["events_window"]),
                   "m": int(a["events_m"]), "burn_in": int(a["events_burn_in"]), "Te_c_source": {}}
-        scans, Te_c, rates, events, ta, vx, tem = {}, {}, {}, {}, {}, {}, {}
-        for k in str(a["events_keys"]).split():
-            th = ds[naming.te_dim(k)].values
-            counts = np.bincount(ds[naming.scan_variable(k, "Te_index")].values, minlength=th.size)
-            ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-            abs_e = np.abs(ds[naming.nme_of_key(k)].values.astype(float)) if naming.nme_of_key(k) in ds else np.full(ds.sizes.get("time", 0), np.nan)
-            scans[k] = ThresholdScan(th, ptr, ds[naming.scan_variable(k, "start")].values.astype(np.int64), ds[naming.scan_variable(k, "end")].values.astype(np.int64),
-                                     ds[naming.scan_variable(k, "complete")].values.astype(bool), abs_e, time, params["m"], params["burn_in"])
-            Te_c[k] = float(ds[naming.result_variable(k, "Te_c")].values)
+        results: dict[Key, KeyResults] = {}
+        for k in naming.analysed(tree):
+            g = naming.node(tree, k).to_dataset(inherit=False)
+            results[k] = _read_key(g, k, time, ds.sizes.get("time", 0), params)
             params["Te_c_source"][k] = "file"
-            cols = ["count", "count_adj", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a", "vx_median", "vx_std", "vx_q25", "vx_q75"]
-            rates[k] = pd.DataFrame({c: ds[naming.result_variable(k, c)].values for c in cols}, index=pd.Index(th, name="T_e"))
-            extra = {
-                "complete": ds[naming.event_variable(k, "complete")].values.astype(bool),
-                "nme_peak": ds[naming.event_variable(k, "nme_peak")].values,
-                "Te_m": ds[naming.event_variable(k, "Te_m")].values,
-            }
-            if naming.event_variable(k, "displacement") in ds:
-                extra["displacement"] = ds[naming.event_variable(k, "displacement")].values
-            extra["slip"] = ds[naming.event_variable(k, "slip")].values.astype(np.int64)
-            extra["class"] = np.array([CLASSES[c] for c in ds[naming.event_variable(k, "class")].values], dtype=object)
-            ev = make_table(ds[naming.event_variable(k, "start")].values, ds[naming.event_variable(k, "end")].values, time, extra=extra)
-            ev.attrs["T_e"] = Te_c[k]
-            events[k] = ev
-            ta[k] = ds[naming.result_variable(k, "slip_ta")].values
-            vx[k] = ds[naming.result_variable(k, "slip_vx")].values
-            tem[k] = ds[naming.result_variable(k, "slip_Te_m")].values
-        return cls(sl, scans, Te_c, rates, events, ta, vx, tem, params, ds)
+        return cls(sl, results, params, tree)
+
+def _add_rates(g: xr.Dataset, kr: KeyResults, common: Mapping[str, Any]) -> None:
+    """A key's rates against T_e (dim ``Te``), its T_e^c and its per-slip arrays, into its group."""
+    te = "Te"
+    var = _var
+    r = kr.rates
+    specs = [
+        ("count", "1", "number of events detected at T_e", "online detector of paper sec. III.A"),
+        ("count_adj", "1", "aftershock-adjusted number of events", "events inside one T_e^c event counted once (sec. III.A); NaN for T_e < T_e^c"),
+        ("r_tp", "1", "true positive rate r_tp", "slips matched by an event / all slips (sec. III.B)"),
+        ("r_fp", "1", "false positive rate r_fp", "events matching no slip / all events (sec. III.B)"),
+        ("r_fp_adj", "1", "aftershock-adjusted false positive rate", "groups of events in one T_e^c event; a group matching no slip is false (sec. III.B)"),
+        ("ta_median", "1", "median advance notice <t_a> in output intervals", "median over detected slips of t0_offline - t0_online (sec. III.C)"),
+        ("r_a", "1", "share of slips detected in advance r_a", "slips with t_a > 0 / all slips (sec. III.C)"),
+        ("vx_median", "d/tau_c", "median |v_x| at detection", "median over detected slips of |v_x| at the online start (sec. III.C)"),
+        ("vx_std", "d/tau_c", "standard deviation of |v_x| at detection", "over detected slips"),
+        ("vx_q25", "d/tau_c", "first quartile of |v_x| at detection", "over detected slips"),
+        ("vx_q75", "d/tau_c", "third quartile of |v_x| at detection", "over detected slips"),
+    ]
+    for col, units, ln, meth in specs:
+        data = r[col].to_numpy()
+        g[col] = var((te,), data.astype(np.int64) if col == "count" else data.astype(float), units, ln, method=meth, **common)
+    g["Te_c"] = var((), float(kr.Te_c), "1", "critical threshold T_e^c",
+                          method="grid value with the most events (smallest if tied)" if kr.Te_c_source == "scan" else f"given ({kr.Te_c_source})",
+                          **common)
+    g["slip_ta"] = var(("event_slip", te), kr.slip_ta, "1", "advance notice t_a in output intervals",
+                             method="t0_offline - t0_online; > 0 is an early warning; NaN if not detected", **common)
+    g["slip_vx"] = var(("event_slip", te), kr.slip_vx, "d/tau_c", "|v_x| at the online detection of the slip", **common)
+    g["slip_Te_m"] = var(("event_slip",), kr.slip_Te_m, "1", "T_e^m of the slip", method="largest grid T_e at which an event matches it", **common)
 
 
-def _check_tables(ds: xr.Dataset) -> None:
+_RATE_COLUMNS = ("count", "count_adj", "r_tp", "r_fp", "r_fp_adj", "ta_median", "r_a", "vx_median",
+                 "vx_std", "vx_q25", "vx_q75")
+
+
+def _read_key(g: xr.Dataset, k: Key, time: Any, n: int, params: Mapping[str, Any]) -> KeyResults:
+    """One key's results from its group of an events tree."""
+    th = g["Te"].values
+    counts = np.bincount(g["scan_Te_index"].values, minlength=th.size)
+    ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    abs_e = np.abs(g["nme"].values.astype(float)) if "nme" in g else np.full(n, np.nan)
+    scan = ThresholdScan(th, ptr, g["scan_start"].values.astype(np.int64), g["scan_end"].values.astype(np.int64),
+                         g["scan_complete"].values.astype(bool), abs_e, time, params["m"], params["burn_in"])
+    Te_c = float(g["Te_c"].values)
+    rates = pd.DataFrame({c: g[c].values for c in _RATE_COLUMNS}, index=pd.Index(th, name="T_e"))
+    extra = {"complete": g["event_complete"].values.astype(bool), "nme_peak": g["event_nme_peak"].values,
+             "Te_m": g["event_Te_m"].values}
+    if "event_displacement" in g:
+        extra["displacement"] = g["event_displacement"].values
+    extra["slip"] = g["event_slip_index"].values.astype(np.int64)
+    extra["class"] = np.array([CLASSES[c] for c in g["event_class"].values], dtype=object)
+    ev = make_table(g["event_start"].values, g["event_end"].values, time, extra=extra)
+    ev.attrs["T_e"] = Te_c
+    return KeyResults(k[0], k[1], scan, Te_c, rates, ev, g["slip_ta"].values, g["slip_vx"].values,
+                      g["slip_Te_m"].values, "file")
+
+
+def _check_tables(tree: xr.DataTree) -> None:
     """Raise ValueError where the event tables of an events file do not hold together:
     sample indices outside the series or an interval ending before it starts, events of one
     detector (one table, or one threshold of a scan) out of order or overlapping (a detector
     is in one event at a time: the next starts after the last ended; issue 21, item 10), a
-    threshold index outside the scan, a class code that is not one."""
-    n = ds.sizes.get("time", 0)
-
-    def interval(a: str, b: str, group: str | None = None) -> None:
-        s, e = np.asarray(ds[a].values), np.asarray(ds[b].values)
-        if s.dtype.kind not in "iu" or e.dtype.kind not in "iu":
-            raise ValueError(f"variable {a!r} / {b!r}: sample indices must be integers, got "
-                             f"{s.dtype} / {e.dtype}")
-        bad = (s < 0) | (e >= n) | (e < s)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"variable {a!r} / {b!r}: interval {s[k]}..{e[k]} (entry {k}) is "
-                             f"not inside the {n} samples")
-        g = np.zeros(s.shape, np.int64) if group is None else np.asarray(ds[group].values)
-        if g.shape != s.shape or g.dtype.kind not in "iu":
-            raise ValueError(f"variable {group!r}: one integer per entry of {a!r} expected")
-        same = g[1:] == g[:-1]
-        bad = (g[1:] < g[:-1]) | (same & (s[1:] <= e[:-1]))
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0]) + 1
-            what = "overlaps" if s[k] >= s[k - 1] and same[k - 1] else "comes before"
-            raise ValueError(f"variable {a!r} / {b!r}: event {s[k]}..{e[k]} (entry {k}) {what} "
-                             f"the previous one {s[k - 1]}..{e[k - 1]} of the same detector"
-                             f"{'' if group is None else ' and threshold'}: events of one "
-                             f"detector are in time order and disjoint")
-
-    interval("slip_start", "slip_end")
-    for k in str(ds.attrs["events_keys"]).split():
-        interval(naming.event_variable(k, "start"), naming.event_variable(k, "end"))
-        interval(naming.scan_variable(k, "start"), naming.scan_variable(k, "end"), naming.scan_variable(k, "Te_index"))
-        idx = np.asarray(ds[naming.scan_variable(k, "Te_index")].values)
-        nth = ds.sizes[naming.te_dim(k)]
+    threshold index outside the scan, a class code that is not one. Faults name the group
+    and the variable."""
+    root = naming.root(tree)
+    n = root.sizes.get("time", 0)
+    _check_intervals(root, n, "slip_start", "slip_end", None, "")
+    for k in naming.analysed(tree):
+        where = naming.group(*k)
+        g = naming.node(tree, k).to_dataset(inherit=False)
+        _check_intervals(g, n, "event_start", "event_end", None, where)
+        _check_intervals(g, n, "scan_start", "scan_end", "scan_Te_index", where)
+        idx = np.asarray(g["scan_Te_index"].values)
+        nth = g.sizes["Te"]
         if idx.dtype.kind not in "iu" or (idx.size and (idx.min() < 0 or idx.max() >= nth)):
-            raise ValueError(f"variable '{naming.scan_variable(k, 'Te_index')}': threshold indices must lie in "
+            raise ValueError(f"variable '{where}/scan_Te_index': threshold indices must lie in "
                              f"0..{nth - 1}")
-        cls_ = np.asarray(ds[naming.event_variable(k, "class")].values)
+        cls_ = np.asarray(g["event_class"].values)
         if cls_.size and (cls_.dtype.kind not in "iu" or not np.isin(cls_, np.arange(len(CLASSES))).all()):
-            raise ValueError(f"variable '{naming.event_variable(k, 'class')}': codes must be among 0..{len(CLASSES) - 1}")
+            raise ValueError(f"variable '{where}/event_class': codes must be among 0..{len(CLASSES) - 1}")
+
+
+def _check_intervals(ds: xr.Dataset, n: int, a: str, b: str, group: str | None, where: str) -> None:
+    """Intervals ``a``..``b`` of one detector (per ``group`` value) inside ``n`` samples,
+    in time order and disjoint (see :func:`_check_tables`)."""
+    s, e = np.asarray(ds[a].values), np.asarray(ds[b].values)
+    a, b = (f"{where}/{a}", f"{where}/{b}") if where else (a, b)
+    if s.dtype.kind not in "iu" or e.dtype.kind not in "iu":
+        raise ValueError(f"variable {a!r} / {b!r}: sample indices must be integers, got "
+                         f"{s.dtype} / {e.dtype}")
+    bad = (s < 0) | (e >= n) | (e < s)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"variable {a!r} / {b!r}: interval {s[k]}..{e[k]} (entry {k}) is "
+                         f"not inside the {n} samples")
+    g = np.zeros(s.shape, np.int64) if group is None else np.asarray(ds[group].values)
+    if g.shape != s.shape or g.dtype.kind not in "iu":
+        raise ValueError(f"variable {group!r}: one integer per entry of {a!r} expected")
+    same = g[1:] == g[:-1]
+    bad = (g[1:] < g[:-1]) | (same & (s[1:] <= e[:-1]))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0]) + 1
+        what = "overlaps" if s[k] >= s[k - 1] and same[k - 1] else "comes before"
+        raise ValueError(f"variable {a!r} / {b!r}: event {s[k]}..{e[k]} (entry {k}) {what} "
+                         f"the previous one {s[k - 1]}..{e[k - 1]} of the same detector"
+                         f"{'' if group is None else ' and threshold'}: events of one "
+                         f"detector are in time order and disjoint")
 
 
 def _var(dims: Any, data: Any, units: str, long_name: str, **attrs: Any) -> xr.Variable:
@@ -353,71 +426,80 @@ def _var(dims: Any, data: Any, units: str, long_name: str, **attrs: Any) -> xr.V
     return xr.Variable(dims, data, {**_units.attrs_for(units), "long_name": long_name, **attrs})
 
 
-def _add_slips(ds: xr.Dataset, sl: pd.DataFrame, method_off: str, tu: str) -> None:
+def _add_slips(g: xr.Dataset, sl: pd.DataFrame, method_off: str, tu: str) -> None:
     """The offline slips (dim ``event_slip``)."""
     var = _var
     d = ("event_slip",)
-    ds["slip_start"] = var(d, sl["start"].to_numpy(np.int64), "1", "first sample of the offline slip", method=method_off)
-    ds["slip_end"] = var(d, sl["end"].to_numpy(np.int64), "1", "last sample of the offline slip (inclusive)", method=method_off)
-    ds["slip_trigger"] = var(d, sl["trigger"].to_numpy(np.int64), "1", "first sample with |v_x| > v_l")
+    g["slip_start"] = var(d, sl["start"].to_numpy(np.int64), "1", "first sample of the offline slip", method=method_off)
+    g["slip_end"] = var(d, sl["end"].to_numpy(np.int64), "1", "last sample of the offline slip (inclusive)", method=method_off)
+    g["slip_trigger"] = var(d, sl["trigger"].to_numpy(np.int64), "1", "first sample with |v_x| > v_l")
     if "t_start" in sl:
-        ds["slip_t_start"] = var(d, sl["t_start"].to_numpy(), tu, "time of the slip start")
-        ds["slip_t_end"] = var(d, sl["t_end"].to_numpy(), tu, "time of the slip end")
-    ds["slip_complete"] = var(d, sl["complete"].to_numpy().astype(np.int8), "1", "slip ended before the series did (1) or is open (0)")
-    ds["slip_start_clipped"] = var(
+        g["slip_t_start"] = var(d, sl["t_start"].to_numpy(), tu, "time of the slip start")
+        g["slip_t_end"] = var(d, sl["t_end"].to_numpy(), tu, "time of the slip end")
+    g["slip_complete"] = var(d, sl["complete"].to_numpy().astype(np.int8), "1", "slip ended before the series did (1) or is open (0)")
+    g["slip_start_clipped"] = var(
         d, sl["start_clipped"].to_numpy().astype(np.int8), "1", "no |v_x| < v_s before the trigger since the previous slip (1)"
     )
     if "displacement" in sl:
-        ds["slip_displacement"] = var(d, sl["displacement"].to_numpy(float), "d", "top-wall displacement during the slip",
+        g["slip_displacement"] = var(d, sl["displacement"].to_numpy(float), "d", "top-wall displacement during the slip",
                                       method="wall_x[end] - wall_x[start]")
 
 
 _FLAG_MEANINGS = " ".join(c.replace(" ", "_").replace("-", "_") for c in CLASSES)
 
 
-def _add_events(ds: xr.Dataset, k: str, ev: pd.DataFrame, tu: str, common: Mapping[str, Any]) -> None:
-    """Key ``k``'s events at T_e^c (dim ``event_K``)."""
+def _add_events(g: xr.Dataset, ev: pd.DataFrame, tu: str, common: Mapping[str, Any]) -> None:
+    """A key's events at T_e^c (dim ``event``), into its group."""
     var = _var
-    ev_dim = naming.event_dim(k)
+    ev_dim = "event"
     flag_meanings = _FLAG_MEANINGS
     ed = (ev_dim,)
-    ds[naming.event_variable(k, "start")] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
-    ds[naming.event_variable(k, "end")] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
+    g["event_start"] = var(ed, ev["start"].to_numpy(np.int64), "1", "first sample of the event at T_e^c", **common)
+    g["event_end"] = var(ed, ev["end"].to_numpy(np.int64), "1", "last sample of the event at T_e^c (inclusive)", **common)
     if "t_start" in ev:
-        ds[naming.event_variable(k, "t_start")] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
-        ds[naming.event_variable(k, "t_end")] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
-    ds[naming.event_variable(k, "complete")] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
-    ds[naming.event_variable(k, "nme_peak")] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
-    ds[naming.event_variable(k, "Te_m")] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
+        g["event_t_start"] = var(ed, ev["t_start"].to_numpy(), tu, "time of the event start")
+        g["event_t_end"] = var(ed, ev["t_end"].to_numpy(), tu, "time of the event end")
+    g["event_complete"] = var(ed, ev["complete"].to_numpy().astype(np.int8), "1", "event ended before the series did (1)")
+    g["event_nme_peak"] = var(ed, ev["nme_peak"].to_numpy(float), "1", "largest |NME| during the event")
+    g["event_Te_m"] = var(ed, ev["Te_m"].to_numpy(float), "1", "T_e^m: largest grid T_e at which the event is detected")
     if "displacement" in ev:
-        ds[naming.event_variable(k, "displacement")] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
-    ds[naming.event_variable(k, "slip")] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
+        g["event_displacement"] = var(ed, ev["displacement"].to_numpy(float), "d", "top-wall displacement during the event")
+    g["event_slip_index"] = var(ed, ev["slip"].to_numpy(np.int64), "1", "index of the first matching offline slip, -1 if none")
     codes = np.array([CLASSES.index(c) for c in ev["class"]], dtype=np.int8)
-    ds[naming.event_variable(k, "class")] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
+    g["event_class"] = var(ed, codes, "1", "event class", flag_values=np.arange(len(CLASSES), dtype=np.int8),
                                  flag_meanings=flag_meanings, method="sec. III.A: slip, micro-slip, local change, other")
 
 
-def _add_scan(ds: xr.Dataset, k: str, sc: ThresholdScan) -> None:
-    """All events of key ``k``'s threshold scan (dim ``event_scan_K``)."""
+def _add_scan(g: xr.Dataset, sc: ThresholdScan) -> None:
+    """All events of a key's threshold scan (dim ``event_scan``), into its group."""
     var = _var
-    te = naming.te_dim(k)
-    scan_dim = naming.scan_dim(k)
+    te = "Te"
+    scan_dim = "event_scan"
     sd = (scan_dim,)
-    ds[naming.scan_variable(k, "Te_index")] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
-    ds[naming.scan_variable(k, "start")] = var(sd, sc.start, "1", "first sample of the event")
-    ds[naming.scan_variable(k, "end")] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
-    ds[naming.scan_variable(k, "complete")] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
+    g["scan_Te_index"] = var(sd, sc.te_index.astype(np.int32), "1", f"index along {te} of the event's threshold")
+    g["scan_start"] = var(sd, sc.start, "1", "first sample of the event")
+    g["scan_end"] = var(sd, sc.end, "1", "last sample of the event (inclusive)")
+    g["scan_complete"] = var(sd, sc.complete.astype(np.int8), "1", "event ended before the series did (1)")
 
 
-def strip_events(ds: xr.Dataset) -> xr.Dataset:
-    """``ds`` without the variables, coordinates and attributes an analysis added
-    (so that EVENTS.nc can be analysed again, e.g. with other parameters)."""
-    if "events_keys" not in ds.attrs:
-        return ds.copy()
-    keys = str(ds.attrs["events_keys"]).split()
-    dims = {"event_slip"} | {d for k in keys for d in (naming.te_dim(k), naming.event_dim(k), naming.scan_dim(k))}
-    drop = [v for v in ds.variables if set(ds[v].dims) & dims]
-    drop += [naming.result_variable(k, "Te_c") for k in keys if naming.result_variable(k, "Te_c") in ds]
-    out = ds.drop_vars(sorted(set(drop)))
-    out.attrs = {a: v for a, v in ds.attrs.items() if not a.startswith("events_")}
+def strip_events(tree: Any) -> Any:
+    """``tree`` (an events or NME tree; a flat Dataset is read as one) without what an
+    analysis added: the slips and ``events_*`` attributes of the root, the results of each
+    group (so that EVENTS.nc can be analysed again, e.g. with other parameters). The NME
+    outputs stay."""
+    tree = naming.as_tree(tree)
+    rootds = naming.root(tree)
+    rootds = rootds.drop_dims([d for d in ("event_slip",) if d in rootds.dims])
+    rootds.attrs = {a: v for a, v in rootds.attrs.items() if not a.startswith("events_")}
+    if "grandata_schema" in rootds.attrs:
+        rootds.attrs["grandata_schema"] = naming.NME_SCHEMA
+    nodes = {"/": rootds}
+    for n in tree.subtree:
+        if n is tree or not n.has_data:
+            continue
+        g = n.to_dataset(inherit=False)
+        nodes[n.relative_to(tree)] = g.drop_dims([d for d in ("Te", "event", "event_scan", "event_slip")
+                                                  if d in g.dims]).drop_vars("Te_c", errors="ignore")
+    out = xr.DataTree.from_dict(nodes)
+    out.encoding = dict(tree.encoding)
     return out

@@ -19,17 +19,18 @@ import xarray as xr
 
 from grandata import naming
 from grandata.models.paths import get_path, model_paths, paper_path
-from grandata.naming import PAPER_MEASURES, nme_keys
+from grandata.naming import PAPER_MEASURES, Key
 from grandata.report import paper
 from grandata.report.html import Section, write_report
 from grandata.report.options import ReportOptions
 
-__all__ = ["build_report", "headline_table", "diagnostics_table", "differences"]
+__all__ = ["build_report", "open_inputs", "headline_table", "diagnostics_table", "differences"]
 
 MEASURES = PAPER_MEASURES
 #: the path of the paper's figures and thresholds (the discount filter)
 PAPER_PATH = paper_path()
-_REINIT_W2B0 = naming.output_variable("reinit", "w2b0", PAPER_PATH)
+#: the EKF of W2B0 (its re-initializations are counted against the paper's)
+_EKF_W2B0 = ("w2b0", PAPER_PATH)
 LABEL = {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "W2B0"}
 
 
@@ -66,7 +67,7 @@ def headline_table(an: Any, ds: xr.Dataset, skill: xr.Dataset | None = None) -> 
     to the first event matching it only (leader), with the follower share at T_e^c and the
     area skill at H = 50.
     """
-    summ = an.summary()
+    summ = an.summary().set_index(["measure", "path"], drop=False)
     rows: list[dict[str, Any]] = []
 
     def add(quantity: str, paper_value: str, values: Mapping[str, str]) -> None:
@@ -118,27 +119,25 @@ def headline_table(an: Any, ds: xr.Dataset, skill: xr.Dataset | None = None) -> 
     # model facts
     vals = {}
     for m in MEASURES:
-        om = ds[naming.nme_variable(m)].attrs.get("omega") if naming.nme_variable(m) in ds else None
+        om = _model_attr(ds, (m, PAPER_PATH), "omega")
         if om is not None and _key_of(an, m, PAPER_PATH) in cols:
             vals[cols[_key_of(an, m, PAPER_PATH)]] = _num(om, "{:.4f}")
     add("dominant frequency omega (rad / output)",
         ", ".join(f"{LABEL[m]} {v}" for m, v in paper.OMEGA.items()), vals)
-    if _REINIT_W2B0 in ds:
-        k = an.key("w2b0", PAPER_PATH)
-        add("EKF re-initializations (W2B0)", str(paper.EKF_REINITS),
-            {cols[k]: str(int(np.asarray(ds[_REINIT_W2B0]).astype(bool).sum()))})
+    n_re = _n_reinit(ds)
+    if n_re is not None:
+        k = an.key(*_EKF_W2B0)
+        add("EKF re-initializations (W2B0)", str(paper.EKF_REINITS), {cols[k]: str(n_re)})
     df = pd.DataFrame(rows).set_index("quantity")
     return df.fillna("—")
 
 
-def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[str, str], keys: Sequence[str]) -> None:
+def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[Key, str], keys: Sequence[Key]) -> None:
     """Headline rows at the matched operating points (leader attribution, paper end rule)."""
-    from grandata.naming import split_key
-
     s = sk.sel(attribution="leader", end_rule="paper")
 
-    def cell(k: str, var: str, op: str, fmt: str) -> str:
-        m, p = split_key(k)
+    def cell(k: Key, var: str, op: str, fmt: str) -> str:
+        m, p = k
         if m not in sk["measure"].values or p not in sk["path"].values:
             return "—"
         q = s.sel(measure=m, path=p, operating_point=op)
@@ -154,7 +153,7 @@ def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[str, str], keys: Seque
     h = 50 if 50 in sk["horizon"].values else int(sk["horizon"].values[0])
     vals = {}
     for k in keys:
-        m, p = split_key(k)
+        m, p = k
         if m in sk["measure"].values and p in sk["path"].values:
             q = sk.sel(measure=m, path=p, horizon=h)
             vals[cols[k]] = (f"{_num(q['area_skill'], '{:.2f}')} [{_num(q['area_skill_low'], '{:.2f}')}, "
@@ -164,7 +163,24 @@ def _matched_rows(add: Any, sk: xr.Dataset, cols: Mapping[str, str], keys: Seque
         "—", vals)
 
 
-def _key_of(an: Any, measure: str, path: str) -> str | None:
+def _model_attr(tree: Any, k: Key, name: str) -> Any:
+    """An attribute of the model of ``(measure, path)`` (its group's), or None."""
+    tree = naming.as_tree(tree)
+    if k not in naming.outputs(tree):
+        return None
+    g = naming.node(tree, k)
+    return g.attrs.get(name, g["nme"].attrs.get(name))
+
+
+def _n_reinit(tree: Any) -> int | None:
+    """The re-initializations of the EKF of W2B0 (None if that model did not run)."""
+    tree = naming.as_tree(tree)
+    if _EKF_W2B0 not in naming.outputs(tree) or "reinit" not in naming.node(tree, _EKF_W2B0).ds:
+        return None
+    return int(np.asarray(naming.node(tree, _EKF_W2B0)["reinit"]).astype(bool).sum())
+
+
+def _key_of(an: Any, measure: str, path: str) -> Key | None:
     """The analysis key of a measure on a path, or None if it was not analysed."""
     try:
         return an.key(measure, path)
@@ -176,13 +192,14 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
     """Plain sentences where our numbers differ from the paper's."""
     notes: list[str] = []
     summ = an.summary()
-    n_frames = ds.sizes.get("time", 0)
+    root = naming.root(naming.as_tree(ds))
+    n_frames = root.sizes.get("time", 0)
     notes.append(
         f"Scale: this run has {n_frames} outputs and {int(summ['n_slips'].iloc[0])} offline "
         f"slip events; the paper's has 5e5 outputs of a 2,500-particle layer and hundreds of "
         f"slips. Counts, rates and medians below come from far fewer events than the "
         f"paper's, and slip statistics depend on system size (see docs/benchmarks/index.md).")
-    if "v_x" not in ds:
+    if "v_x" not in root:
         notes.append("This run has no v_x (no top wall), so no offline slips: what needs them "
                      "(r_tp, advance notice, r_a, |v_x| at detection, the slip samples) is left "
                      "out; the online events, T_e scans and local changes are computed.")
@@ -198,15 +215,14 @@ def differences(an: Any, ds: xr.Dataset) -> list[str]:
                 notes.append(f"{_pct(ours)} of the {LABEL[a]} events are also detected by "
                              f"{LABEL[b]} (DLM), against {_pct(pv)} in the paper.")
     for m, pw in paper.OMEGA.items():
-        var = naming.nme_variable(m)
-        om = _float(ds[var].attrs.get("omega")) if var in ds else None
+        om = _float(_model_attr(ds, (m, PAPER_PATH), "omega"))
         if om is not None and om > 0 and not (0.5 * pw <= om <= 2 * pw):
             notes.append(f"{LABEL[m]}: dominant frequency {float(om):.4f} rad/output against "
                          f"the paper's {pw} (period {2 * np.pi / float(om):.0f} against "
                          f"{2 * np.pi / pw:.0f} outputs); the harmonics of this run's models "
-                         f"follow its own spectrum (see each NME variable's omega_method).")
-    if _REINIT_W2B0 in ds:
-        n_re = int(np.asarray(ds[_REINIT_W2B0]).astype(bool).sum())
+                         f"follow its own spectrum (see each model group's omega_method).")
+    n_re = _n_reinit(ds)
+    if n_re is not None:
         if n_re > 5 * paper.EKF_REINITS:
             notes.append(f"The EKF of W2B0 re-initialized {n_re} times (the paper: "
                          f"{paper.EKF_REINITS} in its whole data set): the exponential level "
@@ -243,35 +259,40 @@ def _threshold_notes(summ: pd.DataFrame) -> list[str]:
     return out
 
 
-def diagnostics_table(ds: xr.Dataset, stick: np.ndarray | None, burn_in: int
+def diagnostics_table(ds: Any, stick: np.ndarray | None, burn_in: int
                       ) -> pd.DataFrame:
-    """Ljung-Box and Shapiro-Wilk of every NME over the stick windows (``burn_in`` samples
-    dropped at the start of each window: the analysis' own burn-in)."""
+    """Ljung-Box and Shapiro-Wilk of every NME (group ``path/measure`` of the NME or events
+    tree; a 1.x Dataset is read as one) over the stick windows (``burn_in`` samples dropped
+    at the start of each window: the analysis' own burn-in)."""
     from grandata.models import diagnostics
 
+    tree = naming.as_tree(ds)
     rows = []
-    for var in sorted(naming.nme_of_key(k) for k in nme_keys(ds.data_vars)):
-        d = diagnostics(ds[var].values, stick, burn_in=burn_in)
-        d = {k: v for k, v in d.items() if np.isscalar(v)}
-        rows.append({"NME": var, **d})
+    for k in sorted(naming.outputs(tree), key=lambda k: naming.group(*k)):
+        d = diagnostics(naming.node(tree, k)["nme"].values, stick, burn_in=burn_in)
+        d = {x: v for x, v in d.items() if np.isscalar(v)}
+        rows.append({"NME": f"{naming.group(*k)}/nme", **d})
     return pd.DataFrame(rows).set_index("NME") if rows else pd.DataFrame()
 
 
-def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.PathLike,
-                 out_dir: str | os.PathLike, *, timings: Sequence[Any] = (),
+def build_report(events: Any, out_dir: str | os.PathLike, *, run: xr.Dataset | None = None,
+                 timings: Sequence[Any] = (),
                  options: ReportOptions | Mapping[str, Any] | None = None,
                  scene_path: str | os.PathLike | None = None, progress: bool = False,
                  overwrite: bool = False) -> Path:
-    """Write ``out_dir/report.html`` for an analysed run (EVENTS.nc, or NME.nc).
+    """Write ``out_dir/report.html`` for an analysed run.
 
     Parameters
     ----------
-    run_path
-        The raw run (for fig. 1a); None to skip that figure.
-    analysed_path
-        The file of the events stage (measures + models + event analysis).
+    events
+        The event analysis: an :class:`grandata.events.EventAnalysis` holding the dataset
+        it analysed (what :func:`grandata.events.analyze` returns), or the content of
+        EVENTS.nc as read by :func:`grandata.io.load_dataset` (measures + models + event
+        analysis). ``grandata report`` opens the files and passes these.
     out_dir
         Report folder.
+    run
+        The raw run (:func:`grandata.io.open_run`), for fig. 1a; None to skip that figure.
     timings
         :class:`grandata.pipeline.StageResult` of each stage, shown as a table.
     progress
@@ -285,35 +306,50 @@ def build_report(run_path: str | os.PathLike | None, analysed_path: str | os.Pat
 
     The stick windows of the diagnostics are those the models stage stored in the file
     (:class:`grandata.regime.StickWindows`, found with the run's own offline rule), and their
-    burn-in is the events analysis' own: the report recomputes neither.
+    burn-in is the events analysis' own: the report recomputes neither. The files the objects
+    were read from (their ``encoding["source"]``) are never written over.
     """
     from grandata.events import EventAnalysis
-    from grandata.io import load_dataset
 
     if not isinstance(options, ReportOptions):
         options = ReportOptions.from_mapping(options or {})
     html = Path(out_dir) / "report.html"
     if html.exists() and not overwrite:  # before any work
         raise FileExistsError(f"{html}: exists (use --force to replace it)")
-    ds = load_dataset(analysed_path, stage="events")  # validated in full: an events file
-    an = EventAnalysis.from_dataset(ds)
-    raw = None
-    if run_path is not None and Path(run_path).exists():
-        from grandata.io import open_run
-
-        raw = open_run(run_path, stage="raw")
+    an = events if isinstance(events, EventAnalysis) else EventAnalysis.from_dataset(events)
+    ds = an.source
+    if ds is None:
+        raise ValueError("events: the analysis holds no dataset (measures and NME); pass the "
+                         "EventAnalysis that analyze returned, or the events file's content")
     sk, sk_error = _skill(an)
-    sections = [_headline_section(an, ds, sk), _figures_section(an, raw, options.frame)]
+    sections = [_headline_section(an, ds, sk), _figures_section(an, run, options.frame)]
     sections += [_path_section(an, p) for p in model_paths()
-                 if p != PAPER_PATH and any(naming.split_key(k)[1] == p for k in an.keys)]
+                 if p != PAPER_PATH and any(kp == p for _, kp in an.keys)]
     sections += [_skill_section(sk, sk_error), _diagnostics_section(an, ds)]
     if timings:
         sections.append(_timings_section(timings))
     title = "grandata report"
     sub = f"Scene {scene_path}." if scene_path else ""
+    inputs = [x.encoding.get("source") for x in (run, ds) if x is not None] + [scene_path]
     return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
-                        overwrite=overwrite,
-                        inputs=[f for f in (run_path, analysed_path, scene_path) if f])
+                        overwrite=overwrite, inputs=[f for f in inputs if f])
+
+
+def open_inputs(events_path: str | os.PathLike, run_path: str | os.PathLike | None
+                ) -> tuple[Any, xr.Dataset | None]:
+    """The event analysis of ``events_path`` (validated in full: an events file) and the raw
+    run of ``run_path`` (opened lazily; None when not given or not there), for
+    :func:`build_report` (what ``grandata report`` and the pipeline pass it)."""
+    from grandata.events import EventAnalysis
+    from grandata.io import load_dataset
+
+    an = EventAnalysis.from_dataset(load_dataset(events_path, stage="events"))
+    run = None
+    if run_path is not None and Path(run_path).exists():
+        from grandata.io import open_run
+
+        run = open_run(run_path, stage="raw")
+    return an, run
 
 
 def _skill(an: Any) -> tuple[xr.Dataset | None, str]:
@@ -356,9 +392,11 @@ def _diagnostics_section(an: Any, ds: xr.Dataset) -> Section:
     from grandata.regime import StickWindows
 
     burn_in = int(an.params["burn_in"])
-    windows = StickWindows.from_dataset(ds)
-    if windows is None and "v_x" in ds:  # an NME file from before the windows were stored
-        windows = StickWindows.from_v_x(ds["v_x"], **{k: an.params[k] for k in ("v_l", "v_s", "window")})
+    tree = naming.as_tree(ds)
+    root = naming.root(tree)
+    windows = StickWindows.from_dataset(root)
+    if windows is None and "v_x" in root:  # an NME file from before the windows were stored
+        windows = StickWindows.from_v_x(root["v_x"], **{k: an.params[k] for k in ("v_l", "v_s", "window")})
     # a run without a top wall has no v_x, so no offline slips and no stick windows: the
     # diagnostics then cover the whole series (after the burn-in), and the report says so
     stick = None if windows is None else windows.mask
@@ -366,9 +404,10 @@ def _diagnostics_section(an: Any, ds: xr.Dataset) -> Section:
              "the whole run (it has no v_x, so no offline slips and no stick windows")
     diag = diagnostics_table(ds, stick, burn_in)
     dfigs = {}
-    for var in sorted(naming.nme_of_key(k) for k in nme_keys(ds.data_vars)):
-        dfigs[f"diag_{var}"] = plot_diagnostics(ds[var].values, stick, burn_in=burn_in,
-                                                title=var)
+    for k in sorted(naming.outputs(tree), key=lambda k: naming.group(*k)):
+        dfigs[f"diag_{naming.nme_variable(*k)}"] = plot_diagnostics(
+            naming.node(tree, k)["nme"].values, stick, burn_in=burn_in,
+            title=f"{naming.group(*k)}/nme")
     return Section(
         "Model diagnostics (stick windows)" if stick is not None else
         "Model diagnostics (whole run)",

@@ -11,10 +11,10 @@ from matplotlib.ticker import LogLocator, MaxNLocator
 from grandata.events import EventAnalysis
 from grandata import naming
 from grandata.naming import PAPER_MEASURES
-from grandata.naming import key as naming_key
+from grandata.naming import Key
 
 __all__ = ["MEASURES", "LABEL", "COLOR", "CLASS_COLOR", "FIG6_STYLES", "as_analysis",
-           "source_dataset", "series", "keys_on_path", "set_xscale", "dots", "sparse_ticks",
+           "source_dataset", "nme_series", "series", "keys_on_path", "set_xscale", "dots", "sparse_ticks",
            "panel_with_nme"]
 
 MEASURES = PAPER_MEASURES
@@ -29,16 +29,24 @@ def as_analysis(source: Any) -> EventAnalysis:
     """An EventAnalysis, or an EVENTS dataset turned into one."""
     if isinstance(source, EventAnalysis):
         return source
-    if isinstance(source, xr.Dataset):
-        return EventAnalysis.from_dataset(source)
-    raise TypeError(f"source: expected an EventAnalysis or an EVENTS xarray.Dataset, got {type(source).__name__}")
+    if isinstance(source, (xr.Dataset, xr.DataTree)):
+        return EventAnalysis.from_datatree(source)
+    raise TypeError(f"source: expected an EventAnalysis or an EVENTS tree (or 1.x Dataset), got {type(source).__name__}")
 
 
 def source_dataset(an: EventAnalysis) -> xr.Dataset:
-    """The dataset an analysis was made from (ValueError if it holds none)."""
+    """The root of the tree an analysis was made from: the measures, ``time`` and the slips
+    (ValueError if it holds none)."""
     if an.source is None:
         raise ValueError("source: this analysis holds no dataset; the figure needs the measure series")
-    return an.source
+    return naming.root(naming.as_tree(an.source))
+
+
+def nme_series(an: EventAnalysis, key: Key) -> np.ndarray:
+    """The NME series of ``(measure, path)`` in the analysed tree (group ``path/measure``)."""
+    if an.source is None:
+        raise ValueError("source: this analysis holds no dataset; the figure needs the NME series")
+    return naming.node(naming.as_tree(an.source), key)["nme"].values
 
 
 def series(an: EventAnalysis, name: str) -> np.ndarray:
@@ -50,15 +58,12 @@ def series(an: EventAnalysis, name: str) -> np.ndarray:
     return np.abs(v) if name == "v_x" else v
 
 
-def keys_on_path(an: EventAnalysis, path: str, measures: Sequence[str] = MEASURES, need: bool = True) -> dict[str, str]:
-    """``{measure: key}`` of the measures analysed on ``path``."""
-    out = {}
-    for m in measures:
-        k = naming_key(m, path)
-        if k in an.scans:
-            out[m] = k
+def keys_on_path(an: EventAnalysis, path: str, measures: Sequence[str] = MEASURES, need: bool = True) -> dict[str, Key]:
+    """``{measure: (measure, path)}`` of the measures analysed on ``path``."""
+    out = {m: (m, path) for m in measures if (m, path) in an.results}
     if need and not out:
-        raise ValueError(f"source: no NME of {list(measures)} on path {path!r} was analysed (have {an.keys})")
+        raise ValueError(f"source: no NME of {list(measures)} on path {path!r} was analysed "
+                         f"(have {[naming.label(k) for k in an.keys]})")
     return out
 
 
@@ -98,7 +103,7 @@ def panel_with_nme(ax, an, measure, key, lo, hi, marks, thresholds=None, dets=No
     ax.set_ylabel(LABEL.get(measure, measure))
     if key is None:
         return
-    e = np.abs(source_dataset(an)[naming.nme_of_key(key)].values[lo:hi])
+    e = np.abs(nme_series(an, key)[lo:hi])
     ins = ax.inset_axes([0.62, 0.52, 0.35, 0.43])
     ins.plot(t, e, "k-", lw=0.6)
     ins.set_yscale("log")

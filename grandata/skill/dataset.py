@@ -88,7 +88,7 @@ def skill_dataset(
     Parameters
     ----------
     events
-        EVENTS.nc as a Dataset (with its ``nme_*`` and ``v_x`` variables) or an
+        EVENTS.nc as a tree (schema 2.0; a 1.x Dataset is read as one) or an
         :class:`~grandata.events.EventAnalysis` made from one.
     horizons
         Alarm horizons H in outputs.
@@ -109,17 +109,18 @@ def skill_dataset(
     """
     if r_fp_definition not in ("paper", "authors"):
         raise ValueError(f"r_fp_definition: 'paper' or 'authors', got {r_fp_definition!r}")
-    ea = events if isinstance(events, EventAnalysis) else EventAnalysis.from_dataset(events)
-    ds = ea.source if isinstance(events, EventAnalysis) else events
-    if ds is None:
+    ea = events if isinstance(events, EventAnalysis) else EventAnalysis.from_datatree(events)
+    if ea.source is None:
         raise ValueError("events: the analysis has no source dataset (NME values); pass EVENTS.nc")
+    tree = naming.as_tree(ea.source)
+    ds = naming.root(tree)
     n = int(ds.sizes["time"])
     slips_t = ea.slips
     slips = slips_t[["start", "end"]].to_numpy(np.int64)
     if len(slips) == 0:
         raise ValueError("events: the run has no offline slip; there is nothing to forecast (forecast skill undefined)")
     hs, per = _horizons(horizons, period, slips, n)
-    pairs = [naming.split_key(k) for k in ea.keys]
+    pairs = ea.keys  # (measure, path)
     measures = list(dict.fromkeys(m for m, _ in pairs))
     paths = [p for p in naming.PATHS if any(pp == p for _, pp in pairs)]
     tau_grid = np.linspace(0.0, 1.0, n_tau)
@@ -129,8 +130,8 @@ def skill_dataset(
     sk = _MeasureSkill(ea, measures, paths, hs, n_tau)
     for k, (meas, path) in zip(ea.keys, pairs):
         i, j = measures.index(meas), paths.index(path)
-        var = naming.nme_variable(meas, path)
-        score = np.abs(np.asarray(ds[var].values, float))
+        var = f"{naming.group(meas, path)}/nme"
+        score = np.abs(np.asarray(naming.node(tree, k)["nme"].values, float))
         if not np.isfinite(score).any():
             raise ValueError(f"variable {var!r}: no finite value; its forecast skill is undefined (drop the key)")
         sk.areas(i, j, score, slips, tau_grid, boot_opts)
@@ -221,7 +222,7 @@ class _MeasureSkill:
             if w is not None:
                 self.nu_grid[i, j, h_i] = nu_on_tau_grid(molchan_of(w), tau_grid)
 
-    def curves_of(self, i: int, j: int, k: str, score: np.ndarray, slips: np.ndarray,
+    def curves_of(self, i: int, j: int, k: tuple[str, str], score: np.ndarray, slips: np.ndarray,
                   slips_t: Any, tau_horizon: int, targets: dict[str, Any]) -> None:
         """The T_e scan of key ``k``: alarm fraction, operating curves, matched points."""
         sc = self.ea.scans[k]

@@ -89,7 +89,7 @@ def batch_events(live_fused) -> Path:
     nme = load_dataset(paths["nme"])
     th = json.loads(load_dataset(paths["measures"]).attrs["grandata_live"])["thresholds"]
     dst = live_fused.parent / "batch.events.nc"
-    write_dataset(analyze(nme, m=25, burn_in=100, v_l=V_L, Te_c=th).to_dataset(nme), dst)
+    write_dataset(analyze(nme, m=25, burn_in=100, v_l=V_L, Te_c=th).to_datatree(nme), dst)
     return dst
 
 
@@ -201,16 +201,19 @@ def test_live_fused_fails_on_the_wrong_input(live_fused, model_file, batch_event
     assert off(load_model(write_model(tmp_path / "flip.json", coef_sign=-1)), batch_events) > 100 * tol
     from grandata.io import load_dataset, write_dataset
 
-    ds = load_dataset(batch_events)
-    ds["nme_w2b0"] = ("time", np.roll(ds["nme_w2b0"].values, 1), ds["nme_w2b0"].attrs)
-    write_dataset(ds, tmp_path / "shifted.events.nc")
+    tree = load_dataset(batch_events)  # schema 2.0: the NME of w2b0 in group dlm/w2b0
+    g = tree["dlm/w2b0"].to_dataset(inherit=False)
+    g["nme"] = ("time", np.roll(g["nme"].values, 1), g["nme"].attrs)
+    tree["dlm/w2b0"] = g
+    write_dataset(tree, tmp_path / "shifted.events.nc")
     assert off(model, tmp_path / "shifted.events.nc") > 100 * tol
     from grandata.events import analyze
 
     th = json.loads(load_dataset(paths["measures"]).attrs["grandata_live"])["thresholds"]
-    nme = load_dataset(paths["nme"]).drop_vars(["stick_start", "stick_end"], errors="ignore")
+    nme = load_dataset(paths["nme"])
+    nme.dataset = nme.to_dataset(inherit=False).drop_vars(["stick_start", "stick_end"])
     paper = analyze(nme, m=25, burn_in=100, Te_c=th)  # the paper's v_l, 2e-3: no slip here
-    write_dataset(paper.to_dataset(nme), tmp_path / "paper_vl.events.nc")
+    write_dataset(paper.to_datatree(nme), tmp_path / "paper_vl.events.nc")
     assert off(model, tmp_path / "paper_vl.events.nc") > 100 * tol
 
 
@@ -223,7 +226,7 @@ def test_live_events_file_uses_the_scenes_offline_rule(live_fused, model_file, b
     from grandata.regime import offline_slips
 
     paths = live_paths(live_fused)
-    ev = load_dataset(paths["events"])
+    ev = load_dataset(paths["events"]).to_dataset(inherit=False)  # the root: slips, windows
     assert float(ev["stick_start"].attrs["offline_v_l"]) == V_L
     vx = load_dataset(paths["measures"])["v_x"].values
     slips = offline_slips(vx, v_l=V_L)
