@@ -453,11 +453,13 @@ def _skill_section(sk: xr.Dataset | None, error: str = "") -> Section:
     title = "Forecast skill: Molchan diagrams, null models, matched operating points"
     if sk is None:
         return Section(title, notes=[f"not computed: {error}"])
-    figs = {"skill_molchan_H50": fs.molchan_figure(sk, 50), "skill_area_vs_horizon": fs.area_vs_horizon_figure(sk),
-            f"skill_operating_curves_{PAPER_PATH}": fs.operating_curves_figure(sk, PAPER_PATH)}
-    others = [p for p in model_paths() if p != PAPER_PATH and p in sk["path"].values]
-    for p in others:
+    figs = {"skill_molchan_H50": fs.molchan_figure(sk, 50), "skill_area_vs_horizon": fs.area_vs_horizon_figure(sk)}
+    # one figure per path the analysis holds (a file of the statsmodels path alone has no
+    # discount path: its section shows what it has)
+    present = [p for p in model_paths() if p in sk["path"].values]
+    for p in present:
         figs[f"skill_operating_curves_{p}"] = fs.operating_curves_figure(sk, p)
+    others = [p for p in present if p != PAPER_PATH]
     text = [
         "Score of a measure = |NME| of that measure and path. An alarm raised at t' (score >= T) covers the next H "
         "outputs; tau = fraction of stick outputs in alarm, nu = fraction of slips missed, over every threshold; area "
@@ -476,7 +478,8 @@ def _skill_section(sk: xr.Dataset | None, error: str = "") -> Section:
     return Section(title, text=text, figures=figs, tables=tables,
                    captions={"skill_molchan_H50": "Molchan diagram at H = 50 (legend: area skill).",
                              "skill_area_vs_horizon": "Area skill against the horizon, per score, with CIs.",
-                             f"skill_operating_curves_{PAPER_PATH}": "Operating curves, discount path.",
+                             **({f"skill_operating_curves_{PAPER_PATH}": "Operating curves, discount path."}
+                                if PAPER_PATH in present else {}),
                              **{f"skill_operating_curves_{p}": f"Operating curves, {get_path(p).label} path."
                                 for p in others}})
 
