@@ -558,9 +558,11 @@ def test_live_run_is_locked_and_quoted_like_any_other(tmp_path) -> None:
     out = folder / "run.nc"
     r = console("simulate", "demo", "-o", out, "--frames", "600", "--live", "-q", timeout=600)
     assert r.returncode == 0, r.stderr
-    for p in live_paths(out).values():
-        if p.suffix == ".nc":
+    paths = live_paths(out)
+    for name, p in paths.items():
+        if p.suffix == ".nc" and name != "fused":  # RUN.fused.nc: only with [live] fused_model
             assert cli("validate", p)[0] == 0, p
+    assert not paths["fused"].exists()
     rc, _, err = cli("simulate", "demo", "-o", out, "--frames", "600", "--live", "-q")
     one_error("simulate", err, "run.nc", "exists", "--force")
 
