@@ -20,6 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the options of ``grandata skill``."""
     from grandata.cli.common import add_common
 
+    # duplicates: kept: every verb declares its input and common options in this shape
+    # (cli.common holds what they share); the help texts are each verb's own
     parser.add_argument("input", metavar="EVENTS.nc", help="events file (grandata events)")
     add_common(parser, output="SKILL.nc")
     parser.add_argument("--horizons", default="25,50,100,200",

@@ -14,8 +14,7 @@ rates, advance notice), ``classes``, ``results`` (EventAnalysis, EVENTS.nc), ``a
 """
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from grandata.lazy import attach
 
 #: public name -> the module that defines it (loaded on first use, PEP 562 / SPEC 1:
 #: importing the package, or one light module of it, loads none of the others)
@@ -88,19 +87,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        mod = _WHERE[name]
-        value = getattr(importlib.import_module(mod, __name__), name)
-        globals()[name] = value
-        return value
-    try:
-        return importlib.import_module(f".{name}", __name__)  # a submodule
-    except ModuleNotFoundError as exc:
-        if exc.name != f"{__name__}.{name}":
-            raise
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_WHERE})
+__getattr__, __dir__ = attach(__name__, _WHERE)

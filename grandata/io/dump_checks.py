@@ -82,6 +82,8 @@ def atom_index(ids_col: np.ndarray, path: Any, step: Any) -> np.ndarray:
     return out
 
 
+# duplicates: kept: atom ids and contact ids are checked by the one rule (_not_ids); the
+# two callers differ in their messages (the variable named) and in the repeat check.
 def contact_ids(ci: np.ndarray, cj: np.ndarray, path: Any, step: Any) -> tuple[np.ndarray, np.ndarray]:
     """The atom ids of a contacts snapshot as int64, checked: integers in 0..2**53."""
     out = []

@@ -162,6 +162,7 @@ def pd0_frames(
     return out
 
 
+# duplicates: kept: the registry's block-function signature (see contacts.f_bc_frames).
 def w2b0_frames(
     ci: NDArray[np.int64],
     cj: NDArray[np.int64],

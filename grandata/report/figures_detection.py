@@ -205,6 +205,9 @@ def fig11_displacement(source: Any, path: str = DEFAULT_PATH) -> Figure:
 # ------------------------------------------------------------------------ figs. 12-13
 
 
+# duplicates: kept: figs. 9 and 12 are the paper's two-panel plots over T_e >= T_e^c; each
+# names its own columns, labels and axes, and a shared plotter would take more arguments
+# than the loop has lines.
 def fig12_advance_notice(source: Any, path: str = DEFAULT_PATH, xscale: str = "auto") -> Figure:
     r"""Fig. 12: (a) median advance notice :math:`\langle t_a\rangle` over the slips detected
     at :math:`T_e`; (b) share :math:`r_a` of slips detected in advance; :math:`T_e \ge
