@@ -118,15 +118,17 @@ The paper's three models as presets: $v_x$ (2 harmonics + level, $\\delta = 0.6$
 (2 harmonics + linear trend, $\\delta = 0.93$), W2B0 (2 harmonics + exponential level by an
 EKF, $\\delta = 0.67$); the dominant frequency comes from the FFT of the first 10 % of the
 signal. `run_dataset` runs both paths: the discount filter and statsmodels'
-UnobservedComponents."""),
+UnobservedComponents. It returns the NME tree (what `grandata models` writes to NME.nc): the
+measures at its root and one group per model output, `nme["dlm/v_x"]`, `nme["uc/w2b0"]`, with
+the series `nme`, `f`, `q` and the model's spec in the group's attributes."""),
 ("code", """for m in ("v_x", "f_plr", "w2b0"):
     print(m, models.preset(m))
 nme = models.run_dataset(meas, {m: m for m in ("v_x", "f_plr", "w2b0")})
-[v for v in nme.data_vars if v.startswith("nme_")]"""),
-("fig", """stick = models.dataset.stick_from_offline_slips(nme)
-for v in ("nme_v_x", "nme_f_plr", "nme_w2b0"):
-    print(v, models.diagnostics(nme[v].values, stick, burn_in=100))
-models.plot_diagnostics(nme.nme_v_x.values, stick, burn_in=100, title="NME of v_x (DLM)")"""),
+[g.path for g in nme.leaves]"""),
+("fig", """stick = models.dataset.stick_from_offline_slips(nme.ds)
+for m in ("v_x", "f_plr", "w2b0"):
+    print(m, models.diagnostics(nme[f"dlm/{m}"]["nme"].values, stick, burn_in=100))
+models.plot_diagnostics(nme["dlm/v_x"]["nme"].values, stick, burn_in=100, title="NME of v_x (DLM)")"""),
 ("md", """## 5. Online detection and the paper's analysis (sec. III)
 
 An event starts when $|e_{t-1}| < T_e \\le |e_t|$ and ends once $|e|$ stayed below $T_e$ for
@@ -304,7 +306,7 @@ warning says so)."""),
     nme = models.run_dataset(meas)
 for w in caught:
     print(type(w.message).__name__, ":", w.message)
-[v for v in nme.data_vars if v.startswith("nme_")]"""),
+[g.path for g in nme.leaves]"""),
 ("md", """## 5. Online events
 
 The threshold detector and the $T_e$ scan need only the NME. What needs offline slips
@@ -321,8 +323,8 @@ for w in caught:
     print(type(w.message).__name__, ":", w.message)
 an.summary()[["Te_c", "n_events"]]"""),
 ("fig", """fig, axes = plt.subplots(2, 1, figsize=(8, 5), layout="constrained")
-for ax, key in zip(axes, ("w2b0", "uc_w2b0")):
-    e = np.abs(nme[f"nme_{key}"].values)
+for ax, key, group in zip(axes, ("w2b0", "uc_w2b0"), ("dlm/w2b0", "uc/w2b0")):
+    e = np.abs(nme[group]["nme"].values)
     ax.semilogy(e, lw=0.6, color="k")
     ax.axhline(an.Te_c[key], color="red", lw=0.8, label=f"$T_e^c$ = {an.Te_c[key]:.3g}")
     for _, ev in an.events[key].iterrows():

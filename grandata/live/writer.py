@@ -379,7 +379,6 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
     batch models and events stages do: one run, one rule."""
     import xarray as xr
 
-    from grandata import naming
     from grandata.events import EventParams, analyze
     from grandata.regime import StickWindows
     from grandata.io import write_dataset
@@ -409,8 +408,7 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
     if "v_x" in ds:
         p = p.resolve(ds["v_x"].values) if p.needs_period else p
         stick = StickWindows.from_v_x(ds["v_x"].values, **p.offline_rule)
-    nme = naming.to_tree(run_dataset(ds, specs, paths={k: (DLM.name,) for k in specs},
-                                     stick=stick))
+    nme = run_dataset(ds, specs, paths={k: (DLM.name,) for k in specs}, stick=stick)
     write_dataset(nme, paths["nme"], overwrite=True)  # schema 2.0, as grandata models writes
     if "v_x" in nme.ds:
         res = analyze(nme, params=p, Te_c={k: float(v) for k, v in a.thresholds.items()})

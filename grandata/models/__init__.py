@@ -28,7 +28,8 @@ Quick start::
     from grandata.models import filter, run, preset, run_dataset
     r = filter(measures.v_x, "v_x", path="uc", stick=windows)   # ModelResults
     ds = run(measures.v_x, preset("v_x"))          # f, q, nme, s, dof, reinit
-    nme = run_dataset(measures, {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"})
+    nme = run_dataset(measures, {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"})  # DataTree
+    nme["uc/w2b0"]["nme"]                          # one output, selected by (path, measure)
 
 Measured here (``benchmarks/results/models.md``; synthetic stick-slip series of
 :mod:`grandata.models.synthetic`, 5e5 samples, ground-truth stick windows):

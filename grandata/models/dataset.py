@@ -1,14 +1,15 @@
 """``run_dataset``: add the models' outputs to a measures dataset (NME.nc = measures + models).
 
-In memory, :func:`run_dataset` returns one flat Dataset (the names below, as schema 1.x
-wrote them); :func:`model_file` writes NME.nc as the schema-2.0 tree of it
-(:func:`grandata.naming.to_tree`: a group ``<path>/<measure>`` per output, the variables
-named by quantity), and every reader takes either.
-
-For each measure ``M`` with a spec, the discount path (``"dlm"``) adds ``nme_M``, ``f_M``,
-``q_M``, ``s_M``, ``reinit_M`` and ``reinit_cause_M``; the statsmodels path (``"uc"``) adds ``nme_uc_M``,
-``f_uc_M`` and ``q_uc_M``. Every variable carries ``units``, ``long_name``, a ``method``
-and the model spec (trend, harmonics, omega, delta, prior, path, ...) in its attrs.
+:func:`run_dataset` returns what :func:`model_file` writes: the schema-2.0 tree, the
+measures at the root and one group ``<path>/<measure>`` per model output
+(``nme["uc/v_x"]["nme"]``), its variables named by quantity. For each measure ``M`` with a
+spec, the discount path (``"dlm"``) gives ``nme``, ``f``, ``q``, ``s``, ``reinit`` and
+``reinit_cause`` in group ``dlm/M``; the statsmodels path (``"uc"``) ``nme``, ``f`` and
+``q`` in ``uc/M``. Every variable carries ``units``, ``long_name`` and a ``method``; the
+model spec (trend, harmonics, omega, delta, prior, path, ...) is the group's attributes.
+The fits are assembled as one flat dataset first (:func:`run_flat`, the names of schema
+1.x) and laid out by :func:`grandata.naming.to_tree`, the one mapping between the two, so
+the tree in memory, NME.nc and a 1.x file read back cannot disagree.
 
 Stick windows (for the UC fit) come from ``stick`` if given (a
 :class:`grandata.regime.StickWindows` or a boolean mask), else from the windows stored in
@@ -41,7 +42,7 @@ from .uc import DEFAULT_MAX_FIT_SAMPLES
 #: stick samples of the statsmodels fit in :func:`run_dataset` and ``grandata models``
 DEFAULT_UC_FIT_SAMPLES = DEFAULT_MAX_FIT_SAMPLES
 
-__all__ = ["run_dataset", "model_file", "fit_path", "stick_mask_from_windows", "stick_from_offline_slips",
+__all__ = ["run_dataset", "run_flat", "model_file", "fit_path", "stick_mask_from_windows", "stick_from_offline_slips",
            "default_specs", "run_stick_windows", "DEFAULT_UC_FIT_SAMPLES"]
 
 
@@ -139,8 +140,24 @@ def default_specs(ds: xr.Dataset) -> dict[str, ModelSpec]:
 
 def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
                 paths: Iterable[str] | Mapping[str, Iterable[str]] = naming.PATHS, stick: Any = None, *,
-                uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES) -> xr.Dataset:
-    """Run the models on the measures of a dataset and return it with the outputs added.
+                uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES) -> xr.DataTree:
+    """Run the models on the measures of a dataset: the NME tree (schema 2.0), as NME.nc.
+
+    The arguments are those of :func:`run_flat`; the result is its dataset laid out by
+    :func:`grandata.naming.to_tree`: the measures (and the stick windows used) at the root,
+    one group ``<path>/<measure>`` per model output, selected by label
+    (``tree["uc/w2b0"]["nme"]``, :func:`grandata.naming.node`).
+    """
+    return naming.to_tree(run_flat(measures, specs, paths, stick,
+                                   uc_max_fit_samples=uc_max_fit_samples))
+
+
+def run_flat(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
+             paths: Iterable[str] | Mapping[str, Iterable[str]] = naming.PATHS, stick: Any = None, *,
+             uc_max_fit_samples: int = DEFAULT_UC_FIT_SAMPLES) -> xr.Dataset:
+    """Run the models on the measures of a dataset and return it with the outputs added, in
+    the flat names of schema 1.x (``nme_v_x``, ``f_uc_w2b0``; what :func:`run_dataset` lays
+    out as groups).
 
     Parameters
     ----------
@@ -163,7 +180,8 @@ def run_dataset(measures: xr.Dataset, specs: Mapping[str, Any] | None = None,
     Returns
     -------
     xarray.Dataset
-        A copy of ``measures`` with the model variables added (input untouched).
+        A copy of ``measures`` with the model variables added under their 1.x names
+        (input untouched).
     """
     if not isinstance(measures, xr.Dataset):
         raise TypeError(f"measures must be an xarray.Dataset, got {type(measures).__name__}")
@@ -336,8 +354,8 @@ def model_file(src: Any, dst: Any, *, models: Mapping[str, Any] | None = None,
     -------
     (xarray.DataTree, list of str)
         The NME tree as written (schema 2.0: the measures and stick windows at the root,
-        one group ``<path>/<measure>`` per model output, :func:`grandata.naming.to_tree` of
-        the flat form :func:`run_dataset` returns) and the names of what was added
+        one group ``<path>/<measure>`` per model output, as :func:`run_dataset` returns it)
+        and the names of what was added
         (``stick_start``, ``dlm/v_x/nme`` ...).
     """
     from grandata.io import write_dataset

@@ -198,10 +198,12 @@ def test_reinit_cause_written_down_in_the_dataset():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         out = run_dataset(ds, {"w2b0": preset("w2b0", omega=0.5387)}, paths=["dlm"])
-    c = out["reinit_cause_w2b0"]
+    g = out["dlm/w2b0"]
+    c = g["reinit_cause"]
+    fit = {**g.attrs, **g["reinit"].attrs}  # the fit's attributes: the group's, or the variable's
     assert c.attrs["flag_meanings"].split()[2] == "covariance_bound"
-    assert int((c.values > 0).sum()) == out["reinit_w2b0"].attrs["n_reinit"] >= 1
-    assert "prior variance above cov_cap" in out["reinit_w2b0"].attrs["reinit_summary"]
+    assert int((c.values > 0).sum()) == fit["n_reinit"] >= 1
+    assert "prior variance above cov_cap" in fit["reinit_summary"]
 
 
 def _measures(env: str, default: str) -> Path:

@@ -130,13 +130,14 @@ def test_a_registered_path_runs_through_the_stages(measures, toy, tmp_path):
     out = run_dataset(measures, {"v_x": "v_x", "f_plr": "f_plr", "w2b0": "w2b0"},
                       paths=["dlm", "persist"])
     x = measures.v_x.values
-    e = out[naming.nme_variable("v_x", "persist")].values
-    assert out["nme_persist_v_x"].attrs["path"] == "persist"
+    e = out[naming.group("v_x", "persist")]["nme"].values
+    assert out["persist/v_x"].attrs["path"] == "persist"
     for t in (WINDOW + 1, 777, 4999):
         assert e[t] == pytest.approx(hand_nme(x, t), rel=1e-12)
-    assert np.isnan(e[:WINDOW + 1]).all() and "f_persist_w2b0" in out and "q_persist_f_plr" in out
+    assert np.isnan(e[:WINDOW + 1]).all() and "f" in out["persist/w2b0"] and "q" in out["persist/f_plr"]
     # the discount path in the same run is untouched
-    assert out.nme_v_x.values.tobytes() == run(measures.v_x, "v_x", name="v_x").nme.values.tobytes()
+    assert out["dlm/v_x"]["nme"].values.tobytes() == \
+        run(measures.v_x, "v_x", name="v_x").nme.values.tobytes()
     an = analyze(out, burn_in=100)
     assert set(an.keys) == {(m, p) for m in ("v_x", "f_plr", "w2b0") for p in ("dlm", "persist")}
     sel = an.sel(measure="v_x", path="persist")

@@ -67,7 +67,7 @@ def test_one_run_one_offline_rule(measures):
 
     nme = run_dataset(measures.drop_vars("stick"), {"v_x": "v_x"}, paths=["uc"],
                       uc_max_fit_samples=800)
-    assert "stick_start" in nme
+    assert "stick_start" in nme.ds
     analyze(nme)  # the paper's rule: the one the windows were found with
     with pytest.raises(ValueError, match="one rule"):
         analyze(nme, v_l=3e-3)

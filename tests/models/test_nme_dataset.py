@@ -22,36 +22,39 @@ def measures():
 
 def test_dlm_outputs_added_with_attrs(measures):
     ds = measures.drop_vars("stick")
-    out = run_dataset(ds, paths=("dlm",))
-    assert set(ds.data_vars) <= set(out.data_vars)
-    assert "nme_v_x" not in ds  # the input is untouched
+    out = run_dataset(ds, paths=("dlm",))  # the NME tree: the measures at its root
+    assert set(ds.data_vars) <= set(out.ds.data_vars)
+    assert set(ds.data_vars) == set(measures.data_vars) - {"stick"}  # the input is untouched
     for m in ("v_x", "f_plr", "w2b0"):
-        for v in (f"nme_{m}", f"f_{m}", f"q_{m}", f"s_{m}", f"reinit_{m}"):
-            a = out[v].attrs
-            assert a["units"] and a["long_name"], v
-            for k in SPEC_ATTRS:
-                assert k in a, (v, k)
-            assert out[v].dims == ("time",)
-        assert out[f"reinit_{m}"].dtype == np.int8
+        g = out[f"dlm/{m}"]
+        for k in SPEC_ATTRS:  # the model's spec: the group's attributes
+            assert k in g.attrs, (m, k)
+        for v in ("nme", "f", "q", "s", "reinit"):
+            a = g[v].attrs
+            assert a["units"] and a["long_name"], (m, v)
+            assert g[v].dims == ("time",)
+        assert g["reinit"].dtype == np.int8
         # the same numbers as run() on the measure alone
-        np.testing.assert_array_equal(out[f"nme_{m}"].values, run(ds[m], preset(m)).nme.values)
-    assert out.f_v_x.attrs["units"] == "1" and out.f_v_x.attrs["grandata_unit"] == "d tau_c-1"
-    assert out.q_v_x.attrs["grandata_unit"] == "d2 tau_c-2"  # the square of v_x's unit
-    assert out.nme_w2b0.attrs["trend"] == "exponential" and out.nme_w2b0.attrs["path"] == "dlm"
+        np.testing.assert_array_equal(g["nme"].values, run(ds[m], preset(m)).nme.values)
+    fv = out["dlm/v_x"]["f"].attrs
+    assert fv["units"] == "1" and fv["grandata_unit"] == "d tau_c-1"
+    assert out["dlm/v_x"]["q"].attrs["grandata_unit"] == "d2 tau_c-2"  # the square of v_x's unit
+    assert out["dlm/w2b0"].attrs["trend"] == "exponential" and out["dlm/w2b0"].attrs["path"] == "dlm"
     assert "run_dataset" in out.attrs["history"]
-    assert np.array_equal(out.time.values, ds.time.values)
+    assert np.array_equal(out["time"].values, ds.time.values)
 
 
 def test_uc_path_with_given_stick_and_per_measure_paths(measures):
     ds = measures.drop_vars("stick")
     out = run_dataset(ds, {"v_x": "v_x", "f_plr": {"preset": "f_plr", "delta": 0.9}},
                       paths={"v_x": ["uc"], "f_plr": ["dlm"]}, stick=measures.stick.values, uc_max_fit_samples=1500)
-    assert "nme_uc_v_x" in out and "f_uc_v_x" in out and "q_uc_v_x" in out and "nme_v_x" not in out
-    assert "nme_f_plr" in out and "nme_uc_f_plr" not in out
-    assert out.nme_f_plr.attrs["delta"] == 0.9
-    a = out.nme_uc_v_x.attrs
+    groups = {n.path for n in out.subtree if n is not out}
+    assert groups == {"/uc", "/uc/v_x", "/dlm", "/dlm/f_plr"}, groups
+    assert {"nme", "f", "q"} <= set(out["uc/v_x"].ds.data_vars)
+    assert out["dlm/f_plr"].attrs["delta"] == 0.9
+    a = {**out["uc/v_x"].attrs, **out["uc/v_x"]["nme"].attrs}
     assert a["path"] == "uc" and a["uc_n_fit"] == 1500 and a["units"] == "1"
-    e = out.nme_uc_v_x.values
+    e = out["uc/v_x"]["nme"].values
     fitted = measures.stick.values & (np.arange(e.size) < a["uc_fit_end"])
     assert np.nanstd(e[fitted]) == pytest.approx(1.0, abs=0.15)  # unit variance where the MLE saw the data
 
@@ -69,11 +72,11 @@ def test_uc_stick_defaults_to_offline_slips(measures, monkeypatch):
 
     monkeypatch.setattr(st, "offline_slips", spy)
     out = run_dataset(ds, {"v_x": "v_x"}, paths=["uc"], uc_max_fit_samples=1000)
-    assert calls == ["v_x"] and "nme_uc_v_x" in out
+    assert calls == ["v_x"] and "nme" in out["uc/v_x"]
     # the windows it used are stored, and a second run reuses them instead of the rule
-    assert "stick_start" in out and out.stick_start.attrs["offline_v_l"] == 2e-3
-    run_dataset(out.drop_vars([v for v in out.data_vars if "uc" in v]), {"v_x": "v_x"},
-                paths=["uc"], uc_max_fit_samples=1000)
+    root = out.to_dataset(inherit=False)
+    assert "stick_start" in root and root.stick_start.attrs["offline_v_l"] == 2e-3
+    run_dataset(root, {"v_x": "v_x"}, paths=["uc"], uc_max_fit_samples=1000)
     assert calls == ["v_x"]
 
 
@@ -81,7 +84,7 @@ def test_uc_without_events_module(measures, monkeypatch):
     # the models stage looks only down: it finds the slips without grandata.events
     monkeypatch.setitem(sys.modules, "grandata.events", None)
     out = run_dataset(measures.drop_vars("stick"), {"v_x": "v_x"}, paths=["uc"], uc_max_fit_samples=800)
-    assert "nme_uc_v_x" in out
+    assert "nme" in out["uc/v_x"]
 
 
 def test_run_dataset_errors(measures):

@@ -132,11 +132,11 @@ def test_run_dataset_uses_v_x_stick_windows_for_every_measure() -> None:
              "f_plr": {"trend": "linear", "harmonics": 2, "omega": "stick-line", "delta": 0.93}}
     out = run_dataset(ds, specs, paths=["dlm", "uc"])
     for m in ("v_x", "f_plr"):
-        for var in (f"nme_{m}", f"nme_uc_{m}"):
-            a = out[var].attrs
-            assert abs(a["omega"] - 0.4) <= 2 * math.pi / 512, var
-            assert a["omega_prominence"] > 5 and math.isfinite(a["omega_literal"]), var
-    assert "stick_start" in out
+        for g in (f"dlm/{m}", f"uc/{m}"):
+            a = out[g].attrs  # the model's spec and fit: the group's attributes
+            assert abs(a["omega"] - 0.4) <= 2 * math.pi / 512, g
+            assert a["omega_prominence"] > 5 and math.isfinite(a["omega_literal"]), g
+    assert "stick_start" in out.ds
 
 
 def test_observable_noise_covers_a_subrun(authors) -> None:
