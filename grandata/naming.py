@@ -33,7 +33,7 @@ ragged, use ``measure`` / ``path`` dims.
 The *label* of a pair (``key(measure, path)``: ``"v_x"``, ``"uc_v_x"``) remains what a
 scene's ``[events] keys`` and ``--keys`` name, and the names of the CSV tables.
 :func:`to_tree` is the 1.x reader: it turns a flat dataset (a 1.x file, or the flat form
-:func:`grandata.models.run_dataset` returns in memory) into the 2.0 tree; it is the one
+:func:`grandata.models.dataset.run_flat` returns in memory) into the 2.0 tree; it is the one
 place where names are parsed.
 """
 from __future__ import annotations
@@ -247,7 +247,7 @@ def is_tree(obj: Any) -> bool:
 
 def as_tree(obj: Any) -> Any:
     """A schema-2.0 tree: a DataTree as it is, a flat Dataset (a 1.x file, or
-    :func:`grandata.models.run_dataset`'s output) through :func:`to_tree`."""
+    :func:`grandata.models.dataset.run_flat`'s output) through :func:`to_tree`."""
     return obj if is_tree(obj) else to_tree(obj)
 
 

@@ -104,7 +104,7 @@ def analyze(
     ds
         The NME tree (schema 2.0: the measures at the root, a group ``<path>/<measure>``
         with ``nme`` per model output; :func:`grandata.io.open_nme`), or a flat Dataset
-        (1.x names ``nme_M``, ``nme_uc_M``, e.g. :func:`grandata.models.run_dataset`'s
+        (1.x names ``nme_M``, ``nme_uc_M``, e.g. :func:`grandata.models.dataset.run_flat`'s
         output; read through :func:`grandata.naming.to_tree`). ``v_x`` gives the offline slips; without
         it (a run without a top wall) there are none, with a warning naming what is left
         out. ``wall_x`` is used for displacements when present.
