@@ -205,40 +205,31 @@ def distance(row: dict[str, Any], target: dict[str, Any]) -> float:
 
 #: what the table says, in words (measured 2026-12-18/19 and 24; the numbers are the table's)
 FINDINGS = """
-## What the readings show (1e4 outputs each)
+## What the readings show
 
-Readings run: wall50 and wall50_p_kn (2026-12-19), wall50_gamma_t_0 and wall50_width75
-(2026-12-24, seed 1 as every row). Not run: wall roughness / spacing and the wall's mass
-again (item 4 of issue 22), and any reading to 3e4 outputs.
+Readings run: wall50 and wall50_p_kn (2026-12-19, 1e4 outputs; wall50 again to 3e4 on
+2026-12-24), wall50_gamma_t_0 (3e4) and wall50_width75 (1e4), 2026-12-24, seed 1 as every
+row. Not run: wall roughness / spacing and the wall's mass again (item 4 of issue 22).
 
-* **Closest by the distance: wall50_gamma_t_0 (1.59), then wall50 (3.27); neither meets the
-  bar, and the shipped scene stays wall50.** Without tangential damping (the paper gives a
-  restitution coefficient, i.e. a normal dashpot, and a Cundall-Strack tangential spring,
-  with no tangential dashpot) the layer's stick line is sharp: 21 times its background
-  (authors 17), 30 % of the stick power in its main lobe (authors 31 %), against wall50's
-  5.2x and 7 %. The slip cycle moves the other way: 2.5 stick periods per slip (authors 4.3,
-  wall50 4.2) and 10.5 per cycle (23.7; wall50 12.7, so the bar's "within 2x" just fails),
-  and slips split more: 5 of its 10 gaps between offline slips are a single output (the
-  ringing after a slip re-crosses v_l), against 3 of wall50's 7. So tangential damping sets
-  the line's Q and is what stops slips splitting; it does not set the cycle. At 1e4 outputs
-  the two readings are inside each other's sampling noise on three of the four
-  interval-free rows (below; wall50's prominence 5.2 lies just under gamma_t_0's band,
-  6.6-88): per the rule of the last bullet, a change of the shipped scene waits for both at
-  3e4 outputs. Its line at the paper's 0.2476 would need 288 steps per output (wall50: 224).
+* **Shipped: wall50_gamma_t_0, the closest (distance 1.80) and the one reading that meets
+  the bar** (on 3e4 outputs: the line 14.5 times its background, authors 17, so above
+  half; 13.1 stick periods per slip cycle, authors 23.7, so within 2x). Without tangential
+  damping (the paper gives a restitution coefficient, i.e. a normal dashpot, and a
+  Cundall-Strack tangential spring, with no tangential dashpot) the layer's stick line is
+  sharp (20 % of the stick power in its main lobe, authors 31 %). Short of the authors:
+  2.4 stick periods per slip (4.3), and slips split by the ringing after a slip (12 of its
+  29 gaps between offline slips are one output). Its line, 0.0859 rad/output at 100 steps
+  per output, is at the paper's 0.2476 at 288 steps per output: `grandata/scenes/paper.toml`.
+* **wall50 (gamma_t / gamma_n = 0.5) at 3e4 outputs is farther than its 1e4 run said**
+  (distance 3.96; at 1e4: 3.27): the line 7.9x (1e4: 5.2x) at 0.086 rad/output (1e4: 0.110),
+  7.7 periods per cycle (12.7), 1.5 per slip (4.2): its first 1e4 outputs were not
+  typical, which is the sampling noise of the last bullet. So tangential damping sets the
+  line's Q (7.9x against 14.5x at the same frequency) and not whether slips split (12 of
+  wall50's 32 gaps are one output, 12 of 29 without damping). The scene shipped until 2026-12-24 (wall50 at 225 steps) is
+  kept as `paper_wall50_out225.toml`.
 * **Width 75 d makes slips short and split (4 of 8 gaps one output; median slip 71 at 100
   steps) and the line higher (0.172) but weak (8.1x, 3 % of the power)**: 21 periods per
-  cycle (authors 24) and 1.9 per slip (4.3). The box stays 50 d wide.
-* **wall50** (shipped at 225 steps per output, its line at the paper's 0.2476): its slip
-  cycle in units of its own stick oscillation is the authors': 4.2 stick periods per slip
-  (authors 4.3) and 12.7 per cycle (23.7; within 2x); at 225 steps per output its slips
-  would come ~18 times per 1e4 outputs, ~105 outputs long (authors 16.2, 111; scaled from 8
-  per 1e4 and 237 at 100 steps). Its stick line is 5.2 times its background against the
-  authors' 17 (below half), with 7 % of the stick power in its main lobe against 31 %. Its
-  slips cluster: three of the 8 offline slips start 1, 144 and 204 outputs after the
-  previous one ends, so the median cycle (720 outputs) mixes these with the 1,400-2,300
-  outputs between episodes. The slow test
-  (`tests/sim/test_paper_scene_calibration_slow.py`, a seed the table never ran) passed on
-  the shipped scene, 2026-12-24 (47 min).
+  cycle (authors 24) and 1.9 per slip (4.3); distance 4.10. The box stays 50 d wide.
 * **p read in units of k_n (5.2x the load) moves everything away.** One slip episode in 1e4
   outputs (after 5,900 outputs of stick), split by its ringing into 7 offline slips of
   10-349 outputs; the stick line is weak (3.5x) and at 0.74 rad/output; 3.7 periods per
@@ -247,8 +238,7 @@ again (item 4 of issue 22), and any reading to 3e4 outputs.
   interval-free rows of one 1e4-output run are wide (the authors' run, cut into 1e4-output
   runs: prominence 4-580, periods per cycle 16-66, 99.8 % bootstrap intervals above): a
   reading is judged on a run of 1e4 outputs only when it is far from the target, as
-  wall50_p_kn and wall50_width75 are; wall50 and wall50_gamma_t_0 need their 3e4
-  (`calib_layer.py queue wall50 wall50_gamma_t_0 --target 30000`, ~1 h each here).
+  wall50_p_kn and wall50_width75 are; wall50 moved from 3.27 to 3.96 between 1e4 and 3e4.
 """
 
 
