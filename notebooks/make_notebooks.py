@@ -174,6 +174,31 @@ if out.exists():
 grandata.io.write_dataset(an.to_datatree(nme), out)
 tree = grandata.open_events(out)
 print(out, [g for g in tree.groups if g.count("/") == 2])"""),
+("md", """## 7. Beyond the paper: a fused warning (`grandata predict`)
+
+One score from all measures: a logistic regression on causal features (each |NME| and its
+recent maximum, the measures' rolling variance, kurtosis and autocorrelation, the time since
+the last slip, the spring force), for "a slip starts within $H$ outputs". Trained here on
+this one run and scored on it, so its skill is **in-sample** (an upper bound): judge it on
+runs it was not trained on, as `grandata predict train RUN_DIRS... -o MODEL.json` and
+`grandata predict score MODEL.json RUN_DIR -o SCORE.nc` do (docs/science/prediction.md: on
+held-out demo seeds it does not beat the renewal null). The model file is JSON data; the
+same score runs live with `[live] fused_model`."""),
+("code", """from grandata import predict
+
+H = 50
+model = predict.train([out], horizon=H)
+fused = predict.score_dataset(model, out)["fused_score"].values
+slips = an.slips[["start", "end"]].to_numpy()
+
+
+def area(score):
+    return round(float(skill.area_skill(skill.molchan(score, slips, H))), 3)
+
+
+print("area skill at H = 50 -- fused warning (in-sample):", area(fused))
+for m in ("v_x", "f_plr", "w2b0"):
+    print(f"  |NME| of {m} (discount path):", area(np.abs(nme[f"dlm/{m}"]["nme"].values)))"""),
 ]
 
 
