@@ -211,22 +211,30 @@ Readings run: wall50 and wall50_p_kn (2026-12-19, 1e4 outputs; wall50 again to 3
 2026-12-24), wall50_gamma_t_0 (3e4) and wall50_width75 (1e4), 2026-12-24, seed 1 as every
 row. Not run: wall roughness / spacing and the wall's mass again (item 4 of issue 22).
 
-* **Shipped: wall50_gamma_t_0, the closest (distance 1.80) and the one reading that meets
-  the bar** (on 3e4 outputs: the line 14.5 times its background, authors 17, so above
-  half; 13.1 stick periods per slip cycle, authors 23.7, so within 2x). Without tangential
-  damping (the paper gives a restitution coefficient, i.e. a normal dashpot, and a
-  Cundall-Strack tangential spring, with no tangential dashpot) the layer's stick line is
-  sharp (20 % of the stick power in its main lobe, authors 31 %). Short of the authors:
-  2.4 stick periods per slip (4.3), and slips split by the ringing after a slip (12 of its
-  29 gaps between offline slips are one output). Its line, 0.0859 rad/output at 100 steps
-  per output, is at the paper's 0.2476 at 288 steps per output: `grandata/scenes/paper.toml`.
-* **wall50 (gamma_t / gamma_n = 0.5) at 3e4 outputs is farther than its 1e4 run said**
-  (distance 3.96; at 1e4: 3.27): the line 7.9x (1e4: 5.2x) at 0.086 rad/output (1e4: 0.110),
-  7.7 periods per cycle (12.7), 1.5 per slip (4.2): its first 1e4 outputs were not
-  typical, which is the sampling noise of the last bullet. So tangential damping sets the
-  line's Q (7.9x against 14.5x at the same frequency) and not whether slips split (12 of
-  wall50's 32 gaps are one output, 12 of 29 without damping). The scene shipped until 2026-12-24 (wall50 at 225 steps) is
-  kept as `paper_wall50_out225.toml`.
+* **Closest, and the one reading that meets the bar on seed 1: wall50_gamma_t_0
+  (distance 1.80); not shipped, because it fails on another seed.** On 3e4 outputs its
+  line is 14.5 times its background (authors 17, so above half) and it has 13.1 stick
+  periods per slip cycle (authors 23.7, so within 2x). Without tangential damping (the
+  paper gives a restitution coefficient, i.e. a normal dashpot, and a Cundall-Strack
+  tangential spring, with no tangential dashpot) the layer's stick line is sharp: 20 % of
+  the stick power in its main lobe (authors 31 %). Short of the authors: 2.4 stick periods
+  per slip (4.3), and slips split by the ringing after a slip (12 of its 29 gaps between
+  offline slips are one output). But the slow check of a shipped scene
+  (`tests/sim/test_paper_scene_calibration_slow.py`: 1e4 outputs, seed 1001, at the 288
+  steps per output that would put its line at the paper's 0.2476) found another layer: a
+  pure tone at 0.110 rad/output (prominence 524, 95 % of the stick power), 37 slips per 1e4
+  outputs of median 24.5 outputs with a median gap of 1 (chatter), 2.6 periods per cycle.
+  Undamped, the layer's behaviour depends on its realisation: the reading needs more seeds
+  before it can be shipped. `grandata/scenes/paper.toml` stays wall50 at 225 steps, which
+  passed the same check on seed 1001 (2026-12-24, 47 min).
+* **wall50 (gamma_t / gamma_n = 0.5, shipped) at 3e4 outputs is farther than its 1e4 run
+  said** (distance 3.96; at 1e4: 3.27): the line 7.9x (1e4: 5.2x) at 0.086 rad/output
+  (1e4: 0.110), 7.7 periods per cycle (12.7), 1.5 per slip (4.2): its first 1e4 outputs
+  were not typical, which is the sampling noise of the last bullet. So tangential damping
+  sets the line's Q (7.9x against 14.5x at the same frequency) and not whether slips split
+  (12 of wall50's 32 gaps are one output, 12 of 29 without damping). At 3e4 outputs its
+  line would be at the paper's 0.2476 at 288 steps per output: the shipped 225 steps (from
+  its first 1e4 outputs) put it at 0.19.
 * **Width 75 d makes slips short and split (4 of 8 gaps one output; median slip 71 at 100
   steps) and the line higher (0.172) but weak (8.1x, 3 % of the power)**: 21 periods per
   cycle (authors 24) and 1.9 per slip (4.3); distance 4.10. The box stays 50 d wide.

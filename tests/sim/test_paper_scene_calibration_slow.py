@@ -30,7 +30,7 @@ from grandata.sim import load_scene, simulate
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
-CALIBRATION_READING = "wall50_gamma_t_0"
+CALIBRATION_READING = "wall50"
 #: the table's runs use the scene's seed; this one does not
 SEED_OFFSET = 1000
 
