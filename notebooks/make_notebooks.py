@@ -173,7 +173,7 @@ if out.exists():
     out.unlink()
 grandata.io.write_dataset(an.to_datatree(nme), out)
 tree = grandata.open_events(out)
-print(out, [g for g in tree.groups if g.count("/") == 2])"""),
+print(out.name, [g for g in tree.groups if g.count("/") == 2])"""),
 ("md", """## 7. Beyond the paper: a fused warning (`grandata predict`)
 
 One score from all measures: a logistic regression on causal features (each |NME| and its
@@ -368,7 +368,7 @@ from grandata.report.build import build_report
 
 write_dataset(an.to_datatree(nme), WORK / "events.nc")
 html = build_report(an, WORK / "report", run=open_run(run_path))
-print(html, f"{html.stat().st_size:,} bytes;", "no v_x (no top wall)" in html.read_text())"""),
+print(html.relative_to(WORK), f"{html.stat().st_size:,} bytes;", "no v_x (no top wall)" in html.read_text())"""),
 ("md", """## 7. Take it to OVITO, ASE or MDAnalysis
 
 `grandata export` (or `grandata.io.export.export_run`) writes the run for the tools people
@@ -376,7 +376,7 @@ look at particles with; the contacts come along as a LAMMPS `dump local` that OV
 as bonds."""),
 ("code", """from grandata.io.export import export_run
 
-print(export_run(run_path, WORK / "pour.extxyz", "extxyz", frames="0:50"))
+print([p.name for p in export_run(run_path, WORK / "pour.extxyz", "extxyz", frames="0:50")])
 import matplotlib
 assert "inline" in matplotlib.get_backend(), matplotlib.get_backend()  # figures shown inline"""),
 ]

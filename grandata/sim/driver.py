@@ -74,6 +74,7 @@ from grandata.sim.layer import Layer
 from grandata.sim.parallel import FollowerSink, Ranks, layer_class, world
 from grandata.sim.recorder import MAX_STEP_DISPLACEMENT, SimulationError, open_sink
 from grandata.sim.scene import Scene, SceneError, load_scene
+from grandata.sim.tables import SCENES
 from grandata.sim.prepare import (
     RELAX_CHECK_TIME,
     PreparedState,
@@ -262,6 +263,16 @@ def _simulate(scene: Scene, out: Path, n_frames: int, resume: bool, cache_dir: A
     return out
 
 
+def _scene_label(scene: Scene) -> str:
+    """How the run's history names its scene: a scene shipped with grandata by its name
+    (as ``grandata simulate demo`` does; its path is this installation's), any other by the
+    path it was read from (the user's own record), else by its name."""
+    if scene.path is None:
+        return scene.name
+    p = Path(scene.path)
+    return p.stem if p.resolve().parent == SCENES else str(scene.path)
+
+
 @dataclass
 class _Begin:
     """Where a recording starts: the LAMMPS layer at frame ``start``, the writer to feed
@@ -294,7 +305,7 @@ class _WriterSpec:
             "source": f"grandata {grandata.__version__} grandata.sim on {lammps_version()} "
                       f"(pair_style granular, Python module, numpy extraction)",
             "history": f"{_dt.datetime.now(_dt.UTC):%Y-%m-%dT%H:%M:%SZ}: grandata "
-                       f"simulate {scene.path or scene.name} -o {self.out.name}",
+                       f"simulate {_scene_label(scene)} -o {self.out.name}",
             "spring_anchor0": meta["anchor0"],
             "first_frame_step": meta["step0"] + scene.protocol.output_every,
             "prepared_state_key": str(meta.get("preparation_key")),
