@@ -23,6 +23,40 @@ CDL_TYPES = {"float64": "double", "int32": "int", "int8": "byte"}
 SIZES = {"particle": "N", "contact": "C"}
 
 
+def _variable(name: str, spec: dict) -> list[str]:
+    """The CDL lines of one variable: its declaration and attributes."""
+    out: list[str] = []
+    opt = "" if spec.get("required", True) else " // optional"
+    out.append(f"\t{CDL_TYPES[spec['dtype']]} {name}({', '.join(spec['dims'])}) ;{opt}")
+    if "standard_name" in spec:
+        out.append(f'\t\t{name}:standard_name = "{spec["standard_name"]}" ;')
+    out.append(f'\t\t{name}:units = "{spec["units"]}" ;')
+    for key in ("calendar", "units_metadata"):
+        if key in spec:
+            out.append(f'\t\t{name}:{key} = "{spec[key]}" ;')
+    if "grandata_unit" in spec:
+        out.append(f'\t\t{name}:grandata_unit = "{spec["grandata_unit"]}" ;')
+    out.append(f'\t\t{name}:long_name = "{spec["long_name"]}" ;')
+    if "axis" in spec:
+        out.append(f'\t\t{name}:axis = "{spec["axis"]}" ;')
+    if "valid_min" in spec:
+        out.append(f'\t\t{name}:valid_min = {spec["valid_min"]} ;')
+    if "comment" in spec:
+        out.append(f'\t\t{name}:comment = "{spec["comment"]}" ;')
+    if name == "time":  # packing to CF seconds: the run's tau_c (grandata.units.time_attrs)
+        out.append(f'\t\t{name}:scale_factor = 0.00125 ; // tau_c in s (the paper\'s); '
+                   f'stored values are in tau_c')
+        out.append(f'\t\t{name}:comment = "..." ; // the reading of the packed time')
+    if "fill_value" in spec:
+        fv = spec["fill_value"]
+        fv = "NaN" if fv == "NaN" else str(fv)
+        out.append(f"\t\t{name}:_FillValue = {fv} ;")
+    if "flag_values" in spec:
+        out.append(f"\t\t{name}:flag_values = {', '.join(f'{v}b' for v in spec['flag_values'])} ;")
+        out.append(f'\t\t{name}:flag_meanings = "{spec["flag_meanings"]}" ;')
+    return out
+
+
 def cdl(schema: dict) -> str:
     out = [f"// {schema['name']} {schema['version']}: {schema['description']}",
            f"// Generated from {schema['name'].split('-')[1]}.json by make_cdl.py.",
@@ -39,34 +73,7 @@ def cdl(schema: dict) -> str:
         out.append(f"\t{dim} = {size} ; // {spec['description']}")
     out.append("variables:")
     for name, spec in schema["variables"].items():
-        opt = "" if spec.get("required", True) else " // optional"
-        out.append(f"\t{CDL_TYPES[spec['dtype']]} {name}({', '.join(spec['dims'])}) ;{opt}")
-        if "standard_name" in spec:
-            out.append(f'\t\t{name}:standard_name = "{spec["standard_name"]}" ;')
-        out.append(f'\t\t{name}:units = "{spec["units"]}" ;')
-        for key in ("calendar", "units_metadata"):
-            if key in spec:
-                out.append(f'\t\t{name}:{key} = "{spec[key]}" ;')
-        if "grandata_unit" in spec:
-            out.append(f'\t\t{name}:grandata_unit = "{spec["grandata_unit"]}" ;')
-        out.append(f'\t\t{name}:long_name = "{spec["long_name"]}" ;')
-        if "axis" in spec:
-            out.append(f'\t\t{name}:axis = "{spec["axis"]}" ;')
-        if "valid_min" in spec:
-            out.append(f'\t\t{name}:valid_min = {spec["valid_min"]} ;')
-        if "comment" in spec:
-            out.append(f'\t\t{name}:comment = "{spec["comment"]}" ;')
-        if name == "time":  # packing to CF seconds: the run's tau_c (grandata.units.time_attrs)
-            out.append(f'\t\t{name}:scale_factor = 0.00125 ; // tau_c in s (the paper\'s); '
-                       f'stored values are in tau_c')
-            out.append(f'\t\t{name}:comment = "..." ; // the reading of the packed time')
-        if "fill_value" in spec:
-            fv = spec["fill_value"]
-            fv = "NaN" if fv == "NaN" else str(fv)
-            out.append(f"\t\t{name}:_FillValue = {fv} ;")
-        if "flag_values" in spec:
-            out.append(f"\t\t{name}:flag_values = {', '.join(f'{v}b' for v in spec['flag_values'])} ;")
-            out.append(f'\t\t{name}:flag_meanings = "{spec["flag_meanings"]}" ;')
+        out += _variable(name, spec)
     out.append("")
     out.append("// global attributes:")
     for name, spec in schema["global_attributes"].items():
