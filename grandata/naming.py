@@ -266,11 +266,11 @@ def to_tree(ds: Any) -> Any:
     import xarray as xr
 
     keys = [split_key(k) for k in nme_keys(ds.data_vars)]
-    analysed = str(ds.attrs.get("events_keys", "")).split()
+    analysed = {split_key(a) for a in str(ds.attrs.get("events_keys", "")).split()}
     taken: set[str] = set()
     groups: dict[str, Any] = {}
     for k in keys:
-        g, names = _flat_group(ds, k, k in [split_key(a) for a in analysed])
+        g, names = _flat_group(ds, k, k in analysed)
         taken |= set(names)
         groups[group(*k)] = g
     rest = ds.drop_vars(sorted(taken))

@@ -68,6 +68,15 @@ class KeyResults:
         return (self.measure, self.path)
 
 
+def _per_key(attr: str, doc: str) -> property:
+    """A read-only view of one attribute of every :class:`KeyResults` of an analysis, as a
+    :class:`ByKey` dict."""
+    def get(self: EventAnalysis) -> ByKey:
+        return ByKey({k: getattr(r, attr) for k, r in self.results.items()})
+
+    return property(get, doc=doc)
+
+
 @dataclass(eq=False, repr=False)
 class EventAnalysis:
     """Everything :func:`analyze` computes, as tidy tables; :meth:`to_datatree` for netCDF.
@@ -112,43 +121,14 @@ class EventAnalysis:
         """Analysed NMEs, as ``(measure, path)`` pairs."""
         return list(self.results)
 
-    def _view(self, attr: str) -> ByKey:
-        return ByKey({k: getattr(r, attr) for k, r in self.results.items()})
-
-    @property
-    def scans(self) -> ByKey:
-        """Per key: the threshold scan."""
-        return self._view("scan")
-
-    @property
-    def Te_c(self) -> ByKey:
-        """Per key: T_e^c."""
-        return self._view("Te_c")
-
-    @property
-    def rates(self) -> ByKey:
-        """Per key: the rates against T_e."""
-        return self._view("rates")
-
-    @property
-    def events(self) -> ByKey:
-        """Per key: the events at T_e^c."""
-        return self._view("events")
-
-    @property
-    def slip_ta(self) -> ByKey:
-        """Per key: the advance notice of each slip at each threshold."""
-        return self._view("slip_ta")
-
-    @property
-    def slip_vx(self) -> ByKey:
-        """Per key: |v_x| at the detection of each slip at each threshold."""
-        return self._view("slip_vx")
-
-    @property
-    def slip_Te_m(self) -> ByKey:
-        """Per key: T_e^m of each slip."""
-        return self._view("slip_Te_m")
+    # one attribute of every key's KeyResults, keyed the same way (the 1.x dicts' names)
+    scans = _per_key("scan", "Per key: the threshold scan.")
+    Te_c = _per_key("Te_c", "Per key: T_e^c.")
+    rates = _per_key("rates", "Per key: the rates against T_e.")
+    events = _per_key("events", "Per key: the events at T_e^c.")
+    slip_ta = _per_key("slip_ta", "Per key: the advance notice of each slip at each threshold.")
+    slip_vx = _per_key("slip_vx", "Per key: |v_x| at the detection of each slip at each threshold.")
+    slip_Te_m = _per_key("slip_Te_m", "Per key: T_e^m of each slip.")
 
     def sel(self, measure: str, path: Path = naming.DEFAULT_PATH) -> KeyResults:
         """Everything about one measure on one model path, selected by label.
