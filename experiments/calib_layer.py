@@ -52,6 +52,13 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "wall50_width75": ("wall50 in a box 75 d wide (~33 rows; each wall a row of 75 particles, the top one still 50 m in all)",
                        {**_OUT100, "geometry": {"width": 75.0}}),
 }
+# the same readings on other seeds (is a row a property of the reading or of seed 1?)
+for _seed in (2, 3):
+    READINGS[f"wall50_seed{_seed}"] = (
+        f"wall50 on seed {_seed}", {"protocol": {**_OUT100["protocol"], "seed": _seed}})
+    READINGS[f"wall50_gamma_t_0_seed{_seed}"] = (
+        f"wall50_gamma_t_0 on seed {_seed}",
+        {"protocol": {**_OUT100["protocol"], "seed": _seed}, "material": {"gamma_t_ratio": 0.0}})
 
 
 def scratch(*parts: str) -> Path:

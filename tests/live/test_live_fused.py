@@ -255,6 +255,19 @@ def test_live_fused_resumed_equals_uninterrupted(tmp_path, live_fused, model_fil
     assert not out.exists()
     part = open_live(out)["fused_score"].values
     assert part.size >= 1000 and np.isfinite(part[:900]).all()
+    # a resume under another [live] analysis is refused in one line, and changes nothing
+    other = write_model(tmp_path / "other.json", coef_sign=-1)
+    same_name = tmp_path / "m2" / model_file.name
+    same_name.parent.mkdir()
+    write_model(same_name, coef_sign=-1)  # the checkpoint's file name, other bytes
+    for cfg, fault in [(_config(other), "fused_model: 'fused.json' (sha256 "),
+                       (_config(same_name), "fused_model: 'fused.json' (sha256 "),
+                       (_config(None), "fused_model: 'fused.json' != none"),
+                       (_config(model_file, threshold=0.3), "fused_threshold: 0.5 != 0.3")]:
+        with pytest.raises(ValueError, match="differs from the one the run was started with") as ei:
+            simulate("demo", out, frames=FRAMES, progress=False, live=cfg, resume=True)
+        assert fault in str(ei.value) and "\n" not in str(ei.value)
+    assert np.array_equal(open_live(out)["fused_score"].values, part, equal_nan=True)
     simulate("demo", out, frames=FRAMES, progress=False, live=_config(model_file), resume=True)
     a = xr.load_dataset(live_paths(live_fused)["fused"])["fused_score"].values
     b = xr.load_dataset(live_paths(out)["fused"])["fused_score"].values
