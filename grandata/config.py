@@ -197,6 +197,14 @@ class LiveTable:
         return from_table(cls, table, where)
 
 
+def _beside(scene: Scene, path: str) -> Path:
+    """A path of a scene's table, relative to the scene file's folder (``~`` expanded)."""
+    p = Path(path).expanduser()
+    if not p.is_absolute() and scene.path:
+        p = Path(scene.path).parent / p
+    return p
+
+
 @dataclass(frozen=True)
 class Config:
     """A scene with every table typed: what each stage of the flow is asked to do.
@@ -252,10 +260,7 @@ class Config:
         """``[live] fused_model``, relative to the scene file's folder (None: not given)."""
         if self.live is None or self.live.fused_model is None:
             return None
-        p = Path(self.live.fused_model).expanduser()
-        if not p.is_absolute() and self.scene.path:
-            p = Path(self.scene.path).parent / p
-        return p
+        return _beside(self.scene, self.live.fused_model)
 
     @property
     def needs_live(self) -> bool:
@@ -304,6 +309,8 @@ class Config:
                       for m, t in (scene.models or {}).items()}
             events = EventParams.from_mapping(scene.events) if scene.events is not None else None
             report = ReportOptions.from_mapping(scene.report) if scene.report is not None else None
+            if report is not None and report.fused_model is not None:
+                report = replace(report, fused_model=str(_beside(scene, report.fused_model)))
             live = (LiveTable.from_mapping(scene.live) if scene.live is not None
                     else LiveTable() if scene.store.frames != "all" else None)
         except ValueError as exc:

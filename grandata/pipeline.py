@@ -49,7 +49,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 import xarray as xr
 
-from grandata.config import MODEL_INPUTS, Config, ModelTable, load_config
+from grandata.config import MODEL_INPUTS, Config, ModelTable, SceneError, load_config
 from grandata.events.params import EventParams
 from grandata.report.options import ReportOptions
 from grandata.schema import parts_dir
@@ -161,6 +161,13 @@ def plan(scene_path: str | os.PathLike) -> Plan:
         report = ReportOptions()
     if report is not None and not report.enabled:
         report = None
+    if report is not None and report.fused_model is not None:
+        from grandata.predict.modelfile import load_model  # before any stage runs
+
+        try:
+            load_model(report.fused_model)
+        except ValueError as exc:
+            raise SceneError(f"{config.where}[report] fused_model: {exc}") from None
     return Plan(config=config, measures=order, models=dict(config.models), events=events,
                 report=report)
 

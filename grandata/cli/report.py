@@ -16,6 +16,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run", type=Path, default=None,
                         help="the raw run, for the particle snapshot (fig. 1a)")
     parser.add_argument("--frame", type=int, default=0, help="frame of the snapshot")
+    parser.add_argument("--fused-model", type=Path, default=None, metavar="MODEL",
+                        help="a grandata predict train file: add a section with its score of "
+                             "this run and its skill beside the |NME|s")
     parser.add_argument("--check", action="store_true",
                         help="check in headless Chromium that every figure loads")
 
@@ -30,7 +33,9 @@ def run(args: argparse.Namespace) -> int:
     if html.exists() and not args.force:  # before reading anything
         raise FileExistsError(f"{html}: exists (use --force to replace it)")
     events, run = open_inputs(args.events, args.run)
-    html = build_report(events, Path(args.output), run=run, options={"frame": args.frame},
+    opts = {"frame": args.frame,
+            **({"fused_model": str(args.fused_model)} if args.fused_model is not None else {})}
+    html = build_report(events, Path(args.output), run=run, options=opts,
                         progress=not args.quiet, overwrite=args.force)
     detail = ""
     if args.check:

@@ -58,7 +58,7 @@ except ImportError:  # pragma: no cover - Windows
 __all__ = ["fsync_file", "fsync_dir", "atomic_replace", "atomic_output", "output_lock",
            "write_errors", "plain_write_error", "check_free_space", "temp_path", "lock_path",
            "OutputError", "OutputBusy", "disk_free", "human_bytes", "refuse_inputs",
-           "same_file", "staged_output", "remove_path", "remove_leftovers"]
+           "same_file", "staged_output", "remove_path", "remove_leftovers", "file_sha256"]
 
 # ---------------------------------------------------------------------------- fsync
 def fsync_file(path: Path) -> None:
@@ -488,3 +488,15 @@ def staged_output(path: str | os.PathLike, *, overwrite: bool = False,
                         remove_path(side)
         finally:
             remove_path(stage)
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """The SHA-256 of a file's bytes (hex), read in blocks: names an input in the outputs
+    (a model file, a LAMMPS restart) and tells whether it changed."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

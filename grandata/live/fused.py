@@ -18,13 +18,14 @@ does not compute, is refused in one line naming the file and the fault.
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from grandata.io.atomic import file_sha256  # noqa: F401  (re-exported: the run names its model by it)
 
 __all__ = ["LiveFused", "check_fused_model", "file_sha256", "SPRING_ATTRS"]
 
@@ -80,11 +81,6 @@ def check_fused_model(path: str | Path, measures: Sequence[str], modelled: Seque
                          f"not compute (it models {list(modelled)}: add [models.<measure>] with "
                          f"paths including \"dlm\")")
     return model
-
-
-def file_sha256(path: str | Path) -> str:
-    """The SHA-256 of a file's bytes (hex), to name the model file in the outputs."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 class LiveFused:

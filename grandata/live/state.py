@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["STATE_FILE", "LEGACY_STATE_FILE", "dump_state", "load_state", "state_file",
-           "find_state"]
+           "find_state", "check_same_live"]
 
 #: the checkpoint's file name in ``RUN.nc.live/``
 STATE_FILE = "state.npz"
@@ -269,3 +269,49 @@ def load_state(path: str | os.PathLike) -> Any:
                          f"grandata: {type(exc).__name__}); it is not read: remove "
                          f"{path.parent} to start the live analysis afresh") from None
 
+
+def check_same_live(run: Path, analysis: Any, cfg: Any) -> None:
+    """Refuse a resume whose ``[live]`` analysis is not the checkpoint's, in one line.
+
+    A resumed live run continues the analysis saved at its checkpoint (its measures, its
+    filters and its fused score's stream state). A scene whose ``[live]`` asks for other
+    measures, other modelled measures, another fused model (compared by the file's SHA-256,
+    so a model file rewritten in place is caught too) or another fused threshold would
+    otherwise be ignored in silence: the run would keep the saved analysis.
+
+    Raises
+    ------
+    ValueError
+        Naming the run and every key that differs (saved != asked).
+    """
+    from grandata.io.atomic import file_sha256
+
+    from grandata.measures.registry import resolve_names
+
+    diff = []
+    asked = list(resolve_names(cfg.measures))
+    if list(analysis.stream.names) != asked:
+        diff.append(f"measures: {list(analysis.stream.names)} != {asked}")
+    if sorted(analysis.specs) != sorted(cfg.models):
+        diff.append(f"models: {sorted(analysis.specs)} != {sorted(cfg.models)}")
+    fz = getattr(analysis, "fused", None)
+    if (fz is None) != (cfg.fused_model is None):
+        saved = "none" if fz is None else repr(Path(fz.source).name)
+        asked = "none" if cfg.fused_model is None else repr(Path(cfg.fused_model).name)
+        diff.append(f"fused_model: {saved} != {asked}")
+    elif fz is not None:
+        from grandata.config import DEFAULT_FUSED_THRESHOLD
+
+        sha = file_sha256(cfg.fused_model) if Path(cfg.fused_model).is_file() else "missing"
+        if sha != fz.sha256:
+            diff.append(f"fused_model: {Path(fz.source).name!r} (sha256 {fz.sha256[:12]}) != "
+                        f"{Path(cfg.fused_model).name!r} "
+                        f"({'no such file' if sha == 'missing' else 'sha256 ' + sha[:12]})")
+        th = DEFAULT_FUSED_THRESHOLD if cfg.fused_threshold is None else float(cfg.fused_threshold)
+        if th != fz.threshold:
+            diff.append(f"fused_threshold: {fz.threshold!r} != {th!r}")
+    if diff:
+        raise ValueError(f"{run}: --resume with a [live] analysis that differs from the one the "
+                         f"run was started with (saved != asked): " + "; ".join(diff)
+                         + " (resume with the scene it was started with, or start afresh "
+                         "with --force)")

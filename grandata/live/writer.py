@@ -39,7 +39,7 @@ import numpy as np
 from grandata.events.params import DEFAULT_BURN_IN, DEFAULT_M
 from grandata.regime.defaults import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW
 from grandata.sim.scene import Store
-from grandata.live.state import dump_state, find_state, load_state
+from grandata.live.state import check_same_live, dump_state, find_state, load_state
 from grandata.live.state import state_file as state_path
 
 __all__ = ["LiveConfig", "LiveWriter", "live_paths", "open_live", "write_outputs"]
@@ -157,7 +157,7 @@ class LiveWriter:
         if spec.get("resume") and state_file is not None:
             st = load_state(state_file)
             analysis = st["analysis"]
-            _check_same_live(spec["path"], analysis, cfg)
+            check_same_live(spec["path"], analysis, cfg)
             analysis.values = {k: np.full(analysis.n_frames, np.nan) for k in analysis.values}
             analysis.nme = {k: np.full(analysis.n_frames, np.nan) for k in analysis.nme}
             analysis.times = np.full(analysis.n_frames, np.nan)
@@ -414,53 +414,6 @@ def write_outputs(analysis: Any, paths: dict[str, Path], raw_attrs: dict[str, An
     if "v_x" in nme.ds:
         res = analyze(nme, params=p, Te_c={k: float(v) for k, v in a.thresholds.items()})
         write_dataset(res.to_datatree(nme), paths["events"], overwrite=True)
-
-
-def _check_same_live(run: Path, analysis: Any, cfg: LiveConfig) -> None:
-    """Refuse a resume whose ``[live]`` analysis is not the checkpoint's, in one line.
-
-    A resumed live run continues the analysis saved at its checkpoint (its measures, its
-    filters and its fused score's stream state). A scene whose ``[live]`` asks for other
-    measures, other modelled measures, another fused model (compared by the file's SHA-256,
-    so a model file rewritten in place is caught too) or another fused threshold would
-    otherwise be ignored in silence: the run would keep the saved analysis.
-
-    Raises
-    ------
-    ValueError
-        Naming the run and every key that differs (saved != asked).
-    """
-    from grandata.live.fused import file_sha256
-
-    from grandata.measures.registry import resolve_names
-
-    diff = []
-    asked = list(resolve_names(cfg.measures))
-    if list(analysis.stream.names) != asked:
-        diff.append(f"measures: {list(analysis.stream.names)} != {asked}")
-    if sorted(analysis.specs) != sorted(cfg.models):
-        diff.append(f"models: {sorted(analysis.specs)} != {sorted(cfg.models)}")
-    fz = getattr(analysis, "fused", None)
-    if (fz is None) != (cfg.fused_model is None):
-        saved = "none" if fz is None else repr(Path(fz.source).name)
-        asked = "none" if cfg.fused_model is None else repr(Path(cfg.fused_model).name)
-        diff.append(f"fused_model: {saved} != {asked}")
-    elif fz is not None:
-        from grandata.config import DEFAULT_FUSED_THRESHOLD
-
-        sha = file_sha256(cfg.fused_model) if Path(cfg.fused_model).is_file() else "missing"
-        if sha != fz.sha256:
-            diff.append(f"fused_model: {Path(fz.source).name!r} (sha256 {fz.sha256[:12]}) != "
-                        f"{Path(cfg.fused_model).name!r} "
-                        f"({'no such file' if sha == 'missing' else 'sha256 ' + sha[:12]})")
-        th = DEFAULT_FUSED_THRESHOLD if cfg.fused_threshold is None else float(cfg.fused_threshold)
-        if th != fz.threshold:
-            diff.append(f"fused_threshold: {fz.threshold!r} != {th!r}")
-    if diff:
-        raise ValueError(f"{run}: --resume with a [live] analysis that differs from the one the "
-                         f"run was started with (saved != asked): " + "; ".join(diff)
-                         + " (resume with the scene it was started with, or start afresh "
-                         "with --force)")
 
 
 def _fused(cfg: LiveConfig, attrs: dict[str, Any], n_frames: int) -> Any:

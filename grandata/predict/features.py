@@ -42,7 +42,7 @@ import xarray as xr
 
 from grandata import naming
 
-__all__ = ["FeatureSpec", "RunData", "load_run", "feature_frame", "known_age", "labels",
+__all__ = ["FeatureSpec", "RunData", "load_run", "run_data", "feature_frame", "known_age", "labels",
            "time_to_next", "hazard_table", "hazard_at"]
 
 MEASURES = ("v_x", "f_plr", "w2b0", "f_bc")
@@ -114,28 +114,47 @@ def load_run(run_dir: str | Path) -> RunData:
         tree = naming.as_tree(load_dataset(f))  # schema 2.0; a 1.x file read as one
     except (OSError, ValueError) as exc:
         raise ValueError(f"{f}: not a readable netCDF file ({exc})") from None
+    return run_data(tree, f)
+
+
+def run_data(tree: xr.DataTree | xr.Dataset, source: str | Path = "events") -> RunData:
+    """The series the features and labels read, from an events tree already in memory
+    (what :func:`load_run` reads from a file; the report passes the tree it holds).
+
+    Parameters
+    ----------
+    tree
+        EVENTS.nc as a tree (schema 2.0; a 1.x Dataset is read as one).
+    source
+        The name errors give the data by (its file).
+
+    Raises
+    ------
+    ValueError
+        Naming ``source`` and the variable that is missing.
+    """
+    f = Path(source)
+    tree = naming.as_tree(tree)
     ds = naming.root(tree)
-    with ds:
-        for v in (*MEASURES, "slip_start", "slip_end"):
-            if v not in ds:
-                raise ValueError(f"{f}: variable {v!r} missing")
-        meas = {m: ds[m].values.astype(float) for m in MEASURES}
-        nme = {naming.label(k): naming.node(tree, k)["nme"].values.astype(float)
-               for k in naming.outputs(tree)}
-        for k in NME_KEYS:
-            if k not in nme:
-                raise ValueError(f"{f}: NME '{naming.group(*naming.as_key(k))}/nme' missing")
-        slips = np.stack([ds.slip_start.values, ds.slip_end.values], axis=1).astype(np.int64)
-        t = ds["time"].values.astype(float)
-        spring = None
-        a = ds.attrs
-        if "wall_x" in ds and all(k in a for k in ("spring_anchor0", "v_spring", "k_spring")):
-            anchor = float(a["spring_anchor0"]) + float(a["v_spring"]) * t
-            spring = float(a["k_spring"]) * (anchor - ds["wall_x"].values.astype(float))
-        win = int(a.get("events_window", 50))
-        w2 = _events_table(tree, "w2b0")
-        fp = _events_table(tree, "f_plr")
-    return RunData(f, meas, nme, slips, win, t, spring, w2, fp)
+    for v in (*MEASURES, "slip_start", "slip_end"):
+        if v not in ds:
+            raise ValueError(f"{f}: variable {v!r} missing")
+    meas = {m: ds[m].values.astype(float) for m in MEASURES}
+    nme = {naming.label(k): naming.node(tree, k)["nme"].values.astype(float)
+           for k in naming.outputs(tree)}
+    for k in NME_KEYS:
+        if k not in nme:
+            raise ValueError(f"{f}: NME '{naming.group(*naming.as_key(k))}/nme' missing")
+    slips = np.stack([ds.slip_start.values, ds.slip_end.values], axis=1).astype(np.int64)
+    t = ds["time"].values.astype(float)
+    spring = None
+    a = ds.attrs
+    if "wall_x" in ds and all(k in a for k in ("spring_anchor0", "v_spring", "k_spring")):
+        anchor = float(a["spring_anchor0"]) + float(a["v_spring"]) * t
+        spring = float(a["k_spring"]) * (anchor - ds["wall_x"].values.astype(float))
+    win = int(a.get("events_window", 50))
+    return RunData(f, meas, nme, slips, win, t, spring, _events_table(tree, "w2b0"),
+                   _events_table(tree, "f_plr"))
 
 
 def known_age(n: int, slips: np.ndarray, end_window: int) -> np.ndarray:

@@ -134,11 +134,17 @@ def load_model(path: str | os.PathLike) -> FusedModel:
     return FusedModel(H, spec, gaps.astype(np.int64), lm, info if isinstance(info, dict) else {})
 
 
-def score_dataset(model: FusedModel, run_dir: str | os.PathLike) -> xr.Dataset:
-    """The fused score of every output of a run folder, as a CF-annotated dataset."""
-    from .features import feature_frame, hazard_at
+def score_dataset(model: FusedModel, run_dir: str | os.PathLike | xr.DataTree) -> xr.Dataset:
+    """The fused score of every output of a run folder, as a CF-annotated dataset.
 
-    run = load_run(run_dir)
+    ``run_dir`` is a pipeline folder or its ``events.nc``, or an events tree already in
+    memory (:func:`grandata.predict.features.run_data`)."""
+    from .features import feature_frame, hazard_at, run_data
+
+    if isinstance(run_dir, (xr.DataTree, xr.Dataset)):
+        run = run_data(run_dir, run_dir.encoding.get("source", "events"))
+    else:
+        run = load_run(run_dir)
     X = feature_frame(run, model.spec)
     X["hazard"] = hazard_at(model.hazard, X["age"].to_numpy())
     s = model.score_frame(X)

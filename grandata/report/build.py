@@ -302,7 +302,11 @@ def build_report(events: Any, out_dir: str | os.PathLike, *, run: xr.Dataset | N
         ``FileExistsError``.
     options
         The scene's ``[report]`` table (:class:`grandata.report.options.ReportOptions`, or
-        a mapping of its keys; ``frame``: snapshot frame for fig. 1a).
+        a mapping of its keys; ``frame``: snapshot frame for fig. 1a; ``fused_model``: a
+        ``grandata predict train`` file, whose score of the run and its skill beside the
+        |NME|s make a section, :mod:`grandata.report.fused`; a file that is not a model, or
+        a model that needs a series the events file lacks, is refused before anything is
+        written).
 
     The stick windows of the diagnostics are those the models stage stored in the file
     (:class:`grandata.regime.StickWindows`, found with the run's own offline rule), and their
@@ -321,16 +325,20 @@ def build_report(events: Any, out_dir: str | os.PathLike, *, run: xr.Dataset | N
     if ds is None:
         raise ValueError("events: the analysis holds no dataset (measures and NME); pass the "
                          "EventAnalysis that analyze returned, or the events file's content")
+    from grandata.report.fused import report_section
+
+    fused = report_section(an, options.fused_model)  # first: a bad model file writes nothing
     sk, sk_error = _skill(an)
     sections = [_headline_section(an, ds, sk), _figures_section(an, run, options.frame)]
     sections += [_path_section(an, p) for p in model_paths()
                  if p != PAPER_PATH and any(kp == p for _, kp in an.keys)]
-    sections += [_skill_section(sk, sk_error), _diagnostics_section(an, ds)]
+    sections += [_skill_section(sk, sk_error), *fused, _diagnostics_section(an, ds)]
     if timings:
         sections.append(_timings_section(timings))
     title = "grandata report"
     sub = f"Scene {scene_path}." if scene_path else ""
-    inputs = [x.encoding.get("source") for x in (run, ds) if x is not None] + [scene_path]
+    inputs = [x.encoding.get("source") for x in (run, ds) if x is not None] + [scene_path,
+                                                                                 options.fused_model]
     return write_report(out_dir, title, sections, subtitle=sub, progress=progress,
                         overwrite=overwrite, inputs=[f for f in inputs if f])
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 from collections.abc import Callable
 
+from grandata.io.atomic import file_sha256
 from grandata.sim.engine import lammps_version
 from grandata.sim.layer import Layer
 from grandata.sim.parallel import layer_class, world
@@ -219,17 +220,6 @@ def prepare_state(scene: Scene | str | os.PathLike, *, cache_dir: str | os.PathL
         meta["mpi_ranks"] = ranks.size
     ranks.decide(_write_meta, meta_path, meta)
     return PreparedState(restart=restart, meta=meta, cached=False)
-
-
-def file_sha256(path: Path) -> str:
-    """The SHA-256 of a file, read in blocks."""
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _cached_meta(restart: Path, meta_path: Path) -> dict[str, Any] | None:
