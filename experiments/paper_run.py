@@ -70,7 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scene", default=str(ROOT / "grandata" / "scenes" / "paper.toml"))
     ap.add_argument("--frames", type=int, default=100_000)
     ap.add_argument("--work", default=str(scratch("paper_run")))
+    ap.add_argument("--results", default=str(RESULTS),
+                    help="folder of headline.md/.json, the report and skill_paper.md (default "
+                         "experiments/results/paper_run; a trial run writes elsewhere)")
     a = ap.parse_args(argv)
+    results = Path(a.results)
     from grandata import pipeline
     from grandata.events import EventAnalysis
     from grandata.io import load_dataset
@@ -83,10 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     stages = pipeline.run(scene, work / "out", frames=a.frames)
     wall = time.perf_counter() - t0
     out = work / "out"
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    results.mkdir(parents=True, exist_ok=True)
     rep = out / "report"
     if rep.exists():
-        dst = RESULTS / "report"
+        dst = results / "report"
         shutil.rmtree(dst, ignore_errors=True)
         shutil.copytree(rep, dst)
     ds = load_dataset(out / "events.nc")
@@ -108,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         "headline": json.loads(head.to_json(orient="index")), "notes": notes,
         "run_bytes": (out / "run.nc").stat().st_size if (out / "run.nc").exists() else None,
     }
-    (RESULTS / "headline.json").write_text(json.dumps(info, indent=1, default=str))
+    (results / "headline.json").write_text(json.dumps(info, indent=1, default=str))
     md = ["# The paper scene at paper scale, analysed end to end", "",
           f"`experiments/paper_run.py --scene {info['scene']} --frames {a.frames}` on "
           f"{info['date'][:10]} (2 shared cores, load average {info['load_average']:.1f}). "
@@ -122,12 +126,13 @@ def main(argv: list[str] | None = None) -> int:
     if per_output:
         md.append(f"; simulation {1e3 * per_output:.1f} ms per output, so 5e5 outputs would take "
                   f"~{info['extrapolated_5e5_hours']:.1f} h here.")
-    (RESULTS / "headline.md").write_text("\n".join(md) + "\n")
-    print((RESULTS / "headline.md").read_text())
+    (results / "headline.md").write_text("\n".join(md) + "\n")
+    print((results / "headline.md").read_text())
     # the forecast skill of the run, the same tables as the demo's (issue 23)
     import skill_run
 
-    skill_run.main([str(out), "--name", "skill_paper"])
+    skill_run.main([str(out), "--name", "skill_paper",
+                    *(["--results", str(results)] if results != RESULTS else [])])
     return 0
 
 

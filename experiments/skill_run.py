@@ -65,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path, help="run folder with events.nc")
     ap.add_argument("--name", default="skill_demo", help="results name (experiments/results/NAME.md/.json)")
+    ap.add_argument("--results", default=str(ROOT / "experiments" / "results"),
+                    help="folder of the results (default experiments/results; a trial run elsewhere)")
     ap.add_argument("--n-boot", type=int, default=2000)
     args = ap.parse_args(argv)
     ev = args.run / "events.nc"
@@ -168,7 +170,8 @@ Slips overlapped only by an event that began at an earlier slip, over the slips 
 
 {chr(10).join(fs_lines)}
 """
-    out = ROOT / "experiments" / "results"
+    out = Path(args.results)
+    out.mkdir(parents=True, exist_ok=True)
     from grandata.report.figures_skill import area_vs_horizon_figure, molchan_figure
 
     molchan_figure(sk, 50).savefig(out / f"{args.name}_molchan_H50.png", dpi=90)
