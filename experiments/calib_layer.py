@@ -215,8 +215,19 @@ FINDINGS = """
 ## What the readings show
 
 Readings run: wall50 and wall50_p_kn (2026-12-19, 1e4 outputs; wall50 again to 3e4 on
-2026-12-24), wall50_gamma_t_0 (3e4) and wall50_width75 (1e4), 2026-12-24, seed 1 as every
-row. Not run: wall roughness / spacing and the wall's mass again (item 4 of issue 22).
+2026-12-24), wall50_gamma_t_0 (3e4) and wall50_width75 (1e4), 2026-12-24, on seed 1; wall50
+on seeds 2 and 3 (3e4 each, 2026-12-24, rows `wall50_seed2`, `wall50_seed3`). Not run: wall
+roughness / spacing and the wall's mass again (item 4 of issue 22).
+
+* **Seeds move a reading as much as the readings differ.** wall50 over 3e4 outputs on
+  seeds 1, 2, 3: prominence 7.9 / 5.5 / 9.8 (authors 17), periods per cycle 7.7 / 6.6 /
+  13.2 (23.7), per slip 1.5 / 2.7 / 3.3 (4.3), distance 3.96 / 4.10 / 2.48; seed 3 meets the
+  bar, seeds 1 and 2 do not; seed 2 chatters (median gap 1 output). What does not move is
+  the line: **0.0859 rad/output at 100 steps on all three seeds** (the same Welch bin), so
+  the paper scene ships wall50 at **288 steps per output** (100 x 0.2476 / 0.0859), not the
+  225 of seed 1's first 1e4 outputs (where another line, 0.110, stood highest). A reading is
+  closer than another only when it is so across seeds: on seed 1 wall50_gamma_t_0 (1.80)
+  beats wall50 (3.96), but wall50's own seeds span 2.48-4.10.
 
 * **Closest, and the one reading that meets the bar on seed 1: wall50_gamma_t_0
   (distance 1.80); not shipped, because it fails on another seed.** On 3e4 outputs its
@@ -232,16 +243,16 @@ row. Not run: wall roughness / spacing and the wall's mass again (item 4 of issu
   pure tone at 0.110 rad/output (prominence 524, 95 % of the stick power), 37 slips per 1e4
   outputs of median 24.5 outputs with a median gap of 1 (chatter), 2.6 periods per cycle.
   Undamped, the layer's behaviour depends on its realisation: the reading needs more seeds
-  before it can be shipped. `grandata/scenes/paper.toml` stays wall50 at 225 steps, which
-  passed the same check on seed 1001 (2026-12-24, 47 min).
+  before it can be shipped. `grandata/scenes/paper.toml` stays wall50 (at 225 steps it
+  passed the same check on seed 1001, 2026-12-24, 47 min; now at 288 steps, above).
 * **wall50 (gamma_t / gamma_n = 0.5, shipped) at 3e4 outputs is farther than its 1e4 run
   said** (distance 3.96; at 1e4: 3.27): the line 7.9x (1e4: 5.2x) at 0.086 rad/output
   (1e4: 0.110), 7.7 periods per cycle (12.7), 1.5 per slip (4.2): its first 1e4 outputs
   were not typical, which is the sampling noise of the last bullet. So tangential damping
-  sets the line's Q (7.9x against 14.5x at the same frequency) and not whether slips split
-  (12 of wall50's 32 gaps are one output, 12 of 29 without damping). At 3e4 outputs its
-  line would be at the paper's 0.2476 at 288 steps per output: the shipped 225 steps (from
-  its first 1e4 outputs) put it at 0.19.
+  sets the line's Q (7.9x against 14.5x at the same frequency, on seed 1) and not whether
+  slips split (12 of wall50's 32 gaps are one output, 12 of 29 without damping). At 3e4
+  outputs its line would be at the paper's 0.2476 at 288 steps per output (shipped since,
+  after seeds 2 and 3 gave the same line).
 * **Width 75 d makes slips short and split (4 of 8 gaps one output; median slip 71 at 100
   steps) and the line higher (0.172) but weak (8.1x, 3 % of the power)**: 21 periods per
   cycle (authors 24) and 1.9 per slip (4.3); distance 4.10. The box stays 50 d wide.

@@ -20,7 +20,7 @@ def test_shipped_scenes_load_with_the_papers_values():
     assert paper.protocol.frames == 500_000
     # the calibrated paper scene reads two things the paper leaves open or states otherwise
     # (experiments/results/layer_calibration.md): one output every 4.5 tau_c, a top wall of 50 m
-    assert (paper.protocol.output_every, paper.geometry.wall_mass) == (225, 50.0)
+    assert (paper.protocol.output_every, paper.geometry.wall_mass) == (288, 50.0)
     assert paper.models["v_x"]["omega"] == "stick-line"
     assert (literal.protocol.output_every, literal.geometry.wall_mass) == (10, 50.0)
     for s in (paper, literal, demo):
