@@ -25,7 +25,8 @@ from _scratch import shown
 from grandata.predict import design, feature_frame, fit_boosting, fit_logistic, hazard_table, load_run, training_gaps
 from grandata.predict.evaluate import paired_difference, pooled_skill
 from grandata.predict.features import hazard_at, time_to_next
-from grandata.predict.openq import bootstrap_pr, event_rows, permutation_importance
+from grandata.predict.geometry import change_geometry
+from grandata.predict.openq import average_precision, bootstrap_pr, event_rows, permutation_importance
 from grandata.predict.ttf import fit_ttf, phase, renewal_ttf, stick_rows, true_age, ttf_table
 from grandata.skill import renewal_score
 
@@ -116,35 +117,90 @@ def ttf_section(train, test, seed):
     return ttf_table(yte, preds, phte)
 
 
+#: geometry features read as log10 (force magnitudes, heavy-tailed)
+GEO_LOG = ("geo_max_change", "geo_total_change")
+_GEO_CACHE: dict[str, pd.DataFrame] = {}
+
+
+def geometry_rows(r, t0: np.ndarray) -> pd.DataFrame:
+    """The geometry features (grandata.predict.geometry) of the changes at t0 of a run, read
+    from the raw frames t0 - 1 and t0 of its run.nc (cached per run: t0 is the same at every
+    H); a frame the run did not keep raises (MissingFrameError), it is never a NaN."""
+    key = str(r.path)
+    if key not in _GEO_CACHE:
+        ev = event_rows(r, 1)
+        g = change_geometry(Path(r.path).parent / "run.nc", ev["t0"].to_numpy(), r.time)
+        for c in GEO_LOG:
+            g[c] = np.log10(g[c] + 1e-300)
+        _GEO_CACHE[key] = g.rename(columns={c: f"log_{c}" for c in GEO_LOG})
+    return _GEO_CACHE[key].loc[t0].reset_index(drop=True)
+
+
+def _openq_rows(runs, H, haz, local_only=True, geometry=True):
+    X, y = [], []
+    for r in runs:
+        ev = event_rows(r, H, local_only=local_only)
+        f = feature_frame(r)
+        f["hazard"] = hazard_at(haz, f["age"].to_numpy())
+        x = f.iloc[ev["t0"].to_numpy()].reset_index(drop=True)
+        if geometry:
+            x = pd.concat([x, geometry_rows(r, ev["t0"].to_numpy())], axis=1)
+        X.append(x)
+        y.append(ev["y"].to_numpy())
+    return pd.concat(X, ignore_index=True), np.concatenate(y)
+
+
+def _paired_ap(s1, s0, y, n_boot, seed, level=0.9):
+    """AP(s1) - AP(s0) on the same event resamples: point and percentile CI."""
+    rng = np.random.default_rng(seed)
+    d = []
+    for _ in range(int(n_boot)):
+        i = rng.integers(0, y.size, y.size)
+        d.append(average_precision(s1[i], y[i]) - average_precision(s0[i], y[i]))
+    d = np.asarray(d, float)
+    d = d[np.isfinite(d)]
+    lo, hi = np.quantile(d, [(1 - level) / 2, (1 + level) / 2]) if d.size else (np.nan, np.nan)
+    return [average_precision(s1, y) - average_precision(s0, y), float(lo), float(hi)]
+
+
+def _geometry_summary(X, y):
+    """Median of each geometry feature over the local changes that became slips and the others."""
+    cols = [c for c in X.columns if c.startswith(("geo_", "log_geo_"))]
+    pos, neg = X[y == 1], X[y == 0]
+    return {c: [float(pos[c].median()), float(neg[c].median())] for c in cols}
+
+
 def openq_section(train, test, H, n_boot, seed):
-    """Which local changes become slips: logistic on the causal features at detection."""
-    gaps = training_gaps(train)
-    haz = hazard_table(gaps, H)
-    def rows(runs, local_only=True):
-        X, y = [], []
-        for r in runs:
-            ev = event_rows(r, H, local_only=local_only)
-            f = feature_frame(r)
-            f["hazard"] = hazard_at(haz, f["age"].to_numpy())
-            X.append(f.iloc[ev["t0"].to_numpy()].reset_index(drop=True))
-            y.append(ev["y"].to_numpy())
-        return pd.concat(X, ignore_index=True), np.concatenate(y)
-    Xtr, ytr = rows(train)
-    Xte, yte = rows(test)
-    _, yall = rows(test, local_only=False)
+    """Which local changes become slips: logistic on the causal features at detection, then
+    with the geometry of the change (grandata.predict.geometry) beside them."""
+    haz = hazard_table(training_gaps(train), H)
+    Xtr, ytr = _openq_rows(train, H, haz)
+    Xte, yte = _openq_rows(test, H, haz)
+    _, yall = _openq_rows(test, H, haz, local_only=False, geometry=False)
+    geo = [c for c in Xtr.columns if c.startswith(("geo_", "log_geo_"))]
+    base = [c for c in Xtr.columns if c not in geo]
     out = {"n_train": int(ytr.size), "n_train_pos": int(ytr.sum()), "n_test": int(yte.size),
            "n_test_pos": int(yte.sum()), "every_w2b0_event_precision": float(yall.mean()),
-           "n_test_all_w2b0": int(yall.size)}
+           "n_test_all_w2b0": int(yall.size), "geometry_features": geo,
+           "geometry_median_pos_neg_test": _geometry_summary(Xte, yte)}
     if np.unique(ytr).size < 2 or np.unique(yte).size < 2:
         out["note"] = "one class only: no classifier"
         return out, None
-    lm = fit_logistic(Xtr, ytr, C=0.1)
-    s = lm.score(Xte)
-    out["logistic"] = bootstrap_pr(s, yte, RECALLS, n_boot=n_boot, seed=seed)
+    models = {"logistic": base, "logistic + geometry": base + geo, "geometry only": geo}
+    scores = {}
+    for name, cols in models.items():
+        lm = fit_logistic(Xtr[cols], ytr, C=0.1)
+        scores[name] = lm.score(Xte[cols])
+        out[name] = bootstrap_pr(scores[name], yte, RECALLS, n_boot=n_boot, seed=seed)
+        if name != "geometry only":
+            imp = permutation_importance(lm.score, Xte[cols], yte, n_repeats=20, seed=seed)
+            key = "importance" if name == "logistic" else "importance_with_geometry"
+            out[key] = imp.head(8).to_dict(orient="records")
+            if name == "logistic + geometry":
+                out["importance_geometry"] = imp[imp["feature"].isin(geo)].to_dict(orient="records")
     out["hazard only"] = bootstrap_pr(Xte["hazard"].fillna(0).to_numpy(), yte, RECALLS, n_boot=n_boot, seed=seed)
-    imp = permutation_importance(lm.score, Xte, yte, n_repeats=20, seed=seed)
-    out["importance"] = imp.head(8).to_dict(orient="records")
-    return out, imp
+    out["ap_difference_geometry"] = _paired_ap(scores["logistic + geometry"], scores["logistic"], yte, n_boot, seed)
+    return out, None
 
 
 def main(argv=None) -> int:
@@ -153,6 +209,8 @@ def main(argv=None) -> int:
     ap.add_argument("--test", nargs="+", required=True)
     ap.add_argument("--name", default="predict_demo")
     ap.add_argument("--horizons", default="50,100")
+    ap.add_argument("--openq-horizons", default="50,100,200,500,1000",
+                    help="horizons of the open-question section (positives grow with H)")
     ap.add_argument("--n-boot", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
@@ -172,7 +230,7 @@ def main(argv=None) -> int:
     print("ttf ...", file=sys.stderr, flush=True)
     tt = ttf_section(train, test, a.seed)
     out["ttf"] = tt.to_dict(orient="records")
-    for H in sorted(set(Hs) | {200}):
+    for H in sorted({int(h) for h in a.openq_horizons.split(",")}):
         print(f"open question H={H} ...", file=sys.stderr, flush=True)
         o, _ = openq_section(train, test, H, a.n_boot, a.seed)
         o["horizon"] = H
@@ -218,19 +276,56 @@ def render(out, tt) -> str:
                  + ", ".join(f"{k} {c:+.2f}" for k, c in f["logistic_coef_top"][:5]) + ".")
     L += ["", "## Time to failure (outputs to the next slip start, held-out stick outputs)", "",
           _md_table(tt), ""]
-    L += ["## Which local changes become slips (W2B0 events without an f_plr event)", ""]
-    for o in out["openq"]:
+    L += _render_openq(out["openq"])
+    return "\n".join(L) + "\n"
+
+
+OPENQ_INTRO = (
+    "Each local change is scored at its detection time t0 (the W2B0 event's start) by three "
+    "logistic models (C = 0.1, fitted on the training runs' local changes): *logistic* on the "
+    "causal features of `feature_frame` plus the renewal hazard (the table before the geometry "
+    "was added), *logistic + geometry* on those and the geometry of the change between the raw "
+    "frames t0 - 1 and t0 (`grandata.predict.geometry`: the particles whose contact forces "
+    "changed by at least half the largest change, their number `geo_size`, the largest and "
+    "total force change `log_geo_max_change`, `log_geo_total_change`, contacts made / broken, "
+    "their radius of gyration `geo_rg` (d, periodic in x), the distance of their centroid to "
+    "the nearer wall `geo_wall_dist` (d) and as a fraction of the layer height "
+    "`geo_wall_frac`), and *geometry only*. 90 % CIs from resampling the held-out events "
+    "(1000 resamples); the AP difference is paired (same resamples).")
+
+
+def _render_openq(openq) -> list[str]:
+    L = ["## Which local changes become slips (W2B0 events without an f_plr event)", "",
+         OPENQ_INTRO, "",
+         "| H | held-out local changes (slip within H) | training (slip within H) | base rate | "
+         "AP logistic | AP logistic + geometry | AP geometry only | AP + geometry - AP logistic |",
+         "|---|---|---|---|---|---|---|---|"]
+    for o in openq:
+        ap = [(_fmt(o[m]["average_precision"]) if m in o else "-")
+              for m in ("logistic", "logistic + geometry", "geometry only")]
+        d = o.get("ap_difference_geometry")
+        L.append(f"| {o['horizon']} | {o['n_test']} ({o['n_test_pos']}) | {o['n_train']} ({o['n_train_pos']}) | "
+                 f"{o['n_test_pos'] / max(o['n_test'], 1):.3f} | " + " | ".join(ap) + " | "
+                 + (f"{d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}]" if d else "-") + " |")
+    L.append("")
+    for o in openq:
         L.append(f"H = {o['horizon']}: {o['n_test']} held-out local changes ({o['n_test_pos']} followed by a slip "
                  f"start within H), {o['n_train']} training ({o['n_train_pos']}); every W2B0 event "
                  f"({o['n_test_all_w2b0']}): precision {o['every_w2b0_event_precision']:.2f} at recall 1.")
-        for m in ("logistic", "hazard only"):
+        for m in ("logistic", "logistic + geometry", "geometry only", "hazard only"):
             if m in o:
                 L.append(f"* {m}: " + "; ".join(f"{k} {_fmt(v)}" for k, v in o[m].items()))
-        if "importance" in o:
-            L.append("* permutation importance (drop of average precision): "
-                     + ", ".join(f"{r['feature']} {r['importance']:+.3f}" for r in o["importance"][:5]))
+        for key, what in (("importance", "logistic"), ("importance_with_geometry", "logistic + geometry"),
+                          ("importance_geometry", "logistic + geometry, its geometry features")):
+            if key in o:
+                L.append(f"* permutation importance, {what} (drop of average precision): "
+                         + ", ".join(f"{r['feature']} {r['importance']:+.3f}" for r in o[key][:8]))
+        med = o.get("geometry_median_pos_neg_test", {})
+        if med:
+            L.append("* geometry, median over the held-out local changes followed by a slip / the others: "
+                     + ", ".join(f"{k} {v[0]:.3g} / {v[1]:.3g}" for k, v in med.items()))
         L.append("")
-    return "\n".join(L) + "\n"
+    return L
 
 
 if __name__ == "__main__":
