@@ -10,6 +10,8 @@ changes become slips, scored with :mod:`grandata.skill` on held-out runs.
   block-bootstrap CIs over slip cycles;
 * :mod:`~grandata.predict.openq` -- which local changes (W2B0 events without an f_plr event)
   become slips;
+* :mod:`~grandata.predict.geometry` -- the size and place of a change of the force network
+  between two consecutive raw frames (the geometry of a local change at its detection);
 * :mod:`~grandata.predict.modelfile` -- the model file (JSON data), train and score.
 """
 from __future__ import annotations
