@@ -32,6 +32,7 @@ from grandata.skill import renewal_score
 
 RESULTS = Path(__file__).resolve().parent / "results"
 RECALLS = (0.5, 0.8)
+PER_RUN_H = 500  # the per-run geometry table's horizon
 
 
 def _fmt(a) -> str:
@@ -170,6 +171,23 @@ def _geometry_summary(X, y):
     return {c: [float(pos[c].median()), float(neg[c].median())] for c in cols}
 
 
+PER_RUN_COLS = ("geo_size", "geo_rg", "geo_wall_frac", "log_geo_max_change")
+
+
+def per_run_geometry(runs, H) -> list[dict]:
+    """Per run: its local changes, those followed by a slip within H, and the median of a few
+    geometry features over both groups (does a difference hold within runs, or only between?)."""
+    out = []
+    for r in runs:
+        ev = event_rows(r, H)
+        g = geometry_rows(r, ev["t0"].to_numpy())
+        y = ev["y"].to_numpy() == 1
+        out.append({"run": Path(r.path).parent.name, "n": int(y.size), "n_pos": int(y.sum()),
+                    **{c: [float(g[c][y].median()) if y.any() else float("nan"),
+                           float(g[c][~y].median())] for c in PER_RUN_COLS}})
+    return out
+
+
 def openq_section(train, test, H, n_boot, seed):
     """Which local changes become slips: logistic on the causal features at detection, then
     with the geometry of the change (grandata.predict.geometry) beside them."""
@@ -235,6 +253,7 @@ def main(argv=None) -> int:
         o, _ = openq_section(train, test, H, a.n_boot, a.seed)
         o["horizon"] = H
         out["openq"].append(o)
+    out["per_run_geometry"] = {"horizon": PER_RUN_H, "runs": per_run_geometry(train + test, PER_RUN_H)}
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"{a.name}.json").write_text(json.dumps(out, indent=1, default=float))
     (RESULTS / f"{a.name}.md").write_text(render(out, tt))
@@ -277,6 +296,7 @@ def render(out, tt) -> str:
     L += ["", "## Time to failure (outputs to the next slip start, held-out stick outputs)", "",
           _md_table(tt), ""]
     L += _render_openq(out["openq"])
+    L += _render_per_run(out["per_run_geometry"])
     return "\n".join(L) + "\n"
 
 
@@ -292,6 +312,17 @@ OPENQ_INTRO = (
     "the nearer wall `geo_wall_dist` (d) and as a fraction of the layer height "
     "`geo_wall_frac`), and *geometry only*. 90 % CIs from resampling the held-out events "
     "(1000 resamples); the AP difference is paired (same resamples).")
+
+
+def _render_per_run(pr) -> list[str]:
+    L = [f"### Geometry per run (H = {pr['horizon']}): median over the local changes followed by a "
+         "slip within H / the others", "",
+         "| run | local changes (slip within H) | " + " | ".join(PER_RUN_COLS) + " |",
+         "|---|---|" + "---|" * len(PER_RUN_COLS)]
+    for r in pr["runs"]:
+        L.append(f"| {r['run']} | {r['n']} ({r['n_pos']}) | "
+                 + " | ".join(f"{r[c][0]:.3g} / {r[c][1]:.3g}" for c in PER_RUN_COLS) + " |")
+    return L + [""]
 
 
 def _render_openq(openq) -> list[str]:
