@@ -223,8 +223,10 @@ def openq_section(train, test, H, n_boot, seed):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--train", nargs="+", required=True)
-    ap.add_argument("--test", nargs="+", required=True)
+    ap.add_argument("--train", nargs="+")
+    ap.add_argument("--test", nargs="+")
+    ap.add_argument("--render", action="store_true",
+                    help="only write results/NAME.md again from results/NAME.json")
     ap.add_argument("--name", default="predict_demo")
     ap.add_argument("--horizons", default="50,100")
     ap.add_argument("--openq-horizons", default="50,100,200,500,1000",
@@ -232,6 +234,12 @@ def main(argv=None) -> int:
     ap.add_argument("--n-boot", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
+    if a.render:
+        out = json.loads((RESULTS / f"{a.name}.json").read_text())
+        (RESULTS / f"{a.name}.md").write_text(render(out, pd.DataFrame(out["ttf"]), _notes(a.name)))
+        return 0
+    if not (a.train and a.test):
+        ap.error("--train and --test are required (or --render)")
     overlap = {str(Path(p).resolve()) for p in a.train} & {str(Path(p).resolve()) for p in a.test}
     if overlap:
         print(f"predict_run: a run is both a training and a test run: {sorted(overlap)}", file=sys.stderr)
@@ -256,7 +264,7 @@ def main(argv=None) -> int:
     out["per_run_geometry"] = {"horizon": PER_RUN_H, "runs": per_run_geometry(train + test, PER_RUN_H)}
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"{a.name}.json").write_text(json.dumps(out, indent=1, default=float))
-    (RESULTS / f"{a.name}.md").write_text(render(out, tt))
+    (RESULTS / f"{a.name}.md").write_text(render(out, tt, _notes(a.name)))
     print((RESULTS / f"{a.name}.md").read_text())
     return 0
 
@@ -272,7 +280,14 @@ def _md_table(df: pd.DataFrame) -> str:
     return "\n".join(rows)
 
 
-def render(out, tt) -> str:
+def _notes(name: str) -> str | None:
+    """The findings written by hand for a table (results/NAME.notes.md), if any: copied into
+    the md under "Findings" (the numbers above them are the script's)."""
+    p = RESULTS / f"{name}.notes.md"
+    return p.read_text().strip() if p.exists() else None
+
+
+def render(out, tt, notes: str | None = None) -> str:
     L = [f"# Held-out skill of the fused warning (issue 24): {Path(out['test'][0]).parent.name}", "",
          f"Training runs: {', '.join(Path(p).name for p in out['train'])}; held-out runs: "
          f"{', '.join(Path(p).name for p in out['test'])}. Slips per run: "
@@ -297,6 +312,8 @@ def render(out, tt) -> str:
           _md_table(tt), ""]
     L += _render_openq(out["openq"])
     L += _render_per_run(out["per_run_geometry"])
+    if notes:
+        L += ["## Findings (written by hand in results/NAME.notes.md; the numbers above are the script's)", "", notes, ""]
     return "\n".join(L) + "\n"
 
 
@@ -325,6 +342,23 @@ def _render_per_run(pr) -> list[str]:
     return L + [""]
 
 
+def _geometry_verdict(openq) -> str:
+    """One sentence, from the numbers: what adding the geometry did to the held-out AP."""
+    parts, up = [], []
+    for o in openq:
+        d = o.get("ap_difference_geometry")
+        if d is None:
+            continue
+        parts.append(f"{d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}] at H = {o['horizon']} "
+                     f"({o['n_test_pos']} positives)")
+        if d[1] > 0:
+            up.append(str(o["horizon"]))
+    which = (f"the CI is above 0 at H = {', '.join(up)} only" if up
+             else "no CI is above 0: no measurable gain")
+    return ("**What the geometry changed:** AP(logistic + geometry) - AP(logistic), paired: "
+            + "; ".join(parts) + f"; {which}.")
+
+
 def _render_openq(openq) -> list[str]:
     L = ["## Which local changes become slips (W2B0 events without an f_plr event)", "",
          OPENQ_INTRO, "",
@@ -338,7 +372,7 @@ def _render_openq(openq) -> list[str]:
         L.append(f"| {o['horizon']} | {o['n_test']} ({o['n_test_pos']}) | {o['n_train']} ({o['n_train_pos']}) | "
                  f"{o['n_test_pos'] / max(o['n_test'], 1):.3f} | " + " | ".join(ap) + " | "
                  + (f"{d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}]" if d else "-") + " |")
-    L.append("")
+    L += ["", _geometry_verdict(openq), ""]
     for o in openq:
         L.append(f"H = {o['horizon']}: {o['n_test']} held-out local changes ({o['n_test_pos']} followed by a slip "
                  f"start within H), {o['n_train']} training ({o['n_train_pos']}); every W2B0 event "
