@@ -3,7 +3,10 @@
     python experiments/predict_run.py --train RUN1 RUN2 RUN3 RUN4 --test RUN5 RUN6 \
         --name predict_demo
 
-Each RUN is a pipeline folder (``events.nc``: measures, NMEs of both paths, slips, events).
+Each RUN is a pipeline folder (``events.nc``: measures, NMEs of both paths, slips, events;
+``run.nc``: the raw frames, read at each local change's outputs t0 - 1 and t0 for its geometry,
+grandata.predict.geometry). ``--render`` writes NAME.md again from NAME.json (and the findings
+written by hand in NAME.notes.md).
 Everything is fitted on the --train runs only and scored on the --test runs only. Writes
 experiments/results/NAME.md and NAME.json.
 """
