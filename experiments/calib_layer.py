@@ -51,6 +51,12 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
                          {**_OUT100, "material": {"gamma_t_ratio": 0.0}}),
     "wall50_width75": ("wall50 in a box 75 d wide (~33 rows; each wall a row of 75 particles, the top one still 50 m in all)",
                        {**_OUT100, "geometry": {"width": 75.0}}),
+    # reading 4 of issue 22: the wall's roughness and its mass again
+    "wall50_spacing125": ("wall50 with rougher walls: wall particles 1.25 d apart (40 per "
+                          "wall; gaps of 0.25 d between unit disks), the top wall still 50 m",
+                          {**_OUT100, "geometry": {"wall_spacing": 1.25}}),
+    "wall250": ("wall50 with a top wall of 250 m (5x heavier)",
+                {**_OUT100, "geometry": {"wall_mass": 250.0}}),
 }
 # the same readings on other seeds (is a row a property of the reading or of seed 1?)
 for _seed in (2, 3):
