@@ -58,8 +58,9 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "wall250": ("wall50 with a top wall of 250 m (5x heavier)",
                 {**_OUT100, "geometry": {"wall_mass": 250.0}}),
 }
-# the same readings on other seeds (is a row a property of the reading or of seed 1?)
-for _seed in (2, 3):
+# the same readings on other seeds (is a row a property of the reading or of seed 1?);
+# 1001: the seed of the slow check, on which wall50_gamma_t_0 locked into a pure tone
+for _seed in (2, 3, 4, 1001):
     READINGS[f"wall50_seed{_seed}"] = (
         f"wall50 on seed {_seed}", {"protocol": {**_OUT100["protocol"], "seed": _seed}})
     READINGS[f"wall50_gamma_t_0_seed{_seed}"] = (
@@ -222,8 +223,40 @@ FINDINGS = """
 
 Readings run: wall50 and wall50_p_kn (2026-12-19, 1e4 outputs; wall50 again to 3e4 on
 2026-12-24), wall50_gamma_t_0 (3e4) and wall50_width75 (1e4), 2026-12-24, on seed 1; wall50
-on seeds 2 and 3 (3e4 each, 2026-12-24, rows `wall50_seed2`, `wall50_seed3`). Not run: wall
-roughness / spacing and the wall's mass again (item 4 of issue 22).
+and wall50_gamma_t_0 on seeds 2 and 3 (3e4 each, 2026-12-24, rows `*_seed2`, `*_seed3`);
+reading 4 of issue 22, rougher walls (`wall50_spacing125`) and a 250 m top wall (`wall250`),
+1e4 outputs each on seed 1.
+
+* **Without tangential damping the layer is closer on every seed of the table, but not on
+  every seed.** wall50_gamma_t_0 on seeds 1, 2, 3 (3e4 outputs each): distance 1.80 / 1.68 /
+  2.09 against wall50's 3.96 / 4.10 / 2.48 on the same seeds; prominence 14.5 / 15.6 / 12.7
+  (authors 17; wall50 7.9 / 5.5 / 9.8), periods per cycle 13.1 / 19.2 / 10.3 (23.7; wall50
+  7.7 / 6.6 / 13.2), per slip 2.4 / 3.0 / 1.9 (4.3); seeds 1 and 2 meet the bar, seed 3 misses
+  it on periods per cycle (10.3 < 11.9). On seed 1001 (the slow check, 1e4 outputs at 288
+  steps) the same reading locked into a pure tone with chattering slips (below). A shipped
+  scene that gives another layer for one seed in four would hand that layer to whoever
+  sweeps seeds: the paper scene stays wall50 until the lock-in is understood or shown rare.
+* **The slow check of the shipped scene at 288 steps fails on seed 1001, and the failure
+  questions the check, not only the scene.** wall50 at 288 steps, seed 1001, 1e4 outputs
+  (`tests/sim/test_paper_scene_calibration_slow.py`, 62 min, 2026-12-24): 20 slips per 1e4,
+  median slip 107, prominence 14.4, 7.2 periods per cycle, 1.9 per slip, all inside the
+  row's noise, but the line share 0.67 against at most 0.46, and the line is not the layer's
+  (0.0859 x 2.88 = 0.247 rad/output) but one at 0.110 rad/output, a period of 16,450 steps
+  (329 tau_c, 2.25x the layer line's 146 tau_c). It is the line wall50_gamma_t_0 locked into
+  on the same seed at the same interval (there 95 % of the stick power). At 288 steps the
+  512-output Welch windows span 2.88x the physical time they span at 100 steps, so a line
+  of period ~330 tau_c sits in bin 9 at 288 steps, where the prominence (a running median
+  of +-8 bins) can see it, and in bin 3 at 100 steps, where it cannot: the interval-free
+  observables are interval-free only for lines well above the window's lowest bins, and
+  the table's rows (100 steps) and the check (288 steps) do not see the same spectrum.
+  The next step is to measure the table at the shipped interval (the readings at 288
+  steps, or windows of equal physical length), then decide the scene again.
+* **Reading 4 moves away.** Rougher walls (wall particles 1.25 d apart) make slips short and
+  split (median slip 37 outputs, median gap 1, 0.65 stick periods per slip against the
+  authors' 4.3), the line weak (5.5x, at 0.110); a 250 m top wall gives slips of 52 outputs
+  (0.91 periods per slip), a weak line (5.0x, 3 % of the stick power): distances 5.80 and 5.62,
+  both outside the authors' 1e4 noise on periods per slip (2.05-13.4). The 50 m wall with
+  unit spacing stays.
 
 * **Seeds move a reading as much as the readings differ.** wall50 over 3e4 outputs on
   seeds 1, 2, 3: prominence 7.9 / 5.5 / 9.8 (authors 17), periods per cycle 7.7 / 6.6 /
