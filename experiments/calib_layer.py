@@ -233,9 +233,15 @@ reading 4 of issue 22, rougher walls (`wall50_spacing125`) and a 250 m top wall 
   (authors 17; wall50 7.9 / 5.5 / 9.8), periods per cycle 13.1 / 19.2 / 10.3 (23.7; wall50
   7.7 / 6.6 / 13.2), per slip 2.4 / 3.0 / 1.9 (4.3); seeds 1 and 2 meet the bar, seed 3 misses
   it on periods per cycle (10.3 < 11.9). On seed 1001 (the slow check, 1e4 outputs at 288
-  steps) the same reading locked into a pure tone with chattering slips (below). A shipped
-  scene that gives another layer for one seed in four would hand that layer to whoever
-  sweeps seeds: the paper scene stays wall50 until the lock-in is understood or shown rare.
+  steps) the same reading locked into a pure tone with chattering slips (below), and so it
+  does at 100 steps on seeds 4 and 1001 (1e4 outputs each): 16 and 23 slips per 1e4 of
+  median 71 and 15 outputs, median gap 1 (chatter), 2.7 and 3.1 periods per cycle, 0.110
+  rad/output the most prominent line; distances 6.44 and 6.57. **Undamped, the layer has two
+  states, and 2 of 5 seeds fall in the chattering one** (short slips, split); wall50's slips
+  stayed long on all four of its seeds (median 110-238 outputs at 100 steps on 1, 2, 3; 107
+  at 288 steps on 1001), though split by their ringing on seed 2 (median gap 1). A shipped scene that gives another layer
+  for two seeds in five would hand that layer to whoever sweeps seeds: the paper scene
+  stays wall50.
 * **The slow check of the shipped scene at 288 steps fails on seed 1001, and the failure
   questions the check, not only the scene.** wall50 at 288 steps, seed 1001, 1e4 outputs
   (`tests/sim/test_paper_scene_calibration_slow.py`, 62 min, 2026-12-24): 20 slips per 1e4,
