@@ -25,9 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from grandata.io.atomic import file_sha256  # noqa: F401  (re-exported: the run names its model by it)
-
-__all__ = ["LiveFused", "check_fused_model", "file_sha256", "SPRING_ATTRS"]
+__all__ = ["LiveFused", "check_fused_model", "SPRING_ATTRS"]
 
 #: the run attributes the ``spring_force`` feature reads (with the measure ``wall_x``)
 SPRING_ATTRS = ("spring_anchor0", "v_spring", "k_spring")

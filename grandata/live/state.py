@@ -285,7 +285,6 @@ def check_same_live(run: Path, analysis: Any, cfg: Any) -> None:
         Naming the run and every key that differs (saved != asked).
     """
     from grandata.io.atomic import file_sha256
-
     from grandata.measures.registry import resolve_names
 
     diff = []
@@ -300,14 +299,12 @@ def check_same_live(run: Path, analysis: Any, cfg: Any) -> None:
         asked = "none" if cfg.fused_model is None else repr(Path(cfg.fused_model).name)
         diff.append(f"fused_model: {saved} != {asked}")
     elif fz is not None:
-        from grandata.config import DEFAULT_FUSED_THRESHOLD
-
         sha = file_sha256(cfg.fused_model) if Path(cfg.fused_model).is_file() else "missing"
         if sha != fz.sha256:
             diff.append(f"fused_model: {Path(fz.source).name!r} (sha256 {fz.sha256[:12]}) != "
                         f"{Path(cfg.fused_model).name!r} "
                         f"({'no such file' if sha == 'missing' else 'sha256 ' + sha[:12]})")
-        th = DEFAULT_FUSED_THRESHOLD if cfg.fused_threshold is None else float(cfg.fused_threshold)
+        th = cfg.fused_threshold_used
         if th != fz.threshold:
             diff.append(f"fused_threshold: {fz.threshold!r} != {th!r}")
     if diff:

@@ -87,6 +87,13 @@ class LiveConfig:
     fused_threshold: float | None = None
     events_window: int | str = DEFAULT_WINDOW
 
+    @property
+    def fused_threshold_used(self) -> float:
+        """``fused_threshold``, or :data:`grandata.config.DEFAULT_FUSED_THRESHOLD` when not given."""
+        from grandata.config import DEFAULT_FUSED_THRESHOLD
+
+        return DEFAULT_FUSED_THRESHOLD if self.fused_threshold is None else float(self.fused_threshold)
+
     def open_writer(self, spec: dict[str, Any]) -> LiveWriter:
         """The writer of a live run (called by the recorder with its writer spec)."""
         return LiveWriter.open({**spec, "live": self})
@@ -420,8 +427,8 @@ def _fused(cfg: LiveConfig, attrs: dict[str, Any], n_frames: int) -> Any:
     """The fused warning of a new live run (:class:`grandata.live.fused.LiveFused`), or None."""
     if cfg.fused_model is None:
         return None
-    from grandata.config import DEFAULT_FUSED_THRESHOLD
-    from grandata.live.fused import SPRING_ATTRS, LiveFused, check_fused_model, file_sha256
+    from grandata.io.atomic import file_sha256
+    from grandata.live.fused import SPRING_ATTRS, LiveFused, check_fused_model
 
     sha = file_sha256(cfg.fused_model)  # before loading: a file changed after it is refused below
     model = check_fused_model(cfg.fused_model, cfg.measures, list(cfg.models))
@@ -432,8 +439,7 @@ def _fused(cfg: LiveConfig, attrs: dict[str, Any], n_frames: int) -> Any:
     if spring is None and "spring_force" in model.model.features:
         raise ValueError(f"{cfg.fused_model}: the model's feature spring_force needs the run "
                          f"attributes {list(SPRING_ATTRS)}, which this run lacks")
-    th = DEFAULT_FUSED_THRESHOLD if cfg.fused_threshold is None else cfg.fused_threshold
-    return LiveFused(model, threshold=th, n_frames=n_frames, v_l=cfg.v_l,
+    return LiveFused(model, threshold=cfg.fused_threshold_used, n_frames=n_frames, v_l=cfg.v_l,
                      window=cfg.events_window, spring=spring, source=str(cfg.fused_model),
                      sha256=sha)
 

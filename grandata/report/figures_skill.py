@@ -3,6 +3,8 @@
 horizon, and the operating curves over the T_e scan on a common alarm-fraction axis."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
@@ -11,7 +13,7 @@ from grandata.models.paths import model_paths
 from grandata.naming import DEFAULT_PATH
 from grandata.report.figure_common import COLOR, LABEL
 
-__all__ = ["molchan_figure", "area_vs_horizon_figure", "operating_curves_figure"]
+__all__ = ["molchan_figure", "molchan_axes", "area_vs_horizon_figure", "operating_curves_figure"]
 
 _NULL_STYLE = {"renewal": ("black", "-"), "renewal_loo": ("dimgray", "--"), "abs_v_x": ("tab:cyan", ":"),
                "random": ("silver", "-.")}
@@ -49,6 +51,14 @@ def molchan_figure(sk: xr.Dataset, horizon: int = 50) -> Figure:
         if np.isfinite(nu).any():
             c, ls = _NULL_STYLE.get(str(n), ("gray", "-"))
             ax.plot(tau, nu, color=c, ls=ls, lw=1, label=f"{n} {float(s['null_area_skill'].sel(score=n)):.2f}")
+    molchan_axes(ax, horizon)
+    fig.tight_layout()
+    return fig
+
+
+def molchan_axes(ax: Any, horizon: int) -> None:
+    """The frame of a Molchan diagram drawn on ``ax``: the diagonal of random alarms, the
+    unit square, the axis labels, the title naming H and the legend of area skills."""
     ax.plot([0, 1], [1, 0], color="lightgray", lw=0.8)
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1)
@@ -56,8 +66,6 @@ def molchan_figure(sk: xr.Dataset, horizon: int = 50) -> Figure:
     ax.set_ylabel(r"$\nu$: fraction of slips missed")
     ax.set_title(f"Molchan diagram, H = {horizon} outputs (legend: area skill)", fontsize=9)
     ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    return fig
 
 
 def area_vs_horizon_figure(sk: xr.Dataset) -> Figure:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from matplotlib.figure import Figure
 
 from grandata import naming
 from grandata.report.figure_common import COLOR
+from grandata.report.figures_skill import molchan_axes
 from grandata.report.html import Section
 
 __all__ = ["FusedSkill", "fused_skill", "fused_section", "load_for_report", "report_section",
@@ -40,6 +42,7 @@ FUSED = "fused warning"
 RENEWAL, RENEWAL_LOO = "renewal (in-sample)", "renewal (leave-one-out)"
 
 
+@dataclass
 class FusedSkill:
     """The fused score of a run and the skill table of the section.
 
@@ -59,9 +62,11 @@ class FusedSkill:
         the leave-one-out renewal null at each horizon.
     """
 
-    def __init__(self, score: np.ndarray, slips: np.ndarray, table: pd.DataFrame,
-                 paired: pd.DataFrame, curves: dict[int, dict[str, tuple[np.ndarray, np.ndarray]]]) -> None:
-        self.score, self.slips, self.table, self.paired, self.curves = score, slips, table, paired, curves
+    score: np.ndarray
+    slips: np.ndarray
+    table: pd.DataFrame
+    paired: pd.DataFrame
+    curves: dict[int, dict[str, tuple[np.ndarray, np.ndarray]]]
 
 
 def _scores(an: Any, fused: np.ndarray) -> dict[str, np.ndarray]:
@@ -112,8 +117,9 @@ def fused_skill(an: Any, model: Any, *, horizons: Sequence[int] | None = None,
     paired: dict[str, dict[tuple[int, str], Any]] = {"fused - best |NME|": {},
                                                     "fused - renewal (leave-one-out)": {}}
     curves: dict[int, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
+    judged = _scores(an, fused)  # read once: only the renewal nulls depend on H
     for h in hs:
-        scores = {**_scores(an, fused), RENEWAL: renewal_score(n, slips, h),
+        scores = {**judged, RENEWAL: renewal_score(n, slips, h),
                   RENEWAL_LOO: renewal_score(n, slips, h, leave_one_out=True)}
         samples, windows = {}, {}
         for name, s in scores.items():
@@ -205,13 +211,7 @@ def _molchan_figure(sk: FusedSkill, h: int) -> Figure:
         c, ls = styles.get(name, (COLOR.get(name.split("/")[-1], "tab:blue"), ":"))
         a = sk.table.loc[name, (h, "area")]
         ax.step(tau, nu, where="post", color=c, ls=ls, label=f"{name} {a:.2f}")
-    ax.plot([0, 1], [1, 0], color="lightgray", lw=0.8)
-    ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1)
-    ax.set_xlabel(r"$\tau$: fraction of stick outputs in alarm")
-    ax.set_ylabel(r"$\nu$: fraction of slips missed")
-    ax.set_title(f"Molchan diagram, H = {h} outputs (legend: area skill)", fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
+    molchan_axes(ax, h)
     fig.tight_layout()
     return fig
 
