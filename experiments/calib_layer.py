@@ -58,6 +58,19 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "wall250": ("wall50 with a top wall of 250 m (5x heavier)",
                 {**_OUT100, "geometry": {"wall_mass": 250.0}}),
 }
+# issue 22, the table at the shipped interval: at 288 steps the 512-output windows span
+# 2.88x the time they span at 100 steps and resolve the layer's slow line (~330 tau_c).
+# wall50_out288 is the shipped paper scene itself; its v_x is the paper-scale run's
+# (``table --run wall50_out288=RUN.nc``), a run of 1e5 outputs of the same scene.
+_OUT288 = {"protocol": {"output_every": 288}}
+READINGS["wall50_out288"] = ("wall50 at 288 steps per output: the shipped paper scene, seed 1 "
+                             "(the paper-scale run of experiments/paper_run.py)", _OUT288)
+READINGS["wall50_gamma_t_0_out288"] = ("wall50_gamma_t_0 at 288 steps per output, seed 1",
+                                       {**_OUT288, "material": {"gamma_t_ratio": 0.0}})
+# is the slow line (~330 tau_c at 288 steps) the top wall swinging on the spring? A swing
+# moves as 1 / sqrt(wall mass); the layer's own modes barely do (issue 22)
+READINGS["wall25_out288"] = ("wall50 with a top wall of 25 m (half as heavy), 288 steps per "
+                             "output, seed 1", {**_OUT288, "geometry": {"wall_mass": 25.0}})
 # the same readings on other seeds (is a row a property of the reading or of seed 1?);
 # 1001: the seed of the slow check, on which wall50_gamma_t_0 locked into a pure tone
 for _seed in (2, 3, 4, 1001):
@@ -152,7 +165,8 @@ PAPER_OMEGA = 0.2476
 ROWS = (("slips_per_1e4", "slips / 1e4 outputs", ".1f"), ("median_slip", "median slip", ".0f"),
         ("median_gap", "median gap", ".0f"), ("line_omega", "line (rad/output)", ".3f"),
         ("line_prominence", "prominence", ".1f"), ("line_share", "line share", ".2f"),
-        ("periods_per_cycle", "periods / cycle", ".1f"), ("periods_per_slip", "periods / slip", ".2f"))
+        ("periods_per_cycle", "periods / cycle", ".1f"), ("periods_per_slip", "periods / slip", ".2f"),
+        ("line2_omega", "2nd line", ".3f"), ("line2_prominence", "2nd prominence", ".1f"))
 
 
 def authors_row() -> dict[str, Any]:
@@ -167,12 +181,13 @@ def authors_row() -> dict[str, Any]:
             "noise_1e4": observable_noise(v, s, outputs=10_000)}
 
 
-def measured_v_x(name: str):
-    """v_x of a reading's run as far as it got (finished: RUN.measures.nc; else the live state)."""
+def measured_v_x(name: str, run: Path | None = None):
+    """v_x of a reading's run (or of ``run``) as far as it got (finished: RUN.measures.nc;
+    else the live state)."""
     from grandata.live import open_live
     from grandata.live.writer import live_paths
 
-    run = run_path(name)
+    run = run_path(name) if run is None else run
     m = live_paths(run)["measures"]
     if m.exists():
         import xarray as xr
@@ -181,17 +196,44 @@ def measured_v_x(name: str):
     return open_live(run)["v_x"].values
 
 
-def reading_row(name: str) -> dict[str, Any] | None:
-    """A reading's observables, from the outputs simulated so far, and its resolved scene."""
+def external_scene(name: str, run: Path) -> dict[str, Any]:
+    """The resolved scene of ``run`` (its ``scene.toml`` one folder up, as paper_run.py
+    writes it), refused unless it simulates what the reading ``name`` does."""
+    from grandata.sim import load_scene
+
+    toml = run.parent.parent / "scene.toml"
+    if not toml.exists():
+        raise SystemExit(f"--run {name}={run}: no scene.toml beside its folder ({toml})")
+    ran, want = load_scene(str(toml)).sim_dict(), scene_of(name).sim_dict()
+    for t in ("geometry", "material", "loading"):
+        if ran[t] != want[t]:
+            raise SystemExit(f"--run {name}={run}: its [{t}] {ran[t]} is not the reading's {want[t]}")
+    for k in ("dt", "seed", "output_every", "transient", "compress_drag", "relax_ratio"):
+        if ran["protocol"][k] != want["protocol"][k]:
+            raise SystemExit(f"--run {name}={run}: protocol.{k} {ran['protocol'][k]!r} is not "
+                             f"the reading's {want['protocol'][k]!r}")
+    return load_scene(str(toml)).to_dict()
+
+
+def reading_row(name: str, run: Path | None = None) -> dict[str, Any] | None:
+    """A reading's observables, from the outputs simulated so far, and its resolved scene
+    (``run``: another run of the same scene, e.g. the paper-scale run, instead of the
+    reading's own)."""
     import numpy as np
 
+    from grandata.live import LiveConfig
     from grandata.regime import (layer_observables, observable_noise, offline_slips,
                                  stick_quantile, stick_windows)
 
-    if not (scratch(name, "scene.json")).exists() or frames_done(name) + run_path(name).exists() == 0:
+    if run is not None:
+        if LiveConfig(measures=[], models={}).frames_done(run) + run.exists() == 0:
+            raise SystemExit(f"--run {name}={run}: no outputs there")
+        scene = external_scene(name, run)
+    elif not (scratch(name, "scene.json")).exists() or frames_done(name) + run_path(name).exists() == 0:
         return None
-    vx = np.asarray(measured_v_x(name), dtype=np.float64)
-    scene = json.loads(scratch(name, "scene.json").read_text())  # the scene that ran
+    else:
+        scene = json.loads(scratch(name, "scene.json").read_text())  # the scene that ran
+    vx = np.asarray(measured_v_x(name, run), dtype=np.float64)
     slips = offline_slips(vx)
     row = {"reading": name, "description": READINGS[name][0], "overrides": READINGS[name][1],
            **layer_observables(vx, slips),
@@ -313,12 +355,14 @@ reading 4 of issue 22, rougher walls (`wall50_spacing125`) and a 250 m top wall 
 """
 
 
-def write_table() -> None:
-    """experiments/results/layer_calibration.md and .json from every reading run so far."""
+def write_table(runs: dict[str, Path] | None = None) -> None:
+    """experiments/results/layer_calibration.md and .json from every reading run so far
+    (``runs``: reading -> another run of its scene to read it from)."""
     import math
 
+    runs = runs or {}
     target = authors_row()
-    rows = [r for r in (reading_row(n) for n in READINGS) if r is not None]
+    rows = [r for r in (reading_row(n, runs.get(n)) for n in READINGS) if r is not None]
     # a reading whose run is not in this scratch (another session's, deleted once its
     # numbers were written down) keeps its row of the committed table, as measured then
     ran = {r["reading"] for r in rows}
@@ -339,7 +383,7 @@ def write_table() -> None:
     head = "| reading | outputs | " + " | ".join(h for _, h, _ in ROWS) + " | distance | bar |"
     lines = [head, "|" + "---|" * (len(ROWS) + 4)]
     for r in [target, *sorted(rows, key=lambda r: r["distance"])]:
-        cells = " | ".join(fmt(r[k], f) for k, _, f in ROWS)
+        cells = " | ".join(fmt(r.get(k), f) for k, _, f in ROWS)  # 2nd line: rows since issue 22 (a)
         bold = "**" if r is target else ""
         lines.append(f"| {bold}{r['reading']}{bold} | {r['outputs']:,} | {cells} | "
                      f"{fmt(r.get('distance', 0.0), '.2f')} | "
@@ -465,9 +509,13 @@ def ship(name: str, output_every: int) -> None:
             f"value; see grandata.sim.scene for the meaning."))
         (SCENES / f"paper_{other}.toml").write_text(text)
     ran = json.loads(scratch(name, "scene.json").read_text())
-    SHIPPED.write_text(json.dumps({"reading": name, "output_every": int(output_every),
-                                   "measured_output_every": ran["protocol"]["output_every"],
-                                   "file": "grandata/scenes/paper.toml"}, indent=1))
+    shipped = {"reading": name, "output_every": int(output_every),
+               "measured_output_every": ran["protocol"]["output_every"]}
+    # the slow check compares with a row of the shipped scene at its own interval, if any
+    at = f"{name}_out{int(output_every)}"
+    if at in READINGS:
+        shipped["checked_against"] = at
+    SHIPPED.write_text(json.dumps({**shipped, "file": "grandata/scenes/paper.toml"}, indent=1) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -477,7 +525,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--target", type=int, default=OUTPUTS)
     ap.add_argument("--output-every", type=int, default=None,
                     help="ship: steps per output of the shipped paper scene")
+    ap.add_argument("--run", action="append", default=[], metavar="READING=RUN.nc",
+                    help="table: read this reading from another run of its scene")
     a = ap.parse_args(argv)
+    runs = {}
+    for item in a.run:
+        name, _, path = item.partition("=")
+        if name not in READINGS or not path:
+            print(f"--run {item!r}: READING=RUN.nc with a known reading", file=sys.stderr)
+            return 2
+        runs[name] = Path(path)
     for n in a.readings:
         if n not in READINGS:
             print(f"unknown reading {n!r}; 'list' shows them", file=sys.stderr)
@@ -496,7 +553,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         ship(a.readings[0], a.output_every)
     else:
-        write_table()
+        write_table(runs)
     return 0
 
 

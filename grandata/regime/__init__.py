@@ -36,6 +36,7 @@ _WHERE: dict[str, str] = {
     "observable_noise": ".layer",
     "slip_cycle": ".layer",
     "stick_line": ".layer",
+    "stick_lines": ".layer",
     "STICK_DIM": ".stick",
     "STICK_VARIABLES": ".stick",
     "StickWindows": ".stick",
@@ -53,7 +54,7 @@ _WHERE: dict[str, str] = {
 __all__ = ["StickWindows", "STICK_DIM", "STICK_VARIABLES", "offline_slips", "slip_displacement", "stick_windows", "stick_mask",
            "stick_spectrum", "stick_frequency", "stick_quantile", "StickFrequency",
            "DEFAULT_BANDS", "segment_periodograms", "spectral_line", "StickLine", "stick_line",
-           "slip_cycle", "layer_observables", "observable_noise", "INTERVAL_FREE", "DEFAULT_V_L", "DEFAULT_V_S", "DEFAULT_WINDOW"]
+           "stick_lines", "slip_cycle", "layer_observables", "observable_noise", "INTERVAL_FREE", "DEFAULT_V_L", "DEFAULT_V_S", "DEFAULT_WINDOW"]
 
 
 __getattr__, __dir__ = attach(__name__, _WHERE)

@@ -30,9 +30,10 @@ import numpy as np
 import pandas as pd
 
 from .offline import DEFAULT_V_L, DEFAULT_V_S, DEFAULT_WINDOW, offline_slips
-from .windows import segment_periodograms, spectral_line, stick_spectrum, stick_windows
+from .windows import (line_ratios, segment_periodograms, spectral_line, stick_spectrum,
+                      stick_windows)
 
-__all__ = ["StickLine", "stick_line", "slip_cycle", "layer_observables", "observable_noise",
+__all__ = ["StickLine", "stick_line", "stick_lines", "slip_cycle", "layer_observables", "observable_noise",
            "finite_windows", "INTERVAL_FREE"]
 
 #: the observables that do not depend on the output interval
@@ -111,6 +112,40 @@ def stick_line(y: Any, windows: np.ndarray, *, segment: int = 512) -> StickLine:
     return _line_of(omega, power, nseg, segment)
 
 
+def stick_lines(y: Any, windows: np.ndarray, *, segment: int = 512, n: int = 2) -> list[StickLine]:
+    """The ``n`` most prominent lines of the stick-window spectrum of ``y``, most prominent first.
+
+    A line is a local maximum of the spectrum among the candidate bins of
+    :func:`stick_line` (from three bins up, away from the ends of the median window), ranked
+    by its prominence; a line within two bins of a stronger one (its main lobe and skirt) is
+    not another line. The first is :func:`stick_line`'s when that is a local maximum. A layer
+    with two modes (the paper layer: a slow line of ~330 tau_c and the layer line of ~146
+    tau_c, ``experiments/results/layer_calibration.md``) shows both; fewer than ``n`` lines:
+    the list is shorter.
+    """
+    omega, power, nseg = stick_spectrum(y, finite_windows(y, windows), segment=segment)
+    res = 2 * math.pi / segment
+    if nseg == 0:
+        return []
+    sel = omega >= 3 * res - 1e-12
+    idx, r = line_ratios(power, sel)
+    total = float(power[sel].sum())
+    peak = np.array([power[k] >= power[k - 1] and (k + 1 >= power.size or power[k] >= power[k + 1])
+                     for k in idx], dtype=bool)
+    out: list[StickLine] = []
+    taken: list[int] = []
+    for j in np.argsort(-r, kind="stable"):
+        k = int(idx[j])
+        if len(out) == n:
+            break
+        if not peak[j] or any(abs(k - t) <= 2 for t in taken):
+            continue
+        taken.append(k)
+        share = float(power[k - 1: k + 2].sum() / total) if total > 0 else math.nan
+        out.append(StickLine(float(omega[k]), float(np.exp(r[j])), share, res, segment, nseg))
+    return out
+
+
 def _slip_array(slips: Any) -> np.ndarray:
     if isinstance(slips, pd.DataFrame):
         return np.stack([slips["start"].to_numpy(np.int64),
@@ -176,7 +211,12 @@ def layer_observables(v_x: Any, slips: Any = None, *, y: Any = None, segment: in
     s = _slip_array(slips)
     wins = stick_windows(pd.DataFrame({"start": s[:, 0], "end": s[:, 1]}), v.size)
     line = stick_line(v if y is None else y, wins, segment=segment)
-    return _rows(slip_cycle(s, v.size), line)
+    row = _rows(slip_cycle(s, v.size), line)
+    lines = stick_lines(v if y is None else y, wins, segment=segment, n=2)
+    other = [ln for ln in lines if ln.omega != line.omega][:1]
+    row["line2_omega"] = other[0].omega if other else math.nan
+    row["line2_prominence"] = other[0].prominence if other else math.nan
+    return row
 
 
 def observable_noise(v_x: Any, slips: Any = None, *, outputs: int = 10_000, y: Any = None,

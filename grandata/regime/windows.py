@@ -222,17 +222,29 @@ def spectral_line(omega: np.ndarray, power: np.ndarray, sel: np.ndarray,
     ``half // 2`` of either end of the selection are not candidates (their median window
     is one-sided). NaN, NaN when fewer than ``2 half + 1`` bins have power.
     """
+    idx, r = line_ratios(power, sel, half)
+    if idx.size == 0:
+        return math.nan, math.nan
+    j = int(np.argmax(r))
+    return float(omega[idx[j]]), float(np.exp(r[j]))
+
+
+def line_ratios(power: np.ndarray, sel: np.ndarray, half: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The candidate bins of :func:`spectral_line` and their log power over the background.
+
+    Returns the bin indices and ``log power - running median of log power (+-half bins)``
+    for the bins of ``sel`` with power that lie at least ``half // 2`` bins from either
+    end of the selection; both empty when fewer than ``2 half + 1`` bins have power.
+    """
     idx = np.flatnonzero(sel & (power > 0))
     if idx.size < 2 * half + 1:
-        return math.nan, math.nan
+        return np.empty(0, np.int64), np.empty(0)
     lp = np.log(power[idx])
     bg = np.array([np.median(lp[max(0, i - half): i + half + 1]) for i in range(lp.size)])
-    r = lp - bg
     # away from the ends, where the median window is one-sided
     inner = np.arange(lp.size)
     ok = (inner >= half // 2) & (inner < lp.size - half // 2)
-    j = int(np.argmax(np.where(ok, r, -np.inf)))
-    return float(omega[idx[j]]), float(np.exp(r[j]))
+    return idx[ok], (lp - bg)[ok]
 
 
 def stick_frequency(y: Any, windows: np.ndarray, *, segment: int = 512,

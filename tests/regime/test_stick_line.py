@@ -166,3 +166,29 @@ def test_live_analysis_resolves_the_stick_line_on_its_calibration_window() -> No
     rs = la.resolved["v_x"]
     assert abs(rs.omega - omega0) <= rs.omega_resolution
     assert rs.extra["omega_literal"] != rs.omega and rs.extra["omega_prominence"] > 5
+
+
+def test_stick_lines_finds_two_tones_at_their_hand_computed_prominence() -> None:
+    """Two bin-centred tones in white noise: both lines, strongest first, at the prominence
+    a Hann periodogram gives by hand, A^2 N / (6 sigma^2) (tone power (A N / 4)^2 over the
+    noise's sigma^2 sum w^2 = sigma^2 3 N / 8); the skirt of the strong tone is no line."""
+    from grandata.regime import stick_lines
+
+    n, sigma = 512 * 80, 3e-5
+    t = np.arange(n)
+    rng = np.random.default_rng(11)
+    amps = {9: 3e-4, 20: 1e-4}
+    y = sum(a * np.sin(k * RES * t + 0.4) for k, a in amps.items()) + sigma * rng.normal(size=n)
+    lines = stick_lines(y, np.array([[0, n]]), n=3)
+    assert [round(ln.omega / RES) for ln in lines[:2]] == [9, 20]
+    for ln, a in zip(lines, amps.values()):
+        expected = a ** 2 * 512 / (6 * sigma ** 2)
+        # the background is the median of 17 log-averages of 80 chi-square(2) periodograms:
+        # its relative sd is ~ sqrt(2 / 160) * 1.25 / sqrt(17) = 3.4 %; 25 % is 7 sd
+        assert ln.prominence == pytest.approx(expected, rel=0.25)
+        assert ln.n_segments == 80
+    # a third line, if any, is noise: far below the tones
+    assert all(ln.prominence < 10 for ln in lines[2:])
+    # layer_observables reports the second line beside the first
+    o = layer_observables(y, np.empty((0, 2), np.int64))
+    assert round(o["line_omega"] / RES) == 9 and round(o["line2_omega"] / RES) == 20

@@ -1,12 +1,19 @@
 """The paper scene against its calibration (issue 22; ``pytest -m slow``, ~45 min here).
 
 ``grandata/scenes/paper.toml`` is the reading ``CALIBRATION_READING`` of
-``experiments/results/layer_calibration.md`` (the closest to the authors' own run) at the
-output interval of ``layer_calibration_shipped.json``. This runs it for 1e4 outputs with
-another seed than the table's run (a new realisation of the layer: the preparation and the
-slips differ), live, v_x only, and checks its observables against that row: the
-interval-free ones as they are, the slip rate and the median slip scaled by the ratio of
-the output intervals (slips per output grow with it, slips in outputs shrink).
+``experiments/results/layer_calibration.md`` at the output interval of
+``layer_calibration_shipped.json``, and the table holds a row of that very scene at that
+interval (its ``checked_against``: the paper-scale run, 1e5 outputs). This runs the scene
+for 1e4 outputs with another seed than the table's run (a new realisation of the layer: the
+preparation and the slips differ), live, v_x only, and checks its observables against that
+row: the interval-free ones as they are, the slip rate and the median slip scaled by the
+ratio of the output intervals (1 when the row is at the shipped interval; slips per output
+grow with it, slips in outputs shrink).
+
+The row is at the shipped interval because the "interval-free" observables are so only for
+lines well inside the 512-output windows: at 100 steps per output the layer's slow line
+(~330 tau_c) falls in the windows' lowest bins, which the line search skips, and at 288 it
+is the most prominent line (``layer_calibration.md``).
 
 Tolerances: the sampling noise of a 1e4-output run, from the table's run itself -- the
 central 99.8 % interval of a bootstrap over its slip cycles and stick segments
@@ -39,9 +46,14 @@ def _table() -> dict:
     return json.loads((ROOT / "experiments" / "results" / "layer_calibration.json").read_text())
 
 
+def _rows() -> dict:
+    return {r["reading"]: r for r in _table()["readings"]}
+
+
 def _row() -> dict:
-    rows = {r["reading"]: r for r in _table()["readings"]}
-    return rows[CALIBRATION_READING]
+    """The table's row the check compares with: the shipped scene at the shipped interval."""
+    shipped = _shipped()
+    return _rows()[shipped.get("checked_against", shipped["reading"])]
 
 
 def _shipped() -> dict:
@@ -52,13 +64,16 @@ def _shipped() -> dict:
 def test_paper_scene_is_the_chosen_reading():
     shipped = _shipped()
     assert shipped["reading"] == CALIBRATION_READING
-    ran = _row()["scene"]
-    assert ran["protocol"]["output_every"] == shipped["measured_output_every"]
+    measured = _rows()[CALIBRATION_READING]["scene"]
+    assert measured["protocol"]["output_every"] == shipped["measured_output_every"]
+    checked = _row()["scene"]
+    assert checked["protocol"]["output_every"] == shipped["output_every"]
     scene = load_scene("paper").sim_dict()
-    for t in ("geometry", "material", "loading"):
-        assert scene[t] == pytest.approx(ran[t]), t
-    for k in ("dt", "seed", "transient", "compress_drag", "relax_ratio"):
-        assert scene["protocol"][k] == ran["protocol"][k], k
+    for ran in (measured, checked):
+        for t in ("geometry", "material", "loading"):
+            assert scene[t] == pytest.approx(ran[t]), t
+        for k in ("dt", "seed", "transient", "compress_drag", "relax_ratio"):
+            assert scene["protocol"][k] == ran["protocol"][k], k
     assert scene["protocol"]["output_every"] == shipped["output_every"]
 
 
@@ -75,7 +90,7 @@ def test_paper_scene_interval_free_rows_match_the_table(tmp_path):
     print(f"paper scene, seed {scene.protocol.seed}, 1e4 outputs: {got}")  # -s shows it
     noise = row["noise_1e4"]
     shipped = _shipped()
-    ratio = shipped["output_every"] / shipped["measured_output_every"]
+    ratio = shipped["output_every"] / row["scene"]["protocol"]["output_every"]
     scale = {"slips_per_1e4": ratio, "median_slip": 1 / ratio}
     for k in ("slips_per_1e4", "median_slip", *INTERVAL_FREE):
         lo, hi = noise[k]["lo"] * scale.get(k, 1.0), noise[k]["hi"] * scale.get(k, 1.0)
