@@ -71,6 +71,11 @@ READINGS["wall50_gamma_t_0_out288"] = ("wall50_gamma_t_0 at 288 steps per output
 # moves as 1 / sqrt(wall mass); the layer's own modes barely do (issue 22)
 READINGS["wall25_out288"] = ("wall50 with a top wall of 25 m (half as heavy), 288 steps per "
                              "output, seed 1", {**_OUT288, "geometry": {"wall_mass": 25.0}})
+# is the slow line a line of the layer (at 96 steps it is at 0.110 / 3 rad/output: bin 9 of
+# 1536-output windows, the physical length of 512 at 288), periodic in outputs (bin 27), or
+# a faster mode aliased at 288 steps (elsewhere)?
+READINGS["wall50_out96"] = ("wall50 at 96 steps per output (a third of the shipped interval), "
+                            "seed 1", {"protocol": {"output_every": 96}})
 # the same readings on other seeds (is a row a property of the reading or of seed 1?);
 # 1001: the seed of the slow check, on which wall50_gamma_t_0 locked into a pure tone
 for _seed in (2, 3, 4, 1001):
@@ -267,7 +272,10 @@ Readings run: wall50 and wall50_p_kn (2026-12-19, 1e4 outputs; wall50 again to 3
 2026-12-24), wall50_gamma_t_0 (3e4) and wall50_width75 (1e4), 2026-12-24, on seed 1; wall50
 and wall50_gamma_t_0 on seeds 2 and 3 (3e4 each, 2026-12-24, rows `*_seed2`, `*_seed3`);
 reading 4 of issue 22, rougher walls (`wall50_spacing125`) and a 250 m top wall (`wall250`),
-1e4 outputs each on seed 1.
+1e4 outputs each on seed 1. At the shipped interval (288 steps per output, seed 1,
+2026-12-24): the shipped scene itself (`wall50_out288`, the paper-scale run's v_x),
+`wall50_gamma_t_0_out288` and `wall25_out288` (6e3 outputs each), and `wall50_out96` (96
+steps per output, 1.7e4 outputs) to tell a line of the layer from an artefact of sampling.
 
 * **Without tangential damping the layer is closer on every seed of the table, but not on
   every seed.** wall50_gamma_t_0 on seeds 1, 2, 3 (3e4 outputs each): distance 1.80 / 1.68 /
@@ -284,21 +292,50 @@ reading 4 of issue 22, rougher walls (`wall50_spacing125`) and a 250 m top wall 
   at 288 steps on 1001), though split by their ringing on seed 2 (median gap 1). A shipped scene that gives another layer
   for two seeds in five would hand that layer to whoever sweeps seeds: the paper scene
   stays wall50.
-* **The slow check of the shipped scene at 288 steps fails on seed 1001, and the failure
-  questions the check, not only the scene.** wall50 at 288 steps, seed 1001, 1e4 outputs
-  (`tests/sim/test_paper_scene_calibration_slow.py`, 62 min, 2026-12-24): 20 slips per 1e4,
-  median slip 107, prominence 14.4, 7.2 periods per cycle, 1.9 per slip, all inside the
-  row's noise, but the line share 0.67 against at most 0.46, and the line is not the layer's
-  (0.0859 x 2.88 = 0.247 rad/output) but one at 0.110 rad/output, a period of 16,450 steps
-  (329 tau_c, 2.25x the layer line's 146 tau_c). It is the line wall50_gamma_t_0 locked into
-  on the same seed at the same interval (there 95 % of the stick power). At 288 steps the
-  512-output Welch windows span 2.88x the physical time they span at 100 steps, so a line
-  of period ~330 tau_c sits in bin 9 at 288 steps, where the prominence (a running median
-  of +-8 bins) can see it, and in bin 3 at 100 steps, where it cannot: the interval-free
-  observables are interval-free only for lines well above the window's lowest bins, and
-  the table's rows (100 steps) and the check (288 steps) do not see the same spectrum.
-  The next step is to measure the table at the shipped interval (the readings at 288
-  steps, or windows of equal physical length), then decide the scene again.
+* **At the shipped interval the layer's strongest stick line is a slow one, which the
+  100-step rows could not see and the authors' layer does not have.** wall50 at 288 steps
+  (row `wall50_out288`: the shipped scene itself, seed 1, read from the paper-scale run of
+  @N288@ outputs): the most prominent line is at 0.110 rad/output (16,450 steps, 329 tau_c),
+  @P1@x its background with @S1@ of the stick power; the line the interval was chosen for
+  is the second, at 0.245 rad/output (146 tau_c: the paper's 0.2476 within a bin), @P2@x,
+  @S2@ of the power. The authors' spectrum has one line (0.245, 17x, 31 %) and its
+  harmonic (0.540, 11.8x) over a smooth red background: nothing below it. **The slow line is
+  the layer's**: at 96 steps per output (row `wall50_out96`, 1.7e4 outputs) it sits at
+  0.0368 = 0.110 / 3 rad/output (bin 3 of 512-output windows, bin 9 of 1536-output ones:
+  the same physical frequency), not at 0.110 (where a line periodic in outputs would stay)
+  nor elsewhere (where an aliased faster mode would go); with a top wall half as heavy
+  (`wall25_out288`, 6e3 outputs) it stays at 0.110 with the second line at 0.233, where a
+  swing on the spring would have moved 1.4x (to ~0.156, bins 12-13, where that spectrum is
+  ~2,000x below the line's bin: 7e-7 and 1.3e-7 against 2.5e-4). At 100 steps it falls at 0.038 rad/output, bin 3 of the 512-output
+  windows, below the line search's first candidate (bin 7): the 100-step rows measured the
+  146-tau_c line; the slow check at 288 steps, which sees both, found the slow one (stop 29:
+  line share 0.67 outside the 100-step row's noise). No chunk artefact either: v_x steps at
+  the 500-output chunk boundaries (where LAMMPS runs its set-up) are the size of the others
+  (median |dv_x| 2.3e-5 against 2.1e-5).
+* **Judged at the shipped interval, wall50 stays, and it does not meet the bar.** Its
+  interval-free rows (most prominent line): prominence @P1@ (authors 17), share @S1@
+  (31 %), @PC1@ periods per cycle (23.7), @PS1@ per slip (4.3), distance @D288@. Counted
+  with the second line (the layer line at 0.245), @PC2@ and @PS2@ periods: that line meets
+  the bar (@P2@x >= 8.5; @PC2@ periods within 2x of 23.7) but is not the most prominent.
+  The authors' layer has no line that could be our slow one (no line below 0.245), so
+  neither line makes our spectrum theirs; the 146-tau_c line is the one whose cycle ratios
+  are nearer theirs and the one every 100-step row measured on every seed, so the interval
+  stays 288. Without tangential damping at 288 steps (seed 1, 6e3 outputs) slips come
+  every 212 outputs with median gaps of 67 and the two lines are pure tones (0.098 x363,
+  0.233 x331, over only 2 stick segments): distance 6.99, nearer the chattering state;
+  the two-state finding above does not depend on the interval. What the layer lacks against
+  the authors' is known now: their layer has no slow mode; what sets ours (329 tau_c,
+  2.25x the layer line, not the wall's mass) is the next question (layer height, spring
+  stiffness).
+* **The slow check compares with the row at the shipped interval** (`wall50_out288`,
+  `layer_calibration_shipped.json` `checked_against`), so the check and its row see the
+  same spectrum. Run on seed 1001 (1e4 outputs, 22 min, 2026-12-24): 2 passed, the
+  same figures as at stop 29 (the run is deterministic): 20 slips per 1e4, median slip 107,
+  the slow line 14.4x with 67 % of the stick power, 7.2 periods per cycle and 1.9 per slip,
+  each inside the row's 99.8 % interval for a 1e4-output run; its second line is the layer
+  line at 0.245 (11.8x). Those intervals are wide (a 1e4-output run holds ~20 slips and ~9
+  stick segments: line share 0.02-0.96), so the check catches a layer that is far off, not
+  one that is near.
 * **Reading 4 moves away.** Rougher walls (wall particles 1.25 d apart) make slips short and
   split (median slip 37 outputs, median gap 1, 0.65 stick periods per slip against the
   authors' 4.3), the line weak (5.5x, at 0.110); a 250 m top wall gives slips of 52 outputs
@@ -353,6 +390,26 @@ reading 4 of issue 22, rougher walls (`wall50_spacing125`) and a 250 m top wall 
   reading is judged on a run of 1e4 outputs only when it is far from the target, as
   wall50_p_kn and wall50_width75 are; wall50 moved from 3.27 to 3.96 between 1e4 and 3e4.
 """
+
+
+def _filled(text: str, rows: dict[str, dict[str, Any]]) -> str:
+    """FINDINGS with the figures of the shipped scene's row at the shipped interval
+    (``@KEY@``) taken from the table itself, so the words follow the row as its run grows."""
+    import math
+
+    r = rows.get("wall50_out288")
+    if r is None:
+        return text
+    per2 = r["line2_omega"] / (2 * math.pi)
+    pct = lambda x: f"{100 * x:.0f} %"  # noqa: E731
+    values = {"N288": f"{r['outputs']:,}", "P1": f"{r['line_prominence']:.1f}",
+              "S1": pct(r["line_share"]), "P2": f"{r['line2_prominence']:.1f}",
+              "S2": pct(r.get("line2_share", math.nan)), "PC1": f"{r['periods_per_cycle']:.1f}",
+              "PS1": f"{r['periods_per_slip']:.2f}", "D288": f"{r['distance']:.2f}",
+              "PC2": f"{r['median_cycle'] * per2:.1f}", "PS2": f"{r['median_slip'] * per2:.2f}"}
+    for k, v in values.items():
+        text = text.replace(f"@{k}@", v)
+    return text
 
 
 def write_table(runs: dict[str, Path] | None = None) -> None:
@@ -423,7 +480,7 @@ def write_table(runs: dict[str, Path] | None = None) -> None:
         text += ["", f"**Shipped** as `{sh['file']}`: the reading `{sh['reading']}` at "
                  f"{sh['output_every']} steps per output (measured at "
                  f"{sh['measured_output_every']}), `omega = \"stick-line\"` in its models."]
-    text += ["", FINDINGS.strip()]
+    text += ["", _filled(FINDINGS.strip(), {r["reading"]: r for r in rows})]
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "layer_calibration.md").write_text("\n".join(text) + "\n")
     closest = min(rows, key=lambda r: r["distance"])["reading"] if rows else None

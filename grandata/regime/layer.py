@@ -15,8 +15,17 @@ sampled. From ``v_x`` and its offline slips:
 * the stick periods per slip cycle (median cycle x omega / 2 pi) and the slip duration in
   stick periods (median duration x omega / 2 pi).
 
+* the second line (``line2_*``): the most prominent other local maximum of that spectrum
+  (:func:`stick_lines`), since a layer may have two modes.
+
 The slip rate and omega scale with the output interval; the prominence, the share and the
-two counts of periods do not. :func:`observable_noise` gives the sampling noise of these
+two counts of periods do not -- for lines well inside the windows only: a line in the
+windows' lowest bins is no candidate (the search starts three bins up and keeps clear of
+the median window's one-sided end), so the same layer sampled at another interval can show
+another most prominent line. Compare runs at one output interval, or with windows of one
+physical length (``segment`` in proportion to the interval). Issue 22 met this: the paper
+layer's slow line (329 tau_c) is bin 9 of the windows at 288 steps per output and bin 3
+at 100. :func:`observable_noise` gives the sampling noise of these
 observables for a run of a given length (a bootstrap over slip cycles and stick segments),
 which sets the tolerances of a comparison.
 """
@@ -216,6 +225,7 @@ def layer_observables(v_x: Any, slips: Any = None, *, y: Any = None, segment: in
     other = [ln for ln in lines if ln.omega != line.omega][:1]
     row["line2_omega"] = other[0].omega if other else math.nan
     row["line2_prominence"] = other[0].prominence if other else math.nan
+    row["line2_share"] = other[0].share if other else math.nan
     return row
 
 
