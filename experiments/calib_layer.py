@@ -298,7 +298,8 @@ steps per output, 1.7e4 outputs) to tell a line of the layer from an artefact of
   @N288@ outputs): the most prominent line is at 0.110 rad/output (16,450 steps, 329 tau_c),
   @P1@x its background with @S1@ of the stick power; the line the interval was chosen for
   is the second, at 0.245 rad/output (146 tau_c: the paper's 0.2476 within a bin), @P2@x,
-  @S2@ of the power. The authors' spectrum has one line (0.245, 17x, 31 %) and its
+  @S2@ of the power; cut into ten runs of 1e4 outputs, the slow line is the most prominent
+  in 8 (the layer line in one, 0.123 in one). The authors' spectrum has one line (0.245, 17x, 31 %) and its
   harmonic (0.540, 11.8x) over a smooth red background: nothing below it. **The slow line is
   the layer's**: at 96 steps per output (row `wall50_out96`, 1.7e4 outputs) it sits at
   0.0368 = 0.110 / 3 rad/output (bin 3 of 512-output windows, bin 9 of 1536-output ones:
@@ -334,7 +335,7 @@ steps per output, 1.7e4 outputs) to tell a line of the layer from an artefact of
   the slow line 14.4x with 67 % of the stick power, 7.2 periods per cycle and 1.9 per slip,
   each inside the row's 99.8 % interval for a 1e4-output run; its second line is the layer
   line at 0.245 (11.8x). Those intervals are wide (a 1e4-output run holds ~20 slips and ~9
-  stick segments: line share 0.02-0.96), so the check catches a layer that is far off, not
+  stick segments: line share 0.02-0.95), so the check catches a layer that is far off, not
   one that is near.
 * **Reading 4 moves away.** Rougher walls (wall particles 1.25 d apart) make slips short and
   split (median slip 37 outputs, median gap 1, 0.65 stick periods per slip against the
