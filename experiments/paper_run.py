@@ -83,6 +83,11 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(a.work)
     work.mkdir(parents=True, exist_ok=True)
     scene = _scene_file(Path(a.scene), work)
+    from grandata.live import LiveConfig
+
+    run_nc = work / "out" / "run.nc"
+    # a resumed run simulates only the outputs after its last checkpoint
+    before = 0 if run_nc.exists() else LiveConfig(measures=[], models={}).frames_done(run_nc)
     t0 = time.perf_counter()
     stages = pipeline.run(scene, work / "out", frames=a.frames)
     wall = time.perf_counter() - t0
@@ -102,12 +107,12 @@ def main(argv: list[str] | None = None) -> int:
     timing = {r.name: {"seconds": round(r.seconds, 1), "reused": r.reused, "detail": r.detail}
               for r in stages}
     sim_s = next((r.seconds for r in stages if r.name == "simulate" and not r.reused), None)
-    per_output = sim_s / a.frames if sim_s else None
+    per_output = sim_s / (a.frames - before) if sim_s and a.frames > before else None
     info = {
         "scene": str(Path(a.scene).relative_to(ROOT)) if Path(a.scene).is_relative_to(ROOT) else a.scene,
         "frames": a.frames, "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "load_average": os.getloadavg()[0], "wall_s": wall, "stages": timing,
-        "simulate_s_per_output": per_output,
+        "simulate_s_per_output": per_output, "resumed_from_output": before,
         "extrapolated_5e5_hours": (per_output * 5e5 / 3600) if per_output else None,
         "headline": json.loads(head.to_json(orient="index")), "notes": notes,
         "run_bytes": (out / "run.nc").stat().st_size if (out / "run.nc").exists() else None,
@@ -124,8 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     md += ["", "Cost: " + ", ".join(f"{k} {v['seconds']:.0f} s" + (" (reused)" if v["reused"] else "")
                                    for k, v in timing.items())]
     if per_output:
-        md.append(f"; simulation {1e3 * per_output:.1f} ms per output, so 5e5 outputs would take "
-                  f"~{info['extrapolated_5e5_hours']:.1f} h here.")
+        resumed = f" (resumed at output {before:,}: the {a.frames - before:,} simulated here)" if before else ""
+        md.append(f"; simulation {1e3 * per_output:.1f} ms per output{resumed}, so 5e5 outputs "
+                  f"would take ~{info['extrapolated_5e5_hours']:.1f} h here.")
     (results / "headline.md").write_text("\n".join(md) + "\n")
     print((results / "headline.md").read_text())
     # the forecast skill of the run, the same tables as the demo's (issue 23)
