@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     # the forecast skill of the run, the same tables as the demo's (issue 23)
     import skill_run
 
-    skill_run.main([str(out), "--name", "skill_paper",
+    skill_run.main([str(out), "--name", "skill_paper", "--title", "the paper scene at paper scale",
                     *(["--results", str(results)] if results != RESULTS else [])])
     return 0
 

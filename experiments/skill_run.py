@@ -68,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", default=str(ROOT / "experiments" / "results"),
                     help="folder of the results (default experiments/results; a trial run elsewhere)")
     ap.add_argument("--n-boot", type=int, default=2000)
+    ap.add_argument("--title", default=None, help="what the run is (default: its folder's name)")
     args = ap.parse_args(argv)
     ev = args.run / "events.nc"
     dst = args.run / "skill.nc"
@@ -124,14 +125,14 @@ def main(argv: list[str] | None = None) -> int:
     fs_lines = ["| measure (path) | paper end rule (t_1) | authors' end rule (last exceedance + 1) |", "|---|---:|---:|"]
     fs_lines += [f"| {NAMES.get(k.split('/')[0], k.split('/')[0])} ({k.split('/')[1]}) | {_f(fs['paper'][k])} | "
                  f"{_f(fs['authors'][k])} |" for k in fs["paper"]]
-    md = f"""# Forecast skill of {args.run.name} (issue 23)
+    md = f"""# Forecast skill of {args.title or args.run.name} (issue 23)
 
 `.venv/bin/python experiments/skill_run.py {shown(args.run)} --name {args.name}`: {res['n_outputs']:,} outputs,
 {res['n_slips']} offline slips, stick-slip period (median interval between slip starts) {res['period']} outputs.
 Score of a measure = |NME| of that measure and path. Definitions: `grandata.skill.molchan` (an alarm raised at t'
 when the score is >= T covers the next H outputs; tau = fraction of stick outputs in alarm, nu = fraction of slips
 missed; area skill = 1 - area under nu(tau), random alarms 0.5). CIs: {int(res['level'] * 100)} % percentile
-intervals of a block bootstrap over slip cycles ({res['n_boot']} resamples; with ~18 slips they are slightly
+intervals of a block bootstrap over slip cycles ({res['n_boot']} resamples; with few slip cycles, as the demo's 18, they are slightly
 optimistic, see grandata/skill/bootstrap.py). Reference scores: `renewal` = the in-sample empirical hazard of a
 slip start within H, given the outputs since the previous slip's end (it sees the gaps it forecasts: an upper
 bound); `renewal_loo` = the same with each gap forecast from the other gaps (cross-validated); `abs_v_x` = |v_x|;
