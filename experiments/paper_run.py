@@ -98,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
         dst = results / "report"
         shutil.rmtree(dst, ignore_errors=True)
         shutil.copytree(rep, dst)
+        html = dst / "report.html"  # the committed copy names no folder of this machine
+        if html.exists():
+            html.write_text(html.read_text().replace(str(work), "WORK"))
     ds = load_dataset(out / "events.nc")
     an = EventAnalysis.from_dataset(ds)
     from grandata.skill import skill_dataset
