@@ -114,10 +114,11 @@ def run_path(name: str) -> Path:
     return scratch(name, "run.nc")
 
 
-def frames_done(name: str) -> int:
+def frames_done(name: str, run: Path | None = None) -> int:
+    """Outputs a reading's run (or ``run``) has done so far."""
     from grandata.live import LiveConfig
 
-    return LiveConfig(measures=[], models={}).frames_done(run_path(name))
+    return LiveConfig(measures=[], models={}).frames_done(run_path(name) if run is None else run)
 
 
 def simulate_reading(name: str) -> None:
@@ -209,7 +210,8 @@ def external_scene(name: str, run: Path) -> dict[str, Any]:
     toml = run.parent.parent / "scene.toml"
     if not toml.exists():
         raise SystemExit(f"--run {name}={run}: no scene.toml beside its folder ({toml})")
-    ran, want = load_scene(str(toml)).sim_dict(), scene_of(name).sim_dict()
+    scene = load_scene(str(toml))
+    ran, want = scene.sim_dict(), scene_of(name).sim_dict()
     for t in ("geometry", "material", "loading"):
         if ran[t] != want[t]:
             raise SystemExit(f"--run {name}={run}: its [{t}] {ran[t]} is not the reading's {want[t]}")
@@ -217,7 +219,7 @@ def external_scene(name: str, run: Path) -> dict[str, Any]:
         if ran["protocol"][k] != want["protocol"][k]:
             raise SystemExit(f"--run {name}={run}: protocol.{k} {ran['protocol'][k]!r} is not "
                              f"the reading's {want['protocol'][k]!r}")
-    return load_scene(str(toml)).to_dict()
+    return scene.to_dict()
 
 
 def reading_row(name: str, run: Path | None = None) -> dict[str, Any] | None:
@@ -226,12 +228,11 @@ def reading_row(name: str, run: Path | None = None) -> dict[str, Any] | None:
     reading's own)."""
     import numpy as np
 
-    from grandata.live import LiveConfig
     from grandata.regime import (layer_observables, observable_noise, offline_slips,
                                  stick_quantile, stick_windows)
 
     if run is not None:
-        if LiveConfig(measures=[], models={}).frames_done(run) + run.exists() == 0:
+        if frames_done(name, run) + run.exists() == 0:
             raise SystemExit(f"--run {name}={run}: no outputs there")
         scene = external_scene(name, run)
     elif not (scratch(name, "scene.json")).exists() or frames_done(name) + run_path(name).exists() == 0:

@@ -100,9 +100,13 @@ def _line_of(omega: np.ndarray, power: np.ndarray, nseg: int, segment: int) -> S
     if not math.isfinite(w):
         return StickLine(math.nan, math.nan, math.nan, res, segment, nseg)
     k = int(round(w / res))
+    return StickLine(float(w), float(ratio), _share(power, sel, k), res, segment, nseg)
+
+
+def _share(power: np.ndarray, sel: np.ndarray, k: int) -> float:
+    """Power of bin ``k`` and the two beside it (the Hann main lobe) over that of ``sel``."""
     total = float(power[sel].sum())
-    share = float(power[max(k - 1, 0): k + 2].sum() / total) if total > 0 else math.nan
-    return StickLine(float(w), float(ratio), share, res, segment, nseg)
+    return float(power[max(k - 1, 0): k + 2].sum() / total) if total > 0 else math.nan
 
 
 def stick_line(y: Any, windows: np.ndarray, *, segment: int = 512) -> StickLine:
@@ -133,12 +137,16 @@ def stick_lines(y: Any, windows: np.ndarray, *, segment: int = 512, n: int = 2) 
     the list is shorter.
     """
     omega, power, nseg = stick_spectrum(y, finite_windows(y, windows), segment=segment)
+    return _lines_of(omega, power, nseg, segment, n)
+
+
+def _lines_of(omega: np.ndarray, power: np.ndarray, nseg: int, segment: int,
+              n: int) -> list[StickLine]:
     res = 2 * math.pi / segment
     if nseg == 0:
         return []
     sel = omega >= 3 * res - 1e-12
     idx, r = line_ratios(power, sel)
-    total = float(power[sel].sum())
     peak = np.array([power[k] >= power[k - 1] and (k + 1 >= power.size or power[k] >= power[k + 1])
                      for k in idx], dtype=bool)
     out: list[StickLine] = []
@@ -150,8 +158,8 @@ def stick_lines(y: Any, windows: np.ndarray, *, segment: int = 512, n: int = 2) 
         if not peak[j] or any(abs(k - t) <= 2 for t in taken):
             continue
         taken.append(k)
-        share = float(power[k - 1: k + 2].sum() / total) if total > 0 else math.nan
-        out.append(StickLine(float(omega[k]), float(np.exp(r[j])), share, res, segment, nseg))
+        out.append(StickLine(float(omega[k]), float(np.exp(r[j])), _share(power, sel, k), res,
+                             segment, nseg))
     return out
 
 
@@ -219,9 +227,12 @@ def layer_observables(v_x: Any, slips: Any = None, *, y: Any = None, segment: in
         slips = offline_slips(v, v_l=v_l, v_s=v_s, window=window)
     s = _slip_array(slips)
     wins = stick_windows(pd.DataFrame({"start": s[:, 0], "end": s[:, 1]}), v.size)
-    line = stick_line(v if y is None else y, wins, segment=segment)
+    ys = v if y is None else y
+    # one spectrum for the line and the second line
+    omega, power, nseg = stick_spectrum(ys, finite_windows(ys, wins), segment=segment)
+    line = _line_of(omega, power, nseg, segment)
     row = _rows(slip_cycle(s, v.size), line)
-    lines = stick_lines(v if y is None else y, wins, segment=segment, n=2)
+    lines = _lines_of(omega, power, nseg, segment, 2)
     other = [ln for ln in lines if ln.omega != line.omega][:1]
     row["line2_omega"] = other[0].omega if other else math.nan
     row["line2_prominence"] = other[0].prominence if other else math.nan
